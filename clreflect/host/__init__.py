@@ -1,0 +1,1 @@
+"""The host runtime: the only code in clreflect that imports pyopencl."""

@@ -1,0 +1,234 @@
+"""NumPy mirrors of kernels/common/layout.h: a Scene packed into the device tables.
+
+Nothing here touches OpenCL; `pipeline.py` uploads what `pack_scene` returns.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Tuple
+
+import numpy as np
+
+from .. import cubemap_ref
+from ..probes import Probe, plan_probes
+from ..scene import Scene, perspective
+from ..settings import RenderSettings
+
+# Row indices, as in common/layout.h.
+OBJ_WORLD_FROM_MODEL, OBJ_NORMAL_FROM_MODEL, OBJ_COLOR, OBJ_EMISSIVE, OBJ_SPECULAR = 0, 3, 6, 7, 8
+OBJ_PROBE, OBJ_BOX_MIN, OBJ_BOX_MAX, OBJ_ROWS = 9, 10, 11, 12
+OFL_SHADING, OFL_CUBE, OFL_ROWS = 0, 1, 2
+VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = 0, 4, 7, 8, 9
+VINFO_SIZE, VINFO_TILES, VINFO_ROWS = 0, 1, 2
+TEX_NEAREST, TEX_CLAMP = 1, 2
+
+SPECULAR_MODEL = {"phong": 0, "blinn": 1}
+CULL_MODE = {"back": 0, "none": 1}
+METHOD = {"classic": 0, "paper": 1, "sphere": 2, "box": 3, "depth": 4}
+
+
+@dataclass(frozen=True)
+class View:
+    """One rendered view: the main camera (view 0) or one cube face."""
+
+    clip_from_world: np.ndarray  # (4, 4) float64
+    view_from_world: np.ndarray  # (4, 4) float64, rigid
+    width: int
+    height: int
+    far: float
+    excluded_object: int         # -1: none
+
+
+@dataclass(frozen=True, eq=False)
+class PackedScene:
+    """The device tables of one scene (shapes in comments; counts from `scene`)."""
+
+    pos_model: np.ndarray     # (num_verts, 4) float32
+    nrm_model: np.ndarray     # (num_verts, 4) float32
+    uvs: np.ndarray           # (num_verts, 2) float32
+    vert_object: np.ndarray   # (num_verts,) int32
+    tris: np.ndarray          # (num_tris, 4) int32: i0, i1, i2, object
+    objects: np.ndarray       # (num_objects * OBJ_ROWS, 4) float32
+    object_flags: np.ndarray  # (num_objects * OFL_ROWS, 4) int32
+    lights: np.ndarray        # (1 + 2 * num_lights, 4) float32
+    tex_table: np.ndarray     # (num_textures, 4) int32 (at least one row)
+    texels: np.ndarray        # (num_texels, 4) float32 (at least one texel)
+    env_texels: np.ndarray    # (6 * env_size^2, 4) float32, stored as rendered (bottom row first)
+    env_size: int
+    views: Tuple[View, ...]
+    probes: Tuple[Probe, ...]
+
+    @property
+    def num_verts(self) -> int:
+        return len(self.pos_model)
+
+    @property
+    def num_tris(self) -> int:
+        return len(self.tris)
+
+
+def _rows4(m: np.ndarray) -> np.ndarray:
+    return np.asarray(m, np.float32).reshape(-1, 4)
+
+
+def cube_face_views(probe: Probe, object_index: int) -> Tuple[View, ...]:
+    """The six 90-degree GL cube-face cameras of a probe, the reflector left out."""
+    clip_from_view = perspective(90.0, 1.0, probe.near, probe.far)
+    return tuple(View(clip_from_view @ m, m, probe.cube_size, probe.cube_size, probe.far, object_index)
+                 for m in cubemap_ref.view_matrices(probe.center))
+
+
+def cube_to_device(faces: np.ndarray) -> np.ndarray:
+    """(6, s, s, 3) faces in [face, row = t * s, col] layout to the device's float4 rows."""
+    f = np.asarray(faces, np.float32)[:, ::-1]
+    out = np.zeros(f.shape[:3] + (4,), np.float32)
+    out[..., :3] = f
+    return out.reshape(-1, 4)
+
+
+def cube_from_device(texels: np.ndarray, size: int) -> np.ndarray:
+    """Inverse of `cube_to_device`, keeping all four channels: (6, s, s, 4)."""
+    return np.asarray(texels).reshape(6, size, size, 4)[:, ::-1]
+
+
+def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
+    table, chunks, first = [], [], 0
+    for tex in textures:
+        h, w, _ = tex.texels.shape
+        flags = (TEX_NEAREST if tex.filter == "nearest" else 0) | (TEX_CLAMP if tex.wrap == "clamp" else 0)
+        table.append((first, w, h, flags))
+        rgba = np.zeros((h * w, 4), np.float32)
+        rgba[:, :3] = tex.texels.reshape(-1, 3)
+        chunks.append(rgba)
+        first += h * w
+    if not table:
+        return np.zeros((1, 4), np.int32), np.zeros((1, 4), np.float32)
+    return np.asarray(table, np.int32), np.concatenate(chunks)
+
+
+def pack_scene(scene: Scene) -> PackedScene:
+    """Packs `scene` into device tables: geometry, materials, lights, textures, views."""
+    probes = plan_probes(scene)
+    probe_of = {p.object_index: k for k, p in enumerate(probes)}
+
+    pos, nrm, uvs, vobj, tris = [], [], [], [], []
+    base = 0
+    for i, obj in enumerate(scene.objects):
+        m = obj.mesh
+        n = len(m.positions)
+        pos.append(np.c_[m.positions, np.ones(n, np.float32)])
+        nrm.append(np.c_[m.normals, np.zeros(n, np.float32)])
+        uvs.append(m.uvs)
+        vobj.append(np.full(n, i, np.int32))
+        tris.append(np.c_[m.faces + base, np.full(len(m.faces), i, np.int32)])
+        base += n
+
+    textures, tex_index = [], {}
+
+    def texture_slot(tex):
+        if tex is None:
+            return -1
+        if id(tex) not in tex_index:
+            tex_index[id(tex)] = len(textures)
+            textures.append(tex)
+        return tex_index[id(tex)]
+
+    objects = np.zeros((len(scene.objects), OBJ_ROWS, 4), np.float32)
+    flags = np.zeros((len(scene.objects), OFL_ROWS, 4), np.int32)
+    cube_texel = 0
+    for i, obj in enumerate(scene.objects):
+        mat = obj.material
+        world_from_model = obj.world_from_model
+        objects[i, OBJ_WORLD_FROM_MODEL:OBJ_WORLD_FROM_MODEL + 3] = world_from_model[:3]
+        objects[i, OBJ_NORMAL_FROM_MODEL:OBJ_NORMAL_FROM_MODEL + 3, :3] = np.linalg.inv(world_from_model[:3, :3]).T
+        objects[i, OBJ_COLOR] = (*mat.color, mat.shininess)
+        objects[i, OBJ_EMISSIVE] = (*mat.emissive, mat.reflectivity)
+        objects[i, OBJ_SPECULAR, :3] = mat.specular
+        flags[i, OFL_SHADING] = (SPECULAR_MODEL[mat.specular_model], CULL_MODE[mat.cull],
+                                 texture_slot(mat.color_texture), texture_slot(mat.emissive_texture))
+        flags[i, OFL_CUBE] = (-1, 0, 0, 0)
+        if i in probe_of:
+            p = probes[probe_of[i]]
+            radius = p.radius if p.method == "sphere" else p.distance
+            objects[i, OBJ_PROBE] = (*p.center, radius)
+            objects[i, OBJ_BOX_MIN, :3] = p.box_min
+            objects[i, OBJ_BOX_MAX, :3] = p.box_max
+            flags[i, OFL_CUBE] = (probe_of[i], METHOD[p.method], p.cube_size, cube_texel)
+            cube_texel += 6 * p.cube_size ** 2
+    tex_table, texels = _texture_rows(textures)
+
+    lights = np.zeros((1 + 2 * len(scene.lights), 4), np.float32)
+    lights[0, :3] = scene.ambient
+    for k, light in enumerate(scene.lights):
+        lights[1 + 2 * k] = (*light.position, 1.0)
+        lights[2 + 2 * k, :3] = light.color
+
+    cam = scene.camera
+    views = [View(cam.clip_from_world, cam.view_from_world, cam.width, cam.height, cam.far, -1)]
+    for p in probes:
+        views.extend(cube_face_views(p, p.object_index))
+
+    if scene.environment is not None:
+        env_size = scene.environment.faces.shape[1]
+        env_texels = cube_to_device(scene.environment.faces)
+    else:
+        env_size, env_texels = 0, np.zeros((1, 4), np.float32)
+
+    return PackedScene(
+        pos_model=np.concatenate(pos).astype(np.float32),
+        nrm_model=np.concatenate(nrm).astype(np.float32),
+        uvs=np.ascontiguousarray(np.concatenate(uvs), np.float32),
+        vert_object=np.concatenate(vobj),
+        tris=np.ascontiguousarray(np.concatenate(tris), np.int32),
+        objects=objects.reshape(-1, 4),
+        object_flags=flags.reshape(-1, 4),
+        lights=lights,
+        tex_table=tex_table,
+        texels=texels,
+        env_texels=env_texels,
+        env_size=env_size,
+        views=tuple(views),
+        probes=probes,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class FramePlan:
+    """Where each view's pixels, tiles and bins live in the shared buffers."""
+
+    views: np.ndarray      # (num_views * VIEW_ROWS, 4) float32
+    view_info: np.ndarray  # (num_views * VINFO_ROWS, 4) int32
+    tile_info: np.ndarray  # (num_tiles, 4) int32: view, first column, first row, 0
+    bin_info: np.ndarray   # (num_bins, 4) int32: view, first tile column, first tile row, 0
+    pixel_base: Tuple[int, ...]
+    num_pixels: int
+
+
+def plan_frame(views: Tuple[View, ...], settings: RenderSettings) -> FramePlan:
+    """Pixel, tile and bin layout for `views` (view 0 first, then cube faces)."""
+    tile, bin_tiles = settings.tile, settings.bin_tiles
+    view_rows = np.zeros((len(views), VIEW_ROWS, 4), np.float32)
+    info = np.zeros((len(views), VINFO_ROWS, 4), np.int32)
+    tiles, bins, pixel_base = [], [], []
+    pixel = 0
+    for v, view in enumerate(views):
+        view_rows[v, VIEW_CLIP_FROM_WORLD:VIEW_CLIP_FROM_WORLD + 4] = view.clip_from_world
+        view_rows[v, VIEW_VIEW_FROM_WORLD:VIEW_VIEW_FROM_WORLD + 3] = view.view_from_world[:3]
+        eye = np.linalg.inv(view.view_from_world)[:3, 3]
+        view_rows[v, VIEW_EYE] = (*eye, 1.0 / view.far)
+        proj = view.clip_from_world @ np.linalg.inv(view.view_from_world)
+        view_rows[v, VIEW_PROJ, :2] = (proj[0, 0], proj[1, 1])
+        tiles_x, tiles_y = -(-view.width // tile), -(-view.height // tile)
+        info[v, VINFO_SIZE] = (view.width, view.height, view.excluded_object, pixel)
+        info[v, VINFO_TILES] = (tiles_x, tiles_y, len(tiles), 0)
+        for ty in range(tiles_y):
+            for tx in range(tiles_x):
+                tiles.append((v, tx * tile, ty * tile, 0))
+        for by in range(0, tiles_y, bin_tiles):
+            for bx in range(0, tiles_x, bin_tiles):
+                bins.append((v, bx, by, 0))
+        pixel_base.append(pixel)
+        pixel += view.width * view.height
+    return FramePlan(view_rows.reshape(-1, 4), info.reshape(-1, 4), np.asarray(tiles, np.int32),
+                     np.asarray(bins, np.int32), tuple(pixel_base), pixel)

@@ -1,0 +1,214 @@
+"""The pipeline: the only code that knows the stage order.
+
+vertex -> setup -> bin -> raster over every view at once (the main camera and all
+cube faces), then shade for the cube faces, shade for the main view, output.
+Buffers come from one declared table, are planned once per scene size and reused
+across frames; variable-size outputs overflow into counters that the host checks
+after the frame, enlarging and rendering again (never a silent drop).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyopencl as cl
+
+from ..scene import Scene
+from ..settings import RenderSettings
+from . import layout
+from .device import Device
+from .profile import StageTimes
+from .program import build_stage
+from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage
+
+STAT_NAMES = ("sphere_misses", "box_misses", "depth_escapes")
+
+
+@dataclass
+class FrameResult:
+    """What one frame leaves on the host."""
+
+    rgb: np.ndarray            # (H, W, 3) float32 linear
+    srgb: np.ndarray           # (H, W, 3) uint8
+    distance: np.ndarray       # (H, W) float32, eye to surface (world units; far where empty)
+    tri_id: np.ndarray         # (H, W) int32, -1 where empty
+    stage_times: dict          # stage -> {launches, total_ms, min_ms, max_ms}
+    stats: dict = field(default_factory=dict)
+
+
+class Pipeline:
+    """Renders scenes on one device with one set of settings.
+
+    Parameters
+    ----------
+    device : a `Device`; None picks one (see `Device`).
+    settings : RenderSettings; None uses the defaults.
+    """
+
+    def __init__(self, device: Device | None = None, settings: RenderSettings | None = None):
+        self.device = device if device is not None else Device()
+        self.settings = settings or RenderSettings()
+        s, d = self.settings, self.device
+        self.vertex = VertexStage(build_stage(d, "vertex", s), s.wg_vertex)
+        self.setup = SetupStage(build_stage(d, "setup", s), s.wg_setup)
+        self.bin = BinStage(build_stage(d, "bin", s), s.wg_bin)
+        self.raster = RasterStage(build_stage(d, "raster", s), s.wg_raster)
+        self.shade = ShadeStage(build_stage(d, "shade", s), s.wg_shade)
+        self.output = OutputStage(build_stage(d, "output", s), s.wg_output)
+        self.buffers = {}
+        self.max_extra = s.initial_extra
+        self.pool_capacity = s.initial_pool
+        self.times = StageTimes()
+        self._scene = None
+        self.enqueues_per_frame = 0
+
+    # -- buffers -------------------------------------------------------------------------
+
+    def _buffer(self, name: str, nbytes: int) -> cl.Buffer:
+        """The buffer `name`, reallocated only when it must grow."""
+        nbytes = max(int(nbytes), 16)
+        buf = self.buffers.get(name)
+        if buf is None or buf.size < nbytes:
+            buf = cl.Buffer(self.device.context, cl.mem_flags.READ_WRITE, nbytes)
+            self.buffers[name] = buf
+        return buf
+
+    def _upload(self, name: str, array: np.ndarray) -> None:
+        array = np.ascontiguousarray(array)
+        cl.enqueue_copy(self.device.queue, self._buffer(name, array.nbytes), array)
+
+    def _prepare(self, scene: Scene) -> None:
+        """Uploads a scene's tables and plans the frame buffers (skipped for the same scene)."""
+        if scene is self._scene:
+            return
+        packed = layout.pack_scene(scene)
+        plan = layout.plan_frame(packed.views, self.settings)
+        for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
+                     "lights", "tex_table", "texels", "env_texels"):
+            self._upload(name, getattr(packed, name))
+        self._upload("views", plan.views)
+        self._upload("view_info", plan.view_info)
+        self._upload("tile_info", plan.tile_info)
+        self._upload("bin_info", plan.bin_info)
+        self.packed, self.plan = packed, plan
+        self._scene = scene
+
+    def _frame_buffers(self) -> None:
+        """The per-frame buffers, from the declared table (bytes per element x count)."""
+        p, plan = self.packed, self.plan
+        num_views = len(p.views)
+        num_records = num_views * p.num_tris + self.max_extra
+        cam = p.views[0]
+        num_cube_texels = sum(6 * probe.cube_size ** 2 for probe in p.probes)
+        table = {
+            "pos_world": (16, p.num_verts),
+            "nrm_world": (16, p.num_verts),
+            "pos_clip": (16, num_views * p.num_verts),
+            "rec_edge_a": (16, num_records),
+            "rec_edge_b": (16, num_records),
+            "rec_edge_c": (32, num_records),
+            "rec_bbox": (16, num_records),
+            "rec_depth": (16, num_records),
+            "counters": (4, 2),
+            "stats": (4, len(STAT_NAMES)),
+            "tile_offset": (4, len(plan.tile_info)),
+            "tile_count": (4, len(plan.tile_info)),
+            "tile_tris": (4, self.pool_capacity),
+            "vis_depth": (4, plan.num_pixels),
+            "vis_id": (4, plan.num_pixels),
+            "cube_texels": (16, num_cube_texels),
+            "frame": (16, cam.width * cam.height),
+            "srgb": (4, cam.width * cam.height),
+        }
+        for name, (itemsize, count) in table.items():
+            self._buffer(name, itemsize * count)
+
+    # -- one frame -----------------------------------------------------------------------
+
+    def _enqueue_frame(self) -> list:
+        """Enqueues every stage of one frame, chained by events; returns (name, event) pairs."""
+        q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
+        num_views, cam = len(p.views), p.views[0]
+        zero = np.zeros(4, np.int32)
+        events = [("clear", cl.enqueue_copy(q, b["counters"], zero[:2])),
+                  ("clear", cl.enqueue_copy(q, b["stats"], zero[:len(STAT_NAMES)]))]
+        ev = self.vertex.enqueue(q, b, p.num_verts, num_views, wait_for=[e for _, e in events])
+        events.append((self.vertex.name, ev))
+        ev = self.setup.enqueue(q, b, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
+        events.append((self.setup.name, ev))
+        ev = self.bin.enqueue(q, b, len(plan.bin_info), p.num_tris, num_views, self.max_extra,
+                              self.pool_capacity, wait_for=[ev])
+        events.append((self.bin.name, ev))
+        ev = self.raster.enqueue(q, b, len(plan.tile_info), wait_for=[ev])
+        events.append((self.raster.name, ev))
+        shade_args = dict(num_verts=p.num_verts, num_lights=len(p.lights) // 2, env_size=p.env_size)
+        view = 1
+        for probe in p.probes:
+            # The six faces of one probe share a size: one launch over the view index.
+            ev = self.shade.enqueue(q, b, b["cube_texels"], b["env_texels"], probe.cube_size, probe.cube_size, view, 6,
+                                    cam.width * cam.height, False, wait_for=[ev], **shade_args)
+            events.append((self.shade.name, ev))
+            view += 6
+        ev = self.shade.enqueue(q, b, b["frame"], b["cube_texels"], cam.width, cam.height, 0, 1, 0, True, wait_for=[ev],
+                                **shade_args)
+        events.append((self.shade.name, ev))
+        ev = self.output.enqueue(q, b, cam.width * cam.height, wait_for=[ev])
+        events.append((self.output.name, ev))
+        return events
+
+    def render(self, scene: Scene) -> FrameResult:
+        """Renders one frame of `scene`; retries with larger buffers if a capacity overflowed."""
+        self._prepare(scene)
+        q, b = self.device.queue, self.buffers
+        retries = 0
+        while True:
+            self._frame_buffers()
+            events = self._enqueue_frame()
+            counters = np.zeros(2, np.int32)
+            cl.enqueue_copy(q, counters, b["counters"], wait_for=[events[-1][1]])
+            extra, pool_used = int(counters[0]), int(counters[1])
+            if extra <= self.max_extra and pool_used <= self.pool_capacity:
+                break
+            # Grow with headroom so that a slowly changing scene does not retry every frame.
+            if extra > self.max_extra:
+                self.max_extra = int(extra * 1.25) + 64
+            if pool_used > self.pool_capacity:
+                self.pool_capacity = int(pool_used * 1.25) + 1024
+            retries += 1
+        self.enqueues_per_frame = len(events)
+        cam = self.packed.views[0]
+        h, w = cam.height, cam.width
+        frame = np.empty((h * w, 4), np.float32)
+        srgb = np.empty((h * w, 4), np.uint8)
+        tri_id = np.empty(h * w, np.int32)
+        stats = np.empty(len(STAT_NAMES), np.int32)
+        cl.enqueue_copy(q, frame, b["frame"])
+        cl.enqueue_copy(q, srgb, b["srgb"])
+        cl.enqueue_copy(q, tri_id, b["vis_id"])
+        cl.enqueue_copy(q, stats, b["stats"])
+        q.finish()
+        self.times.clear()
+        for name, event in events:
+            self.times.record(name, event)
+        frame = frame.reshape(h, w, 4)
+        return FrameResult(
+            rgb=np.ascontiguousarray(frame[..., :3]),
+            srgb=np.ascontiguousarray(srgb.reshape(h, w, 4)[..., :3]),
+            distance=np.ascontiguousarray(frame[..., 3]),
+            tri_id=tri_id.reshape(h, w),
+            stage_times=self.times.summary(),
+            stats={**dict(zip(STAT_NAMES, map(int, stats))), "retries": retries,
+                   "clipped_pieces": extra, "tile_entries": pool_used},
+        )
+
+    def read_cube_map(self, probe_index: int) -> np.ndarray:
+        """The rendered cube map of probe `probe_index` as (6, s, s, 4) float32
+        [face, row = t * s, col]: rgb linear, w = distance from the capture centre."""
+        probes = self.packed.probes
+        first = sum(6 * p.cube_size ** 2 for p in probes[:probe_index])
+        size = probes[probe_index].cube_size
+        texels = np.empty((6 * size * size, 4), np.float32)
+        cl.enqueue_copy(self.device.queue, texels, self.buffers["cube_texels"], src_offset=first * 16)
+        self.device.queue.finish()
+        return layout.cube_from_device(texels, size)

@@ -1,0 +1,88 @@
+"""Program building: settings to -D options in one function, programs cached per device.
+
+Each stage's `.cl` file compiles on its own (`-I` the kernels folder for common/);
+a program can also come from a prebuilt binary, as an FPGA flow requires.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import pyopencl as cl
+
+from ..settings import RenderSettings
+
+STAGE_FILES = {
+    "vertex": "vertex.cl",
+    "setup": "setup.cl",
+    "bin": "bin.cl",
+    "raster": "raster.cl",
+    "shade": "shade.cl",
+    "output": "output.cl",
+}
+
+
+class BuildError(RuntimeError):
+    """A kernel failed to build; the message carries the compiler's log."""
+
+
+def kernels_dir() -> Path:
+    """The folder holding the `.cl` stage files (package data)."""
+    return Path(str(resources.files("clreflect") / "kernels"))
+
+
+def build_options(settings: RenderSettings) -> tuple:
+    """The complete compiler options for `settings`; also the program-cache key."""
+    s = settings
+    options = [
+        "-cl-std=CL1.2",
+        f"-DCLR_TILE_LOG2={s.tile_log2}",
+        f"-DCLR_BIN_TILES_LOG2={s.bin_tiles_log2}",
+        f"-DCLR_SUBPIXEL_BITS={s.subpixel_bits}",
+        f"-DCLR_WG_VERTEX={s.wg_vertex}",
+        f"-DCLR_WG_SETUP={s.wg_setup}",
+        f"-DCLR_WG_BIN={s.wg_bin}",
+        f"-DCLR_WG_RASTER={s.wg_raster}",
+        f"-DCLR_WG_SHADE={s.wg_shade}",
+        f"-DCLR_WG_OUTPUT={s.wg_output}",
+        f"-DCLR_MARCH_STEPS={s.march_steps}",
+        f"-DCLR_MARCH_REFINE={s.march_refine}",
+    ]
+    if s.cube_filter == "nearest":
+        options.append("-DCLR_CUBE_NEAREST")
+    if s.fast_math:
+        options.append("-cl-fast-relaxed-math")
+    return tuple(options)
+
+
+def _checked_build(program: cl.Program, options: list, what: str) -> cl.Program:
+    try:
+        return program.build(options=options)
+    except cl.RuntimeError as exc:
+        raise BuildError(f"{what}: build failed with options {' '.join(options)}\n{exc}") from None
+
+
+def build_stage(device, stage: str, settings: RenderSettings) -> cl.Program:
+    """The built program of `stage` for `settings` on `device`, cached on the device."""
+    options = build_options(settings)
+    key = (stage, options)
+    if key not in device.programs:
+        path = kernels_dir() / STAGE_FILES[stage]
+        program = cl.Program(device.context, path.read_text())
+        device.programs[key] = _checked_build(program, list(options) + ["-I", str(kernels_dir())], str(path))
+    return device.programs[key]
+
+
+def program_binary(program: cl.Program) -> bytes:
+    """The device binary of a built single-device program."""
+    (binary,) = program.get_info(cl.program_info.BINARIES)
+    return bytes(binary)
+
+
+def load_stage_binary(device, stage: str, settings: RenderSettings, binary: bytes) -> cl.Program:
+    """Installs a prebuilt binary as `stage`'s program for `settings` (no source compile)."""
+    program = cl.Program(device.context, [device.device], [binary])
+    built = _checked_build(program, list(build_options(settings)), f"{stage} binary")
+    device.programs[(stage, build_options(settings))] = built
+    return built

@@ -1,0 +1,123 @@
+"""One thin wrapper per kernel file: fetches its cl.Kernel once and only enqueues.
+
+Each wrapper's `name` is the stage name, the `.cl` file's stem and the profiling label.
+Wrappers never allocate and never wait; the pipeline owns buffers, order and events.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pyopencl as cl
+
+I32, F32 = np.int32, np.float32
+
+
+def round_up(n: int, multiple: int) -> int:
+    return -(-max(n, 1) // multiple) * multiple
+
+
+class Stage:
+    """Base: a kernel, its scalar argument types and its required work-group size."""
+
+    name = ""
+    kernel_name = ""
+    scalar_types = ()
+
+    def __init__(self, program: cl.Program, local_size: int):
+        self.kernel = cl.Kernel(program, self.kernel_name)
+        self.kernel.set_scalar_arg_dtypes(self.scalar_types)
+        self.local_size = local_size
+
+    def _enqueue(self, queue, global_size, args, wait_for):
+        global_size = (round_up(global_size[0], self.local_size),) + tuple(global_size[1:])
+        local_size = (self.local_size,) + (1,) * (len(global_size) - 1)
+        return self.kernel(queue, global_size, local_size, *args, wait_for=list(wait_for))
+
+
+class VertexStage(Stage):
+    """Model space to world space and to every view's clip space.
+
+    Consumes pos_model, nrm_model (num_verts, 4) float32, vert_object (num_verts,) int32,
+    objects, views; produces pos_world, nrm_world (num_verts, 4) and pos_clip
+    (num_views * num_verts, 4) float32.
+    """
+
+    name, kernel_name = "vertex", "transform_vertices"
+    scalar_types = (None,) * 8 + (I32,)
+
+    def enqueue(self, queue, b, num_verts, num_views, wait_for=()):
+        return self._enqueue(queue, (num_verts, num_views),
+                             (b["pos_model"], b["nrm_model"], b["vert_object"], b["objects"], b["views"],
+                              b["pos_world"], b["nrm_world"], b["pos_clip"], num_verts), wait_for)
+
+
+class SetupStage(Stage):
+    """Clip-space triangles to culled, clipped, fixed-point records.
+
+    Consumes tris (num_tris, 4) int32 and pos_clip; produces the rec_* tables
+    (num_views * num_tris + max_extra rows) and counters[0] (pieces appended).
+    """
+
+    name, kernel_name = "setup", "setup_triangles"
+    scalar_types = (None,) * 10 + (I32, I32, I32)
+
+    def enqueue(self, queue, b, num_tris, num_verts, num_views, max_extra, wait_for=()):
+        return self._enqueue(queue, (num_tris, num_views),
+                             (b["tris"], b["pos_clip"], b["object_flags"], b["view_info"], b["rec_edge_a"],
+                              b["rec_edge_b"], b["rec_edge_c"], b["rec_bbox"], b["rec_depth"], b["counters"],
+                              num_tris, num_verts, max_extra), wait_for)
+
+
+class BinStage(Stage):
+    """Records to per-tile lists: tile_offset, tile_count (num_tiles,) and tile_tris (pool) int32."""
+
+    name, kernel_name = "bin", "bin_triangles"
+    scalar_types = (None,) * 8 + (I32,) * 5
+
+    def enqueue(self, queue, b, num_bins, num_tris, num_views, max_extra, pool_capacity, wait_for=()):
+        return self._enqueue(queue, (num_bins,),
+                             (b["rec_bbox"], b["rec_edge_b"], b["bin_info"], b["view_info"], b["counters"],
+                              b["tile_offset"], b["tile_count"], b["tile_tris"],
+                              num_bins, num_tris, num_views, max_extra, pool_capacity), wait_for)
+
+
+class RasterStage(Stage):
+    """Tile lists to the visibility buffer vis_depth (float32) and vis_id (int32), one per pixel."""
+
+    name, kernel_name = "raster", "raster_tiles"
+    scalar_types = (None,) * 13 + (I32,)
+
+    def enqueue(self, queue, b, num_tiles, wait_for=()):
+        return self._enqueue(queue, (num_tiles,),
+                             (b["tile_info"], b["tile_offset"], b["tile_count"], b["tile_tris"],
+                              b["rec_edge_a"], b["rec_edge_b"], b["rec_edge_c"], b["rec_bbox"], b["rec_depth"],
+                              b["view_info"], b["views"], b["vis_depth"], b["vis_id"], num_tiles), wait_for)
+
+
+class ShadeStage(Stage):
+    """Visibility buffer to linear RGB + distance (float4) for a run of same-purpose views.
+
+    Writes `out` (frame for the main view, cube_texels for cube faces) and stats[0..2];
+    reads the cube maps from `cube_in` (any other buffer when not reflecting, so no alias).
+    """
+
+    name, kernel_name = "shade", "shade_pixels"
+    scalar_types = (None,) * 17 + (I32,) * 6
+
+    def enqueue(self, queue, b, out, cube_in, width, height, view_first, num_views, out_offset, reflect,
+                num_verts, num_lights, env_size, wait_for=()):
+        return self._enqueue(queue, (width, height, num_views),
+                             (b["vis_id"], b["tris"], b["pos_clip"], b["pos_world"], b["nrm_world"], b["uvs"],
+                              b["objects"], b["object_flags"], b["views"], b["view_info"], b["lights"],
+                              b["tex_table"], b["texels"], b["env_texels"], cube_in, out, b["stats"],
+                              num_verts, num_lights, env_size, view_first, out_offset, int(reflect)), wait_for)
+
+
+class OutputStage(Stage):
+    """Linear float4 frame to 8-bit sRGB uchar4 (srgb)."""
+
+    name, kernel_name = "output", "encode_srgb"
+    scalar_types = (None, None, I32)
+
+    def enqueue(self, queue, b, num_pixels, wait_for=()):
+        return self._enqueue(queue, (num_pixels,), (b["frame"], b["srgb"], num_pixels), wait_for)

@@ -1,0 +1,113 @@
+/* bin.cl: the binning stage, triangle records to per-tile triangle lists.
+ *
+ * Consumes: rec_bbox   int4 x (num_views * num_tris + max_extra) (setup.cl)
+ *           rec_edge_b int4, same count; w = the record's view (read for appended pieces)
+ *           bin_info   int4 x num_bins (view, first tile column, first tile row, 0);
+ *                      a bin is CLR_BIN_TILES x CLR_BIN_TILES tiles of one view
+ *           view_info  int4 x CLR_VINFO_ROWS per view
+ *           counters   int[0] = appended pieces (setup.cl), int[1] = pool fill (this stage)
+ * Produces: tile_offset, tile_count  int x num_tiles: the tile's slice of tile_tris
+ *           tile_tris  int x pool_capacity: record indices, in record order within a tile.
+ * One work-item per bin scans its view's records twice (count, then write) and takes
+ * its slice of the pool with one atomic add. If the pool overflows, counters[1] still
+ * reaches the size needed; the tiles of bins that did not fit get no triangles and
+ * the host enlarges the pool and renders the frame again (never a silent drop).
+ * Knobs: CLR_WG_BIN (16), CLR_TILE_LOG2 (4: 16-pixel tiles), CLR_BIN_TILES_LOG2 (3).
+ */
+#include "common/layout.h"
+
+#ifndef CLR_WG_BIN
+#define CLR_WG_BIN 16
+#endif
+#ifndef CLR_TILE_LOG2
+#define CLR_TILE_LOG2 4
+#endif
+#ifndef CLR_BIN_TILES_LOG2
+#define CLR_BIN_TILES_LOG2 3
+#endif
+#define CLR_BIN_TILES (1 << CLR_BIN_TILES_LOG2)
+
+/* Adds one to the count (pass 0) or appends `rec` (pass 1) for every tile of the bin it overlaps. */
+static inline void bin_record(int4 bb, int rec, int4 bin_px, int tx0, int ty0, int pass,
+                              int *slots, __global int *restrict tile_tris)
+{
+    if (bb.x > bin_px.z || bb.z < bin_px.x || bb.y > bin_px.w || bb.w < bin_px.y)
+        return;
+    int lx0 = max(bb.x >> CLR_TILE_LOG2, tx0) - tx0;
+    int lx1 = min(bb.z >> CLR_TILE_LOG2, tx0 + CLR_BIN_TILES - 1) - tx0;
+    int ly0 = max(bb.y >> CLR_TILE_LOG2, ty0) - ty0;
+    int ly1 = min(bb.w >> CLR_TILE_LOG2, ty0 + CLR_BIN_TILES - 1) - ty0;
+    for (int ly = 0; ly < CLR_BIN_TILES; ++ly) {
+        if (ly < ly0 || ly > ly1)
+            continue;
+        for (int lx = 0; lx < CLR_BIN_TILES; ++lx) {
+            if (lx < lx0 || lx > lx1)
+                continue;
+            int k = (ly << CLR_BIN_TILES_LOG2) + lx;
+            if (pass == 0)
+                slots[k] += 1;
+            else
+                tile_tris[slots[k]++] = rec;
+        }
+    }
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_BIN, 1, 1)))
+void bin_triangles(__global const int4 *restrict rec_bbox,
+                   __global const int4 *restrict rec_edge_b,
+                   __global const int4 *restrict bin_info,
+                   __global const int4 *restrict view_info,
+                   __global int *restrict counters,
+                   __global int *restrict tile_offset,
+                   __global int *restrict tile_count,
+                   __global int *restrict tile_tris,
+                   int num_bins, int num_tris, int num_views, int max_extra, int pool_capacity)
+{
+    int b = get_global_id(0);
+    if (b >= num_bins)
+        return;
+    int4 bin = bin_info[b];
+    int view = bin.x, tx0 = bin.y, ty0 = bin.z;
+    int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
+    int4 tiles = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_TILES];
+    int ntx = min(CLR_BIN_TILES, tiles.x - tx0), nty = min(CLR_BIN_TILES, tiles.y - ty0);
+    /* The bin's pixel rectangle, inclusive, inside the viewport. */
+    int4 bin_px = (int4)(tx0 << CLR_TILE_LOG2, ty0 << CLR_TILE_LOG2,
+                         min((tx0 + ntx) << CLR_TILE_LOG2, size.x) - 1,
+                         min((ty0 + nty) << CLR_TILE_LOG2, size.y) - 1);
+    int first = view * num_tris;
+    int extra_base = num_views * num_tris;
+    int num_extra = min(counters[0], max_extra);
+
+    int slots[CLR_BIN_TILES * CLR_BIN_TILES];
+    for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k)
+        slots[k] = 0;
+    for (int pass = 0; pass < 2; ++pass) {
+        for (int r = first; r < first + num_tris; ++r)
+            bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
+        for (int r = extra_base; r < extra_base + num_extra; ++r)
+            if (rec_edge_b[r].w == view)
+                bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
+        if (pass == 1)
+            break;
+        /* Counts to pool offsets: one atomic per bin, not per triangle. */
+        int total = 0;
+        for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k)
+            total += slots[k];
+        int base = atomic_add(counters + 1, total);
+        int fits = base + total <= pool_capacity;
+        for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k) {
+            int lx = k & (CLR_BIN_TILES - 1), ly = k >> CLR_BIN_TILES_LOG2;
+            int count = slots[k];
+            if (lx < ntx && ly < nty) {
+                int tile = tiles.z + (ty0 + ly) * tiles.x + tx0 + lx;
+                tile_offset[tile] = base;
+                tile_count[tile] = fits ? count : 0;
+            }
+            slots[k] = base;
+            base += count;
+        }
+        if (!fits)
+            break;
+    }
+}

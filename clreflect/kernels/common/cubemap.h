@@ -1,0 +1,96 @@
+/* cubemap.h: cube-map lookup by hand from a float4 buffer (OpenCL has no cube images).
+ *
+ * A cube map of face size s is 6 * s * s float4 texels, faces in GL order
+ * +X, -X, +Y, -Y, +Z, -Z, addressed by the GL cube-map table (face +X has sc = -z,
+ * tc = -y, ...), each face stored bottom row (t = 1) first, as rendered. Bilinear fetches that fall off a face
+ * are taken from the neighbouring face, so there are no seams at face edges.
+ */
+#ifndef CLR_CUBEMAP_H
+#define CLR_CUBEMAP_H
+
+#include "vecmath.h"
+
+/* Major-axis face selection (ties: X before Y before Z); returns the face, sets (s, t) in [0, 1]. */
+static inline int cube_face_st(float4 d, float *s, float *t)
+{
+    float ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
+    int face;
+    float sc, tc, ma;
+    if (ax >= ay && ax >= az) {
+        face = d.x >= 0.0f ? 0 : 1;
+        sc = d.x >= 0.0f ? -d.z : d.z;
+        tc = -d.y;
+        ma = ax;
+    } else if (ay >= az) {
+        face = d.y >= 0.0f ? 2 : 3;
+        sc = d.x;
+        tc = d.y >= 0.0f ? d.z : -d.z;
+        ma = ay;
+    } else {
+        face = d.z >= 0.0f ? 4 : 5;
+        sc = d.z >= 0.0f ? d.x : -d.x;
+        tc = -d.y;
+        ma = az;
+    }
+    float inv = ma > 1e-30f ? 0.5f / ma : 0.0f;
+    *s = sc * inv + 0.5f;
+    *t = tc * inv + 0.5f;
+    return face;
+}
+
+/* The direction through face coordinates (sc, tc) in [-1, 1] (inverse of the table). */
+static inline float4 cube_face_dir(int face, float sc, float tc)
+{
+    switch (face) {
+    case 0: return (float4)(1.0f, -tc, -sc, 0.0f);
+    case 1: return (float4)(-1.0f, -tc, sc, 0.0f);
+    case 2: return (float4)(sc, 1.0f, tc, 0.0f);
+    case 3: return (float4)(sc, -1.0f, -tc, 0.0f);
+    case 4: return (float4)(sc, -tc, 1.0f, 0.0f);
+    default: return (float4)(-sc, -tc, -1.0f, 0.0f);
+    }
+}
+
+/* Faces are stored as the raster stage renders them with the GL cube-face cameras:
+ * pixel row 0 at the top of the view, which is face row t = size - 1. */
+static inline int cube_texel_index(int face, int col, int row, int size)
+{
+    return (face * size + size - 1 - clamp(row, 0, size - 1)) * size + clamp(col, 0, size - 1);
+}
+
+/* Texel (col, row) of `face`, which may lie one texel off the face: then the texel of the
+ * neighbouring face nearest to that texel centre's direction. */
+static inline int cube_texel_across(int face, int col, int row, int size)
+{
+    if (col >= 0 && col < size && row >= 0 && row < size)
+        return cube_texel_index(face, col, row, size);
+    float inv = 2.0f / (float)size;
+    float4 d = cube_face_dir(face, ((float)col + 0.5f) * inv - 1.0f, ((float)row + 0.5f) * inv - 1.0f);
+    float s, t;
+    int f = cube_face_st(d, &s, &t);
+    return cube_texel_index(f, (int)floor(s * (float)size), (int)floor(t * (float)size), size);
+}
+
+static inline float4 sample_cube_nearest(__global const float4 *restrict texels, int size, float4 d)
+{
+    float s, t;
+    int face = cube_face_st(d, &s, &t);
+    return texels[cube_texel_index(face, (int)floor(s * (float)size), (int)floor(t * (float)size), size)];
+}
+
+static inline float4 sample_cube_bilinear(__global const float4 *restrict texels, int size, float4 d)
+{
+    float s, t;
+    int face = cube_face_st(d, &s, &t);
+    float x = s * (float)size - 0.5f, y = t * (float)size - 0.5f;
+    float fx0 = floor(x), fy0 = floor(y);
+    float fx = x - fx0, fy = y - fy0;
+    int x0 = (int)fx0, y0 = (int)fy0;
+    float4 c00 = texels[cube_texel_across(face, x0, y0, size)];
+    float4 c10 = texels[cube_texel_across(face, x0 + 1, y0, size)];
+    float4 c01 = texels[cube_texel_across(face, x0, y0 + 1, size)];
+    float4 c11 = texels[cube_texel_across(face, x0 + 1, y0 + 1, size)];
+    return (c00 * (1.0f - fx) + c10 * fx) * (1.0f - fy) + (c01 * (1.0f - fx) + c11 * fx) * fy;
+}
+
+#endif

@@ -1,0 +1,40 @@
+/* vecmath.h: 3-vector helpers on float4 (w ignored), so nothing 3-wide touches memory. */
+#ifndef CLR_VECMATH_H
+#define CLR_VECMATH_H
+
+static inline float dot3(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+
+static inline float4 cross3(float4 a, float4 b)
+{
+    return (float4)(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x, 0.0f);
+}
+
+/* Unit vector; a zero vector stays zero instead of becoming NaN. */
+static inline float4 normalize3(float4 a)
+{
+    float len2 = dot3(a, a);
+    float inv = len2 > 1e-30f ? rsqrt(len2) : 0.0f;
+    return (float4)(a.x * inv, a.y * inv, a.z * inv, 0.0f);
+}
+
+/* Row-major 3x4 affine (three float4 rows) applied to a point. */
+static inline float4 affine_point(__global const float4 *restrict rows, float4 p)
+{
+    float4 q = (float4)(p.xyz, 1.0f);
+    return (float4)(dot(rows[0], q), dot(rows[1], q), dot(rows[2], q), 1.0f);
+}
+
+/* The 3x3 part of three float4 rows applied to a direction. */
+static inline float4 linear_dir(__global const float4 *restrict rows, float4 d)
+{
+    return (float4)(dot3(rows[0], d), dot3(rows[1], d), dot3(rows[2], d), 0.0f);
+}
+
+/* Mirror the direction d about the unit normal n: d - 2 n (d . n) (paper eq. 4, 8). */
+static inline float4 reflect3(float4 d, float4 n)
+{
+    float k = 2.0f * dot3(d, n);
+    return (float4)(d.x - k * n.x, d.y - k * n.y, d.z - k * n.z, 0.0f);
+}
+
+#endif

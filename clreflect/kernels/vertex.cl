@@ -1,0 +1,50 @@
+/* vertex.cl: the vertex stage, model space to world and clip space for every view.
+ *
+ * Consumes: pos_model   float4 x num_verts, model space, w unused
+ *           nrm_model   float4 x num_verts, model space, unit, w unused
+ *           vert_object int    x num_verts, index into `objects`
+ *           objects     float4 x CLR_OBJ_ROWS per object (common/layout.h)
+ *           views       float4 x CLR_VIEW_ROWS per view
+ * Produces: pos_world   float4 x num_verts, world space, w = 1
+ *           nrm_world   float4 x num_verts, world space, unit, w = 0
+ *           pos_clip    float4 x num_views * num_verts, clip space, view-major
+ * NDRange (num_verts rounded up, num_views); view 0 writes the world-space outputs.
+ * Knobs: CLR_WG_VERTEX (64) work-group size along vertices.
+ */
+#include "common/layout.h"
+#include "common/vecmath.h"
+
+#ifndef CLR_WG_VERTEX
+#define CLR_WG_VERTEX 64
+#endif
+
+static inline float4 clip_from_world_point(__global const float4 *restrict clip_rows, float4 p_world)
+{
+    return (float4)(dot(clip_rows[0], p_world), dot(clip_rows[1], p_world),
+                    dot(clip_rows[2], p_world), dot(clip_rows[3], p_world));
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_VERTEX, 1, 1)))
+void transform_vertices(__global const float4 *restrict pos_model,
+                        __global const float4 *restrict nrm_model,
+                        __global const int *restrict vert_object,
+                        __global const float4 *restrict objects,
+                        __global const float4 *restrict views,
+                        __global float4 *restrict pos_world,
+                        __global float4 *restrict nrm_world,
+                        __global float4 *restrict pos_clip,
+                        int num_verts)
+{
+    int v = get_global_id(0);
+    int view = get_global_id(1);
+    if (v >= num_verts)
+        return;
+    __global const float4 *restrict obj = objects + vert_object[v] * CLR_OBJ_ROWS;
+    float4 p = affine_point(obj + CLR_OBJ_WORLD_FROM_MODEL, pos_model[v]);
+    pos_clip[view * num_verts + v] =
+        clip_from_world_point(views + view * CLR_VIEW_ROWS + CLR_VIEW_CLIP_FROM_WORLD, p);
+    if (view == 0) {
+        pos_world[v] = p;
+        nrm_world[v] = normalize3(linear_dir(obj + CLR_OBJ_NORMAL_FROM_MODEL, nrm_model[v]));
+    }
+}

@@ -1,0 +1,46 @@
+"""The public entry points: `render(scene)` and the reusable `Renderer`."""
+
+from __future__ import annotations
+
+from .image import Image
+from .scene import Scene, SceneError
+from .settings import RenderSettings
+
+
+class Renderer:
+    """Keeps a device, built programs and planned buffers across frames.
+
+    Parameters
+    ----------
+    device : a `clreflect.host.device.Device`, a device name (substring of
+        'platform version | device name'), or None (CLREFLECT_DEVICE, else the
+        first PoCL CPU device).
+    settings : RenderSettings or None for the defaults.
+    """
+
+    def __init__(self, device=None, settings: RenderSettings | None = None):
+        from .host.device import Device
+        from .host.pipeline import Pipeline
+
+        if settings is not None and not isinstance(settings, RenderSettings):
+            raise SceneError(f"settings: expected RenderSettings, got {type(settings).__name__}")
+        if device is None or isinstance(device, str):
+            device = Device(device)
+        self.pipeline = Pipeline(device, settings)
+
+    @property
+    def device(self):
+        return self.pipeline.device
+
+    def render(self, scene: Scene) -> Image:
+        """Renders one frame of `scene` (linear float32 H x W x 3, sRGB, per-stage timings)."""
+        if not isinstance(scene, Scene):
+            raise SceneError(f"render: expected a Scene, got {type(scene).__name__}")
+        frame = self.pipeline.render(scene)
+        return Image(rgb=frame.rgb, srgb=frame.srgb, stage_times=frame.stage_times, stats=frame.stats,
+                     tri_id=frame.tri_id, distance=frame.distance)
+
+
+def render(scene: Scene, *, settings: RenderSettings | None = None, device=None) -> Image:
+    """Renders `scene` once. For many frames keep a `Renderer`, which reuses programs and buffers."""
+    return Renderer(device, settings).render(scene)

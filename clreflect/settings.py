@@ -1,0 +1,68 @@
+"""RenderSettings: how to render, as opposed to what (the Scene).
+
+Compile-time fields become `-D` macros in exactly one place,
+`clreflect.host.program.build_options`, which is also the program-cache key.
+Runtime fields are kernel arguments or host decisions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .scene import SceneError, check_choice, check_int
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Rendering knobs.
+
+    Attributes
+    ----------
+    tile_log2 : raster tile edge is 2**tile_log2 pixels (3 or 4); also the raster vector width.
+    bin_tiles_log2 : a binning work-item owns (2**bin_tiles_log2)^2 tiles.
+    subpixel_bits : fixed-point snapping precision of the rasterizer (2..6).
+    wg_vertex, wg_setup, wg_bin, wg_raster, wg_shade, wg_output : work-group sizes.
+    march_steps, march_refine : linear steps and secant refinements of the `depth` method.
+    cube_filter : "bilinear" or "nearest" reflection filtering.
+    fast_math : build with -cl-fast-relaxed-math.
+    initial_pool : initial tile-list pool capacity in entries (grows on overflow).
+    initial_extra : initial capacity for clipped triangle pieces (grows on overflow).
+    """
+
+    tile_log2: int = 4
+    bin_tiles_log2: int = 3
+    subpixel_bits: int = 4
+    wg_vertex: int = 64
+    wg_setup: int = 64
+    wg_bin: int = 4
+    wg_raster: int = 8
+    wg_shade: int = 16
+    wg_output: int = 64
+    march_steps: int = 32
+    march_refine: int = 4
+    cube_filter: str = "bilinear"
+    fast_math: bool = False
+    initial_pool: int = 1 << 16
+    initial_extra: int = 1024
+
+    def __post_init__(self):
+        check_int(self.tile_log2, "settings.tile_log2", lo=3, hi=4)
+        check_int(self.bin_tiles_log2, "settings.bin_tiles_log2", lo=0, hi=4)
+        check_int(self.subpixel_bits, "settings.subpixel_bits", lo=2, hi=6)
+        for name in ("wg_vertex", "wg_setup", "wg_bin", "wg_raster", "wg_shade", "wg_output"):
+            value = check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1024)
+            if value & (value - 1):
+                raise SceneError(f"settings.{name}: must be a power of two, got {value}")
+        check_int(self.march_steps, "settings.march_steps", lo=1, hi=1024)
+        check_int(self.march_refine, "settings.march_refine", lo=0, hi=64)
+        check_choice(self.cube_filter, "settings.cube_filter", ("bilinear", "nearest"))
+        check_int(self.initial_pool, "settings.initial_pool", lo=1)
+        check_int(self.initial_extra, "settings.initial_extra", lo=1)
+
+    @property
+    def tile(self) -> int:
+        return 1 << self.tile_log2
+
+    @property
+    def bin_tiles(self) -> int:
+        return 1 << self.bin_tiles_log2
