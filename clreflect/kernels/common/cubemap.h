@@ -90,6 +90,17 @@ static inline float4 sample_cube_bilinear(__global const float4 *restrict texels
     float4 c10 = texels[cube_texel_across(face, x0 + 1, y0, size)];
     float4 c01 = texels[cube_texel_across(face, x0, y0 + 1, size)];
     float4 c11 = texels[cube_texel_across(face, x0 + 1, y0 + 1, size)];
+    /* A tap off two edges at once lies beyond a cube corner: the average of the other
+     * three taps (the GL specification's recommendation), so corners are seamless too. */
+    int off_x0 = x0 < 0, off_x1 = x0 + 1 >= size, off_y0 = y0 < 0, off_y1 = y0 + 1 >= size;
+    if (off_x0 && off_y0)
+        c00 = (c10 + c01 + c11) / 3.0f;
+    else if (off_x1 && off_y0)
+        c10 = (c00 + c01 + c11) / 3.0f;
+    else if (off_x0 && off_y1)
+        c01 = (c00 + c10 + c11) / 3.0f;
+    else if (off_x1 && off_y1)
+        c11 = (c00 + c10 + c01) / 3.0f;
     return (c00 * (1.0f - fx) + c10 * fx) * (1.0f - fy) + (c01 * (1.0f - fx) + c11 * fx) * fy;
 }
 

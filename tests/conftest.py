@@ -1,0 +1,26 @@
+"""Shared fixtures: one Renderer per test session (programs build once), small meshes."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from clreflect import Renderer
+from clreflect.scene import Mesh
+
+
+@pytest.fixture(scope="session")
+def renderer():
+    """The default device (CLREFLECT_DEVICE, else PoCL CPU) with default settings."""
+    return Renderer()
+
+
+def mesh_from_trimesh(tm: trimesh.Trimesh, name: str = "mesh") -> Mesh:
+    return Mesh(tm.vertices, tm.vertex_normals, np.zeros((len(tm.vertices), 2)), tm.faces, name)
+
+
+def quad_mesh(corners, uvs=((0, 0), (1, 0), (1, 1), (0, 1)), name="quad") -> Mesh:
+    """Two CCW triangles over four corners given counter-clockwise from the front."""
+    corners = np.asarray(corners, float)
+    n = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+    n /= np.linalg.norm(n)
+    return Mesh(corners, np.tile(n, (4, 1)), np.asarray(uvs, float), [[0, 1, 2], [0, 2, 3]], name)

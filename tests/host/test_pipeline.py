@@ -1,0 +1,70 @@
+"""The host pipeline: overflow retry, buffer reuse, device choice, API = CLI."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from clreflect import Camera, Light, Material, Object, RenderSettings, Renderer, Scene
+from clreflect.host.device import Device, DeviceError
+from tests.conftest import mesh_from_trimesh
+
+
+def dense_scene():
+    """Thousands of small triangles piled into a few tiles (an icosphere far away)."""
+    ico = mesh_from_trimesh(trimesh.creation.icosphere(4), "ico")
+    near = mesh_from_trimesh(trimesh.creation.icosphere(3), "ico")
+    objs = (Object(ico, Material(color=(0.9, 0.4, 0.1)), position=(0, 0, -6), scale=0.6),
+            Object(near, position=(1.2, 0.4, 0), scale=0.8))
+    return Scene(Camera((0, 0, 3), (0, 0, -1), width=64, height=48, fov_y=50), objs, (Light((2, 3, 4)),))
+
+
+def test01_bin_overflow_retries_and_renders_identically():
+    scene = dense_scene()
+    big = Renderer(settings=RenderSettings(initial_pool=1 << 20)).render(scene)
+    small_renderer = Renderer(settings=RenderSettings(initial_pool=64, initial_extra=1))
+    small = small_renderer.render(scene)
+    assert big.stats["retries"] == 0
+    assert small.stats["retries"] >= 1, "the overflow path was not exercised"
+    assert small.stats["tile_entries"] > 64
+    assert np.array_equal(small.tri_id, big.tri_id)
+    assert np.array_equal(small.rgb, big.rgb)
+    # Grown once, the buffers stay grown: the next frame needs no retry.
+    assert small_renderer.render(scene).stats["retries"] == 0
+
+
+def test02_clipped_piece_overflow_retries():
+    """A wall crossing the near plane and the guard band makes extra clipped pieces."""
+    wall = mesh_from_trimesh(trimesh.creation.box((400.0, 400.0, 0.1)), "wall")
+    scene = Scene(Camera((0, 0, 0.06), (0, 0, -1), width=40, height=30, near=0.05),
+                  (Object(wall, Material(cull="none"), rotation=(0, 80, 0)),), (Light((0, 0, 1)),))
+    a = Renderer(settings=RenderSettings(initial_extra=1)).render(scene)
+    b = Renderer(settings=RenderSettings(initial_extra=4096)).render(scene)
+    assert a.stats["clipped_pieces"] > 1 and a.stats["retries"] >= 1
+    assert np.array_equal(a.tri_id, b.tri_id)
+    assert (a.tri_id >= 0).mean() > 0.3
+
+
+def test03_buffers_are_reused_across_frames(renderer):
+    scene = dense_scene()
+    renderer.render(scene)
+    before = {name: buf.int_ptr for name, buf in renderer.pipeline.buffers.items()}
+    for _ in range(3):
+        renderer.render(scene)
+    after = {name: buf.int_ptr for name, buf in renderer.pipeline.buffers.items()}
+    assert before == after
+
+
+def test04_stage_times_name_every_stage(renderer):
+    image = renderer.render(dense_scene())
+    assert list(image.stage_times) == ["clear", "vertex", "setup", "bin", "raster", "shade", "output"]
+    assert all(row["launches"] >= 1 and row["total_ms"] >= 0 for row in image.stage_times.values())
+
+
+def test05_device_choice(monkeypatch):
+    with pytest.raises(DeviceError, match="no OpenCL device matches"):
+        Device("no such device anywhere")
+    monkeypatch.setenv("CLREFLECT_DEVICE", "no such device anywhere")
+    with pytest.raises(DeviceError, match="no such device anywhere"):
+        Device()
+    monkeypatch.delenv("CLREFLECT_DEVICE")
+    assert "pocl" in Device().describe()["platform_version"].lower()

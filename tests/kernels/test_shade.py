@@ -1,0 +1,134 @@
+"""Shading (paper eq. 2-7) and texturing against NumPy float64 references."""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from clreflect import Camera, Light, Material, Object, Scene, Texture
+from clreflect.scene import Mesh
+from clreflect.truth import shade_points
+from tests.conftest import mesh_from_trimesh, quad_mesh
+
+
+def exact_surface(scene, tri_id):
+    """World point, shading normal, uv and object of each pixel's triangle, by float64
+    ray-plane intersection through the pixel centre (Moller-Trumbore barycentrics)."""
+    origins, dirs = scene.camera.primary_rays()
+    verts, nrms, uvs, faces, owner = [], [], [], [], []
+    base = 0
+    for i, o in enumerate(scene.objects):
+        verts.append(o.world_positions())
+        nrms.append(o.world_normals())
+        uvs.append(o.mesh.uvs.astype(float))
+        faces.append(o.mesh.faces + base)
+        owner.append(np.full(len(o.mesh.faces), i))
+        base += len(o.mesh.positions)
+    verts, nrms, uvs = np.concatenate(verts), np.concatenate(nrms), np.concatenate(uvs)
+    faces, owner = np.concatenate(faces), np.concatenate(owner)
+    ids = tri_id.ravel()
+    hit = ids >= 0
+    f = faces[ids[hit]]
+    p0, p1, p2 = verts[f[:, 0]], verts[f[:, 1]], verts[f[:, 2]]
+    d = dirs[hit]
+    e1, e2 = p1 - p0, p2 - p0
+    pv = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, pv)
+    tv = origins[hit] - p0
+    u = np.einsum("ij,ij->i", tv, pv) / det
+    qv = np.cross(tv, e1)
+    v = np.einsum("ij,ij->i", d, qv) / det
+    b = np.stack([1 - u - v, u, v], -1)[:, :, None]
+    points = (b * verts[f]).sum(1)
+    normals = (b * nrms[f]).sum(1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return hit, points, normals, (b * uvs[f]).sum(1), owner[ids[hit]]
+
+
+def lit_scene(model):
+    ico = mesh_from_trimesh(trimesh.creation.icosphere(3), "ico")
+    box = mesh_from_trimesh(trimesh.creation.box((1.0, 1.0, 1.0)), "box")
+    objs = (Object(ico, Material(color=(0.8, 0.3, 0.2), specular=(0.9, 0.9, 0.9), shininess=40,
+                                 specular_model=model), position=(-0.7, 0, 0)),
+            Object(box, Material(color=(0.2, 0.5, 0.9), specular=(0.5, 0.5, 0.5), shininess=8,
+                                 specular_model=model, emissive=(0.35, 0.0, 0.05)),
+                   position=(0.9, 0, -0.3), rotation=(25, 40, 0)))
+    lights = (Light((3, 4, 5), (0.9, 0.9, 0.8)), Light((-4, 1, 2), (0.2, 0.3, 0.5)))
+    return Scene(Camera((0, 0.5, 4), (0, 0, 0), width=96, height=72, fov_y=50), objs, lights,
+                 ambient=(0.1, 0.1, 0.12))
+
+
+@pytest.mark.parametrize("model", ["phong", "blinn"])
+def test01_shading_matches_float64_equations(renderer, model):
+    scene = lit_scene(model)
+    image = renderer.render(scene)
+    hit, points, normals, uvs, owner = exact_surface(scene, image.tri_id)
+    want = np.zeros((hit.sum(), 3))
+    for i, o in enumerate(scene.objects):
+        sel = owner == i
+        want[sel] = shade_points(points[sel], normals[sel], uvs[sel], o.material, scene.lights,
+                                 scene.ambient, np.asarray(scene.camera.position))
+    got = image.rgb.reshape(-1, 3)[hit]
+    assert hit.sum() > 1500
+    assert np.abs(got - want).max() <= 1e-4
+    # The emissive max is exercised: somewhere the box's red emissive wins over its lighting.
+    box = owner == 1
+    assert (np.isclose(got[box, 0], 0.35, atol=1e-6)).any()
+
+
+def test02_specular_models_differ(renderer):
+    a = renderer.render(lit_scene("phong")).rgb
+    b = renderer.render(lit_scene("blinn")).rgb
+    assert np.abs(a - b).max() > 0.05
+
+
+def texture_quad_scene(texels, filter, wrap="repeat", scale=1):
+    """A quad exactly filling a (w*scale) x (h*scale) view, head-on, showing an emissive texture."""
+    h, w, _ = texels.shape
+    W, H = w * scale, h * scale
+    fov = 40.0
+    half_h = math.tan(math.radians(fov / 2))
+    half_w = half_h * W / H
+    quad = quad_mesh([(-half_w, -half_h, -1), (half_w, -half_h, -1), (half_w, half_h, -1), (-half_w, half_h, -1)])
+    tex = Texture(texels, filter=filter, wrap=wrap, name="test texture")
+    mat = Material(color=(0, 0, 0), emissive_texture=tex)
+    return Scene(Camera((0, 0, 0), (0, 0, -1), width=W, height=H, fov_y=fov, near=0.1), (Object(quad, mat),))
+
+
+def test03_nearest_texture_reproduces_texels_upright(renderer):
+    rng = np.random.default_rng(1)
+    texels = rng.uniform(0, 1, (6, 8, 3)).astype(np.float32)
+    texels[0, 0] = (1, 0, 0)  # top-left of the image file
+    image = renderer.render(texture_quad_scene(texels, "nearest", scale=3))
+    got = image.rgb[1::3, 1::3]  # the centre pixel of each 3x3 texel block
+    assert np.array_equal(got, texels), "not a texel-exact, upright, unmirrored copy"
+    assert np.array_equal(image.rgb[0, 0], [1, 0, 0])
+
+
+def test04_bilinear_texture_within_a_level_of_the_texels(renderer):
+    rng = np.random.default_rng(2)
+    texels = rng.uniform(0, 1, (6, 8, 3)).astype(np.float32)
+    image = renderer.render(texture_quad_scene(texels, "bilinear", scale=1))
+    # Pixel centres sit on texel centres: bilinear returns the texel itself.
+    assert np.abs(image.rgb - texels).max() <= 1 / 255
+    # Between texel centres it interpolates: at 2x, pixel (1, 1)'s centre lies a quarter
+    # of the way from texel (0, 0) towards texel (1, 1) on both axes.
+    image2 = renderer.render(texture_quad_scene(texels, "bilinear", scale=2))
+    t = texels.astype(np.float64)
+    want = 0.75 * (0.75 * t[0, 0] + 0.25 * t[0, 1]) + 0.25 * (0.75 * t[1, 0] + 0.25 * t[1, 1])
+    assert np.abs(image2.rgb[1, 1] - want).max() <= 1e-5
+
+
+def test05_texture_wrap_modes(renderer):
+    texels = np.zeros((2, 2, 3), np.float32)
+    texels[:, 0] = (1, 1, 1)
+    # uv beyond [0, 1]: repeat shows the pattern again, clamp stretches the edge texel.
+    wide = quad_mesh([(-2, -1, -2), (2, -1, -2), (2, 1, -2), (-2, 1, -2)], uvs=((0, 0), (2, 0), (2, 1), (0, 1)))
+    cam = Camera((0, 0, 0), (0, 0, -1), width=8, height=4, fov_y=2 * math.degrees(math.atan(0.5)), near=0.1)
+    # Two pixels per texel; u runs over [0, 2].
+    for wrap, want_right in (("repeat", [1, 1, 0, 0]), ("clamp", [0, 0, 0, 0])):
+        mat = Material(color=(0, 0, 0), emissive_texture=Texture(texels, "nearest", wrap, "t"))
+        row = renderer.render(Scene(cam, (Object(wide, mat),))).rgb[2, :, 0]
+        assert list(row[:4]) == [1, 1, 0, 0]
+        assert list(row[4:]) == want_right, wrap
