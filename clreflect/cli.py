@@ -29,6 +29,16 @@ def _render(args) -> int:
     return 0
 
 
+def _figure(args) -> int:
+    from . import figures
+
+    out = check_output_path(args.output or f"figure{args.number}.png")
+    make = {"6": figures.figure6, "7": figures.figure7}[args.number]
+    make(out)
+    print(f"wrote {out}")
+    return 0
+
+
 def _devices(_args) -> int:
     from .host.device import describe_all
 
@@ -45,6 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="clreflect.png", help="output .png or .npy (default: %(default)s)")
     p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
     p.set_defaults(run=_render)
+    p = sub.add_parser("figure", help="reproduce a figure of paper 1 (6: flat mirror, uncorrected vs "
+                                      "corrected; 7: increasing reflection intensity)")
+    p.add_argument("number", choices=("6", "7"))
+    p.add_argument("-o", "--output", help="output .png (default: figureN.png)")
+    p.set_defaults(run=_figure)
     p = sub.add_parser("devices", help="list OpenCL devices")
     p.set_defaults(run=_devices)
     return parser

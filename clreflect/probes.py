@@ -86,7 +86,7 @@ def plan_probes(scene: Scene) -> Tuple[Probe, ...]:
             continue
         pts = obj.world_positions()
         center = 0.5 * (pts.min(0) + pts.max(0))
-        extent = 0.5 * float(np.linalg.norm(pts.max(0) - pts.min(0)))
+        extent = 0.5 * float(np.max(pts.max(0) - pts.min(0)))
         refl = obj.reflection
         if refl.box_min is not None:
             box_min, box_max = np.asarray(refl.box_min, float), np.asarray(refl.box_max, float)

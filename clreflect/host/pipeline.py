@@ -20,7 +20,7 @@ from . import layout
 from .device import Device
 from .profile import StageTimes
 from .program import build_stage
-from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage
+from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage, round_up
 
 STAT_NAMES = ("sphere_misses", "box_misses", "depth_escapes")
 
@@ -118,8 +118,8 @@ class Pipeline:
             "vis_depth": (4, plan.num_pixels),
             "vis_id": (4, plan.num_pixels),
             "cube_texels": (16, num_cube_texels),
-            "frame": (16, cam.width * cam.height),
-            "srgb": (4, cam.width * cam.height),
+            "frame": (16, round_up(cam.width * cam.height, 4)),
+            "srgb": (4, round_up(cam.width * cam.height, 4)),
         }
         for name, (itemsize, count) in table.items():
             self._buffer(name, itemsize * count)

@@ -114,10 +114,12 @@ class ShadeStage(Stage):
 
 
 class OutputStage(Stage):
-    """Linear float4 frame to 8-bit sRGB uchar4 (srgb)."""
+    """Linear float4 frame to 8-bit sRGB uchar4 (srgb), four pixels per work-item;
+    both buffers hold num_pixels rounded up to 4."""
 
     name, kernel_name = "output", "encode_srgb"
     scalar_types = (None, None, I32)
 
     def enqueue(self, queue, b, num_pixels, wait_for=()):
-        return self._enqueue(queue, (num_pixels,), (b["frame"], b["srgb"], num_pixels), wait_for)
+        num_quads = -(-num_pixels // 4)
+        return self._enqueue(queue, (num_quads,), (b["frame"], b["srgb"], num_quads), wait_for)
