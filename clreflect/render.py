@@ -16,9 +16,11 @@ class Renderer:
         'platform version | device name'), or None (CLREFLECT_DEVICE, else the
         first PoCL CPU device).
     settings : RenderSettings or None for the defaults.
+    binaries : folder of prebuilt program binaries for this device and settings
+        (`clreflect.host.program.save_binaries`), loaded instead of compiling.
     """
 
-    def __init__(self, device=None, settings: RenderSettings | None = None):
+    def __init__(self, device=None, settings: RenderSettings | None = None, binaries=None):
         from .host.device import Device
         from .host.pipeline import Pipeline
 
@@ -26,7 +28,7 @@ class Renderer:
             raise SceneError(f"settings: expected RenderSettings, got {type(settings).__name__}")
         if device is None or isinstance(device, str):
             device = Device(device)
-        self.pipeline = Pipeline(device, settings)
+        self.pipeline = Pipeline(device, settings, binaries)
 
     @property
     def device(self):

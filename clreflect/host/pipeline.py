@@ -19,7 +19,7 @@ from ..settings import RenderSettings
 from . import layout
 from .device import Device
 from .profile import StageTimes
-from .program import build_stage
+from .program import build_stage, load_stage_binary
 from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage, round_up
 
 STAT_NAMES = ("sphere_misses", "box_misses", "depth_escapes")
@@ -44,18 +44,27 @@ class Pipeline:
     ----------
     device : a `Device`; None picks one (see `Device`).
     settings : RenderSettings; None uses the defaults.
+    binaries : a folder of prebuilt program binaries (`program.save_binaries`) to load
+        instead of compiling the sources; None compiles.
     """
 
-    def __init__(self, device: Device | None = None, settings: RenderSettings | None = None):
+    def __init__(self, device: Device | None = None, settings: RenderSettings | None = None,
+                 binaries=None):
         self.device = device if device is not None else Device()
         self.settings = settings or RenderSettings()
         s, d = self.settings, self.device
-        self.vertex = VertexStage(build_stage(d, "vertex", s), s.wg_vertex)
-        self.setup = SetupStage(build_stage(d, "setup", s), s.wg_setup)
-        self.bin = BinStage(build_stage(d, "bin", s), s.wg_bin)
-        self.raster = RasterStage(build_stage(d, "raster", s), s.wg_raster)
-        self.shade = ShadeStage(build_stage(d, "shade", s), s.wg_shade)
-        self.output = OutputStage(build_stage(d, "output", s), s.wg_output)
+
+        def program(stage):
+            if binaries is not None:
+                return load_stage_binary(d, stage, s, binaries)
+            return build_stage(d, stage, s)
+
+        self.vertex = VertexStage(program("vertex"), s.wg_vertex)
+        self.setup = SetupStage(program("setup"), s.wg_setup)
+        self.bin = BinStage(program("bin"), s.wg_bin)
+        self.raster = RasterStage(program("raster"), s.wg_raster)
+        self.shade = ShadeStage(program("shade"), s.wg_shade)
+        self.output = OutputStage(program("output"), s.wg_output)
         self.buffers = {}
         self.max_extra = s.initial_extra
         self.pool_capacity = s.initial_pool

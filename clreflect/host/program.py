@@ -74,15 +74,34 @@ def build_stage(device, stage: str, settings: RenderSettings) -> cl.Program:
     return device.programs[key]
 
 
-def program_binary(program: cl.Program) -> bytes:
-    """The device binary of a built single-device program."""
-    (binary,) = program.get_info(cl.program_info.BINARIES)
-    return bytes(binary)
+def binary_path(folder, stage: str) -> Path:
+    """Where `save_binaries` puts, and `load_stage_binary` finds, a stage's binary."""
+    return Path(folder) / f"{stage}.bin"
 
 
-def load_stage_binary(device, stage: str, settings: RenderSettings, binary: bytes) -> cl.Program:
-    """Installs a prebuilt binary as `stage`'s program for `settings` (no source compile)."""
-    program = cl.Program(device.context, [device.device], [binary])
-    built = _checked_build(program, list(build_options(settings)), f"{stage} binary")
+def save_binaries(device, settings: RenderSettings, folder) -> list:
+    """Builds every stage for `settings` and writes each device binary to `folder`.
+
+    Returns the written paths. The binaries are valid only for this device and settings.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for stage in STAGE_FILES:
+        (binary,) = build_stage(device, stage, settings).get_info(cl.program_info.BINARIES)
+        path = binary_path(folder, stage)
+        path.write_bytes(bytes(binary))
+        paths.append(path)
+    return paths
+
+
+def load_stage_binary(device, stage: str, settings: RenderSettings, folder) -> cl.Program:
+    """The program of `stage` from a prebuilt binary in `folder` (no source compile),
+    as an FPGA flow requires; cached on the device like a source build."""
+    path = binary_path(folder, stage)
+    if not path.is_file():
+        raise BuildError(f"{path}: no prebuilt binary for stage {stage!r}")
+    program = cl.Program(device.context, [device.device], [path.read_bytes()])
+    built = _checked_build(program, list(build_options(settings)), str(path))
     device.programs[(stage, build_options(settings))] = built
     return built

@@ -1,0 +1,56 @@
+"""Program building: -D options from one function, the cache, and prebuilt binaries."""
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clreflect import RenderSettings, Renderer
+from clreflect.host.program import BuildError, build_options, save_binaries
+from clreflect.scenes import load_default_scene
+
+RENDER_FROM_BINARIES = """
+import sys
+import numpy as np
+from clreflect import Renderer
+from tests.host.test_program import small_default_scene
+np.save(sys.argv[2], Renderer(binaries=sys.argv[1]).render(small_default_scene()).rgb)
+"""
+
+
+def small_default_scene():
+    scene = load_default_scene()
+    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=80, height=60))
+
+
+def test01_build_options_carry_every_knob():
+    opts = build_options(RenderSettings(tile_log2=3, wg_shade=32, fast_math=True, cube_filter="nearest"))
+    assert opts[0] == "-cl-std=CL1.2"
+    assert "-DCLR_TILE_LOG2=3" in opts and "-DCLR_WG_SHADE=32" in opts
+    assert "-cl-fast-relaxed-math" in opts and "-DCLR_CUBE_NEAREST" in opts
+    assert build_options(RenderSettings()) != opts
+
+
+def test02_programs_are_cached_per_device_and_options(renderer):
+    count = len(renderer.device.programs)
+    Renderer(device=renderer.device)
+    assert len(renderer.device.programs) == count
+
+
+def test03_render_from_prebuilt_binaries_in_a_fresh_process(renderer, tmp_path):
+    paths = save_binaries(renderer.device, RenderSettings(), tmp_path / "bin")
+    assert {p.name for p in paths} == {"vertex.bin", "setup.bin", "bin.bin", "raster.bin", "shade.bin",
+                                       "output.bin"}
+    out = tmp_path / "from_binary.npy"
+    done = subprocess.run([sys.executable, "-c", RENDER_FROM_BINARIES, str(tmp_path / "bin"), str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=Path(__file__).parents[2])
+    assert done.returncode == 0, done.stderr
+    assert np.array_equal(np.load(out), renderer.render(small_default_scene()).rgb)
+
+
+def test04_missing_binary_is_a_clear_error(tmp_path):
+    with pytest.raises(BuildError, match="no prebuilt binary"):
+        Renderer(binaries=tmp_path)
