@@ -20,7 +20,8 @@ class RenderSettings:
     ----------
     tile_log2 : raster tile edge is 2**tile_log2 pixels (3 or 4); also the raster vector width.
     bin_tiles_log2 : a binning work-item owns (2**bin_tiles_log2)^2 tiles.
-    subpixel_bits : fixed-point snapping precision of the rasterizer (2..6).
+    subpixel_bits : fixed-point snapping precision of the rasterizer (2..4; with the 8192-pixel
+        viewport and guard band, more bits could overflow the 32-bit in-tile edge steps).
     wg_vertex, wg_setup, wg_bin, wg_raster, wg_shade, wg_output : work-group sizes.
     march_steps, march_refine : linear steps and secant refinements of the `depth` method.
     cube_filter : "bilinear" or "nearest" reflection filtering.
@@ -48,7 +49,7 @@ class RenderSettings:
     def __post_init__(self):
         check_int(self.tile_log2, "settings.tile_log2", lo=3, hi=4)
         check_int(self.bin_tiles_log2, "settings.bin_tiles_log2", lo=0, hi=4)
-        check_int(self.subpixel_bits, "settings.subpixel_bits", lo=2, hi=6)
+        check_int(self.subpixel_bits, "settings.subpixel_bits", lo=2, hi=4)
         for name in ("wg_vertex", "wg_setup", "wg_bin", "wg_raster", "wg_shade", "wg_output"):
             value = check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1024)
             if value & (value - 1):
