@@ -68,9 +68,12 @@ static inline int frustum_outcode(float4 p)
            ((p.z < -p.w) << 4) | ((p.z > p.w) << 5);
 }
 
-static inline void write_empty(__global int4 *restrict rec_bbox, int slot)
+/* An empty slot: a bbox no bin overlaps, and its view (bin.cl reads it for appended slots). */
+static inline void write_empty(__global int4 *restrict rec_bbox, __global int4 *restrict rec_edge_b,
+                               int slot, int view)
 {
     rec_bbox[slot] = (int4)(1, 0, 0, -1);
+    rec_edge_b[slot] = (int4)(0, 0, 0, view);
 }
 
 /* Writes one fixed-point triangle piece; returns 0 if it snapped to zero area. */
@@ -150,7 +153,7 @@ void setup_triangles(__global const int4 *restrict tris,
                 c2.x * (c0.y * c1.w - c0.w * c1.y);
     int out_all = frustum_outcode(c0) & frustum_outcode(c1) & frustum_outcode(c2);
     if (t.w == size.z || out_all != 0 || det == 0.0f || (cull == CLR_CULL_BACK && det < 0.0f)) {
-        write_empty(rec_bbox, slot);
+        write_empty(rec_bbox, rec_edge_b, slot, view);
         return;
     }
 
@@ -202,9 +205,9 @@ void setup_triangles(__global const int4 *restrict tris,
                 !write_piece(screen[0], screen[i], screen[i + 1], size.x, size.y, tri, view,
                              depth_plane, extra_base + extra, rec_edge_a, rec_edge_b, rec_edge_c,
                              rec_bbox, rec_depth))
-                write_empty(rec_bbox, extra_base + extra);
+                write_empty(rec_bbox, rec_edge_b, extra_base + extra, view);
         }
     }
     if (written == 0)
-        write_empty(rec_bbox, slot);
+        write_empty(rec_bbox, rec_edge_b, slot, view);
 }

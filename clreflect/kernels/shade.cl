@@ -95,7 +95,7 @@ static inline float march_gap(__global const float4 *restrict texels, int size, 
 }
 
 /* The cube-map lookup vector for reflection direction r at world point b (DESIGN §3). */
-static inline float4 reflection_lookup(int method, float4 b, float4 n, float4 eye, float4 r,
+static inline float4 reflection_lookup(int method, float4 b, float4 n, float4 r,
                                        __global const float4 *restrict obj,
                                        __global const float4 *restrict view_rows,
                                        __global const float4 *restrict texels, int size,
@@ -239,7 +239,7 @@ void shade_pixels(__global const int *restrict vis_id,
             float k = obj[CLR_OBJ_EMISSIVE].w;
             __global const float4 *restrict cube_map = cube_texels + cube.w;
             float4 r = reflect3(-v, n);
-            float4 d = reflection_lookup(cube.y, p, n, eye, r, obj, rot, cube_map, cube.z, stats);
+            float4 d = reflection_lookup(cube.y, p, n, r, obj, rot, cube_map, cube.z, stats);
             color = color * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
         }
         dist = sqrt(dot3(p - eye, p - eye));

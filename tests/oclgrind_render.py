@@ -1,0 +1,109 @@
+"""Renders tiny scenes and saves their linear RGB as .npz (driven by tests/test_oclgrind.py).
+
+    python tests/oclgrind_render.py OUT.npz [--device NAME] [--case NAME ...]
+
+Run it under oclgrind with `--device Oclgrind`, e.g.
+
+    PYOPENCL_NO_CACHE=1 oclgrind --check-api --data-races --uninitialized \
+        --build-options -cl-opt-disable python tests/oclgrind_render.py out.npz --device Oclgrind
+
+and plainly (default device: PoCL) for the reference. Every case is an icosphere
+(subdivision 1) in front of a plane at a few dozen pixels; together they reach every
+kernel and every branch of the shade stage (textures, environment, all five reflection
+methods, both tile sizes, partial tiles, near-plane clipping in the cube-face views).
+Each case is saved as an (H, W, 3) float32 array under its name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+import trimesh
+
+import clreflect
+from clreflect.scene import (Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene,
+                             Texture)
+from clreflect.settings import RenderSettings
+
+
+def to_mesh(tm: trimesh.Trimesh, name: str) -> Mesh:
+    positions = np.asarray(tm.vertices, np.float32)
+    normals = np.asarray(tm.vertex_normals, np.float32)
+    lo, hi = positions.min(axis=0), positions.max(axis=0)
+    uvs = (positions[:, :2] - lo[:2]) / np.maximum(hi[:2] - lo[:2], 1e-6) * 2.0  # wraps once
+    return Mesh(positions=positions, normals=normals, uvs=uvs.astype(np.float32),
+                faces=np.asarray(tm.faces, np.int32), name=name)
+
+
+def checker(n: int = 4) -> np.ndarray:
+    i, j = np.indices((n, n))
+    on = ((i + j) % 2).astype(np.float32)[..., None]
+    return on * np.array([0.9, 0.9, 0.2], np.float32) + (1.0 - on) * np.array([0.1, 0.3, 0.8], np.float32)
+
+
+def environment(size: int = 4) -> Environment:
+    faces = np.empty((6, size, size, 3), np.float32)
+    for k in range(6):
+        faces[k] = np.linspace(0.1, 0.9, size, dtype=np.float32)[:, None, None] * (0.3 + 0.1 * k)
+    return Environment(faces=faces)
+
+
+def tiny_scene(width=32, height=24, method=None, textured=False, env=False, blinn=False,
+               two_sided=False) -> Scene:
+    """An icosphere (subdivision 1) in front of a plane; reflective when `method` is given."""
+    sphere = to_mesh(trimesh.creation.icosphere(subdivisions=1, radius=1.0), "icosphere")
+    plane = to_mesh(trimesh.creation.box(extents=(6.0, 4.0, 0.1)), "plane")
+    sphere_material = Material(color=(0.8, 0.3, 0.2), specular=(0.5, 0.5, 0.5), shininess=24.0,
+                               specular_model="blinn" if blinn else "phong",
+                               reflectivity=0.5 if method else 0.0)
+    plane_material = Material(color=(0.3, 0.6, 0.9), cull="none" if two_sided else "back",
+                              color_texture=Texture(checker(), filter="nearest" if blinn else "bilinear",
+                                                    wrap="clamp" if blinn else "repeat") if textured else None)
+    objects = (
+        Object(sphere, material=sphere_material, position=(0.2, 0.0, 0.0),
+               reflection=Reflection(method=method or "box", cube_size=8), name="sphere"),
+        Object(plane, material=plane_material, position=(0.0, 0.0, -2.0), rotation=(0.0, 10.0, 0.0),
+               name="plane"),
+    )
+    camera = Camera(position=(0.0, 0.5, 4.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0),
+                    fov_y=50.0, width=width, height=height)
+    lights = (Light(position=(3.0, 4.0, 5.0), color=(1.0, 1.0, 1.0)),
+              Light(position=(-4.0, 1.0, 2.0), color=(0.3, 0.3, 0.5)))
+    return Scene(camera=camera, objects=objects, lights=lights, ambient=(0.1, 0.1, 0.1),
+                 environment=environment() if env else None)
+
+
+CASES = {
+    # the plain case: no cube maps, tile 16 (two by two tiles), one bin
+    "plain": (dict(), RenderSettings()),
+    # box-corrected reflections, textured plane, environment map, partial 16-pixel tiles
+    "box": (dict(width=30, height=20, method="box", textured=True, env=True), RenderSettings()),
+    # distance-marched reflections, nearest cube filter, 8-pixel tiles, several bins, Blinn, clamp
+    "depth": (dict(method="depth", textured=True, blinn=True, two_sided=True),
+              RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8)),
+    "sphere": (dict(width=24, height=16, method="sphere", env=True), RenderSettings()),
+    "classic": (dict(width=24, height=16, method="classic"), RenderSettings(tile_log2=3)),
+    "paper": (dict(width=24, height=16, method="paper", env=True), RenderSettings()),
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out", help="output .npz: one (H, W, 3) float32 linear RGB array per case")
+    parser.add_argument("--device", default=None, help="device name substring (default: PoCL)")
+    parser.add_argument("--case", action="append", choices=sorted(CASES), help="case(s) to render (default: all)")
+    args = parser.parse_args(argv)
+    images = {}
+    for name in args.case or list(CASES):
+        scene_args, settings = CASES[name]
+        image = clreflect.render(tiny_scene(**scene_args), settings=settings, device=args.device)
+        images[name] = np.asarray(image.rgb, np.float32)
+        print(f"{name}: {images[name].shape} mean {images[name].mean():.4f} stats {image.stats}", flush=True)
+    np.savez(args.out, **images)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
