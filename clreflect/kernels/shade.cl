@@ -10,7 +10,8 @@
  * Produces: out float4 x pixels of views [view_first, view_first + n): rgb linear,
  *           w = distance from the view's eye (world units; 1/far where nothing was hit);
  *           pixel p of a view goes to out[first pixel - out_offset + p]
- *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks).
+ *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks:
+ *           the direction alone, or for depth the box proxy's lookup).
  * NDRange (width rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 reflective objects mix in their cube map.
  * Knobs: CLR_WG_SHADE (16), CLR_MAX_LIGHTS (16), CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
@@ -33,6 +34,8 @@
 #ifndef CLR_MARCH_REFINE
 #define CLR_MARCH_REFINE 4
 #endif
+/* The march covers this multiple of the distance to the box proxy's exit. */
+#define CLR_MARCH_REACH 1.5f
 
 /* Direction denominators below this are replaced, so no lookup relies on x/0 = inf. */
 #define CLR_DIR_EPS 1e-6f
@@ -133,9 +136,10 @@ static inline float4 reflection_lookup(int method, float4 b, float4 n, float4 r,
         }
         return from_probe + r * t_box;
     }
-    /* Depth: march b + t r through the stored distances up to the box exit, then refine
-     * the first crossing with the secant method. */
-    float t_end = max(t_box, 0.0f);
+    /* Depth: march b + t r through the stored distances to past the box exit (geometry on
+     * the box itself must be crossed despite texel quantization), then refine the first
+     * crossing with the secant method. */
+    float t_end = CLR_MARCH_REACH * max(t_box, 0.0f);
     float t_prev = 0.0f, g_prev = march_gap(texels, size, from_probe);
     for (int k = 1; k <= CLR_MARCH_STEPS; ++k) {
         float t = t_end * (float)k / (float)CLR_MARCH_STEPS;
@@ -158,8 +162,9 @@ static inline float4 reflection_lookup(int method, float4 b, float4 n, float4 r,
         t_prev = t;
         g_prev = g;
     }
+    /* No crossing: the box proxy's answer, or the direction alone if b is outside the box. */
     atomic_inc(stats + STAT_DEPTH_ESCAPE);
-    return r;
+    return t_box > 0.0f ? from_probe + r * t_box : r;
 }
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_SHADE, 1, 1)))
