@@ -80,7 +80,8 @@ static inline float4 lit_color(float4 p, float4 n, float4 v, float4 base, float4
     return (float4)(max(emissive.xyz, sum.xyz), 0.0f);
 }
 
-/* Exit distance along unit r from b inside the AABB [lo, hi]; <= 0 when b is outside. */
+/* Exit distance along unit r from b inside the AABB [lo, hi]; for b outside the box it is
+ * <= 0 unless the ray faces the box (only meaningful for b inside). */
 static inline float box_exit(float4 b, float4 r, float4 lo, float4 hi)
 {
     float4 rs = (float4)(fabs(r.x) < CLR_DIR_EPS ? copysign(CLR_DIR_EPS, r.x) : r.x,
@@ -157,7 +158,8 @@ static inline float4 reflection_lookup(int method, float4 b, float4 n, float4 r,
                     g_hi = g_mid;
                 }
             }
-            return from_probe + r * t_hi;
+            /* Regula falsi converges from one side only: keep the end nearer the surface. */
+            return from_probe + r * (fabs(g_lo) < fabs(g_hi) ? t_lo : t_hi);
         }
         t_prev = t;
         g_prev = g;
