@@ -53,6 +53,24 @@ static inline float4 sample_reflection(__global const float4 *restrict texels, i
 #endif
 }
 
+/* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
+ * times faster than pow() on PoCL), exp2(n log2 x) otherwise. */
+#define CLR_POW_BITS 13
+static inline float spec_pow(float x, float n)
+{
+    if (n == floor(n) && n < (float)(1 << CLR_POW_BITS)) {
+        int e = (int)n;
+        float result = 1.0f, square = x;
+        for (int bit = 0; bit < CLR_POW_BITS; ++bit) {
+            if (e & (1 << bit))
+                result *= square;
+            square *= square;
+        }
+        return result;
+    }
+    return x > 0.0f ? exp2(n * log2(x)) : 0.0f;
+}
+
 /* Eq. 2-7 for one point: C_lit = max(emissive, C_a I_a + sum(C_d I_d max(N.L, 0) + specular)). */
 static inline float4 lit_color(float4 p, float4 n, float4 v, float4 base, float4 emissive,
                                float4 specular, float shininess, int blinn,
@@ -74,7 +92,7 @@ static inline float4 lit_color(float4 p, float4 n, float4 v, float4 base, float4
             /* R = (-V) - 2N((-V).N) mirrors the view vector; Phong compares it with L. */
             cos_spec = dot3(reflect3(-v, n), l);
         }
-        float spec = pow(max(cos_spec, 0.0f), shininess);
+        float spec = spec_pow(max(cos_spec, 0.0f), shininess);
         sum += light_color * (base * ndl + specular * spec);
     }
     return (float4)(max(emissive.xyz, sum.xyz), 0.0f);
