@@ -13,7 +13,9 @@
 static inline float16 srgb_encode(float16 linear)
 {
     float16 c = clamp(linear, 0.0f, 1.0f);
-    float16 curve = 1.055f * pow(c, (float16)(1.0f / 2.4f)) - 0.055f;
+    /* c^(1/2.4) as exp2(log2(c) / 2.4): pow() is several times slower on PoCL; the
+     * argument stays positive so no infinity appears (the curve is unused below 0.0031308). */
+    float16 curve = 1.055f * exp2(log2(max(c, 1e-6f)) * (1.0f / 2.4f)) - 0.055f;
     return select(curve, 12.92f * c, isless(c, (float16)(0.0031308f)));
 }
 
