@@ -62,8 +62,9 @@ static inline float spec_pow(float x, float n)
         int e = (int)n;
         float result = 1.0f, square = x;
         for (int bit = 0; bit < CLR_POW_BITS; ++bit) {
-            if (e & (1 << bit))
-                result *= square;
+            if ((e >> bit) == 0)
+                break;
+            result *= (e >> bit) & 1 ? square : 1.0f;
             square *= square;
         }
         return result;
