@@ -46,11 +46,16 @@ def exact_surface(scene, tri_id):
     return hit, points, normals, (b * uvs[f]).sum(1), owner[ids[hit]]
 
 
-def lit_scene(model):
+def lit_scene(model, texture=None):
     ico = mesh_from_trimesh(trimesh.creation.icosphere(3), "ico")
+    if texture is not None:
+        # Planar uvs over [-1, 2] (no seam): every wrap and clamp path is taken.
+        n = ico.positions / np.linalg.norm(ico.positions, axis=1, keepdims=True)
+        uvs = 1.5 * n[:, :2] + 0.5
+        ico = Mesh(ico.positions, ico.normals, uvs, ico.faces, "ico")
     box = mesh_from_trimesh(trimesh.creation.box((1.0, 1.0, 1.0)), "box")
     objs = (Object(ico, Material(color=(0.8, 0.3, 0.2), specular=(0.9, 0.9, 0.9), shininess=40,
-                                 specular_model=model), position=(-0.7, 0, 0)),
+                                 specular_model=model, color_texture=texture), position=(-0.7, 0, 0)),
             Object(box, Material(color=(0.2, 0.5, 0.9), specular=(0.5, 0.5, 0.5), shininess=8,
                                  specular_model=model, emissive=(0.35, 0.0, 0.05)),
                    position=(0.9, 0, -0.3), rotation=(25, 40, 0)))
@@ -59,9 +64,17 @@ def lit_scene(model):
                  ambient=(0.1, 0.1, 0.12))
 
 
-@pytest.mark.parametrize("model", ["phong", "blinn"])
-def test01_shading_matches_float64_equations(renderer, model):
-    scene = lit_scene(model)
+def smooth_texture(wrap):
+    """A texture smooth enough that float32 uv rounding stays far below the 1e-4 bound."""
+    y, x = np.mgrid[0:16, 0:24] / 8.0
+    texels = np.stack([0.5 + 0.4 * np.sin(x), 0.5 + 0.4 * np.cos(y), 0.5 + 0.2 * np.sin(x + y)], -1)
+    return Texture(texels, filter="bilinear", wrap=wrap, name=f"smooth {wrap}")
+
+
+@pytest.mark.parametrize("model, wrap", [("phong", None), ("blinn", None), ("phong", "repeat"),
+                                         ("blinn", "clamp")])
+def test01_shading_matches_float64_equations(renderer, model, wrap):
+    scene = lit_scene(model, smooth_texture(wrap) if wrap else None)
     image = renderer.render(scene)
     hit, points, normals, uvs, owner = exact_surface(scene, image.tri_id)
     want = np.zeros((hit.sum(), 3))
