@@ -13,8 +13,8 @@ from tests.conftest import mesh_from_trimesh, quad_mesh
 
 
 def exact_surface(scene, tri_id):
-    """World point, shading normal, uv and object of each pixel's triangle, by float64
-    ray-plane intersection through the pixel centre (Moller-Trumbore barycentrics)."""
+    """World point, shading normal, uv, object and smallest barycentric of each pixel's
+    triangle, by float64 ray-plane intersection through the pixel centre (Moller-Trumbore)."""
     origins, dirs = scene.camera.primary_rays()
     verts, nrms, uvs, faces, owner = [], [], [], [], []
     base = 0
@@ -43,7 +43,7 @@ def exact_surface(scene, tri_id):
     points = (b * verts[f]).sum(1)
     normals = (b * nrms[f]).sum(1)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return hit, points, normals, (b * uvs[f]).sum(1), owner[ids[hit]]
+    return hit, points, normals, (b * uvs[f]).sum(1), owner[ids[hit]], b[:, :, 0].min(1)
 
 
 def lit_scene(model, texture=None):
@@ -76,15 +76,18 @@ def smooth_texture(wrap):
 def test01_shading_matches_float64_equations(renderer, model, wrap):
     scene = lit_scene(model, smooth_texture(wrap) if wrap else None)
     image = renderer.render(scene)
-    hit, points, normals, uvs, owner = exact_surface(scene, image.tri_id)
+    hit, points, normals, uvs, owner, bary_min = exact_surface(scene, image.tri_id)
     want = np.zeros((hit.sum(), 3))
     for i, o in enumerate(scene.objects):
         sel = owner == i
         want[sel] = shade_points(points[sel], normals[sel], uvs[sel], o.material, scene.lights,
                                  scene.ambient, np.asarray(scene.camera.position))
     got = image.rgb.reshape(-1, 3)[hit]
-    assert hit.sum() > 1500
-    assert np.abs(got - want).max() <= 1e-4
+    # Snapping lets a grazing silhouette pixel's centre fall just outside its triangle, where
+    # extrapolated uvs differ: shading is compared where the centre is inside the triangle.
+    inside = bary_min >= 0
+    assert inside.sum() > 1500 and inside.mean() > 0.97
+    assert np.abs(got - want)[inside].max() <= 1e-4
     # The emissive max is exercised: somewhere the box's red emissive wins over its lighting.
     box = owner == 1
     assert (np.isclose(got[box, 0], 0.35, atol=1e-6)).any()
