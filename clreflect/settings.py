@@ -22,6 +22,7 @@ class RenderSettings:
     bin_tiles_log2 : a binning work-item owns (2**bin_tiles_log2)^2 tiles.
     subpixel_bits : fixed-point snapping precision of the rasterizer (2..4; with the 8192-pixel
         viewport and guard band, more bits could overflow the 32-bit in-tile edge steps).
+    shade_lanes : pixels one shade work-item processes as one vector (4, 8 or 16).
     wg_vertex, wg_setup, wg_bin, wg_raster, wg_shade, wg_output : work-group sizes.
     march_steps, march_refine : linear steps and secant refinements of the `depth` method.
     cube_filter : "bilinear" or "nearest" reflection filtering.
@@ -33,6 +34,7 @@ class RenderSettings:
     tile_log2: int = 4
     bin_tiles_log2: int = 3
     subpixel_bits: int = 4
+    shade_lanes: int = 8
     wg_vertex: int = 64
     wg_setup: int = 64
     wg_bin: int = 4
@@ -54,6 +56,8 @@ class RenderSettings:
             value = check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1024)
             if value & (value - 1):
                 raise SceneError(f"settings.{name}: must be a power of two, got {value}")
+        if self.shade_lanes not in (4, 8, 16):
+            raise SceneError(f"settings.shade_lanes: must be 4, 8 or 16, got {self.shade_lanes!r}")
         check_int(self.march_steps, "settings.march_steps", lo=1, hi=1024)
         check_int(self.march_refine, "settings.march_refine", lo=0, hi=64)
         check_choice(self.cube_filter, "settings.cube_filter", ("bilinear", "nearest"))

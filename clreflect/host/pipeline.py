@@ -63,7 +63,7 @@ class Pipeline:
         self.setup = SetupStage(program("setup"), s.wg_setup)
         self.bin = BinStage(program("bin"), s.wg_bin)
         self.raster = RasterStage(program("raster"), s.wg_raster)
-        self.shade = ShadeStage(program("shade"), s.wg_shade)
+        self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)
         self.buffers = {}
         self.max_extra = s.initial_extra

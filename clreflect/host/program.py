@@ -40,6 +40,7 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_TILE_LOG2={s.tile_log2}",
         f"-DCLR_BIN_TILES_LOG2={s.bin_tiles_log2}",
         f"-DCLR_SUBPIXEL_BITS={s.subpixel_bits}",
+        f"-DCLR_SHADE_LANES={s.shade_lanes}",
         f"-DCLR_WG_VERTEX={s.wg_vertex}",
         f"-DCLR_WG_SETUP={s.wg_setup}",
         f"-DCLR_WG_BIN={s.wg_bin}",

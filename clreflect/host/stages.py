@@ -95,7 +95,8 @@ class RasterStage(Stage):
 
 
 class ShadeStage(Stage):
-    """Visibility buffer to linear RGB + distance (float4) for a run of same-purpose views.
+    """Visibility buffer to linear RGB + distance (float4) for a run of same-purpose views,
+    `lanes` neighbouring pixels per work-item.
 
     Writes `out` (frame for the main view, cube_texels for cube faces) and stats[0..2];
     reads the cube maps from `cube_in` (any other buffer when not reflecting, so no alias).
@@ -104,9 +105,13 @@ class ShadeStage(Stage):
     name, kernel_name = "shade", "shade_pixels"
     scalar_types = (None,) * 17 + (I32,) * 6
 
+    def __init__(self, program: cl.Program, local_size: int, lanes: int):
+        super().__init__(program, local_size)
+        self.lanes = lanes
+
     def enqueue(self, queue, b, out, cube_in, width, height, view_first, num_views, out_offset, reflect,
                 num_verts, num_lights, env_size, wait_for=()):
-        return self._enqueue(queue, (width, height, num_views),
+        return self._enqueue(queue, (-(-width // self.lanes), height, num_views),
                              (b["vis_id"], b["tris"], b["pos_clip"], b["pos_world"], b["nrm_world"], b["uvs"],
                               b["objects"], b["object_flags"], b["views"], b["view_info"], b["lights"],
                               b["tex_table"], b["texels"], b["env_texels"], cube_in, out, b["stats"],

@@ -12,9 +12,10 @@
  *           pixel p of a view goes to out[first pixel - out_offset + p]
  *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks:
  *           the direction alone, or for depth the box proxy's lookup).
- * NDRange (width rounded up, height, n views). With reflect == 0 (cube faces) objects
+ * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 reflective objects mix in their cube map.
- * Knobs: CLR_WG_SHADE (16), CLR_MAX_LIGHTS (16), CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
+ * Knobs: CLR_WG_SHADE (16), CLR_SHADE_LANES (8: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
+ *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections).
  */
 #include "common/layout.h"
@@ -27,6 +28,9 @@
 #endif
 #ifndef CLR_MAX_LIGHTS
 #define CLR_MAX_LIGHTS 16
+#endif
+#ifndef CLR_SHADE_LANES
+#define CLR_SHADE_LANES 8
 #endif
 #ifndef CLR_MARCH_STEPS
 #define CLR_MARCH_STEPS 32
@@ -53,50 +57,97 @@ static inline float4 sample_reflection(__global const float4 *restrict texels, i
 #endif
 }
 
-/* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
- * times faster than pow() on PoCL), exp2(n log2 x) otherwise. */
-#define CLR_POW_BITS 13
-static inline float spec_pow(float x, float n)
+/* Lanes: one work-item shades CLR_SHADE_LANES neighbouring pixels of a row with explicit
+ * vectors (PoCL does not vectorize across work-items); gathers stay per lane. */
+#define CLR_CAT_(a, b) a##b
+#define CLR_CAT(a, b) CLR_CAT_(a, b)
+typedef CLR_CAT(float, CLR_SHADE_LANES) lane_float;
+typedef CLR_CAT(int, CLR_SHADE_LANES) lane_int;
+#define vload_lanes CLR_CAT(vload, CLR_SHADE_LANES)
+#define vstore_lanes CLR_CAT(vstore, CLR_SHADE_LANES)
+#define convert_lane_float CLR_CAT(convert_float, CLR_SHADE_LANES)
+#define convert_lane_int CLR_CAT(convert_int, CLR_SHADE_LANES)
+#if CLR_SHADE_LANES == 4
+#define LANE_INDEX (int4)(0, 1, 2, 3)
+#elif CLR_SHADE_LANES == 8
+#define LANE_INDEX (int8)(0, 1, 2, 3, 4, 5, 6, 7)
+#elif CLR_SHADE_LANES == 16
+#define LANE_INDEX (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)
+#else
+#error "CLR_SHADE_LANES must be 4, 8 or 16"
+#endif
+
+/* One world-space 3-vector per lane. */
+typedef struct {
+    lane_float x, y, z;
+} lane_vec3;
+
+static inline lane_vec3 lv(lane_float x, lane_float y, lane_float z)
 {
-    if (n == floor(n) && n < (float)(1 << CLR_POW_BITS)) {
-        int e = (int)n;
-        float result = 1.0f, square = x;
-        for (int bit = 0; bit < CLR_POW_BITS; ++bit) {
-            if ((e >> bit) == 0)
-                break;
-            result *= (e >> bit) & 1 ? square : 1.0f;
-            square *= square;
-        }
-        return result;
-    }
-    return x > 0.0f ? exp2(n * log2(x)) : 0.0f;
+    lane_vec3 r = {x, y, z};
+    return r;
+}
+static inline lane_vec3 lv_add(lane_vec3 a, lane_vec3 b) { return lv(a.x + b.x, a.y + b.y, a.z + b.z); }
+static inline lane_vec3 lv_sub(lane_vec3 a, lane_vec3 b) { return lv(a.x - b.x, a.y - b.y, a.z - b.z); }
+static inline lane_vec3 lv_mul(lane_vec3 a, lane_vec3 b) { return lv(a.x * b.x, a.y * b.y, a.z * b.z); }
+static inline lane_vec3 lv_scale(lane_vec3 a, lane_float s) { return lv(a.x * s, a.y * s, a.z * s); }
+static inline lane_float lv_dot(lane_vec3 a, lane_vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
+static inline lane_vec3 lv_splat(float4 a) { return lv((lane_float)(a.x), (lane_float)(a.y), (lane_float)(a.z)); }
+
+/* Unit vectors; zero vectors stay zero instead of becoming NaN. */
+static inline lane_vec3 lv_normalize(lane_vec3 a)
+{
+    lane_float len2 = lv_dot(a, a);
+    lane_float inv = select((lane_float)(0.0f), rsqrt(max(len2, 1e-30f)), isgreater(len2, (lane_float)(1e-30f)));
+    return lv_scale(a, inv);
 }
 
-/* Eq. 2-7 for one point: C_lit = max(emissive, C_a I_a + sum(C_d I_d max(N.L, 0) + specular)). */
-static inline float4 lit_color(float4 p, float4 n, float4 v, float4 base, float4 emissive,
-                               float4 specular, float shininess, int blinn,
-                               __global const float4 *restrict lights, int num_lights)
+static inline lane_vec3 lv_cross(lane_vec3 a, lane_vec3 b)
 {
-    float4 sum = base * lights[0];
+    return lv(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
+}
+
+/* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
+ * times faster than pow() on PoCL), exp2(n log2 x) for the other lanes. */
+#define CLR_POW_BITS 13
+static inline lane_float spec_pow(lane_float x, lane_float n)
+{
+    lane_int whole = isequal(n, floor(n)) & isless(n, (lane_float)((float)(1 << CLR_POW_BITS)));
+    lane_int e = convert_lane_int(n);
+    lane_float result = (lane_float)(1.0f), square = x;
+    for (int bit = 0; bit < CLR_POW_BITS; ++bit) {
+        if (!any((e >> bit) != 0))
+            break;
+        result *= select((lane_float)(1.0f), square, ((e >> bit) & 1) != 0);
+        square *= square;
+    }
+    if (!all(whole))
+        result = select(exp2(n * log2(max(x, 1e-30f))), result, whole);
+    return result;
+}
+
+/* Eq. 2-7 per lane: C_lit = max(emissive, C_a I_a + sum(C_d I_d max(N.L, 0) + specular)). */
+static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_vec3 base,
+                                  lane_vec3 emissive, lane_vec3 specular, lane_float shininess,
+                                  lane_int blinn, __global const float4 *restrict lights, int num_lights)
+{
+    lane_vec3 sum = lv_mul(base, lv_splat(lights[0]));
     for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
         if (i >= num_lights)
             break;
-        float4 light_pos = lights[1 + 2 * i], light_color = lights[2 + 2 * i];
-        float4 l = normalize3(light_pos - p);
-        float ndl = dot3(n, l);
-        if (ndl <= 0.0f)
-            continue;
-        float cos_spec;
-        if (blinn) {
-            cos_spec = dot3(n, normalize3(l + v));
-        } else {
-            /* R = (-V) - 2N((-V).N) mirrors the view vector; Phong compares it with L. */
-            cos_spec = dot3(reflect3(-v, n), l);
-        }
-        float spec = spec_pow(max(cos_spec, 0.0f), shininess);
-        sum += light_color * (base * ndl + specular * spec);
+        lane_vec3 light_color = lv_splat(lights[2 + 2 * i]);
+        lane_vec3 l = lv_normalize(lv_sub(lv_splat(lights[1 + 2 * i]), p));
+        lane_float ndl = lv_dot(n, l);
+        /* Phong: R = (-V) - 2N((-V).N) mirrors the view vector and meets L; Blinn: N.H. */
+        lane_vec3 r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
+        lane_float cos_spec = select(lv_dot(r, l), lv_dot(n, lv_normalize(lv_add(l, v))), blinn);
+        lane_float spec = spec_pow(max(cos_spec, 0.0f), shininess);
+        lane_int lit = isgreater(ndl, (lane_float)(0.0f));
+        lane_vec3 term = lv_mul(light_color, lv_add(lv_scale(base, ndl), lv_scale(specular, spec)));
+        sum = lv(sum.x + select((lane_float)(0.0f), term.x, lit), sum.y + select((lane_float)(0.0f), term.y, lit),
+                 sum.z + select((lane_float)(0.0f), term.z, lit));
     }
-    return (float4)(max(emissive.xyz, sum.xyz), 0.0f);
+    return lv(max(emissive.x, sum.x), max(emissive.y, sum.y), max(emissive.z, sum.z));
 }
 
 /* Exit distance along unit r from b inside the AABB [lo, hi]; for b outside the box it is
@@ -209,66 +260,130 @@ void shade_pixels(__global const int *restrict vis_id,
                   int num_verts, int num_lights, int env_size, int view_first, int out_offset,
                   int reflect)
 {
-    int x = get_global_id(0), y = get_global_id(1), view = view_first + get_global_id(2);
+    int x0 = get_global_id(0) * CLR_SHADE_LANES, y = get_global_id(1), view = view_first + get_global_id(2);
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
-    if (x >= size.x)
+    if (x0 >= size.x)
         return;
-    int pixel = size.w + y * size.x + x;
+    int row = size.w + y * size.x;
     __global const float4 *restrict view_rows = views + view * CLR_VIEW_ROWS;
+    __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
+    __global const float4 *restrict clip = pos_clip + view * num_verts;
     float4 eye = view_rows[CLR_VIEW_EYE];
     float4 proj = view_rows[CLR_VIEW_PROJ];
-    /* The pixel centre in NDC, and the ray through it in world space. */
-    float nx = 2.0f * ((float)x + 0.5f) / (float)size.x - 1.0f;
+    /* Pixel centres in NDC. */
+    lane_float nx = 2.0f * (convert_lane_float(LANE_INDEX) + ((float)x0 + 0.5f)) / (float)size.x - 1.0f;
     float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
-    __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
-    float4 ray = normalize3(rot[0] * (nx / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
 
-    int id = vis_id[pixel];
-    float4 color;
-    float dist;
-    if (id < 0) {
-        color = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
-        dist = 1.0f / eye.w;
-    } else {
-        int4 t = tris[id];
-        /* Perspective-correct barycentrics from the clip-space vertices (Olano-Greer):
-         * b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1) with c = (x, y, w), exact for clipped pieces too. */
-        __global const float4 *restrict clip = pos_clip + view * num_verts;
-        float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
-        float4 h0 = (float4)(c0.x, c0.y, c0.w, 0.0f), h1 = (float4)(c1.x, c1.y, c1.w, 0.0f),
-               h2 = (float4)(c2.x, c2.y, c2.w, 0.0f);
-        float4 q = (float4)(nx, ny, 1.0f, 0.0f);
-        float4 u = (float4)(dot(cross(h1, h2), q), dot(cross(h2, h0), q), dot(cross(h0, h1), q), 0.0f);
-        u /= u.x + u.y + u.z;
-        float4 p0 = pos_world[t.x], p1 = pos_world[t.y], p2 = pos_world[t.z];
-        float4 p = p0 * u.x + p1 * u.y + p2 * u.z;
-        float4 n = normalize3(nrm_world[t.x] * u.x + nrm_world[t.y] * u.y + nrm_world[t.z] * u.z);
-        float2 uv = uvs[t.x] * u.x + uvs[t.y] * u.y + uvs[t.z] * u.z;
-        float4 v = normalize3(eye - p);
+    /* Gather each lane's triangle: clip (x, y, w), world position and normal, uv. Lanes
+     * showing the background or beyond the row read triangle 0 and are masked later. */
+    int ids[CLR_SHADE_LANES];
+    float g_clip[3][3][CLR_SHADE_LANES], g_pos[3][3][CLR_SHADE_LANES], g_nrm[3][3][CLR_SHADE_LANES],
+          g_uv[3][2][CLR_SHADE_LANES];
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        int x = x0 + l;
+        ids[l] = x < size.x ? vis_id[row + x] : -1;
+        int4 t = tris[max(ids[l], 0)];
+        int corner[3] = {t.x, t.y, t.z};
+        for (int k = 0; k < 3; ++k) {
+            float4 c = clip[corner[k]], p = pos_world[corner[k]], n = nrm_world[corner[k]];
+            float2 uv = uvs[corner[k]];
+            g_clip[k][0][l] = c.x; g_clip[k][1][l] = c.y; g_clip[k][2][l] = c.w;
+            g_pos[k][0][l] = p.x; g_pos[k][1][l] = p.y; g_pos[k][2][l] = p.z;
+            g_nrm[k][0][l] = n.x; g_nrm[k][1][l] = n.y; g_nrm[k][2][l] = n.z;
+            g_uv[k][0][l] = uv.x; g_uv[k][1][l] = uv.y;
+        }
+    }
+    lane_vec3 h[3], pw[3], nw[3];
+    lane_float tu[3], tv[3];
+    for (int k = 0; k < 3; ++k) {
+        h[k] = lv(vload_lanes(0, g_clip[k][0]), vload_lanes(0, g_clip[k][1]), vload_lanes(0, g_clip[k][2]));
+        pw[k] = lv(vload_lanes(0, g_pos[k][0]), vload_lanes(0, g_pos[k][1]), vload_lanes(0, g_pos[k][2]));
+        nw[k] = lv(vload_lanes(0, g_nrm[k][0]), vload_lanes(0, g_nrm[k][1]), vload_lanes(0, g_nrm[k][2]));
+        tu[k] = vload_lanes(0, g_uv[k][0]);
+        tv[k] = vload_lanes(0, g_uv[k][1]);
+    }
+    lane_int hit = vload_lanes(0, ids) >= 0;
 
-        __global const float4 *restrict obj = objects + t.w * CLR_OBJ_ROWS;
-        int4 flags = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING];
-        /* Two-sided objects light their back faces with the flipped normal. */
-        if (flags.y == CLR_CULL_NONE && dot3(cross3(p1 - p0, p2 - p0), v) < 0.0f)
-            n = -n;
-        float4 base = obj[CLR_OBJ_COLOR];
-        float shininess = base.w;
+    /* Perspective-correct barycentrics from the clip-space vertices (Olano-Greer):
+     * b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1) with c = (x, y, w), exact for clipped pieces too. */
+    lane_vec3 q = lv(nx, (lane_float)(ny), (lane_float)(1.0f));
+    lane_float b0 = lv_dot(lv_cross(h[1], h[2]), q), b1 = lv_dot(lv_cross(h[2], h[0]), q),
+               b2 = lv_dot(lv_cross(h[0], h[1]), q);
+    lane_float inv_sum = 1.0f / select((lane_float)(1.0f), b0 + b1 + b2, hit);
+    b0 *= inv_sum;
+    b1 *= inv_sum;
+    b2 *= inv_sum;
+    lane_vec3 p = lv_add(lv_add(lv_scale(pw[0], b0), lv_scale(pw[1], b1)), lv_scale(pw[2], b2));
+    lane_vec3 n = lv_normalize(lv_add(lv_add(lv_scale(nw[0], b0), lv_scale(nw[1], b1)), lv_scale(nw[2], b2)));
+    lane_vec3 v = lv_normalize(lv_sub(lv_splat(eye), p));
+    float u_at[CLR_SHADE_LANES], v_at[CLR_SHADE_LANES];
+    vstore_lanes(b0 * tu[0] + b1 * tu[1] + b2 * tu[2], 0, u_at);
+    vstore_lanes(b0 * tv[0] + b1 * tv[1] + b2 * tv[2], 0, v_at);
+
+    /* Gather each lane's material, textures applied. */
+    float m_base[3][CLR_SHADE_LANES], m_emit[3][CLR_SHADE_LANES], m_spec[3][CLR_SHADE_LANES],
+          m_shin[CLR_SHADE_LANES];
+    int m_blinn[CLR_SHADE_LANES], m_two_sided[CLR_SHADE_LANES];
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        int obj = tris[max(ids[l], 0)].w;
+        __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+        int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
+        float2 uv = (float2)(u_at[l], v_at[l]);
+        float4 base = rows[CLR_OBJ_COLOR];
+        m_shin[l] = base.w;
         if (flags.z >= 0)
             base *= sample_texture(texels, tex_table[flags.z], uv);
-        float4 emissive = flags.w >= 0 ? sample_texture(texels, tex_table[flags.w], uv)
-                                       : obj[CLR_OBJ_EMISSIVE];
-        color = lit_color(p, n, v, base, emissive, obj[CLR_OBJ_SPECULAR], shininess,
-                          flags.x == CLR_SPECULAR_BLINN, lights, num_lights);
-
-        int4 cube = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_CUBE];
-        if (reflect && cube.x >= 0) {
-            float k = obj[CLR_OBJ_EMISSIVE].w;
-            __global const float4 *restrict cube_map = cube_texels + cube.w;
-            float4 r = reflect3(-v, n);
-            float4 d = reflection_lookup(cube.y, p, n, r, obj, rot, cube_map, cube.z, stats);
-            color = color * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
-        }
-        dist = sqrt(dot3(p - eye, p - eye));
+        float4 emit = flags.w >= 0 ? sample_texture(texels, tex_table[flags.w], uv) : rows[CLR_OBJ_EMISSIVE];
+        float4 spec = rows[CLR_OBJ_SPECULAR];
+        m_base[0][l] = base.x; m_base[1][l] = base.y; m_base[2][l] = base.z;
+        m_emit[0][l] = emit.x; m_emit[1][l] = emit.y; m_emit[2][l] = emit.z;
+        m_spec[0][l] = spec.x; m_spec[1][l] = spec.y; m_spec[2][l] = spec.z;
+        m_blinn[l] = flags.x == CLR_SPECULAR_BLINN ? -1 : 0;
+        m_two_sided[l] = flags.y == CLR_CULL_NONE ? -1 : 0;
     }
-    out[pixel - out_offset] = (float4)(color.xyz, dist);
+    /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
+    lane_int back = isless(lv_dot(lv_cross(lv_sub(pw[1], pw[0]), lv_sub(pw[2], pw[0])), v), (lane_float)(0.0f));
+    n = lv_scale(n, select((lane_float)(1.0f), (lane_float)(-1.0f), back & vload_lanes(0, m_two_sided)));
+    lane_vec3 color = lit_color(p, n, v,
+                                lv(vload_lanes(0, m_base[0]), vload_lanes(0, m_base[1]), vload_lanes(0, m_base[2])),
+                                lv(vload_lanes(0, m_emit[0]), vload_lanes(0, m_emit[1]), vload_lanes(0, m_emit[2])),
+                                lv(vload_lanes(0, m_spec[0]), vload_lanes(0, m_spec[1]), vload_lanes(0, m_spec[2])),
+                                vload_lanes(0, m_shin), vload_lanes(0, m_blinn), lights, num_lights);
+    lane_vec3 to_eye = lv_sub(p, lv_splat(eye));
+    lane_float dist = select((lane_float)(1.0f / eye.w), sqrt(lv_dot(to_eye, to_eye)), hit);
+
+    /* Per lane: the background, or the reflection mixed in (paper section 3). */
+    float c_out[3][CLR_SHADE_LANES], d_out[CLR_SHADE_LANES], p_at[3][CLR_SHADE_LANES], n_at[3][CLR_SHADE_LANES],
+          v_dir[3][CLR_SHADE_LANES];
+    vstore_lanes(color.x, 0, c_out[0]); vstore_lanes(color.y, 0, c_out[1]); vstore_lanes(color.z, 0, c_out[2]);
+    vstore_lanes(dist, 0, d_out);
+    vstore_lanes(p.x, 0, p_at[0]); vstore_lanes(p.y, 0, p_at[1]); vstore_lanes(p.z, 0, p_at[2]);
+    vstore_lanes(n.x, 0, n_at[0]); vstore_lanes(n.y, 0, n_at[1]); vstore_lanes(n.z, 0, n_at[2]);
+    vstore_lanes(v.x, 0, v_dir[0]); vstore_lanes(v.y, 0, v_dir[1]); vstore_lanes(v.z, 0, v_dir[2]);
+    float nx_at[CLR_SHADE_LANES];
+    vstore_lanes(nx, 0, nx_at);
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        int x = x0 + l;
+        if (x >= size.x)
+            break;
+        float4 c = (float4)(c_out[0][l], c_out[1][l], c_out[2][l], 0.0f);
+        if (ids[l] < 0) {
+            float4 ray = normalize3(rot[0] * (nx_at[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
+            c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
+        } else if (reflect) {
+            int obj = tris[ids[l]].w;
+            int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
+            if (cube.x >= 0) {
+                __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+                __global const float4 *restrict cube_map = cube_texels + cube.w;
+                float4 pl = (float4)(p_at[0][l], p_at[1][l], p_at[2][l], 1.0f);
+                float4 nl = (float4)(n_at[0][l], n_at[1][l], n_at[2][l], 0.0f);
+                float4 vl = (float4)(v_dir[0][l], v_dir[1][l], v_dir[2][l], 0.0f);
+                float k = rows[CLR_OBJ_EMISSIVE].w;
+                float4 d = reflection_lookup(cube.y, pl, nl, reflect3(-vl, nl), rows, rot, cube_map, cube.z, stats);
+                c = c * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
+            }
+        }
+        out[row + x - out_offset] = (float4)(c.xyz, d_out[l]);
+    }
 }
