@@ -128,7 +128,9 @@ class Pipeline:
             "vis_id": (4, plan.num_pixels),
             "cube_texels": (16, num_cube_texels),
             "frame": (16, round_up(cam.width * cam.height, 4)),
-            "srgb": (4, round_up(cam.width * cam.height, 4)),
+            "rgb": (12, round_up(cam.width * cam.height, 4)),
+            "srgb": (3, round_up(cam.width * cam.height, 4)),
+            "distance": (4, round_up(cam.width * cam.height, 4)),
         }
         for name, (itemsize, count) in table.items():
             self._buffer(name, itemsize * count)
@@ -188,24 +190,23 @@ class Pipeline:
         self.enqueues_per_frame = len(events)
         cam = self.packed.views[0]
         h, w = cam.height, cam.width
-        frame = np.empty((h * w, 4), np.float32)
-        srgb = np.empty((h * w, 4), np.uint8)
-        tri_id = np.empty(h * w, np.int32)
+        rgb = np.empty((h, w, 3), np.float32)
+        srgb = np.empty((h, w, 3), np.uint8)
+        distance = np.empty((h, w), np.float32)
+        tri_id = np.empty((h, w), np.int32)
         stats = np.empty(len(STAT_NAMES), np.int32)
-        cl.enqueue_copy(q, frame, b["frame"])
-        cl.enqueue_copy(q, srgb, b["srgb"])
-        cl.enqueue_copy(q, tri_id, b["vis_id"])
-        cl.enqueue_copy(q, stats, b["stats"])
+        for host, name in ((rgb, "rgb"), (srgb, "srgb"), (distance, "distance"), (tri_id, "vis_id"),
+                           (stats, "stats")):
+            cl.enqueue_copy(q, host, b[name])
         q.finish()
         self.times.clear()
         for name, event in events:
             self.times.record(name, event)
-        frame = frame.reshape(h, w, 4)
         return FrameResult(
-            rgb=np.ascontiguousarray(frame[..., :3]),
-            srgb=np.ascontiguousarray(srgb.reshape(h, w, 4)[..., :3]),
-            distance=np.ascontiguousarray(frame[..., 3]),
-            tri_id=tri_id.reshape(h, w),
+            rgb=rgb,
+            srgb=srgb,
+            distance=distance,
+            tri_id=tri_id,
             stage_times=self.times.summary(),
             stats={**dict(zip(STAT_NAMES, map(int, stats))), "retries": retries,
                    "clipped_pieces": extra, "tile_entries": pool_used},

@@ -119,12 +119,13 @@ class ShadeStage(Stage):
 
 
 class OutputStage(Stage):
-    """Linear float4 frame to 8-bit sRGB uchar4 (srgb), four pixels per work-item;
-    both buffers hold num_pixels rounded up to 4."""
+    """The float4 frame to packed rgb (float32 x 3), srgb (uint8 x 3) and distance (float32)
+    per pixel, four pixels per work-item; every buffer holds num_pixels rounded up to 4."""
 
-    name, kernel_name = "output", "encode_srgb"
-    scalar_types = (None, None, I32)
+    name, kernel_name = "output", "encode_output"
+    scalar_types = (None, None, None, None, I32)
 
     def enqueue(self, queue, b, num_pixels, wait_for=()):
         num_quads = -(-num_pixels // 4)
-        return self._enqueue(queue, (num_quads,), (b["frame"], b["srgb"], num_quads), wait_for)
+        return self._enqueue(queue, (num_quads,), (b["frame"], b["rgb"], b["srgb"], b["distance"], num_quads),
+                             wait_for)

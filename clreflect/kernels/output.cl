@@ -1,8 +1,11 @@
-/* output.cl: the output stage, linear RGB to 8-bit sRGB.
+/* output.cl: the output stage, the shaded frame to packed linear RGB, 8-bit sRGB and distance.
  *
- * Consumes: rgb   float4 x num_pixels rounded up to 4, linear, w ignored
- * Produces: srgb  uchar4 x the same count, sRGB-encoded (IEC 61966-2-1), alpha 255
- * One work-item encodes four pixels as one float16 (PoCL vectorizes explicit vectors only).
+ * Consumes: frame    float4 x num_pixels rounded up to 4: linear rgb, w = distance (shade.cl)
+ * Produces: rgb      float x 3 * num_pixels (rounded up to 4 pixels), linear, packed rgbrgb...
+ *           srgb     uchar x 3 * the same, sRGB-encoded (IEC 61966-2-1), packed
+ *           distance float x the same pixel count, eye to surface (world units)
+ * Packed outputs are what the host hands out, so it reads them without a copy.
+ * One work-item converts four pixels as one float16 (PoCL vectorizes explicit vectors only).
  * NDRange (num_pixels / 4 rounded up).
  * Knobs: CLR_WG_OUTPUT (64).
  */
@@ -20,13 +23,19 @@ static inline float16 srgb_encode(float16 linear)
 }
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_OUTPUT, 1, 1)))
-void encode_srgb(__global const float *restrict rgb, __global uchar *restrict srgb, int num_quads)
+void encode_output(__global const float *restrict frame, __global float *restrict rgb,
+                   __global uchar *restrict srgb, __global float *restrict distance, int num_quads)
 {
     int i = get_global_id(0);
     if (i >= num_quads)
         return;
-    float16 e = srgb_encode(vload16(i, rgb));
-    /* Alpha (every fourth channel) is opaque. */
-    e = select(e, (float16)(1.0f), (int16)(0, 0, 0, -1, 0, 0, 0, -1, 0, 0, 0, -1, 0, 0, 0, -1));
-    vstore16(convert_uchar16_sat_rte(e * 255.0f), i, srgb);
+    float16 px = vload16(i, frame);
+    /* rgba rgba rgba rgba -> rgb rgb rgb rgb, distance from every fourth channel. */
+    float16 packed = shuffle(px, (uint16)(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, 3, 7, 11, 15));
+    vstore8(packed.s01234567, 0, rgb + 12 * i);
+    vstore4(packed.s89ab, 0, rgb + 12 * i + 8);
+    vstore4(packed.scdef, i, distance);
+    uchar16 encoded = convert_uchar16_sat_rte(srgb_encode(packed) * 255.0f);
+    vstore8(encoded.s01234567, 0, srgb + 12 * i);
+    vstore4(encoded.s89ab, 0, srgb + 12 * i + 8);
 }
