@@ -30,12 +30,15 @@ void encode_output(__global const float *restrict frame, __global float *restric
     if (i >= num_quads)
         return;
     float16 px = vload16(i, frame);
-    /* rgba rgba rgba rgba -> rgb rgb rgb rgb, distance from every fourth channel. */
-    float16 packed = shuffle(px, (uint16)(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, 3, 7, 11, 15));
-    vstore8(packed.s01234567, 0, rgb + 12 * i);
-    vstore4(packed.s89ab, 0, rgb + 12 * i + 8);
-    vstore4(packed.scdef, i, distance);
-    uchar16 encoded = convert_uchar16_sat_rte(srgb_encode(packed) * 255.0f);
-    vstore8(encoded.s01234567, 0, srgb + 12 * i);
-    vstore4(encoded.s89ab, 0, srgb + 12 * i + 8);
+    float encoded[16], linear[16];
+    vstore16(srgb_encode(px) * 255.0f, 0, encoded);
+    vstore16(px, 0, linear);
+    /* rgba x 4 -> rgb x 4; the w channels are the distances. */
+    for (int k = 0; k < 4; ++k) {
+        for (int c = 0; c < 3; ++c) {
+            rgb[12 * i + 3 * k + c] = linear[4 * k + c];
+            srgb[12 * i + 3 * k + c] = convert_uchar_sat_rte(encoded[4 * k + c]);
+        }
+        distance[4 * i + k] = linear[4 * k + 3];
+    }
 }
