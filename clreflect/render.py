@@ -28,6 +28,8 @@ class Renderer:
             raise SceneError(f"settings: expected RenderSettings, got {type(settings).__name__}")
         if device is None or isinstance(device, str):
             device = Device(device)
+        elif not isinstance(device, Device):
+            raise SceneError(f"device: expected a device name or Device, got {device!r}")
         self.pipeline = Pipeline(device, settings, binaries)
 
     @property

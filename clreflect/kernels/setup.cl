@@ -51,8 +51,11 @@ static inline int clip_polygon(float4 *poly, int n, int k, float guard_x, float 
         if (da >= 0.0f && m < CLR_MAX_POLY)
             out[m++] = a;
         if ((da >= 0.0f) != (db >= 0.0f) && m < CLR_MAX_POLY) {
-            float t = da / (da - db);
-            out[m++] = a + (b - a) * t;
+            /* Interpolate from the inside end: the neighbour sharing this edge walks it the
+             * other way and must compute the bit-identical point (watertightness). */
+            float4 inside = da >= 0.0f ? a : b, outside = da >= 0.0f ? b : a;
+            float d_in = da >= 0.0f ? da : db, d_out = da >= 0.0f ? db : da;
+            out[m++] = inside + (outside - inside) * (d_in / (d_in - d_out));
         }
     }
     for (int i = 0; i < CLR_MAX_POLY; ++i)

@@ -224,3 +224,17 @@ def test06_tile_size_does_not_change_the_image():
     b = Renderer(settings=RenderSettings(tile_log2=3, bin_tiles_log2=2)).render(scene)
     assert (a.tri_id == b.tri_id).all()
     assert np.array_equal(a.rgb, b.rgb)
+
+
+def test07_near_clipped_shared_edge_is_covered_once(renderer):
+    """Regression: two triangles clipped by the near plane along their shared edge once
+    computed the clipped point from opposite ends and double-covered a pixel."""
+    e = 53.762336658475235
+    floor = Mesh([(-e, 0, -e), (e, 0, -e), (e, 0, e), (-e, 0, e)], np.tile((0, 1.0, 0), (4, 1)),
+                 np.zeros((4, 2)), [[0, 3, 2], [0, 2, 1]], "floor")
+    cam = Camera((0.0032965716292974036, 0.07418018637500093, -0.0031105954707821093),
+                 (0.0855786782377148, -0.40293389297808724, 0.5540501407850421),
+                 width=64, height=48, fov_y=60, near=0.005376233665847523, far=537.6)
+    count = render_each_triangle(renderer, floor, cam, cull="back")
+    assert count.max() == 1
+    assert (count == (renderer.render(Scene(cam, (Object(floor),))).tri_id >= 0)).all()
