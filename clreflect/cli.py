@@ -39,11 +39,88 @@ def _figure(args) -> int:
     return 0
 
 
+def _tune(args) -> int:
+    from .tune import run
+
+    print(run(args.scene, args.device, args.budget, args.grid, args.frames))
+    return 0
+
+
+def _export_kernels(args) -> int:
+    from .export import export_kernels, parse_settings
+
+    paths = export_kernels(args.dir, parse_settings(args.settings))
+    print(f"wrote {len(paths)} files to {args.dir} (see {args.dir}/README.md)")
+    return 0
+
+
+def _bench_stability(args) -> int:
+    from . import stability
+    from .render import Renderer
+
+    chart = check_output_path(args.output)
+    if Path(args.table).suffix.lower() not in (".csv", ".json"):
+        raise SceneError(f"{args.table}: the table must end in .csv or .json")
+    rows = stability.run(Renderer(device=args.device), width=args.width, height=args.height)
+    stability.plot(rows, chart)
+    stability.write_table(rows, args.table)
+    for b in stability.breakpoints(rows):
+        state = ("out of bound throughout" if not b["holds_at_start"] else
+                 f"leaves the bound at {b['breaks_at']:g}" if b["breaks_at"] is not None else "within the bound")
+        print(f"{b['sweep']:<17} {b['method']:<8} {state:<28} first {b['first_error']:.4g}  "
+              f"worst {b['worst_error']:.4g}")
+    print(f"wrote {chart} and {args.table}")
+    return 0
+
+
 def _devices(_args) -> int:
     from .host.device import describe_all
 
     for row in describe_all():
         print(row)
+    return 0
+
+
+def _bench(args) -> int:
+    from .bench import format_report, run_bench
+    from .bench.peer import PeerUnavailable
+
+    if args.json:
+        json_out = Path(args.json)
+        if not json_out.parent.is_dir():
+            raise SceneError(f"{json_out}: folder {str(json_out.parent)!r} does not exist")
+    peer = args.peer != "off"
+    try:
+        report = run_bench(args.scene, device=args.device, min_time=args.min_time,
+                           roofline=not args.no_roofline, peer=peer)
+    except PeerUnavailable as exc:
+        if args.peer == "on":
+            raise RuntimeError(str(exc)) from None
+        print(f"clreflect: note: llvmpipe peer skipped: {exc}", file=sys.stderr)
+        report = run_bench(args.scene, device=args.device, min_time=args.min_time,
+                           roofline=not args.no_roofline, peer=False)
+    print(format_report(report))
+    if args.json:
+        import json
+
+        json_out.write_text(json.dumps(report, indent=1))
+        print(f"wrote {json_out}")
+    return 0
+
+
+def _bench_sweep(args) -> int:
+    from .bench.sweep import SWEEP_SCENES, run_sweep
+
+    result = run_sweep(args.scenes or SWEEP_SCENES, args.out_dir, device=args.device, max_error=args.max_error,
+                       min_time=args.min_time)
+    for row in result["rows"]:
+        if row["auto"]:
+            gap = "n/a" if row["gap"] is None else f"{100 * row['gap']:+.1f}%"
+            print(f"{row['scene']}: auto -> {row['auto_method']} {row['cube_size']}, {row['ms']:.1f} ms, "
+                  f"MAE {row['mae']:.4f} (budget {row['max_error']}, "
+                  f"{'met' if row['meets_budget'] else 'MISSED'}), vs Pareto front at budget {gap}")
+    for path in result["paths"].values():
+        print(f"wrote {path}")
     return 0
 
 
@@ -62,6 +139,48 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_figure)
     p = sub.add_parser("devices", help="list OpenCL devices")
     p.set_defaults(run=_devices)
+    p = sub.add_parser("bench", help="per-stage device times, throughput, roofline and the llvmpipe peer "
+                                     "on one scene; 'bench sweep' maps speed against accuracy")
+    p.add_argument("--scene", default="standard",
+                   help="standard | heavy | default | mirror_sphere | flat_mirror | mirror_cube | FILE.toml "
+                        "(default: %(default)s)")
+    p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
+    p.add_argument("--json", help="also write the report as JSON to this file")
+    p.add_argument("--min-time", type=float, default=0.2, help="timed seconds per renderer (default: %(default)s)")
+    p.add_argument("--no-roofline", action="store_true", help="skip measuring the device ceilings")
+    p.add_argument("--peer", choices=("auto", "on", "off"), default="auto",
+                   help="the llvmpipe OpenGL peer: auto runs it when a GL context can be made (default: %(default)s)")
+    p.set_defaults(run=_bench)
+    bench_sub = p.add_subparsers(dest="bench_command")
+    q = bench_sub.add_parser("sweep", help="method x cube size x resolution x tessellation: error vs time "
+                                           "chart (PNG) and table (CSV, JSON)")
+    q.add_argument("scenes", nargs="*", help="scene names or .toml files (default: the three mirror "
+                                             "scenes and standard)")
+    q.add_argument("--out-dir", default=".", help="folder for sweep.png, sweep.csv, sweep.json (default: %(default)s)")
+    q.add_argument("--max-error", type=float, default=0.04, help="auto quality's mirror MAE budget (default: %(default)s)")
+    q.add_argument("--min-time", type=float, default=0.2, help="timed seconds per set-up (default: %(default)s)")
+    q.add_argument("--device", help="OpenCL device name substring")
+    q.set_defaults(run=_bench_sweep)
+    q = bench_sub.add_parser("stability", help="error against the truth as each method is swept into its "
+                                               "failure region: chart (PNG) and table (CSV, JSON)")
+    q.add_argument("-o", "--output", default="stability.png", help="chart .png (default: %(default)s)")
+    q.add_argument("--table", default="stability.csv", help="table .csv or .json (default: %(default)s)")
+    q.add_argument("--width", type=int, default=160, help="reflection sweeps' image width (default: %(default)s)")
+    q.add_argument("--height", type=int, default=120, help="reflection sweeps' image height (default: %(default)s)")
+    q.add_argument("--device", help="OpenCL device name substring")
+    q.set_defaults(run=_bench_stability)
+    p = sub.add_parser("tune", help="measure knob settings on this device, store the fastest, and pick the "
+                                    "fastest that fits an FPGA budget (estimated resources)")
+    p.add_argument("--scene", help="built-in scene name or scene .toml file (default: the default scene)")
+    p.add_argument("--budget", help="FPGA limits, e.g. dsp=1500,bram_kib=4096,bandwidth_gbs=19.2[,fps=60]")
+    p.add_argument("--grid", help="knob values to try, e.g. tile_log2=3/4,wg_shade=16/64 (default: a small grid)")
+    p.add_argument("--frames", type=int, default=5, help="measured frames per setting (default: %(default)s)")
+    p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
+    p.set_defaults(run=_tune)
+    p = sub.add_parser("export-kernels", help="write the kernels, a config header and a README for offline compilers")
+    p.add_argument("dir", help="output folder (created if needed)")
+    p.add_argument("--settings", default="", help="knob values, e.g. tile_log2=3,wg_raster=4 (default: defaults)")
+    p.set_defaults(run=_export_kernels)
     return parser
 
 

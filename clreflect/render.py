@@ -15,7 +15,8 @@ class Renderer:
     device : a `clreflect.host.device.Device`, a device name (substring of
         'platform version | device name'), or None (CLREFLECT_DEVICE, else the
         first PoCL CPU device).
-    settings : RenderSettings or None for the defaults.
+    settings : RenderSettings, or None: the settings `clreflect tune` stored for this
+        device, else the defaults.
     binaries : folder of prebuilt program binaries for this device and settings
         (`clreflect.host.program.save_binaries`), loaded instead of compiling.
     """
@@ -30,6 +31,11 @@ class Renderer:
             device = Device(device)
         elif not isinstance(device, Device):
             raise SceneError(f"device: expected a device name or Device, got {device!r}")
+        if settings is None and binaries is None:
+            # `clreflect tune`'s stored choice for this device (binaries fix their own settings).
+            from .tune import tuned_settings
+
+            settings = tuned_settings(device)
         self.pipeline = Pipeline(device, settings, binaries)
 
     @property

@@ -118,8 +118,15 @@ class Mesh:
         if not (len(nrm) == len(uvs) == len(pos)):
             raise SceneError(f"{self.name}: positions, normals and uvs differ in length "
                              f"({len(pos)}, {len(nrm)}, {len(uvs)})")
+        if len(faces) > MAX_TRIS:
+            raise SceneError(f"{self.name}: {len(faces)} triangles, more than the limit of {MAX_TRIS}")
         if faces.min() < 0 or faces.max() >= len(pos):
             raise SceneError(f"{self.name}: face index out of range [0, {len(pos)})")
+        # Single degenerate faces cover no pixel and are harmless; a mesh of nothing but
+        # them is a mistake (points or lines exported as a mesh).
+        p = pos.astype(np.float64)
+        if not np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]]).any():
+            raise SceneError(f"{self.name}: all {len(faces)} faces are degenerate (zero area)")
         for key, value in (("positions", pos), ("normals", nrm), ("uvs", uvs), ("faces", faces)):
             object.__setattr__(self, key, value)
 
@@ -455,6 +462,14 @@ class Scene:
         object.__setattr__(self, "objects", objects)
         object.__setattr__(self, "lights", lights)
         object.__setattr__(self, "ambient", check_vec3(self.ambient, "ambient", nonneg=True))
+        if self.num_tris > MAX_TRIS:
+            raise SceneError(f"{self.name}: {self.num_tris} triangles, more than the limit of {MAX_TRIS}")
+        reach = near_clip_reach(self)
+        if reach > MAX_NEAR_CLIP_RANGE * self.camera.near:
+            raise SceneError(f"camera.near: triangles crossing the near plane reach {reach:.6g} units from the "
+                             f"eye, more than {MAX_NEAR_CLIP_RANGE:g} x near = "
+                             f"{MAX_NEAR_CLIP_RANGE * self.camera.near:.6g}; raise near to at least "
+                             f"{reach / MAX_NEAR_CLIP_RANGE:.6g} or split those triangles")
 
     @property
     def num_tris(self) -> int:
@@ -465,6 +480,37 @@ class Scene:
         pts = np.concatenate([o.world_positions() for o in self.objects])
         return pts.min(0), pts.max(0)
 
+
+def near_clip_reach(scene: Scene) -> float:
+    """Largest distance from the eye of a vertex of a main-view triangle that crosses the near plane.
+
+    Returns
+    -------
+    float, world units; 0.0 if no triangle crosses the near plane.
+    """
+    cam = scene.camera
+    view_from_world = cam.view_from_world
+    reach = 0.0
+    for o in scene.objects:
+        view = o.world_positions() @ view_from_world[:3, :3].T + view_from_world[:3, 3]
+        depth = -view[o.mesh.faces, 2]                                # (m, 3) along the view axis
+        crossing = (depth.min(axis=1) < cam.near) & (depth.max(axis=1) >= cam.near)
+        if crossing.any():
+            reach = max(reach, float(np.linalg.norm(view[o.mesh.faces[crossing]], axis=-1).max()))
+    return reach
+
+
+# Most triangles per mesh and per scene. Setup writes one record per triangle and view
+# (1 + 6 per reflector) into int32-indexed buffers of 96 bytes each; 2^21 triangles keep a
+# frame with a few reflectors within a few GB and every index far from 2^31.
+MAX_TRIS = 1 << 21
+
+# Near-plane clipping runs in float32 clip space: the clipped vertex of a triangle whose far
+# vertex lies at distance D carries an error of about D * 2^-24 in w, which must stay small
+# against w = near. Measured (clreflect.stability "coordinate_range" and the hypothesis tests):
+# exact coverage up to D = 1e5 x near; single wrong pixels from 3e5 x near, whole missing
+# pieces from 2e6 x near. Scenes beyond this limit are refused rather than rendered wrongly.
+MAX_NEAR_CLIP_RANGE = 1e5
 
 # Lights are a fixed-size table in the shading kernels (-D CLR_MAX_LIGHTS).
 MAX_LIGHTS = 16

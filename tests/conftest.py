@@ -8,6 +8,15 @@ from clreflect import Renderer
 from clreflect.scene import Mesh
 
 
+@pytest.fixture(scope="session", autouse=True)
+def isolated_tune_store(tmp_path_factory):
+    """Tests never read or write the user's tuned settings (`clreflect tune`'s store)."""
+    patch = pytest.MonkeyPatch()
+    patch.setenv("CLREFLECT_TUNE_CACHE", str(tmp_path_factory.mktemp("tune") / "tuned.json"))
+    yield
+    patch.undo()
+
+
 @pytest.fixture(scope="session")
 def renderer():
     """The default device (CLREFLECT_DEVICE, else PoCL CPU) with default settings."""

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import os
+import re
 
 import pyopencl as cl
 
@@ -40,17 +42,36 @@ def _find(spec: str) -> cl.Device:
         raise DeviceError(f"device {spec!r}: index {index!r} out of range ({len(matches)} matches)") from None
 
 
+def _bundled_pocl_version() -> str | None:
+    """The version of the PoCL that pip installed with pyopencl[pocl], if any."""
+    try:
+        return importlib.metadata.version("pocl-binary-distribution")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
 def _default() -> cl.Device:
-    """The first PoCL CPU device, else the first device of any kind."""
+    """The first CPU device of pip's PoCL (pyopencl[pocl]), else of the PoCL first in
+    (platform version, device name) order, else the first device of any kind.
+
+    A system PoCL (e.g. Debian's pocl-opencl-icd) may be listed before the bundled one;
+    the choice must not depend on the ICD loader's order.
+    """
     try:
         platforms = cl.get_platforms()
     except cl.Error as exc:
         raise DeviceError(f"no OpenCL platform found ({exc}); install 'pyopencl[pocl]'") from None
-    for platform in platforms:
-        if "portable computing language" in platform.name.lower() or "pocl" in platform.version.lower():
-            cpus = platform.get_devices(device_type=cl.device_type.CPU)
-            if cpus:
-                return cpus[0]
+    pocl = sorted(((p.version, d.name, d) for p in platforms
+                   if "portable computing language" in p.name.lower() or "pocl" in p.version.lower()
+                   for d in p.get_devices(device_type=cl.device_type.CPU)), key=lambda row: row[:2])
+    bundled = _bundled_pocl_version()
+    if bundled:
+        pattern = re.compile(rf"PoCL {re.escape(bundled)}(?![\d.])")
+        pip_pocl = [row for row in pocl if pattern.search(row[0])]
+        if pip_pocl:
+            return pip_pocl[0][2]
+    if pocl:
+        return pocl[0][2]
     for platform in platforms:
         devices = platform.get_devices()
         if devices:
@@ -65,7 +86,7 @@ class Device:
     ----------
     spec : a substring of 'platform version | device name' (see `describe_all`),
         optionally '#N' for the N-th match; None reads CLREFLECT_DEVICE, else the
-        first PoCL CPU device.
+        CPU device of pip's PoCL (see `_default`).
     """
 
     def __init__(self, spec: str | None = None):

@@ -22,6 +22,8 @@ OFL_SHADING, OFL_CUBE, OFL_ROWS = 0, 1, 2
 VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = 0, 4, 7, 8, 9
 VINFO_SIZE, VINFO_TILES, VINFO_ROWS = 0, 1, 2
 TEX_NEAREST, TEX_CLAMP = 1, 2
+# One setup record: rec_edge_a int4, rec_edge_b int4, rec_edge_c long4, rec_bbox int4, rec_depth float4.
+RECORD_BYTES = 16 + 16 + 32 + 16 + 16
 
 SPECULAR_MODEL = {"phong": 0, "blinn": 1}
 CULL_MODE = {"back": 0, "none": 1}

@@ -1,0 +1,186 @@
+"""The harness's work model: what each stage of one frame must process, move and compute.
+
+Counted from the frame's plan, not from the kernels' code, so that the numbers measure
+how well an implementation does the work the frame needs (a roofline's rule). The model:
+
+* **work units** (the throughput column): vertex — vertex transforms, one per vertex per
+  view; setup and bin — triangles, one per triangle per view plus clipped pieces; raster —
+  tiles; shade — pixels of every view it shades (the main view and all cube faces);
+  output — main-view pixels. Shade also reports *texel lookups*: texture taps (4 per
+  bilinear, 1 per nearest sample) on covered pixels, plus cube-map taps on reflective
+  main-view pixels (4 per bilinear lookup; the depth method adds one nearest tap per
+  march step and per refinement).
+* **bytes** are compulsory traffic: every element a stage reads or writes, counted once
+  per launch (what a perfect cache would move). Tables every work-item shares (objects,
+  views, lights) count once. Raster reads at most each record once and every tile-list
+  entry once; shade reads the whole vertex tables, the textures and (main view) the cube
+  maps once per launch.
+* **ops** are arithmetic operations of the algorithm, floating-point and integer alike
+  (one multiply-add is two), per unit as listed in `OPS`; integer edge tests count as
+  ops because on a CPU they use the same vector lanes as the flops of the ceiling.
+
+A stage's roofline bound is bandwidth when its ops per byte fall below the device's
+ridge point (GFLOP/s over GB/s), else arithmetic; its fraction is achieved / ceiling.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..host import layout
+
+# Ops per work unit, from the formulas each stage evaluates (float4 dot = 7, 3x4 affine = 21).
+OPS = {
+    "vertex_world": 45,      # per vertex: affine position (21), normal 3x3 (15), normalize (9)
+    "vertex_clip": 28,       # per vertex and view: a 4x4 clip transform
+    "setup": 90,             # per triangle-view: outcodes, divide and snap, 3 edges, bbox, 1/w plane
+    "bin_record": 12,        # per record: bbox to tile range (shifts, clamps, compares)
+    "bin_entry": 2,          # per tile-list entry: count, then append
+    "raster_entry": 30,      # per tile-list entry: edge start values at the tile origin
+    "raster_pixel": 12,      # per entry and tile pixel: 3 edge steps + signs, 1/w plane, depth test
+    "shade_ray": 20,         # per pixel: centre to world-space ray
+    "shade_surface": 130,    # per covered pixel: barycentrics, interpolation, normalizations
+    "shade_light": 50,       # per covered pixel and light: L, N.L, reflection, pow, accumulate
+    "texture_bilinear": 45,  # per bilinear 2D texture sample (addresses, wrap, 3 lerps)
+    "texture_nearest": 10,
+    "cube_bilinear": 80,     # face selection, cross-face taps, 3 lerps
+    "cube_nearest": 25,
+    "reflect_mix": 20,       # R = reflect(-V, N) and the (1 - k) C_lit + k C_refl mix
+    "output_pixel": 40,      # per pixel: clamp, sRGB curve (exp2, log2) on 3 channels, round
+}
+LOOKUP_OPS = {"classic": 40, "paper": 8, "sphere": 20, "box": 25, "depth": 25}
+F4, I4, I1 = 16, 16, 4       # bytes of a float4, an int4, an int
+
+
+def _taps(filter_name: str) -> int:
+    return 1 if filter_name == "nearest" else 4
+
+
+def view_coverage(scene, packed, plan, vis_id: np.ndarray) -> list:
+    """Per view, the covered pixel count of each object.
+
+    Parameters
+    ----------
+    scene : the Scene rendered.
+    packed, plan : the pipeline's PackedScene and FramePlan.
+    vis_id : (plan.num_pixels,) int32, the raster stage's triangle ids (-1 empty).
+
+    Returns
+    -------
+    list of (num_objects,) int64 arrays, one per view, and the empty pixels per view as a
+    second list.
+    """
+    covered, empty = [], []
+    tri_object = packed.tris[:, 3]
+    for v, view in enumerate(packed.views):
+        ids = vis_id[plan.pixel_base[v]:plan.pixel_base[v] + view.width * view.height]
+        hit = ids >= 0
+        covered.append(np.bincount(tri_object[ids[hit]], minlength=len(scene.objects)))
+        empty.append(int(np.count_nonzero(~hit)))
+    return covered, empty
+
+
+def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
+    """Work units, bytes and ops of every stage of one frame (see the module docstring).
+
+    Parameters
+    ----------
+    scene : the Scene rendered.
+    pipeline : the Renderer's pipeline after rendering `scene` (packed, plan, buffers, settings).
+    stats : the frame's `image.stats` (clipped_pieces, tile_entries).
+    vis_id : (plan.num_pixels,) int32 visibility ids of that frame.
+
+    Returns
+    -------
+    dict stage -> {unit, units, bytes, ops} (+ texel_lookups for shade).
+    """
+    p, plan, s = pipeline.packed, pipeline.plan, pipeline.settings
+    nv, nt, nviews = p.num_verts, p.num_tris, len(p.views)
+    pieces, entries = int(stats["clipped_pieces"]), int(stats["tile_entries"])
+    records = nviews * nt + pieces
+    rec_b = layout.RECORD_BYTES
+    tiles, bins = len(plan.tile_info), len(plan.bin_info)
+    tile_px = s.tile * s.tile
+    shared_tables = p.objects.nbytes + p.object_flags.nbytes + plan.views.nbytes + plan.view_info.nbytes
+
+    out = {
+        "clear": {"unit": "counters", "units": 2, "bytes": 2 * I1 + 3 * I1, "ops": 0},
+        "vertex": {
+            "unit": "vertices", "units": nv * nviews,
+            "bytes": nv * (F4 + F4 + I1) + shared_tables + nv * 2 * F4 + nv * nviews * F4,
+            "ops": nv * OPS["vertex_world"] + nv * nviews * OPS["vertex_clip"],
+        },
+        "setup": {
+            "unit": "triangles", "units": nt * nviews,
+            "bytes": nt * I4 + nv * nviews * F4 + shared_tables + records * rec_b,
+            "ops": (nt * nviews + pieces) * OPS["setup"],
+        },
+        "bin": {
+            "unit": "triangles", "units": records,
+            # Bounding boxes of every record, edge_b (its view) of appended pieces, the lists.
+            "bytes": records * I4 + pieces * I4 + bins * I4 + tiles * 2 * I1 + entries * I1 + shared_tables,
+            "ops": records * OPS["bin_record"] + entries * OPS["bin_entry"],
+        },
+        "raster": {
+            "unit": "tiles", "units": tiles,
+            "bytes": tiles * (I4 + 2 * I1) + entries * I1 + min(entries, records) * rec_b
+            + plan.num_pixels * 2 * I1 + shared_tables,
+            "ops": entries * (OPS["raster_entry"] + tile_px * OPS["raster_pixel"]),
+        },
+    }
+    out["shade"] = _shade_counts(scene, pipeline, vis_id)
+    cam = p.views[0]
+    out["output"] = {"unit": "pixels", "units": cam.width * cam.height,
+                     # Reads the float4 frame; writes packed rgb (3 floats), sRGB (3 bytes), distance.
+                     "bytes": cam.width * cam.height * (F4 + 3 * 4 + 3 + 4),
+                     "ops": cam.width * cam.height * OPS["output_pixel"]}
+    return out
+
+
+def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
+    """Shade's pixels, texel lookups, bytes and ops, summed over its launches."""
+    p, plan, s = pipeline.packed, pipeline.plan, pipeline.settings
+    covered, empty = view_coverage(scene, p, plan, vis_id)
+    num_lights = len(scene.lights)
+    tex_taps = np.array([(_taps(o.material.color_texture.filter) if o.material.color_texture else 0)
+                         + (_taps(o.material.emissive_texture.filter) if o.material.emissive_texture else 0)
+                         for o in scene.objects])
+    tex_ops = np.array([sum(OPS["texture_nearest" if t.filter == "nearest" else "texture_bilinear"]
+                            for t in (o.material.color_texture, o.material.emissive_texture) if t)
+                        for o in scene.objects])
+    env_taps = 4 if p.env_size else 0
+    cube_taps = 1 if s.cube_filter == "nearest" else 4
+    cube_ops = OPS["cube_nearest" if s.cube_filter == "nearest" else "cube_bilinear"]
+    probe_of = {probe.object_index: probe for probe in p.probes}
+    # tris, pos_world + nrm_world, uvs and the material, light and texture tables.
+    vertex_tables = p.tris.nbytes + 2 * F4 * p.num_verts + p.uvs.nbytes + p.lights.nbytes \
+        + p.objects.nbytes + p.object_flags.nbytes + p.tex_table.nbytes + p.texels.nbytes + p.env_texels.nbytes
+    cube_bytes = F4 * sum(6 * probe.cube_size ** 2 for probe in p.probes)
+
+    # Launches as the pipeline issues them: one per probe (its six faces), then the main view.
+    launches, first = [], 1
+    for probe in p.probes:
+        launches.append((list(range(first, first + 6)), False))
+        first += 6
+    launches.append(([0], True))
+
+    pixels = lookups = nbytes = ops = 0
+    for views, reflect in launches:
+        n_pix = sum(p.views[v].width * p.views[v].height for v in views)
+        n_cov = sum(covered[v] for v in views)
+        n_empty = sum(empty[v] for v in views)
+        pixels += n_pix
+        lookups += int(n_cov @ tex_taps) + n_empty * env_taps
+        ops += n_pix * OPS["shade_ray"] + int(n_cov.sum()) * (OPS["shade_surface"] + num_lights * OPS["shade_light"])
+        ops += int(n_cov @ tex_ops) + (n_empty * OPS["cube_bilinear"] if p.env_size else 0)
+        # Pixels (vis_id in, float4 out), this launch's clip positions, the shared tables.
+        nbytes += n_pix * (I1 + F4) + len(views) * p.num_verts * F4 + vertex_tables
+        if reflect:
+            nbytes += cube_bytes
+            for index, probe in probe_of.items():
+                n_refl = int(n_cov[index])
+                march = s.march_steps + 1 + s.march_refine if probe.method == "depth" else 0
+                lookups += n_refl * (cube_taps + march)
+                ops += n_refl * (OPS["reflect_mix"] + LOOKUP_OPS[probe.method] + cube_ops
+                                 + march * (OPS["cube_nearest"] + 8))
+    return {"unit": "pixels", "units": pixels, "bytes": nbytes, "ops": ops, "texel_lookups": lookups}

@@ -1,0 +1,272 @@
+"""`clreflect bench`: per-stage device times, throughput and roofline fractions of one scene.
+
+Setup (programs, buffers, three warm-up frames) is separate from the timed body; the body
+renders frames until they add up to at least `min_time` seconds and reports medians:
+per-stage device time from the profiling events, end-to-end wall time per frame (render
+plus read-back) separately. With the llvmpipe peer, frames alternate between the two
+renderers in the same loop, so both see the same machine state.
+
+The report is a plain dict with a stable schema (`SCHEMA_VERSION`, documented in
+`REPORT_FIELDS`), written by `--json`; `format_report` prints it as tables.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import os
+import platform
+import statistics
+import time
+from importlib import metadata
+
+import numpy as np
+
+from ..scene import check_float, check_int
+from . import counts
+from .scenes import load_bench_scene
+
+SCHEMA_VERSION = 1
+
+# The report's top-level fields, the schema `--json` writes (version SCHEMA_VERSION).
+REPORT_FIELDS = {
+    "schema_version": "int, bumped when a field changes meaning or goes away",
+    "date": "ISO 8601 UTC time of the run",
+    "clreflect_version": "package version",
+    "host": "python, machine, processor, cpu_count",
+    "device": "platform, platform_version, device, device_version, driver_version, compute_units, ...",
+    "settings": "every RenderSettings field",
+    "build_options": "the OpenCL compiler options of the render programs",
+    "scene": "name, source, width, height, num_verts, num_tris, num_views, probes, lights, tiles, bins, "
+             "pixels (all views)",
+    "frames": "warmup, timed, min_time_s",
+    "wall_ms": "median, min, max end-to-end frame time (render + read-back), per timed frame in 'all'",
+    "device_ms": "median over frames of the summed stage device times",
+    "stages": "list in pipeline order of {name, launches, total_ms, mean_ms, min_ms, max_ms, share, unit, "
+              "units, per_s, texel_lookups, texel_lookups_per_s, bytes, ops, gbs, gops, ops_per_byte, "
+              "bound, fraction}",
+    "ceilings": "bandwidth_gbs, gflops, ... (ceilings.measure_ceilings), or null with --no-roofline",
+    "stats": "the last frame's image.stats (retries, fallbacks, clipped_pieces, tile_entries)",
+    "peer": "the llvmpipe peer: renderer, wall_ms, ratio (clreflect / peer), psnr_db; or null",
+}
+
+
+def _version() -> str:
+    try:
+        return metadata.version("clreflect")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _read_vis_id(pipeline) -> np.ndarray:
+    """The last frame's visibility ids of every view, for the work model."""
+    import pyopencl as cl
+
+    vis_id = np.empty(pipeline.plan.num_pixels, np.int32)
+    cl.enqueue_copy(pipeline.device.queue, vis_id, pipeline.buffers["vis_id"])
+    pipeline.device.queue.finish()
+    return vis_id
+
+
+def _timed_loop(frames, warmup: int, min_time: float, min_frames: int) -> list:
+    """Runs each callable of `frames` `warmup` times, then all in turn until each has
+    `min_frames` timings and each one's timings add up to `min_time` s; the wall seconds."""
+    for _ in range(warmup):
+        for frame in frames:
+            frame()
+    times = [[] for _ in frames]
+    while any(len(t) < min_frames or sum(t) < min_time for t in times):
+        for frame, t in zip(frames, times):
+            start = time.perf_counter()
+            frame()
+            t.append(time.perf_counter() - start)
+    return times
+
+
+def _stage_rows(per_frame: list, work: dict, ceilings) -> list:
+    """Per-stage rows: median device times over frames, throughput, roofline fractions."""
+    names = list(per_frame[0])
+    frame_total = statistics.median(sum(r["total_ms"] for r in f.values()) for f in per_frame) or 1e-9
+    rows = []
+    for name in names:
+        totals = [f[name]["total_ms"] for f in per_frame if name in f]
+        total = statistics.median(totals)
+        launches = per_frame[-1][name]["launches"]
+        w = work.get(name, {"unit": "", "units": 0, "bytes": 0, "ops": 0})
+        seconds = total * 1e-3
+        row = {
+            "name": name, "launches": launches, "total_ms": total, "mean_ms": total / launches,
+            "min_ms": min(f[name]["min_ms"] for f in per_frame if name in f),
+            "max_ms": max(f[name]["max_ms"] for f in per_frame if name in f),
+            "share": total / frame_total, "unit": w["unit"], "units": w["units"],
+            "per_s": w["units"] / seconds if seconds > 0 else None,
+            "texel_lookups": w.get("texel_lookups"),
+            "texel_lookups_per_s": w["texel_lookups"] / seconds if "texel_lookups" in w and seconds > 0 else None,
+            "bytes": w["bytes"], "ops": w["ops"],
+            "gbs": w["bytes"] / seconds * 1e-9 if seconds > 0 else None,
+            "gops": w["ops"] / seconds * 1e-9 if seconds > 0 else None,
+            "ops_per_byte": w["ops"] / w["bytes"] if w["bytes"] else None,
+            "bound": None, "fraction": None,
+        }
+        if ceilings and seconds > 0 and w["bytes"]:
+            ridge = ceilings["gflops"] / ceilings["bandwidth_gbs"]
+            if row["ops_per_byte"] < ridge:
+                row["bound"], row["fraction"] = "bandwidth", row["gbs"] / ceilings["bandwidth_gbs"]
+            else:
+                row["bound"], row["fraction"] = "compute", row["gops"] / ceilings["gflops"]
+        rows.append(row)
+    return rows
+
+
+def run_bench(scene="standard", *, device=None, settings=None, min_time: float = 0.2, warmup: int = 3,
+              min_frames: int = 3, roofline=True, peer: bool = False) -> dict:
+    """Benchmarks one scene on one device; the report dict (schema in `REPORT_FIELDS`).
+
+    Parameters
+    ----------
+    scene : a standard scene name (`scenes.BENCH_SCENES`), a .toml path, or a Scene.
+    device : a Device, a device name substring, or None (the default device).
+    settings : RenderSettings or None.
+    min_time : the timed frames of each renderer add up to at least this many seconds.
+    warmup : untimed frames first (program JIT, buffer planning, page faults).
+    min_frames : at least this many timed frames each.
+    roofline : True measures the device ceilings first and reports each stage's fraction;
+        a dict reuses ceilings already measured (`ceilings.measure_ceilings`); False skips.
+    peer : render the same scene with the llvmpipe peer (`clreflect.bench.peer`) alternating
+        with clreflect; raises PeerUnavailable when no GL context can be made.
+
+    Returns
+    -------
+    dict, see `REPORT_FIELDS`.
+    """
+    from ..host.program import build_options
+    from ..render import Renderer
+    from .ceilings import measure_ceilings
+
+    check_float(min_time, "min_time", lo=0.0)
+    check_int(warmup, "warmup", lo=0)
+    check_int(min_frames, "min_frames", lo=1)
+    name, source, scene = load_bench_scene(scene)
+    renderer = Renderer(device=device, settings=settings)
+    pipeline = renderer.pipeline
+    if isinstance(roofline, dict):
+        ceilings = roofline
+    else:
+        ceilings = measure_ceilings(pipeline.device) if roofline else None
+
+    gl = None
+    if peer:
+        from .peer import GLPeer
+
+        gl = GLPeer(scene)
+    stage_frames = []
+    images = []
+
+    def clreflect_frame():
+        image = renderer.render(scene)
+        stage_frames.append(image.stage_times)
+        images[:] = [image]
+
+    frames = [clreflect_frame] + ([gl.render] if gl else [])
+    times = _timed_loop(frames, warmup, min_time, min_frames)
+    timed = stage_frames[warmup:]
+    image = images[0]
+    work = counts.frame_counts(scene, pipeline, image.stats, _read_vis_id(pipeline))
+    p, plan, cam = pipeline.packed, pipeline.plan, scene.camera
+    wall = [t * 1e3 for t in times[0]]
+    report = {
+        "schema_version": SCHEMA_VERSION,
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "clreflect_version": _version(),
+        "host": {"python": platform.python_version(), "machine": platform.machine(),
+                 "processor": platform.processor() or platform.machine(), "cpu_count": os.cpu_count() or 0},
+        "device": pipeline.device.describe(),
+        "settings": dataclasses.asdict(pipeline.settings),
+        "build_options": list(build_options(pipeline.settings)),
+        "scene": {"name": name, "source": source, "width": cam.width, "height": cam.height,
+                  "num_verts": p.num_verts, "num_tris": p.num_tris, "num_views": len(p.views),
+                  "probes": [{"object": scene.objects[q.object_index].name, "method": q.method,
+                              "cube_size": q.cube_size} for q in p.probes],
+                  "lights": len(scene.lights), "tiles": len(plan.tile_info), "bins": len(plan.bin_info),
+                  "pixels": plan.num_pixels},
+        "frames": {"warmup": warmup, "timed": len(wall), "min_time_s": min_time},
+        "wall_ms": {"median": statistics.median(wall), "min": min(wall), "max": max(wall), "all": wall},
+        "device_ms": {"median": statistics.median(sum(r["total_ms"] for r in f.values()) for f in timed)},
+        "stages": _stage_rows(timed, work, ceilings),
+        "ceilings": ceilings,
+        "stats": dict(image.stats),
+        "peer": None,
+    }
+    if gl:
+        peer_wall = [t * 1e3 for t in times[1]]
+        report["peer"] = {
+            **gl.describe(),
+            "wall_ms": {"median": statistics.median(peer_wall), "min": min(peer_wall), "max": max(peer_wall),
+                        "all": peer_wall},
+            "ratio": report["wall_ms"]["median"] / statistics.median(peer_wall),
+            "psnr_db": psnr(image.srgb, gl.last_srgb),
+        }
+    return report
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """PSNR in dB (peak 255) between two (H, W, 3) uint8 images; inf when identical."""
+    if a.shape != b.shape:
+        raise ValueError(f"psnr: image shapes differ, {a.shape} vs {b.shape}")
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0.0 else 10.0 * np.log10(255.0 ** 2 / mse)
+
+
+UNIT_LABELS = {"vertices": "vert/s", "triangles": "tri/s", "tiles": "tile/s", "pixels": "pix/s"}
+
+
+def _si(value, unit: str) -> str:
+    if value is None:
+        return "-"
+    for scale, prefix in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if abs(value) >= scale:
+            return f"{value / scale:.2f} {prefix}{unit}"
+    return f"{value:.1f} {unit}"
+
+
+def format_report(report: dict) -> str:
+    """The report as readable text: header, per-stage table, roofline table, peer line."""
+    d, sc = report["device"], report["scene"]
+    probes = ", ".join(f"{q['object']}: {q['method']} {q['cube_size']}" for q in sc["probes"]) or "none"
+    lines = [
+        f"clreflect {report['clreflect_version']} bench, {report['date']}",
+        f"device: {d['device']} | {d['platform']} {d['platform_version']} | driver {d['driver_version']} | "
+        f"{d['compute_units']} compute units",
+        f"scene: {sc['name']} ({sc['source']}), {sc['width']}x{sc['height']}, {sc['num_tris']} triangles, "
+        f"{sc['num_verts']} vertices, {sc['num_views']} views, cube maps: {probes}",
+        "settings: " + " ".join(f"{k}={v}" for k, v in report["settings"].items()),
+        f"frames: {report['frames']['warmup']} warm-up, {report['frames']['timed']} timed "
+        f"(>= {report['frames']['min_time_s']} s); wall {report['wall_ms']['median']:.2f} ms/frame median "
+        f"(min {report['wall_ms']['min']:.2f}, max {report['wall_ms']['max']:.2f}); "
+        f"device {report['device_ms']['median']:.2f} ms",
+        "",
+        f"{'stage':<7} {'launch':>6} {'total ms':>9} {'mean':>8} {'min':>8} {'max':>8} {'share':>6}  "
+        f"{'throughput':>17}  {'texel lookups':>16}",
+    ]
+    for r in report["stages"]:
+        lines.append(f"{r['name']:<7} {r['launches']:>6} {r['total_ms']:>9.3f} {r['mean_ms']:>8.3f} "
+                     f"{r['min_ms']:>8.3f} {r['max_ms']:>8.3f} {100 * r['share']:>5.1f}%  "
+                     f"{_si(r['per_s'], UNIT_LABELS[r['unit']]) if r['unit'] in UNIT_LABELS else '-':>17}  {_si(r['texel_lookups_per_s'], 'tex/s'):>16}")
+    c = report["ceilings"]
+    if c:
+        lines += ["", f"roofline: bandwidth {c['bandwidth_gbs']:.1f} GB/s (copy kernel {c['copy_kernel_gbs']:.1f}, "
+                      f"copy buffer {c['copy_buffer_gbs']:.1f}), arithmetic {c['gflops']:.1f} GFLOP/s "
+                      f"(float16 a*b+c), ridge {c['gflops'] / c['bandwidth_gbs']:.2f} ops/byte",
+                  f"{'stage':<7} {'MB':>9} {'Mops':>9} {'ops/B':>7} {'GB/s':>7} {'Gops/s':>7} {'bound':>9} "
+                  f"{'of ceiling':>10}"]
+        for r in report["stages"]:
+            if r["name"] == "clear" or r["gbs"] is None:
+                continue
+            lines.append(f"{r['name']:<7} {r['bytes'] / 1e6:>9.2f} {r['ops'] / 1e6:>9.2f} {r['ops_per_byte']:>7.2f} "
+                         f"{r['gbs']:>7.2f} {r['gops']:>7.2f} {r['bound']:>9} {100 * r['fraction']:>9.1f}%")
+    peer = report["peer"]
+    if peer:
+        lines += ["", f"llvmpipe peer ({peer['renderer']}, {peer['gl_version']}): "
+                      f"{peer['wall_ms']['median']:.2f} ms/frame median; clreflect / peer = {peer['ratio']:.2f}; "
+                      f"images agree to {peer['psnr_db']:.1f} dB PSNR (8-bit sRGB)"]
+    return "\n".join(lines)

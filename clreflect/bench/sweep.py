@@ -1,0 +1,218 @@
+"""`clreflect bench sweep`: time per frame against mirror error over a grid of set-ups.
+
+For each scene the grid is method x cube size x resolution x tessellation (sphere-shaped
+reflectors are rebuilt with each segment count; other reflectors have one level). The
+error is `clreflect.accuracy.mirror_error` (mean absolute linear-RGB difference over the
+mirror's pixels) against the ray-traced truth of the *finest* tessellation at that
+resolution, so coarse spheres pay for their facets. Time is the median end-to-end wall
+time per frame (one warm-up, then frames until `min_time` s). `quality = "auto"` at the
+budget `max_error` is rendered too and compared with the Pareto front: the cheapest grid
+point that meets the same budget.
+
+Writes a CSV and a JSON table and a PNG chart (one panel per scene, time against error,
+one series per method, the Pareto front as a line, auto as a star).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import statistics
+from pathlib import Path
+
+from .. import primitives
+from ..accuracy import FALLBACK_STATS, mirror_error
+from ..mirror_scenes import with_reflection
+from ..quality import METHODS, apply_auto_quality, sphere_radius
+from ..truth import render_truth
+from .harness import _timed_loop
+from .scenes import load_bench_scene
+
+SWEEP_SCENES = ("mirror_sphere", "flat_mirror", "mirror_cube", "standard")
+CUBE_SIZES = (64, 128, 256, 512)
+RESOLUTIONS = ((160, 120), (320, 240))
+SEGMENTS = (24, 48, 96)
+FIELDS = ("scene", "method", "cube_size", "width", "height", "segments", "tris", "ms", "mae", "psnr",
+          "fallbacks", "auto", "pareto")
+
+
+def _resized(scene, width: int, height: int):
+    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=width, height=height))
+
+
+def _tessellated(scene, segments):
+    """`scene` with every sphere-shaped reflector rebuilt with `segments` (rings = half)."""
+    if segments is None:
+        return scene
+    objects = tuple(dataclasses.replace(o, mesh=primitives.sphere(sphere_radius(o.mesh), segments, segments // 2))
+                    if o.is_reflective and sphere_radius(o.mesh) is not None else o for o in scene.objects)
+    return dataclasses.replace(scene, objects=objects)
+
+
+def _has_sphere(scene) -> bool:
+    return any(o.is_reflective and sphere_radius(o.mesh) is not None for o in scene.objects)
+
+
+def pareto(rows: list) -> list:
+    """The rows on the time-error Pareto front (no other row is both faster and more accurate)."""
+    front, best = [], float("inf")
+    for row in sorted(rows, key=lambda r: (r["ms"], r["mae"])):
+        if row["mae"] < best:
+            front.append(row)
+            best = row["mae"]
+    return front
+
+
+def _measure(renderer, scene, truth, min_time: float) -> dict:
+    images = []
+    times = _timed_loop([lambda: images.append(renderer.render(scene))], 1, min_time, 3)[0]
+    image = images[-1]
+    err = mirror_error(image.rgb, truth)
+    return {"ms": 1e3 * statistics.median(times), "mae": err["mae"], "psnr": err["psnr"],
+            "fallbacks": sum(image.stats[k] for k in FALLBACK_STATS), "tris": scene.num_tris}
+
+
+def sweep_scene(name, renderer, *, methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS,
+                segments=SEGMENTS, max_error: float = 0.04, min_time: float = 0.2, progress=None) -> list:
+    """Rows (dicts with `FIELDS`) of one scene's grid plus its auto row.
+
+    Parameters
+    ----------
+    name : a bench scene name or .toml path (`scenes.load_bench_scene`).
+    renderer : a clreflect.Renderer.
+    methods, cube_sizes, resolutions, segments : the grid axes (resolutions as (w, h) pairs;
+        segments apply to sphere-shaped reflectors only).
+    max_error : the auto set-up's budget (mirror MAE).
+    min_time : timed seconds per grid point.
+    progress : a tqdm bar (or None) advanced once per rendered set-up.
+
+    Returns
+    -------
+    list of dict rows; `pareto` marks the front per resolution-independent scene set, `auto`
+    the auto row, which also carries `front_ms` (the cheapest grid time meeting the budget)
+    and `gap` (auto time / front_ms - 1).
+    """
+    scene_name, _, base = load_bench_scene(name)
+    levels = tuple(segments) if _has_sphere(base) else (None,)
+    rows = []
+    for width, height in resolutions:
+        sized = _resized(base, width, height)
+        truth = render_truth(_tessellated(sized, max(levels) if levels[0] else None))
+        for seg in levels:
+            tess = _tessellated(sized, seg)
+            for method in methods:
+                for size in cube_sizes:
+                    scene = with_reflection(tess, method=method, cube_size=size)
+                    rows.append({"scene": scene_name, "method": method, "cube_size": size, "width": width,
+                                 "height": height, "segments": seg, "auto": False,
+                                 **_measure(renderer, scene, truth, min_time)})
+                    if progress is not None:
+                        progress.update()
+        if (width, height) == tuple(resolutions[-1]):
+            auto_scene, choices = apply_auto_quality(sized, max_error)
+            c = choices[0]
+            auto = {"scene": scene_name, "method": "auto", "cube_size": c.cube_size, "width": width,
+                    "height": height, "segments": c.segments, "auto": True, "auto_method": c.method,
+                    "max_error": max_error, "predicted_error": c.predicted_error,
+                    **_measure(renderer, auto_scene, truth, min_time)}
+            if progress is not None:
+                progress.update()
+    same_res = [r for r in rows if (r["width"], r["height"]) == (auto["width"], auto["height"])]
+    meeting = [r for r in same_res if r["mae"] <= max_error]
+    auto["front_ms"] = min(r["ms"] for r in meeting) if meeting else None
+    auto["gap"] = auto["ms"] / auto["front_ms"] - 1.0 if meeting else None
+    auto["meets_budget"] = auto["mae"] <= max_error
+    front = {id(r) for r in pareto(rows)}
+    for r in rows:
+        r["pareto"] = id(r) in front
+    auto["pareto"] = False
+    return rows + [auto]
+
+
+def grid_size(names, methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS, segments=SEGMENTS) -> int:
+    """Rendered set-ups of a sweep (for the progress bar)."""
+    total = 0
+    for name in names:
+        levels = len(segments) if _has_sphere(load_bench_scene(name)[2]) else 1
+        total += len(resolutions) * levels * len(methods) * len(cube_sizes) + 1
+    return total
+
+
+def write_tables(rows: list, csv_path, json_path) -> None:
+    """The sweep rows as CSV (the `FIELDS` columns, auto extras in JSON only) and JSON."""
+    with open(csv_path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    Path(json_path).write_text(json.dumps({"schema_version": 1, "rows": rows}, indent=1))
+
+
+def plot(rows: list, path) -> None:
+    """The chart: one panel per scene, time per frame (x) against mirror MAE (y, log)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    cols = min(2, len(scenes))
+    nrows = -(-len(scenes) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols, 3.6 * nrows), squeeze=False)
+    colors = dict(zip(METHODS, ("tab:gray", "tab:orange", "tab:purple", "tab:blue", "tab:green")))
+    markers = {res: m for res, m in zip(sorted({(r["width"], r["height"]) for r in rows}), "o^sD")}
+    for ax, scene in zip(axes.flat, scenes):
+        grid = [r for r in rows if r["scene"] == scene and not r["auto"]]
+        for method in METHODS:
+            for res, marker in markers.items():
+                pts = [r for r in grid if r["method"] == method and (r["width"], r["height"]) == res]
+                if pts:
+                    ax.scatter([r["ms"] for r in pts], [r["mae"] for r in pts], s=14, marker=marker,
+                               color=colors[method], alpha=0.75,
+                               label=method if res == min(markers) else None)
+        front = pareto(grid)
+        ax.plot([r["ms"] for r in front], [r["mae"] for r in front], "k-", lw=1, label="Pareto front")
+        for auto in (r for r in rows if r["scene"] == scene and r["auto"]):
+            ax.scatter([auto["ms"]], [auto["mae"]], marker="*", s=160, color="red", zorder=5,
+                       label=f"auto ({auto['auto_method']} {auto['cube_size']}, budget {auto['max_error']})")
+            ax.axhline(auto["max_error"], color="red", lw=0.6, ls="--")
+        ax.set_yscale("log")
+        ax.set_title(scene, fontsize=10)
+        ax.set_xlabel("ms / frame")
+        ax.set_ylabel("mirror MAE vs truth")
+        ax.legend(fontsize=6, loc="upper right")
+    for ax in list(axes.flat)[len(scenes):]:
+        ax.axis("off")
+    marker_note = ", ".join(f"{m} {w}x{h}" for (w, h), m in markers.items())
+    fig.suptitle(f"speed vs accuracy (markers: {marker_note})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def run_sweep(names=SWEEP_SCENES, out_dir=".", *, device=None, max_error: float = 0.04, min_time: float = 0.2,
+              methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS, segments=SEGMENTS,
+              show_progress: bool = True) -> dict:
+    """Runs the sweep on `names` and writes sweep.csv, sweep.json and sweep.png to `out_dir`.
+
+    Returns
+    -------
+    dict with rows and the written paths.
+    """
+    from tqdm import tqdm
+
+    from ..render import Renderer
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    renderer = Renderer(device=device)
+    axes = dict(methods=methods, cube_sizes=cube_sizes, resolutions=resolutions, segments=segments)
+    rows = []
+    with tqdm(total=grid_size(names, **axes), desc="sweep", unit="set-up", disable=not show_progress) as bar:
+        for name in names:
+            bar.set_postfix_str(str(name))
+            rows += sweep_scene(name, renderer, max_error=max_error, min_time=min_time, progress=bar, **axes)
+    paths = {"csv": out_dir / "sweep.csv", "json": out_dir / "sweep.json", "png": out_dir / "sweep.png"}
+    write_tables(rows, paths["csv"], paths["json"])
+    plot(rows, paths["png"])
+    return {"rows": rows, "paths": paths}

@@ -1,0 +1,28 @@
+"""The speed-vs-accuracy sweep on a tiny grid: rows, Pareto front, auto row, files."""
+
+import csv
+import json
+
+from clreflect.bench.sweep import FIELDS, pareto, plot, sweep_scene, write_tables
+
+
+def test01_pareto_front():
+    rows = [{"ms": 1, "mae": 0.5}, {"ms": 2, "mae": 0.6}, {"ms": 3, "mae": 0.1}, {"ms": 4, "mae": 0.1}]
+    assert pareto(rows) == [rows[0], rows[2]]
+
+
+def test02_tiny_sweep_writes_tables_and_chart(renderer, tmp_path):
+    rows = sweep_scene("mirror_sphere", renderer, methods=("box", "depth"), cube_sizes=(16, 32),
+                       resolutions=((48, 36),), segments=(12, 24), max_error=0.5, min_time=0.0)
+    grid = [r for r in rows if not r["auto"]]
+    assert len(grid) == 2 * 2 * 2
+    assert {r["segments"] for r in grid} == {12, 24}
+    assert any(r["pareto"] for r in grid)
+    (auto,) = [r for r in rows if r["auto"]]
+    assert auto["meets_budget"] == (auto["mae"] <= 0.5) and auto["front_ms"] is not None
+    write_tables(rows, tmp_path / "s.csv", tmp_path / "s.json")
+    plot(rows, tmp_path / "s.png")
+    with open(tmp_path / "s.csv") as f:
+        assert next(csv.reader(f)) == list(FIELDS)
+    assert json.loads((tmp_path / "s.json").read_text())["schema_version"] == 1
+    assert (tmp_path / "s.png").stat().st_size > 1000
