@@ -20,6 +20,7 @@
  */
 #include "common/layout.h"
 #include "common/vecmath.h"
+#include "common/lanes.h"
 #include "common/texture.h"
 #include "common/cubemap.h"
 
@@ -28,9 +29,6 @@
 #endif
 #ifndef CLR_MAX_LIGHTS
 #define CLR_MAX_LIGHTS 16
-#endif
-#ifndef CLR_SHADE_LANES
-#define CLR_SHADE_LANES 8
 #endif
 #ifndef CLR_MARCH_STEPS
 #define CLR_MARCH_STEPS 32
@@ -55,56 +53,6 @@ static inline float4 sample_reflection(__global const float4 *restrict texels, i
 #else
     return sample_cube_bilinear(texels, size, d);
 #endif
-}
-
-/* Lanes: one work-item shades CLR_SHADE_LANES neighbouring pixels of a row with explicit
- * vectors (PoCL does not vectorize across work-items); gathers stay per lane. */
-#define CLR_CAT_(a, b) a##b
-#define CLR_CAT(a, b) CLR_CAT_(a, b)
-typedef CLR_CAT(float, CLR_SHADE_LANES) lane_float;
-typedef CLR_CAT(int, CLR_SHADE_LANES) lane_int;
-#define vload_lanes CLR_CAT(vload, CLR_SHADE_LANES)
-#define vstore_lanes CLR_CAT(vstore, CLR_SHADE_LANES)
-#define convert_lane_float CLR_CAT(convert_float, CLR_SHADE_LANES)
-#define convert_lane_int CLR_CAT(convert_int, CLR_SHADE_LANES)
-#if CLR_SHADE_LANES == 4
-#define LANE_INDEX (int4)(0, 1, 2, 3)
-#elif CLR_SHADE_LANES == 8
-#define LANE_INDEX (int8)(0, 1, 2, 3, 4, 5, 6, 7)
-#elif CLR_SHADE_LANES == 16
-#define LANE_INDEX (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)
-#else
-#error "CLR_SHADE_LANES must be 4, 8 or 16"
-#endif
-
-/* One world-space 3-vector per lane. */
-typedef struct {
-    lane_float x, y, z;
-} lane_vec3;
-
-static inline lane_vec3 lv(lane_float x, lane_float y, lane_float z)
-{
-    lane_vec3 r = {x, y, z};
-    return r;
-}
-static inline lane_vec3 lv_add(lane_vec3 a, lane_vec3 b) { return lv(a.x + b.x, a.y + b.y, a.z + b.z); }
-static inline lane_vec3 lv_sub(lane_vec3 a, lane_vec3 b) { return lv(a.x - b.x, a.y - b.y, a.z - b.z); }
-static inline lane_vec3 lv_mul(lane_vec3 a, lane_vec3 b) { return lv(a.x * b.x, a.y * b.y, a.z * b.z); }
-static inline lane_vec3 lv_scale(lane_vec3 a, lane_float s) { return lv(a.x * s, a.y * s, a.z * s); }
-static inline lane_float lv_dot(lane_vec3 a, lane_vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-static inline lane_vec3 lv_splat(float4 a) { return lv((lane_float)(a.x), (lane_float)(a.y), (lane_float)(a.z)); }
-
-/* Unit vectors; zero vectors stay zero instead of becoming NaN. */
-static inline lane_vec3 lv_normalize(lane_vec3 a)
-{
-    lane_float len2 = lv_dot(a, a);
-    lane_float inv = select((lane_float)(0.0f), rsqrt(max(len2, 1e-30f)), isgreater(len2, (lane_float)(1e-30f)));
-    return lv_scale(a, inv);
-}
-
-static inline lane_vec3 lv_cross(lane_vec3 a, lane_vec3 b)
-{
-    return lv(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
 }
 
 /* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
@@ -316,37 +264,54 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_vec3 p = lv_add(lv_add(lv_scale(pw[0], b0), lv_scale(pw[1], b1)), lv_scale(pw[2], b2));
     lane_vec3 n = lv_normalize(lv_add(lv_add(lv_scale(nw[0], b0), lv_scale(nw[1], b1)), lv_scale(nw[2], b2)));
     lane_vec3 v = lv_normalize(lv_sub(lv_splat(eye), p));
-    float u_at[CLR_SHADE_LANES], v_at[CLR_SHADE_LANES];
-    vstore_lanes(b0 * tu[0] + b1 * tu[1] + b2 * tu[2], 0, u_at);
-    vstore_lanes(b0 * tv[0] + b1 * tv[1] + b2 * tv[2], 0, v_at);
 
-    /* Gather each lane's material, textures applied. */
+    /* Gather each lane's material and texture table rows (lanes without a texture read a
+     * 1 x 1 stand-in at texel 0 and are masked). */
     float m_base[3][CLR_SHADE_LANES], m_emit[3][CLR_SHADE_LANES], m_spec[3][CLR_SHADE_LANES],
           m_shin[CLR_SHADE_LANES];
-    int m_blinn[CLR_SHADE_LANES], m_two_sided[CLR_SHADE_LANES];
+    int m_blinn[CLR_SHADE_LANES], m_two_sided[CLR_SHADE_LANES], tex_rows[2][4][CLR_SHADE_LANES];
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         int obj = tris[max(ids[l], 0)].w;
         __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
         int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
-        float2 uv = (float2)(u_at[l], v_at[l]);
-        float4 base = rows[CLR_OBJ_COLOR];
-        m_shin[l] = base.w;
-        if (flags.z >= 0)
-            base *= sample_texture(texels, tex_table[flags.z], uv);
-        float4 emit = flags.w >= 0 ? sample_texture(texels, tex_table[flags.w], uv) : rows[CLR_OBJ_EMISSIVE];
-        float4 spec = rows[CLR_OBJ_SPECULAR];
+        float4 base = rows[CLR_OBJ_COLOR], emit = rows[CLR_OBJ_EMISSIVE], spec = rows[CLR_OBJ_SPECULAR];
         m_base[0][l] = base.x; m_base[1][l] = base.y; m_base[2][l] = base.z;
         m_emit[0][l] = emit.x; m_emit[1][l] = emit.y; m_emit[2][l] = emit.z;
         m_spec[0][l] = spec.x; m_spec[1][l] = spec.y; m_spec[2][l] = spec.z;
+        m_shin[l] = base.w;
         m_blinn[l] = flags.x == CLR_SPECULAR_BLINN ? -1 : 0;
         m_two_sided[l] = flags.y == CLR_CULL_NONE ? -1 : 0;
+        int tex_of[2] = {flags.z, flags.w};
+        for (int k = 0; k < 2; ++k) {
+            int4 row = tex_of[k] >= 0 ? tex_table[tex_of[k]] : (int4)(0, 1, 1, -1);
+            tex_rows[k][0][l] = row.x; tex_rows[k][1][l] = row.y; tex_rows[k][2][l] = row.z;
+            tex_rows[k][3][l] = row.w;
+        }
     }
+    lane_float tex_u = b0 * tu[0] + b1 * tu[1] + b2 * tu[2], tex_v = b0 * tv[0] + b1 * tv[1] + b2 * tv[2];
+    lane_vec3 base = lv(vload_lanes(0, m_base[0]), vload_lanes(0, m_base[1]), vload_lanes(0, m_base[2]));
+    lane_vec3 emissive = lv(vload_lanes(0, m_emit[0]), vload_lanes(0, m_emit[1]), vload_lanes(0, m_emit[2]));
+    lane_int textured[2];
+    lane_vec3 sampled[2];
+    for (int k = 0; k < 2; ++k) {
+        lane_int flags = vload_lanes(0, tex_rows[k][3]);
+        textured[k] = flags >= 0;
+        if (any(textured[k]))
+            sampled[k] = sample_texture_lanes(texels, vload_lanes(0, tex_rows[k][0]), vload_lanes(0, tex_rows[k][1]),
+                                              vload_lanes(0, tex_rows[k][2]), flags, tex_u, tex_v);
+        else
+            sampled[k] = lv((lane_float)(0.0f), (lane_float)(0.0f), (lane_float)(0.0f));
+    }
+    /* The colour texture multiplies C_d; the emissive texture replaces C_emissive. */
+    base = lv_mul(base, lv(select((lane_float)(1.0f), sampled[0].x, textured[0]),
+                           select((lane_float)(1.0f), sampled[0].y, textured[0]),
+                           select((lane_float)(1.0f), sampled[0].z, textured[0])));
+    emissive = lv(select(emissive.x, sampled[1].x, textured[1]), select(emissive.y, sampled[1].y, textured[1]),
+                  select(emissive.z, sampled[1].z, textured[1]));
     /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
     lane_int back = isless(lv_dot(lv_cross(lv_sub(pw[1], pw[0]), lv_sub(pw[2], pw[0])), v), (lane_float)(0.0f));
     n = lv_scale(n, select((lane_float)(1.0f), (lane_float)(-1.0f), back & vload_lanes(0, m_two_sided)));
-    lane_vec3 color = lit_color(p, n, v,
-                                lv(vload_lanes(0, m_base[0]), vload_lanes(0, m_base[1]), vload_lanes(0, m_base[2])),
-                                lv(vload_lanes(0, m_emit[0]), vload_lanes(0, m_emit[1]), vload_lanes(0, m_emit[2])),
+    lane_vec3 color = lit_color(p, n, v, base, emissive,
                                 lv(vload_lanes(0, m_spec[0]), vload_lanes(0, m_spec[1]), vload_lanes(0, m_spec[2])),
                                 vload_lanes(0, m_shin), vload_lanes(0, m_blinn), lights, num_lights);
     lane_vec3 to_eye = lv_sub(p, lv_splat(eye));

@@ -1,4 +1,5 @@
-/* texture.h: 2D texture sampling from a float4 texel buffer (images are not portable).
+/* texture.h: 2D texture sampling from a float4 texel buffer (images are not portable),
+ * one sample per lane.
  *
  * uv (0, 0) is the image's bottom-left (trimesh); texel rows run from the top. Bilinear
  * filtering interpolates between texel centres; wrapping applies per texel index.
@@ -7,38 +8,49 @@
 #define CLR_TEXTURE_H
 
 #include "layout.h"
+#include "lanes.h"
 
-static inline float4 texel_at(__global const float4 *restrict texels, int4 tex, int ix, int iy)
+/* Texel indices (which may be -1 or n after filtering) wrapped or clamped into [0, n). */
+static inline lane_int wrap_lanes(lane_int i, lane_int n, lane_int clamp_mode)
 {
-    return texels[tex.x + iy * tex.y + ix];
+    lane_int wrapped = select(i, i + n, i < 0);
+    wrapped = select(wrapped, wrapped - n, wrapped >= n);
+    return select(wrapped, clamp(i, (lane_int)(0), n - 1), clamp_mode);
 }
 
-/* Texel index i (which may be -1 or n after filtering) wrapped or clamped into [0, n). */
-static inline int wrap_index(int i, int n, int clamp_mode)
+/* Per lane: texture (first texel, width, height, flags) sampled at (u, v). */
+static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict texels, lane_int first,
+                                             lane_int w, lane_int h, lane_int flags, lane_float u, lane_float v)
 {
-    if (clamp_mode)
-        return clamp(i, 0, n - 1);
-    return i < 0 ? n - 1 : (i >= n ? 0 : i);
-}
-
-static inline float4 sample_texture(__global const float4 *restrict texels, int4 tex, float2 uv)
-{
-    int w = tex.y, h = tex.z, clamp_mode = (tex.w & CLR_TEX_CLAMP) != 0;
+    lane_int clamp_mode = (flags & CLR_TEX_CLAMP) != 0, nearest = (flags & CLR_TEX_NEAREST) != 0;
     /* Repeat: reduce uv to [0, 1) first, so that one wrap step suffices per index. */
-    float u = clamp_mode ? clamp(uv.x, 0.0f, 1.0f) : uv.x - floor(uv.x);
-    float v = clamp_mode ? clamp(uv.y, 0.0f, 1.0f) : uv.y - floor(uv.y);
-    float x = u * (float)w, y = (1.0f - v) * (float)h;
-    if (tex.w & CLR_TEX_NEAREST)
-        return texel_at(texels, tex, wrap_index((int)x, w, clamp_mode), wrap_index((int)y, h, clamp_mode));
-    x -= 0.5f;
-    y -= 0.5f;
-    float fx0 = floor(x), fy0 = floor(y);
-    float fx = x - fx0, fy = y - fy0;
-    int x0 = wrap_index((int)fx0, w, clamp_mode), x1 = wrap_index((int)fx0 + 1, w, clamp_mode);
-    int y0 = wrap_index((int)fy0, h, clamp_mode), y1 = wrap_index((int)fy0 + 1, h, clamp_mode);
-    float4 top = texel_at(texels, tex, x0, y0) * (1.0f - fx) + texel_at(texels, tex, x1, y0) * fx;
-    float4 bottom = texel_at(texels, tex, x0, y1) * (1.0f - fx) + texel_at(texels, tex, x1, y1) * fx;
-    return top * (1.0f - fy) + bottom * fy;
+    u = select(u - floor(u), clamp(u, 0.0f, 1.0f), clamp_mode);
+    v = select(v - floor(v), clamp(v, 0.0f, 1.0f), clamp_mode);
+    /* Nearest is bilinear without the half-texel shift and with zero weights. */
+    lane_float shift = select((lane_float)(0.5f), (lane_float)(0.0f), nearest);
+    lane_float x = u * convert_lane_float(w) - shift, y = (1.0f - v) * convert_lane_float(h) - shift;
+    lane_float fx0 = floor(x), fy0 = floor(y);
+    lane_float fx = select(x - fx0, (lane_float)(0.0f), nearest), fy = select(y - fy0, (lane_float)(0.0f), nearest);
+    lane_int ix = convert_lane_int(fx0), iy = convert_lane_int(fy0);
+    lane_int x0 = wrap_lanes(ix, w, clamp_mode), x1 = wrap_lanes(ix + 1, w, clamp_mode);
+    lane_int row0 = first + wrap_lanes(iy, h, clamp_mode) * w, row1 = first + wrap_lanes(iy + 1, h, clamp_mode) * w;
+    int at[4][CLR_SHADE_LANES];
+    vstore_lanes(row0 + x0, 0, at[0]);
+    vstore_lanes(row0 + x1, 0, at[1]);
+    vstore_lanes(row1 + x0, 0, at[2]);
+    vstore_lanes(row1 + x1, 0, at[3]);
+    float tap[4][3][CLR_SHADE_LANES];
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        for (int k = 0; k < 4; ++k) {
+            float4 t = texels[at[k][l]];
+            tap[k][0][l] = t.x; tap[k][1][l] = t.y; tap[k][2][l] = t.z;
+        }
+    }
+    lane_vec3 c[4];
+    for (int k = 0; k < 4; ++k)
+        c[k] = lv(vload_lanes(0, tap[k][0]), vload_lanes(0, tap[k][1]), vload_lanes(0, tap[k][2]));
+    lane_float w00 = (1.0f - fx) * (1.0f - fy), w10 = fx * (1.0f - fy), w01 = (1.0f - fx) * fy, w11 = fx * fy;
+    return lv_add(lv_add(lv_scale(c[0], w00), lv_scale(c[1], w10)), lv_add(lv_scale(c[2], w01), lv_scale(c[3], w11)));
 }
 
 #endif
