@@ -222,33 +222,55 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_float nx = 2.0f * (convert_lane_float(LANE_INDEX) + ((float)x0 + 0.5f)) / (float)size.x - 1.0f;
     float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
 
-    /* Gather each lane's triangle: clip (x, y, w), world position and normal, uv. Lanes
-     * showing the background or beyond the row read triangle 0 and are masked later. */
-    int ids[CLR_SHADE_LANES];
-    float g_clip[3][3][CLR_SHADE_LANES], g_pos[3][3][CLR_SHADE_LANES], g_nrm[3][3][CLR_SHADE_LANES],
-          g_uv[3][2][CLR_SHADE_LANES];
+    /* Each lane's triangle: clip (x, y, w), world position and normal, uv. Lanes showing
+     * the background or beyond the row read triangle 0 and are masked later. */
+    int ids[CLR_SHADE_LANES], objs[CLR_SHADE_LANES];
+    int same_tri = 1;
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         int x = x0 + l;
         ids[l] = x < size.x ? vis_id[row + x] : -1;
-        int4 t = tris[max(ids[l], 0)];
-        int corner[3] = {t.x, t.y, t.z};
-        for (int k = 0; k < 3; ++k) {
-            float4 c = clip[corner[k]], p = pos_world[corner[k]], n = nrm_world[corner[k]];
-            float2 uv = uvs[corner[k]];
-            g_clip[k][0][l] = c.x; g_clip[k][1][l] = c.y; g_clip[k][2][l] = c.w;
-            g_pos[k][0][l] = p.x; g_pos[k][1][l] = p.y; g_pos[k][2][l] = p.z;
-            g_nrm[k][0][l] = n.x; g_nrm[k][1][l] = n.y; g_nrm[k][2][l] = n.z;
-            g_uv[k][0][l] = uv.x; g_uv[k][1][l] = uv.y;
-        }
+        same_tri &= ids[l] == ids[0];
     }
     lane_vec3 h[3], pw[3], nw[3];
     lane_float tu[3], tv[3];
-    for (int k = 0; k < 3; ++k) {
-        h[k] = lv(vload_lanes(0, g_clip[k][0]), vload_lanes(0, g_clip[k][1]), vload_lanes(0, g_clip[k][2]));
-        pw[k] = lv(vload_lanes(0, g_pos[k][0]), vload_lanes(0, g_pos[k][1]), vload_lanes(0, g_pos[k][2]));
-        nw[k] = lv(vload_lanes(0, g_nrm[k][0]), vload_lanes(0, g_nrm[k][1]), vload_lanes(0, g_nrm[k][2]));
-        tu[k] = vload_lanes(0, g_uv[k][0]);
-        tv[k] = vload_lanes(0, g_uv[k][1]);
+    if (same_tri) {
+        /* One triangle under all lanes (large triangles): load once, splat. */
+        int4 t = tris[max(ids[0], 0)];
+        int corner[3] = {t.x, t.y, t.z};
+        for (int l = 0; l < CLR_SHADE_LANES; ++l)
+            objs[l] = t.w;
+        for (int k = 0; k < 3; ++k) {
+            float4 c = clip[corner[k]];
+            float2 uv = uvs[corner[k]];
+            h[k] = lv((lane_float)(c.x), (lane_float)(c.y), (lane_float)(c.w));
+            pw[k] = lv_splat(pos_world[corner[k]]);
+            nw[k] = lv_splat(nrm_world[corner[k]]);
+            tu[k] = (lane_float)(uv.x);
+            tv[k] = (lane_float)(uv.y);
+        }
+    } else {
+        float g_clip[3][3][CLR_SHADE_LANES], g_pos[3][3][CLR_SHADE_LANES], g_nrm[3][3][CLR_SHADE_LANES],
+              g_uv[3][2][CLR_SHADE_LANES];
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            int4 t = tris[max(ids[l], 0)];
+            int corner[3] = {t.x, t.y, t.z};
+            objs[l] = t.w;
+            for (int k = 0; k < 3; ++k) {
+                float4 c = clip[corner[k]], p = pos_world[corner[k]], n = nrm_world[corner[k]];
+                float2 uv = uvs[corner[k]];
+                g_clip[k][0][l] = c.x; g_clip[k][1][l] = c.y; g_clip[k][2][l] = c.w;
+                g_pos[k][0][l] = p.x; g_pos[k][1][l] = p.y; g_pos[k][2][l] = p.z;
+                g_nrm[k][0][l] = n.x; g_nrm[k][1][l] = n.y; g_nrm[k][2][l] = n.z;
+                g_uv[k][0][l] = uv.x; g_uv[k][1][l] = uv.y;
+            }
+        }
+        for (int k = 0; k < 3; ++k) {
+            h[k] = lv(vload_lanes(0, g_clip[k][0]), vload_lanes(0, g_clip[k][1]), vload_lanes(0, g_clip[k][2]));
+            pw[k] = lv(vload_lanes(0, g_pos[k][0]), vload_lanes(0, g_pos[k][1]), vload_lanes(0, g_pos[k][2]));
+            nw[k] = lv(vload_lanes(0, g_nrm[k][0]), vload_lanes(0, g_nrm[k][1]), vload_lanes(0, g_nrm[k][2]));
+            tu[k] = vload_lanes(0, g_uv[k][0]);
+            tv[k] = vload_lanes(0, g_uv[k][1]);
+        }
     }
     lane_int hit = vload_lanes(0, ids) >= 0;
 
@@ -265,13 +287,13 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_vec3 n = lv_normalize(lv_add(lv_add(lv_scale(nw[0], b0), lv_scale(nw[1], b1)), lv_scale(nw[2], b2)));
     lane_vec3 v = lv_normalize(lv_sub(lv_splat(eye), p));
 
-    /* Gather each lane's material and texture table rows (lanes without a texture read a
-     * 1 x 1 stand-in at texel 0 and are masked). */
+    /* Each lane's material and texture table rows (lanes without a texture read a 1 x 1
+     * stand-in at texel 0 and are masked). */
     float m_base[3][CLR_SHADE_LANES], m_emit[3][CLR_SHADE_LANES], m_spec[3][CLR_SHADE_LANES],
           m_shin[CLR_SHADE_LANES];
     int m_blinn[CLR_SHADE_LANES], m_two_sided[CLR_SHADE_LANES], tex_rows[2][4][CLR_SHADE_LANES];
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        int obj = tris[max(ids[l], 0)].w;
+        int obj = objs[l];
         __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
         int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
         float4 base = rows[CLR_OBJ_COLOR], emit = rows[CLR_OBJ_EMISSIVE], spec = rows[CLR_OBJ_SPECULAR];
@@ -336,7 +358,7 @@ void shade_pixels(__global const int *restrict vis_id,
             float4 ray = normalize3(rot[0] * (nx_at[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
             c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
         } else if (reflect) {
-            int obj = tris[ids[l]].w;
+            int obj = objs[l];
             int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
             if (cube.x >= 0) {
                 __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
