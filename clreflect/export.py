@@ -28,14 +28,16 @@ MACRO_DOC = {
     "CLR_TILE_LOG2": "raster tile edge 2^n pixels (3 or 4); also the raster row vector width "
                      "(bin.cl, raster.cl; the host's tile plan must use the same value)",
     "CLR_BIN_TILES_LOG2": "a binning work-item owns 2^n x 2^n tiles (bin.cl; the host's bin plan must match)",
+    "CLR_BIN_CHUNK_LOG2": "binning skips runs of 2^n records by their joint bounding box (bin.cl; the host "
+                          "sizes chunk_bbox from it)",
     "CLR_SUBPIXEL_BITS": "fixed-point snapping precision, 2..4 bits (common/fixed.h: setup.cl, raster.cl)",
     "CLR_WG_VERTEX": "required work-group size of transform_vertices (vertex.cl)",
     "CLR_WG_SETUP": "required work-group size of setup_triangles (setup.cl)",
-    "CLR_WG_BIN": "required work-group size of bin_triangles (bin.cl)",
+    "CLR_WG_BIN": "required work-group size of bound_chunks and bin_triangles (bin.cl)",
     "CLR_WG_RASTER": "required work-group size of raster_tiles (raster.cl)",
     "CLR_WG_SHADE": "required work-group size of shade_pixels, along x (shade.cl)",
     "CLR_SHADE_LANES": "pixels of a row one shade work-item processes as one vector: 4, 8 or 16 (shade.cl)",
-    "CLR_WG_OUTPUT": "required work-group size of encode_srgb (output.cl)",
+    "CLR_WG_OUTPUT": "required work-group size of encode_output (output.cl)",
     "CLR_MARCH_STEPS": "linear steps of the `depth` reflection march (shade.cl)",
     "CLR_MARCH_REFINE": "secant refinements of the `depth` march (shade.cl)",
     "CLR_CUBE_NEAREST": "defined: nearest-texel reflection lookups; undefined: bilinear (shade.cl)",

@@ -20,6 +20,7 @@ class RenderSettings:
     ----------
     tile_log2 : raster tile edge is 2**tile_log2 pixels (3 or 4); also the raster vector width.
     bin_tiles_log2 : a binning work-item owns (2**bin_tiles_log2)^2 tiles.
+    bin_chunk_log2 : binning skips runs of 2**bin_chunk_log2 records by their joint bounding box.
     subpixel_bits : fixed-point snapping precision of the rasterizer (2..4; with the 8192-pixel
         viewport and guard band, more bits could overflow the 32-bit in-tile edge steps).
     shade_lanes : pixels one shade work-item processes as one vector (4, 8 or 16).
@@ -33,6 +34,7 @@ class RenderSettings:
 
     tile_log2: int = 4
     bin_tiles_log2: int = 3
+    bin_chunk_log2: int = 6
     subpixel_bits: int = 4
     shade_lanes: int = 8
     wg_vertex: int = 64
@@ -51,6 +53,7 @@ class RenderSettings:
     def __post_init__(self):
         check_int(self.tile_log2, "settings.tile_log2", lo=3, hi=4)
         check_int(self.bin_tiles_log2, "settings.bin_tiles_log2", lo=0, hi=4)
+        check_int(self.bin_chunk_log2, "settings.bin_chunk_log2", lo=0, hi=12)
         check_int(self.subpixel_bits, "settings.subpixel_bits", lo=2, hi=4)
         for name in ("wg_vertex", "wg_setup", "wg_bin", "wg_raster", "wg_shade", "wg_output"):
             value = check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1024)

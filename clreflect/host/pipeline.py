@@ -61,7 +61,7 @@ class Pipeline:
 
         self.vertex = VertexStage(program("vertex"), s.wg_vertex)
         self.setup = SetupStage(program("setup"), s.wg_setup)
-        self.bin = BinStage(program("bin"), s.wg_bin)
+        self.bin = BinStage(program("bin"), s.wg_bin, s.bin_chunk_log2)
         self.raster = RasterStage(program("raster"), s.wg_raster)
         self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)
@@ -119,6 +119,7 @@ class Pipeline:
             "rec_edge_c": (32, num_records),
             "rec_bbox": (16, num_records),
             "rec_depth": (16, num_records),
+            "chunk_bbox": (16, num_views * self.bin.num_chunks(p.num_tris)),
             "counters": (4, 2),
             "stats": (4, len(STAT_NAMES)),
             "tile_offset": (4, len(plan.tile_info)),
@@ -148,9 +149,9 @@ class Pipeline:
         events.append((self.vertex.name, ev))
         ev = self.setup.enqueue(q, b, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
         events.append((self.setup.name, ev))
-        ev = self.bin.enqueue(q, b, len(plan.bin_info), p.num_tris, num_views, self.max_extra,
-                              self.pool_capacity, wait_for=[ev])
-        events.append((self.bin.name, ev))
+        bound, ev = self.bin.enqueue(q, b, len(plan.bin_info), p.num_tris, num_views, self.max_extra,
+                                     self.pool_capacity, wait_for=[ev])
+        events += [(self.bin.name, bound), (self.bin.name, ev)]
         ev = self.raster.enqueue(q, b, len(plan.tile_info), wait_for=[ev])
         events.append((self.raster.name, ev))
         shade_args = dict(num_verts=p.num_verts, num_lights=len(p.lights) // 2, env_size=p.env_size)

@@ -39,6 +39,7 @@ def build_options(settings: RenderSettings) -> tuple:
         "-cl-std=CL1.2",
         f"-DCLR_TILE_LOG2={s.tile_log2}",
         f"-DCLR_BIN_TILES_LOG2={s.bin_tiles_log2}",
+        f"-DCLR_BIN_CHUNK_LOG2={s.bin_chunk_log2}",
         f"-DCLR_SUBPIXEL_BITS={s.subpixel_bits}",
         f"-DCLR_SHADE_LANES={s.shade_lanes}",
         f"-DCLR_WG_VERTEX={s.wg_vertex}",

@@ -69,16 +69,31 @@ class SetupStage(Stage):
 
 
 class BinStage(Stage):
-    """Records to per-tile lists: tile_offset, tile_count (num_tiles,) and tile_tris (pool) int32."""
+    """Records to per-tile lists: tile_offset, tile_count (num_tiles,) and tile_tris (pool) int32,
+    after bounding each run of 2**chunk_log2 records (chunk_bbox, num_views * num_chunks int4)."""
 
     name, kernel_name = "bin", "bin_triangles"
-    scalar_types = (None,) * 8 + (I32,) * 5
+    scalar_types = (None,) * 9 + (I32,) * 5
+
+    def __init__(self, program: cl.Program, local_size: int, chunk_log2: int):
+        super().__init__(program, local_size)
+        self.bound = cl.Kernel(program, "bound_chunks")
+        self.bound.set_scalar_arg_dtypes((None, None, I32, I32))
+        self.chunk_log2 = chunk_log2
+
+    def num_chunks(self, num_tris: int) -> int:
+        return -(-num_tris >> self.chunk_log2)
 
     def enqueue(self, queue, b, num_bins, num_tris, num_views, max_extra, pool_capacity, wait_for=()):
-        return self._enqueue(queue, (num_bins,),
-                             (b["rec_bbox"], b["rec_edge_b"], b["bin_info"], b["view_info"], b["counters"],
-                              b["tile_offset"], b["tile_count"], b["tile_tris"],
-                              num_bins, num_tris, num_views, max_extra, pool_capacity), wait_for)
+        """Two launches, chained; returns both events (bound_chunks, bin_triangles)."""
+        num_chunks = self.num_chunks(num_tris)
+        bound = self.bound(queue, (round_up(num_chunks, self.local_size), num_views), (self.local_size, 1),
+                           b["rec_bbox"], b["chunk_bbox"], num_tris, num_chunks, wait_for=list(wait_for))
+        binned = self._enqueue(queue, (num_bins,),
+                               (b["rec_bbox"], b["rec_edge_b"], b["chunk_bbox"], b["bin_info"], b["view_info"],
+                                b["counters"], b["tile_offset"], b["tile_count"], b["tile_tris"],
+                                num_bins, num_tris, num_views, max_extra, pool_capacity), [bound])
+        return bound, binned
 
 
 class RasterStage(Stage):

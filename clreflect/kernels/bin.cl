@@ -8,11 +8,13 @@
  *           counters   int[0] = appended pieces (setup.cl), int[1] = pool fill (this stage)
  * Produces: tile_offset, tile_count  int x num_tiles: the tile's slice of tile_tris
  *           tile_tris  int x pool_capacity: record indices, in record order within a tile.
- * One work-item per bin scans its view's records twice (count, then write) and takes
- * its slice of the pool with one atomic add. If the pool overflows, counters[1] still
+ * bound_chunks first bounds each run of CLR_BIN_CHUNK records (chunk_bbox int4 x num_views *
+ * chunks); then one work-item per bin scans the records of its view's overlapping chunks
+ * twice (count, then write) and takes its slice of the pool with one atomic add. If the pool overflows, counters[1] still
  * reaches the size needed; the tiles of bins that did not fit get no triangles and
  * the host enlarges the pool and renders the frame again (never a silent drop).
- * Knobs: CLR_WG_BIN (16), CLR_TILE_LOG2 (4: 16-pixel tiles), CLR_BIN_TILES_LOG2 (3).
+ * Knobs: CLR_WG_BIN (16), CLR_TILE_LOG2 (4: 16-pixel tiles), CLR_BIN_TILES_LOG2 (3),
+ *        CLR_BIN_CHUNK_LOG2 (6: 64-record chunks).
  */
 #include "common/layout.h"
 
@@ -26,12 +28,25 @@
 #define CLR_BIN_TILES_LOG2 3
 #endif
 #define CLR_BIN_TILES (1 << CLR_BIN_TILES_LOG2)
+#ifndef CLR_BIN_CHUNK_LOG2
+#define CLR_BIN_CHUNK_LOG2 6
+#endif
+#define CLR_BIN_CHUNK (1 << CLR_BIN_CHUNK_LOG2)
+#ifndef CLR_MAX_VIEWPORT
+#define CLR_MAX_VIEWPORT 8192
+#endif
+
+/* Whether two inclusive pixel rectangles (x0, y0, x1, y1) overlap; empty ones never do. */
+static inline int overlaps(int4 a, int4 b)
+{
+    return a.x <= b.z && a.z >= b.x && a.y <= b.w && a.w >= b.y;
+}
 
 /* Adds one to the count (pass 0) or appends `rec` (pass 1) for every tile of the bin it overlaps. */
 static inline void bin_record(int4 bb, int rec, int4 bin_px, int tx0, int ty0, int pass,
                               int *slots, __global int *restrict tile_tris)
 {
-    if (bb.x > bin_px.z || bb.z < bin_px.x || bb.y > bin_px.w || bb.w < bin_px.y)
+    if (!overlaps(bb, bin_px))
         return;
     int lx0 = max(bb.x >> CLR_TILE_LOG2, tx0) - tx0;
     int lx1 = min(bb.z >> CLR_TILE_LOG2, tx0 + CLR_BIN_TILES - 1) - tx0;
@@ -52,9 +67,29 @@ static inline void bin_record(int4 bb, int rec, int4 bin_px, int tx0, int ty0, i
     }
 }
 
+/* The joint bounding box of CLR_BIN_CHUNK consecutive records of one view (empty: x0 > x1). */
+__kernel __attribute__((reqd_work_group_size(CLR_WG_BIN, 1, 1)))
+void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restrict chunk_bbox,
+                  int num_tris, int num_chunks)
+{
+    int c = get_global_id(0), view = get_global_id(1);
+    if (c >= num_chunks)
+        return;
+    int r0 = view * num_tris + (c << CLR_BIN_CHUNK_LOG2);
+    int r1 = min(r0 + CLR_BIN_CHUNK, (view + 1) * num_tris);
+    int4 box = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1);
+    for (int r = r0; r < r1; ++r) {
+        int4 bb = rec_bbox[r];
+        if (bb.x <= bb.z && bb.y <= bb.w)
+            box = (int4)(min(box.x, bb.x), min(box.y, bb.y), max(box.z, bb.z), max(box.w, bb.w));
+    }
+    chunk_bbox[view * num_chunks + c] = box;
+}
+
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BIN, 1, 1)))
 void bin_triangles(__global const int4 *restrict rec_bbox,
                    __global const int4 *restrict rec_edge_b,
+                   __global const int4 *restrict chunk_bbox,
                    __global const int4 *restrict bin_info,
                    __global const int4 *restrict view_info,
                    __global int *restrict counters,
@@ -82,9 +117,18 @@ void bin_triangles(__global const int4 *restrict rec_bbox,
     int slots[CLR_BIN_TILES * CLR_BIN_TILES];
     for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k)
         slots[k] = 0;
+    int num_chunks = (num_tris + CLR_BIN_CHUNK - 1) >> CLR_BIN_CHUNK_LOG2;
     for (int pass = 0; pass < 2; ++pass) {
-        for (int r = first; r < first + num_tris; ++r)
-            bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
+        /* Skip chunks of records whose joint bounding box misses the bin (meshes are
+         * spatially coherent in index order, so most chunks are skipped). */
+        for (int c = 0; c < num_chunks; ++c) {
+            if (!overlaps(chunk_bbox[view * num_chunks + c], bin_px))
+                continue;
+            int r0 = first + (c << CLR_BIN_CHUNK_LOG2);
+            int r1 = min(r0 + CLR_BIN_CHUNK, first + num_tris);
+            for (int r = r0; r < r1; ++r)
+                bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
+        }
         for (int r = extra_base; r < extra_base + num_extra; ++r)
             if (rec_edge_b[r].w == view)
                 bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
