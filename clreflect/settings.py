@@ -64,7 +64,7 @@ class RenderSettings:
         check_int(self.march_steps, "settings.march_steps", lo=1, hi=1024)
         check_int(self.march_refine, "settings.march_refine", lo=0, hi=64)
         check_choice(self.cube_filter, "settings.cube_filter", ("bilinear", "nearest"))
-        check_int(self.initial_pool, "settings.initial_pool", lo=1)
+        check_int(self.initial_pool, "settings.initial_pool", lo=1, hi=1 << 34)
         check_int(self.initial_extra, "settings.initial_extra", lo=1)
 
     @property

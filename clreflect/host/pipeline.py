@@ -17,7 +17,7 @@ import pyopencl as cl
 from ..scene import Scene
 from ..settings import RenderSettings
 from . import layout
-from .device import Device
+from .device import Device, DeviceError
 from .profile import StageTimes
 from .program import build_stage, load_stage_binary
 from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage, round_up
@@ -75,11 +75,24 @@ class Pipeline:
     # -- buffers -------------------------------------------------------------------------
 
     def _buffer(self, name: str, nbytes: int) -> cl.Buffer:
-        """The buffer `name`, reallocated only when it must grow."""
+        """The buffer `name`, reallocated only when it must grow.
+
+        Raises DeviceError naming the buffer when the device cannot hold it (OpenCL reports
+        that only later, as an unnamed failure of some enqueue).
+        """
         nbytes = max(int(nbytes), 16)
         buf = self.buffers.get(name)
         if buf is None or buf.size < nbytes:
-            buf = cl.Buffer(self.device.context, cl.mem_flags.READ_WRITE, nbytes)
+            limit = self.device.device.max_mem_alloc_size
+            if nbytes > limit:
+                raise DeviceError(f"out of device memory: buffer {name!r} needs {nbytes} bytes, "
+                                  f"{self.device.device.name} allocates at most {limit} bytes at once")
+            if name in self.buffers:
+                self.buffers.pop(name).release()
+            try:
+                buf = cl.Buffer(self.device.context, cl.mem_flags.READ_WRITE, nbytes)
+            except cl.Error as exc:
+                raise DeviceError(f"out of device memory: buffer {name!r} of {nbytes} bytes: {exc}") from None
             self.buffers[name] = buf
         return buf
 

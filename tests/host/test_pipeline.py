@@ -68,3 +68,13 @@ def test05_device_choice(monkeypatch):
         Device()
     monkeypatch.delenv("CLREFLECT_DEVICE")
     assert "pocl" in Device().describe()["platform_version"].lower()
+
+
+def test06_out_of_device_memory_is_a_clear_error():
+    """A capacity the device cannot allocate names the buffer, before anything is enqueued."""
+    limit = Device().device.max_mem_alloc_size
+    huge = Renderer(settings=RenderSettings(initial_pool=limit // 4 + 1))  # 4-byte entries
+    with pytest.raises(DeviceError, match="out of device memory: buffer 'tile_tris' needs"):
+        huge.render(dense_scene())
+    # The renderer stays usable once the request is sane again.
+    assert Renderer().render(dense_scene()).stats["retries"] == 0
