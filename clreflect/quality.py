@@ -74,7 +74,9 @@ class AutoChoice:
     screen : the reflector's on-screen diameter in pixels.
     off_proxy : fraction of directions from B' that hit off-proxy geometry.
     predicted_error, predicted_cost : the model's numbers for the choice.
-    meets_budget : whether predicted_error <= max_error.
+    meets_budget : whether the error (measured if calibrated, else predicted) <= max_error.
+    measured_error, measured_ms : `calibrate`'s mirror MAE against the truth and median
+        device time per frame; None for the model alone.
     """
 
     object_index: int
@@ -86,6 +88,8 @@ class AutoChoice:
     predicted_error: float
     predicted_cost: float
     meets_budget: bool
+    measured_error: float | None = None
+    measured_ms: float | None = None
 
 
 def screen_size(scene: Scene, center, radius: float) -> float:
@@ -161,11 +165,14 @@ def sphere_radius(mesh) -> float | None:
     return float(r.mean()) if float(radial.min()) > 0.999 else None
 
 
-def sphere_segments(screen: float, current: int) -> tuple:
-    """Candidate segment counts: from the coarsest whose silhouette is within SILHOUETTE_PX
-    of a sphere `screen` pixels across, up to `current` (which is always a candidate)."""
-    r = max(screen / 2.0, 1.0)
-    needed = math.pi / math.acos(max(1.0 - SILHOUETTE_PX / r, -1.0))
+def sphere_segments(screen: float, current: int, silhouette_px: float | None = SILHOUETTE_PX) -> tuple:
+    """Candidate segment counts: from the coarsest whose silhouette is within `silhouette_px`
+    of a sphere `screen` pixels across (None: from MIN_SEGMENTS), up to `current` (which is
+    always a candidate)."""
+    needed = MIN_SEGMENTS
+    if silhouette_px is not None:
+        r = max(screen / 2.0, 1.0)
+        needed = math.pi / math.acos(max(1.0 - silhouette_px / r, -1.0))
     return tuple(n for n in SEGMENT_STEPS if needed <= n < current) + (current,)
 
 
@@ -173,6 +180,18 @@ def choose(scene: Scene, max_error: float) -> list:
     """The AutoChoice of every reflective object of `scene` for the budget `max_error`."""
     max_error = check_float(max_error, "max_error", lo=0.0, lo_open=True)
     choices = []
+    for features, candidates in ranked_candidates(scene):
+        fitting = [c for c in candidates if c[1] <= max_error]
+        cost, err, method, size, seg = min(fitting) if fitting else min(candidates, key=lambda c: (c[1], c[0]))
+        choices.append(AutoChoice(*features[:1], method, size, seg, *features[1:], err, cost, bool(fitting)))
+    return choices
+
+
+def ranked_candidates(scene: Scene, silhouette_px: float | None = SILHOUETTE_PX) -> list:
+    """Per reflective object: ((object_index, screen, off_proxy), candidates), the candidates
+    (predicted cost, predicted error, method, cube size, segments) in increasing cost;
+    `silhouette_px` bounds the coarsest tessellation (`sphere_segments`)."""
+    out = []
     for probe in plan_probes(scene):
         obj = scene.objects[probe.object_index]
         pts = obj.world_positions()
@@ -180,7 +199,8 @@ def choose(scene: Scene, max_error: float) -> list:
         screen = screen_size(scene, probe.center, radius)
         off = off_proxy_fraction(scene, probe.object_index, probe.center, probe.box_min, probe.box_max)
         k = obj.material.reflectivity
-        levels = sphere_segments(screen, _mesh_segments(obj.mesh)) if sphere_radius(obj.mesh) else (None,)
+        levels = (sphere_segments(screen, _mesh_segments(obj.mesh), silhouette_px) if sphere_radius(obj.mesh)
+                  else (None,))
         candidates = []
         for seg in levels:
             tris = scene.num_tris if seg is None else scene.num_tris - obj.mesh.num_tris + seg * seg - 2 * seg
@@ -188,10 +208,8 @@ def choose(scene: Scene, max_error: float) -> list:
                 for size in CUBE_SIZES:
                     candidates.append((predict_cost(scene, m, size, screen, tris),
                                        predict_error(m, size, screen, off, k, seg), m, size, seg))
-        fitting = [c for c in candidates if c[1] <= max_error]
-        cost, err, method, size, seg = min(fitting) if fitting else min(candidates, key=lambda c: (c[1], c[0]))
-        choices.append(AutoChoice(probe.object_index, method, size, seg, screen, off, err, cost, bool(fitting)))
-    return choices
+        out.append(((probe.object_index, screen, off), sorted(candidates, key=lambda c: (c[0], c[1]))))
+    return out
 
 
 def _mesh_segments(mesh) -> int:
@@ -216,6 +234,11 @@ def apply_auto_quality(scene: Scene, max_error: float) -> tuple:
     if not isinstance(scene, Scene):
         raise SceneError(f"apply_auto_quality: expected a Scene, got {type(scene).__name__}")
     choices = choose(scene, max_error)
+    return with_choices(scene, choices), choices
+
+
+def with_choices(scene: Scene, choices) -> Scene:
+    """`scene` with each chosen reflector's method, cube size and tessellation."""
     objects = list(scene.objects)
     for c in choices:
         obj = objects[c.object_index]
@@ -223,4 +246,74 @@ def apply_auto_quality(scene: Scene, max_error: float) -> tuple:
         if c.segments is not None:
             fields["mesh"] = primitives.sphere(sphere_radius(obj.mesh), c.segments, c.segments // 2)
         objects[c.object_index] = dataclasses.replace(obj, **fields)
-    return dataclasses.replace(scene, objects=tuple(objects)), choices
+    return dataclasses.replace(scene, objects=tuple(objects))
+
+
+def _device_ms(renderer, scene: Scene, frames: int) -> tuple:
+    """(image of the last frame, median summed stage time in ms) after one warm-up frame."""
+    renderer.render(scene)
+    times, image = [], None
+    for _ in range(frames):
+        image = renderer.render(scene)
+        times.append(sum(row["total_ms"] for row in image.stage_times.values()))
+    return image, float(np.median(times))
+
+
+def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: int = 3,
+              reach: float = 2.0, optimism: float = 4.0) -> tuple:
+    """`quality = "auto"` by measurement: the cheapest set-up whose measured error meets the budget.
+
+    The model ranks every candidate by predicted cost; candidates are then rendered in that
+    order and their mirror MAE measured against the ray-traced truth of `scene` itself
+    (`clreflect.truth`), until one meets the budget. The candidates that also meet it with a
+    predicted cost within `reach` times that one's are timed too (median device time of
+    `frames` frames), and the fastest measured wins, so a misranked cost cannot cost much.
+    Reflectors are calibrated one after another, each with the others as already chosen.
+
+    Parameters
+    ----------
+    scene : the Scene (its own method and cube size are ignored for reflective objects).
+    max_error : float > 0, the mirror MAE budget (linear RGB, 0..1).
+    renderer : a `clreflect.Renderer` on the device that will render the scene.
+    truth : `clreflect.truth.render_truth(scene)`, if already at hand.
+    frames : timed frames per finalist.
+    reach : how much dearer (predicted) than the first fit a finalist may be.
+    optimism : candidates the model predicts worse than `optimism` times the budget are not
+        tried (the model is an upper envelope, so it errs high, not low).
+
+    Returns
+    -------
+    (Scene, list of AutoChoice with measured_error and measured_ms).
+    """
+    from .accuracy import mirror_error
+    from .truth import render_truth
+
+    max_error = check_float(max_error, "max_error", lo=0.0, lo_open=True)
+    truth = truth if truth is not None else render_truth(scene)
+    choices, current = [], scene
+    # Measurement judges tessellation too: every segment count is a candidate.
+    for (index, screen, off), candidates in ranked_candidates(scene, silhouette_px=None):
+        finalists, best_effort = [], None
+        first_cost = None
+        for cost, err, method, size, seg in candidates:
+            if first_cost is not None and cost > reach * first_cost:
+                break
+            if err > optimism * max_error:
+                continue
+            choice = AutoChoice(index, method, size, seg, screen, off, err, cost, False)
+            trial = with_choices(current, choices + [choice])
+            mae = mirror_error(renderer.render(trial).rgb, truth)["mae"]
+            if best_effort is None or mae < best_effort[0]:
+                best_effort = (mae, choice)
+            if mae <= max_error:
+                first_cost = cost if first_cost is None else first_cost
+                _, ms = _device_ms(renderer, trial, frames)
+                finalists.append((ms, mae, choice))
+        if finalists:
+            ms, mae, choice = min(finalists, key=lambda f: f[0])
+            choice = dataclasses.replace(choice, meets_budget=True, measured_error=mae, measured_ms=ms)
+        else:
+            mae, choice = best_effort
+            choice = dataclasses.replace(choice, measured_error=mae)
+        choices.append(choice)
+    return with_choices(scene, choices), choices

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from .image import Image
 from .scene import Scene, SceneError
 from .settings import RenderSettings
@@ -37,18 +39,32 @@ class Renderer:
 
             settings = tuned_settings(device)
         self.pipeline = Pipeline(device, settings, binaries)
+        self._auto = None  # (auto scene, its calibrated fixed scene, the choices)
 
     @property
     def device(self):
         return self.pipeline.device
 
     def render(self, scene: Scene) -> Image:
-        """Renders one frame of `scene` (linear float32 H x W x 3, sRGB, per-stage timings)."""
+        """Renders one frame of `scene` (linear float32 H x W x 3, sRGB, per-stage timings).
+
+        A scene with quality = "auto" is calibrated on its first frame (the choice is kept
+        for this scene object and reported in `image.stats["auto"]`).
+        """
         if not isinstance(scene, Scene):
             raise SceneError(f"render: expected a Scene, got {type(scene).__name__}")
+        stats = {}
+        if scene.quality == "auto":
+            if self._auto is None or self._auto[0] is not scene:
+                from .quality import calibrate
+
+                fixed = dataclasses.replace(scene, quality="fixed")
+                resolved, choices = calibrate(fixed, scene.max_error, self)
+                self._auto = (scene, resolved, [dataclasses.asdict(c) for c in choices])
+            scene, stats = self._auto[1], {"auto": self._auto[2]}
         frame = self.pipeline.render(scene)
-        return Image(rgb=frame.rgb, srgb=frame.srgb, stage_times=frame.stage_times, stats=frame.stats,
-                     tri_id=frame.tri_id, distance=frame.distance)
+        return Image(rgb=frame.rgb, srgb=frame.srgb, stage_times=frame.stage_times,
+                     stats={**frame.stats, **stats}, tri_id=frame.tri_id, distance=frame.distance)
 
 
 def render(scene: Scene, *, settings: RenderSettings | None = None, device=None) -> Image:

@@ -20,6 +20,7 @@ CULL_MODES = ("back", "none")
 TEXTURE_FILTERS = ("bilinear", "nearest")
 TEXTURE_WRAPS = ("repeat", "clamp")
 REFLECTION_METHODS = ("classic", "paper", "sphere", "box", "depth")
+QUALITY_MODES = ("fixed", "auto")
 
 
 class SceneError(ValueError):
@@ -438,7 +439,13 @@ class Environment:
 @dataclass(frozen=True)
 class Scene:
     """Everything `render` needs: one camera, objects, point lights, ambient light,
-    and an optional static environment cube map."""
+    and an optional static environment cube map.
+
+    quality : "fixed" renders each reflector as its `reflection` says; "auto" lets the
+        renderer choose method, cube size and sphere tessellation so that the mirrors'
+        error against the ray-traced truth stays within `max_error` (mean absolute linear
+        RGB) at the least cost (`clreflect.quality.calibrate`, measured once per scene).
+    """
 
     camera: Camera
     objects: Tuple[Object, ...]
@@ -446,8 +453,13 @@ class Scene:
     ambient: Vec3 = (0.0, 0.0, 0.0)
     environment: Optional[Environment] = None
     name: str = "scene"
+    quality: str = "fixed"
+    max_error: float = 0.04
 
     def __post_init__(self):
+        check_choice(self.quality, "quality", QUALITY_MODES)
+        object.__setattr__(self, "max_error", check_float(self.max_error, "max_error", lo=0.0, hi=1.0,
+                                                          lo_open=True))
         if not isinstance(self.camera, Camera):
             raise SceneError(f"{self.name}.camera: expected a Camera")
         objects = tuple(self.objects)

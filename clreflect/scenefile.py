@@ -44,7 +44,7 @@ from .primitives import PRIMITIVES
 from .scene import (CULL_MODES, REFLECTION_METHODS, SPECULAR_MODELS, Camera, Light, Material,
                     Object, Reflection, Scene, SceneError)
 
-TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment")
+TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error")
 CAMERA_KEYS = ("position", "target", "up", "fov_y", "width", "height", "near", "far")
 LIGHT_KEYS = ("position", "color")
 REFLECTION_KEYS = ("method", "cube_size", "radius", "box_min", "box_max", "distance")
@@ -105,9 +105,11 @@ class _Reader:
         environment = None
         if "environment" in top:
             environment = load_environment(top.raw("environment"), self.base_dir)
+        quality = top.string("quality", "fixed")
+        max_error = top.number("max_error", 0.04)
         with _located("", name):
             return Scene(camera=camera, objects=objects, lights=lights, ambient=ambient,
-                         environment=environment, name=name)
+                         environment=environment, name=name, quality=quality, max_error=max_error)
 
     def camera(self, t: Table) -> Camera:
         kwargs = {"position": t.numbers("position", 3), "target": t.numbers("target", 3)}

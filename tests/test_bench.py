@@ -7,9 +7,9 @@ import pytest
 
 from clreflect import mirror_scenes
 from clreflect.bench import REPORT_FIELDS, SCHEMA_VERSION, format_report, run_bench
-from clreflect.bench.ceilings import measure_ceilings
+from clreflect.host.ceilings import measure_ceilings
 from clreflect.bench.counts import frame_counts, view_coverage
-from clreflect.bench.harness import _read_vis_id, psnr
+from clreflect.bench.harness import psnr
 from clreflect.bench.scenes import BENCH_SCENES, load_bench_scene
 from clreflect.cli import main
 from clreflect.scene import SceneError
@@ -34,7 +34,7 @@ def test01_counts_match_the_frame(renderer):
     image = renderer.render(scene)
     pipe = renderer.pipeline
     p, plan, tile = pipe.packed, pipe.plan, pipe.settings.tile
-    work = frame_counts(scene, pipe, image.stats, _read_vis_id(pipe))
+    work = frame_counts(scene, pipe, image.stats, pipe.read_visibility())
     assert len(p.views) == 7
     assert work["vertex"]["units"] == p.num_verts * 7
     assert work["setup"]["units"] == p.num_tris * 7
@@ -53,7 +53,7 @@ def test02_coverage_and_texel_lookups(renderer):
     scene = small_scene(cube=16)
     image = renderer.render(scene)
     pipe = renderer.pipeline
-    covered, empty = view_coverage(scene, pipe.packed, pipe.plan, _read_vis_id(pipe))
+    covered, empty = view_coverage(scene, pipe.packed, pipe.plan, pipe.read_visibility())
     for v, view in enumerate(pipe.packed.views):
         assert covered[v].sum() + empty[v] == view.width * view.height
     # The main view's coverage is the image's own triangle ids.
@@ -64,13 +64,13 @@ def test02_coverage_and_texel_lookups(renderer):
     mirror = pipe.packed.probes[0].object_index
     assert all(covered[v][mirror] == 0 for v in range(1, 7))
     # Mirror scene walls and crate are emissive-textured (4 bilinear taps), the mirror adds 4 cube taps.
-    work = frame_counts(scene, pipe, image.stats, _read_vis_id(pipe))
+    work = frame_counts(scene, pipe, image.stats, pipe.read_visibility())
     textured = sum(int(c.sum()) - (int(c[mirror]) if v == 0 else 0) for v, c in enumerate(covered))
     assert work["shade"]["texel_lookups"] == 4 * textured + 4 * int(covered[0][mirror])
     depth = small_scene("depth", 16)
     image = renderer.render(depth)
     s = pipe.settings
-    work_d = frame_counts(depth, pipe, image.stats, _read_vis_id(pipe))
+    work_d = frame_counts(depth, pipe, image.stats, pipe.read_visibility())
     march = s.march_steps + 1 + s.march_refine
     assert work_d["shade"]["texel_lookups"] - work["shade"]["texel_lookups"] == march * int(covered[0][mirror])
 

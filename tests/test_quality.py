@@ -59,3 +59,46 @@ def test06_bad_budget():
         choose(scene, 0.0)
     with pytest.raises(SceneError, match="expected a Scene"):
         apply_auto_quality("scene", 0.1)
+
+
+def test07_calibrated_auto_meets_the_budget(renderer):
+    """Through the Renderer: quality = "auto" measures candidates against the truth once."""
+    import dataclasses
+
+    from clreflect.accuracy import mirror_error
+    from clreflect.truth import render_truth
+
+    fixed = mirror_scenes.flat_mirror(64, "classic", 96, 72)
+    scene = dataclasses.replace(fixed, quality="auto", max_error=0.05)
+    image = renderer.render(scene)
+    (choice,) = image.stats["auto"]
+    assert choice["meets_budget"] and choice["measured_error"] <= 0.05 and choice["measured_ms"] > 0
+    assert choice["method"] in ("box", "depth")  # classic and paper cannot correct a flat mirror
+    # The image is the calibrated set-up's, and its error is what calibration measured.
+    assert abs(mirror_error(image.rgb, render_truth(fixed))["mae"] - choice["measured_error"]) < 1e-6
+    # Calibrated once per scene object: the second frame reuses the choice.
+    assert renderer.render(scene).stats["auto"] == image.stats["auto"]
+
+
+SCENE_TOML = """
+quality = "{quality}"
+max_error = 0.02
+[camera]
+position = [0, 0, 4]
+target = [0, 0, 0]
+[[objects]]
+primitive = "sphere"
+reflectivity = 0.5
+"""
+
+
+def test08_quality_in_scene_files(tmp_path):
+    from clreflect.scenefile import load_scene
+
+    path = tmp_path / "auto.toml"
+    path.write_text(SCENE_TOML.format(quality="auto"))
+    scene = load_scene(path)
+    assert (scene.quality, scene.max_error) == ("auto", 0.02)
+    path.write_text(SCENE_TOML.format(quality="best"))
+    with pytest.raises(SceneError, match="auto.toml.*quality.*'best'"):
+        load_scene(path)

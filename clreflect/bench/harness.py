@@ -45,7 +45,7 @@ REPORT_FIELDS = {
     "stages": "list in pipeline order of {name, launches, total_ms, mean_ms, min_ms, max_ms, share, unit, "
               "units, per_s, texel_lookups, texel_lookups_per_s, bytes, ops, gbs, gops, ops_per_byte, "
               "bound, fraction}",
-    "ceilings": "bandwidth_gbs, gflops, ... (ceilings.measure_ceilings), or null with --no-roofline",
+    "ceilings": "bandwidth_gbs, gflops, ... (clreflect.host.ceilings.measure_ceilings), or null with --no-roofline",
     "stats": "the last frame's image.stats (retries, fallbacks, clipped_pieces, tile_entries)",
     "peer": "the llvmpipe peer: renderer, wall_ms, ratio (clreflect / peer), psnr_db; or null",
 }
@@ -56,16 +56,6 @@ def _version() -> str:
         return metadata.version("clreflect")
     except metadata.PackageNotFoundError:
         return "unknown"
-
-
-def _read_vis_id(pipeline) -> np.ndarray:
-    """The last frame's visibility ids of every view, for the work model."""
-    import pyopencl as cl
-
-    vis_id = np.empty(pipeline.plan.num_pixels, np.int32)
-    cl.enqueue_copy(pipeline.device.queue, vis_id, pipeline.buffers["vis_id"])
-    pipeline.device.queue.finish()
-    return vis_id
 
 
 def _timed_loop(frames, warmup: int, min_time: float, min_frames: int) -> list:
@@ -131,7 +121,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     warmup : untimed frames first (program JIT, buffer planning, page faults).
     min_frames : at least this many timed frames each.
     roofline : True measures the device ceilings first and reports each stage's fraction;
-        a dict reuses ceilings already measured (`ceilings.measure_ceilings`); False skips.
+        a dict reuses ceilings already measured (`clreflect.host.ceilings.measure_ceilings`); False skips.
     peer : render the same scene with the llvmpipe peer (`clreflect.bench.peer`) alternating
         with clreflect; raises PeerUnavailable when no GL context can be made.
 
@@ -141,7 +131,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     """
     from ..host.program import build_options
     from ..render import Renderer
-    from .ceilings import measure_ceilings
+    from ..host.ceilings import measure_ceilings
 
     check_float(min_time, "min_time", lo=0.0)
     check_int(warmup, "warmup", lo=0)
@@ -171,7 +161,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     times = _timed_loop(frames, warmup, min_time, min_frames)
     timed = stage_frames[warmup:]
     image = images[0]
-    work = counts.frame_counts(scene, pipeline, image.stats, _read_vis_id(pipeline))
+    work = counts.frame_counts(scene, pipeline, image.stats, pipeline.read_visibility())
     p, plan, cam = pipeline.packed, pipeline.plan, scene.camera
     wall = [t * 1e3 for t in times[0]]
     report = {

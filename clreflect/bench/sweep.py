@@ -24,7 +24,7 @@ from pathlib import Path
 from .. import primitives
 from ..accuracy import FALLBACK_STATS, mirror_error
 from ..mirror_scenes import with_reflection
-from ..quality import METHODS, apply_auto_quality, sphere_radius
+from ..quality import METHODS, calibrate, sphere_radius
 from ..truth import render_truth
 from .harness import _timed_loop
 from .scenes import load_bench_scene
@@ -110,7 +110,7 @@ def sweep_scene(name, renderer, *, methods=METHODS, cube_sizes=CUBE_SIZES, resol
                     if progress is not None:
                         progress.update()
         if (width, height) == tuple(resolutions[-1]):
-            auto_scene, choices = apply_auto_quality(sized, max_error)
+            auto_scene, choices = calibrate(sized, max_error, renderer, truth=truth)
             c = choices[0]
             auto = {"scene": scene_name, "method": "auto", "cube_size": c.cube_size, "width": width,
                     "height": height, "segments": c.segments, "auto": True, "auto_method": c.method,

@@ -226,6 +226,14 @@ class Pipeline:
                    "clipped_pieces": extra, "tile_entries": pool_used},
         )
 
+    def read_visibility(self) -> np.ndarray:
+        """The last frame's triangle id of every pixel of every view: (num_pixels,) int32,
+        each view's pixels from its first pixel (`plan.pixel_base`), -1 where empty."""
+        vis_id = np.empty(self.plan.num_pixels, np.int32)
+        cl.enqueue_copy(self.device.queue, vis_id, self.buffers["vis_id"])
+        self.device.queue.finish()
+        return vis_id
+
     def read_cube_map(self, probe_index: int) -> np.ndarray:
         """The rendered cube map of probe `probe_index` as (6, s, s, 4) float32
         [face, row = t * s, col]: rgb linear, w = distance from the capture centre."""

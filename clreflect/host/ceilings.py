@@ -1,23 +1,22 @@
 """Device ceilings for the roofline view: memory bandwidth (GB/s) and vector arithmetic (GFLOP/s).
 
-Measured on the device at hand with `ceilings.cl` and profiling events, best of a few runs:
+Measured on the device at hand with `kernels/ceilings.cl` and profiling events, best of a few runs:
 
 * bandwidth: the larger of a float16 copy kernel and clEnqueueCopyBuffer over a large
   buffer, counting bytes read plus bytes written;
 * arithmetic: a float16 ``x = x * b + c`` kernel, 2 flops per lane per update, launched
   with an explicit local size and many more work-groups than compute units.
 
-This module imports pyopencl directly (the benchmark's own kernel is not a render stage,
-so it does not belong in `clreflect.host`).
+The kernel is not a render stage: the benchmark harness (`clreflect.bench`) calls this
+through the host, which is the only code that talks to OpenCL.
 """
 
 from __future__ import annotations
 
-from importlib import resources
-from pathlib import Path
-
 import numpy as np
 import pyopencl as cl
+
+from .program import kernels_dir
 
 WG = 64
 MADD_ITERS = 256
@@ -47,7 +46,7 @@ def measure_ceilings(device, copy_mib: int = 128, madd_groups: int = 512, repeat
     if madd_groups < 16:
         raise ValueError(f"madd_groups: need >= 16 work-groups, got {madd_groups}")
     ctx, queue = device.context, device.queue
-    source = Path(str(resources.files(__package__) / "ceilings.cl")).read_text()
+    source = (kernels_dir() / "ceilings.cl").read_text()
     options = [f"-DCLR_WG_CEIL={WG}", f"-DCLR_MADD_ITERS={MADD_ITERS}", f"-DCLR_MADD_CHAINS={MADD_CHAINS}"]
     program = cl.Program(ctx, source).build(options=options)
     copy_kernel = cl.Kernel(program, "copy_float16")
