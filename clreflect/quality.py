@@ -2,8 +2,14 @@
 
 "Model no more than a scene needs" (DESIGN §7): given an error budget `max_error` (mean
 absolute linear-RGB error over the mirror's pixels, as `clreflect.accuracy.mirror_error`
-measures it against the ray-traced truth), pick the cheapest set-up whose *predicted*
-error meets the budget. The prediction uses only the scene's geometry:
+measures it against the ray-traced truth), pick the cheapest set-up that meets it.
+
+Two steps. A model (`choose`, `apply_auto_quality`) predicts each candidate's error and
+cost from the scene's geometry alone; it is an upper envelope, safe but often dearer than
+needed. `calibrate` — what `quality = "auto"` runs, once per scene — takes the model's
+ranking and measures: candidates in increasing predicted cost are rendered and compared
+with the truth until one meets the budget, the candidates that also meet it within twice
+its predicted cost are timed, and the fastest wins. The model's features:
 
 * ``screen`` — the reflector's size on screen in pixels (its bounding sphere's projected
   diameter). A cube face of ``s`` texels resolves the reflection about as well as the

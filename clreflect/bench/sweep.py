@@ -25,6 +25,7 @@ from .. import primitives
 from ..accuracy import FALLBACK_STATS, mirror_error
 from ..mirror_scenes import with_reflection
 from ..quality import METHODS, calibrate, sphere_radius
+from ..render import Renderer
 from ..truth import render_truth
 from .harness import _timed_loop
 from .scenes import load_bench_scene
@@ -71,6 +72,17 @@ def _measure(renderer, scene, truth, min_time: float) -> dict:
     err = mirror_error(image.rgb, truth)
     return {"ms": 1e3 * statistics.median(times), "mae": err["mae"], "psnr": err["psnr"],
             "fallbacks": sum(image.stats[k] for k in FALLBACK_STATS), "tris": scene.num_tris}
+
+
+def _paired_ratio(renderer, scene_a, scene_b, min_time: float, rounds: int = 7) -> float:
+    """Median of per-round wall-time ratios a / b, the two rendered alternately, each by its
+    own Renderer on the same device (so neither re-uploads its scene every frame)."""
+    settings = renderer.pipeline.settings
+    render_a = Renderer(device=renderer.device, settings=settings).render
+    render_b = Renderer(device=renderer.device, settings=settings).render
+    times = _timed_loop([lambda: render_a(scene_a), lambda: render_b(scene_b)], 1, min_time, rounds)
+    pairs = min(len(times[0]), len(times[1]))
+    return statistics.median(a / b for a, b in zip(times[0][:pairs], times[1][:pairs]))
 
 
 def sweep_scene(name, renderer, *, methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS,
@@ -121,7 +133,14 @@ def sweep_scene(name, renderer, *, methods=METHODS, cube_sizes=CUBE_SIZES, resol
     same_res = [r for r in rows if (r["width"], r["height"]) == (auto["width"], auto["height"])]
     meeting = [r for r in same_res if r["mae"] <= max_error]
     auto["front_ms"] = min(r["ms"] for r in meeting) if meeting else None
-    auto["gap"] = auto["ms"] / auto["front_ms"] - 1.0 if meeting else None
+    auto["gap"] = None
+    if meeting:
+        # The grid's times were taken minutes apart on a shared machine; auto against the
+        # front is timed again side by side, alternating, as a median ratio.
+        front = min(meeting, key=lambda r: r["ms"])
+        front_scene = with_reflection(_tessellated(sized, front["segments"]), method=front["method"],
+                                      cube_size=front["cube_size"])
+        auto["gap"] = _paired_ratio(renderer, auto_scene, front_scene, min_time) - 1.0
     auto["meets_budget"] = auto["mae"] <= max_error
     front = {id(r) for r in pareto(rows)}
     for r in rows:
@@ -170,8 +189,11 @@ def plot(rows: list, path) -> None:
                     ax.scatter([r["ms"] for r in pts], [r["mae"] for r in pts], s=14, marker=marker,
                                color=colors[method], alpha=0.75,
                                label=method if res == min(markers) else None)
-        front = pareto(grid)
-        ax.plot([r["ms"] for r in front], [r["mae"] for r in front], "k-", lw=1, label="Pareto front")
+        # One front per resolution: auto is compared with the front of its own resolution.
+        for res, style in zip(sorted(markers, reverse=True), ("k-", "k:", "k-.")):
+            front = pareto([r for r in grid if (r["width"], r["height"]) == res])
+            ax.plot([r["ms"] for r in front], [r["mae"] for r in front], style, lw=1,
+                    label=f"Pareto front {res[0]}x{res[1]}")
         for auto in (r for r in rows if r["scene"] == scene and r["auto"]):
             ax.scatter([auto["ms"]], [auto["mae"]], marker="*", s=160, color="red", zorder=5,
                        label=f"auto ({auto['auto_method']} {auto['cube_size']}, budget {auto['max_error']})")
