@@ -152,7 +152,7 @@ def filtering_error(scene: Scene, truth: truth_mod.TruthImage, cube_map, probe: 
 
 
 def error_table(scene_fn: Callable[..., Scene], methods: Iterable[str], cube_sizes: Iterable[int],
-                renderer=None, width: int = 160, height: int = 120) -> List[dict]:
+                renderer, width: int = 160, height: int = 120) -> List[dict]:
     """Mirror error of every method at every cube size on one scene.
 
     The truth does not depend on the method or the cube size, so it is traced once.
@@ -163,7 +163,7 @@ def error_table(scene_fn: Callable[..., Scene], methods: Iterable[str], cube_siz
         `clreflect.mirror_scenes.flat_mirror`.
     methods : reflection method names.
     cube_sizes : cube-map face sizes.
-    renderer : a `clreflect.Renderer` to reuse; None creates one.
+    renderer : the `clreflect.Renderer` that renders every set-up.
     width, height : image size.
 
     Returns
@@ -171,9 +171,6 @@ def error_table(scene_fn: Callable[..., Scene], methods: Iterable[str], cube_siz
     list of dict rows: scene, method, cube_size, mae, psnr, pixels and fallbacks
     (the frame's sphere misses + box misses + depth escapes), methods outermost.
     """
-    from .render import Renderer
-
-    renderer = renderer if renderer is not None else Renderer()
     methods, cube_sizes = list(methods), list(cube_sizes)
     truth = truth_mod.render_truth(scene_fn(cube_sizes[0], methods[0], width=width, height=height))
     rows = []
