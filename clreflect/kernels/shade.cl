@@ -80,16 +80,21 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
                                   lane_int blinn, __global const float4 *restrict lights, int num_lights)
 {
     lane_vec3 sum = lv_mul(base, lv_splat(lights[0]));
+    /* Matte lanes (C_s = 0, walls and floors mostly) skip the specular power entirely. */
+    int shiny = any((specular.x != 0.0f) | (specular.y != 0.0f) | (specular.z != 0.0f));
     for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
         if (i >= num_lights)
             break;
         lane_vec3 light_color = lv_splat(lights[2 + 2 * i]);
         lane_vec3 l = lv_normalize(lv_sub(lv_splat(lights[1 + 2 * i]), p));
         lane_float ndl = lv_dot(n, l);
-        /* Phong: R = (-V) - 2N((-V).N) mirrors the view vector and meets L; Blinn: N.H. */
-        lane_vec3 r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
-        lane_float cos_spec = select(lv_dot(r, l), lv_dot(n, lv_normalize(lv_add(l, v))), blinn);
-        lane_float spec = spec_pow(max(cos_spec, 0.0f), shininess);
+        lane_float spec = (lane_float)(0.0f);
+        if (shiny) {
+            /* Phong: R = (-V) - 2N((-V).N) mirrors the view vector and meets L; Blinn: N.H. */
+            lane_vec3 r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
+            lane_float cos_spec = select(lv_dot(r, l), lv_dot(n, lv_normalize(lv_add(l, v))), blinn);
+            spec = spec_pow(max(cos_spec, 0.0f), shininess);
+        }
         lane_int lit = isgreater(ndl, (lane_float)(0.0f));
         lane_vec3 term = lv_mul(light_color, lv_add(lv_scale(base, ndl), lv_scale(specular, spec)));
         sum = lv(sum.x + select((lane_float)(0.0f), term.x, lit), sum.y + select((lane_float)(0.0f), term.y, lit),
