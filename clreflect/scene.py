@@ -474,6 +474,10 @@ class Scene:
         object.__setattr__(self, "objects", objects)
         object.__setattr__(self, "lights", lights)
         object.__setattr__(self, "ambient", check_vec3(self.ambient, "ambient", nonneg=True))
+        reflectors = sum(o.is_reflective for o in objects)
+        if reflectors > MAX_REFLECTORS:
+            raise SceneError(f"{self.name}.objects: at most {MAX_REFLECTORS} objects with reflectivity > 0 "
+                             f"(each renders a cube map), got {reflectors}")
         if self.num_tris > MAX_TRIS:
             raise SceneError(f"{self.name}: {self.num_tris} triangles, more than the limit of {MAX_TRIS}")
         reach = near_clip_reach(self)
@@ -526,3 +530,6 @@ MAX_NEAR_CLIP_RANGE = 1e5
 
 # Lights are a fixed-size table in the shading kernels (-D CLR_MAX_LIGHTS).
 MAX_LIGHTS = 16
+# Each reflector adds six cube-face views; vertex.cl loops over at most 1 + 6 * 64 views
+# (-D CLR_MAX_VIEWS).
+MAX_REFLECTORS = 64

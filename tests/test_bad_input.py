@@ -198,3 +198,15 @@ def test07_fuzzed_scene_files_give_a_clear_error_or_a_correct_render(renderer, t
         assert np.isfinite(image.rgb).all() and image.rgb.min() >= 0
         outcomes["render"] += 1
     assert outcomes["error"] > 30 and outcomes["render"] > 10, outcomes
+
+
+def test_too_many_reflectors_is_a_clear_error():
+    import clreflect
+    from clreflect import primitives
+    from clreflect.scene import MAX_REFLECTORS
+
+    ball = primitives.sphere(0.1, 8, 4)
+    mirrors = tuple(clreflect.Object(ball, clreflect.Material(reflectivity=0.5), position=(i, 0, 0))
+                    for i in range(MAX_REFLECTORS + 1))
+    with pytest.raises(clreflect.SceneError, match=f"at most {MAX_REFLECTORS} objects with reflectivity"):
+        clreflect.Scene(clreflect.Camera(), mirrors)

@@ -43,12 +43,12 @@ class VertexStage(Stage):
     """
 
     name, kernel_name = "vertex", "transform_vertices"
-    scalar_types = (None,) * 8 + (I32,)
+    scalar_types = (None,) * 8 + (I32, I32)
 
     def enqueue(self, queue, b, num_verts, num_views, wait_for=()):
-        return self._enqueue(queue, (num_verts, num_views),
+        return self._enqueue(queue, (num_verts,),
                              (b["pos_model"], b["nrm_model"], b["vert_object"], b["objects"], b["views"],
-                              b["pos_world"], b["nrm_world"], b["pos_clip"], num_verts), wait_for)
+                              b["pos_world"], b["nrm_world"], b["pos_clip"], num_verts, num_views), wait_for)
 
 
 class SetupStage(Stage):

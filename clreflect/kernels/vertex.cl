@@ -8,14 +8,17 @@
  * Produces: pos_world   float4 x num_verts, world space, w = 1
  *           nrm_world   float4 x num_verts, world space, unit, w = 0
  *           pos_clip    float4 x num_views * num_verts, clip space, view-major
- * NDRange (num_verts rounded up, num_views); view 0 writes the world-space outputs.
- * Knobs: CLR_WG_VERTEX (64) work-group size along vertices.
+ * NDRange (num_verts rounded up); each work-item transforms one vertex for every view.
+ * Knobs: CLR_WG_VERTEX (64) work-group size along vertices, CLR_MAX_VIEWS (1 + 6 * 64).
  */
 #include "common/layout.h"
 #include "common/vecmath.h"
 
 #ifndef CLR_WG_VERTEX
 #define CLR_WG_VERTEX 64
+#endif
+#ifndef CLR_MAX_VIEWS
+#define CLR_MAX_VIEWS (1 + 6 * 64)
 #endif
 
 static inline float4 clip_from_world_point(__global const float4 *restrict clip_rows, float4 p_world)
@@ -33,18 +36,20 @@ void transform_vertices(__global const float4 *restrict pos_model,
                         __global float4 *restrict pos_world,
                         __global float4 *restrict nrm_world,
                         __global float4 *restrict pos_clip,
-                        int num_verts)
+                        int num_verts, int num_views)
 {
     int v = get_global_id(0);
-    int view = get_global_id(1);
     if (v >= num_verts)
         return;
     __global const float4 *restrict obj = objects + vert_object[v] * CLR_OBJ_ROWS;
     float4 p = affine_point(obj + CLR_OBJ_WORLD_FROM_MODEL, pos_model[v]);
-    pos_clip[view * num_verts + v] =
-        clip_from_world_point(views + view * CLR_VIEW_ROWS + CLR_VIEW_CLIP_FROM_WORLD, p);
-    if (view == 0) {
-        pos_world[v] = p;
-        nrm_world[v] = normalize3(linear_dir(obj + CLR_OBJ_NORMAL_FROM_MODEL, nrm_model[v]));
+    pos_world[v] = p;
+    nrm_world[v] = normalize3(linear_dir(obj + CLR_OBJ_NORMAL_FROM_MODEL, nrm_model[v]));
+    /* The world position once, then every view's clip position. */
+    for (int view = 0; view < CLR_MAX_VIEWS; ++view) {
+        if (view >= num_views)
+            break;
+        pos_clip[view * num_verts + v] =
+            clip_from_world_point(views + view * CLR_VIEW_ROWS + CLR_VIEW_CLIP_FROM_WORLD, p);
     }
 }
