@@ -39,18 +39,21 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
     vstore_lanes(row0 + x1, 0, at[1]);
     vstore_lanes(row1 + x0, 0, at[2]);
     vstore_lanes(row1 + x1, 0, at[3]);
-    float tap[4][3][CLR_SHADE_LANES];
+    float weight[4][CLR_SHADE_LANES];
+    vstore_lanes((1.0f - fx) * (1.0f - fy), 0, weight[0]);
+    vstore_lanes(fx * (1.0f - fy), 0, weight[1]);
+    vstore_lanes((1.0f - fx) * fy, 0, weight[2]);
+    vstore_lanes(fx * fy, 0, weight[3]);
+    /* Each lane blends its four texels as float4, then the channels become lane vectors. */
+    float out[3][CLR_SHADE_LANES];
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        for (int k = 0; k < 4; ++k) {
-            float4 t = texels[at[k][l]];
-            tap[k][0][l] = t.x; tap[k][1][l] = t.y; tap[k][2][l] = t.z;
-        }
+        float4 c = texels[at[0][l]] * weight[0][l] + texels[at[1][l]] * weight[1][l] +
+                   texels[at[2][l]] * weight[2][l] + texels[at[3][l]] * weight[3][l];
+        out[0][l] = c.x;
+        out[1][l] = c.y;
+        out[2][l] = c.z;
     }
-    lane_vec3 c[4];
-    for (int k = 0; k < 4; ++k)
-        c[k] = lv(vload_lanes(0, tap[k][0]), vload_lanes(0, tap[k][1]), vload_lanes(0, tap[k][2]));
-    lane_float w00 = (1.0f - fx) * (1.0f - fy), w10 = fx * (1.0f - fy), w01 = (1.0f - fx) * fy, w11 = fx * fy;
-    return lv_add(lv_add(lv_scale(c[0], w00), lv_scale(c[1], w10)), lv_add(lv_scale(c[2], w01), lv_scale(c[3], w11)));
+    return lv(vload_lanes(0, out[0]), vload_lanes(0, out[1]), vload_lanes(0, out[2]));
 }
 
 #endif
