@@ -21,7 +21,6 @@ Skipped when oclgrind is not installed (CI installs it: .ci/install-system).
 from __future__ import annotations
 
 import os
-import re
 import shutil
 import subprocess
 import sys

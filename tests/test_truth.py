@@ -134,7 +134,6 @@ def test_repeat_and_clamp(texels):
     v = 1.0 - 1.5 / 3
     for filter in ("nearest", "bilinear"):
         clamp = Texture(texels, filter=filter, wrap="clamp")
-        repeat = Texture(texels, filter=filter, wrap="repeat")
         edge = np.array([[1.0 - 1e-9, v]])
         np.testing.assert_allclose(truth.sample_texture(clamp, edge)[0], last, atol=1e-6)
         beyond = np.array([[1.02, v]])
