@@ -80,8 +80,8 @@ STAGE_OPS = {
     # pixel ray, barycentrics, interpolation, two textures, one light, reflection
     # vector, one march step, a bilinear cube-map sample, the mix
     "shade": (Ops(fma=309, special=22, imul32=20), Ops()),
-    # per channel: the sRGB curve (exp2/log2 pow), the linear branch, the 255 scale
-    "output": (Ops(fma=4, special=2), Ops()),
+    # per channel: sqrt for the sRGB table index, one interpolation (the table is a ROM)
+    "output": (Ops(fma=2, special=1), Ops()),
 }
 
 SETUP_PRIVATE_BYTES = 2 * 8 * 16 + 96

@@ -46,7 +46,7 @@ OPS = {
     "cube_bilinear": 80,     # face selection, cross-face taps, 3 lerps
     "cube_nearest": 25,
     "reflect_mix": 20,       # R = reflect(-V, N) and the (1 - k) C_lit + k C_refl mix
-    "output_pixel": 40,      # per pixel: clamp, sRGB curve (exp2, log2) on 3 channels, round
+    "output_pixel": 24,      # per pixel, 3 channels: clamp, sqrt, table index, interpolate, round
 }
 LOOKUP_OPS = {"classic": 40, "paper": 8, "sphere": 20, "box": 25, "depth": 25}
 F4, I4, I1 = 16, 16, 4       # bytes of a float4, an int4, an int

@@ -11,6 +11,7 @@ from typing import Tuple
 import numpy as np
 
 from .. import cubemap_ref
+from ..colors import linear_to_srgb
 from ..probes import Probe, plan_probes
 from ..scene import Scene, perspective
 from ..settings import RenderSettings
@@ -68,6 +69,16 @@ class PackedScene:
     @property
     def num_tris(self) -> int:
         return len(self.tris)
+
+
+# Must match CLR_SRGB_TABLE in output.cl (its default).
+SRGB_TABLE = 1024
+
+
+def srgb_table() -> np.ndarray:
+    """(SRGB_TABLE + 1,) float32: 255 x sRGB(c) at c = (i / SRGB_TABLE)^2, for output.cl."""
+    s = np.arange(SRGB_TABLE + 1, dtype=np.float64) / SRGB_TABLE
+    return (255.0 * linear_to_srgb(s * s)).astype(np.float32)
 
 
 def _rows4(m: np.ndarray) -> np.ndarray:

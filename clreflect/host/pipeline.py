@@ -66,6 +66,7 @@ class Pipeline:
         self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)
         self.buffers = {}
+        self._upload("srgb_table", layout.srgb_table())
         self.max_extra = s.initial_extra
         self.pool_capacity = s.initial_pool
         self.times = StageTimes()
@@ -146,8 +147,13 @@ class Pipeline:
             "srgb": (3, round_up(cam.width * cam.height, 4)),
             "distance": (4, round_up(cam.width * cam.height, 4)),
         }
+        frame = self.buffers.get("frame")
         for name, (itemsize, count) in table.items():
             self._buffer(name, itemsize * count)
+        if self.buffers["frame"] is not frame:
+            # Shade writes W x H pixels; output reads them in groups of four. The padding of the
+            # last group is zeroed once, so it is never read uninitialized.
+            cl.enqueue_copy(self.device.queue, self.buffers["frame"], np.zeros(table["frame"][1] * 4, np.float32))
 
     # -- one frame -----------------------------------------------------------------------
 

@@ -138,9 +138,9 @@ class OutputStage(Stage):
     per pixel, four pixels per work-item; every buffer holds num_pixels rounded up to 4."""
 
     name, kernel_name = "output", "encode_output"
-    scalar_types = (None, None, None, None, I32)
+    scalar_types = (None,) * 5 + (I32,)
 
     def enqueue(self, queue, b, num_pixels, wait_for=()):
         num_quads = -(-num_pixels // 4)
-        return self._enqueue(queue, (num_quads,), (b["frame"], b["rgb"], b["srgb"], b["distance"], num_quads),
-                             wait_for)
+        return self._enqueue(queue, (num_quads,), (b["frame"], b["srgb_table"], b["rgb"], b["srgb"],
+                                                   b["distance"], num_quads), wait_for)
