@@ -26,8 +26,9 @@ void copy_float16(__global const float16 *restrict src, __global float16 *restri
     dst[i] = src[i];
 }
 
-/* Written as a * b + c, not fma()/mad(): PoCL maps those to slow scalar calls. Independent
- * chains hide the multiply-add latency, as a throughput ceiling requires. */
+/* Written as a * b + c, not with the fused multiply-add builtins: PoCL 3.0 maps those to slow
+ * scalar calls. Independent chains hide the multiply-add latency, as a throughput ceiling
+ * requires. */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_CEIL, 1, 1)))
 void madd_float16(__global float16 *restrict data, float b, float c)
 {
