@@ -1,4 +1,5 @@
-"""Typed reading of parsed TOML tables, with errors that name the field and value.
+"""Typed reading of parsed TOML tables and of `key=value,...` command-line options,
+with errors that name the field and value.
 
 Getters check types and shapes only; value ranges are left to the scene
 dataclasses and primitives so that each rule lives in one place.
@@ -20,6 +21,31 @@ def suggestion(word: str, candidates: Iterable[str]) -> str:
     """Return " (did you mean 'x'?)" for the closest candidate, or "" when none is close."""
     close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def option_items(text: str, option: str, keys: Iterable[str], *, form: str = "key=value",
+                 unknown: str = "unknown key {key!r}", noun: str = "keys", skip_empty: bool = False):
+    """The (key, raw value) pairs of a 'key=value,key=value' option, in order.
+
+    Checks what every such option shares, each failure one SceneError naming `option`
+    and the item: the `form`, a key among `keys` (`unknown` is the message, formatted
+    with the key), no key twice. `skip_empty` lets empty items (and an empty text) pass.
+    """
+    keys = list(keys)
+    seen = set()
+    for item in (part.strip() for part in text.split(",")):
+        if skip_empty and not item:
+            continue
+        key, sep, raw = item.partition("=")
+        key, raw = key.strip(), raw.strip()
+        if not sep or not key or not raw:
+            raise SceneError(f"{option}: {item!r} is not {form} ({noun}: {', '.join(keys)})")
+        if key not in keys:
+            raise SceneError(f"{option}: {unknown.format(key=key)} ({noun}: {', '.join(keys)})")
+        if key in seen:
+            raise SceneError(f"{option}: {key!r} given twice")
+        seen.add(key)
+        yield key, raw
 
 
 def is_number(value) -> bool:

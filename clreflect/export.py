@@ -14,6 +14,7 @@ import re
 import shutil
 from pathlib import Path
 
+from ._tables import option_items
 from .host.program import STAGE_FILES, build_options, kernels_dir
 from .scene import SceneError
 from .settings import RenderSettings
@@ -77,19 +78,10 @@ def parse_settings(text: str) -> RenderSettings:
     Raises SceneError naming the bad item, key or value; RenderSettings checks ranges.
     """
     fields = {f.name: f for f in dataclasses.fields(RenderSettings)}
-    kernel_keys = [name for name in fields if name not in HOST_FIELDS]
     values = {}
-    for item in (part.strip() for part in text.split(",") if part.strip()):
-        key, sep, raw = item.partition("=")
-        key, raw = key.strip(), raw.strip()
-        if not sep or not key or not raw:
-            raise SceneError(f"--settings: {item!r} is not key=value (keys: {', '.join(kernel_keys)})")
+    for key, raw in option_items(text, "--settings", fields, skip_empty=True):
         if key in HOST_FIELDS:
             raise SceneError(f"--settings: {key!r} is a host buffer setting, not a kernel macro")
-        if key not in fields:
-            raise SceneError(f"--settings: unknown key {key!r} (keys: {', '.join(kernel_keys)})")
-        if key in values:
-            raise SceneError(f"--settings: {key!r} given twice")
         default = fields[key].default
         if isinstance(default, bool):
             if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):

@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ._tables import option_items
 from .scene import SceneError
 from .settings import RenderSettings
 
@@ -230,15 +231,7 @@ def parse_budget(text: str) -> Budget:
     Raises SceneError naming the bad item, key or value.
     """
     values = {}
-    for item in (part.strip() for part in text.split(",")):
-        key, sep, raw = item.partition("=")
-        key, raw = key.strip(), raw.strip()
-        if not sep or not key or not raw:
-            raise SceneError(f"--budget: {item!r} is not key=value (keys: {', '.join(BUDGET_KEYS)})")
-        if key not in BUDGET_KEYS:
-            raise SceneError(f"--budget: unknown key {key!r} (keys: {', '.join(BUDGET_KEYS)})")
-        if key in values:
-            raise SceneError(f"--budget: {key!r} given twice")
+    for key, raw in option_items(text, "--budget", BUDGET_KEYS):
         try:
             value = BUDGET_KEYS[key](raw)
         except ValueError:

@@ -27,6 +27,7 @@ import warnings
 from pathlib import Path
 
 from . import fpga_model
+from ._tables import option_items
 from .scene import Scene, SceneError, check_int
 from .settings import RenderSettings
 
@@ -78,19 +79,12 @@ def parse_grid(text: str) -> dict:
     Raises SceneError naming the bad item; the values are checked by RenderSettings.
     """
     grid = {}
-    for item in (part.strip() for part in text.split(",")):
-        key, sep, raw = item.partition("=")
-        key = key.strip()
-        if not sep or not key or not raw.strip():
-            raise SceneError(f"--grid: {item!r} is not knob=value/value/... (knobs: {', '.join(TUNABLE)})")
-        if key not in TUNABLE:
-            raise SceneError(f"--grid: {key!r} is not a tunable knob (knobs: {', '.join(TUNABLE)})")
-        if key in grid:
-            raise SceneError(f"--grid: {key!r} given twice")
+    for key, raw in option_items(text, "--grid", TUNABLE, form="knob=value/value/...",
+                                 unknown="{key!r} is not a tunable knob", noun="knobs"):
         try:
             values = tuple(int(v) for v in raw.split("/"))
         except ValueError:
-            raise SceneError(f"--grid: {key}={raw.strip()!r} is not integers separated by '/'") from None
+            raise SceneError(f"--grid: {key}={raw!r} is not integers separated by '/'") from None
         for value in values:
             RenderSettings(**{key: value})  # one clear error for an out-of-range value
         grid[key] = values

@@ -81,10 +81,6 @@ def srgb_table() -> np.ndarray:
     return (255.0 * linear_to_srgb(s * s)).astype(np.float32)
 
 
-def _rows4(m: np.ndarray) -> np.ndarray:
-    return np.asarray(m, np.float32).reshape(-1, 4)
-
-
 def cube_face_views(probe: Probe, object_index: int) -> Tuple[View, ...]:
     """The six 90-degree GL cube-face cameras of a probe, the reflector left out."""
     clip_from_view = perspective(90.0, 1.0, probe.near, probe.far)

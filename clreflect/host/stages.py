@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pyopencl as cl
 
-I32, F32 = np.int32, np.float32
+I32 = np.int32
 
 
 def round_up(n: int, multiple: int) -> int:
