@@ -55,22 +55,32 @@ static inline float4 sample_reflection(__global const float4 *restrict texels, i
 #endif
 }
 
+static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+{
+#ifdef CLR_CUBE_NEAREST
+    return sample_cube_nearest_lanes(texels, size, d);
+#else
+    return sample_cube_bilinear_lanes(texels, size, d);
+#endif
+}
+
 /* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
  * times faster than pow() on PoCL), exp2(n log2 x) for the other lanes. */
 #define CLR_POW_BITS 13
 static inline lane_float spec_pow(lane_float x, lane_float n)
 {
-    lane_int whole = isequal(n, floor(n)) & isless(n, (lane_float)((float)(1 << CLR_POW_BITS)));
-    lane_int e = convert_lane_int(n);
+    lane_float n_small = n < (float)(1 << CLR_POW_BITS) ? n : (lane_float)(0.5f);
+    lane_int whole = n_small == lane_floor(n_small);
+    lane_int e = convert_lane_int(n_small);
     lane_float result = (lane_float)(1.0f), square = x;
     for (int bit = 0; bit < CLR_POW_BITS; ++bit) {
-        if (!any((e >> bit) != 0))
+        if (!lanes_any((e >> bit) != 0))
             break;
-        result *= select((lane_float)(1.0f), square, ((e >> bit) & 1) != 0);
+        result *= ((e >> bit) & 1) != 0 ? square : (lane_float)(1.0f);
         square *= square;
     }
-    if (!all(whole))
-        result = select(exp2(n * log2(max(x, 1e-30f))), result, whole);
+    if (!lanes_all(whole))
+        result = whole ? result : exp2(n * log2(CLR_MAX(x, 1e-30f)));
     return result;
 }
 
@@ -81,7 +91,10 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
 {
     lane_vec3 sum = lv_mul(base, lv_splat(lights[0]));
     /* Matte lanes (C_s = 0, walls and floors mostly) skip the specular power entirely. */
-    int shiny = any((specular.x != 0.0f) | (specular.y != 0.0f) | (specular.z != 0.0f));
+    int shiny = lanes_any((specular.x != 0.0f) | (specular.y != 0.0f) | (specular.z != 0.0f));
+    int any_blinn = lanes_any(blinn), all_blinn = lanes_all(blinn);
+    /* Phong's R = (-V) - 2N((-V).N) mirrors the view vector to meet L; Blinn uses N.H. */
+    lane_vec3 r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
     for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
         if (i >= num_lights)
             break;
@@ -90,17 +103,17 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
         lane_float ndl = lv_dot(n, l);
         lane_float spec = (lane_float)(0.0f);
         if (shiny) {
-            /* Phong: R = (-V) - 2N((-V).N) mirrors the view vector and meets L; Blinn: N.H. */
-            lane_vec3 r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
-            lane_float cos_spec = select(lv_dot(r, l), lv_dot(n, lv_normalize(lv_add(l, v))), blinn);
-            spec = spec_pow(max(cos_spec, 0.0f), shininess);
+            lane_float cos_spec = all_blinn ? (lane_float)(0.0f) : lv_dot(r, l);
+            if (any_blinn)
+                cos_spec = blinn ? lv_dot(n, lv_normalize(lv_add(l, v))) : cos_spec;
+            spec = spec_pow(CLR_MAX(cos_spec, 0.0f), shininess);
         }
-        lane_int lit = isgreater(ndl, (lane_float)(0.0f));
+        lane_int lit = ndl > 0.0f;
         lane_vec3 term = lv_mul(light_color, lv_add(lv_scale(base, ndl), lv_scale(specular, spec)));
-        sum = lv(sum.x + select((lane_float)(0.0f), term.x, lit), sum.y + select((lane_float)(0.0f), term.y, lit),
-                 sum.z + select((lane_float)(0.0f), term.z, lit));
+        sum = lv(sum.x + (lit ? term.x : (lane_float)(0.0f)), sum.y + (lit ? term.y : (lane_float)(0.0f)),
+                 sum.z + (lit ? term.z : (lane_float)(0.0f)));
     }
-    return lv(max(emissive.x, sum.x), max(emissive.y, sum.y), max(emissive.z, sum.z));
+    return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
 }
 
 /* Exit distance along unit r from b inside the AABB [lo, hi]; for b outside the box it is
@@ -121,48 +134,17 @@ static inline float march_gap(__global const float4 *restrict texels, int size, 
     return sqrt(dot3(d, d)) - sample_cube_nearest(texels, size, d).w;
 }
 
-/* The cube-map lookup vector for reflection direction r at world point b (DESIGN §3). */
-static inline float4 reflection_lookup(int method, float4 b, float4 n, float4 r,
-                                       __global const float4 *restrict obj,
-                                       __global const float4 *restrict view_rows,
-                                       __global const float4 *restrict texels, int size,
-                                       __global int *restrict stats)
+/* The depth method's cube-map lookup vector for reflection direction r at world point b
+ * (DESIGN §3): march b + t r through the stored distances to past the box proxy's exit
+ * (geometry on the box itself must be crossed despite texel quantization), then refine
+ * the first crossing with the secant method. */
+static inline float4 depth_lookup(float4 b, float4 r, __global const float4 *restrict obj,
+                                  __global const float4 *restrict texels, int size,
+                                  __global int *restrict stats)
 {
     float4 probe = obj[CLR_OBJ_PROBE];
     float4 from_probe = (float4)(b.xyz - probe.xyz, 0.0f);
-    float4 lo = obj[CLR_OBJ_BOX_MIN], hi = obj[CLR_OBJ_BOX_MAX];
-    if (method == CLR_METHOD_CLASSIC) {
-        /* Eq. 8-9 literally: R from the view-space position and normal, T = R V^-1. */
-        float4 p_view = affine_point(view_rows, b);
-        float4 n_view = linear_dir(view_rows, n);
-        float4 r_view = reflect3(normalize3(p_view), n_view);
-        return view_rows[0] * r_view.x + view_rows[1] * r_view.y + view_rows[2] * r_view.z;
-    }
-    if (method == CLR_METHOD_PAPER) {
-        /* Eq. 10 read as lookup = (B - B') + h R: the surface point's offset from the
-         * capture centre plus the reflected ray carried to the environment distance h. */
-        return from_probe + r * probe.w;
-    }
-    if (method == CLR_METHOD_SPHERE) {
-        float bl = dot3(r, from_probe);
-        float disc = bl * bl - (dot3(from_probe, from_probe) - probe.w * probe.w);
-        if (disc < 0.0f) {
-            atomic_inc(stats + STAT_SPHERE_MISS);
-            return r;
-        }
-        return from_probe + r * (sqrt(disc) - bl);
-    }
-    float t_box = box_exit(b, r, lo, hi);
-    if (method == CLR_METHOD_BOX) {
-        if (t_box <= 0.0f) {
-            atomic_inc(stats + STAT_BOX_MISS);
-            return r;
-        }
-        return from_probe + r * t_box;
-    }
-    /* Depth: march b + t r through the stored distances to past the box exit (geometry on
-     * the box itself must be crossed despite texel quantization), then refine the first
-     * crossing with the secant method. */
+    float t_box = box_exit(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
     float t_end = CLR_MARCH_REACH * max(t_box, 0.0f);
     float t_prev = 0.0f, g_prev = march_gap(texels, size, from_probe);
     for (int k = 1; k <= CLR_MARCH_STEPS; ++k) {
@@ -190,6 +172,65 @@ static inline float4 reflection_lookup(int method, float4 b, float4 n, float4 r,
     /* No crossing: the box proxy's answer, or the direction alone if b is outside the box. */
     atomic_inc(stats + STAT_DEPTH_ESCAPE);
     return t_box > 0.0f ? from_probe + r * t_box : r;
+}
+
+/* Per component of r: |r| below CLR_DIR_EPS replaced by +-CLR_DIR_EPS. */
+static inline lane_float dir_away_from_zero(lane_float r)
+{
+    return lane_abs(r) < CLR_DIR_EPS ? (r < 0.0f ? (lane_float)(-CLR_DIR_EPS) : (lane_float)(CLR_DIR_EPS)) : r;
+}
+
+/* The cube-map lookup vector (DESIGN §3) of the lanes in `mine`, all on one object whose
+ * method needs no march (classic, paper, sphere, box), for the view direction v and unit
+ * normal n at world point b. Proxy misses fall back to the reflection direction R and are
+ * counted; lanes outside `mine` get a fixed direction. */
+static inline lane_vec3 reflection_lookup_lanes(int method, lane_vec3 b, lane_vec3 n, lane_vec3 v, lane_int mine,
+                                                __global const float4 *restrict obj,
+                                                __global const float4 *restrict view_rows,
+                                                __global int *restrict stats)
+{
+    lane_float zero = (lane_float)(0.0f), one = (lane_float)(1.0f);
+    lane_vec3 r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
+    float4 probe = obj[CLR_OBJ_PROBE];
+    lane_vec3 from_probe = lv_sub(b, lv_splat(probe));
+    lane_float t = zero;
+    lane_int miss = (lane_int)(0);
+    if (method == CLR_METHOD_CLASSIC) {
+        /* Eq. 8-9 literally: R from the view-space position and normal, T = R V^-1. */
+        lane_vec3 rows[3] = {lv_splat(view_rows[0]), lv_splat(view_rows[1]), lv_splat(view_rows[2])};
+        lane_vec3 p_view = lv(lv_dot(rows[0], b) + view_rows[0].w, lv_dot(rows[1], b) + view_rows[1].w,
+                              lv_dot(rows[2], b) + view_rows[2].w);
+        lane_vec3 n_view = lv(lv_dot(rows[0], n), lv_dot(rows[1], n), lv_dot(rows[2], n));
+        lane_vec3 e = lv_normalize(p_view);
+        lane_vec3 r_view = lv_sub(e, lv_scale(n_view, 2.0f * lv_dot(e, n_view)));
+        from_probe = lv_add(lv_add(lv_scale(rows[0], r_view.x), lv_scale(rows[1], r_view.y)),
+                            lv_scale(rows[2], r_view.z));
+    } else if (method == CLR_METHOD_PAPER) {
+        /* Eq. 10 read as lookup = (B - B') + h R: the surface point's offset from the
+         * capture centre plus the reflected ray carried to the environment distance h. */
+        t = (lane_float)(probe.w);
+    } else if (method == CLR_METHOD_SPHERE) {
+        lane_float bl = lv_dot(r, from_probe);
+        lane_float disc = bl * bl - (lv_dot(from_probe, from_probe) - probe.w * probe.w);
+        miss = mine & (disc < 0.0f);
+        t = sqrt(CLR_MAX(disc, 0.0f)) - bl;
+        if (lanes_any(miss))
+            atomic_add(stats + STAT_SPHERE_MISS, lanes_set(miss));
+    } else {
+        float4 lo = obj[CLR_OBJ_BOX_MIN], hi = obj[CLR_OBJ_BOX_MAX];
+        lane_vec3 rs = lv(dir_away_from_zero(r.x), dir_away_from_zero(r.y), dir_away_from_zero(r.z));
+        lane_float tx = ((rs.x > 0.0f ? (lane_float)(hi.x) : (lane_float)(lo.x)) - b.x) / rs.x;
+        lane_float ty = ((rs.y > 0.0f ? (lane_float)(hi.y) : (lane_float)(lo.y)) - b.y) / rs.y;
+        lane_float tz = ((rs.z > 0.0f ? (lane_float)(hi.z) : (lane_float)(lo.z)) - b.z) / rs.z;
+        t = CLR_MIN(CLR_MIN(tx, ty), tz);
+        miss = mine & (t <= 0.0f);
+        if (lanes_any(miss))
+            atomic_add(stats + STAT_BOX_MISS, lanes_set(miss));
+    }
+    /* lookup = from_probe + t R, or R alone where the proxy was missed. */
+    from_probe = lv(miss ? zero : from_probe.x, miss ? zero : from_probe.y, miss ? zero : from_probe.z);
+    lane_vec3 d = lv_add(from_probe, lv_scale(r, miss ? one : t));
+    return lv(mine ? d.x : one, mine ? d.y : zero, mine ? d.z : zero);
 }
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_SHADE, 1, 1)))
@@ -229,21 +270,20 @@ void shade_pixels(__global const int *restrict vis_id,
 
     /* Each lane's triangle: clip (x, y, w), world position and normal, uv. Lanes showing
      * the background or beyond the row read triangle 0 and are masked later. */
-    int ids[CLR_SHADE_LANES], objs[CLR_SHADE_LANES];
+    lane_ints ids, objs;
     int same_tri = 1;
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         int x = x0 + l;
-        ids[l] = x < size.x ? vis_id[row + x] : -1;
-        same_tri &= ids[l] == ids[0];
+        ids.s[l] = x < size.x ? vis_id[row + x] : -1;
+        same_tri &= ids.s[l] == ids.s[0];
     }
     lane_vec3 h[3], pw[3], nw[3];
     lane_float tu[3], tv[3];
     if (same_tri) {
         /* One triangle under all lanes (large triangles): load once, splat. */
-        int4 t = tris[max(ids[0], 0)];
+        int4 t = tris[CLR_MAX(ids.s[0], 0)];
         int corner[3] = {t.x, t.y, t.z};
-        for (int l = 0; l < CLR_SHADE_LANES; ++l)
-            objs[l] = t.w;
+        objs.v = (lane_int)(t.w);
         for (int k = 0; k < 3; ++k) {
             float4 c = clip[corner[k]];
             float2 uv = uvs[corner[k]];
@@ -254,37 +294,36 @@ void shade_pixels(__global const int *restrict vis_id,
             tv[k] = (lane_float)(uv.y);
         }
     } else {
-        float g_clip[3][3][CLR_SHADE_LANES], g_pos[3][3][CLR_SHADE_LANES], g_nrm[3][3][CLR_SHADE_LANES],
-              g_uv[3][2][CLR_SHADE_LANES];
+        lane_floats g_clip[3][3], g_pos[3][3], g_nrm[3][3], g_uv[3][2];
         for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-            int4 t = tris[max(ids[l], 0)];
+            int4 t = tris[CLR_MAX(ids.s[l], 0)];
             int corner[3] = {t.x, t.y, t.z};
-            objs[l] = t.w;
+            objs.s[l] = t.w;
             for (int k = 0; k < 3; ++k) {
                 float4 c = clip[corner[k]], p = pos_world[corner[k]], n = nrm_world[corner[k]];
                 float2 uv = uvs[corner[k]];
-                g_clip[k][0][l] = c.x; g_clip[k][1][l] = c.y; g_clip[k][2][l] = c.w;
-                g_pos[k][0][l] = p.x; g_pos[k][1][l] = p.y; g_pos[k][2][l] = p.z;
-                g_nrm[k][0][l] = n.x; g_nrm[k][1][l] = n.y; g_nrm[k][2][l] = n.z;
-                g_uv[k][0][l] = uv.x; g_uv[k][1][l] = uv.y;
+                g_clip[k][0].s[l] = c.x; g_clip[k][1].s[l] = c.y; g_clip[k][2].s[l] = c.w;
+                g_pos[k][0].s[l] = p.x; g_pos[k][1].s[l] = p.y; g_pos[k][2].s[l] = p.z;
+                g_nrm[k][0].s[l] = n.x; g_nrm[k][1].s[l] = n.y; g_nrm[k][2].s[l] = n.z;
+                g_uv[k][0].s[l] = uv.x; g_uv[k][1].s[l] = uv.y;
             }
         }
         for (int k = 0; k < 3; ++k) {
-            h[k] = lv(vload_lanes(0, g_clip[k][0]), vload_lanes(0, g_clip[k][1]), vload_lanes(0, g_clip[k][2]));
-            pw[k] = lv(vload_lanes(0, g_pos[k][0]), vload_lanes(0, g_pos[k][1]), vload_lanes(0, g_pos[k][2]));
-            nw[k] = lv(vload_lanes(0, g_nrm[k][0]), vload_lanes(0, g_nrm[k][1]), vload_lanes(0, g_nrm[k][2]));
-            tu[k] = vload_lanes(0, g_uv[k][0]);
-            tv[k] = vload_lanes(0, g_uv[k][1]);
+            h[k] = lv(g_clip[k][0].v, g_clip[k][1].v, g_clip[k][2].v);
+            pw[k] = lv(g_pos[k][0].v, g_pos[k][1].v, g_pos[k][2].v);
+            nw[k] = lv(g_nrm[k][0].v, g_nrm[k][1].v, g_nrm[k][2].v);
+            tu[k] = g_uv[k][0].v;
+            tv[k] = g_uv[k][1].v;
         }
     }
-    lane_int hit = vload_lanes(0, ids) >= 0;
+    lane_int hit = ids.v >= 0;
 
     /* Perspective-correct barycentrics from the clip-space vertices (Olano-Greer):
      * b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1) with c = (x, y, w), exact for clipped pieces too. */
     lane_vec3 q = lv(nx, (lane_float)(ny), (lane_float)(1.0f));
     lane_float b0 = lv_dot(lv_cross(h[1], h[2]), q), b1 = lv_dot(lv_cross(h[2], h[0]), q),
                b2 = lv_dot(lv_cross(h[0], h[1]), q);
-    lane_float inv_sum = 1.0f / select((lane_float)(1.0f), b0 + b1 + b2, hit);
+    lane_float inv_sum = 1.0f / (hit ? b0 + b1 + b2 : (lane_float)(1.0f));
     b0 *= inv_sum;
     b1 *= inv_sum;
     b2 *= inv_sum;
@@ -294,88 +333,106 @@ void shade_pixels(__global const int *restrict vis_id,
 
     /* Each lane's material and texture table rows (lanes without a texture read a 1 x 1
      * stand-in at texel 0 and are masked). */
-    float m_base[3][CLR_SHADE_LANES], m_emit[3][CLR_SHADE_LANES], m_spec[3][CLR_SHADE_LANES],
-          m_shin[CLR_SHADE_LANES];
-    int m_blinn[CLR_SHADE_LANES], m_two_sided[CLR_SHADE_LANES], tex_rows[2][4][CLR_SHADE_LANES];
+    lane_floats m_base[3], m_emit[3], m_spec[3], m_shin;
+    lane_ints m_blinn, m_two_sided, tex_rows[2][4];
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        int obj = objs[l];
+        int obj = objs.s[l];
         __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
         int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
         float4 base = rows[CLR_OBJ_COLOR], emit = rows[CLR_OBJ_EMISSIVE], spec = rows[CLR_OBJ_SPECULAR];
-        m_base[0][l] = base.x; m_base[1][l] = base.y; m_base[2][l] = base.z;
-        m_emit[0][l] = emit.x; m_emit[1][l] = emit.y; m_emit[2][l] = emit.z;
-        m_spec[0][l] = spec.x; m_spec[1][l] = spec.y; m_spec[2][l] = spec.z;
-        m_shin[l] = base.w;
-        m_blinn[l] = flags.x == CLR_SPECULAR_BLINN ? -1 : 0;
-        m_two_sided[l] = flags.y == CLR_CULL_NONE ? -1 : 0;
+        m_base[0].s[l] = base.x; m_base[1].s[l] = base.y; m_base[2].s[l] = base.z;
+        m_emit[0].s[l] = emit.x; m_emit[1].s[l] = emit.y; m_emit[2].s[l] = emit.z;
+        m_spec[0].s[l] = spec.x; m_spec[1].s[l] = spec.y; m_spec[2].s[l] = spec.z;
+        m_shin.s[l] = base.w;
+        m_blinn.s[l] = flags.x == CLR_SPECULAR_BLINN ? -1 : 0;
+        m_two_sided.s[l] = flags.y == CLR_CULL_NONE ? -1 : 0;
         int tex_of[2] = {flags.z, flags.w};
         for (int k = 0; k < 2; ++k) {
             int4 row = tex_of[k] >= 0 ? tex_table[tex_of[k]] : (int4)(0, 1, 1, -1);
-            tex_rows[k][0][l] = row.x; tex_rows[k][1][l] = row.y; tex_rows[k][2][l] = row.z;
-            tex_rows[k][3][l] = row.w;
+            tex_rows[k][0].s[l] = row.x; tex_rows[k][1].s[l] = row.y; tex_rows[k][2].s[l] = row.z;
+            tex_rows[k][3].s[l] = row.w;
         }
     }
     lane_float tex_u = b0 * tu[0] + b1 * tu[1] + b2 * tu[2], tex_v = b0 * tv[0] + b1 * tv[1] + b2 * tv[2];
-    lane_vec3 base = lv(vload_lanes(0, m_base[0]), vload_lanes(0, m_base[1]), vload_lanes(0, m_base[2]));
-    lane_vec3 emissive = lv(vload_lanes(0, m_emit[0]), vload_lanes(0, m_emit[1]), vload_lanes(0, m_emit[2]));
-    lane_int textured[2];
-    lane_vec3 sampled[2];
-    for (int k = 0; k < 2; ++k) {
-        lane_int flags = vload_lanes(0, tex_rows[k][3]);
-        textured[k] = flags >= 0;
-        if (any(textured[k]))
-            sampled[k] = sample_texture_lanes(texels, vload_lanes(0, tex_rows[k][0]), vload_lanes(0, tex_rows[k][1]),
-                                              vload_lanes(0, tex_rows[k][2]), flags, tex_u, tex_v);
-        else
-            sampled[k] = lv((lane_float)(0.0f), (lane_float)(0.0f), (lane_float)(0.0f));
-    }
+    lane_vec3 base = lv(m_base[0].v, m_base[1].v, m_base[2].v);
+    lane_vec3 emissive = lv(m_emit[0].v, m_emit[1].v, m_emit[2].v);
+    lane_float one = (lane_float)(1.0f);
     /* The colour texture multiplies C_d; the emissive texture replaces C_emissive. */
-    base = lv_mul(base, lv(select((lane_float)(1.0f), sampled[0].x, textured[0]),
-                           select((lane_float)(1.0f), sampled[0].y, textured[0]),
-                           select((lane_float)(1.0f), sampled[0].z, textured[0])));
-    emissive = lv(select(emissive.x, sampled[1].x, textured[1]), select(emissive.y, sampled[1].y, textured[1]),
-                  select(emissive.z, sampled[1].z, textured[1]));
+    lane_int textured = tex_rows[0][3].v >= 0;
+    if (lanes_any(textured)) {
+        lane_vec3 c = sample_texture_lanes(texels, tex_rows[0][0].v, tex_rows[0][1].v, tex_rows[0][2].v,
+                                           tex_rows[0][3].v, tex_u, tex_v);
+        base = lv_mul(base, lv(textured ? c.x : one, textured ? c.y : one, textured ? c.z : one));
+    }
+    textured = tex_rows[1][3].v >= 0;
+    if (lanes_any(textured)) {
+        lane_vec3 c = sample_texture_lanes(texels, tex_rows[1][0].v, tex_rows[1][1].v, tex_rows[1][2].v,
+                                           tex_rows[1][3].v, tex_u, tex_v);
+        emissive = lv(textured ? c.x : emissive.x, textured ? c.y : emissive.y, textured ? c.z : emissive.z);
+    }
     /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
-    lane_int back = isless(lv_dot(lv_cross(lv_sub(pw[1], pw[0]), lv_sub(pw[2], pw[0])), v), (lane_float)(0.0f));
-    n = lv_scale(n, select((lane_float)(1.0f), (lane_float)(-1.0f), back & vload_lanes(0, m_two_sided)));
-    lane_vec3 color = lit_color(p, n, v, base, emissive,
-                                lv(vload_lanes(0, m_spec[0]), vload_lanes(0, m_spec[1]), vload_lanes(0, m_spec[2])),
-                                vload_lanes(0, m_shin), vload_lanes(0, m_blinn), lights, num_lights);
+    lane_int back = lv_dot(lv_cross(lv_sub(pw[1], pw[0]), lv_sub(pw[2], pw[0])), v) < 0.0f;
+    n = lv_scale(n, back & m_two_sided.v ? -one : one);
+    lane_vec3 color = lit_color(p, n, v, base, emissive, lv(m_spec[0].v, m_spec[1].v, m_spec[2].v), m_shin.v,
+                                m_blinn.v, lights, num_lights);
     lane_vec3 to_eye = lv_sub(p, lv_splat(eye));
-    lane_float dist = select((lane_float)(1.0f / eye.w), sqrt(lv_dot(to_eye, to_eye)), hit);
+    lane_floats dist = {hit ? sqrt(lv_dot(to_eye, to_eye)) : (lane_float)(1.0f / eye.w)};
 
-    /* Per lane: the background, or the reflection mixed in (paper section 3). */
-    float c_out[3][CLR_SHADE_LANES], d_out[CLR_SHADE_LANES], p_at[3][CLR_SHADE_LANES], n_at[3][CLR_SHADE_LANES],
-          v_dir[3][CLR_SHADE_LANES];
-    vstore_lanes(color.x, 0, c_out[0]); vstore_lanes(color.y, 0, c_out[1]); vstore_lanes(color.z, 0, c_out[2]);
-    vstore_lanes(dist, 0, d_out);
-    vstore_lanes(p.x, 0, p_at[0]); vstore_lanes(p.y, 0, p_at[1]); vstore_lanes(p.z, 0, p_at[2]);
-    vstore_lanes(n.x, 0, n_at[0]); vstore_lanes(n.y, 0, n_at[1]); vstore_lanes(n.z, 0, n_at[2]);
-    vstore_lanes(v.x, 0, v_dir[0]); vstore_lanes(v.y, 0, v_dir[1]); vstore_lanes(v.z, 0, v_dir[2]);
-    float nx_at[CLR_SHADE_LANES];
-    vstore_lanes(nx, 0, nx_at);
+    /* Reflections (paper section 3), one reflective object under the lanes at a time: its
+     * lanes mix in its cube map as lane vectors, or, for the depth march, one by one below. */
+    lane_ints marched = {(lane_int)(0)};
+    if (reflect) {
+        lane_ints todo = {hit};
+        for (int round = 0; round < CLR_SHADE_LANES; ++round) {
+            if (!lanes_any(todo.v))
+                break;
+            int obj = -1;
+            for (int l = CLR_SHADE_LANES - 1; l >= 0; --l)
+                obj = todo.s[l] ? objs.s[l] : obj;
+            lane_int mine = todo.v & (objs.v == obj);
+            todo.v &= ~mine;
+            int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
+            if (cube.x < 0)
+                continue;
+            if (cube.y == CLR_METHOD_DEPTH) {
+                marched.v |= mine;
+                continue;
+            }
+            __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+            __global const float4 *restrict cube_map = cube_texels + cube.w;
+            lane_vec3 d = reflection_lookup_lanes(cube.y, p, n, v, mine, rows, rot, stats);
+            lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
+            float k = rows[CLR_OBJ_EMISSIVE].w;
+            color = lv(mine ? color.x * (1.0f - k) + c_refl.x * k : color.x,
+                       mine ? color.y * (1.0f - k) + c_refl.y * k : color.y,
+                       mine ? color.z * (1.0f - k) + c_refl.z * k : color.z);
+        }
+    }
+
+    /* Per lane: the background, or the depth-marched reflection mixed in. */
+    lane_floats c_r = {color.x}, c_g = {color.y}, c_b = {color.z};
+    lane_floats p_x = {p.x}, p_y = {p.y}, p_z = {p.z}, n_x = {n.x}, n_y = {n.y}, n_z = {n.z};
+    lane_floats v_x = {v.x}, v_y = {v.y}, v_z = {v.z}, ndc_x = {nx};
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         int x = x0 + l;
         if (x >= size.x)
             break;
-        float4 c = (float4)(c_out[0][l], c_out[1][l], c_out[2][l], 0.0f);
-        if (ids[l] < 0) {
-            float4 ray = normalize3(rot[0] * (nx_at[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
+        float4 c = (float4)(c_r.s[l], c_g.s[l], c_b.s[l], 0.0f);
+        if (ids.s[l] < 0) {
+            float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
             c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
-        } else if (reflect) {
-            int obj = objs[l];
+        } else if (marched.s[l]) {
+            int obj = objs.s[l];
             int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
-            if (cube.x >= 0) {
-                __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
-                __global const float4 *restrict cube_map = cube_texels + cube.w;
-                float4 pl = (float4)(p_at[0][l], p_at[1][l], p_at[2][l], 1.0f);
-                float4 nl = (float4)(n_at[0][l], n_at[1][l], n_at[2][l], 0.0f);
-                float4 vl = (float4)(v_dir[0][l], v_dir[1][l], v_dir[2][l], 0.0f);
-                float k = rows[CLR_OBJ_EMISSIVE].w;
-                float4 d = reflection_lookup(cube.y, pl, nl, reflect3(-vl, nl), rows, rot, cube_map, cube.z, stats);
-                c = c * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
-            }
+            __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+            __global const float4 *restrict cube_map = cube_texels + cube.w;
+            float4 pl = (float4)(p_x.s[l], p_y.s[l], p_z.s[l], 1.0f);
+            float4 nl = (float4)(n_x.s[l], n_y.s[l], n_z.s[l], 0.0f);
+            float4 vl = (float4)(v_x.s[l], v_y.s[l], v_z.s[l], 0.0f);
+            float k = rows[CLR_OBJ_EMISSIVE].w;
+            float4 d = depth_lookup(pl, reflect3(-vl, nl), rows, cube_map, cube.z, stats);
+            c = c * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
         }
-        out[row + x - out_offset] = (float4)(c.xyz, d_out[l]);
+        out[row + x - out_offset] = (float4)(c.xyz, dist.s[l]);
     }
 }

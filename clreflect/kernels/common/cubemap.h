@@ -9,6 +9,7 @@
 #define CLR_CUBEMAP_H
 
 #include "vecmath.h"
+#include "lanes.h"
 
 /* Major-axis face selection (ties: X before Y before Z); returns the face, sets (s, t) in [0, 1]. */
 static inline int cube_face_st(float4 d, float *s, float *t)
@@ -102,6 +103,74 @@ static inline float4 sample_cube_bilinear(__global const float4 *restrict texels
     else if (off_x1 && off_y1)
         c11 = (c00 + c10 + c01) / 3.0f;
     return (c00 * (1.0f - fx) + c10 * fx) * (1.0f - fy) + (c01 * (1.0f - fx) + c11 * fx) * fy;
+}
+
+/* Per lane: `cube_face_st` as lane vectors (face, and s, t in [0, 1]). */
+static inline lane_int cube_face_st_lanes(lane_vec3 d, lane_float *s, lane_float *t)
+{
+    lane_float ax = lane_abs(d.x), ay = lane_abs(d.y), az = lane_abs(d.z);
+    lane_int on_x = (ax >= ay) & (ax >= az);
+    lane_int on_y = ~on_x & (ay >= az);
+    lane_int positive = on_x ? d.x >= 0.0f : on_y ? d.y >= 0.0f : d.z >= 0.0f;
+    lane_float sc = on_x ? (positive ? -d.z : d.z) : on_y ? d.x : (positive ? d.x : -d.x);
+    lane_float tc = on_y ? (positive ? d.z : -d.z) : -d.y;
+    lane_float ma = on_x ? ax : on_y ? ay : az;
+    lane_float inv = ma > 1e-30f ? 0.5f / CLR_MAX(ma, 1e-30f) : (lane_float)(0.0f);
+    *s = sc * inv + 0.5f;
+    *t = tc * inv + 0.5f;
+    return (on_x ? (lane_int)(0) : on_y ? (lane_int)(2) : (lane_int)(4)) + (positive ? (lane_int)(0) : (lane_int)(1));
+}
+
+/* Per lane: the rgb of `sample_cube_nearest`. */
+static inline lane_vec3 sample_cube_nearest_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+{
+    lane_float s, t;
+    lane_int face = cube_face_st_lanes(d, &s, &t);
+    lane_int col = CLR_CLAMP(convert_lane_int(lane_floor(s * (float)size)), (lane_int)(0), (lane_int)(size - 1));
+    lane_int row = CLR_CLAMP(convert_lane_int(lane_floor(t * (float)size)), (lane_int)(0), (lane_int)(size - 1));
+    lane_ints at = {(face * size + (size - 1) - row) * size + col};
+    lane_floats r, g, b;
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        float4 c = texels[at.s[l]];
+        r.s[l] = c.x;
+        g.s[l] = c.y;
+        b.s[l] = c.z;
+    }
+    return lv(r.v, g.v, b.v);
+}
+
+/* Per lane: the rgb of `sample_cube_bilinear`. Weights and texel addresses are lane
+ * vectors; lanes whose taps leave their face (a texel-wide rim along each face's edges)
+ * take the scalar path with its cross-face taps. */
+static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+{
+    lane_float s, t;
+    lane_int face = cube_face_st_lanes(d, &s, &t);
+    lane_float x = s * (float)size - 0.5f, y = t * (float)size - 0.5f;
+    lane_float fx0 = lane_floor(x), fy0 = lane_floor(y);
+    lane_float fx = x - fx0, fy = y - fy0;
+    lane_int x0 = convert_lane_int(fx0), y0 = convert_lane_int(fy0);
+    lane_ints inside = {(x0 >= 0) & (x0 < size - 1) & (y0 >= 0) & (y0 < size - 1)};
+    /* Faces are stored bottom row first: face row y0 + 1 is one stored row lower. */
+    lane_ints at = {inside.v ? (face * size + (size - 1) - y0) * size + x0 : (lane_int)(0)};
+    lane_floats w00 = {(1.0f - fx) * (1.0f - fy)}, w10 = {fx * (1.0f - fy)}, w01 = {(1.0f - fx) * fy},
+                w11 = {fx * fy};
+    lane_floats dx = {d.x}, dy = {d.y}, dz = {d.z};
+    lane_floats r, g, b;
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        float4 c;
+        if (inside.s[l]) {
+            int i = at.s[l];
+            c = texels[i] * w00.s[l] + texels[i + 1] * w10.s[l] + texels[i - size] * w01.s[l] +
+                texels[i - size + 1] * w11.s[l];
+        } else {
+            c = sample_cube_bilinear(texels, size, (float4)(dx.s[l], dy.s[l], dz.s[l], 0.0f));
+        }
+        r.s[l] = c.x;
+        g.s[l] = c.y;
+        b.s[l] = c.z;
+    }
+    return lv(r.v, g.v, b.v);
 }
 
 #endif

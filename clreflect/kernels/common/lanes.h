@@ -1,7 +1,11 @@
 /* lanes.h: explicit-vector "lanes" for per-pixel stages (PoCL does not vectorize across
- * work-items): one work-item handles CLR_SHADE_LANES neighbouring pixels as one vector. */
+ * work-items): one work-item handles CLR_SHADE_LANES neighbouring pixels as one vector.
+ * Written with operators, not builtins (see ops.h): lane arrays are unions, not
+ * vload/vstore on private arrays. */
 #ifndef CLR_LANES_H
 #define CLR_LANES_H
+
+#include "ops.h"
 
 #ifndef CLR_SHADE_LANES
 #define CLR_SHADE_LANES 8
@@ -11,10 +15,10 @@
 #define CLR_CAT(a, b) CLR_CAT_(a, b)
 typedef CLR_CAT(float, CLR_SHADE_LANES) lane_float;
 typedef CLR_CAT(int, CLR_SHADE_LANES) lane_int;
-#define vload_lanes CLR_CAT(vload, CLR_SHADE_LANES)
-#define vstore_lanes CLR_CAT(vstore, CLR_SHADE_LANES)
 #define convert_lane_float CLR_CAT(convert_float, CLR_SHADE_LANES)
 #define convert_lane_int CLR_CAT(convert_int, CLR_SHADE_LANES)
+#define as_lane_float CLR_CAT(as_float, CLR_SHADE_LANES)
+#define as_lane_int CLR_CAT(as_int, CLR_SHADE_LANES)
 #if CLR_SHADE_LANES == 4
 #define LANE_INDEX (int4)(0, 1, 2, 3)
 #elif CLR_SHADE_LANES == 8
@@ -24,6 +28,69 @@ typedef CLR_CAT(int, CLR_SHADE_LANES) lane_int;
 #else
 #error "CLR_SHADE_LANES must be 4, 8 or 16"
 #endif
+
+/* A lane vector and its lanes one by one (`.v` and `.s[l]` name the same bits). */
+typedef union {
+    lane_float v;
+    float s[CLR_SHADE_LANES];
+} lane_floats;
+typedef union {
+    lane_int v;
+    int s[CLR_SHADE_LANES];
+} lane_ints;
+
+/* Whether any / every lane of a -1 / 0 mask is set (sign bits or-ed / and-ed by halves). */
+static inline int lanes_any(lane_int mask)
+{
+#if CLR_SHADE_LANES == 16
+    int8 m8 = mask.lo | mask.hi;
+    int4 m4 = m8.lo | m8.hi;
+#elif CLR_SHADE_LANES == 8
+    int4 m4 = mask.lo | mask.hi;
+#else
+    int4 m4 = mask;
+#endif
+    int2 m2 = m4.lo | m4.hi;
+    return (m2.x | m2.y) < 0;
+}
+static inline int lanes_all(lane_int mask)
+{
+#if CLR_SHADE_LANES == 16
+    int8 m8 = mask.lo & mask.hi;
+    int4 m4 = m8.lo & m8.hi;
+#elif CLR_SHADE_LANES == 8
+    int4 m4 = mask.lo & mask.hi;
+#else
+    int4 m4 = mask;
+#endif
+    int2 m2 = m4.lo & m4.hi;
+    return (m2.x & m2.y) < 0;
+}
+
+/* How many lanes of a -1 / 0 mask are set. */
+static inline int lanes_set(lane_int mask)
+{
+    lane_ints m = {-mask};
+#if CLR_SHADE_LANES == 16
+    int8 m8 = m.v.lo + m.v.hi;
+    int4 m4 = m8.lo + m8.hi;
+#elif CLR_SHADE_LANES == 8
+    int4 m4 = m.v.lo + m.v.hi;
+#else
+    int4 m4 = m.v;
+#endif
+    int2 m2 = m4.lo + m4.hi;
+    return m2.x + m2.y;
+}
+
+static inline lane_float lane_abs(lane_float x) { return as_lane_float(as_lane_int(x) & 0x7fffffff); }
+
+/* floor(x) for |x| < 2^31 (what fits an int; callers keep their arguments there). */
+static inline lane_float lane_floor(lane_float x)
+{
+    lane_float whole = convert_lane_float(convert_lane_int(x));
+    return whole > x ? whole - 1.0f : whole;
+}
 
 /* One world-space 3-vector per lane. */
 typedef struct {
@@ -46,8 +113,8 @@ static inline lane_vec3 lv_splat(float4 a) { return lv((lane_float)(a.x), (lane_
 static inline lane_vec3 lv_normalize(lane_vec3 a)
 {
     lane_float len2 = lv_dot(a, a);
-    lane_float inv = select((lane_float)(0.0f), rsqrt(max(len2, 1e-30f)), isgreater(len2, (lane_float)(1e-30f)));
-    return lv_scale(a, inv);
+    lane_float inv = rsqrt(CLR_MAX(len2, 1e-30f));
+    return lv_scale(a, len2 > 1e-30f ? inv : (lane_float)(0.0f));
 }
 
 static inline lane_vec3 lv_cross(lane_vec3 a, lane_vec3 b)

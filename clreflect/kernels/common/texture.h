@@ -13,9 +13,18 @@
 /* Texel indices (which may be -1 or n after filtering) wrapped or clamped into [0, n). */
 static inline lane_int wrap_lanes(lane_int i, lane_int n, lane_int clamp_mode)
 {
-    lane_int wrapped = select(i, i + n, i < 0);
-    wrapped = select(wrapped, wrapped - n, wrapped >= n);
-    return select(wrapped, clamp(i, (lane_int)(0), n - 1), clamp_mode);
+    lane_int wrapped = i < 0 ? i + n : i;
+    wrapped = wrapped >= n ? wrapped - n : wrapped;
+    return clamp_mode ? CLR_CLAMP(i, (lane_int)(0), n - 1) : wrapped;
+}
+
+/* u - floor(u); 0 where |u| >= 2^23 (those floats are whole) or u is not a number, so
+ * that lane_floor stays within int range. */
+static inline lane_float lane_fract(lane_float u)
+{
+    lane_int small = lane_abs(u) < 8388608.0f;
+    lane_float kept = small ? u : (lane_float)(0.0f);
+    return kept - lane_floor(kept);
 }
 
 /* Per lane: texture (first texel, width, height, flags) sampled at (u, v). */
@@ -24,36 +33,29 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
 {
     lane_int clamp_mode = (flags & CLR_TEX_CLAMP) != 0, nearest = (flags & CLR_TEX_NEAREST) != 0;
     /* Repeat: reduce uv to [0, 1) first, so that one wrap step suffices per index. */
-    u = select(u - floor(u), clamp(u, 0.0f, 1.0f), clamp_mode);
-    v = select(v - floor(v), clamp(v, 0.0f, 1.0f), clamp_mode);
+    u = clamp_mode ? CLR_CLAMP(u, 0.0f, 1.0f) : lane_fract(u);
+    v = clamp_mode ? CLR_CLAMP(v, 0.0f, 1.0f) : lane_fract(v);
     /* Nearest is bilinear without the half-texel shift and with zero weights. */
-    lane_float shift = select((lane_float)(0.5f), (lane_float)(0.0f), nearest);
+    lane_float shift = nearest ? (lane_float)(0.0f) : (lane_float)(0.5f);
     lane_float x = u * convert_lane_float(w) - shift, y = (1.0f - v) * convert_lane_float(h) - shift;
-    lane_float fx0 = floor(x), fy0 = floor(y);
-    lane_float fx = select(x - fx0, (lane_float)(0.0f), nearest), fy = select(y - fy0, (lane_float)(0.0f), nearest);
+    lane_float fx0 = lane_floor(x), fy0 = lane_floor(y);
+    lane_float fx = nearest ? (lane_float)(0.0f) : x - fx0, fy = nearest ? (lane_float)(0.0f) : y - fy0;
     lane_int ix = convert_lane_int(fx0), iy = convert_lane_int(fy0);
     lane_int x0 = wrap_lanes(ix, w, clamp_mode), x1 = wrap_lanes(ix + 1, w, clamp_mode);
     lane_int row0 = first + wrap_lanes(iy, h, clamp_mode) * w, row1 = first + wrap_lanes(iy + 1, h, clamp_mode) * w;
-    int at[4][CLR_SHADE_LANES];
-    vstore_lanes(row0 + x0, 0, at[0]);
-    vstore_lanes(row0 + x1, 0, at[1]);
-    vstore_lanes(row1 + x0, 0, at[2]);
-    vstore_lanes(row1 + x1, 0, at[3]);
-    float weight[4][CLR_SHADE_LANES];
-    vstore_lanes((1.0f - fx) * (1.0f - fy), 0, weight[0]);
-    vstore_lanes(fx * (1.0f - fy), 0, weight[1]);
-    vstore_lanes((1.0f - fx) * fy, 0, weight[2]);
-    vstore_lanes(fx * fy, 0, weight[3]);
+    lane_ints at00 = {row0 + x0}, at10 = {row0 + x1}, at01 = {row1 + x0}, at11 = {row1 + x1};
+    lane_floats w00 = {(1.0f - fx) * (1.0f - fy)}, w10 = {fx * (1.0f - fy)}, w01 = {(1.0f - fx) * fy},
+                w11 = {fx * fy};
     /* Each lane blends its four texels as float4, then the channels become lane vectors. */
-    float out[3][CLR_SHADE_LANES];
+    lane_floats r, g, b;
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        float4 c = texels[at[0][l]] * weight[0][l] + texels[at[1][l]] * weight[1][l] +
-                   texels[at[2][l]] * weight[2][l] + texels[at[3][l]] * weight[3][l];
-        out[0][l] = c.x;
-        out[1][l] = c.y;
-        out[2][l] = c.z;
+        float4 c = texels[at00.s[l]] * w00.s[l] + texels[at10.s[l]] * w10.s[l] +
+                   texels[at01.s[l]] * w01.s[l] + texels[at11.s[l]] * w11.s[l];
+        r.s[l] = c.x;
+        g.s[l] = c.y;
+        b.s[l] = c.z;
     }
-    return lv(vload_lanes(0, out[0]), vload_lanes(0, out[1]), vload_lanes(0, out[2]));
+    return lv(r.v, g.v, b.v);
 }
 
 #endif
