@@ -17,6 +17,7 @@
  *        CLR_BIN_CHUNK_LOG2 (6: 64-record chunks).
  */
 #include "common/layout.h"
+#include "common/ops.h"
 
 #ifndef CLR_WG_BIN
 #define CLR_WG_BIN 16
@@ -48,10 +49,10 @@ static inline void bin_record(int4 bb, int rec, int4 bin_px, int tx0, int ty0, i
 {
     if (!overlaps(bb, bin_px))
         return;
-    int lx0 = max(bb.x >> CLR_TILE_LOG2, tx0) - tx0;
-    int lx1 = min(bb.z >> CLR_TILE_LOG2, tx0 + CLR_BIN_TILES - 1) - tx0;
-    int ly0 = max(bb.y >> CLR_TILE_LOG2, ty0) - ty0;
-    int ly1 = min(bb.w >> CLR_TILE_LOG2, ty0 + CLR_BIN_TILES - 1) - ty0;
+    int lx0 = CLR_MAX(bb.x >> CLR_TILE_LOG2, tx0) - tx0;
+    int lx1 = CLR_MIN(bb.z >> CLR_TILE_LOG2, tx0 + CLR_BIN_TILES - 1) - tx0;
+    int ly0 = CLR_MAX(bb.y >> CLR_TILE_LOG2, ty0) - ty0;
+    int ly1 = CLR_MIN(bb.w >> CLR_TILE_LOG2, ty0 + CLR_BIN_TILES - 1) - ty0;
     for (int ly = 0; ly < CLR_BIN_TILES; ++ly) {
         if (ly < ly0 || ly > ly1)
             continue;
@@ -76,12 +77,12 @@ void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restric
     if (c >= num_chunks)
         return;
     int r0 = view * num_tris + (c << CLR_BIN_CHUNK_LOG2);
-    int r1 = min(r0 + CLR_BIN_CHUNK, (view + 1) * num_tris);
+    int r1 = CLR_MIN(r0 + CLR_BIN_CHUNK, (view + 1) * num_tris);
     int4 box = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1);
     for (int r = r0; r < r1; ++r) {
         int4 bb = rec_bbox[r];
         if (bb.x <= bb.z && bb.y <= bb.w)
-            box = (int4)(min(box.x, bb.x), min(box.y, bb.y), max(box.z, bb.z), max(box.w, bb.w));
+            box = (int4)(CLR_MIN(box.x, bb.x), CLR_MIN(box.y, bb.y), CLR_MAX(box.z, bb.z), CLR_MAX(box.w, bb.w));
     }
     chunk_bbox[view * num_chunks + c] = box;
 }
@@ -105,14 +106,15 @@ void bin_triangles(__global const int4 *restrict rec_bbox,
     int view = bin.x, tx0 = bin.y, ty0 = bin.z;
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
     int4 tiles = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_TILES];
-    int ntx = min(CLR_BIN_TILES, tiles.x - tx0), nty = min(CLR_BIN_TILES, tiles.y - ty0);
+    int ntx = CLR_MIN(CLR_BIN_TILES, tiles.x - tx0), nty = CLR_MIN(CLR_BIN_TILES, tiles.y - ty0);
     /* The bin's pixel rectangle, inclusive, inside the viewport. */
     int4 bin_px = (int4)(tx0 << CLR_TILE_LOG2, ty0 << CLR_TILE_LOG2,
-                         min((tx0 + ntx) << CLR_TILE_LOG2, size.x) - 1,
-                         min((ty0 + nty) << CLR_TILE_LOG2, size.y) - 1);
+                         CLR_MIN((tx0 + ntx) << CLR_TILE_LOG2, size.x) - 1,
+                         CLR_MIN((ty0 + nty) << CLR_TILE_LOG2, size.y) - 1);
     int first = view * num_tris;
     int extra_base = num_views * num_tris;
-    int num_extra = min(counters[0], max_extra);
+    int appended = counters[0];
+    int num_extra = CLR_MIN(appended, max_extra);
 
     int slots[CLR_BIN_TILES * CLR_BIN_TILES];
     for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k)
@@ -125,7 +127,7 @@ void bin_triangles(__global const int4 *restrict rec_bbox,
             if (!overlaps(chunk_bbox[view * num_chunks + c], bin_px))
                 continue;
             int r0 = first + (c << CLR_BIN_CHUNK_LOG2);
-            int r1 = min(r0 + CLR_BIN_CHUNK, first + num_tris);
+            int r1 = CLR_MIN(r0 + CLR_BIN_CHUNK, first + num_tris);
             for (int r = r0; r < r1; ++r)
                 bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
         }

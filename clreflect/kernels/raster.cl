@@ -15,6 +15,7 @@
  */
 #include "common/layout.h"
 #include "common/fixed.h"
+#include "common/ops.h"
 
 #ifndef CLR_WG_RASTER
 #define CLR_WG_RASTER 16
@@ -29,16 +30,24 @@ typedef int16 row_int;
 typedef float16 row_float;
 #define ROW_LANES (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)
 #define convert_row_float convert_float16
-#define vstore_row vstore16
 #elif CLR_TILE_LOG2 == 3
 typedef int8 row_int;
 typedef float8 row_float;
 #define ROW_LANES (int8)(0, 1, 2, 3, 4, 5, 6, 7)
 #define convert_row_float convert_float8
-#define vstore_row vstore8
 #else
 #error "CLR_TILE_LOG2 must be 3 or 4"
 #endif
+
+/* A tile row and its pixels one by one (vstore would be an out-of-line call, ops.h). */
+typedef union {
+    row_float v;
+    float s[CLR_TILE];
+} row_floats;
+typedef union {
+    row_int v;
+    int s[CLR_TILE];
+} row_ints;
 
 #define CLR_EDGE_CLAMP (1L << 30)
 
@@ -46,7 +55,7 @@ typedef float8 row_float;
 static inline int edge_at(long c, int a, int b, int x, int y)
 {
     long e = c + ((long)a * x + (long)b * y) * CLR_SUBPIXELS;
-    return (int)clamp(e, -CLR_EDGE_CLAMP, CLR_EDGE_CLAMP);
+    return (int)CLR_CLAMP(e, -CLR_EDGE_CLAMP, CLR_EDGE_CLAMP);
 }
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_RASTER, 1, 1)))
@@ -89,7 +98,7 @@ void raster_tiles(__global const int4 *restrict tile_info,
         long4 ec = rec_edge_c[rec];
         int4 bb = rec_bbox[rec];
         float4 dp = rec_depth[rec];
-        int r0 = max(bb.y - py0, 0), r1 = min(bb.w - py0, CLR_TILE - 1);
+        int r0 = CLR_MAX(bb.y - py0, 0), r1 = CLR_MIN(bb.w - py0, CLR_TILE - 1);
         int y = py0 + r0;
         row_int e0 = edge_at(ec.x, ea.x, eb.x, px0, y) + lanes * (ea.x * CLR_SUBPIXELS);
         row_int e1 = edge_at(ec.y, ea.y, eb.y, px0, y) + lanes * (ea.y * CLR_SUBPIXELS);
@@ -100,10 +109,10 @@ void raster_tiles(__global const int4 *restrict tile_info,
             if (r < r0 || r > r1)
                 continue;
             row_int inside = (e0 >= 0) & (e1 >= 0) & (e2 >= 0);
-            row_int closer = isgreater(z, depth[r]) | (isequal(z, depth[r]) & (id < ids[r]));
+            row_int closer = (z > depth[r]) | ((z == depth[r]) & (id < ids[r]));
             row_int take = inside & closer;
-            depth[r] = select(depth[r], z, take);
-            ids[r] = select(ids[r], id, take);
+            depth[r] = take ? z : depth[r];
+            ids[r] = take ? id : ids[r];
             e0 += eb.x * CLR_SUBPIXELS;
             e1 += eb.y * CLR_SUBPIXELS;
             e2 += eb.z * CLR_SUBPIXELS;
@@ -111,26 +120,19 @@ void raster_tiles(__global const int4 *restrict tile_info,
         }
     }
 
-    int cols = min(CLR_TILE, size.x - px0);
+    int cols = CLR_MIN(CLR_TILE, size.x - px0);
     for (int r = 0; r < CLR_TILE; ++r) {
         int y = py0 + r;
         if (y >= size.y)
             break;
         int base = size.w + y * size.x + px0;
-        if (cols == CLR_TILE) {
-            vstore_row(depth[r], 0, vis_depth + base);
-            vstore_row(ids[r], 0, vis_id + base);
-        } else {
-            float row_depth[CLR_TILE];
-            int row_ids[CLR_TILE];
-            vstore_row(depth[r], 0, row_depth);
-            vstore_row(ids[r], 0, row_ids);
-            for (int i = 0; i < CLR_TILE; ++i) {
-                if (i >= cols)
-                    break;
-                vis_depth[base + i] = row_depth[i];
-                vis_id[base + i] = row_ids[i];
-            }
+        row_floats row_depth = {depth[r]};
+        row_ints row_ids = {ids[r]};
+        for (int i = 0; i < CLR_TILE; ++i) {
+            if (i >= cols)
+                break;
+            vis_depth[base + i] = row_depth.s[i];
+            vis_id[base + i] = row_ids.s[i];
         }
     }
 }

@@ -15,6 +15,8 @@
  */
 #include "common/layout.h"
 #include "common/fixed.h"
+#include "common/ops.h"
+#include "common/vecmath.h"
 
 #ifndef CLR_WG_SETUP
 #define CLR_WG_SETUP 64
@@ -111,12 +113,12 @@ static inline int write_piece(float2 s0, float2 s1, float2 s2, int width, int he
                (long)CLR_HALF_SUBPIXELS * (a[k] + b[k]) - (top_left ? 0 : 1);
     }
     /* Pixels whose centre (i + 1/2) lies inside the snapped bounding box. */
-    int2 lo = min(min(v0, v1), v2) - CLR_HALF_SUBPIXELS;
-    int2 hi = max(max(v0, v1), v2) - CLR_HALF_SUBPIXELS;
-    int x0 = max(-((-lo.x) >> CLR_SUBPIXEL_BITS), 0);
-    int y0 = max(-((-lo.y) >> CLR_SUBPIXEL_BITS), 0);
-    int x1 = min(hi.x >> CLR_SUBPIXEL_BITS, width - 1);
-    int y1 = min(hi.y >> CLR_SUBPIXEL_BITS, height - 1);
+    int2 lo = CLR_MIN(CLR_MIN(v0, v1), v2) - CLR_HALF_SUBPIXELS;
+    int2 hi = CLR_MAX(CLR_MAX(v0, v1), v2) - CLR_HALF_SUBPIXELS;
+    int x0 = CLR_MAX(-((-lo.x) >> CLR_SUBPIXEL_BITS), 0);
+    int y0 = CLR_MAX(-((-lo.y) >> CLR_SUBPIXEL_BITS), 0);
+    int x1 = CLR_MIN(hi.x >> CLR_SUBPIXEL_BITS, width - 1);
+    int y1 = CLR_MIN(hi.y >> CLR_SUBPIXEL_BITS, height - 1);
     if (x0 > x1 || y0 > y1)
         return 0;
     rec_edge_a[slot] = (int4)(a[0], a[1], a[2], tri);
@@ -164,7 +166,7 @@ void setup_triangles(__global const int4 *restrict tris,
      * columns c_k = (x, y, w)_k, 1/w at NDC (nx, ny) = ((c1xc2)+(c2xc0)+(c0xc1)).(nx, ny, 1)/det. */
     float4 h0 = (float4)(c0.x, c0.y, c0.w, 0.0f), h1 = (float4)(c1.x, c1.y, c1.w, 0.0f),
            h2 = (float4)(c2.x, c2.y, c2.w, 0.0f);
-    float4 e = (cross(h1, h2) + cross(h2, h0) + cross(h0, h1)) / det;
+    float4 e = (cross3(h1, h2) + cross3(h2, h0) + cross3(h0, h1)) / det;
     float sx = 2.0f / (float)size.x, sy = 2.0f / (float)size.y;
     float4 depth_plane = (float4)(e.x * sx, -e.y * sy,
                                   e.x * (0.5f * sx - 1.0f) + e.y * (1.0f - 0.5f * sy) + e.z, 0.0f);

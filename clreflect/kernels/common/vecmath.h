@@ -1,4 +1,6 @@
-/* vecmath.h: 3-vector helpers on float4 (w ignored), so nothing 3-wide touches memory. */
+/* vecmath.h: 3-vector helpers on float4 (w ignored), so nothing 3-wide touches memory.
+ * Products are written out: PoCL 3.0 calls the dot() and cross() builtins out of line
+ * (see ops.h). */
 #ifndef CLR_VECMATH_H
 #define CLR_VECMATH_H
 
@@ -20,8 +22,7 @@ static inline float4 normalize3(float4 a)
 /* Row-major 3x4 affine (three float4 rows) applied to a point. */
 static inline float4 affine_point(__global const float4 *restrict rows, float4 p)
 {
-    float4 q = (float4)(p.xyz, 1.0f);
-    return (float4)(dot(rows[0], q), dot(rows[1], q), dot(rows[2], q), 1.0f);
+    return (float4)(dot3(rows[0], p) + rows[0].w, dot3(rows[1], p) + rows[1].w, dot3(rows[2], p) + rows[2].w, 1.0f);
 }
 
 /* The 3x3 part of three float4 rows applied to a direction. */
