@@ -53,12 +53,16 @@ static inline void bin_record(int4 bb, int rec, int4 bin_px, int tx0, int ty0, i
     int lx1 = CLR_MIN(bb.z >> CLR_TILE_LOG2, tx0 + CLR_BIN_TILES - 1) - tx0;
     int ly0 = CLR_MAX(bb.y >> CLR_TILE_LOG2, ty0) - ty0;
     int ly1 = CLR_MIN(bb.w >> CLR_TILE_LOG2, ty0 + CLR_BIN_TILES - 1) - ty0;
-    for (int ly = 0; ly < CLR_BIN_TILES; ++ly) {
-        if (ly < ly0 || ly > ly1)
-            continue;
-        for (int lx = 0; lx < CLR_BIN_TILES; ++lx) {
-            if (lx < lx0 || lx > lx1)
-                continue;
+    /* Loops from the first covered tile, bounded by the bin size (a fixed trip count for
+     * pipelining compilers, while small triangles stop after a tile or two). */
+    for (int dy = 0; dy < CLR_BIN_TILES; ++dy) {
+        int ly = ly0 + dy;
+        if (ly > ly1)
+            break;
+        for (int dx = 0; dx < CLR_BIN_TILES; ++dx) {
+            int lx = lx0 + dx;
+            if (lx > lx1)
+                break;
             int k = (ly << CLR_BIN_TILES_LOG2) + lx;
             if (pass == 0)
                 slots[k] += 1;
@@ -78,13 +82,19 @@ void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restric
         return;
     int r0 = view * num_tris + (c << CLR_BIN_CHUNK_LOG2);
     int r1 = CLR_MIN(r0 + CLR_BIN_CHUNK, (view + 1) * num_tris);
-    int4 box = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1);
-    for (int r = r0; r < r1; ++r) {
+    /* Running minimum of (x0, y0) and maximum of (x1, y1) as whole int4 operations. */
+    int4 none = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1);
+    int4 lo = none, hi = none;
+    for (int k = 0; k < CLR_BIN_CHUNK; ++k) {
+        int r = r0 + k;
+        if (r >= r1)
+            break;
         int4 bb = rec_bbox[r];
-        if (bb.x <= bb.z && bb.y <= bb.w)
-            box = (int4)(CLR_MIN(box.x, bb.x), CLR_MIN(box.y, bb.y), CLR_MAX(box.z, bb.z), CLR_MAX(box.w, bb.w));
+        bb = bb.x <= bb.z && bb.y <= bb.w ? bb : none;
+        lo = CLR_MIN(lo, bb);
+        hi = CLR_MAX(hi, bb);
     }
-    chunk_bbox[view * num_chunks + c] = box;
+    chunk_bbox[view * num_chunks + c] = (int4)(lo.x, lo.y, hi.z, hi.w);
 }
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BIN, 1, 1)))
