@@ -119,6 +119,27 @@ def test05_ceilings_are_positive(ceilings):
         measure_ceilings(None, madd_groups=4)
 
 
+def test05b_arithmetic_ceiling_does_the_work_it_is_timed_for(renderer):
+    """The ceiling's kernel result is checked against the float64 recurrence: a kernel that
+    does fewer updates than the flop count credits fails the check."""
+    import pyopencl as cl
+
+    from clreflect.host import ceilings as ceil
+    from clreflect.host.program import kernels_dir
+
+    ctx, queue = renderer.device.context, renderer.device.queue
+    source = (kernels_dir() / "ceilings.cl").read_text()
+    for iters, ok in ((ceil.MADD_ITERS, True), (ceil.MADD_ITERS // 2, False)):
+        program = cl.Program(ctx, source).build(options=["-cl-std=CL1.2", f"-DCLR_MADD_ITERS={iters}"])
+        kernel = cl.Kernel(program, "madd_float16")
+        kernel.set_scalar_arg_dtypes([None, np.float32, np.float32])
+        if ok:
+            ceil.check_madd(queue, ctx, kernel)
+        else:
+            with pytest.raises(RuntimeError, match="did not do the 8 x 256 updates"):
+                ceil.check_madd(queue, ctx, kernel)
+
+
 def test06_psnr():
     a = np.zeros((4, 4, 3), np.uint8)
     assert psnr(a, a) == float("inf")

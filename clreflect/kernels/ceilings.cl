@@ -3,20 +3,17 @@
  * Consumes: src   float16 x n (copy_float16), any values
  *           data  float16 x n (madd_float16), any finite values
  * Produces: dst   float16 x n, a copy of src
- *           data  float16 x n, each element after CLR_MADD_ITERS rounds of
- *                 CLR_MADD_CHAINS independent x = x * b + c updates (summed)
+ *           data  float16 x n: each element a becomes the sum over k = 0..7 of
+ *                 x_k = a + k after CLR_MADD_ITERS rounds of x_k = x_k * b + c
  * Invariants: every work-item touches its own 64-byte element only; `b`, `c` are kernel
  * arguments, so the compiler cannot fold the arithmetic away.
- * Knobs: CLR_WG_CEIL (64) work-group size, CLR_MADD_ITERS (256), CLR_MADD_CHAINS (8).
+ * Knobs: CLR_WG_CEIL (64) work-group size, CLR_MADD_ITERS (256).
  */
 #ifndef CLR_WG_CEIL
 #define CLR_WG_CEIL 64
 #endif
 #ifndef CLR_MADD_ITERS
 #define CLR_MADD_ITERS 256
-#endif
-#ifndef CLR_MADD_CHAINS
-#define CLR_MADD_CHAINS 8
 #endif
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_CEIL, 1, 1)))
@@ -27,21 +24,26 @@ void copy_float16(__global const float16 *restrict src, __global float16 *restri
 }
 
 /* Written as a * b + c, not with the fused multiply-add builtins: PoCL 3.0 maps those to slow
- * scalar calls. Independent chains hide the multiply-add latency, as a throughput ceiling
- * requires. */
+ * scalar calls. Eight independent chains hide the multiply-add latency, as a throughput
+ * ceiling requires, and they are eight named variables: kept in a private array, PoCL
+ * stores them to memory on every update and the kernel measures a third of the peak. */
+#define CLR_MADD_STEP(x) x = x * b + c
 __kernel __attribute__((reqd_work_group_size(CLR_WG_CEIL, 1, 1)))
 void madd_float16(__global float16 *restrict data, float b, float c)
 {
     int i = get_global_id(0);
-    float16 x[CLR_MADD_CHAINS];
     float16 a = data[i];
-    for (int k = 0; k < CLR_MADD_CHAINS; ++k)
-        x[k] = a + (float)k;
-    for (int it = 0; it < CLR_MADD_ITERS; ++it)
-        for (int k = 0; k < CLR_MADD_CHAINS; ++k)
-            x[k] = x[k] * b + c;
-    float16 sum = x[0];
-    for (int k = 1; k < CLR_MADD_CHAINS; ++k)
-        sum += x[k];
-    data[i] = sum;
+    float16 x0 = a, x1 = a + 1.0f, x2 = a + 2.0f, x3 = a + 3.0f, x4 = a + 4.0f, x5 = a + 5.0f, x6 = a + 6.0f,
+            x7 = a + 7.0f;
+    for (int it = 0; it < CLR_MADD_ITERS; ++it) {
+        CLR_MADD_STEP(x0);
+        CLR_MADD_STEP(x1);
+        CLR_MADD_STEP(x2);
+        CLR_MADD_STEP(x3);
+        CLR_MADD_STEP(x4);
+        CLR_MADD_STEP(x5);
+        CLR_MADD_STEP(x6);
+        CLR_MADD_STEP(x7);
+    }
+    data[i] = ((x0 + x1) + (x2 + x3)) + ((x4 + x5) + (x6 + x7));
 }
