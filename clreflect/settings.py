@@ -36,12 +36,12 @@ class RenderSettings:
     bin_tiles_log2: int = 3
     bin_chunk_log2: int = 6
     subpixel_bits: int = 4
-    shade_lanes: int = 8
+    shade_lanes: int = 16
     wg_vertex: int = 64
     wg_setup: int = 64
     wg_bin: int = 4
     wg_raster: int = 8
-    wg_shade: int = 16
+    wg_shade: int = 8
     wg_output: int = 64
     march_steps: int = 32
     march_refine: int = 4

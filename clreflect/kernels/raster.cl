@@ -105,9 +105,11 @@ void raster_tiles(__global const int4 *restrict tile_info,
         row_int e2 = edge_at(ec.z, ea.z, eb.z, px0, y) + lanes * (ea.z * CLR_SUBPIXELS);
         row_float z = dp.x * ((float)px0 + lanes_f) + (dp.y * (float)y + dp.z);
         row_int id = (row_int)(ea.w);
-        for (int r = 0; r < CLR_TILE; ++r) {
-            if (r < r0 || r > r1)
-                continue;
+        /* From the first covered row, bounded by the tile (small triangles cover a row or two). */
+        for (int dr = 0; dr < CLR_TILE; ++dr) {
+            int r = r0 + dr;
+            if (r > r1)
+                break;
             row_int inside = (e0 >= 0) & (e1 >= 0) & (e2 >= 0);
             row_int closer = (z > depth[r]) | ((z == depth[r]) & (id < ids[r]));
             row_int take = inside & closer;

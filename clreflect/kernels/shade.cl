@@ -14,7 +14,7 @@
  *           the direction alone, or for depth the box proxy's lookup).
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 reflective objects mix in their cube map.
- * Knobs: CLR_WG_SHADE (16), CLR_SHADE_LANES (8: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
+ * Knobs: CLR_WG_SHADE (8), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections).
  */
@@ -25,7 +25,7 @@
 #include "common/cubemap.h"
 
 #ifndef CLR_WG_SHADE
-#define CLR_WG_SHADE 16
+#define CLR_WG_SHADE 8
 #endif
 #ifndef CLR_MAX_LIGHTS
 #define CLR_MAX_LIGHTS 16

@@ -8,7 +8,7 @@
 #include "ops.h"
 
 #ifndef CLR_SHADE_LANES
-#define CLR_SHADE_LANES 8
+#define CLR_SHADE_LANES 16
 #endif
 
 #define CLR_CAT_(a, b) a##b
@@ -39,11 +39,21 @@ typedef union {
     int s[CLR_SHADE_LANES];
 } lane_ints;
 
+/* A 16-lane mask as two 8-lane halves: oclgrind 21.10 reports the halves of int16 .lo / .hi
+ * as uninitialized values (int8 swizzles it reads correctly). */
+#if CLR_SHADE_LANES == 16
+typedef union {
+    int16 v;
+    int8 halves[2];
+} lane_halves;
+#endif
+
 /* Whether any / every lane of a -1 / 0 mask is set (sign bits or-ed / and-ed by halves). */
 static inline int lanes_any(lane_int mask)
 {
 #if CLR_SHADE_LANES == 16
-    int8 m8 = mask.lo | mask.hi;
+    lane_halves m = {mask};
+    int8 m8 = m.halves[0] | m.halves[1];
     int4 m4 = m8.lo | m8.hi;
 #elif CLR_SHADE_LANES == 8
     int4 m4 = mask.lo | mask.hi;
@@ -56,7 +66,8 @@ static inline int lanes_any(lane_int mask)
 static inline int lanes_all(lane_int mask)
 {
 #if CLR_SHADE_LANES == 16
-    int8 m8 = mask.lo & mask.hi;
+    lane_halves m = {mask};
+    int8 m8 = m.halves[0] & m.halves[1];
     int4 m4 = m8.lo & m8.hi;
 #elif CLR_SHADE_LANES == 8
     int4 m4 = mask.lo & mask.hi;
@@ -70,14 +81,15 @@ static inline int lanes_all(lane_int mask)
 /* How many lanes of a -1 / 0 mask are set. */
 static inline int lanes_set(lane_int mask)
 {
-    lane_ints m = {-mask};
 #if CLR_SHADE_LANES == 16
-    int8 m8 = m.v.lo + m.v.hi;
+    lane_halves m = {-mask};
+    int8 m8 = m.halves[0] + m.halves[1];
     int4 m4 = m8.lo + m8.hi;
 #elif CLR_SHADE_LANES == 8
-    int4 m4 = m.v.lo + m.v.hi;
+    int8 m8 = -mask;
+    int4 m4 = m8.lo + m8.hi;
 #else
-    int4 m4 = m.v;
+    int4 m4 = -mask;
 #endif
     int2 m2 = m4.lo + m4.hi;
     return m2.x + m2.y;
