@@ -39,7 +39,8 @@ typedef float8 row_float;
 #error "CLR_TILE_LOG2 must be 3 or 4"
 #endif
 
-/* A tile row and its pixels one by one (vstore would be an out-of-line call, ops.h). */
+/* A tile row and its pixels one by one (vstore would be an out-of-line call, ops.h),
+ * for rows that cannot be stored whole. */
 typedef union {
     row_float v;
     float s[CLR_TILE];
@@ -128,13 +129,20 @@ void raster_tiles(__global const int4 *restrict tile_info,
         if (y >= size.y)
             break;
         int base = size.w + y * size.x + px0;
-        row_floats row_depth = {depth[r]};
-        row_ints row_ids = {ids[r]};
-        for (int i = 0; i < CLR_TILE; ++i) {
-            if (i >= cols)
-                break;
-            vis_depth[base + i] = row_depth.s[i];
-            vis_id[base + i] = row_ids.s[i];
+        if (cols == CLR_TILE && (base & (CLR_TILE - 1)) == 0) {
+            /* A whole row at a vector-aligned pixel (view widths and offsets that are
+             * multiples of the tile): one store each. */
+            *(__global row_float *)(vis_depth + base) = depth[r];
+            *(__global row_int *)(vis_id + base) = ids[r];
+        } else {
+            row_floats row_depth = {depth[r]};
+            row_ints row_ids = {ids[r]};
+            for (int i = 0; i < CLR_TILE; ++i) {
+                if (i >= cols)
+                    break;
+                vis_depth[base + i] = row_depth.s[i];
+                vis_id[base + i] = row_ids.s[i];
+            }
         }
     }
 }
