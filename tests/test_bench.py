@@ -16,7 +16,7 @@ from clreflect.scene import SceneError
 
 STAGE_KEYS = {"name", "launches", "total_ms", "mean_ms", "min_ms", "max_ms", "share", "unit", "units", "per_s",
               "texel_lookups", "texel_lookups_per_s", "bytes", "ops", "gbs", "gops", "ops_per_byte", "bound",
-              "fraction"}
+              "fraction", "fraction_best"}
 SMALL_CEILINGS = dict(copy_mib=4, madd_groups=16, repeats=1)
 
 
@@ -78,7 +78,7 @@ def test02_coverage_and_texel_lookups(renderer):
 def test03_report_schema_is_stable(renderer, ceilings):
     report = run_bench(small_scene(), device=renderer.device, min_time=0.0, warmup=1, min_frames=2,
                        roofline=ceilings)
-    assert report["schema_version"] == SCHEMA_VERSION == 1
+    assert report["schema_version"] == SCHEMA_VERSION == 2
     assert set(report) == set(REPORT_FIELDS)
     assert [r["name"] for r in report["stages"]] == ["clear", "vertex", "setup", "bin", "raster", "shade", "output"]
     for row in report["stages"]:
@@ -93,6 +93,19 @@ def test03_report_schema_is_stable(renderer, ceilings):
     json.dumps(report)   # serializable as is
     text = format_report(report)
     assert "roofline" in text and "shade" in text and report["device"]["device"] in text
+
+
+def test03b_ceilings_are_sampled_between_the_frames(renderer):
+    """roofline=True samples the ceilings once per timed round; fractions use their medians
+    (against median stage times) and the best round (against each stage's fastest frame)."""
+    report = run_bench(small_scene(), device=renderer.device, min_time=0.0, warmup=1, min_frames=3)
+    c = report["ceilings"]
+    assert c["statistic"] == "median" and c["samples"] == report["frames"]["timed"] == 3
+    assert c["best"]["gflops"] >= c["gflops"] > 0
+    assert max(c["best"]["copy_kernel_gbs"], c["best"]["copy_buffer_gbs"]) >= c["bandwidth_gbs"] > 0
+    for row in report["stages"]:
+        if row["name"] != "clear":
+            assert row["fraction"] > 0 and row["fraction_best"] > 0, row
 
 
 def test04_named_scenes():

@@ -26,7 +26,7 @@ from ..scene import check_float, check_int
 from . import counts
 from .scenes import load_bench_scene
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 # The report's top-level fields, the schema `--json` writes (version SCHEMA_VERSION).
 REPORT_FIELDS = {
@@ -44,8 +44,10 @@ REPORT_FIELDS = {
     "device_ms": "median over frames of the summed stage device times",
     "stages": "list in pipeline order of {name, launches, total_ms, mean_ms, min_ms, max_ms, share, unit, "
               "units, per_s, texel_lookups, texel_lookups_per_s, bytes, ops, gbs, gops, ops_per_byte, "
-              "bound, fraction}",
-    "ceilings": "bandwidth_gbs, gflops, ... (clreflect.host.ceilings.measure_ceilings), or null with --no-roofline",
+              "bound, fraction (median stage time against the median ceilings), fraction_best (the "
+              "stage's fastest frame against the fastest ceiling round)}",
+    "ceilings": "bandwidth_gbs, gflops: medians of rounds sampled between the timed frames (statistic, samples; "
+                "best: the fastest round), ... (clreflect.host.ceilings.CeilingProbe), or null with --no-roofline",
     "stats": "the last frame's image.stats (retries, fallbacks, clipped_pieces, tile_entries)",
     "peer": "the llvmpipe peer: renderer, wall_ms, ratio (clreflect / peer), psnr_db; or null",
 }
@@ -58,9 +60,10 @@ def _version() -> str:
         return "unknown"
 
 
-def _timed_loop(frames, warmup: int, min_time: float, min_frames: int) -> list:
+def _timed_loop(frames, warmup: int, min_time: float, min_frames: int, each_round=()) -> list:
     """Runs each callable of `frames` `warmup` times, then all in turn until each has
-    `min_frames` timings and each one's timings add up to `min_time` s; the wall seconds."""
+    `min_frames` timings and each one's timings add up to `min_time` s; the wall seconds.
+    The `each_round` callables run once per timed round, untimed (e.g. ceiling samples)."""
     for _ in range(warmup):
         for frame in frames:
             frame()
@@ -70,7 +73,16 @@ def _timed_loop(frames, warmup: int, min_time: float, min_frames: int) -> list:
             start = time.perf_counter()
             frame()
             t.append(time.perf_counter() - start)
+        for side in each_round:
+            side()
     return times
+
+
+def _fraction(bound: str, work: dict, seconds: float, ceilings: dict) -> float:
+    """Achieved GB/s (bandwidth bound) or Gops/s (compute bound) over that ceiling."""
+    if bound == "bandwidth":
+        return work["bytes"] / seconds * 1e-9 / ceilings["bandwidth_gbs"]
+    return work["ops"] / seconds * 1e-9 / ceilings["gflops"]
 
 
 def _stage_rows(per_frame: list, work: dict, ceilings) -> list:
@@ -96,14 +108,17 @@ def _stage_rows(per_frame: list, work: dict, ceilings) -> list:
             "gbs": w["bytes"] / seconds * 1e-9 if seconds > 0 else None,
             "gops": w["ops"] / seconds * 1e-9 if seconds > 0 else None,
             "ops_per_byte": w["ops"] / w["bytes"] if w["bytes"] else None,
-            "bound": None, "fraction": None,
+            "bound": None, "fraction": None, "fraction_best": None,
         }
         if ceilings and seconds > 0 and w["bytes"]:
             ridge = ceilings["gflops"] / ceilings["bandwidth_gbs"]
-            if row["ops_per_byte"] < ridge:
-                row["bound"], row["fraction"] = "bandwidth", row["gbs"] / ceilings["bandwidth_gbs"]
-            else:
-                row["bound"], row["fraction"] = "compute", row["gops"] / ceilings["gflops"]
+            row["bound"] = "bandwidth" if row["ops_per_byte"] < ridge else "compute"
+            row["fraction"] = _fraction(row["bound"], w, seconds, ceilings)
+            # The same bound with the other consistent pairing: the stage's fastest frame
+            # against the fastest ceiling round.
+            best = ceilings.get("best", ceilings)
+            best = {"bandwidth_gbs": max(best["copy_kernel_gbs"], best["copy_buffer_gbs"]), "gflops": best["gflops"]}
+            row["fraction_best"] = _fraction(row["bound"], w, min(totals) * 1e-3, best)
         rows.append(row)
     return rows
 
@@ -120,8 +135,10 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     min_time : the timed frames of each renderer add up to at least this many seconds.
     warmup : untimed frames first (program JIT, buffer planning, page faults).
     min_frames : at least this many timed frames each.
-    roofline : True measures the device ceilings first and reports each stage's fraction;
-        a dict reuses ceilings already measured (`clreflect.host.ceilings.measure_ceilings`); False skips.
+    roofline : True samples the device ceilings once per timed round, between the frames
+        (their medians are compared with the stages' median times), and reports each stage's
+        fraction; a dict reuses ceilings already measured
+        (`clreflect.host.ceilings.measure_ceilings`); False skips.
     peer : render the same scene with the llvmpipe peer (`clreflect.bench.peer`) alternating
         with clreflect; raises PeerUnavailable when no GL context can be made.
 
@@ -131,7 +148,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     """
     from ..host.program import build_options
     from ..render import Renderer
-    from ..host.ceilings import measure_ceilings
+    from ..host.ceilings import CeilingProbe
 
     check_float(min_time, "min_time", lo=0.0)
     check_int(warmup, "warmup", lo=0)
@@ -139,10 +156,8 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     name, source, scene = load_bench_scene(scene)
     renderer = Renderer(device=device, settings=settings)
     pipeline = renderer.pipeline
-    if isinstance(roofline, dict):
-        ceilings = roofline
-    else:
-        ceilings = measure_ceilings(pipeline.device) if roofline else None
+    probe = CeilingProbe(pipeline.device) if roofline is True else None
+    ceiling_samples = []
 
     gl = None
     if peer:
@@ -158,7 +173,12 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
         images[:] = [image]
 
     frames = [clreflect_frame] + ([gl.render] if gl else [])
-    times = _timed_loop(frames, warmup, min_time, min_frames)
+    side = [lambda: ceiling_samples.append(probe.sample())] if probe else []
+    times = _timed_loop(frames, warmup, min_time, min_frames, side)
+    if probe:
+        ceilings = probe.summary(ceiling_samples)
+    else:
+        ceilings = roofline if isinstance(roofline, dict) else None
     timed = stage_frames[warmup:]
     image = images[0]
     work = counts.frame_counts(scene, pipeline, image.stats, pipeline.read_visibility())
@@ -244,16 +264,21 @@ def format_report(report: dict) -> str:
                      f"{_si(r['per_s'], UNIT_LABELS[r['unit']]) if r['unit'] in UNIT_LABELS else '-':>17}  {_si(r['texel_lookups_per_s'], 'tex/s'):>16}")
     c = report["ceilings"]
     if c:
-        lines += ["", f"roofline: bandwidth {c['bandwidth_gbs']:.1f} GB/s (copy kernel {c['copy_kernel_gbs']:.1f}, "
-                      f"copy buffer {c['copy_buffer_gbs']:.1f}), arithmetic {c['gflops']:.1f} GFLOP/s "
-                      f"(float16 a*b+c), ridge {c['gflops'] / c['bandwidth_gbs']:.2f} ops/byte",
+        best = c.get("best", c)
+        lines += ["", f"roofline ({c.get('statistic', 'best')} of {c.get('samples', 1)} rounds between the frames; "
+                      f"best round {max(best['copy_kernel_gbs'], best['copy_buffer_gbs']):.1f} GB/s, "
+                      f"{best['gflops']:.1f} GFLOP/s): bandwidth {c['bandwidth_gbs']:.1f} GB/s "
+                      f"(copy kernel {c['copy_kernel_gbs']:.1f}, copy buffer {c['copy_buffer_gbs']:.1f}), "
+                      f"arithmetic {c['gflops']:.1f} GFLOP/s (float16 a*b+c), "
+                      f"ridge {c['gflops'] / c['bandwidth_gbs']:.2f} ops/byte",
                   f"{'stage':<7} {'MB':>9} {'Mops':>9} {'ops/B':>7} {'GB/s':>7} {'Gops/s':>7} {'bound':>9} "
-                  f"{'of ceiling':>10}"]
+                  f"{'of ceiling':>10} {'best/best':>9}"]
         for r in report["stages"]:
             if r["name"] == "clear" or r["gbs"] is None:
                 continue
             lines.append(f"{r['name']:<7} {r['bytes'] / 1e6:>9.2f} {r['ops'] / 1e6:>9.2f} {r['ops_per_byte']:>7.2f} "
-                         f"{r['gbs']:>7.2f} {r['gops']:>7.2f} {r['bound']:>9} {100 * r['fraction']:>9.1f}%")
+                         f"{r['gbs']:>7.2f} {r['gops']:>7.2f} {r['bound']:>9} {100 * r['fraction']:>9.1f}% "
+                         f"{100 * r['fraction_best']:>8.1f}%")
     peer = report["peer"]
     if peer:
         lines += ["", f"llvmpipe peer ({peer['renderer']}, {peer['gl_version']}): "

@@ -1,6 +1,8 @@
 """Device ceilings for the roofline view: memory bandwidth (GB/s) and vector arithmetic (GFLOP/s).
 
-Measured on the device at hand with `kernels/ceilings.cl` and profiling events, best of a few runs:
+Measured on the device at hand with `kernels/ceilings.cl` and profiling events, in rounds
+(`CeilingProbe.sample`) that the benchmark harness interleaves with its frames, so that on a
+shared machine the ceilings and the stage times see the same load:
 
 * bandwidth: the larger of a float16 copy kernel and clEnqueueCopyBuffer over a large
   buffer, counting bytes read plus bytes written;
@@ -13,6 +15,8 @@ through the host, which is the only code that talks to OpenCL.
 """
 
 from __future__ import annotations
+
+import statistics
 
 import numpy as np
 import pyopencl as cl
@@ -47,64 +51,73 @@ def check_madd(queue, ctx, madd_kernel, iters: int = MADD_ITERS, a: float = 0.5,
                            f"ceiling kernel did not do the {MADD_CHAINS} x {iters} updates it is timed for")
 
 
-def measure_ceilings(device, copy_mib: int = 128, madd_groups: int = 512, repeats: int = 5) -> dict:
-    """Measures this device's bandwidth and arithmetic ceilings.
+class CeilingProbe:
+    """The ceiling kernels built, checked and warmed up, with their buffers, so that the
+    ceilings can be sampled between a benchmark's frames under the same machine load.
 
     Parameters
     ----------
     device : clreflect.host.device.Device.
     copy_mib : size of each copy buffer in MiB (source and destination).
     madd_groups : work-groups of the arithmetic kernel (>= 16; many per compute unit).
-    repeats : runs of each measurement; the best is kept.
+    """
+
+    def __init__(self, device, copy_mib: int = 128, madd_groups: int = 512):
+        if madd_groups < 16:
+            raise ValueError(f"madd_groups: need >= 16 work-groups, got {madd_groups}")
+        self.queue = device.queue
+        ctx = device.context
+        source = (kernels_dir() / "ceilings.cl").read_text()
+        options = ["-cl-std=CL1.2", f"-DCLR_WG_CEIL={WG}", f"-DCLR_MADD_ITERS={MADD_ITERS}"]
+        program = cl.Program(ctx, source).build(options=options)
+        self.copy_kernel = cl.Kernel(program, "copy_float16")
+        self.madd_kernel = cl.Kernel(program, "madd_float16")
+        self.madd_kernel.set_scalar_arg_dtypes([None, np.float32, np.float32])
+        check_madd(self.queue, ctx, self.madd_kernel)
+        self.nbytes = copy_mib << 20
+        self.src = cl.Buffer(ctx, cl.mem_flags.READ_WRITE, self.nbytes)
+        self.dst = cl.Buffer(ctx, cl.mem_flags.READ_WRITE, self.nbytes)
+        # Touch both buffers first so that page faults are not timed.
+        cl.enqueue_fill_buffer(self.queue, self.src, np.float32(1.0), 0, self.nbytes)
+        cl.enqueue_fill_buffer(self.queue, self.dst, np.float32(0.0), 0, self.nbytes)
+        self.madd_groups = madd_groups
+        self.n_madd = madd_groups * WG
+        self.data = cl.Buffer(ctx, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR,
+                              hostbuf=np.full(self.n_madd * 16, 0.5, np.float32))
+        self.queue.finish()
+        self.sample()   # warm-up: page mapping, the kernels' first launch
+
+    def sample(self) -> dict:
+        """One timed round: {copy_kernel_gbs, copy_buffer_gbs, gflops}."""
+        q = self.queue
+        e1 = self.copy_kernel(q, (self.nbytes // 64,), (WG,), self.src, self.dst)
+        e2 = cl.enqueue_copy(q, self.dst, self.src)
+        e3 = self.madd_kernel(q, (self.n_madd,), (WG,), self.data, 0.999, 0.001)
+        e3.wait()
+        moved = 2 * self.nbytes   # each byte read once and written once
+        return {"copy_kernel_gbs": moved / _seconds(e1) * 1e-9, "copy_buffer_gbs": moved / _seconds(e2) * 1e-9,
+                "gflops": FLOPS_PER_ITEM * self.n_madd / _seconds(e3) * 1e-9}
+
+    def summary(self, samples: list, statistic: str = "median") -> dict:
+        """The ceilings from `samples` (dicts of `sample`): per measure their median (the
+        statistic the harness's stage times use) or best; bandwidth_gbs is the better copy."""
+        pick = statistics.median if statistic == "median" else max
+        out = {key: pick([x[key] for x in samples]) for key in ("copy_kernel_gbs", "copy_buffer_gbs", "gflops")}
+        out["bandwidth_gbs"] = max(out["copy_kernel_gbs"], out["copy_buffer_gbs"])
+        out["best"] = {key: max(x[key] for x in samples) for key in ("copy_kernel_gbs", "copy_buffer_gbs", "gflops")}
+        out.update(statistic=statistic, samples=len(samples), copy_bytes=2 * self.nbytes,
+                   madd_flops=FLOPS_PER_ITEM * self.n_madd, madd_work_groups=self.madd_groups, local_size=WG)
+        return out
+
+
+def measure_ceilings(device, copy_mib: int = 128, madd_groups: int = 512, repeats: int = 5) -> dict:
+    """Measures this device's bandwidth and arithmetic ceilings now: the best of `repeats`
+    rounds (`CeilingProbe`); the benchmark harness instead samples them between its frames.
 
     Returns
     -------
-    dict with copy_kernel_gbs, copy_buffer_gbs, bandwidth_gbs (their maximum), gflops,
-    copy_bytes, madd_flops and the kernel's parameters.
+    dict with copy_kernel_gbs, copy_buffer_gbs, bandwidth_gbs (their maximum), gflops, best,
+    statistic, samples, copy_bytes, madd_flops and the kernel's parameters.
     """
-    if madd_groups < 16:
-        raise ValueError(f"madd_groups: need >= 16 work-groups, got {madd_groups}")
-    ctx, queue = device.context, device.queue
-    source = (kernels_dir() / "ceilings.cl").read_text()
-    options = [f"-DCLR_WG_CEIL={WG}", f"-DCLR_MADD_ITERS={MADD_ITERS}"]
-    program = cl.Program(ctx, source).build(options=["-cl-std=CL1.2"] + options)
-    copy_kernel = cl.Kernel(program, "copy_float16")
-    madd_kernel = cl.Kernel(program, "madd_float16")
-    madd_kernel.set_scalar_arg_dtypes([None, np.float32, np.float32])
-
-    nbytes = copy_mib << 20
-    items = nbytes // 64
-    src = cl.Buffer(ctx, cl.mem_flags.READ_WRITE, nbytes)
-    dst = cl.Buffer(ctx, cl.mem_flags.READ_WRITE, nbytes)
-    # Touch both buffers first so that page faults are not timed.
-    cl.enqueue_fill_buffer(queue, src, np.float32(1.0), 0, nbytes)
-    cl.enqueue_fill_buffer(queue, dst, np.float32(0.0), 0, nbytes)
-    n_madd = madd_groups * WG
-    data = cl.Buffer(ctx, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR,
-                     hostbuf=np.full(n_madd * 16, 0.5, np.float32))
-    queue.finish()
-
-    kernel_s, buffer_s, madd_s = [], [], []
-    for _ in range(repeats + 1):   # the first round warms up (page mapping, kernel JIT)
-        e1 = copy_kernel(queue, (items,), (WG,), src, dst)
-        e2 = cl.enqueue_copy(queue, dst, src)
-        e3 = madd_kernel(queue, (n_madd,), (WG,), data, 0.999, 0.001)
-        e3.wait()
-        kernel_s.append(_seconds(e1))
-        buffer_s.append(_seconds(e2))
-        madd_s.append(_seconds(e3))
-    check_madd(queue, ctx, madd_kernel)
-    moved = 2 * nbytes   # each byte read once and written once
-    flops = FLOPS_PER_ITEM * n_madd
-    copy_kernel_gbs = moved / min(kernel_s[1:]) * 1e-9
-    copy_buffer_gbs = moved / min(buffer_s[1:]) * 1e-9
-    return {
-        "copy_kernel_gbs": copy_kernel_gbs,
-        "copy_buffer_gbs": copy_buffer_gbs,
-        "bandwidth_gbs": max(copy_kernel_gbs, copy_buffer_gbs),
-        "gflops": flops / min(madd_s[1:]) * 1e-9,
-        "copy_bytes": moved,
-        "madd_flops": flops,
-        "madd_work_groups": madd_groups,
-        "local_size": WG,
-    }
+    probe = CeilingProbe(device, copy_mib, madd_groups)
+    return probe.summary([probe.sample() for _ in range(repeats)], "best")
