@@ -101,10 +101,11 @@ class Pipeline:
         array = np.ascontiguousarray(array)
         cl.enqueue_copy(self.device.queue, self._buffer(name, array.nbytes), array)
 
-    def _prepare(self, scene: Scene) -> None:
-        """Uploads a scene's tables and plans the frame buffers (skipped for the same scene)."""
+    def _prepare(self, scene: Scene) -> bool:
+        """Uploads a scene's tables and plans the frame buffers (skipped for the same scene);
+        whether it did."""
         if scene is self._scene:
-            return
+            return False
         packed = layout.pack_scene(scene)
         plan = layout.plan_frame(packed.views, self.settings)
         for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
@@ -116,6 +117,7 @@ class Pipeline:
         self._upload("bin_info", plan.bin_info)
         self.packed, self.plan = packed, plan
         self._scene = scene
+        return True
 
     def _frame_buffers(self) -> None:
         """The per-frame buffers, from the declared table (bytes per element x count)."""
@@ -157,10 +159,10 @@ class Pipeline:
 
     # -- one frame -----------------------------------------------------------------------
 
-    def _enqueue_frame(self) -> list:
-        """Enqueues every stage of one frame, chained by events; returns (name, event) pairs."""
+    def _enqueue_geometry(self) -> list:
+        """Enqueues the stages up to binning, chained by events; returns (name, event) pairs."""
         q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
-        num_views, cam = len(p.views), p.views[0]
+        num_views = len(p.views)
         zero = np.zeros(4, np.int32)
         events = [("clear", cl.enqueue_copy(q, b["counters"], zero[:2])),
                   ("clear", cl.enqueue_copy(q, b["stats"], zero[:len(STAT_NAMES)]))]
@@ -171,8 +173,14 @@ class Pipeline:
         bound, ev = self.bin.enqueue(q, b, len(plan.bin_info), p.num_tris, num_views, self.max_extra,
                                      self.pool_capacity, wait_for=[ev])
         events += [(self.bin.name, bound), (self.bin.name, ev)]
-        ev = self.raster.enqueue(q, b, len(plan.tile_info), wait_for=[ev])
-        events.append((self.raster.name, ev))
+        return events
+
+    def _enqueue_pixels(self, after) -> list:
+        """Enqueues raster, shade and output after event `after`; returns (name, event) pairs."""
+        q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
+        cam = p.views[0]
+        ev = self.raster.enqueue(q, b, len(plan.tile_info), wait_for=[after])
+        events = [(self.raster.name, ev)]
         shade_args = dict(num_verts=p.num_verts, num_lights=len(p.lights) // 2, env_size=p.env_size)
         view = 1
         for probe in p.probes:
@@ -188,25 +196,51 @@ class Pipeline:
         events.append((self.output.name, ev))
         return events
 
+    def _counters(self, after) -> tuple:
+        """(clipped pieces, tile-list entries) the frame needed, read after event `after`."""
+        counters = np.zeros(2, np.int32)
+        cl.enqueue_copy(self.device.queue, counters, self.buffers["counters"], wait_for=[after])
+        return int(counters[0]), int(counters[1])
+
+    def _grow(self, extra: int, pool_used: int) -> bool:
+        """Enlarges the capacities that `extra` pieces or `pool_used` entries overflowed, with
+        headroom so that a slowly changing scene does not retry every frame; whether any did."""
+        grown = False
+        if extra > self.max_extra:
+            self.max_extra = int(extra * 1.25) + 64
+            grown = True
+        if pool_used > self.pool_capacity:
+            self.pool_capacity = int(pool_used * 1.25) + 1024
+            grown = True
+        return grown
+
     def render(self, scene: Scene) -> FrameResult:
-        """Renders one frame of `scene`; retries with larger buffers if a capacity overflowed."""
-        self._prepare(scene)
+        """Renders one frame of `scene`; retries with larger buffers if a capacity overflowed.
+
+        The first frame of a scene waits for binning to check the capacities (one host round
+        trip), so that an overflow repeats only the stages up to binning; later frames of the
+        same scene, whose capacities are known to suffice, are enqueued whole and checked at
+        their end.
+        """
+        check_early = self._prepare(scene)
         q, b = self.device.queue, self.buffers
         retries = 0
         while True:
             self._frame_buffers()
-            events = self._enqueue_frame()
-            counters = np.zeros(2, np.int32)
-            cl.enqueue_copy(q, counters, b["counters"], wait_for=[events[-1][1]])
-            extra, pool_used = int(counters[0]), int(counters[1])
-            if extra <= self.max_extra and pool_used <= self.pool_capacity:
+            events = self._enqueue_geometry()
+            if check_early:
+                extra, pool_used = self._counters(events[-1][1])
+                if self._grow(extra, pool_used):
+                    retries += 1
+                    continue
+                events += self._enqueue_pixels(events[-1][1])
                 break
-            # Grow with headroom so that a slowly changing scene does not retry every frame.
-            if extra > self.max_extra:
-                self.max_extra = int(extra * 1.25) + 64
-            if pool_used > self.pool_capacity:
-                self.pool_capacity = int(pool_used * 1.25) + 1024
+            events += self._enqueue_pixels(events[-1][1])
+            extra, pool_used = self._counters(events[-1][1])
+            if not self._grow(extra, pool_used):
+                break
             retries += 1
+            check_early = True
         self.enqueues_per_frame = len(events)
         cam = self.packed.views[0]
         h, w = cam.height, cam.width

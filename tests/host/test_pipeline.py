@@ -32,6 +32,29 @@ def test01_bin_overflow_retries_and_renders_identically():
     assert small_renderer.render(scene).stats["retries"] == 0
 
 
+def test01b_first_frame_overflow_repeats_only_the_geometry(monkeypatch):
+    """A new scene is checked after binning: its overflow retry runs vertex, setup and bin
+    again, not the pixel stages; a known scene's frame is enqueued whole."""
+    from clreflect.host import stages
+
+    calls = {"setup": 0, "raster": 0}
+    for cls, name in ((stages.SetupStage, "setup"), (stages.RasterStage, "raster")):
+        original = cls.enqueue
+
+        def counted(self, *args, _original=original, _name=name, **kwargs):
+            calls[_name] += 1
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(cls, "enqueue", counted)
+    renderer = Renderer(settings=RenderSettings(initial_pool=64))
+    scene = dense_scene()
+    image = renderer.render(scene)
+    assert image.stats["retries"] == 1
+    assert calls == {"setup": 2, "raster": 1}
+    renderer.render(scene)
+    assert calls == {"setup": 3, "raster": 2}
+
+
 def test02_clipped_piece_overflow_retries():
     """A wall crossing the near plane and the guard band makes extra clipped pieces."""
     wall = mesh_from_trimesh(trimesh.creation.box((400.0, 400.0, 0.1)), "wall")
