@@ -332,25 +332,42 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_vec3 v = lv_normalize(lv_sub(lv_splat(eye), p));
 
     /* Each lane's material and texture table rows (lanes without a texture read a 1 x 1
-     * stand-in at texel 0 and are masked). */
+     * stand-in at texel 0 and are masked): loaded once and splat when every lane shows one
+     * object (most groups), else lane by lane. */
     lane_floats m_base[3], m_emit[3], m_spec[3], m_shin;
     lane_ints m_blinn, m_two_sided, tex_rows[2][4];
+    int one_object = lanes_all(objs.v == objs.s[0]);
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         int obj = objs.s[l];
         __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
         int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
         float4 base = rows[CLR_OBJ_COLOR], emit = rows[CLR_OBJ_EMISSIVE], spec = rows[CLR_OBJ_SPECULAR];
+        int blinn = flags.x == CLR_SPECULAR_BLINN ? -1 : 0, two_sided = flags.y == CLR_CULL_NONE ? -1 : 0;
+        int4 tex[2];
+        tex[0] = flags.z >= 0 ? tex_table[flags.z] : (int4)(0, 1, 1, -1);
+        tex[1] = flags.w >= 0 ? tex_table[flags.w] : (int4)(0, 1, 1, -1);
+        if (one_object) {
+            m_base[0].v = (lane_float)(base.x); m_base[1].v = (lane_float)(base.y); m_base[2].v = (lane_float)(base.z);
+            m_emit[0].v = (lane_float)(emit.x); m_emit[1].v = (lane_float)(emit.y); m_emit[2].v = (lane_float)(emit.z);
+            m_spec[0].v = (lane_float)(spec.x); m_spec[1].v = (lane_float)(spec.y); m_spec[2].v = (lane_float)(spec.z);
+            m_shin.v = (lane_float)(base.w);
+            m_blinn.v = (lane_int)(blinn);
+            m_two_sided.v = (lane_int)(two_sided);
+            for (int k = 0; k < 2; ++k) {
+                tex_rows[k][0].v = (lane_int)(tex[k].x); tex_rows[k][1].v = (lane_int)(tex[k].y);
+                tex_rows[k][2].v = (lane_int)(tex[k].z); tex_rows[k][3].v = (lane_int)(tex[k].w);
+            }
+            break;
+        }
         m_base[0].s[l] = base.x; m_base[1].s[l] = base.y; m_base[2].s[l] = base.z;
         m_emit[0].s[l] = emit.x; m_emit[1].s[l] = emit.y; m_emit[2].s[l] = emit.z;
         m_spec[0].s[l] = spec.x; m_spec[1].s[l] = spec.y; m_spec[2].s[l] = spec.z;
         m_shin.s[l] = base.w;
-        m_blinn.s[l] = flags.x == CLR_SPECULAR_BLINN ? -1 : 0;
-        m_two_sided.s[l] = flags.y == CLR_CULL_NONE ? -1 : 0;
-        int tex_of[2] = {flags.z, flags.w};
+        m_blinn.s[l] = blinn;
+        m_two_sided.s[l] = two_sided;
         for (int k = 0; k < 2; ++k) {
-            int4 row = tex_of[k] >= 0 ? tex_table[tex_of[k]] : (int4)(0, 1, 1, -1);
-            tex_rows[k][0].s[l] = row.x; tex_rows[k][1].s[l] = row.y; tex_rows[k][2].s[l] = row.z;
-            tex_rows[k][3].s[l] = row.w;
+            tex_rows[k][0].s[l] = tex[k].x; tex_rows[k][1].s[l] = tex[k].y; tex_rows[k][2].s[l] = tex[k].z;
+            tex_rows[k][3].s[l] = tex[k].w;
         }
     }
     lane_float tex_u = b0 * tu[0] + b1 * tu[1] + b2 * tu[2], tex_v = b0 * tv[0] + b1 * tv[1] + b2 * tv[2];
