@@ -121,11 +121,23 @@ static inline lane_vec3 lv_scale(lane_vec3 a, lane_float s) { return lv(a.x * s,
 static inline lane_float lv_dot(lane_vec3 a, lane_vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 static inline lane_vec3 lv_splat(float4 a) { return lv((lane_float)(a.x), (lane_float)(a.y), (lane_float)(a.z)); }
 
+/* 1 / sqrt(x) for normal x > 0, inline (rsqrt() is an out-of-line call, ops.h): the
+ * bit-level first guess (relative error below 2e-3) and three Newton steps, which reach
+ * float precision. */
+static inline lane_float lane_rsqrt(lane_float x)
+{
+    lane_float y = as_lane_float(0x5f375a86 - (as_lane_int(x) >> 1));
+    lane_float half_x = 0.5f * x;
+    y = y * (1.5f - half_x * y * y);
+    y = y * (1.5f - half_x * y * y);
+    return y * (1.5f - half_x * y * y);
+}
+
 /* Unit vectors; zero vectors stay zero instead of becoming NaN. */
 static inline lane_vec3 lv_normalize(lane_vec3 a)
 {
     lane_float len2 = lv_dot(a, a);
-    lane_float inv = rsqrt(CLR_MAX(len2, 1e-30f));
+    lane_float inv = lane_rsqrt(CLR_MAX(len2, 1e-30f));
     return lv_scale(a, len2 > 1e-30f ? inv : (lane_float)(0.0f));
 }
 
