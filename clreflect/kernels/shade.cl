@@ -294,26 +294,41 @@ void shade_pixels(__global const int *restrict vis_id,
             tv[k] = (lane_float)(uv.y);
         }
     } else {
-        lane_floats g_clip[3][3], g_pos[3][3], g_nrm[3][3], g_uv[3][2];
-        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-            int4 t = tris[CLR_MAX(ids.s[l], 0)];
-            int corner[3] = {t.x, t.y, t.z};
-            objs.s[l] = t.w;
-            for (int k = 0; k < 3; ++k) {
-                float4 c = clip[corner[k]], p = pos_world[corner[k]], n = nrm_world[corner[k]];
-                float2 uv = uvs[corner[k]];
-                g_clip[k][0].s[l] = c.x; g_clip[k][1].s[l] = c.y; g_clip[k][2].s[l] = c.w;
-                g_pos[k][0].s[l] = p.x; g_pos[k][1].s[l] = p.y; g_pos[k][2].s[l] = p.z;
-                g_nrm[k][0].s[l] = n.x; g_nrm[k][1].s[l] = n.y; g_nrm[k][2].s[l] = n.z;
-                g_uv[k][0].s[l] = uv.x; g_uv[k][1].s[l] = uv.y;
-            }
-        }
+        /* Several triangles under the lanes (small ones, edges): each distinct triangle is
+         * loaded once and selected into the lanes that show it. */
+        lane_float zero = (lane_float)(0.0f);
         for (int k = 0; k < 3; ++k) {
-            h[k] = lv(g_clip[k][0].v, g_clip[k][1].v, g_clip[k][2].v);
-            pw[k] = lv(g_pos[k][0].v, g_pos[k][1].v, g_pos[k][2].v);
-            nw[k] = lv(g_nrm[k][0].v, g_nrm[k][1].v, g_nrm[k][2].v);
-            tu[k] = g_uv[k][0].v;
-            tv[k] = g_uv[k][1].v;
+            h[k] = lv(zero, zero, zero);
+            pw[k] = h[k];
+            nw[k] = h[k];
+            tu[k] = zero;
+            tv[k] = zero;
+        }
+        objs.v = (lane_int)(0);
+        lane_ints todo = {(lane_int)(-1)};
+        for (int round = 0; round < CLR_SHADE_LANES; ++round) {
+            if (!lanes_any(todo.v))
+                break;
+            int id = 0;
+            for (int l = CLR_SHADE_LANES - 1; l >= 0; --l)
+                id = todo.s[l] ? ids.s[l] : id;
+            lane_int mine = todo.v & (ids.v == id);
+            todo.v &= ~mine;
+            int4 t = tris[CLR_MAX(id, 0)];
+            int corner[3] = {t.x, t.y, t.z};
+            objs.v = mine ? (lane_int)(t.w) : objs.v;
+            for (int k = 0; k < 3; ++k) {
+                float4 c = clip[corner[k]], q = pos_world[corner[k]], m = nrm_world[corner[k]];
+                float2 uv = uvs[corner[k]];
+                h[k] = lv(mine ? (lane_float)(c.x) : h[k].x, mine ? (lane_float)(c.y) : h[k].y,
+                          mine ? (lane_float)(c.w) : h[k].z);
+                pw[k] = lv(mine ? (lane_float)(q.x) : pw[k].x, mine ? (lane_float)(q.y) : pw[k].y,
+                           mine ? (lane_float)(q.z) : pw[k].z);
+                nw[k] = lv(mine ? (lane_float)(m.x) : nw[k].x, mine ? (lane_float)(m.y) : nw[k].y,
+                           mine ? (lane_float)(m.z) : nw[k].z);
+                tu[k] = mine ? (lane_float)(uv.x) : tu[k];
+                tv[k] = mine ? (lane_float)(uv.y) : tv[k];
+            }
         }
     }
     lane_int hit = ids.v >= 0;
