@@ -213,7 +213,7 @@ static inline lane_vec3 reflection_lookup_lanes(int method, lane_vec3 b, lane_ve
         lane_float bl = lv_dot(r, from_probe);
         lane_float disc = bl * bl - (lv_dot(from_probe, from_probe) - probe.w * probe.w);
         miss = mine & (disc < 0.0f);
-        t = sqrt(CLR_MAX(disc, 0.0f)) - bl;
+        t = lane_sqrt(CLR_MAX(disc, 0.0f)) - bl;
         if (lanes_any(miss))
             atomic_add(stats + STAT_SPHERE_MISS, lanes_set(miss));
     } else {
@@ -408,7 +408,7 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_vec3 color = lit_color(p, n, v, base, emissive, lv(m_spec[0].v, m_spec[1].v, m_spec[2].v), m_shin.v,
                                 m_blinn.v, lights, num_lights);
     lane_vec3 to_eye = lv_sub(p, lv_splat(eye));
-    lane_floats dist = {hit ? sqrt(lv_dot(to_eye, to_eye)) : (lane_float)(1.0f / eye.w)};
+    lane_floats dist = {hit ? lane_sqrt(lv_dot(to_eye, to_eye)) : (lane_float)(1.0f / eye.w)};
 
     /* Reflections (paper section 3), one reflective object under the lanes at a time: its
      * lanes mix in its cube map as lane vectors, or, for the depth march, one by one below. */

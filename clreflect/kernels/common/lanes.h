@@ -133,6 +133,9 @@ static inline lane_float lane_rsqrt(lane_float x)
     return y * (1.5f - half_x * y * y);
 }
 
+/* sqrt(x) for x >= 0 as x / sqrt(x), inline (sqrt() is a call); 0 stays 0. */
+static inline lane_float lane_sqrt(lane_float x) { return x * lane_rsqrt(CLR_MAX(x, 1e-30f)); }
+
 /* Unit vectors; zero vectors stay zero instead of becoming NaN. */
 static inline lane_vec3 lv_normalize(lane_vec3 a)
 {
