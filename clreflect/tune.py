@@ -36,7 +36,7 @@ DEFAULT_GRID = {
     "tile_log2": (3, 4),
     "bin_tiles_log2": (2, 3),
     "wg_raster": (4, 16),
-    "shade_lanes": (8, 16),
+    "shade_lanes": (4, 8, 16),
 }
 TUNABLE = ("tile_log2", "bin_tiles_log2", "shade_lanes", "wg_vertex", "wg_setup", "wg_bin", "wg_raster",
            "wg_shade", "wg_output")
