@@ -138,8 +138,28 @@ void bin_triangles(__global const int4 *restrict rec_bbox,
                 continue;
             int r0 = first + (c << CLR_BIN_CHUNK_LOG2);
             int r1 = CLR_MIN(r0 + CLR_BIN_CHUNK, first + num_tris);
-            for (int r = r0; r < r1; ++r)
-                bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
+            for (int k = 0; k < CLR_BIN_CHUNK; k += 4) {
+                int r = r0 + k;
+                if (r >= r1)
+                    break;
+                /* Four records' overlap tests as int4 operations and one branch: most records
+                 * of an overlapping chunk miss the bin (lanes past the chunk repeat its last). */
+                int4 b0 = rec_bbox[r], b1 = rec_bbox[CLR_MIN(r + 1, r1 - 1)], b2 = rec_bbox[CLR_MIN(r + 2, r1 - 1)],
+                     b3 = rec_bbox[CLR_MIN(r + 3, r1 - 1)];
+                int4 hit = ((int4)(b0.x, b1.x, b2.x, b3.x) <= bin_px.z) & ((int4)(b0.z, b1.z, b2.z, b3.z) >= bin_px.x) &
+                           ((int4)(b0.y, b1.y, b2.y, b3.y) <= bin_px.w) & ((int4)(b0.w, b1.w, b2.w, b3.w) >= bin_px.y);
+                int2 any2 = hit.lo | hit.hi;
+                if ((any2.x | any2.y) == 0)
+                    continue;
+                if (hit.x)
+                    bin_record(b0, r, bin_px, tx0, ty0, pass, slots, tile_tris);
+                if (hit.y && r + 1 < r1)
+                    bin_record(b1, r + 1, bin_px, tx0, ty0, pass, slots, tile_tris);
+                if (hit.z && r + 2 < r1)
+                    bin_record(b2, r + 2, bin_px, tx0, ty0, pass, slots, tile_tris);
+                if (hit.w && r + 3 < r1)
+                    bin_record(b3, r + 3, bin_px, tx0, ty0, pass, slots, tile_tris);
+            }
         }
         for (int r = extra_base; r < extra_base + num_extra; ++r)
             if (rec_edge_b[r].w == view)

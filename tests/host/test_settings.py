@@ -24,6 +24,7 @@ def reference(scene):
     dict(tile_log2=3),
     dict(bin_tiles_log2=1),
     dict(bin_chunk_log2=0),
+    dict(bin_chunk_log2=1),
     dict(bin_chunk_log2=10),
     dict(bin_tiles_log2=4, tile_log2=3),
     dict(wg_vertex=16, wg_setup=128, wg_bin=1, wg_raster=32, wg_shade=64, wg_output=16),
