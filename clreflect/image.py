@@ -25,6 +25,13 @@ def check_output_path(path) -> Path:
     return path
 
 
+def _new_file_mode() -> int:
+    """0o666 less this process's umask, the mode open() gives a new file."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 @dataclass
 class Image:
     """A rendered frame.
@@ -63,6 +70,8 @@ class Image:
                     PILImage.fromarray(self.srgb).save(f, format="PNG")
                 else:
                     np.save(f, self.rgb.astype(np.float32))
+            # mkstemp makes the file owner-only; give it the mode a plain open() would have.
+            os.chmod(tmp, _new_file_mode())
             os.replace(tmp, path)
         except BaseException:
             os.unlink(tmp)

@@ -99,6 +99,19 @@ def test06_failed_save_leaves_nothing_behind(tmp_path, monkeypatch):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old.png"]
 
 
+def test06b_saved_files_get_the_usual_mode(tmp_path):
+    """The atomic save's temporary file is owner-only; the saved image is not."""
+    import os
+
+    image = Image(rgb=np.zeros((4, 4, 3), np.float32), srgb=np.zeros((4, 4, 3), np.uint8))
+    umask = os.umask(0o022)
+    try:
+        for name in ("a.png", "a.npy"):
+            assert (image.save(tmp_path / name).stat().st_mode & 0o777) == 0o644
+    finally:
+        os.umask(umask)
+
+
 # ---- fuzzing ---------------------------------------------------------------------------
 
 SEED_SCENE = """\
