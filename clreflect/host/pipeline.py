@@ -71,6 +71,7 @@ class Pipeline:
         self.pool_capacity = s.initial_pool
         self.times = StageTimes()
         self._scene = None
+        self._scene_size = None
         self.enqueues_per_frame = 0
 
     # -- buffers -------------------------------------------------------------------------
@@ -103,7 +104,8 @@ class Pipeline:
 
     def _prepare(self, scene: Scene) -> bool:
         """Uploads a scene's tables and plans the frame buffers (skipped for the same scene);
-        whether it did."""
+        whether the scene's size (triangles, vertices, views) is new to this pipeline, so that
+        its capacities are untried."""
         if scene is self._scene:
             return False
         packed = layout.pack_scene(scene)
@@ -117,7 +119,9 @@ class Pipeline:
         self._upload("bin_info", plan.bin_info)
         self.packed, self.plan = packed, plan
         self._scene = scene
-        return True
+        size = (packed.num_tris, packed.num_verts, tuple((v.width, v.height) for v in packed.views))
+        new_size, self._scene_size = size != self._scene_size, size
+        return new_size
 
     def _frame_buffers(self) -> None:
         """The per-frame buffers, from the declared table (bytes per element x count)."""
@@ -217,9 +221,9 @@ class Pipeline:
     def render(self, scene: Scene) -> FrameResult:
         """Renders one frame of `scene`; retries with larger buffers if a capacity overflowed.
 
-        The first frame of a scene waits for binning to check the capacities (one host round
-        trip), so that an overflow repeats only the stages up to binning; later frames of the
-        same scene, whose capacities are known to suffice, are enqueued whole and checked at
+        The first frame of a scene of a new size waits for binning to check the capacities (one
+        host round trip), so that an overflow repeats only the stages up to binning; frames of
+        the same scene, or of same-sized ones (an animation), are enqueued whole and checked at
         their end.
         """
         check_early = self._prepare(scene)

@@ -1,5 +1,7 @@
 """The host pipeline: overflow retry, buffer reuse, device choice, API = CLI."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import trimesh
@@ -33,8 +35,8 @@ def test01_bin_overflow_retries_and_renders_identically():
 
 
 def test01b_first_frame_overflow_repeats_only_the_geometry(monkeypatch):
-    """A new scene is checked after binning: its overflow retry runs vertex, setup and bin
-    again, not the pixel stages; a known scene's frame is enqueued whole."""
+    """A scene of a new size is checked after binning: its overflow retry runs vertex, setup
+    and bin again, not the pixel stages; a known or same-sized scene's frame is enqueued whole."""
     from clreflect.host import stages
 
     calls = {"setup": 0, "raster": 0}
@@ -53,6 +55,9 @@ def test01b_first_frame_overflow_repeats_only_the_geometry(monkeypatch):
     assert calls == {"setup": 2, "raster": 1}
     renderer.render(scene)
     assert calls == {"setup": 3, "raster": 2}
+    # A new scene of the same size (an animation's next frame) is enqueued whole too.
+    renderer.render(dataclasses.replace(scene, name="next frame"))
+    assert calls == {"setup": 4, "raster": 3}
 
 
 def test02_clipped_piece_overflow_retries():
