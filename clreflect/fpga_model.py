@@ -9,7 +9,7 @@ Use it to rank settings against a budget, not to promise a fit.
 The model, per stage s (vertex, setup, bin, raster, shade, output):
 
 * Lanes: ``lanes_s = width_s``, the explicit vector width of one work-item: ``CLR_TILE``
-  for raster (one tile row), ``CLR_SHADE_LANES`` for shade, 16 for output (four RGBA
+  for raster (one tile row), ``CLR_SHADE_LANES`` for shade, 12 for output (four RGB
   pixels), else 1. An offline compiler builds one pipeline per kernel that starts one
   work-item per cycle; the sources carry no ``num_simd_work_items`` or
   ``num_compute_units``, which would multiply the DSP numbers by their value.
@@ -90,7 +90,7 @@ SETUP_PRIVATE_BYTES = 2 * 8 * 16 + 96
 
 def vector_width(settings: RenderSettings, stage: str) -> int:
     """The explicit vector width of one work-item of `stage`."""
-    return {"raster": settings.tile, "shade": settings.shade_lanes, "output": 16}.get(stage, 1)
+    return {"raster": settings.tile, "shade": settings.shade_lanes, "output": 12}.get(stage, 1)
 
 
 def private_bytes(settings: RenderSettings, stage: str) -> int:
@@ -144,8 +144,7 @@ def frame_bytes(c: FrameCounts) -> dict:
     shade: per pixel reads the id, triangle, three vertices (clip, world, normal, uv) and
       four texel taps (SHADE_PIXEL_READ bytes; every pixel counted as covered, an upper
       bound), writes 16 B.
-    output: reads the float4 frame (16 B) and writes packed linear rgb (12 B), sRGB (3 B) and
-      distance (4 B) per main-view pixel.
+    output: reads packed linear rgb (12 B) and writes sRGB (3 B) per main-view pixel.
     """
     bins_per_view = c.num_bins / max(c.num_views, 1)
     return {
@@ -155,7 +154,7 @@ def frame_bytes(c: FrameCounts) -> dict:
         + c.tile_entries * 4 + c.num_tiles * 8,
         "raster": c.num_tiles * 24 + c.tile_entries * (4 + RECORD_BYTES) + c.pixels * 8,
         "shade": c.pixels * (SHADE_PIXEL_READ + 16),
-        "output": c.main_pixels * (16 + 12 + 3 + 4),
+        "output": c.main_pixels * (12 + 3),
     }
 
 

@@ -43,7 +43,7 @@ def test01_counts_match_the_frame(renderer):
     assert work["raster"]["units"] == tiles == len(plan.tile_info)
     assert work["shade"]["units"] == 40 * 30 + 6 * 16 * 16 == plan.num_pixels
     assert work["output"]["units"] == 40 * 30
-    assert work["output"]["bytes"] == 40 * 30 * (16 + 12 + 3 + 4)  # frame in; rgb, sRGB, distance out
+    assert work["output"]["bytes"] == 40 * 30 * (12 + 3)  # packed rgb in, sRGB out
     # Setup writes one 96-byte record per triangle and view (and per clipped piece).
     assert work["setup"]["bytes"] >= 96 * (7 * p.num_tris + image.stats["clipped_pieces"])
     assert all(w["bytes"] > 0 and w["ops"] >= 0 for w in work.values())

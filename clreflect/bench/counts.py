@@ -131,8 +131,8 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     out["shade"] = _shade_counts(scene, pipeline, vis_id)
     cam = p.views[0]
     out["output"] = {"unit": "pixels", "units": cam.width * cam.height,
-                     # Reads the float4 frame; writes packed rgb (3 floats), sRGB (3 bytes), distance.
-                     "bytes": cam.width * cam.height * (F4 + 3 * 4 + 3 + 4),
+                     # Reads packed rgb (3 floats), writes sRGB (3 bytes).
+                     "bytes": cam.width * cam.height * (3 * 4 + 3),
                      "ops": cam.width * cam.height * OPS["output_pixel"]}
     return out
 
@@ -173,7 +173,8 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
         lookups += int(n_cov @ tex_taps) + n_empty * env_taps
         ops += n_pix * OPS["shade_ray"] + int(n_cov.sum()) * (OPS["shade_surface"] + num_lights * OPS["shade_light"])
         ops += int(n_cov @ tex_ops) + (n_empty * OPS["cube_bilinear"] if p.env_size else 0)
-        # Pixels (vis_id in, float4 out), this launch's clip positions, the shared tables.
+        # Pixels (vis_id in; a float4 out, or for the main view packed rgb + distance, as many
+        # bytes), this launch's clip positions, the shared tables.
         nbytes += n_pix * (I1 + F4) + len(views) * p.num_verts * F4 + vertex_tables
         if reflect:
             nbytes += cube_bytes

@@ -148,18 +148,17 @@ class Pipeline:
             "vis_depth": (4, plan.num_pixels),
             "vis_id": (4, plan.num_pixels),
             "cube_texels": (16, num_cube_texels),
-            "frame": (16, round_up(cam.width * cam.height, 4)),
             "rgb": (12, round_up(cam.width * cam.height, 4)),
             "srgb": (3, round_up(cam.width * cam.height, 4)),
             "distance": (4, round_up(cam.width * cam.height, 4)),
         }
-        frame = self.buffers.get("frame")
+        rgb = self.buffers.get("rgb")
         for name, (itemsize, count) in table.items():
             self._buffer(name, itemsize * count)
-        if self.buffers["frame"] is not frame:
+        if self.buffers["rgb"] is not rgb:
             # Shade writes W x H pixels; output reads them in groups of four. The padding of the
             # last group is zeroed once, so it is never read uninitialized.
-            cl.enqueue_copy(self.device.queue, self.buffers["frame"], np.zeros(table["frame"][1] * 4, np.float32))
+            cl.enqueue_copy(self.device.queue, self.buffers["rgb"], np.zeros(table["rgb"][1] * 3, np.float32))
 
     # -- one frame -----------------------------------------------------------------------
 
@@ -189,12 +188,11 @@ class Pipeline:
         view = 1
         for probe in p.probes:
             # The six faces of one probe share a size: one launch over the view index.
-            ev = self.shade.enqueue(q, b, b["cube_texels"], b["env_texels"], probe.cube_size, probe.cube_size, view, 6,
-                                    cam.width * cam.height, False, wait_for=[ev], **shade_args)
+            ev = self.shade.enqueue(q, b, probe.cube_size, probe.cube_size, view, 6, cam.width * cam.height, False,
+                                    wait_for=[ev], **shade_args)
             events.append((self.shade.name, ev))
             view += 6
-        ev = self.shade.enqueue(q, b, b["frame"], b["cube_texels"], cam.width, cam.height, 0, 1, 0, True, wait_for=[ev],
-                                **shade_args)
+        ev = self.shade.enqueue(q, b, cam.width, cam.height, 0, 1, 0, True, wait_for=[ev], **shade_args)
         events.append((self.shade.name, ev))
         ev = self.output.enqueue(q, b, cam.width * cam.height, wait_for=[ev])
         events.append((self.output.name, ev))

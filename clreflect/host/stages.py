@@ -110,37 +110,41 @@ class RasterStage(Stage):
 
 
 class ShadeStage(Stage):
-    """Visibility buffer to linear RGB + distance (float4) for a run of same-purpose views,
-    `lanes` neighbouring pixels per work-item.
+    """Visibility buffer to linear RGB + distance for a run of same-purpose views, `lanes`
+    neighbouring pixels per work-item.
 
-    Writes `out` (frame for the main view, cube_texels for cube faces) and stats[0..2];
-    reads the cube maps from `cube_in` (any other buffer when not reflecting, so no alias).
+    Cube faces (reflect False) write float4 pixels to cube_texels; the main view (reflect
+    True) writes rgb (float32 x 3) and distance (float32) per pixel, packed. Both write
+    stats[0..2]; the main view reads the cube maps (cube_texels).
     """
 
     name, kernel_name = "shade", "shade_pixels"
-    scalar_types = (None,) * 17 + (I32,) * 6
+    scalar_types = (None,) * 19 + (I32,) * 6
 
     def __init__(self, program: cl.Program, local_size: int, lanes: int):
         super().__init__(program, local_size)
         self.lanes = lanes
 
-    def enqueue(self, queue, b, out, cube_in, width, height, view_first, num_views, out_offset, reflect,
+    def enqueue(self, queue, b, width, height, view_first, num_views, out_offset, reflect,
                 num_verts, num_lights, env_size, wait_for=()):
+        # Neither launch reads what it writes: the cube faces read env_texels in place of the
+        # cube maps, and the main view's unused float4 output is vis_depth, which shade never reads.
+        cube_in, out = (b["cube_texels"], b["vis_depth"]) if reflect else (b["env_texels"], b["cube_texels"])
         return self._enqueue(queue, (-(-width // self.lanes), height, num_views),
                              (b["vis_id"], b["tris"], b["pos_clip"], b["pos_world"], b["nrm_world"], b["uvs"],
                               b["objects"], b["object_flags"], b["views"], b["view_info"], b["lights"],
-                              b["tex_table"], b["texels"], b["env_texels"], cube_in, out, b["stats"],
-                              num_verts, num_lights, env_size, view_first, out_offset, int(reflect)), wait_for)
+                              b["tex_table"], b["texels"], b["env_texels"], cube_in, out, b["rgb"], b["distance"],
+                              b["stats"], num_verts, num_lights, env_size, view_first, out_offset, int(reflect)),
+                             wait_for)
 
 
 class OutputStage(Stage):
-    """The float4 frame to packed rgb (float32 x 3), srgb (uint8 x 3) and distance (float32)
-    per pixel, four pixels per work-item; every buffer holds num_pixels rounded up to 4."""
+    """The main view's packed linear rgb (float32 x 3 per pixel) to packed srgb (uint8 x 3),
+    four pixels per work-item; both buffers hold num_pixels rounded up to 4."""
 
     name, kernel_name = "output", "encode_output"
-    scalar_types = (None,) * 5 + (I32,)
+    scalar_types = (None,) * 3 + (I32,)
 
     def enqueue(self, queue, b, num_pixels, wait_for=()):
         num_quads = -(-num_pixels // 4)
-        return self._enqueue(queue, (num_quads,), (b["frame"], b["srgb_table"], b["rgb"], b["srgb"],
-                                                   b["distance"], num_quads), wait_for)
+        return self._enqueue(queue, (num_quads,), (b["rgb"], b["srgb_table"], b["srgb"], num_quads), wait_for)

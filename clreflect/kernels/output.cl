@@ -1,13 +1,12 @@
-/* output.cl: the output stage, the shaded frame to packed linear RGB, 8-bit sRGB and distance.
+/* output.cl: the output stage, the main view's linear RGB to 8-bit sRGB.
  *
- * Consumes: frame    float4 x num_pixels rounded up to 4: linear rgb, w = distance (shade.cl)
+ * Consumes: rgb      float x 3 * num_pixels rounded up to 4 pixels, linear, packed (shade.cl;
+ *                    the padding zeroed by the host)
  *           srgb_table float x (CLR_SRGB_TABLE + 1): 255 x sRGB((i / CLR_SRGB_TABLE)^2)
- * Produces: rgb      float x 3 * num_pixels (rounded up to 4 pixels), linear, packed rgbrgb...
- *           srgb     uchar x 3 * the same, sRGB-encoded (IEC 61966-2-1), packed
- *           distance float x the same pixel count, eye to surface (world units)
- * Packed outputs are what the host hands out, so it reads them without a copy.
- * One work-item converts four pixels as float4 vectors (PoCL vectorizes explicit vectors only).
- * NDRange (num_pixels / 4 rounded up).
+ * Produces: srgb     uchar x 3 * the same, sRGB-encoded (IEC 61966-2-1), packed
+ * Packed arrays are what the host hands out, so it reads them without a copy.
+ * One work-item converts four pixels, twelve channels, as three float4 vectors (PoCL
+ * vectorizes explicit vectors only). NDRange (num_pixels / 4 rounded up).
  * Knobs: CLR_WG_OUTPUT (64), CLR_SRGB_TABLE (1024).
  */
 #include "common/ops.h"
@@ -35,25 +34,15 @@ static inline float4 srgb_encode(__global const float *restrict table, float4 li
     return lo + (hi - lo) * f;
 }
 
-/* Every pointer is to whole vectors: four pixels are 3 float4 of rgb, 3 uchar4 of sRGB
- * and one float4 of distances (vload / vstore would be out-of-line calls on PoCL 3.0). */
+/* Both pointers are to whole vectors: four pixels are 3 float4 of rgb and 3 uchar4 of sRGB
+ * (vload / vstore would be out-of-line calls on PoCL 3.0). */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_OUTPUT, 1, 1)))
-void encode_output(__global const float4 *restrict frame, __global const float *restrict srgb_table,
-                   __global float4 *restrict rgb, __global uchar4 *restrict srgb,
-                   __global float4 *restrict distance, int num_quads)
+void encode_output(__global const float4 *restrict rgb, __global const float *restrict srgb_table,
+                   __global uchar4 *restrict srgb, int num_quads)
 {
     int i = get_global_id(0);
     if (i >= num_quads)
         return;
-    float4 p0 = frame[4 * i], p1 = frame[4 * i + 1], p2 = frame[4 * i + 2], p3 = frame[4 * i + 3];
-    float4 e0 = srgb_encode(srgb_table, p0), e1 = srgb_encode(srgb_table, p1),
-           e2 = srgb_encode(srgb_table, p2), e3 = srgb_encode(srgb_table, p3);
-    /* rgba x 4 -> rgb x 4 as three 4-wide stores; the w channels are the distances. */
-    rgb[3 * i] = (float4)(p0.x, p0.y, p0.z, p1.x);
-    rgb[3 * i + 1] = (float4)(p1.y, p1.z, p2.x, p2.y);
-    rgb[3 * i + 2] = (float4)(p2.z, p3.x, p3.y, p3.z);
-    srgb[3 * i] = convert_uchar4_sat_rte((float4)(e0.x, e0.y, e0.z, e1.x));
-    srgb[3 * i + 1] = convert_uchar4_sat_rte((float4)(e1.y, e1.z, e2.x, e2.y));
-    srgb[3 * i + 2] = convert_uchar4_sat_rte((float4)(e2.z, e3.x, e3.y, e3.z));
-    distance[i] = (float4)(p0.w, p1.w, p2.w, p3.w);
+    for (int k = 0; k < 3; ++k)
+        srgb[3 * i + k] = convert_uchar4_sat_rte(srgb_encode(srgb_table, rgb[3 * i + k]));
 }

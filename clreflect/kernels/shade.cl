@@ -7,13 +7,15 @@
  *           tex_table int4 per texture, texels float4 (common/texture.h)
  *           env_texels float4 x 6 * env_size^2, the static cube map (env_size 0: none)
  *           cube_texels float4, the objects' rendered cube maps (read when reflect != 0)
- * Produces: out float4 x pixels of views [view_first, view_first + n): rgb linear,
- *           w = distance from the view's eye (world units; 1/far where nothing was hit);
- *           pixel p of a view goes to out[first pixel - out_offset + p]
+ * Produces: reflect == 0 (cube faces): out float4 x pixels of views [view_first, view_first + n):
+ *           rgb linear, w = distance from the view's eye (world units; 1/far where nothing
+ *           was hit); pixel p of a view goes to out[first pixel - out_offset + p]
+ *           reflect != 0 (the main view, view 0): rgb float x 3 per pixel, linear, packed,
+ *           and distance float per pixel, the arrays the host hands out (out is not touched)
  *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks:
  *           the direction alone, or for depth the box proxy's lookup).
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
- * get their lit colour only; with reflect != 0 reflective objects mix in their cube map.
+ * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * Knobs: CLR_WG_SHADE (8), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections).
@@ -250,6 +252,8 @@ void shade_pixels(__global const int *restrict vis_id,
                   __global const float4 *restrict env_texels,
                   __global const float4 *restrict cube_texels,
                   __global float4 *restrict out,
+                  __global float *restrict rgb,
+                  __global float *restrict distance,
                   __global int *restrict stats,
                   int num_verts, int num_lights, int env_size, int view_first, int out_offset,
                   int reflect)
@@ -465,6 +469,13 @@ void shade_pixels(__global const int *restrict vis_id,
             float4 d = depth_lookup(pl, reflect3(-vl, nl), rows, cube_map, cube.z, stats);
             c = c * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
         }
-        out[row + x - out_offset] = (float4)(c.xyz, dist.s[l]);
+        if (reflect) {
+            rgb[3 * (row + x)] = c.x;
+            rgb[3 * (row + x) + 1] = c.y;
+            rgb[3 * (row + x) + 2] = c.z;
+            distance[row + x] = dist.s[l];
+        } else {
+            out[row + x - out_offset] = (float4)(c.xyz, dist.s[l]);
+        }
     }
 }
