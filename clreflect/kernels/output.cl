@@ -34,7 +34,7 @@ static inline float4 srgb_encode(__global const float2 *restrict table, float4 l
     return (float4)(e0.x, e1.x, e2.x, e3.x) + (float4)(e0.y, e1.y, e2.y, e3.y) * f;
 }
 
-/* Both pointers are to whole vectors: four pixels are 3 float4 of rgb and 3 uchar4 of sRGB
+/* The pixel pointers are to whole vectors: four pixels are 3 float4 of rgb and 3 uchar4 of sRGB
  * (vload / vstore would be out-of-line calls on PoCL 3.0). */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_OUTPUT, 1, 1)))
 void encode_output(__global const float4 *restrict rgb, __global const float2 *restrict srgb_table,
