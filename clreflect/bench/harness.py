@@ -156,7 +156,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     name, source, scene = load_bench_scene(scene)
     renderer = Renderer(device=device, settings=settings)
     pipeline = renderer.pipeline
-    probe = CeilingProbe(pipeline.device) if roofline is True else None
+    probe = CeilingProbe(pipeline.device) if roofline and not isinstance(roofline, dict) else None
     ceiling_samples = []
 
     gl = None

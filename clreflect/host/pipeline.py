@@ -3,8 +3,9 @@
 vertex -> setup -> bin -> raster over every view at once (the main camera and all
 cube faces), then shade for the cube faces, shade for the main view, output.
 Buffers come from one declared table, are planned once per scene size and reused
-across frames; variable-size outputs overflow into counters that the host checks
-after the frame, enlarging and rendering again (never a silent drop).
+across frames; variable-size outputs overflow into counters that the host checks (after
+binning for a scene of a new size, else after the frame), enlarging and running the
+stages again (never a silent drop).
 """
 
 from __future__ import annotations
