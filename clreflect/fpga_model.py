@@ -9,8 +9,8 @@ Use it to rank settings against a budget, not to promise a fit.
 The model, per stage s (vertex, setup, bin, raster, shade, output):
 
 * Lanes: ``lanes_s = width_s``, the explicit vector width of one work-item: ``CLR_TILE``
-  for raster (one tile row), ``CLR_SHADE_LANES`` for shade, 12 for output (four RGB
-  pixels), else 1. An offline compiler builds one pipeline per kernel that starts one
+  for raster (one tile row), ``CLR_SHADE_LANES`` for shade, 16 for output (16 channels),
+  else 1. An offline compiler builds one pipeline per kernel that starts one
   work-item per cycle; the sources carry no ``num_simd_work_items`` or
   ``num_compute_units``, which would multiply the DSP numbers by their value.
 * DSP blocks: ``dsp_s = lanes_s * cost(per_lane_s) + cost(per_item_s)`` with
@@ -81,8 +81,9 @@ STAGE_OPS = {
     # pixel ray, barycentrics, interpolation, two textures, one light, reflection
     # vector, one march step, a bilinear cube-map sample, the mix
     "shade": (Ops(fma=309, special=22, imul32=20), Ops()),
-    # per channel: sqrt for the sRGB table index, one interpolation (the table is a ROM)
-    "output": (Ops(fma=2, special=1), Ops()),
+    # per channel: the log2 (6) and exp2 (5) polynomials, the scale by 1 / 2.4, the
+    # exponent's conversion and the final multiply-add (the rest is logic)
+    "output": (Ops(fma=14), Ops()),
 }
 
 SETUP_PRIVATE_BYTES = 2 * 8 * 16 + 96
@@ -90,7 +91,7 @@ SETUP_PRIVATE_BYTES = 2 * 8 * 16 + 96
 
 def vector_width(settings: RenderSettings, stage: str) -> int:
     """The explicit vector width of one work-item of `stage`."""
-    return {"raster": settings.tile, "shade": settings.shade_lanes, "output": 12}.get(stage, 1)
+    return {"raster": settings.tile, "shade": settings.shade_lanes, "output": 16}.get(stage, 1)
 
 
 def private_bytes(settings: RenderSettings, stage: str) -> int:

@@ -89,8 +89,8 @@ def test04_model_numbers_follow_the_formulas():
     assert st["raster"].lanes == 8 and st["raster"].dsp == 8 * (2 + 6) + 24 == 88
     # shade: 4 lanes x (309 fma + 22 special x 8 + 20 imul32 x 2)
     assert st["shade"].lanes == 4 and st["shade"].dsp == 4 * (309 + 176 + 40)
-    # output: 12 channels x (2 fma + 1 special x 8)
-    assert st["output"].lanes == 12 and st["output"].dsp == 12 * 10
+    # output: 16 channels x 14 fma
+    assert st["output"].lanes == 16 and st["output"].dsp == 16 * 14
     assert st["vertex"].lanes == 1 and st["vertex"].dsp == 40 + 8 + 4
     assert est.dsp == sum(x.dsp for x in st.values())
     # on-chip: work-group size x private bytes

@@ -11,7 +11,6 @@ from typing import Tuple
 import numpy as np
 
 from .. import cubemap_ref
-from ..colors import linear_to_srgb
 from ..probes import Probe, plan_probes
 from ..scene import Scene, perspective
 from ..settings import RenderSettings
@@ -69,18 +68,6 @@ class PackedScene:
     @property
     def num_tris(self) -> int:
         return len(self.tris)
-
-
-# Must match CLR_SRGB_TABLE in output.cl (its default).
-SRGB_TABLE = 1024
-
-
-def srgb_table() -> np.ndarray:
-    """(SRGB_TABLE, 2) float32 for output.cl: row i holds v_i = 255 x sRGB(c) at
-    c = (i / SRGB_TABLE)^2 and the step v_(i+1) - v_i to the next, one load per lookup."""
-    s = np.arange(SRGB_TABLE + 1, dtype=np.float64) / SRGB_TABLE
-    v = 255.0 * linear_to_srgb(s * s)
-    return np.stack([v[:-1], np.diff(v)], axis=1).astype(np.float32)
 
 
 def cube_face_views(probe: Probe, object_index: int) -> Tuple[View, ...]:

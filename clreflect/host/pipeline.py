@@ -67,7 +67,6 @@ class Pipeline:
         self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)
         self.buffers = {}
-        self._upload("srgb_table", layout.srgb_table())
         self.max_extra = s.initial_extra
         self.pool_capacity = s.initial_pool
         self.times = StageTimes()
@@ -149,15 +148,15 @@ class Pipeline:
             "vis_depth": (4, plan.num_pixels),
             "vis_id": (4, plan.num_pixels),
             "cube_texels": (16, num_cube_texels),
-            "rgb": (12, round_up(cam.width * cam.height, 4)),
-            "srgb": (3, round_up(cam.width * cam.height, 4)),
+            "rgb": (12, round_up(cam.width * cam.height, 16)),
+            "srgb": (3, round_up(cam.width * cam.height, 16)),
             "distance": (4, round_up(cam.width * cam.height, 4)),
         }
         rgb = self.buffers.get("rgb")
         for name, (itemsize, count) in table.items():
             self._buffer(name, itemsize * count)
         if self.buffers["rgb"] is not rgb:
-            # Shade writes W x H pixels; output reads them in groups of four. The padding of the
+            # Shade writes W x H pixels; output reads them in groups of 16. The padding of the
             # last group is zeroed once, so it is never read uninitialized.
             cl.enqueue_copy(self.device.queue, self.buffers["rgb"], np.zeros(table["rgb"][1] * 3, np.float32))
 

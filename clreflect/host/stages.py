@@ -140,11 +140,11 @@ class ShadeStage(Stage):
 
 class OutputStage(Stage):
     """The main view's packed linear rgb (float32 x 3 per pixel) to packed srgb (uint8 x 3),
-    four pixels per work-item; both buffers hold num_pixels rounded up to 4."""
+    16 channels per work-item; both buffers hold num_pixels rounded up to 16."""
 
     name, kernel_name = "output", "encode_output"
-    scalar_types = (None,) * 3 + (I32,)
+    scalar_types = (None,) * 2 + (I32,)
 
     def enqueue(self, queue, b, num_pixels, wait_for=()):
-        num_quads = -(-num_pixels // 4)
-        return self._enqueue(queue, (num_quads,), (b["rgb"], b["srgb_table"], b["srgb"], num_quads), wait_for)
+        num_chunks = 3 * -(-num_pixels // 16)
+        return self._enqueue(queue, (num_chunks,), (b["rgb"], b["srgb"], num_chunks), wait_for)
