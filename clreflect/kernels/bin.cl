@@ -82,17 +82,19 @@ void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restric
         return;
     int r0 = view * num_tris + (c << CLR_BIN_CHUNK_LOG2);
     int r1 = CLR_MIN(r0 + CLR_BIN_CHUNK, (view + 1) * num_tris);
-    /* Running minimum of (x0, y0) and maximum of (x1, y1) as whole int4 operations. */
-    int4 none = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1);
-    int4 lo = none, hi = none;
-    for (int k = 0; k < CLR_BIN_CHUNK; ++k) {
+    /* Running minimum of (x0, y0) and maximum of (x1, y1) as whole int4 operations, four
+     * records at a time (lanes past the view's last record repeat it). Empty records are
+     * (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1) (setup.cl), which leave both unchanged. */
+    int4 lo = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1), hi = lo;
+    for (int k = 0; k < CLR_BIN_CHUNK; k += 4) {
         int r = r0 + k;
         if (r >= r1)
             break;
-        int4 bb = rec_bbox[r];
-        bb = bb.x <= bb.z && bb.y <= bb.w ? bb : none;
-        lo = CLR_MIN(lo, bb);
-        hi = CLR_MAX(hi, bb);
+        int4 b0 = rec_bbox[r], b1 = rec_bbox[CLR_MIN(r + 1, r1 - 1)], b2 = rec_bbox[CLR_MIN(r + 2, r1 - 1)],
+             b3 = rec_bbox[CLR_MIN(r + 3, r1 - 1)];
+        int4 lo01 = CLR_MIN(b0, b1), lo23 = CLR_MIN(b2, b3), hi01 = CLR_MAX(b0, b1), hi23 = CLR_MAX(b2, b3);
+        lo = CLR_MIN(lo, CLR_MIN(lo01, lo23));
+        hi = CLR_MAX(hi, CLR_MAX(hi01, hi23));
     }
     chunk_bbox[view * num_chunks + c] = (int4)(lo.x, lo.y, hi.z, hi.w);
 }

@@ -4,7 +4,7 @@
  *           pos_clip  float4 x num_views * num_verts (vertex.cl)
  *           object_flags int4 x CLR_OFL_ROWS per object; view_info int4 x CLR_VINFO_ROWS per view
  * Produces: records (common/layout.h) rec_edge_a/b/c, rec_bbox, rec_depth:
- *           slot view * num_tris + tri holds the triangle's first piece (empty: bbox x0 > x1);
+ *           slot view * num_tris + tri holds the triangle's first piece (empty: bbox (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1));
  *           further pieces, from clipping, are appended after num_views * num_tris slots,
  *           counted in counters[0]; at most max_extra are written (the host retries).
  * Culls back faces (object cull mode), the excluded object of each view, and triangles
@@ -73,11 +73,13 @@ static inline int frustum_outcode(float4 p)
            ((p.z < -p.w) << 4) | ((p.z > p.w) << 5);
 }
 
-/* An empty slot: a bbox no bin overlaps, and its view (bin.cl reads it for appended slots). */
+/* An empty slot: a bbox no bin overlaps, and its view (bin.cl reads it for appended slots).
+ * The box is the identity of bin.cl's running min of (x0, y0) and max of (x1, y1), so chunk
+ * bounds need no test for empty records. */
 static inline void write_empty(__global int4 *restrict rec_bbox, __global int4 *restrict rec_edge_b,
                                int slot, int view)
 {
-    rec_bbox[slot] = (int4)(1, 0, 0, -1);
+    rec_bbox[slot] = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1);
     rec_edge_b[slot] = (int4)(0, 0, 0, view);
 }
 
