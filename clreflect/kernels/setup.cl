@@ -4,7 +4,8 @@
  *           pos_clip  float4 x num_views * num_verts (vertex.cl)
  *           object_flags int4 x CLR_OFL_ROWS per object; view_info int4 x CLR_VINFO_ROWS per view
  * Produces: records (common/layout.h) rec_edge_a/b/c, rec_bbox, rec_depth:
- *           slot view * num_tris + tri holds the triangle's first piece (empty: bbox (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1));
+ *           slot view * num_tris + tri holds the triangle's first piece (empty: bbox
+ *           (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1));
  *           further pieces, from clipping, are appended after num_views * num_tris slots,
  *           counted in counters[0]; at most max_extra are written (the host retries).
  * Culls back faces (object cull mode), the excluded object of each view, and triangles
