@@ -235,6 +235,12 @@ static inline lane_vec3 reflection_lookup_lanes(int method, lane_vec3 b, lane_ve
     return lv(mine ? d.x : one, mine ? d.y : zero, mine ? d.z : zero);
 }
 
+/* Three lane vectors of packed rgb: lane l's channels at s[3 l], s[3 l + 1], s[3 l + 2]. */
+typedef union {
+    lane_float v[3];
+    float s[3 * CLR_SHADE_LANES];
+} lane_rgb;
+
 __kernel __attribute__((reqd_work_group_size(CLR_WG_SHADE, 1, 1)))
 void shade_pixels(__global const int *restrict vis_id,
                   __global const int4 *restrict tris,
@@ -445,37 +451,68 @@ void shade_pixels(__global const int *restrict vis_id,
         }
     }
 
-    /* Per lane: the background, or the depth-marched reflection mixed in. */
+    /* Per lane, for the few groups that need it: the background, or the depth-marched
+     * reflection mixed in. */
     lane_floats c_r = {color.x}, c_g = {color.y}, c_b = {color.z};
-    lane_floats p_x = {p.x}, p_y = {p.y}, p_z = {p.z}, n_x = {n.x}, n_y = {n.y}, n_z = {n.z};
-    lane_floats v_x = {v.x}, v_y = {v.y}, v_z = {v.z}, ndc_x = {nx};
-    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        int x = x0 + l;
-        if (x >= size.x)
-            break;
-        float4 c = (float4)(c_r.s[l], c_g.s[l], c_b.s[l], 0.0f);
-        if (ids.s[l] < 0) {
-            float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
-            c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
-        } else if (marched.s[l]) {
-            int obj = objs.s[l];
-            int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
-            __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
-            __global const float4 *restrict cube_map = cube_texels + cube.w;
-            float4 pl = (float4)(p_x.s[l], p_y.s[l], p_z.s[l], 1.0f);
-            float4 nl = (float4)(n_x.s[l], n_y.s[l], n_z.s[l], 0.0f);
-            float4 vl = (float4)(v_x.s[l], v_y.s[l], v_z.s[l], 0.0f);
-            float k = rows[CLR_OBJ_EMISSIVE].w;
-            float4 d = depth_lookup(pl, reflect3(-vl, nl), rows, cube_map, cube.z, stats);
-            c = c * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
+    int num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - x0);
+    if (lanes_any(~hit | marched.v)) {
+        lane_floats p_x = {p.x}, p_y = {p.y}, p_z = {p.z}, n_x = {n.x}, n_y = {n.y}, n_z = {n.z};
+        lane_floats v_x = {v.x}, v_y = {v.y}, v_z = {v.z}, ndc_x = {nx};
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (l >= num_lanes)
+                break;
+            float4 c;
+            if (ids.s[l] < 0) {
+                float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
+                c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
+            } else if (marched.s[l]) {
+                int obj = objs.s[l];
+                int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
+                __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+                __global const float4 *restrict cube_map = cube_texels + cube.w;
+                float4 pl = (float4)(p_x.s[l], p_y.s[l], p_z.s[l], 1.0f);
+                float4 nl = (float4)(n_x.s[l], n_y.s[l], n_z.s[l], 0.0f);
+                float4 vl = (float4)(v_x.s[l], v_y.s[l], v_z.s[l], 0.0f);
+                float k = rows[CLR_OBJ_EMISSIVE].w;
+                float4 d = depth_lookup(pl, reflect3(-vl, nl), rows, cube_map, cube.z, stats);
+                c = (float4)(c_r.s[l], c_g.s[l], c_b.s[l], 0.0f) * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
+            } else {
+                continue;
+            }
+            c_r.s[l] = c.x;
+            c_g.s[l] = c.y;
+            c_b.s[l] = c.z;
         }
-        if (reflect) {
-            rgb[3 * (row + x)] = c.x;
-            rgb[3 * (row + x) + 1] = c.y;
-            rgb[3 * (row + x) + 2] = c.z;
-            distance[row + x] = dist.s[l];
-        } else {
-            out[row + x - out_offset] = (float4)(c.xyz, dist.s[l]);
+    }
+
+    if (!reflect) {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (l >= num_lanes)
+                break;
+            out[row + x0 + l - out_offset] = (float4)(c_r.s[l], c_g.s[l], c_b.s[l], dist.s[l]);
+        }
+    } else if (num_lanes == CLR_SHADE_LANES && ((row + x0) & (CLR_SHADE_LANES - 1)) == 0) {
+        /* A whole, aligned run of the row: the packed rgb as three vector stores and the
+         * distances as one (scalar stores to lines not yet in the cache fill the store buffer). */
+        lane_rgb packed;
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            packed.s[3 * l] = c_r.s[l];
+            packed.s[3 * l + 1] = c_g.s[l];
+            packed.s[3 * l + 2] = c_b.s[l];
+        }
+        __global lane_float *restrict rgb_run = (__global lane_float *)(rgb + 3 * (row + x0));
+        rgb_run[0] = packed.v[0];
+        rgb_run[1] = packed.v[1];
+        rgb_run[2] = packed.v[2];
+        *(__global lane_float *)(distance + row + x0) = dist.v;
+    } else {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (l >= num_lanes)
+                break;
+            rgb[3 * (row + x0 + l)] = c_r.s[l];
+            rgb[3 * (row + x0 + l) + 1] = c_g.s[l];
+            rgb[3 * (row + x0 + l) + 2] = c_b.s[l];
+            distance[row + x0 + l] = dist.s[l];
         }
     }
 }
