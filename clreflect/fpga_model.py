@@ -141,7 +141,7 @@ def frame_bytes(c: FrameCounts) -> dict:
       then write) and the view tag (16 B) of every clipped piece twice, writes 4 B per
       tile-list entry and offset + count (8 B) per tile.
     raster: reads tile info, offset, count (24 B) per tile and per entry the index (4 B)
-      and the record (96 B), writes depth + id (8 B) per pixel.
+      and the record (96 B), writes the id (4 B) per pixel.
     shade: per pixel reads the id, triangle, three vertices (clip, world, normal, uv) and
       four texel taps (SHADE_PIXEL_READ bytes; every pixel counted as covered, an upper
       bound), writes 16 B.
@@ -153,7 +153,7 @@ def frame_bytes(c: FrameCounts) -> dict:
         "setup": c.num_views * c.num_tris * (16 + 48) + (c.num_views * c.num_tris + c.clipped_pieces) * RECORD_BYTES,
         "bin": int(2 * bins_per_view * (c.num_views * c.num_tris * 16 + c.clipped_pieces * 32))
         + c.tile_entries * 4 + c.num_tiles * 8,
-        "raster": c.num_tiles * 24 + c.tile_entries * (4 + RECORD_BYTES) + c.pixels * 8,
+        "raster": c.num_tiles * 24 + c.tile_entries * (4 + RECORD_BYTES) + c.pixels * 4,
         "shade": c.pixels * (SHADE_PIXEL_READ + 16),
         "output": c.main_pixels * (12 + 3),
     }

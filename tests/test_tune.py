@@ -101,7 +101,7 @@ def test04_model_numbers_follow_the_formulas():
     assert est.bram_kib == (4 * 576 + 128 + 64 * 352) / 1024
     # traffic: spot checks of the per-stage byte formulas, then the GB/s conversion
     assert st["vertex"].bytes_per_frame == 100 * 68 + 7 * 100 * 16
-    assert st["raster"].bytes_per_frame == 170 * 24 + 900 * 100 + 10000 * 8
+    assert st["raster"].bytes_per_frame == 170 * 24 + 900 * 100 + 10000 * 4
     assert st["bin"].bytes_per_frame == 2 * 2 * (7 * 50 * 16 + 5 * 32) + 900 * 4 + 170 * 8
     assert st["output"].bytes_per_frame == 4000 * 15
     assert est.bandwidth_gbs(30) == pytest.approx(est.bytes_per_frame * 30 / 1e9)

@@ -124,7 +124,7 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
         "raster": {
             "unit": "tiles", "units": tiles,
             "bytes": tiles * (I4 + 2 * I1) + entries * I1 + min(entries, records) * rec_b
-            + plan.num_pixels * 2 * I1 + shared_tables,
+            + plan.num_pixels * I1 + shared_tables,
             "ops": entries * (OPS["raster_entry"] + tile_px * OPS["raster_pixel"]),
         },
     }

@@ -145,7 +145,7 @@ class Pipeline:
             "tile_offset": (4, len(plan.tile_info)),
             "tile_count": (4, len(plan.tile_info)),
             "tile_tris": (4, self.pool_capacity),
-            "vis_depth": (4, plan.num_pixels),
+            "unused_out": (16, 1),
             "vis_id": (4, plan.num_pixels),
             "cube_texels": (16, num_cube_texels),
             "rgb": (12, round_up(cam.width * cam.height, 16)),

@@ -97,16 +97,16 @@ class BinStage(Stage):
 
 
 class RasterStage(Stage):
-    """Tile lists to the visibility buffer vis_depth (float32) and vis_id (int32), one per pixel."""
+    """Tile lists to the visibility buffer vis_id (int32, the nearest triangle), one per pixel."""
 
     name, kernel_name = "raster", "raster_tiles"
-    scalar_types = (None,) * 13 + (I32,)
+    scalar_types = (None,) * 12 + (I32,)
 
     def enqueue(self, queue, b, num_tiles, wait_for=()):
         return self._enqueue(queue, (num_tiles,),
                              (b["tile_info"], b["tile_offset"], b["tile_count"], b["tile_tris"],
                               b["rec_edge_a"], b["rec_edge_b"], b["rec_edge_c"], b["rec_bbox"], b["rec_depth"],
-                              b["view_info"], b["views"], b["vis_depth"], b["vis_id"], num_tiles), wait_for)
+                              b["view_info"], b["views"], b["vis_id"], num_tiles), wait_for)
 
 
 class ShadeStage(Stage):
@@ -128,8 +128,8 @@ class ShadeStage(Stage):
     def enqueue(self, queue, b, width, height, view_first, num_views, out_offset, reflect,
                 num_verts, num_lights, env_size, wait_for=()):
         # Neither launch reads what it writes: the cube faces read env_texels in place of the
-        # cube maps, and the main view's unused float4 output is vis_depth, which shade never reads.
-        cube_in, out = (b["cube_texels"], b["vis_depth"]) if reflect else (b["env_texels"], b["cube_texels"])
+        # cube maps, and the main view's float4 output (not written) is a one-element stand-in.
+        cube_in, out = (b["cube_texels"], b["unused_out"]) if reflect else (b["env_texels"], b["cube_texels"])
         return self._enqueue(queue, (-(-width // self.lanes), height, num_views),
                              (b["vis_id"], b["tris"], b["pos_clip"], b["pos_world"], b["nrm_world"], b["uvs"],
                               b["objects"], b["object_flags"], b["views"], b["view_info"], b["lights"],

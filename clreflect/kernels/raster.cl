@@ -3,9 +3,10 @@
  * Consumes: tile_info  int4 x num_tiles (view, first pixel column, first pixel row, 0)
  *           tile_offset, tile_count, tile_tris (bin.cl); records (setup.cl)
  *           view_info  int4 x CLR_VINFO_ROWS per view; views float4 (w of CLR_VIEW_EYE = 1/far)
- * Produces: vis_depth  float x total pixels: 1/w of the nearest piece (1/far where empty)
- *           vis_id     int   x total pixels: its triangle id (-1 where empty)
- *           each view's pixels row-major from its first pixel (view_info).
+ * Produces: vis_id     int   x total pixels: the triangle id of the nearest piece (-1 where
+ *           empty), each view's pixels row-major from its first pixel (view_info). The
+ *           depths (1/w) stay in the work-item's tile: no later stage reads them (shade
+ *           takes the distance from the interpolated world position).
  * One work-item rasterizes one CLR_TILE x CLR_TILE tile, a row at a time as a CLR_TILE-wide
  * vector: exact integer edge functions (fill rule folded into C by setup.cl), a 1/w
  * depth test with ties broken towards the lower triangle id (order-independent).
@@ -39,12 +40,8 @@ typedef float8 row_float;
 #error "CLR_TILE_LOG2 must be 3 or 4"
 #endif
 
-/* A tile row and its pixels one by one (vstore would be an out-of-line call, ops.h),
+/* A tile row of ids and its pixels one by one (vstore would be an out-of-line call, ops.h),
  * for rows that cannot be stored whole. */
-typedef union {
-    row_float v;
-    float s[CLR_TILE];
-} row_floats;
 typedef union {
     row_int v;
     int s[CLR_TILE];
@@ -71,7 +68,6 @@ void raster_tiles(__global const int4 *restrict tile_info,
                   __global const float4 *restrict rec_depth,
                   __global const int4 *restrict view_info,
                   __global const float4 *restrict views,
-                  __global float *restrict vis_depth,
                   __global int *restrict vis_id,
                   int num_tiles)
 {
@@ -132,15 +128,12 @@ void raster_tiles(__global const int4 *restrict tile_info,
         if (cols == CLR_TILE && (base & (CLR_TILE - 1)) == 0) {
             /* A whole row at a vector-aligned pixel (view widths and offsets that are
              * multiples of the tile): one store each. */
-            *(__global row_float *)(vis_depth + base) = depth[r];
             *(__global row_int *)(vis_id + base) = ids[r];
         } else {
-            row_floats row_depth = {depth[r]};
             row_ints row_ids = {ids[r]};
             for (int i = 0; i < CLR_TILE; ++i) {
                 if (i >= cols)
                     break;
-                vis_depth[base + i] = row_depth.s[i];
                 vis_id[base + i] = row_ids.s[i];
             }
         }
