@@ -41,7 +41,7 @@ class RenderSettings:
     wg_setup: int = 64
     wg_bin: int = 4
     wg_raster: int = 8
-    wg_shade: int = 8
+    wg_shade: int = 2
     wg_output: int = 64
     march_steps: int = 32
     march_refine: int = 4

@@ -16,7 +16,7 @@
  *           the direction alone, or for depth the box proxy's lookup).
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
- * Knobs: CLR_WG_SHADE (8), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
+ * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections).
  */
@@ -26,8 +26,10 @@
 #include "common/texture.h"
 #include "common/cubemap.h"
 
+/* Small groups: PoCL gives each work-item of a group its own copy of the lane arrays (about
+ * 6 KB), so that 8 work-items fill the 48 KB L1 data cache. */
 #ifndef CLR_WG_SHADE
-#define CLR_WG_SHADE 8
+#define CLR_WG_SHADE 2
 #endif
 #ifndef CLR_MAX_LIGHTS
 #define CLR_MAX_LIGHTS 16
