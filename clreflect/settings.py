@@ -33,13 +33,13 @@ class RenderSettings:
     """
 
     tile_log2: int = 4
-    bin_tiles_log2: int = 3
+    bin_tiles_log2: int = 4
     bin_chunk_log2: int = 6
     subpixel_bits: int = 4
     shade_lanes: int = 16
     wg_vertex: int = 64
     wg_setup: int = 64
-    wg_bin: int = 4
+    wg_bin: int = 1
     wg_raster: int = 8
     wg_shade: int = 2
     wg_output: int = 64

@@ -34,7 +34,7 @@ from .settings import RenderSettings
 # Image-neutral knobs only, so a tuned default never changes a picture, only its speed.
 DEFAULT_GRID = {
     "tile_log2": (3, 4),
-    "bin_tiles_log2": (2, 3),
+    "bin_tiles_log2": (3, 4),
     "wg_raster": (4, 16),
     "shade_lanes": (4, 8, 16),
 }

@@ -13,20 +13,20 @@
  * twice (count, then write) and takes its slice of the pool with one atomic add. If the pool overflows, counters[1] still
  * reaches the size needed; the tiles of bins that did not fit get no triangles and
  * the host enlarges the pool and renders the frame again (never a silent drop).
- * Knobs: CLR_WG_BIN (16), CLR_TILE_LOG2 (4: 16-pixel tiles), CLR_BIN_TILES_LOG2 (3),
+ * Knobs: CLR_WG_BIN (1), CLR_TILE_LOG2 (4: 16-pixel tiles), CLR_BIN_TILES_LOG2 (4),
  *        CLR_BIN_CHUNK_LOG2 (6: 64-record chunks).
  */
 #include "common/layout.h"
 #include "common/ops.h"
 
 #ifndef CLR_WG_BIN
-#define CLR_WG_BIN 16
+#define CLR_WG_BIN 1
 #endif
 #ifndef CLR_TILE_LOG2
 #define CLR_TILE_LOG2 4
 #endif
 #ifndef CLR_BIN_TILES_LOG2
-#define CLR_BIN_TILES_LOG2 3
+#define CLR_BIN_TILES_LOG2 4
 #endif
 #define CLR_BIN_TILES (1 << CLR_BIN_TILES_LOG2)
 #ifndef CLR_BIN_CHUNK_LOG2
