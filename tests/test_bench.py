@@ -44,8 +44,13 @@ def test01_counts_match_the_frame(renderer):
     assert work["shade"]["units"] == 40 * 30 + 6 * 16 * 16 == plan.num_pixels
     assert work["output"]["units"] == 40 * 30
     assert work["output"]["bytes"] == 40 * 30 * (12 + 3)  # packed rgb in, sRGB out
-    # Setup writes one 96-byte record per triangle and view (and per clipped piece).
-    assert work["setup"]["bytes"] >= 96 * (7 * p.num_tris + image.stats["clipped_pieces"])
+    # Setup writes a 96-byte record per piece that covers pixels, 32 bytes (box, view tag) per
+    # empty slot: the count of each, independently, from the records' boxes.
+    boxes = pipe.read_record_boxes(7 * p.num_tris + image.stats["clipped_pieces"])
+    live = int(((boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])).sum())
+    assert 0 < live < len(boxes)
+    reads = p.num_tris * 16 + p.num_verts * 7 * 16
+    assert work["setup"]["bytes"] - reads >= 96 * live + 32 * (len(boxes) - live)
     assert all(w["bytes"] > 0 and w["ops"] >= 0 for w in work.values())
 
 

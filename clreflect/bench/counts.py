@@ -11,7 +11,8 @@ how well an implementation does the work the frame needs (a roofline's rule). Th
   main-view pixels (4 per bilinear lookup; the depth method adds one nearest tap per
   march step and per refinement).
 * **bytes** are compulsory traffic: every element a stage reads or writes, counted once
-  per launch (what a perfect cache would move). Tables every work-item shares (objects,
+  per launch (what a perfect cache would move). Setup's records count whole (96 B) only for
+  pieces that cover pixels; an empty slot is its box and view tag (32 B). Tables every work-item shares (objects,
   views, lights) count once. Raster reads at most each record once and every tile-list
   entry once; shade reads the whole vertex tables, the textures and (main view) the cube
   maps once per launch.
@@ -99,6 +100,10 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     pieces, entries = int(stats["clipped_pieces"]), int(stats["tile_entries"])
     records = nviews * nt + pieces
     rec_b = layout.RECORD_BYTES
+    # Setup writes a whole record only for a piece that covers pixels; an empty slot (culled,
+    # clipped away or outside the view) gets its bounding box and view tag (setup.cl).
+    boxes = pipeline.read_record_boxes(records)
+    live = int(np.count_nonzero((boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])))
     tiles, bins = len(plan.tile_info), len(plan.bin_info)
     tile_px = s.tile * s.tile
     shared_tables = p.objects.nbytes + p.object_flags.nbytes + plan.views.nbytes + plan.view_info.nbytes
@@ -112,7 +117,7 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
         },
         "setup": {
             "unit": "triangles", "units": nt * nviews,
-            "bytes": nt * I4 + nv * nviews * F4 + shared_tables + records * rec_b,
+            "bytes": nt * I4 + nv * nviews * F4 + shared_tables + live * rec_b + (records - live) * 2 * I4,
             "ops": (nt * nviews + pieces) * OPS["setup"],
         },
         "bin": {

@@ -276,6 +276,14 @@ class Pipeline:
         self.device.queue.finish()
         return vis_id
 
+    def read_record_boxes(self, num_records: int) -> np.ndarray:
+        """The last frame's first `num_records` record bounding boxes: (num_records, 4) int32
+        pixel rectangles (x0, y0, x1, y1), inclusive; empty records have x0 > x1."""
+        boxes = np.empty((num_records, 4), np.int32)
+        cl.enqueue_copy(self.device.queue, boxes, self.buffers["rec_bbox"])
+        self.device.queue.finish()
+        return boxes
+
     def read_cube_map(self, probe_index: int) -> np.ndarray:
         """The rendered cube map of probe `probe_index` as (6, s, s, 4) float32
         [face, row = t * s, col]: rgb linear, w = distance from the capture centre."""
