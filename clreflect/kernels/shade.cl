@@ -124,18 +124,18 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
  * <= 0 unless the ray faces the box (only meaningful for b inside). */
 static inline float box_exit(float4 b, float4 r, float4 lo, float4 hi)
 {
-    float4 rs = (float4)(fabs(r.x) < CLR_DIR_EPS ? copysign(CLR_DIR_EPS, r.x) : r.x,
-                         fabs(r.y) < CLR_DIR_EPS ? copysign(CLR_DIR_EPS, r.y) : r.y,
-                         fabs(r.z) < CLR_DIR_EPS ? copysign(CLR_DIR_EPS, r.z) : r.z, 1.0f);
-    float4 plane = select(lo, hi, isgreater(rs, (float4)(0.0f)));
+    float4 rs = (float4)(CLR_ABS(r.x) < CLR_DIR_EPS ? (r.x < 0.0f ? -CLR_DIR_EPS : CLR_DIR_EPS) : r.x,
+                         CLR_ABS(r.y) < CLR_DIR_EPS ? (r.y < 0.0f ? -CLR_DIR_EPS : CLR_DIR_EPS) : r.y,
+                         CLR_ABS(r.z) < CLR_DIR_EPS ? (r.z < 0.0f ? -CLR_DIR_EPS : CLR_DIR_EPS) : r.z, 1.0f);
+    float4 plane = rs > (float4)(0.0f) ? hi : lo;
     float4 t = (plane - b) / rs;
-    return min(min(t.x, t.y), t.z);
+    return CLR_MIN(CLR_MIN(t.x, t.y), t.z);
 }
 
 /* Distance stored in the cube map towards d, minus |d|: < 0 in front of the environment. */
 static inline float march_gap(__global const float4 *restrict texels, int size, float4 d)
 {
-    return sqrt(dot3(d, d)) - sample_cube_nearest(texels, size, d).w;
+    return sqrt_inline(dot3(d, d)) - sample_cube_nearest(texels, size, d).w;
 }
 
 /* The depth method's cube-map lookup vector for reflection direction r at world point b
@@ -149,7 +149,7 @@ static inline float4 depth_lookup(float4 b, float4 r, __global const float4 *res
     float4 probe = obj[CLR_OBJ_PROBE];
     float4 from_probe = (float4)(b.xyz - probe.xyz, 0.0f);
     float t_box = box_exit(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
-    float t_end = CLR_MARCH_REACH * max(t_box, 0.0f);
+    float t_end = CLR_MARCH_REACH * CLR_MAX(t_box, 0.0f);
     float t_prev = 0.0f, g_prev = march_gap(texels, size, from_probe);
     for (int k = 1; k <= CLR_MARCH_STEPS; ++k) {
         float t = t_end * (float)k / (float)CLR_MARCH_STEPS;
@@ -168,7 +168,7 @@ static inline float4 depth_lookup(float4 b, float4 r, __global const float4 *res
                 }
             }
             /* Regula falsi converges from one side only: keep the end nearer the surface. */
-            return from_probe + r * (fabs(g_lo) < fabs(g_hi) ? t_lo : t_hi);
+            return from_probe + r * (CLR_ABS(g_lo) < CLR_ABS(g_hi) ? t_lo : t_hi);
         }
         t_prev = t;
         g_prev = g;

@@ -14,7 +14,7 @@
 /* Major-axis face selection (ties: X before Y before Z); returns the face, sets (s, t) in [0, 1]. */
 static inline int cube_face_st(float4 d, float *s, float *t)
 {
-    float ax = fabs(d.x), ay = fabs(d.y), az = fabs(d.z);
+    float ax = CLR_ABS(d.x), ay = CLR_ABS(d.y), az = CLR_ABS(d.z);
     int face;
     float sc, tc, ma;
     if (ax >= ay && ax >= az) {
@@ -56,7 +56,7 @@ static inline float4 cube_face_dir(int face, float sc, float tc)
  * pixel row 0 at the top of the view, which is face row t = size - 1. */
 static inline int cube_texel_index(int face, int col, int row, int size)
 {
-    return (face * size + size - 1 - clamp(row, 0, size - 1)) * size + clamp(col, 0, size - 1);
+    return (face * size + size - 1 - CLR_CLAMP(row, 0, size - 1)) * size + CLR_CLAMP(col, 0, size - 1);
 }
 
 /* Texel (col, row) of `face`, which may lie one texel off the face: then the texel of the
@@ -69,14 +69,14 @@ static inline int cube_texel_across(int face, int col, int row, int size)
     float4 d = cube_face_dir(face, ((float)col + 0.5f) * inv - 1.0f, ((float)row + 0.5f) * inv - 1.0f);
     float s, t;
     int f = cube_face_st(d, &s, &t);
-    return cube_texel_index(f, (int)floor(s * (float)size), (int)floor(t * (float)size), size);
+    return cube_texel_index(f, (int)floor_inline(s * (float)size), (int)floor_inline(t * (float)size), size);
 }
 
 static inline float4 sample_cube_nearest(__global const float4 *restrict texels, int size, float4 d)
 {
     float s, t;
     int face = cube_face_st(d, &s, &t);
-    return texels[cube_texel_index(face, (int)floor(s * (float)size), (int)floor(t * (float)size), size)];
+    return texels[cube_texel_index(face, (int)floor_inline(s * (float)size), (int)floor_inline(t * (float)size), size)];
 }
 
 static inline float4 sample_cube_bilinear(__global const float4 *restrict texels, int size, float4 d)
@@ -84,7 +84,7 @@ static inline float4 sample_cube_bilinear(__global const float4 *restrict texels
     float s, t;
     int face = cube_face_st(d, &s, &t);
     float x = s * (float)size - 0.5f, y = t * (float)size - 0.5f;
-    float fx0 = floor(x), fy0 = floor(y);
+    float fx0 = floor_inline(x), fy0 = floor_inline(y);
     float fx = x - fx0, fy = y - fy0;
     int x0 = (int)fx0, y0 = (int)fy0;
     float4 c00 = texels[cube_texel_across(face, x0, y0, size)];

@@ -14,5 +14,6 @@
 #define CLR_MIN(a, b) ((a) < (b) ? (a) : (b))
 #define CLR_MAX(a, b) ((a) > (b) ? (a) : (b))
 #define CLR_CLAMP(x, lo, hi) CLR_MIN(CLR_MAX(x, lo), hi)
+#define CLR_ABS(x) ((x) < 0 ? -(x) : (x))
 
 #endif

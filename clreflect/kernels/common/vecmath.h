@@ -1,8 +1,30 @@
-/* vecmath.h: 3-vector helpers on float4 (w ignored), so nothing 3-wide touches memory.
- * Products are written out: PoCL 3.0 calls the dot() and cross() builtins out of line
- * (see ops.h). */
+/* vecmath.h: scalar and 3-vector helpers on float4 (w ignored), so nothing 3-wide touches
+ * memory. Products are written out: PoCL 3.0 calls the dot(), cross(), floor() and rsqrt()
+ * builtins out of line (see ops.h). */
 #ifndef CLR_VECMATH_H
 #define CLR_VECMATH_H
+
+#include "ops.h"
+
+/* floor(x) for |x| < 2^31 (callers keep their arguments there), inline: floor() is an
+ * out-of-line call on PoCL 3.0. */
+static inline float floor_inline(float x)
+{
+    float whole = (float)(int)x;
+    return whole > x ? whole - 1.0f : whole;
+}
+
+/* 1 / sqrt(x) for normal x > 0, and sqrt(x) for x >= 0, inline as lane_rsqrt (lanes.h): the
+ * bit-level first guess and three Newton steps, float precision. */
+static inline float rsqrt_inline(float x)
+{
+    float y = as_float(0x5f375a86 - (as_int(x) >> 1));
+    float half_x = 0.5f * x;
+    y = y * (1.5f - half_x * y * y);
+    y = y * (1.5f - half_x * y * y);
+    return y * (1.5f - half_x * y * y);
+}
+static inline float sqrt_inline(float x) { return x * rsqrt_inline(CLR_MAX(x, 1e-30f)); }
 
 static inline float dot3(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
@@ -15,7 +37,7 @@ static inline float4 cross3(float4 a, float4 b)
 static inline float4 normalize3(float4 a)
 {
     float len2 = dot3(a, a);
-    float inv = len2 > 1e-30f ? rsqrt(len2) : 0.0f;
+    float inv = len2 > 1e-30f ? rsqrt_inline(len2) : 0.0f;
     return (float4)(a.x * inv, a.y * inv, a.z * inv, 0.0f);
 }
 
