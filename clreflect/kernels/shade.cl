@@ -359,66 +359,59 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_vec3 v = lv_normalize(lv_sub(lv_splat(eye), p));
 
     /* Each lane's material and texture table rows (lanes without a texture read a 1 x 1
-     * stand-in at texel 0 and are masked): loaded once and splat when every lane shows one
-     * object (most groups), else lane by lane. */
-    lane_floats m_base[3], m_emit[3], m_spec[3], m_shin;
-    lane_ints m_blinn, m_two_sided, tex_rows[2][4];
-    int one_object = lanes_all(objs.v == objs.s[0]);
-    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        int obj = objs.s[l];
+     * stand-in at texel 0 and are masked): each distinct object under the lanes (mostly one)
+     * loaded once and selected into its lanes, as lane vectors throughout. */
+    lane_float zero = (lane_float)(0.0f);
+    lane_vec3 base = lv(zero, zero, zero), emissive = base, specular = base;
+    lane_float shininess = zero;
+    lane_int blinn = (lane_int)(0), two_sided = blinn;
+    lane_int tex_first[2] = {blinn, blinn}, tex_w[2] = {blinn, blinn}, tex_h[2] = {blinn, blinn},
+             tex_flags[2] = {blinn, blinn};
+    lane_ints todo_objects = {(lane_int)(-1)};
+    for (int l0 = 0; l0 < CLR_SHADE_LANES; ++l0) {
+        if (!todo_objects.s[l0])
+            continue;
+        int obj = objs.s[l0];
+        lane_int mine = todo_objects.v & (objs.v == obj);
+        todo_objects.v &= ~mine;
         __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
         int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
-        float4 base = rows[CLR_OBJ_COLOR], emit = rows[CLR_OBJ_EMISSIVE], spec = rows[CLR_OBJ_SPECULAR];
-        int blinn = flags.x == CLR_SPECULAR_BLINN ? -1 : 0, two_sided = flags.y == CLR_CULL_NONE ? -1 : 0;
+        float4 c = rows[CLR_OBJ_COLOR], e = rows[CLR_OBJ_EMISSIVE], sp = rows[CLR_OBJ_SPECULAR];
+        base = lv(mine ? (lane_float)(c.x) : base.x, mine ? (lane_float)(c.y) : base.y, mine ? (lane_float)(c.z) : base.z);
+        emissive = lv(mine ? (lane_float)(e.x) : emissive.x, mine ? (lane_float)(e.y) : emissive.y,
+                      mine ? (lane_float)(e.z) : emissive.z);
+        specular = lv(mine ? (lane_float)(sp.x) : specular.x, mine ? (lane_float)(sp.y) : specular.y,
+                      mine ? (lane_float)(sp.z) : specular.z);
+        shininess = mine ? (lane_float)(c.w) : shininess;
+        blinn = mine ? (lane_int)(flags.x == CLR_SPECULAR_BLINN ? -1 : 0) : blinn;
+        two_sided = mine ? (lane_int)(flags.y == CLR_CULL_NONE ? -1 : 0) : two_sided;
         int4 tex[2];
         tex[0] = flags.z >= 0 ? tex_table[flags.z] : (int4)(0, 1, 1, -1);
         tex[1] = flags.w >= 0 ? tex_table[flags.w] : (int4)(0, 1, 1, -1);
-        if (one_object) {
-            m_base[0].v = (lane_float)(base.x); m_base[1].v = (lane_float)(base.y); m_base[2].v = (lane_float)(base.z);
-            m_emit[0].v = (lane_float)(emit.x); m_emit[1].v = (lane_float)(emit.y); m_emit[2].v = (lane_float)(emit.z);
-            m_spec[0].v = (lane_float)(spec.x); m_spec[1].v = (lane_float)(spec.y); m_spec[2].v = (lane_float)(spec.z);
-            m_shin.v = (lane_float)(base.w);
-            m_blinn.v = (lane_int)(blinn);
-            m_two_sided.v = (lane_int)(two_sided);
-            for (int k = 0; k < 2; ++k) {
-                tex_rows[k][0].v = (lane_int)(tex[k].x); tex_rows[k][1].v = (lane_int)(tex[k].y);
-                tex_rows[k][2].v = (lane_int)(tex[k].z); tex_rows[k][3].v = (lane_int)(tex[k].w);
-            }
-            break;
-        }
-        m_base[0].s[l] = base.x; m_base[1].s[l] = base.y; m_base[2].s[l] = base.z;
-        m_emit[0].s[l] = emit.x; m_emit[1].s[l] = emit.y; m_emit[2].s[l] = emit.z;
-        m_spec[0].s[l] = spec.x; m_spec[1].s[l] = spec.y; m_spec[2].s[l] = spec.z;
-        m_shin.s[l] = base.w;
-        m_blinn.s[l] = blinn;
-        m_two_sided.s[l] = two_sided;
         for (int k = 0; k < 2; ++k) {
-            tex_rows[k][0].s[l] = tex[k].x; tex_rows[k][1].s[l] = tex[k].y; tex_rows[k][2].s[l] = tex[k].z;
-            tex_rows[k][3].s[l] = tex[k].w;
+            tex_first[k] = mine ? (lane_int)(tex[k].x) : tex_first[k];
+            tex_w[k] = mine ? (lane_int)(tex[k].y) : tex_w[k];
+            tex_h[k] = mine ? (lane_int)(tex[k].z) : tex_h[k];
+            tex_flags[k] = mine ? (lane_int)(tex[k].w) : tex_flags[k];
         }
     }
     lane_float tex_u = b0 * tu[0] + b1 * tu[1] + b2 * tu[2], tex_v = b0 * tv[0] + b1 * tv[1] + b2 * tv[2];
-    lane_vec3 base = lv(m_base[0].v, m_base[1].v, m_base[2].v);
-    lane_vec3 emissive = lv(m_emit[0].v, m_emit[1].v, m_emit[2].v);
     lane_float one = (lane_float)(1.0f);
     /* The colour texture multiplies C_d; the emissive texture replaces C_emissive. */
-    lane_int textured = tex_rows[0][3].v >= 0;
+    lane_int textured = tex_flags[0] >= 0;
     if (lanes_any(textured)) {
-        lane_vec3 c = sample_texture_lanes(texels, tex_rows[0][0].v, tex_rows[0][1].v, tex_rows[0][2].v,
-                                           tex_rows[0][3].v, tex_u, tex_v);
+        lane_vec3 c = sample_texture_lanes(texels, tex_first[0], tex_w[0], tex_h[0], tex_flags[0], tex_u, tex_v);
         base = lv_mul(base, lv(textured ? c.x : one, textured ? c.y : one, textured ? c.z : one));
     }
-    textured = tex_rows[1][3].v >= 0;
+    textured = tex_flags[1] >= 0;
     if (lanes_any(textured)) {
-        lane_vec3 c = sample_texture_lanes(texels, tex_rows[1][0].v, tex_rows[1][1].v, tex_rows[1][2].v,
-                                           tex_rows[1][3].v, tex_u, tex_v);
+        lane_vec3 c = sample_texture_lanes(texels, tex_first[1], tex_w[1], tex_h[1], tex_flags[1], tex_u, tex_v);
         emissive = lv(textured ? c.x : emissive.x, textured ? c.y : emissive.y, textured ? c.z : emissive.z);
     }
     /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
     lane_int back = lv_dot(lv_cross(lv_sub(pw[1], pw[0]), lv_sub(pw[2], pw[0])), v) < 0.0f;
-    n = lv_scale(n, back & m_two_sided.v ? -one : one);
-    lane_vec3 color = lit_color(p, n, v, base, emissive, lv(m_spec[0].v, m_spec[1].v, m_spec[2].v), m_shin.v,
-                                m_blinn.v, lights, num_lights);
+    n = lv_scale(n, back & two_sided ? -one : one);
+    lane_vec3 color = lit_color(p, n, v, base, emissive, specular, shininess, blinn, lights, num_lights);
     lane_vec3 to_eye = lv_sub(p, lv_splat(eye));
     lane_floats dist = {hit ? lane_sqrt(lv_dot(to_eye, to_eye)) : (lane_float)(1.0f / eye.w)};
 
