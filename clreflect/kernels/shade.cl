@@ -50,15 +50,6 @@
 #define STAT_BOX_MISS 1
 #define STAT_DEPTH_ESCAPE 2
 
-static inline float4 sample_reflection(__global const float4 *restrict texels, int size, float4 d)
-{
-#ifdef CLR_CUBE_NEAREST
-    return sample_cube_nearest(texels, size, d);
-#else
-    return sample_cube_bilinear(texels, size, d);
-#endif
-}
-
 static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
 {
 #ifdef CLR_CUBE_NEAREST
@@ -120,68 +111,87 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
     return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
 }
 
-/* Exit distance along unit r from b inside the AABB [lo, hi]; for b outside the box it is
- * <= 0 unless the ray faces the box (only meaningful for b inside). */
-static inline float box_exit(float4 b, float4 r, float4 lo, float4 hi)
-{
-    float4 rs = (float4)(CLR_ABS(r.x) < CLR_DIR_EPS ? (r.x < 0.0f ? -CLR_DIR_EPS : CLR_DIR_EPS) : r.x,
-                         CLR_ABS(r.y) < CLR_DIR_EPS ? (r.y < 0.0f ? -CLR_DIR_EPS : CLR_DIR_EPS) : r.y,
-                         CLR_ABS(r.z) < CLR_DIR_EPS ? (r.z < 0.0f ? -CLR_DIR_EPS : CLR_DIR_EPS) : r.z, 1.0f);
-    float4 plane = rs > (float4)(0.0f) ? hi : lo;
-    float4 t = (plane - b) / rs;
-    return CLR_MIN(CLR_MIN(t.x, t.y), t.z);
-}
-
-/* Distance stored in the cube map towards d, minus |d|: < 0 in front of the environment. */
-static inline float march_gap(__global const float4 *restrict texels, int size, float4 d)
-{
-    return sqrt_inline(dot3(d, d)) - sample_cube_nearest(texels, size, d).w;
-}
-
-/* The depth method's cube-map lookup vector for reflection direction r at world point b
- * (DESIGN §3): march b + t r through the stored distances to past the box proxy's exit
- * (geometry on the box itself must be crossed despite texel quantization), then refine
- * the first crossing with the secant method. */
-static inline float4 depth_lookup(float4 b, float4 r, __global const float4 *restrict obj,
-                                  __global const float4 *restrict texels, int size,
-                                  __global int *restrict stats)
-{
-    float4 probe = obj[CLR_OBJ_PROBE];
-    float4 from_probe = (float4)(b.xyz - probe.xyz, 0.0f);
-    float t_box = box_exit(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
-    float t_end = CLR_MARCH_REACH * CLR_MAX(t_box, 0.0f);
-    float t_prev = 0.0f, g_prev = march_gap(texels, size, from_probe);
-    for (int k = 1; k <= CLR_MARCH_STEPS; ++k) {
-        float t = t_end * (float)k / (float)CLR_MARCH_STEPS;
-        float g = march_gap(texels, size, from_probe + r * t);
-        if (g >= 0.0f && g_prev < 0.0f) {
-            float t_lo = t_prev, g_lo = g_prev, t_hi = t, g_hi = g;
-            for (int j = 0; j < CLR_MARCH_REFINE; ++j) {
-                float t_mid = t_lo + (t_hi - t_lo) * (g_lo / (g_lo - g_hi));
-                float g_mid = march_gap(texels, size, from_probe + r * t_mid);
-                if (g_mid < 0.0f) {
-                    t_lo = t_mid;
-                    g_lo = g_mid;
-                } else {
-                    t_hi = t_mid;
-                    g_hi = g_mid;
-                }
-            }
-            /* Regula falsi converges from one side only: keep the end nearer the surface. */
-            return from_probe + r * (CLR_ABS(g_lo) < CLR_ABS(g_hi) ? t_lo : t_hi);
-        }
-        t_prev = t;
-        g_prev = g;
-    }
-    /* No crossing: the box proxy's answer, or the direction alone if b is outside the box. */
-    atomic_inc(stats + STAT_DEPTH_ESCAPE);
-    return t_box > 0.0f ? from_probe + r * t_box : r;
-}
-
 /* Per component of r: |r| below CLR_DIR_EPS replaced by +-CLR_DIR_EPS. */
 static inline lane_float dir_away_from_zero(lane_float r)
 {
     return lane_abs(r) < CLR_DIR_EPS ? (r < 0.0f ? (lane_float)(-CLR_DIR_EPS) : (lane_float)(CLR_DIR_EPS)) : r;
+}
+
+/* Per lane: the exit distance along r from b inside the AABB [lo, hi] (world space); for b
+ * outside the box it is <= 0 unless the ray faces the box. */
+static inline lane_float box_exit_lanes(lane_vec3 b, lane_vec3 r, float4 lo, float4 hi)
+{
+    lane_vec3 rs = lv(dir_away_from_zero(r.x), dir_away_from_zero(r.y), dir_away_from_zero(r.z));
+    lane_float tx = ((rs.x > 0.0f ? (lane_float)(hi.x) : (lane_float)(lo.x)) - b.x) / rs.x;
+    lane_float ty = ((rs.y > 0.0f ? (lane_float)(hi.y) : (lane_float)(lo.y)) - b.y) / rs.y;
+    lane_float tz = ((rs.z > 0.0f ? (lane_float)(hi.z) : (lane_float)(lo.z)) - b.z) / rs.z;
+    return CLR_MIN(CLR_MIN(tx, ty), tz);
+}
+
+/* Per lane: |d| minus the distance stored in the cube map towards d (both from the capture
+ * centre): < 0 in front of the environment. */
+static inline lane_float march_gap_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+{
+    return lane_sqrt(lv_dot(d, d)) - sample_cube_nearest_w_lanes(texels, size, d);
+}
+
+/* The depth method's cube-map lookup vector (DESIGN §3) of the lanes in `mine`, all on one
+ * object, for reflection direction r at world point b: march b + t r through the stored
+ * distances to past the box proxy's exit (geometry on the box itself must be crossed despite
+ * texel quantization), then refine each lane's first crossing with the secant method. The
+ * lanes march together; lanes without a crossing take the box proxy's answer (or the
+ * direction alone if b is outside the box) and are counted. Lanes outside `mine` get a
+ * fixed direction. */
+static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mine,
+                                           __global const float4 *restrict obj,
+                                           __global const float4 *restrict texels, int size,
+                                           __global int *restrict stats)
+{
+    lane_float zero = (lane_float)(0.0f), one = (lane_float)(1.0f);
+    lane_float t_box = box_exit_lanes(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
+    /* Other lanes march in place at (1, 0, 0), so that every tap stays finite. */
+    lane_vec3 from_probe = lv_sub(b, lv_splat(obj[CLR_OBJ_PROBE]));
+    from_probe = lv(mine ? from_probe.x : one, mine ? from_probe.y : zero, mine ? from_probe.z : zero);
+    lane_vec3 ray = lv(mine ? r.x : zero, mine ? r.y : zero, mine ? r.z : zero);
+    lane_float t_end = mine ? CLR_MARCH_REACH * CLR_MAX(t_box, 0.0f) : zero;
+    lane_float t_prev = zero, g_prev = march_gap_lanes(texels, size, from_probe);
+    lane_float t_lo = zero, g_lo = zero, t_hi = zero, g_hi = zero;
+    lane_int found = ~mine;
+    for (int k = 1; k <= CLR_MARCH_STEPS; ++k) {
+        if (lanes_all(found))
+            break;
+        lane_float t = t_end * ((float)k / (float)CLR_MARCH_STEPS);
+        lane_float g = march_gap_lanes(texels, size, lv_add(from_probe, lv_scale(ray, t)));
+        lane_int crossing = ~found & (g >= 0.0f) & (g_prev < 0.0f);
+        t_lo = crossing ? t_prev : t_lo;
+        g_lo = crossing ? g_prev : g_lo;
+        t_hi = crossing ? t : t_hi;
+        g_hi = crossing ? g : g_hi;
+        found |= crossing;
+        t_prev = t;
+        g_prev = g;
+    }
+    lane_int crossed = found & mine;
+    if (lanes_any(crossed)) {
+        for (int j = 0; j < CLR_MARCH_REFINE; ++j) {
+            lane_float t_mid = crossed ? t_lo + (t_hi - t_lo) * (g_lo / (g_lo - g_hi)) : zero;
+            lane_float g_mid = march_gap_lanes(texels, size, lv_add(from_probe, lv_scale(ray, t_mid)));
+            lane_int below = g_mid < 0.0f;
+            t_lo = below ? t_mid : t_lo;
+            g_lo = below ? g_mid : g_lo;
+            t_hi = below ? t_hi : t_mid;
+            g_hi = below ? g_hi : g_mid;
+        }
+    }
+    lane_int escaped = mine & ~crossed;
+    if (lanes_any(escaped))
+        atomic_add(stats + STAT_DEPTH_ESCAPE, lanes_set(escaped));
+    /* Regula falsi converges from one side only: keep the end nearer the surface. */
+    lane_float t_hit = crossed ? (lane_abs(g_lo) < lane_abs(g_hi) ? t_lo : t_hi) : t_box;
+    lane_int along = crossed | (t_box > 0.0f);
+    lane_vec3 d = lv_add(lv(along ? from_probe.x : zero, along ? from_probe.y : zero, along ? from_probe.z : zero),
+                         lv_scale(ray, along ? t_hit : one));
+    return lv(mine ? d.x : one, mine ? d.y : zero, mine ? d.z : zero);
 }
 
 /* The cube-map lookup vector (DESIGN §3) of the lanes in `mine`, all on one object whose
@@ -221,12 +231,7 @@ static inline lane_vec3 reflection_lookup_lanes(int method, lane_vec3 b, lane_ve
         if (lanes_any(miss))
             atomic_add(stats + STAT_SPHERE_MISS, lanes_set(miss));
     } else {
-        float4 lo = obj[CLR_OBJ_BOX_MIN], hi = obj[CLR_OBJ_BOX_MAX];
-        lane_vec3 rs = lv(dir_away_from_zero(r.x), dir_away_from_zero(r.y), dir_away_from_zero(r.z));
-        lane_float tx = ((rs.x > 0.0f ? (lane_float)(hi.x) : (lane_float)(lo.x)) - b.x) / rs.x;
-        lane_float ty = ((rs.y > 0.0f ? (lane_float)(hi.y) : (lane_float)(lo.y)) - b.y) / rs.y;
-        lane_float tz = ((rs.z > 0.0f ? (lane_float)(hi.z) : (lane_float)(lo.z)) - b.z) / rs.z;
-        t = CLR_MIN(CLR_MIN(tx, ty), tz);
+        t = box_exit_lanes(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
         miss = mine & (t <= 0.0f);
         if (lanes_any(miss))
             atomic_add(stats + STAT_BOX_MISS, lanes_set(miss));
@@ -416,8 +421,7 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_floats dist = {hit ? lane_sqrt(lv_dot(to_eye, to_eye)) : (lane_float)(1.0f / eye.w)};
 
     /* Reflections (paper section 3), one reflective object under the lanes at a time: its
-     * lanes mix in its cube map as lane vectors, or, for the depth march, one by one below. */
-    lane_ints marched = {(lane_int)(0)};
+     * lanes mix in its cube map as lane vectors. */
     if (reflect) {
         lane_ints todo = {hit};
         for (int round = 0; round < CLR_SHADE_LANES; ++round) {
@@ -431,13 +435,12 @@ void shade_pixels(__global const int *restrict vis_id,
             int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
             if (cube.x < 0)
                 continue;
-            if (cube.y == CLR_METHOD_DEPTH) {
-                marched.v |= mine;
-                continue;
-            }
             __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
             __global const float4 *restrict cube_map = cube_texels + cube.w;
-            lane_vec3 d = reflection_lookup_lanes(cube.y, p, n, v, mine, rows, rot, stats);
+            lane_vec3 d = cube.y == CLR_METHOD_DEPTH
+                              ? depth_lookup_lanes(p, lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v), mine, rows, cube_map,
+                                                   cube.z, stats)
+                              : reflection_lookup_lanes(cube.y, p, n, v, mine, rows, rot, stats);
             lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
             float k = rows[CLR_OBJ_EMISSIVE].w;
             color = lv(mine ? color.x * (1.0f - k) + c_refl.x * k : color.x,
@@ -446,34 +449,18 @@ void shade_pixels(__global const int *restrict vis_id,
         }
     }
 
-    /* Per lane, for the few groups that need it: the background, or the depth-marched
-     * reflection mixed in. */
+    /* Per lane, for the few groups that have such lanes: the background. */
     lane_floats c_r = {color.x}, c_g = {color.y}, c_b = {color.z};
     int num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - x0);
-    if (lanes_any(~hit | marched.v)) {
-        lane_floats p_x = {p.x}, p_y = {p.y}, p_z = {p.z}, n_x = {n.x}, n_y = {n.y}, n_z = {n.z};
-        lane_floats v_x = {v.x}, v_y = {v.y}, v_z = {v.z}, ndc_x = {nx};
+    if (!lanes_all(hit)) {
+        lane_floats ndc_x = {nx};
         for (int l = 0; l < CLR_SHADE_LANES; ++l) {
             if (l >= num_lanes)
                 break;
-            float4 c;
-            if (ids.s[l] < 0) {
-                float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
-                c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
-            } else if (marched.s[l]) {
-                int obj = objs.s[l];
-                int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
-                __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
-                __global const float4 *restrict cube_map = cube_texels + cube.w;
-                float4 pl = (float4)(p_x.s[l], p_y.s[l], p_z.s[l], 1.0f);
-                float4 nl = (float4)(n_x.s[l], n_y.s[l], n_z.s[l], 0.0f);
-                float4 vl = (float4)(v_x.s[l], v_y.s[l], v_z.s[l], 0.0f);
-                float k = rows[CLR_OBJ_EMISSIVE].w;
-                float4 d = depth_lookup(pl, reflect3(-vl, nl), rows, cube_map, cube.z, stats);
-                c = (float4)(c_r.s[l], c_g.s[l], c_b.s[l], 0.0f) * (1.0f - k) + sample_reflection(cube_map, cube.z, d) * k;
-            } else {
+            if (ids.s[l] >= 0)
                 continue;
-            }
+            float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
+            float4 c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
             c_r.s[l] = c.x;
             c_g.s[l] = c.y;
             c_b.s[l] = c.z;

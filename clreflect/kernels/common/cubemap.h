@@ -72,12 +72,6 @@ static inline int cube_texel_across(int face, int col, int row, int size)
     return cube_texel_index(f, (int)floor_inline(s * (float)size), (int)floor_inline(t * (float)size), size);
 }
 
-static inline float4 sample_cube_nearest(__global const float4 *restrict texels, int size, float4 d)
-{
-    float s, t;
-    int face = cube_face_st(d, &s, &t);
-    return texels[cube_texel_index(face, (int)floor_inline(s * (float)size), (int)floor_inline(t * (float)size), size)];
-}
 
 static inline float4 sample_cube_bilinear(__global const float4 *restrict texels, int size, float4 d)
 {
@@ -121,14 +115,30 @@ static inline lane_int cube_face_st_lanes(lane_vec3 d, lane_float *s, lane_float
     return (on_x ? (lane_int)(0) : on_y ? (lane_int)(2) : (lane_int)(4)) + (positive ? (lane_int)(0) : (lane_int)(1));
 }
 
-/* Per lane: the rgb of `sample_cube_nearest`. */
-static inline lane_vec3 sample_cube_nearest_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+/* Per lane: the index of the texel whose area direction d passes through (nearest filtering). */
+static inline lane_int cube_nearest_index_lanes(int size, lane_vec3 d)
 {
     lane_float s, t;
     lane_int face = cube_face_st_lanes(d, &s, &t);
     lane_int col = CLR_CLAMP(convert_lane_int(lane_floor(s * (float)size)), (lane_int)(0), (lane_int)(size - 1));
     lane_int row = CLR_CLAMP(convert_lane_int(lane_floor(t * (float)size)), (lane_int)(0), (lane_int)(size - 1));
-    lane_ints at = {(face * size + (size - 1) - row) * size + col};
+    return (face * size + (size - 1) - row) * size + col;
+}
+
+/* Per lane: the w (stored distance) of the nearest texel towards d. */
+static inline lane_float sample_cube_nearest_w_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+{
+    lane_ints at = {cube_nearest_index_lanes(size, d)};
+    lane_floats w;
+    for (int l = 0; l < CLR_SHADE_LANES; ++l)
+        w.s[l] = texels[at.s[l]].w;
+    return w.v;
+}
+
+/* Per lane: the rgb of the nearest texel towards d. */
+static inline lane_vec3 sample_cube_nearest_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+{
+    lane_ints at = {cube_nearest_index_lanes(size, d)};
     lane_floats r, g, b;
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         float4 c = texels[at.s[l]];

@@ -4,8 +4,6 @@
 #ifndef CLR_VECMATH_H
 #define CLR_VECMATH_H
 
-#include "ops.h"
-
 /* floor(x) for |x| < 2^31 (callers keep their arguments there), inline: floor() is an
  * out-of-line call on PoCL 3.0. */
 static inline float floor_inline(float x)
@@ -14,8 +12,8 @@ static inline float floor_inline(float x)
     return whole > x ? whole - 1.0f : whole;
 }
 
-/* 1 / sqrt(x) for normal x > 0, and sqrt(x) for x >= 0, inline as lane_rsqrt (lanes.h): the
- * bit-level first guess and three Newton steps, float precision. */
+/* 1 / sqrt(x) for normal x > 0, inline as lane_rsqrt (lanes.h): the bit-level first guess and
+ * three Newton steps, float precision. */
 static inline float rsqrt_inline(float x)
 {
     float y = as_float(0x5f375a86 - (as_int(x) >> 1));
@@ -24,7 +22,6 @@ static inline float rsqrt_inline(float x)
     y = y * (1.5f - half_x * y * y);
     return y * (1.5f - half_x * y * y);
 }
-static inline float sqrt_inline(float x) { return x * rsqrt_inline(CLR_MAX(x, 1e-30f)); }
 
 static inline float dot3(float4 a, float4 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
@@ -51,13 +48,6 @@ static inline float4 affine_point(__global const float4 *restrict rows, float4 p
 static inline float4 linear_dir(__global const float4 *restrict rows, float4 d)
 {
     return (float4)(dot3(rows[0], d), dot3(rows[1], d), dot3(rows[2], d), 0.0f);
-}
-
-/* Mirror the direction d about the unit normal n: d - 2 n (d . n) (paper eq. 4, 8). */
-static inline float4 reflect3(float4 d, float4 n)
-{
-    float k = 2.0f * dot3(d, n);
-    return (float4)(d.x - k * n.x, d.y - k * n.y, d.z - k * n.z, 0.0f);
 }
 
 #endif
