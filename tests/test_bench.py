@@ -47,8 +47,12 @@ def test01_counts_match_the_frame(renderer):
     # Setup writes a 96-byte record per piece that covers pixels, 32 bytes (box, view tag) per
     # empty slot: the count of each, independently, from the records' boxes.
     boxes = pipe.read_record_boxes(7 * p.num_tris + image.stats["clipped_pieces"])
-    live = int(((boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])).sum())
+    covers = (boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])
+    live = int(covers.sum())
     assert 0 < live < len(boxes)
+    # Independently of the boxes' test: every triangle the raster stage shows in the main view
+    # (view 0's slots are the triangle indices) has a live record.
+    assert covers[np.unique(image.tri_id[image.tri_id >= 0])].all()
     reads = p.num_tris * 16 + p.num_verts * 7 * 16
     assert work["setup"]["bytes"] - reads >= 96 * live + 32 * (len(boxes) - live)
     assert all(w["bytes"] > 0 and w["ops"] >= 0 for w in work.values())

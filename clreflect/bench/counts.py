@@ -12,8 +12,8 @@ how well an implementation does the work the frame needs (a roofline's rule). Th
   march step and per refinement).
 * **bytes** are compulsory traffic: every element a stage reads or writes, counted once
   per launch (what a perfect cache would move). Setup's records count whole (96 B) only for
-  pieces that cover pixels; an empty slot is its box and view tag (32 B). Tables every work-item shares (objects,
-  views, lights) count once. Raster reads at most each record once and every tile-list
+  pieces that cover pixels; an empty slot is its box and view tag (32 B). Tables every
+  work-item shares (objects, views, lights) count once. Raster reads at most each record once and every tile-list
   entry once; shade reads the whole vertex tables, the textures and (main view) the cube
   maps once per launch.
 * **ops** are arithmetic operations of the algorithm, floating-point and integer alike

@@ -18,7 +18,8 @@
  * rounding modes are out-of-line calls on PoCL 3.0, a table is a gather per channel; on an
  * FPGA this is a short multiply-add pipeline): c^(1/2.4) = 2^(log2(c) / 2.4), with
  * log2(c) = exponent + log2(mantissa) and 2^y = 2^floor(y) * 2^frac(y), each from a
- * polynomial fitted on Chebyshev nodes. Error at most 1.5e-4 levels (tests/kernels/test_output.py). */
+ * polynomial fitted on Chebyshev nodes: at most 1.5e-4 levels off in a float32 emulation over [0, 1];
+ * tests/kernels/test_output.py checks the rounded levels. */
 static inline float16 srgb_levels(float16 linear)
 {
     float16 c = CLR_CLAMP(linear, 0.0f, 1.0f);
