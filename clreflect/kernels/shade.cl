@@ -288,85 +288,64 @@ void shade_pixels(__global const int *restrict vis_id,
     /* Each lane's triangle: clip (x, y, w), world position and normal, uv. Lanes showing
      * the background or beyond the row read triangle 0 and are masked later. */
     lane_ints ids, objs;
-    int same_tri = 1;
-    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        int x = x0 + l;
-        ids.s[l] = x < size.x ? vis_id[row + x] : -1;
-        same_tri &= ids.s[l] == ids.s[0];
-    }
-    lane_vec3 h[3], pw[3], nw[3];
-    lane_float tu[3], tv[3];
-    if (same_tri) {
-        /* One triangle under all lanes (large triangles): load once, splat. */
-        int4 t = tris[CLR_MAX(ids.s[0], 0)];
-        int corner[3] = {t.x, t.y, t.z};
-        objs.v = (lane_int)(t.w);
-        for (int k = 0; k < 3; ++k) {
-            float4 c = clip[corner[k]];
-            float2 uv = uvs[corner[k]];
-            h[k] = lv((lane_float)(c.x), (lane_float)(c.y), (lane_float)(c.w));
-            pw[k] = lv_splat(pos_world[corner[k]]);
-            nw[k] = lv_splat(nrm_world[corner[k]]);
-            tu[k] = (lane_float)(uv.x);
-            tv[k] = (lane_float)(uv.y);
-        }
+    if (x0 + CLR_SHADE_LANES <= size.x && ((row + x0) & (CLR_SHADE_LANES - 1)) == 0) {
+        ids.v = *(__global const lane_int *)(vis_id + row + x0);
     } else {
-        /* Several triangles under the lanes (small ones, edges): each distinct triangle is
-         * loaded once and selected into the lanes that show it. */
-        lane_float zero = (lane_float)(0.0f);
-        for (int k = 0; k < 3; ++k) {
-            h[k] = lv(zero, zero, zero);
-            pw[k] = h[k];
-            nw[k] = h[k];
-            tu[k] = zero;
-            tv[k] = zero;
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            int x = x0 + l;
+            ids.s[l] = x < size.x ? vis_id[row + x] : -1;
         }
-        objs.v = (lane_int)(0);
-        lane_ints todo = {(lane_int)(-1)};
-        for (int round = 0; round < CLR_SHADE_LANES; ++round) {
-            if (!lanes_any(todo.v))
-                break;
-            int id = 0;
-            for (int l = CLR_SHADE_LANES - 1; l >= 0; --l)
-                id = todo.s[l] ? ids.s[l] : id;
-            lane_int mine = todo.v & (ids.v == id);
-            todo.v &= ~mine;
-            int4 t = tris[CLR_MAX(id, 0)];
-            int corner[3] = {t.x, t.y, t.z};
-            objs.v = mine ? (lane_int)(t.w) : objs.v;
-            for (int k = 0; k < 3; ++k) {
-                float4 c = clip[corner[k]], q = pos_world[corner[k]], m = nrm_world[corner[k]];
-                float2 uv = uvs[corner[k]];
-                h[k] = lv(mine ? (lane_float)(c.x) : h[k].x, mine ? (lane_float)(c.y) : h[k].y,
-                          mine ? (lane_float)(c.w) : h[k].z);
-                pw[k] = lv(mine ? (lane_float)(q.x) : pw[k].x, mine ? (lane_float)(q.y) : pw[k].y,
-                           mine ? (lane_float)(q.z) : pw[k].z);
-                nw[k] = lv(mine ? (lane_float)(m.x) : nw[k].x, mine ? (lane_float)(m.y) : nw[k].y,
-                           mine ? (lane_float)(m.z) : nw[k].z);
-                tu[k] = mine ? (lane_float)(uv.x) : tu[k];
-                tv[k] = mine ? (lane_float)(uv.y) : tv[k];
-            }
-        }
+    }
+    int same_tri = lanes_all(ids.v == (lane_int)(ids.s[0]));
+
+    /* Per distinct triangle under the lanes (one for large triangles, several at small ones
+     * and edges): its corners loaded once, and in its lanes the perspective-correct
+     * barycentrics from the clip-space vertices (Olano-Greer: b_k ~ (c_k+1 x c_k+2) .
+     * (nx, ny, 1) with c = (x, y, w), exact for clipped pieces too), left unnormalized, and
+     * the attributes they weight: world position and normal, uv, and the face normal for the
+     * back-face test. Lanes showing the background read triangle 0 and are masked later. */
+    lane_float zero = (lane_float)(0.0f);
+    lane_vec3 p_sum = lv(zero, zero, zero), n_sum = p_sum, face = p_sum;
+    lane_float b_sum = zero, u_sum = zero, v_sum = zero;
+    objs.v = (lane_int)(0);
+    lane_int todo = (lane_int)(-1);
+    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
+        int id = ids.s[lanes_first(todo)];
+        lane_int mine = same_tri ? todo : todo & (ids.v == id);
+        todo &= ~mine;
+        int4 t = tris[CLR_MAX(id, 0)];
+        float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
+        float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
+        float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
+        float2 uv0 = uvs[t.x], uv1 = uvs[t.y], uv2 = uvs[t.z];
+        /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
+        float4 e0 = (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
+        float4 e1 = (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
+        float4 e2 = (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
+        lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
+                   b2 = nx * e2.x + (e2.y * ny + e2.z);
+        float4 f = cross3(w1 - w0, w2 - w0);
+        p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p_sum.x, mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p_sum.y,
+                   mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p_sum.z);
+        n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n_sum.x, mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n_sum.y,
+                   mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n_sum.z);
+        u_sum = mine ? b0 * uv0.x + b1 * uv1.x + b2 * uv2.x : u_sum;
+        v_sum = mine ? b0 * uv0.y + b1 * uv1.y + b2 * uv2.y : v_sum;
+        b_sum = mine ? b0 + b1 + b2 : b_sum;
+        face = lv(mine ? (lane_float)(f.x) : face.x, mine ? (lane_float)(f.y) : face.y, mine ? (lane_float)(f.z) : face.z);
+        objs.v = mine ? (lane_int)(t.w) : objs.v;
+        if (!lanes_any(todo))
+            break;
     }
     lane_int hit = ids.v >= 0;
-
-    /* Perspective-correct barycentrics from the clip-space vertices (Olano-Greer):
-     * b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1) with c = (x, y, w), exact for clipped pieces too. */
-    lane_vec3 q = lv(nx, (lane_float)(ny), (lane_float)(1.0f));
-    lane_float b0 = lv_dot(lv_cross(h[1], h[2]), q), b1 = lv_dot(lv_cross(h[2], h[0]), q),
-               b2 = lv_dot(lv_cross(h[0], h[1]), q);
-    lane_float inv_sum = 1.0f / (hit ? b0 + b1 + b2 : (lane_float)(1.0f));
-    b0 *= inv_sum;
-    b1 *= inv_sum;
-    b2 *= inv_sum;
-    lane_vec3 p = lv_add(lv_add(lv_scale(pw[0], b0), lv_scale(pw[1], b1)), lv_scale(pw[2], b2));
-    lane_vec3 n = lv_normalize(lv_add(lv_add(lv_scale(nw[0], b0), lv_scale(nw[1], b1)), lv_scale(nw[2], b2)));
+    lane_float inv_sum = 1.0f / (hit ? b_sum : (lane_float)(1.0f));
+    lane_vec3 p = lv_scale(p_sum, inv_sum);
+    lane_vec3 n = lv_normalize(lv_scale(n_sum, inv_sum));
     lane_vec3 v = lv_normalize(lv_sub(lv_splat(eye), p));
 
     /* Each lane's material and texture table rows (lanes without a texture read a 1 x 1
      * stand-in at texel 0 and are masked): each distinct object under the lanes (mostly one)
      * loaded once and selected into its lanes, as lane vectors throughout. */
-    lane_float zero = (lane_float)(0.0f);
     lane_vec3 base = lv(zero, zero, zero), emissive = base, specular = base;
     lane_float shininess = zero;
     lane_int blinn = (lane_int)(0), two_sided = blinn;
@@ -374,6 +353,8 @@ void shade_pixels(__global const int *restrict vis_id,
              tex_flags[2] = {blinn, blinn};
     lane_ints todo_objects = {(lane_int)(-1)};
     for (int l0 = 0; l0 < CLR_SHADE_LANES; ++l0) {
+        if (!lanes_any(todo_objects.v))
+            break;
         if (!todo_objects.s[l0])
             continue;
         int obj = objs.s[l0];
@@ -400,7 +381,7 @@ void shade_pixels(__global const int *restrict vis_id,
             tex_flags[k] = mine ? (lane_int)(tex[k].w) : tex_flags[k];
         }
     }
-    lane_float tex_u = b0 * tu[0] + b1 * tu[1] + b2 * tu[2], tex_v = b0 * tv[0] + b1 * tv[1] + b2 * tv[2];
+    lane_float tex_u = u_sum * inv_sum, tex_v = v_sum * inv_sum;
     lane_float one = (lane_float)(1.0f);
     /* The colour texture multiplies C_d; the emissive texture replaces C_emissive. */
     lane_int textured = tex_flags[0] >= 0;
@@ -414,7 +395,7 @@ void shade_pixels(__global const int *restrict vis_id,
         emissive = lv(textured ? c.x : emissive.x, textured ? c.y : emissive.y, textured ? c.z : emissive.z);
     }
     /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
-    lane_int back = lv_dot(lv_cross(lv_sub(pw[1], pw[0]), lv_sub(pw[2], pw[0])), v) < 0.0f;
+    lane_int back = lv_dot(face, v) < 0.0f;
     n = lv_scale(n, back & two_sided ? -one : one);
     lane_vec3 color = lit_color(p, n, v, base, emissive, specular, shininess, blinn, lights, num_lights);
     lane_vec3 to_eye = lv_sub(p, lv_splat(eye));

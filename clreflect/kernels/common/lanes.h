@@ -78,6 +78,25 @@ static inline int lanes_all(lane_int mask)
     return (m2.x & m2.y) < 0;
 }
 
+/* The lowest lane set in a -1 / 0 mask with some lane set: the lanes' bits or-ed by halves,
+ * then the lowest bit's position from its exponent as a float (exact below 2^24). */
+static inline int lanes_first(lane_int mask)
+{
+    lane_int bits = mask & ((lane_int)(1) << LANE_INDEX);
+#if CLR_SHADE_LANES == 16
+    lane_halves m = {bits};
+    int8 m8 = m.halves[0] | m.halves[1];
+    int4 m4 = m8.lo | m8.hi;
+#elif CLR_SHADE_LANES == 8
+    int4 m4 = bits.lo | bits.hi;
+#else
+    int4 m4 = bits;
+#endif
+    int2 m2 = m4.lo | m4.hi;
+    int set = m2.x | m2.y;
+    return (as_int((float)(set & -set)) >> 23) - 127;
+}
+
 /* How many lanes of a -1 / 0 mask are set. */
 static inline int lanes_set(lane_int mask)
 {
