@@ -148,3 +148,50 @@ def test05_texture_wrap_modes(renderer):
         row = renderer.render(Scene(cam, (Object(wide, mat),))).rgb[2, :, 0]
         assert list(row[:4]) == [1, 1, 0, 0]
         assert list(row[4:]) == want_right, wrap
+
+
+def bilinear_reference(texels, uv, wrap):
+    """Float64 bilinear samples of an (h, w, 3) texture (row 0 at the top) at (n, 2) uvs, with
+    the kernels' convention: taps between texel centres, wrap or clamp per texel index."""
+    h, w, _ = texels.shape
+    u, v = uv[:, 0], uv[:, 1]
+    if wrap == "repeat":
+        u, v = u - np.floor(u), v - np.floor(v)
+    else:
+        u, v = np.clip(u, 0, 1), np.clip(v, 0, 1)
+    x, y = u * w - 0.5, (1 - v) * h - 0.5
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+
+    def tap(ix, iy):
+        ix = ix % w if wrap == "repeat" else np.clip(ix, 0, w - 1)
+        iy = iy % h if wrap == "repeat" else np.clip(iy, 0, h - 1)
+        return texels[iy, ix].astype(np.float64)
+
+    return ((1 - fy) * ((1 - fx) * tap(x0, y0) + fx * tap(x0 + 1, y0))
+            + fy * ((1 - fx) * tap(x0, y0 + 1) + fx * tap(x0 + 1, y0 + 1)))
+
+
+@pytest.mark.parametrize("wrap", ["repeat", "clamp"])
+def test06_bilinear_texture_matches_float64_at_every_magnification(renderer, wrap):
+    """Every pixel of a head-on quad against float64 bilinear filtering, uvs turned by 25
+    degrees and stretched past [0, 1] so that rows, wraps and clamps vary along each 16-pixel
+    run, at magnifications from one to twelve pixels per texel."""
+    rng = np.random.default_rng(6)
+    texels = rng.uniform(0, 1, (6, 8, 3)).astype(np.float32)
+    angle = math.radians(25)
+    turn = 1.3 * np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    corners_st = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], float)
+    corner_uvs = (corners_st - 0.5) @ turn.T + 0.5
+    for scale in (1, 3, 8, 12):
+        scene = texture_quad_scene(texels, "bilinear", wrap=wrap, scale=scale)
+        quad = scene.objects[0].mesh
+        mesh = Mesh(quad.positions, quad.normals, corner_uvs, quad.faces, "turned quad")
+        scene = Scene(scene.camera, (Object(mesh, scene.objects[0].material),))
+        image = renderer.render(scene)
+        H, W = image.rgb.shape[:2]
+        py, px = np.mgrid[0:H, 0:W]
+        st = np.stack([(px.ravel() + 0.5) / W, 1 - (py.ravel() + 0.5) / H], -1)
+        want = bilinear_reference(texels, (st - 0.5) @ turn.T + 0.5, wrap)
+        err = np.abs(image.rgb.reshape(-1, 3) - want).max()
+        assert err <= 1e-4, f"{scale}x: max error {err:.2e}"
