@@ -60,34 +60,30 @@ static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict 
 }
 
 /* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
- * times faster than pow() on PoCL), exp2(n log2 x) for the other lanes. */
+ * times faster than pow() on PoCL), else exp2(n log2 x). */
 #define CLR_POW_BITS 13
-static inline lane_float spec_pow(lane_float x, lane_float n)
+static inline lane_float spec_pow(lane_float x, float n)
 {
-    lane_float n_small = n < (float)(1 << CLR_POW_BITS) ? n : (lane_float)(0.5f);
-    lane_int whole = n_small == lane_floor(n_small);
-    lane_int e = convert_lane_int(n_small);
+    if (n >= (float)(1 << CLR_POW_BITS) || n != floor_inline(n))
+        return exp2(n * log2(CLR_MAX(x, 1e-30f)));
     lane_float result = (lane_float)(1.0f), square = x;
-    for (int bit = 0; bit < CLR_POW_BITS; ++bit) {
-        if (!lanes_any((e >> bit) != 0))
-            break;
-        result *= ((e >> bit) & 1) != 0 ? square : (lane_float)(1.0f);
+    for (int e = (int)n; e != 0; e >>= 1) {
+        if (e & 1)
+            result *= square;
         square *= square;
     }
-    if (!lanes_all(whole))
-        result = whole ? result : exp2(n * log2(CLR_MAX(x, 1e-30f)));
     return result;
 }
 
-/* Eq. 2-7 per lane: C_lit = max(emissive, C_a I_a + sum(C_d I_d max(N.L, 0) + specular)). */
-static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_vec3 base,
-                                  lane_vec3 emissive, lane_vec3 specular, lane_float shininess,
-                                  lane_int blinn, __global const float4 *restrict lights, int num_lights)
+/* Eq. 2-7 per lane, for one material (specular colour C_s, shininess n, Blinn or Phong):
+ * C_lit = max(emissive, C_a I_a + sum(C_d I_d max(N.L, 0) + specular)). */
+static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_vec3 base, lane_vec3 emissive,
+                                  float4 specular, float shininess, int blinn,
+                                  __global const float4 *restrict lights, int num_lights)
 {
     lane_vec3 sum = lv_mul(base, lv_splat(lights[0]));
-    /* Matte lanes (C_s = 0, walls and floors mostly) skip the specular power entirely. */
-    int shiny = lanes_any((specular.x != 0.0f) | (specular.y != 0.0f) | (specular.z != 0.0f));
-    int any_blinn = lanes_any(blinn), all_blinn = lanes_all(blinn);
+    /* Matte materials (C_s = 0, walls and floors mostly) skip the specular power entirely. */
+    int shiny = specular.x != 0.0f || specular.y != 0.0f || specular.z != 0.0f;
     /* Phong's R = (-V) - 2N((-V).N) mirrors the view vector to meet L; Blinn uses N.H. */
     lane_vec3 r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
     for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
@@ -98,13 +94,11 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
         lane_float ndl = lv_dot(n, l);
         lane_float spec = (lane_float)(0.0f);
         if (shiny) {
-            lane_float cos_spec = all_blinn ? (lane_float)(0.0f) : lv_dot(r, l);
-            if (any_blinn)
-                cos_spec = blinn ? lv_dot(n, lv_normalize(lv_add(l, v))) : cos_spec;
+            lane_float cos_spec = blinn ? lv_dot(n, lv_normalize(lv_add(l, v))) : lv_dot(r, l);
             spec = spec_pow(CLR_MAX(cos_spec, 0.0f), shininess);
         }
         lane_int lit = ndl > 0.0f;
-        lane_vec3 term = lv_mul(light_color, lv_add(lv_scale(base, ndl), lv_scale(specular, spec)));
+        lane_vec3 term = lv_mul(light_color, lv_add(lv_scale(base, ndl), lv_scale(lv_splat(specular), spec)));
         sum = lv(sum.x + (lit ? term.x : (lane_float)(0.0f)), sum.y + (lit ? term.y : (lane_float)(0.0f)),
                  sum.z + (lit ? term.z : (lane_float)(0.0f)));
     }
@@ -343,91 +337,50 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_vec3 n = lv_normalize(lv_scale(n_sum, inv_sum));
     lane_vec3 v = lv_normalize(lv_sub(lv_splat(eye), p));
 
-    /* Each lane's material and texture table rows (lanes without a texture read a 1 x 1
-     * stand-in at texel 0 and are masked): each distinct object under the lanes (mostly one)
-     * loaded once and selected into its lanes, as lane vectors throughout. */
-    lane_vec3 base = lv(zero, zero, zero), emissive = base, specular = base;
-    lane_float shininess = zero;
-    lane_int blinn = (lane_int)(0), two_sided = blinn;
-    lane_int tex_first[2] = {blinn, blinn}, tex_w[2] = {blinn, blinn}, tex_h[2] = {blinn, blinn},
-             tex_flags[2] = {blinn, blinn};
-    lane_ints todo_objects = {(lane_int)(-1)};
-    for (int l0 = 0; l0 < CLR_SHADE_LANES; ++l0) {
-        if (!lanes_any(todo_objects.v))
-            break;
-        if (!todo_objects.s[l0])
-            continue;
-        int obj = objs.s[l0];
-        lane_int mine = todo_objects.v & (objs.v == obj);
-        todo_objects.v &= ~mine;
-        __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
-        int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
-        float4 c = rows[CLR_OBJ_COLOR], e = rows[CLR_OBJ_EMISSIVE], sp = rows[CLR_OBJ_SPECULAR];
-        base = lv(mine ? (lane_float)(c.x) : base.x, mine ? (lane_float)(c.y) : base.y, mine ? (lane_float)(c.z) : base.z);
-        emissive = lv(mine ? (lane_float)(e.x) : emissive.x, mine ? (lane_float)(e.y) : emissive.y,
-                      mine ? (lane_float)(e.z) : emissive.z);
-        specular = lv(mine ? (lane_float)(sp.x) : specular.x, mine ? (lane_float)(sp.y) : specular.y,
-                      mine ? (lane_float)(sp.z) : specular.z);
-        shininess = mine ? (lane_float)(c.w) : shininess;
-        blinn = mine ? (lane_int)(flags.x == CLR_SPECULAR_BLINN ? -1 : 0) : blinn;
-        two_sided = mine ? (lane_int)(flags.y == CLR_CULL_NONE ? -1 : 0) : two_sided;
-        int4 tex[2];
-        tex[0] = flags.z >= 0 ? tex_table[flags.z] : (int4)(0, 1, 1, -1);
-        tex[1] = flags.w >= 0 ? tex_table[flags.w] : (int4)(0, 1, 1, -1);
-        for (int k = 0; k < 2; ++k) {
-            tex_first[k] = mine ? (lane_int)(tex[k].x) : tex_first[k];
-            tex_w[k] = mine ? (lane_int)(tex[k].y) : tex_w[k];
-            tex_h[k] = mine ? (lane_int)(tex[k].z) : tex_h[k];
-            tex_flags[k] = mine ? (lane_int)(tex[k].w) : tex_flags[k];
-        }
-    }
-    lane_float tex_u = u_sum * inv_sum, tex_v = v_sum * inv_sum;
-    lane_float one = (lane_float)(1.0f);
-    /* The colour texture multiplies C_d; the emissive texture replaces C_emissive. */
-    lane_int textured = tex_flags[0] >= 0;
-    if (lanes_any(textured)) {
-        lane_vec3 c = sample_texture_lanes(texels, tex_first[0], tex_w[0], tex_h[0], tex_flags[0], tex_u, tex_v);
-        base = lv_mul(base, lv(textured ? c.x : one, textured ? c.y : one, textured ? c.z : one));
-    }
-    textured = tex_flags[1] >= 0;
-    if (lanes_any(textured)) {
-        lane_vec3 c = sample_texture_lanes(texels, tex_first[1], tex_w[1], tex_h[1], tex_flags[1], tex_u, tex_v);
-        emissive = lv(textured ? c.x : emissive.x, textured ? c.y : emissive.y, textured ? c.z : emissive.z);
-    }
-    /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
-    lane_int back = lv_dot(face, v) < 0.0f;
-    n = lv_scale(n, back & two_sided ? -one : one);
-    lane_vec3 color = lit_color(p, n, v, base, emissive, specular, shininess, blinn, lights, num_lights);
     lane_vec3 to_eye = lv_sub(p, lv_splat(eye));
     lane_floats dist = {hit ? lane_sqrt(lv_dot(to_eye, to_eye)) : (lane_float)(1.0f / eye.w)};
+    lane_float tex_u = u_sum * inv_sum, tex_v = v_sum * inv_sum;
+    /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
+    lane_int back = lv_dot(face, v) < 0.0f;
 
-    /* Reflections (paper section 3), one reflective object under the lanes at a time: its
-     * lanes mix in its cube map as lane vectors. */
-    if (reflect) {
-        lane_ints todo = {hit};
-        for (int round = 0; round < CLR_SHADE_LANES; ++round) {
-            if (!lanes_any(todo.v))
-                break;
-            int obj = -1;
-            for (int l = CLR_SHADE_LANES - 1; l >= 0; --l)
-                obj = todo.s[l] ? objs.s[l] : obj;
-            lane_int mine = todo.v & (objs.v == obj);
-            todo.v &= ~mine;
-            int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
-            if (cube.x < 0)
-                continue;
-            __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+    /* Per distinct object under the lanes (mostly one), with its material as uniform values:
+     * C_lit from its material and textures (the colour texture multiplies C_d, the emissive
+     * texture replaces C_emissive), for the main view mixed with its cube map where it is
+     * reflective (paper section 3), selected into its lanes. */
+    lane_float one = (lane_float)(1.0f);
+    lane_vec3 color = lv(zero, zero, zero);
+    lane_int todo_objects = (lane_int)(-1);
+    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
+        int obj = objs.s[lanes_first(todo_objects)];
+        lane_int mine = todo_objects & (objs.v == obj);
+        todo_objects &= ~mine;
+        __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+        int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
+        float4 c = rows[CLR_OBJ_COLOR], e = rows[CLR_OBJ_EMISSIVE];
+        lane_vec3 base = lv_splat(c), emissive = lv_splat(e);
+        if (flags.z >= 0)
+            base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], tex_u, tex_v));
+        if (flags.w >= 0)
+            emissive = sample_texture_lanes(texels, tex_table[flags.w], tex_u, tex_v);
+        lane_vec3 n_obj = flags.y == CLR_CULL_NONE ? lv_scale(n, back ? -one : one) : n;
+        lane_vec3 lit = lit_color(p, n_obj, v, base, emissive, rows[CLR_OBJ_SPECULAR], c.w,
+                                  flags.x == CLR_SPECULAR_BLINN, lights, num_lights);
+        int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
+        if (reflect && cube.x >= 0) {
+            lane_int shown = mine & hit;
             __global const float4 *restrict cube_map = cube_texels + cube.w;
             lane_vec3 d = cube.y == CLR_METHOD_DEPTH
-                              ? depth_lookup_lanes(p, lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v), mine, rows, cube_map,
-                                                   cube.z, stats)
-                              : reflection_lookup_lanes(cube.y, p, n, v, mine, rows, rot, stats);
+                              ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
+                                                   cube_map, cube.z, stats)
+                              : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
             lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
-            float k = rows[CLR_OBJ_EMISSIVE].w;
-            color = lv(mine ? color.x * (1.0f - k) + c_refl.x * k : color.x,
-                       mine ? color.y * (1.0f - k) + c_refl.y * k : color.y,
-                       mine ? color.z * (1.0f - k) + c_refl.z * k : color.z);
+            float k = e.w;
+            lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
+                     lit.z * (1.0f - k) + c_refl.z * k);
         }
+        color = lv(mine ? lit.x : color.x, mine ? lit.y : color.y, mine ? lit.z : color.z);
+        if (!lanes_any(todo_objects))
+            break;
     }
 
     /* Per lane, for the few groups that have such lanes: the background. */
