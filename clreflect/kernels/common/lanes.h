@@ -141,8 +141,8 @@ static inline lane_float lv_dot(lane_vec3 a, lane_vec3 b) { return a.x * b.x + a
 static inline lane_vec3 lv_splat(float4 a) { return lv((lane_float)(a.x), (lane_float)(a.y), (lane_float)(a.z)); }
 
 /* 1 / sqrt(x) for normal x > 0, inline (rsqrt() is an out-of-line call, ops.h): the
- * bit-level first guess (relative error below 2e-3) and three Newton steps, which reach
- * float precision. */
+ * bit-level first guess (relative error up to 3.4e-2) and three Newton steps (1.8e-3, 4.7e-6,
+ * then float precision; two would show at a specular highlight). */
 static inline lane_float lane_rsqrt(lane_float x)
 {
     lane_float y = as_lane_float(0x5f375a86 - (as_lane_int(x) >> 1));
