@@ -279,8 +279,8 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_float nx = 2.0f * (convert_lane_float(LANE_INDEX) + ((float)x0 + 0.5f)) / (float)size.x - 1.0f;
     float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
 
-    /* Each lane's triangle: clip (x, y, w), world position and normal, uv. Lanes showing
-     * the background or beyond the row read triangle 0 and are masked later. */
+    /* Each lane's triangle id (-1: background, or beyond the row); a whole aligned run as one
+     * vector load (lane-by-lane stores reloaded as a vector would wait for the store buffer). */
     lane_ints ids, objs;
     if (x0 + CLR_SHADE_LANES <= size.x && ((row + x0) & (CLR_SHADE_LANES - 1)) == 0) {
         ids.v = *(__global const lane_int *)(vis_id + row + x0);
