@@ -21,8 +21,8 @@ from .settings import RenderSettings
 
 CONFIG_HEADER = "clreflect_config.h"
 
-# Host-side settings: buffer capacities, not kernel macros.
-HOST_FIELDS = ("initial_pool", "initial_extra")
+# Host-side settings (buffer capacities, cube-map reuse), not kernel macros.
+HOST_FIELDS = ("initial_pool", "initial_extra", "reuse_cube_maps")
 
 # What each macro that `build_options` sets means, for the header and the README.
 MACRO_DOC = {
@@ -81,7 +81,7 @@ def parse_settings(text: str) -> RenderSettings:
     values = {}
     for key, raw in option_items(text, "--settings", fields, skip_empty=True):
         if key in HOST_FIELDS:
-            raise SceneError(f"--settings: {key!r} is a host buffer setting, not a kernel macro")
+            raise SceneError(f"--settings: {key!r} is a host setting, not a kernel macro")
         default = fields[key].default
         if isinstance(default, bool):
             if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):

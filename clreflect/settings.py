@@ -30,6 +30,11 @@ class RenderSettings:
     fast_math : build with -cl-fast-relaxed-math.
     initial_pool : initial tile-list pool capacity in entries (grows on overflow).
     initial_extra : initial capacity for clipped triangle pieces (grows on overflow).
+    reuse_cube_maps : keep the last frame's cube maps while nothing they show has changed
+        (geometry, transforms, materials, textures, lights, environment and the cube-face
+        cameras, compared by content): a frame that only moves the main camera then renders
+        and shades the main view alone. Off by default, so that every frame re-renders its six
+        faces per reflector (what the benchmarks measure).
     """
 
     tile_log2: int = 4
@@ -49,6 +54,7 @@ class RenderSettings:
     fast_math: bool = False
     initial_pool: int = 1 << 16
     initial_extra: int = 1024
+    reuse_cube_maps: bool = False
 
     def __post_init__(self):
         check_int(self.tile_log2, "settings.tile_log2", lo=3, hi=4)
@@ -66,6 +72,8 @@ class RenderSettings:
         check_choice(self.cube_filter, "settings.cube_filter", ("bilinear", "nearest"))
         check_int(self.initial_pool, "settings.initial_pool", lo=1, hi=1 << 34)
         check_int(self.initial_extra, "settings.initial_extra", lo=1)
+        if not isinstance(self.reuse_cube_maps, bool):
+            raise SceneError(f"settings.reuse_cube_maps: must be true or false, got {self.reuse_cube_maps!r}")
 
     @property
     def tile(self) -> int:

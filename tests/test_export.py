@@ -126,7 +126,7 @@ def test08_macro_docs_and_host_fields_match_build_options():
     changed = {"tile_log2": 3, "bin_tiles_log2": 1, "bin_chunk_log2": 3, "subpixel_bits": 2, "shade_lanes": 4, "wg_vertex": 8, "wg_setup": 8,
                "wg_bin": 8, "wg_raster": 4, "wg_shade": 4, "wg_output": 4, "march_steps": 2,
                "march_refine": 1, "cube_filter": "nearest", "fast_math": True,
-               "initial_pool": 7, "initial_extra": 7}
+               "initial_pool": 7, "initial_extra": 7, "reuse_cube_maps": True}
     assert set(changed) == {f.name for f in dataclasses.fields(RenderSettings)}
     for name, value in changed.items():
         same = build_options(dataclasses.replace(base, **{name: value})) == build_options(base)
@@ -136,7 +136,7 @@ def test08_macro_docs_and_host_fields_match_build_options():
 @pytest.mark.parametrize("text, message", [
     ("tile_log2=9", "settings.tile_log2"),
     ("tile=3", "unknown key 'tile'"),
-    ("initial_pool=5", "host buffer setting"),
+    ("initial_pool=5", "host setting"),
     ("wg_raster=four", "wg_raster='four' is not an integer"),
     ("fast_math=maybe", "fast_math='maybe' is not true or false"),
     ("tile_log2=3,tile_log2=4", "given twice"),

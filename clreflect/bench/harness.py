@@ -22,7 +22,7 @@ from importlib import metadata
 
 import numpy as np
 
-from ..scene import check_float, check_int
+from ..scene import SceneError, check_float, check_int
 from . import counts
 from .scenes import load_bench_scene
 
@@ -131,7 +131,8 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     ----------
     scene : a standard scene name (`scenes.BENCH_SCENES`), a .toml path, or a Scene.
     device : a Device, a device name substring, or None (the default device).
-    settings : RenderSettings or None.
+    settings : RenderSettings or None (not with reuse_cube_maps: the benchmark's scenes
+        re-render every cube face each frame, and its work model counts them).
     min_time : the timed frames of each renderer add up to at least this many seconds.
     warmup : untimed frames first (program JIT, buffer planning, page faults).
     min_frames : at least this many timed frames each.
@@ -153,6 +154,9 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     check_float(min_time, "min_time", lo=0.0)
     check_int(warmup, "warmup", lo=0)
     check_int(min_frames, "min_frames", lo=1)
+    if settings is not None and settings.reuse_cube_maps:
+        raise SceneError("settings.reuse_cube_maps: the benchmark re-renders every cube face each frame; "
+                         "run it with reuse_cube_maps=False")
     name, source, scene = load_bench_scene(scene)
     renderer = Renderer(device=device, settings=settings)
     pipeline = renderer.pipeline

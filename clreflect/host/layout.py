@@ -70,6 +70,24 @@ class PackedScene:
         return len(self.tris)
 
 
+def same_cube_faces(a: PackedScene, b: PackedScene) -> bool:
+    """Whether the cube faces of packed scenes `a` and `b` show the same images: the same
+    tables (geometry, transforms, materials, textures, lights, environment) and cube-face
+    cameras. The main camera (view 0) may differ."""
+    if a is b:
+        return True
+    if a.env_size != b.env_size or len(a.views) != len(b.views):
+        return False
+    for va, vb in zip(a.views[1:], b.views[1:]):
+        if (va.width, va.height, va.far, va.excluded_object) != (vb.width, vb.height, vb.far, vb.excluded_object) \
+                or not np.array_equal(va.clip_from_world, vb.clip_from_world) \
+                or not np.array_equal(va.view_from_world, vb.view_from_world):
+            return False
+    return all(np.array_equal(getattr(a, name), getattr(b, name))
+               for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
+                            "lights", "tex_table", "texels", "env_texels"))
+
+
 def cube_face_views(probe: Probe, object_index: int) -> Tuple[View, ...]:
     """The six 90-degree GL cube-face cameras of a probe, the reflector left out."""
     clip_from_view = perspective(90.0, 1.0, probe.near, probe.far)

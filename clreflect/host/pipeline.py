@@ -1,7 +1,9 @@
 """The pipeline: the only code that knows the stage order.
 
 vertex -> setup -> bin -> raster over every view at once (the main camera and all
-cube faces), then shade for the cube faces, shade for the main view, output.
+cube faces), then shade for the cube faces, shade for the main view, output. With
+`settings.reuse_cube_maps`, a frame whose cube faces would show what the buffer already
+holds runs the stages over the main view alone.
 Buffers come from one declared table, are planned once per scene size and reused
 across frames; variable-size outputs overflow into counters that the host checks (after
 binning for a scene of a new size, else after the frame), enlarging and running the
@@ -72,6 +74,8 @@ class Pipeline:
         self.times = StageTimes()
         self._scene = None
         self._scene_size = None
+        # (packed scene, cube_texels buffer) of the last frame that rendered its cube faces.
+        self._cube_faces_of = None
         self.enqueues_per_frame = 0
 
     # -- buffers -------------------------------------------------------------------------
@@ -118,6 +122,9 @@ class Pipeline:
         self._upload("tile_info", plan.tile_info)
         self._upload("bin_info", plan.bin_info)
         self.packed, self.plan = packed, plan
+        # View 0's tiles and bins come first in the plan.
+        self._main_tiles = int(np.count_nonzero(plan.tile_info[:, 0] == 0))
+        self._main_bins = int(np.count_nonzero(plan.bin_info[:, 0] == 0))
         self._scene = scene
         size = (packed.num_tris, packed.num_verts, tuple((v.width, v.height) for v in packed.views))
         new_size, self._scene_size = size != self._scene_size, size
@@ -162,10 +169,17 @@ class Pipeline:
 
     # -- one frame -----------------------------------------------------------------------
 
-    def _enqueue_geometry(self) -> list:
-        """Enqueues the stages up to binning, chained by events; returns (name, event) pairs."""
+    def _reuses_cube_faces(self) -> bool:
+        """Whether cube_texels already holds this frame's cube faces (reuse_cube_maps)."""
+        last = self._cube_faces_of
+        return (self.settings.reuse_cube_maps and bool(self.packed.probes) and last is not None
+                and last[1] is self.buffers.get("cube_texels") and layout.same_cube_faces(last[0], self.packed))
+
+    def _enqueue_geometry(self, num_views: int) -> list:
+        """Enqueues the stages up to binning for views 0..num_views-1 (all, or the main view
+        alone), chained by events; returns (name, event) pairs."""
         q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
-        num_views = len(p.views)
+        num_bins = len(plan.bin_info) if num_views == len(p.views) else self._main_bins
         zero = np.zeros(4, np.int32)
         events = [("clear", cl.enqueue_copy(q, b["counters"], zero[:2])),
                   ("clear", cl.enqueue_copy(q, b["stats"], zero[:len(STAT_NAMES)]))]
@@ -173,20 +187,21 @@ class Pipeline:
         events.append((self.vertex.name, ev))
         ev = self.setup.enqueue(q, b, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
         events.append((self.setup.name, ev))
-        bound, ev = self.bin.enqueue(q, b, len(plan.bin_info), p.num_tris, num_views, self.max_extra,
+        bound, ev = self.bin.enqueue(q, b, num_bins, p.num_tris, num_views, self.max_extra,
                                      self.pool_capacity, wait_for=[ev])
         events += [(self.bin.name, bound), (self.bin.name, ev)]
         return events
 
-    def _enqueue_pixels(self, after) -> list:
-        """Enqueues raster, shade and output after event `after`; returns (name, event) pairs."""
+    def _enqueue_pixels(self, after, cube_faces: bool) -> list:
+        """Enqueues raster, shade (of the cube faces too, or of the main view alone) and output
+        after event `after`; returns (name, event) pairs."""
         q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
         cam = p.views[0]
-        ev = self.raster.enqueue(q, b, len(plan.tile_info), wait_for=[after])
+        ev = self.raster.enqueue(q, b, len(plan.tile_info) if cube_faces else self._main_tiles, wait_for=[after])
         events = [(self.raster.name, ev)]
         shade_args = dict(num_verts=p.num_verts, num_lights=len(p.lights) // 2, env_size=p.env_size)
         view = 1
-        for probe in p.probes:
+        for probe in p.probes if cube_faces else ():
             # The six faces of one probe share a size: one launch over the view index.
             ev = self.shade.enqueue(q, b, probe.cube_size, probe.cube_size, view, 6, cam.width * cam.height, False,
                                     wait_for=[ev], **shade_args)
@@ -229,21 +244,24 @@ class Pipeline:
         retries = 0
         while True:
             self._frame_buffers()
-            events = self._enqueue_geometry()
+            reused = self._reuses_cube_faces()
+            events = self._enqueue_geometry(1 if reused else len(self.packed.views))
             if check_early:
                 extra, pool_used = self._counters(events[-1][1])
                 if self._grow(extra, pool_used):
                     retries += 1
                     continue
-                events += self._enqueue_pixels(events[-1][1])
+                events += self._enqueue_pixels(events[-1][1], not reused)
                 break
-            events += self._enqueue_pixels(events[-1][1])
+            events += self._enqueue_pixels(events[-1][1], not reused)
             extra, pool_used = self._counters(events[-1][1])
             if not self._grow(extra, pool_used):
                 break
             retries += 1
             check_early = True
         self.enqueues_per_frame = len(events)
+        if not reused:
+            self._cube_faces_of = (self.packed, self.buffers["cube_texels"])
         cam = self.packed.views[0]
         h, w = cam.height, cam.width
         rgb = np.empty((h, w, 3), np.float32)
@@ -265,7 +283,7 @@ class Pipeline:
             tri_id=tri_id,
             stage_times=self.times.summary(),
             stats={**dict(zip(STAT_NAMES, map(int, stats))), "retries": retries,
-                   "clipped_pieces": extra, "tile_entries": pool_used},
+                   "clipped_pieces": extra, "tile_entries": pool_used, "cube_maps_reused": reused},
         )
 
     def read_visibility(self) -> np.ndarray:

@@ -106,3 +106,59 @@ def test06_out_of_device_memory_is_a_clear_error():
         huge.render(dense_scene())
     # The renderer stays usable once the request is sane again.
     assert Renderer().render(dense_scene()).stats["retries"] == 0
+
+
+def mirror_room(camera_x=0.0, light=(0.0, 3.0, 1.0)):
+    """A small room with a mirror sphere (a fixed cube size, so that moving the camera leaves
+    the cube-face cameras alone)."""
+    from clreflect.scene import Reflection
+
+    box = mesh_from_trimesh(trimesh.creation.box((6.0, 4.0, 6.0)), "room")
+    box = dataclasses.replace(box, faces=box.faces[:, ::-1].copy())  # seen from inside
+    ball = mesh_from_trimesh(trimesh.creation.icosphere(3), "ball")
+    crate = mesh_from_trimesh(trimesh.creation.box((0.6, 0.6, 0.6)), "crate")
+    objs = (Object(box, Material(color=(0.7, 0.6, 0.5)), position=(0, 1.5, 0)),
+            Object(crate, Material(color=(0.2, 0.5, 0.9)), position=(1.4, 0.3, -0.8)),
+            Object(ball, Material(color=(0.9, 0.9, 0.9), reflectivity=0.7), position=(0, 0.6, 0), scale=0.6,
+                   reflection=Reflection(method="box", cube_size=32)))
+    cam = Camera((camera_x, 1.2, 2.6), (0, 0.6, 0), width=80, height=60, fov_y=60)
+    return Scene(cam, objs, (Light(light),), ambient=(0.1, 0.1, 0.1))
+
+
+def shade_launches(image):
+    return image.stage_times["shade"]["launches"]
+
+
+def test07_cube_maps_are_reused_only_while_what_they_show_is_unchanged():
+    """With reuse_cube_maps, a frame that moves only the camera renders the main view alone and
+    matches a full render exactly; moving a light, or the default settings, re-render the faces."""
+    reusing = Renderer(settings=RenderSettings(reuse_cube_maps=True))
+    full = Renderer()
+    first = reusing.render(mirror_room())
+    assert not first.stats["cube_maps_reused"] and shade_launches(first) == 2
+
+    again = reusing.render(mirror_room())  # a new, equal scene object
+    assert again.stats["cube_maps_reused"] and shade_launches(again) == 1
+    assert np.array_equal(again.rgb, first.rgb) and np.array_equal(again.tri_id, first.tri_id)
+
+    moved = mirror_room(camera_x=0.8)
+    image = reusing.render(moved)
+    want = full.render(moved)
+    assert image.stats["cube_maps_reused"]
+    assert not np.array_equal(image.rgb, first.rgb), "the camera move must show"
+    assert np.array_equal(image.rgb, want.rgb) and np.array_equal(image.tri_id, want.tri_id)
+
+    lit = mirror_room(camera_x=0.8, light=(1.5, 3.0, 1.0))
+    image = reusing.render(lit)
+    assert not image.stats["cube_maps_reused"] and shade_launches(image) == 2
+    assert np.array_equal(image.rgb, full.render(lit).rgb)
+
+    assert not full.render(lit).stats["cube_maps_reused"], "reuse is off by default"
+
+
+def test08_bench_refuses_reused_cube_maps():
+    from clreflect.bench.harness import run_bench
+    from clreflect.scene import SceneError
+
+    with pytest.raises(SceneError, match="reuse_cube_maps"):
+        run_bench(mirror_room(), settings=RenderSettings(reuse_cube_maps=True), roofline=False)
