@@ -5,6 +5,7 @@ Nothing here touches OpenCL; `pipeline.py` uploads what `pack_scene` returns.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Tuple
 
@@ -70,6 +71,11 @@ class PackedScene:
         return len(self.tris)
 
 
+def main_view(cam) -> View:
+    """View 0, the camera's."""
+    return View(cam.clip_from_world, cam.view_from_world, cam.width, cam.height, cam.far, -1)
+
+
 def same_cube_faces(a: PackedScene, b: PackedScene) -> bool:
     """Whether the cube faces of packed scenes `a` and `b` show the same images: the same
     tables (geometry, transforms, materials, textures, lights, environment) and cube-face
@@ -83,7 +89,7 @@ def same_cube_faces(a: PackedScene, b: PackedScene) -> bool:
                 or not np.array_equal(va.clip_from_world, vb.clip_from_world) \
                 or not np.array_equal(va.view_from_world, vb.view_from_world):
             return False
-    return all(np.array_equal(getattr(a, name), getattr(b, name))
+    return all(getattr(a, name) is getattr(b, name) or np.array_equal(getattr(a, name), getattr(b, name))
                for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
                             "lights", "tex_table", "texels", "env_texels"))
 
@@ -180,8 +186,7 @@ def pack_scene(scene: Scene) -> PackedScene:
         lights[1 + 2 * k] = (*light.position, 1.0)
         lights[2 + 2 * k, :3] = light.color
 
-    cam = scene.camera
-    views = [View(cam.clip_from_world, cam.view_from_world, cam.width, cam.height, cam.far, -1)]
+    views = [main_view(scene.camera)]
     for p in probes:
         views.extend(cube_face_views(p, p.object_index))
 
@@ -221,6 +226,30 @@ class FramePlan:
     num_pixels: int
 
 
+def _view_rows(view: View) -> np.ndarray:
+    """A view's VIEW_ROWS float4 rows of the views table."""
+    rows = np.zeros((VIEW_ROWS, 4), np.float32)
+    rows[VIEW_CLIP_FROM_WORLD:VIEW_CLIP_FROM_WORLD + 4] = view.clip_from_world
+    rows[VIEW_VIEW_FROM_WORLD:VIEW_VIEW_FROM_WORLD + 3] = view.view_from_world[:3]
+    eye = np.linalg.inv(view.view_from_world)[:3, 3]
+    rows[VIEW_EYE] = (*eye, 1.0 / view.far)
+    proj = view.clip_from_world @ np.linalg.inv(view.view_from_world)
+    rows[VIEW_PROJ, :2] = (proj[0, 0], proj[1, 1])
+    return rows
+
+
+def with_main_view(packed: PackedScene, plan: FramePlan, view: View) -> Tuple[PackedScene, FramePlan]:
+    """`packed` and `plan` with view 0 replaced by `view` of the same size (a camera move):
+    every other table is kept."""
+    old = packed.views[0]
+    if (view.width, view.height) != (old.width, old.height):
+        raise ValueError("with_main_view: the new main view must keep the old one's size")
+    rows = plan.views.copy()
+    rows[:VIEW_ROWS] = _view_rows(view)
+    return (dataclasses.replace(packed, views=(view,) + packed.views[1:]),
+            dataclasses.replace(plan, views=rows))
+
+
 def plan_frame(views: Tuple[View, ...], settings: RenderSettings) -> FramePlan:
     """Pixel, tile and bin layout for `views` (view 0 first, then cube faces)."""
     tile, bin_tiles = settings.tile, settings.bin_tiles
@@ -229,12 +258,7 @@ def plan_frame(views: Tuple[View, ...], settings: RenderSettings) -> FramePlan:
     tiles, bins, pixel_base = [], [], []
     pixel = 0
     for v, view in enumerate(views):
-        view_rows[v, VIEW_CLIP_FROM_WORLD:VIEW_CLIP_FROM_WORLD + 4] = view.clip_from_world
-        view_rows[v, VIEW_VIEW_FROM_WORLD:VIEW_VIEW_FROM_WORLD + 3] = view.view_from_world[:3]
-        eye = np.linalg.inv(view.view_from_world)[:3, 3]
-        view_rows[v, VIEW_EYE] = (*eye, 1.0 / view.far)
-        proj = view.clip_from_world @ np.linalg.inv(view.view_from_world)
-        view_rows[v, VIEW_PROJ, :2] = (proj[0, 0], proj[1, 1])
+        view_rows[v] = _view_rows(view)
         tiles_x, tiles_y = -(-view.width // tile), -(-view.height // tile)
         info[v, VINFO_SIZE] = (view.width, view.height, view.excluded_object, pixel)
         info[v, VINFO_TILES] = (tiles_x, tiles_y, len(tiles), 0)

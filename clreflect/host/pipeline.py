@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyopencl as cl
 
+from ..probes import plan_probes
 from ..scene import Scene
 from ..settings import RenderSettings
 from . import layout
@@ -112,6 +113,12 @@ class Pipeline:
         its capacities are untried."""
         if scene is self._scene:
             return False
+        if self._moves_only_the_camera(scene):
+            # Only view 0 changes: its rows of the views table are the one upload.
+            self.packed, self.plan = layout.with_main_view(self.packed, self.plan, layout.main_view(scene.camera))
+            self._upload("views", self.plan.views)
+            self._scene = scene
+            return False
         packed = layout.pack_scene(scene)
         plan = layout.plan_frame(packed.views, self.settings)
         for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
@@ -129,6 +136,21 @@ class Pipeline:
         size = (packed.num_tris, packed.num_verts, tuple((v.width, v.height) for v in packed.views))
         new_size, self._scene_size = size != self._scene_size, size
         return new_size
+
+    def _moves_only_the_camera(self, scene: Scene) -> bool:
+        """Whether `scene` is the last one with another camera of the same size (the same
+        objects, lights and environment objects, as dataclasses.replace leaves them) whose
+        cube faces stay where they were (a reflector of automatic cube size may change size
+        with the camera's distance)."""
+        old = self._scene
+        if old is None or not (scene.objects is old.objects and scene.lights is old.lights
+                               and scene.environment is old.environment
+                               and tuple(scene.ambient) == tuple(old.ambient)
+                               and (scene.camera.width, scene.camera.height) == (old.camera.width, old.camera.height)):
+            return False
+        if all(not o.is_reflective or o.reflection.cube_size for o in scene.objects):
+            return True
+        return [p.cube_size for p in plan_probes(scene)] == [p.cube_size for p in self.packed.probes]
 
     def _frame_buffers(self) -> None:
         """The per-frame buffers, from the declared table (bytes per element x count)."""

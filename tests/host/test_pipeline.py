@@ -162,3 +162,39 @@ def test08_bench_refuses_reused_cube_maps():
 
     with pytest.raises(SceneError, match="reuse_cube_maps"):
         run_bench(mirror_room(), settings=RenderSettings(reuse_cube_maps=True), roofline=False)
+
+
+def test09_a_camera_move_uploads_only_the_views(monkeypatch):
+    """A scene that differs from the last only in its camera (dataclasses.replace) keeps the
+    packed tables: nothing is packed again, and the image equals a fresh renderer's; another
+    light, or a reflector of automatic cube size whose size follows the camera, repacks."""
+    from clreflect.host import layout
+
+    renderer = Renderer()
+    first = mirror_room()
+    renderer.render(first)
+    packs = []
+    real_pack = layout.pack_scene
+    monkeypatch.setattr(layout, "pack_scene", lambda scene: packs.append(scene) or real_pack(scene))
+    moved = dataclasses.replace(first, camera=dataclasses.replace(first.camera, position=(0.9, 1.4, 2.4)))
+    image = renderer.render(moved)
+    assert packs == []
+    want = Renderer().render(moved)
+    assert np.array_equal(image.rgb, want.rgb) and np.array_equal(image.tri_id, want.tri_id)
+
+    relit = dataclasses.replace(moved, lights=(Light((1.0, 3.0, 0.5)),))
+    packs.clear()
+    renderer.render(relit)
+    assert packs == [relit]
+
+    ball = relit.objects[2]
+    big = dataclasses.replace(relit.camera, width=320, height=240)
+    auto = dataclasses.replace(relit, camera=big, objects=relit.objects[:2] + (
+        dataclasses.replace(ball, reflection=dataclasses.replace(ball.reflection, cube_size=None)),))
+    renderer.render(auto)
+    near = dataclasses.replace(auto, camera=dataclasses.replace(big, position=(0.0, 0.9, 1.3)))
+    packs.clear()
+    image = renderer.render(near)
+    assert packs == [near], "the automatic cube size grew as the camera came closer: repacked"
+    assert renderer.pipeline.packed.probes[0].cube_size > 128
+    assert np.array_equal(image.rgb, Renderer().render(near).rgb)
