@@ -282,7 +282,7 @@ class Pipeline:
             retries += 1
             check_early = True
         self.enqueues_per_frame = len(events)
-        if not reused:
+        if self.settings.reuse_cube_maps and not reused:
             self._cube_faces_of = (self.packed, self.buffers["cube_texels"])
         cam = self.packed.views[0]
         h, w = cam.height, cam.width

@@ -48,52 +48,31 @@ typedef union {
 } lane_halves;
 #endif
 
-/* Whether any / every lane of a -1 / 0 mask is set (sign bits or-ed / and-ed by halves). */
-static inline int lanes_any(lane_int mask)
+/* Every lane or-ed together, by halves. */
+static inline int lanes_or(lane_int x)
 {
 #if CLR_SHADE_LANES == 16
-    lane_halves m = {mask};
+    lane_halves m = {x};
     int8 m8 = m.halves[0] | m.halves[1];
     int4 m4 = m8.lo | m8.hi;
 #elif CLR_SHADE_LANES == 8
-    int4 m4 = mask.lo | mask.hi;
+    int4 m4 = x.lo | x.hi;
 #else
-    int4 m4 = mask;
+    int4 m4 = x;
 #endif
     int2 m2 = m4.lo | m4.hi;
-    return (m2.x | m2.y) < 0;
-}
-static inline int lanes_all(lane_int mask)
-{
-#if CLR_SHADE_LANES == 16
-    lane_halves m = {mask};
-    int8 m8 = m.halves[0] & m.halves[1];
-    int4 m4 = m8.lo & m8.hi;
-#elif CLR_SHADE_LANES == 8
-    int4 m4 = mask.lo & mask.hi;
-#else
-    int4 m4 = mask;
-#endif
-    int2 m2 = m4.lo & m4.hi;
-    return (m2.x & m2.y) < 0;
+    return m2.x | m2.y;
 }
 
-/* The lowest lane set in a -1 / 0 mask with some lane set: the lanes' bits or-ed by halves,
- * then the lowest bit's position from its exponent as a float (exact below 2^24). */
+/* Whether any / every lane of a -1 / 0 mask is set (sign bits or-ed / and-ed by halves). */
+static inline int lanes_any(lane_int mask) { return lanes_or(mask) < 0; }
+static inline int lanes_all(lane_int mask) { return lanes_or(~mask) >= 0; }
+
+/* The lowest lane set in a -1 / 0 mask with some lane set: the lanes' bits or-ed, then the
+ * lowest bit's position from its exponent as a float (exact below 2^24). */
 static inline int lanes_first(lane_int mask)
 {
-    lane_int bits = mask & ((lane_int)(1) << LANE_INDEX);
-#if CLR_SHADE_LANES == 16
-    lane_halves m = {bits};
-    int8 m8 = m.halves[0] | m.halves[1];
-    int4 m4 = m8.lo | m8.hi;
-#elif CLR_SHADE_LANES == 8
-    int4 m4 = bits.lo | bits.hi;
-#else
-    int4 m4 = bits;
-#endif
-    int2 m2 = m4.lo | m4.hi;
-    int set = m2.x | m2.y;
+    int set = lanes_or(mask & ((lane_int)(1) << LANE_INDEX));
     return (as_int((float)(set & -set)) >> 23) - 127;
 }
 
@@ -161,11 +140,6 @@ static inline lane_vec3 lv_normalize(lane_vec3 a)
     lane_float len2 = lv_dot(a, a);
     lane_float inv = lane_rsqrt(CLR_MAX(len2, 1e-30f));
     return lv_scale(a, len2 > 1e-30f ? inv : (lane_float)(0.0f));
-}
-
-static inline lane_vec3 lv_cross(lane_vec3 a, lane_vec3 b)
-{
-    return lv(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
 }
 
 #endif
