@@ -56,7 +56,7 @@ class PackedScene:
     object_flags: np.ndarray  # (num_objects * OFL_ROWS, 4) int32
     lights: np.ndarray        # (1 + 2 * num_lights, 4) float32
     tex_table: np.ndarray     # (num_textures, 4) int32 (at least one row)
-    texels: np.ndarray        # (num_texels, 4) float32 (at least one texel)
+    texels: np.ndarray        # (num_texels + TEXEL_RUN_SPARE, 4) float32
     env_texels: np.ndarray    # (6 * env_size^2, 4) float32, stored as rendered (bottom row first)
     env_size: int
     views: Tuple[View, ...]
@@ -114,6 +114,11 @@ def cube_from_device(texels: np.ndarray, size: int) -> np.ndarray:
     return np.asarray(texels).reshape(6, size, size, 4)[:, ::-1]
 
 
+# Zero texels after the last texture: shade's texel runs (common/texture.h) load 16 texels
+# from a multiple of 4 at or below a tap, so they may reach 15 texels past the last one.
+TEXEL_RUN_SPARE = 16
+
+
 def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
     table, chunks, first = [], [], 0
     for tex in textures:
@@ -124,9 +129,8 @@ def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
         rgba[:, :3] = tex.texels.reshape(-1, 3)
         chunks.append(rgba)
         first += h * w
-    if not table:
-        return np.zeros((1, 4), np.int32), np.zeros((1, 4), np.float32)
-    return np.asarray(table, np.int32), np.concatenate(chunks)
+    chunks.append(np.zeros((TEXEL_RUN_SPARE, 4), np.float32))
+    return (np.asarray(table, np.int32) if table else np.zeros((1, 4), np.int32)), np.concatenate(chunks)
 
 
 def pack_scene(scene: Scene) -> PackedScene:

@@ -195,3 +195,44 @@ def test06_bilinear_texture_matches_float64_at_every_magnification(renderer, wra
         want = bilinear_reference(texels, (st - 0.5) @ turn.T + 0.5, wrap)
         err = np.abs(image.rgb.reshape(-1, 3) - want).max()
         assert err <= 1e-4, f"{scale}x: max error {err:.2e}"
+
+
+def nearest_reference(texels, uv, wrap):
+    """Float64 nearest samples with the kernels' convention: the texel whose area holds uv."""
+    h, w, _ = texels.shape
+    u, v = uv[:, 0], uv[:, 1]
+    u, v = (u - np.floor(u), v - np.floor(v)) if wrap == "repeat" else (np.clip(u, 0, 1), np.clip(v, 0, 1))
+    ix, iy = np.floor(u * w).astype(int), np.floor((1 - v) * h).astype(int)
+    ix, iy = (ix % w, iy % h) if wrap == "repeat" else (np.clip(ix, 0, w - 1), np.clip(iy, 0, h - 1))
+    return texels[iy, ix].astype(np.float64)
+
+
+@pytest.mark.parametrize("filter, wrap", [("bilinear", "repeat"), ("bilinear", "clamp"), ("nearest", "repeat"),
+                                          ("nearest", "clamp")])
+def test07_texel_runs_match_float64(renderer, filter, wrap):
+    """Every pixel of an upright quad against float64 filtering: each 16-pixel run follows
+    texel rows, so most runs take the texel-run lookups (common/texture.h) and the rest the
+    per-lane taps. An odd texture width puts the runs' aligned starts anywhere in a row (runs
+    reach into the next row and, for the last row, into the buffer's spare texels); uvs past
+    [0, 1] wrap or clamp inside runs; magnifications from 1.1 to 7 pixels per texel."""
+    rng = np.random.default_rng(7)
+    texels = rng.uniform(0, 1, (7, 13, 3)).astype(np.float32)
+    lo, hi = np.array([-0.35, -0.2]), np.array([1.4, 1.25])
+    corners_st = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], float)
+    reference = bilinear_reference if filter == "bilinear" else nearest_reference
+    for scale in (2, 4, 12):
+        scene = texture_quad_scene(texels, filter, wrap=wrap, scale=scale)
+        quad = scene.objects[0].mesh
+        mesh = Mesh(quad.positions, quad.normals, lo + corners_st * (hi - lo), quad.faces, "stretched quad")
+        scene = Scene(scene.camera, (Object(mesh, scene.objects[0].material),))
+        image = renderer.render(scene)
+        H, W = image.rgb.shape[:2]
+        py, px = np.mgrid[0:H, 0:W]
+        st = np.stack([(px.ravel() + 0.5) / W, 1 - (py.ravel() + 0.5) / H], -1)
+        want = reference(texels, lo + st * (hi - lo), wrap)
+        err = np.abs(image.rgb.reshape(-1, 3) - want)
+        if filter == "nearest":
+            # A pixel centre within float rounding of a texel edge may pick either texel.
+            assert np.mean(err.max(1) > 1e-6) <= 0.01, f"{scale}x: {np.mean(err.max(1) > 1e-6):.3f} differ"
+        else:
+            assert err.max() <= 1e-4, f"{scale}x: max error {err.max():.2e}"

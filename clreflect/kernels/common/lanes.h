@@ -64,6 +64,40 @@ static inline int lanes_or(lane_int x)
     return m2.x | m2.y;
 }
 
+/* The lowest lane value, by halves. */
+static inline int lanes_min(lane_int x)
+{
+#if CLR_SHADE_LANES == 16
+    lane_halves m = {x};
+    int8 m8 = CLR_MIN(m.halves[0], m.halves[1]);
+    int4 m4 = CLR_MIN(m8.lo, m8.hi);
+#elif CLR_SHADE_LANES == 8
+    int4 m4 = CLR_MIN(x.lo, x.hi);
+#else
+    int4 m4 = x;
+#endif
+    int2 m2 = CLR_MIN(m4.lo, m4.hi);
+    return CLR_MIN(m2.x, m2.y);
+}
+
+/* Lane l: element idx[l] & 15 of a 16-entry table (a vector built from the table's
+ * elements at lane indices: one permute instruction where the target has it, e.g.
+ * AVX-512's vpermps; OpenCL's shuffle() is an out-of-line call on PoCL 3.0). */
+static inline lane_float lanes_lookup16(float16 table, lane_int idx)
+{
+    idx &= (lane_int)(15);
+#if CLR_SHADE_LANES == 16
+    return (float16)(table[idx.s0], table[idx.s1], table[idx.s2], table[idx.s3], table[idx.s4], table[idx.s5],
+                     table[idx.s6], table[idx.s7], table[idx.s8], table[idx.s9], table[idx.sa], table[idx.sb],
+                     table[idx.sc], table[idx.sd], table[idx.se], table[idx.sf]);
+#elif CLR_SHADE_LANES == 8
+    return (float8)(table[idx.s0], table[idx.s1], table[idx.s2], table[idx.s3], table[idx.s4], table[idx.s5],
+                    table[idx.s6], table[idx.s7]);
+#else
+    return (float4)(table[idx.s0], table[idx.s1], table[idx.s2], table[idx.s3]);
+#endif
+}
+
 /* Whether any / every lane of a -1 / 0 mask is set (sign bits or-ed / and-ed by halves). */
 static inline int lanes_any(lane_int mask) { return lanes_or(mask) < 0; }
 static inline int lanes_all(lane_int mask) { return lanes_or(~mask) >= 0; }

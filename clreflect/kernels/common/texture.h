@@ -2,7 +2,10 @@
  * one sample per lane.
  *
  * uv (0, 0) is the image's bottom-left (trimesh); texel rows run from the top. Bilinear
- * filtering interpolates between texel centres; wrapping applies per texel index.
+ * filtering interpolates between texel centres; wrapping applies per texel index. The
+ * buffer ends with 16 spare texels (host/layout.py, TEXEL_RUN_SPARE) and starts aligned
+ * (OpenCL aligns buffers to at least the largest vector type), so that runs of 16 texels
+ * from a multiple of 4 load as float16.
  */
 #ifndef CLR_TEXTURE_H
 #define CLR_TEXTURE_H
@@ -28,6 +31,20 @@ static inline lane_float lane_fract(lane_float u)
     return kept - lane_floor(kept);
 }
 
+/* The red, green and blue of 16 consecutive texels, loaded as four vectors of four texels
+ * (constant shuffles). */
+static inline void texel_run_channels(__global const float16 *restrict run, float16 *red, float16 *green,
+                                      float16 *blue)
+{
+    float16 q0 = run[0], q1 = run[1], q2 = run[2], q3 = run[3];
+    *red = (float16)(q0.s0, q0.s4, q0.s8, q0.sc, q1.s0, q1.s4, q1.s8, q1.sc, q2.s0, q2.s4, q2.s8, q2.sc, q3.s0,
+                     q3.s4, q3.s8, q3.sc);
+    *green = (float16)(q0.s1, q0.s5, q0.s9, q0.sd, q1.s1, q1.s5, q1.s9, q1.sd, q2.s1, q2.s5, q2.s9, q2.sd, q3.s1,
+                       q3.s5, q3.s9, q3.sd);
+    *blue = (float16)(q0.s2, q0.s6, q0.sa, q0.se, q1.s2, q1.s6, q1.sa, q1.se, q2.s2, q2.s6, q2.sa, q2.se, q3.s2,
+                      q3.s6, q3.sa, q3.se);
+}
+
 /* Per lane: texture `tex` (first texel, width, height, flags; one texture for all lanes)
  * sampled at (u, v). */
 static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict texels, int4 tex, lane_float u,
@@ -46,9 +63,30 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
     lane_int x0 = wrap_lanes(ix, tex.y, clamp_mode), x1 = wrap_lanes(ix + 1, tex.y, clamp_mode);
     lane_int row0 = tex.x + wrap_lanes(iy, tex.z, clamp_mode) * tex.y,
              row1 = tex.x + wrap_lanes(iy + 1, tex.z, clamp_mode) * tex.y;
-    lane_ints at00 = {row0 + x0}, at10 = {row0 + x1}, at01 = {row1 + x0}, at11 = {row1 + x1};
     lane_floats w00 = {(1.0f - fx) * (1.0f - fy)}, w10 = {fx * (1.0f - fy)}, w01 = {(1.0f - fx) * fy},
                 w11 = {fx * fy};
+    /* Where every lane's taps lie in the same two texel rows and within one aligned run of
+     * 16 texels in each (magnified textures, runs of pixels along texel rows: three quarters
+     * of the textured groups on `standard`), the two runs are loaded once as vectors and each
+     * tap is a lane lookup in them (a permute instead of 16 loads); the blend is the per-lane
+     * one below, term for term, so the result is the same bit for bit. A run may reach up to
+     * 15 texels past the texture's last texel: the buffer ends with 16 spare texels. */
+    int r0 = row0.s0, r1 = row1.s0, col = lanes_min(x0);
+    int run_a = (r0 + col) & ~3, run_b = (r1 + col) & ~3;
+    lane_int i00 = row0 + x0 - run_a, i10 = row0 + x1 - run_a, i01 = row1 + x0 - run_b, i11 = row1 + x1 - run_b;
+    if (lanes_or(((i00 | i10 | i01 | i11) & ~15) | (row0 ^ r0) | (row1 ^ r1)) == 0) {
+        float16 red_a, green_a, blue_a, red_b, green_b, blue_b;
+        texel_run_channels((__global const float16 *)(texels + run_a), &red_a, &green_a, &blue_a);
+        texel_run_channels((__global const float16 *)(texels + run_b), &red_b, &green_b, &blue_b);
+        lane_vec3 c00 = lv(lanes_lookup16(red_a, i00), lanes_lookup16(green_a, i00), lanes_lookup16(blue_a, i00));
+        lane_vec3 c10 = lv(lanes_lookup16(red_a, i10), lanes_lookup16(green_a, i10), lanes_lookup16(blue_a, i10));
+        lane_vec3 c01 = lv(lanes_lookup16(red_b, i01), lanes_lookup16(green_b, i01), lanes_lookup16(blue_b, i01));
+        lane_vec3 c11 = lv(lanes_lookup16(red_b, i11), lanes_lookup16(green_b, i11), lanes_lookup16(blue_b, i11));
+        return lv(c00.x * w00.v + c10.x * w10.v + c01.x * w01.v + c11.x * w11.v,
+                  c00.y * w00.v + c10.y * w10.v + c01.y * w01.v + c11.y * w11.v,
+                  c00.z * w00.v + c10.z * w10.v + c01.z * w01.v + c11.z * w11.v);
+    }
+    lane_ints at00 = {row0 + x0}, at10 = {row0 + x1}, at01 = {row1 + x0}, at11 = {row1 + x1};
     /* Each lane blends its four texels as float4, then the channels become lane vectors. */
     lane_floats r, g, b;
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
