@@ -48,9 +48,10 @@ CLANG_MODES = {
 
 
 def _macro_variants() -> dict:
-    """-D sets to compile with: the files' own defaults, the product's default settings, and
-    the other side of every compile-time switch (from the one place that makes options)."""
-    from clreflect.host.program import build_options
+    """-D sets to compile with: the files' own defaults, the product's default settings, the
+    other side of every compile-time switch (from the one place that makes options), and
+    what PoCL's CPU device adds (`device_options`)."""
+    from clreflect.host.program import PREFETCH_AHEAD, build_options
     from clreflect.scene import SceneError
     from clreflect.settings import RenderSettings
 
@@ -67,6 +68,7 @@ def _macro_variants() -> dict:
         "file-defaults": [],
         "settings": options(RenderSettings()),
         "alt-settings": options(alt),
+        "pocl-cpu-device": options(RenderSettings()) + [f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}"],
     }
 
 

@@ -147,7 +147,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     -------
     dict, see `REPORT_FIELDS`.
     """
-    from ..host.program import build_options
+    from ..host.program import build_options, device_options
     from ..render import Renderer
     from ..host.ceilings import CeilingProbe
 
@@ -196,7 +196,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
                  "processor": platform.processor() or platform.machine(), "cpu_count": os.cpu_count() or 0},
         "device": pipeline.device.describe(),
         "settings": dataclasses.asdict(pipeline.settings),
-        "build_options": list(build_options(pipeline.settings)),
+        "build_options": list(build_options(pipeline.settings) + device_options(pipeline.device)),
         "scene": {"name": name, "source": source, "width": cam.width, "height": cam.height,
                   "num_verts": p.num_verts, "num_tris": p.num_tris, "num_views": len(p.views),
                   "probes": [{"object": scene.objects[q.object_index].name, "method": q.method,

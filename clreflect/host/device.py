@@ -103,6 +103,12 @@ class Device:
     def platform(self) -> cl.Platform:
         return self.device.platform
 
+    @property
+    def is_pocl_cpu(self) -> bool:
+        """Whether this is a CPU device of PoCL (kernels compiled by clang for the host CPU)."""
+        return bool(self.device.type & cl.device_type.CPU) and (
+            "portable computing language" in self.platform.name.lower() or "pocl" in self.platform.version.lower())
+
     def describe(self) -> dict:
         """Platform, device and driver versions, for benchmark reports."""
         d = self.device

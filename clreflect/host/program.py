@@ -58,6 +58,17 @@ def build_options(settings: RenderSettings) -> tuple:
     return tuple(options)
 
 
+# On PoCL's CPU device, each shade work-item prefetches for writing the output lines of the
+# work-item this many runs ahead (shade.cl, CLR_PREFETCH_AHEAD; 4 to 16 measured alike).
+PREFETCH_AHEAD = 8
+
+
+def device_options(device) -> tuple:
+    """The options for what `device` is, beyond the settings: on PoCL's CPU device (clang,
+    where `__builtin_prefetch` becomes a prefetch instruction) the write prefetches."""
+    return (f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}",) if device.is_pocl_cpu else ()
+
+
 def _checked_build(program: cl.Program, options: list, what: str) -> cl.Program:
     try:
         return program.build(options=options)
@@ -67,7 +78,7 @@ def _checked_build(program: cl.Program, options: list, what: str) -> cl.Program:
 
 def build_stage(device, stage: str, settings: RenderSettings) -> cl.Program:
     """The built program of `stage` for `settings` on `device`, cached on the device."""
-    options = build_options(settings)
+    options = build_options(settings) + device_options(device)
     key = (stage, options)
     if key not in device.programs:
         path = kernels_dir() / STAGE_FILES[stage]
@@ -104,6 +115,7 @@ def load_stage_binary(device, stage: str, settings: RenderSettings, folder) -> c
     if not path.is_file():
         raise BuildError(f"{path}: no prebuilt binary for stage {stage!r}")
     program = cl.Program(device.context, [device.device], [path.read_bytes()])
-    built = _checked_build(program, list(build_options(settings)), str(path))
-    device.programs[(stage, build_options(settings))] = built
+    options = build_options(settings) + device_options(device)
+    built = _checked_build(program, list(options), str(path))
+    device.programs[(stage, options)] = built
     return built

@@ -12,7 +12,8 @@
  * depth test with ties broken towards the lower triangle id (order-independent).
  * Edge values start at the tile origin in 64 bits, are clamped to +-2^30 (the sign over
  * the tile is unchanged, steps inside a tile stay below 2^30) and then step in 32 bits.
- * Knobs: CLR_WG_RASTER (16), CLR_TILE_LOG2 (4: 16-wide rows; 3: 8-wide), CLR_SUBPIXEL_BITS.
+ * Knobs: CLR_WG_RASTER (16), CLR_TILE_LOG2 (4: 16-wide rows; 3: 8-wide), CLR_SUBPIXEL_BITS,
+ *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
  */
 #include "common/layout.h"
 #include "common/fixed.h"
@@ -23,6 +24,12 @@
 #endif
 #ifndef CLR_TILE_LOG2
 #define CLR_TILE_LOG2 4
+#endif
+/* Tiles ahead whose vis_id rows each work-item prefetches for writing (clang's
+ * __builtin_prefetch, a CPU's prefetchw): a tile's rows are a view width apart, one cache
+ * line each, and stores that miss in cache would hold up the store buffer. */
+#ifndef CLR_PREFETCH_AHEAD
+#define CLR_PREFETCH_AHEAD 0
 #endif
 #define CLR_TILE (1 << CLR_TILE_LOG2)
 
@@ -78,6 +85,12 @@ void raster_tiles(__global const int4 *restrict tile_info,
     int view = info.x, px0 = info.y, py0 = info.z;
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
     float inv_far = views[view * CLR_VIEW_ROWS + CLR_VIEW_EYE].w;
+#if CLR_PREFETCH_AHEAD > 0
+    int4 next = tile_info[CLR_MIN(t + CLR_PREFETCH_AHEAD, num_tiles - 1)];
+    int4 next_size = view_info[next.x * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
+    for (int r = 0; r < CLR_TILE; ++r)
+        __builtin_prefetch(vis_id + next_size.w + CLR_MIN(next.z + r, next_size.y - 1) * next_size.x + next.y, 1);
+#endif
 
     row_float depth[CLR_TILE];
     row_int ids[CLR_TILE];

@@ -18,7 +18,8 @@
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
- *        CLR_CUBE_NEAREST (undefined: bilinear reflections).
+ *        CLR_CUBE_NEAREST (undefined: bilinear reflections),
+ *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
  */
 #include "common/layout.h"
 #include "common/vecmath.h"
@@ -33,6 +34,12 @@
 #endif
 #ifndef CLR_MAX_LIGHTS
 #define CLR_MAX_LIGHTS 16
+#endif
+/* Work-items ahead whose output lines each work-item prefetches for writing (clang's
+ * __builtin_prefetch, a CPU's prefetchw): stores that miss in cache would hold up the store
+ * buffer, and the hardware prefetchers do not fetch lines for writing. */
+#ifndef CLR_PREFETCH_AHEAD
+#define CLR_PREFETCH_AHEAD 0
 #endif
 #ifndef CLR_MARCH_STEPS
 #define CLR_MARCH_STEPS 32
@@ -270,6 +277,25 @@ void shade_pixels(__global const int *restrict vis_id,
     if (x0 >= size.x)
         return;
     int row = size.w + y * size.x;
+#if CLR_PREFETCH_AHEAD > 0
+    /* The run this many work-items on (further along the row, or on the next rows), kept
+     * within the view. */
+    int last_run = size.w + size.x * size.y - CLR_SHADE_LANES;
+    int ahead = CLR_MAX(CLR_MIN(row + x0 + CLR_PREFETCH_AHEAD * CLR_SHADE_LANES, last_run), size.w);
+    if (reflect) {
+        /* 16 pixels of packed rgb are three cache lines, their distances one. */
+        __builtin_prefetch(rgb + 3 * ahead, 1);
+        __builtin_prefetch(rgb + 3 * ahead + 16, 1);
+        __builtin_prefetch(rgb + 3 * ahead + 32, 1);
+        __builtin_prefetch(distance + ahead, 1);
+    } else {
+        /* 16 float4 pixels are four cache lines (written out: as a loop, shade is 10 % slower). */
+        __builtin_prefetch(out + ahead - out_offset, 1);
+        __builtin_prefetch(out + ahead - out_offset + 4, 1);
+        __builtin_prefetch(out + ahead - out_offset + 8, 1);
+        __builtin_prefetch(out + ahead - out_offset + 12, 1);
+    }
+#endif
     __global const float4 *restrict view_rows = views + view * CLR_VIEW_ROWS;
     __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
     __global const float4 *restrict clip = pos_clip + view * num_verts;

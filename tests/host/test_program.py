@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from clreflect import RenderSettings, Renderer
-from clreflect.host.program import BuildError, build_options, save_binaries
+from clreflect.host.device import Device
+from clreflect.host.program import PREFETCH_AHEAD, BuildError, build_options, device_options, save_binaries
 from clreflect.scenes import load_default_scene
 
 RENDER_FROM_BINARIES = """
@@ -54,3 +55,17 @@ def test03_render_from_prebuilt_binaries_in_a_fresh_process(renderer, tmp_path):
 def test04_missing_binary_is_a_clear_error(tmp_path):
     with pytest.raises(BuildError, match="no prebuilt binary"):
         Renderer(binaries=tmp_path)
+
+
+def test05_write_prefetches_on_pocl_cpu_only_and_they_change_no_pixel(renderer, monkeypatch):
+    """PoCL's CPU device builds with -DCLR_PREFETCH_AHEAD (shade's write prefetches), other
+    devices with no device options; a build without the prefetches renders the same image."""
+    if not renderer.device.is_pocl_cpu:
+        pytest.skip(f"the default device is not PoCL's CPU device: {renderer.device}")
+    assert device_options(renderer.device) == (f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}",)
+    scene = small_default_scene()
+    with_prefetches = renderer.render(scene).rgb
+    monkeypatch.setattr(Device, "is_pocl_cpu", property(lambda self: False))
+    plain = Device()
+    assert device_options(plain) == ()
+    assert np.array_equal(Renderer(device=plain).render(scene).rgb, with_prefetches)
