@@ -58,14 +58,18 @@ def build_options(settings: RenderSettings) -> tuple:
     return tuple(options)
 
 
-# On PoCL's CPU device, each shade work-item prefetches for writing the output lines of the
-# work-item this many runs ahead (shade.cl, CLR_PREFETCH_AHEAD; 4 to 16 measured alike).
+# On PoCL's CPU device, the stages that write long streams prefetch for writing what a later
+# work-item will write (CLR_PREFETCH_AHEAD): shade the output of the run this many work-items
+# on (4 to 16 measured alike), raster the vis_id rows of the tile this many on, setup the
+# record slots this many cache lines on. Stores that miss in cache hold up the store buffer,
+# which the hardware prefetchers did not prevent (docs/performance.md, rows 68-69).
 PREFETCH_AHEAD = 8
 
 
 def device_options(device) -> tuple:
     """The options for what `device` is, beyond the settings: on PoCL's CPU device (clang,
-    where `__builtin_prefetch` becomes a prefetch instruction) the write prefetches."""
+    where `__builtin_prefetch` becomes a prefetch instruction) the write prefetches. Other
+    devices get none: a GPU's or FPGA's compiler need not know the builtin."""
     return (f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}",) if device.is_pocl_cpu else ()
 
 
