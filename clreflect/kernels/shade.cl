@@ -364,10 +364,12 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_float inv_sum = 1.0f / (hit ? b_sum : (lane_float)(1.0f));
     lane_vec3 p = lv_scale(p_sum, inv_sum);
     lane_vec3 n = lv_normalize(lv_scale(n_sum, inv_sum));
-    lane_vec3 v = lv_normalize(lv_sub(lv_splat(eye), p));
-
-    lane_vec3 to_eye = lv_sub(p, lv_splat(eye));
-    lane_floats dist = {hit ? lane_sqrt(lv_dot(to_eye, to_eye)) : (lane_float)(1.0f / eye.w)};
+    /* The unit vector to the eye and the distance from one reciprocal square root. */
+    lane_vec3 to_eye = lv_sub(lv_splat(eye), p);
+    lane_float eye_len2 = lv_dot(to_eye, to_eye);
+    lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
+    lane_vec3 v = lv_scale(to_eye, eye_len2 > 1e-30f ? inv_eye_len : (lane_float)(0.0f));
+    lane_floats dist = {hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w)};
     lane_float tex_u = u_sum * inv_sum, tex_v = v_sum * inv_sum;
     /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
     lane_int back = lv_dot(face, v) < 0.0f;
