@@ -79,6 +79,9 @@ class BinStage(Stage):
         super().__init__(program, local_size)
         self.bound = cl.Kernel(program, "bound_chunks")
         self.bound.set_scalar_arg_dtypes((None, None, I32, I32))
+        # bound_chunks' own work-group size (bin.cl's CLR_WG_BOUND), as compiled.
+        self.bound_local_size = self.bound.get_work_group_info(
+            cl.kernel_work_group_info.COMPILE_WORK_GROUP_SIZE, program.devices[0])[0]
         self.chunk_log2 = chunk_log2
 
     def num_chunks(self, num_tris: int) -> int:
@@ -87,7 +90,8 @@ class BinStage(Stage):
     def enqueue(self, queue, b, num_bins, num_tris, num_views, max_extra, pool_capacity, wait_for=()):
         """Two launches, chained; returns both events (bound_chunks, bin_triangles)."""
         num_chunks = self.num_chunks(num_tris)
-        bound = self.bound(queue, (round_up(num_chunks, self.local_size), num_views), (self.local_size, 1),
+        wg = self.bound_local_size
+        bound = self.bound(queue, (round_up(num_chunks, wg), num_views), (wg, 1),
                            b["rec_bbox"], b["chunk_bbox"], num_tris, num_chunks, wait_for=list(wait_for))
         binned = self._enqueue(queue, (num_bins,),
                                (b["rec_bbox"], b["rec_edge_b"], b["chunk_bbox"], b["bin_info"], b["view_info"],

@@ -13,14 +13,20 @@
  * twice (count, then write) and takes its slice of the pool with one atomic add. If the pool overflows, counters[1] still
  * reaches the size needed; the tiles of bins that did not fit get no triangles and
  * the host enlarges the pool and renders the frame again (never a silent drop).
- * Knobs: CLR_WG_BIN (1), CLR_TILE_LOG2 (4: 16-pixel tiles), CLR_BIN_TILES_LOG2 (4),
- *        CLR_BIN_CHUNK_LOG2 (6: 64-record chunks).
+ * Knobs: CLR_WG_BIN (1), CLR_WG_BOUND (16: bound_chunks' work-group), CLR_TILE_LOG2 (4: 16-pixel
+ *        tiles), CLR_BIN_TILES_LOG2 (4), CLR_BIN_CHUNK_LOG2 (6: 64-record chunks),
+ *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
  */
 #include "common/layout.h"
 #include "common/ops.h"
 
 #ifndef CLR_WG_BIN
 #define CLR_WG_BIN 1
+#endif
+/* bound_chunks has a work-item per chunk and view (thousands): larger groups than the bins'
+ * spare PoCL's per-work-group cost (the host launches it with this size). */
+#ifndef CLR_WG_BOUND
+#define CLR_WG_BOUND 16
 #endif
 #ifndef CLR_TILE_LOG2
 #define CLR_TILE_LOG2 4
@@ -35,6 +41,11 @@
 #define CLR_BIN_CHUNK (1 << CLR_BIN_CHUNK_LOG2)
 #ifndef CLR_MAX_VIEWPORT
 #define CLR_MAX_VIEWPORT 8192
+#endif
+/* Nonzero: each append first prefetches, for writing, its tile list's next cache line (the
+ * bin's lists grow side by side, and stores that miss hold up the store buffer). */
+#ifndef CLR_PREFETCH_AHEAD
+#define CLR_PREFETCH_AHEAD 0
 #endif
 
 /* Whether two inclusive pixel rectangles (x0, y0, x1, y1) overlap; empty ones never do. */
@@ -64,16 +75,20 @@ static inline void bin_record(int4 bb, int rec, int4 bin_px, int tx0, int ty0, i
             if (lx > lx1)
                 break;
             int k = (ly << CLR_BIN_TILES_LOG2) + lx;
-            if (pass == 0)
+            if (pass == 0) {
                 slots[k] += 1;
-            else
+            } else {
+#if CLR_PREFETCH_AHEAD > 0
+                __builtin_prefetch(tile_tris + slots[k] + 16, 1);
+#endif
                 tile_tris[slots[k]++] = rec;
+            }
         }
     }
 }
 
 /* The joint bounding box of CLR_BIN_CHUNK consecutive records of one view (empty: x0 > x1). */
-__kernel __attribute__((reqd_work_group_size(CLR_WG_BIN, 1, 1)))
+__kernel __attribute__((reqd_work_group_size(CLR_WG_BOUND, 1, 1)))
 void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restrict chunk_bbox,
                   int num_tris, int num_chunks)
 {
