@@ -24,7 +24,8 @@ class RenderSettings:
     subpixel_bits : fixed-point snapping precision of the rasterizer (2..4; with the 8192-pixel
         viewport and guard band, more bits could overflow the 32-bit in-tile edge steps).
     shade_lanes : pixels one shade work-item processes as one vector (4, 8 or 16).
-    wg_vertex, wg_setup, wg_bin, wg_raster, wg_shade, wg_output : work-group sizes.
+    wg_vertex, wg_setup, wg_bound, wg_bin, wg_raster, wg_shade, wg_output : work-group sizes
+        (wg_bound: binning's chunk bounds, a work-item per chunk and view).
     march_steps, march_refine : linear steps and secant refinements of the `depth` method.
     cube_filter : "bilinear" or "nearest" reflection filtering.
     fast_math : build with -cl-fast-relaxed-math.
@@ -44,6 +45,7 @@ class RenderSettings:
     shade_lanes: int = 16
     wg_vertex: int = 64
     wg_setup: int = 64
+    wg_bound: int = 16
     wg_bin: int = 1
     wg_raster: int = 8
     wg_shade: int = 2
@@ -61,7 +63,7 @@ class RenderSettings:
         check_int(self.bin_tiles_log2, "settings.bin_tiles_log2", lo=0, hi=4)
         check_int(self.bin_chunk_log2, "settings.bin_chunk_log2", lo=0, hi=12)
         check_int(self.subpixel_bits, "settings.subpixel_bits", lo=2, hi=4)
-        for name in ("wg_vertex", "wg_setup", "wg_bin", "wg_raster", "wg_shade", "wg_output"):
+        for name in ("wg_vertex", "wg_setup", "wg_bound", "wg_bin", "wg_raster", "wg_shade", "wg_output"):
             value = check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1024)
             if value & (value - 1):
                 raise SceneError(f"settings.{name}: must be a power of two, got {value}")

@@ -38,7 +38,7 @@ DEFAULT_GRID = {
     "wg_raster": (4, 16),
     "shade_lanes": (4, 8, 16),
 }
-TUNABLE = ("tile_log2", "bin_tiles_log2", "shade_lanes", "wg_vertex", "wg_setup", "wg_bin", "wg_raster",
+TUNABLE = ("tile_log2", "bin_tiles_log2", "shade_lanes", "wg_vertex", "wg_setup", "wg_bound", "wg_bin", "wg_raster",
            "wg_shade", "wg_output")
 STORE_VERSION = 1
 

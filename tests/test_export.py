@@ -124,7 +124,7 @@ def test08_macro_docs_and_host_fields_match_build_options():
     assert macros == set(export.MACRO_DOC)
     base = RenderSettings()
     changed = {"tile_log2": 3, "bin_tiles_log2": 1, "bin_chunk_log2": 3, "subpixel_bits": 2, "shade_lanes": 4, "wg_vertex": 8, "wg_setup": 8,
-               "wg_bin": 8, "wg_raster": 4, "wg_shade": 4, "wg_output": 4, "march_steps": 2,
+               "wg_bound": 4, "wg_bin": 8, "wg_raster": 4, "wg_shade": 4, "wg_output": 4, "march_steps": 2,
                "march_refine": 1, "cube_filter": "nearest", "fast_math": True,
                "initial_pool": 7, "initial_extra": 7, "reuse_cube_maps": True}
     assert set(changed) == {f.name for f in dataclasses.fields(RenderSettings)}

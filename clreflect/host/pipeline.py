@@ -65,7 +65,7 @@ class Pipeline:
 
         self.vertex = VertexStage(program("vertex"), s.wg_vertex)
         self.setup = SetupStage(program("setup"), s.wg_setup)
-        self.bin = BinStage(program("bin"), s.wg_bin, s.bin_chunk_log2)
+        self.bin = BinStage(program("bin"), s.wg_bin, s.wg_bound, s.bin_chunk_log2)
         self.raster = RasterStage(program("raster"), s.wg_raster)
         self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)

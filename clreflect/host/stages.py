@@ -75,13 +75,11 @@ class BinStage(Stage):
     name, kernel_name = "bin", "bin_triangles"
     scalar_types = (None,) * 9 + (I32,) * 5
 
-    def __init__(self, program: cl.Program, local_size: int, chunk_log2: int):
+    def __init__(self, program: cl.Program, local_size: int, bound_local_size: int, chunk_log2: int):
         super().__init__(program, local_size)
         self.bound = cl.Kernel(program, "bound_chunks")
         self.bound.set_scalar_arg_dtypes((None, None, I32, I32))
-        # bound_chunks' own work-group size (bin.cl's CLR_WG_BOUND), as compiled.
-        self.bound_local_size = self.bound.get_work_group_info(
-            cl.kernel_work_group_info.COMPILE_WORK_GROUP_SIZE, program.devices[0])[0]
+        self.bound_local_size = bound_local_size
         self.chunk_log2 = chunk_log2
 
     def num_chunks(self, num_tris: int) -> int:

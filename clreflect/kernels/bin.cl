@@ -24,7 +24,7 @@
 #define CLR_WG_BIN 1
 #endif
 /* bound_chunks has a work-item per chunk and view (thousands): larger groups than the bins'
- * spare PoCL's per-work-group cost (the host launches it with this size). */
+ * spare PoCL's per-work-group cost. */
 #ifndef CLR_WG_BOUND
 #define CLR_WG_BOUND 16
 #endif
