@@ -92,8 +92,11 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
     lane_vec3 sum = lv_mul(base, lv_splat(lights[0]));
     /* Matte materials (C_s = 0, walls and floors mostly) skip the specular power entirely. */
     int shiny = specular.x != 0.0f || specular.y != 0.0f || specular.z != 0.0f;
-    /* Phong's R = (-V) - 2N((-V).N) mirrors the view vector to meet L; Blinn uses N.H. */
-    lane_vec3 r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
+    /* Phong's R = (-V) - 2N((-V).N) mirrors the view vector to meet L, for shiny Phong
+     * materials only (Blinn uses N.H). */
+    lane_vec3 r = v;
+    if (shiny && !blinn)
+        r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
     for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
         if (i >= num_lights)
             break;
@@ -332,8 +335,10 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_float b_sum = zero, u_sum = zero, v_sum = zero;
     objs.v = (lane_int)(0);
     lane_int todo = (lane_int)(-1);
+    /* Lane 0 starts every round's search; the next triangle is at the lowest lane left. */
+    int first = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
-        int id = ids.s[lanes_first(todo)];
+        int id = ids.s[first];
         lane_int mine = same_tri ? todo : todo & (ids.v == id);
         todo &= ~mine;
         int4 t = tris[CLR_MAX(id, 0)];
@@ -357,8 +362,9 @@ void shade_pixels(__global const int *restrict vis_id,
         b_sum = mine ? b0 + b1 + b2 : b_sum;
         face = lv(mine ? (lane_float)(f.x) : face.x, mine ? (lane_float)(f.y) : face.y, mine ? (lane_float)(f.z) : face.z);
         objs.v = mine ? (lane_int)(t.w) : objs.v;
-        if (!lanes_any(todo))
+        if (same_tri || !lanes_any(todo))
             break;
+        first = lanes_first(todo);
     }
     lane_int hit = ids.v >= 0;
     lane_float inv_sum = 1.0f / (hit ? b_sum : (lane_float)(1.0f));
@@ -381,8 +387,9 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_float one = (lane_float)(1.0f);
     lane_vec3 color = lv(zero, zero, zero);
     lane_int todo_objects = (lane_int)(-1);
+    int first_object = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
-        int obj = objs.s[lanes_first(todo_objects)];
+        int obj = objs.s[first_object];
         lane_int mine = todo_objects & (objs.v == obj);
         todo_objects &= ~mine;
         __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
@@ -412,6 +419,7 @@ void shade_pixels(__global const int *restrict vis_id,
         color = lv(mine ? lit.x : color.x, mine ? lit.y : color.y, mine ? lit.z : color.z);
         if (!lanes_any(todo_objects))
             break;
+        first_object = lanes_first(todo_objects);
     }
 
     /* Per lane, for the few groups that have such lanes: the background. */
