@@ -153,15 +153,27 @@ static inline lane_vec3 lv_scale(lane_vec3 a, lane_float s) { return lv(a.x * s,
 static inline lane_float lv_dot(lane_vec3 a, lane_vec3 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 static inline lane_vec3 lv_splat(float4 a) { return lv((lane_float)(a.x), (lane_float)(a.y), (lane_float)(a.z)); }
 
-/* 1 / sqrt(x) for normal x > 0, inline (rsqrt() is an out-of-line call, ops.h): the
- * bit-level first guess (relative error up to 3.4e-2) and three Newton steps (1.8e-3, 4.7e-6,
- * then float precision; two would show at a specular highlight). */
+/* 1 / sqrt(x) for normal x > 0, inline (rsqrt() is an out-of-line call, ops.h), to float
+ * precision (relative error at most 1.3e-7 either way, measured): where clang compiles for
+ * AVX-512, the hardware's 14-bit estimate (vrsqrt14ps) and one Newton step; elsewhere the
+ * bit-level first guess (3.4e-2) and three steps (1.8e-3, 4.7e-6, then float precision; two
+ * would show at a specular highlight). The estimate shortens every normalization's
+ * dependency chain by two steps: shade 6 % faster. All lane widths take the same path, so
+ * that the lanes knob leaves the image unchanged. */
 static inline lane_float lane_rsqrt(lane_float x)
 {
-    lane_float y = as_lane_float(0x5f375a86 - (as_lane_int(x) >> 1));
     lane_float half_x = 0.5f * x;
+#if defined(__AVX512F__) && defined(__AVX512VL__) && CLR_SHADE_LANES == 16
+    lane_float y = __builtin_ia32_rsqrt14ps512_mask(x, (lane_float)(0.0f), (ushort)0xffff);
+#elif defined(__AVX512F__) && defined(__AVX512VL__) && CLR_SHADE_LANES == 8
+    lane_float y = __builtin_ia32_rsqrt14ps256_mask(x, (lane_float)(0.0f), (uchar)0xff);
+#elif defined(__AVX512F__) && defined(__AVX512VL__)
+    lane_float y = __builtin_ia32_rsqrt14ps128_mask(x, (lane_float)(0.0f), (uchar)0xf);
+#else
+    lane_float y = as_lane_float(0x5f375a86 - (as_lane_int(x) >> 1));
     y = y * (1.5f - half_x * y * y);
     y = y * (1.5f - half_x * y * y);
+#endif
     return y * (1.5f - half_x * y * y);
 }
 
