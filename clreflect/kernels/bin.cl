@@ -87,6 +87,13 @@ static inline void bin_record(int4 bb, int rec, int4 bin_px, int tx0, int ty0, i
     }
 }
 
+/* Four record boxes as one vector and one by one (a union: oclgrind 21.10 misreads the
+ * halves of int16 .lo / .hi). */
+typedef union {
+    int16 v;
+    int4 box[4];
+} record_quad;
+
 /* The joint bounding box of CLR_BIN_CHUNK consecutive records of one view (empty: x0 > x1). */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BOUND, 1, 1)))
 void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restrict chunk_bbox,
@@ -97,19 +104,37 @@ void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restric
         return;
     int r0 = view * num_tris + (c << CLR_BIN_CHUNK_LOG2);
     int r1 = CLR_MIN(r0 + CLR_BIN_CHUNK, (view + 1) * num_tris);
-    /* Running minimum of (x0, y0) and maximum of (x1, y1) as whole int4 operations, four
-     * records at a time (lanes past the view's last record repeat it). Empty records are
-     * (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1) (setup.cl), which leave both unchanged. */
+    /* Running minimum of (x0, y0) and maximum of (x1, y1) as whole vector operations. Empty
+     * records are (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1) (setup.cl), which leave both
+     * unchanged. */
     int4 lo = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1), hi = lo;
-    for (int k = 0; k < CLR_BIN_CHUNK; k += 4) {
-        int r = r0 + k;
-        if (r >= r1)
-            break;
-        int4 b0 = rec_bbox[r], b1 = rec_bbox[CLR_MIN(r + 1, r1 - 1)], b2 = rec_bbox[CLR_MIN(r + 2, r1 - 1)],
-             b3 = rec_bbox[CLR_MIN(r + 3, r1 - 1)];
-        int4 lo01 = CLR_MIN(b0, b1), lo23 = CLR_MIN(b2, b3), hi01 = CLR_MAX(b0, b1), hi23 = CLR_MAX(b2, b3);
-        lo = CLR_MIN(lo, CLR_MIN(lo01, lo23));
-        hi = CLR_MAX(hi, CLR_MAX(hi01, hi23));
+    if (CLR_BIN_CHUNK >= 4 && r1 - r0 == CLR_BIN_CHUNK && (r0 & 3) == 0) {
+        /* A whole chunk of four or more records from a multiple of four (all but a view's
+         * last chunk when num_tris is a multiple of four): four records per int16 load. */
+        record_quad lo4 = {(int16)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1, CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1,
+                                   -1, CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1, CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT,
+                                   -1, -1)};
+        record_quad hi4 = lo4;
+        __global const int16 *restrict quads = (__global const int16 *)(rec_bbox + r0);
+        for (int k = 0; k < CLR_BIN_CHUNK / 4; ++k) {
+            int16 q = quads[k];
+            lo4.v = CLR_MIN(lo4.v, q);
+            hi4.v = CLR_MAX(hi4.v, q);
+        }
+        lo = CLR_MIN(CLR_MIN(lo4.box[0], lo4.box[1]), CLR_MIN(lo4.box[2], lo4.box[3]));
+        hi = CLR_MAX(CLR_MAX(hi4.box[0], hi4.box[1]), CLR_MAX(hi4.box[2], hi4.box[3]));
+    } else {
+        /* Four records at a time as int4 operations (lanes past the view's last record repeat it). */
+        for (int k = 0; k < CLR_BIN_CHUNK; k += 4) {
+            int r = r0 + k;
+            if (r >= r1)
+                break;
+            int4 b0 = rec_bbox[r], b1 = rec_bbox[CLR_MIN(r + 1, r1 - 1)], b2 = rec_bbox[CLR_MIN(r + 2, r1 - 1)],
+                 b3 = rec_bbox[CLR_MIN(r + 3, r1 - 1)];
+            int4 lo01 = CLR_MIN(b0, b1), lo23 = CLR_MIN(b2, b3), hi01 = CLR_MAX(b0, b1), hi23 = CLR_MAX(b2, b3);
+            lo = CLR_MIN(lo, CLR_MIN(lo01, lo23));
+            hi = CLR_MAX(hi, CLR_MAX(hi01, hi23));
+        }
     }
     chunk_bbox[view * num_chunks + c] = (int4)(lo.x, lo.y, hi.z, hi.w);
 }
