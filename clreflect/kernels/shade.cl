@@ -377,6 +377,7 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_vec3 v = lv_scale(to_eye, eye_len2 > 1e-30f ? inv_eye_len : (lane_float)(0.0f));
     lane_floats dist = {hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w)};
     lane_float tex_u = u_sum * inv_sum, tex_v = v_sum * inv_sum;
+    lane_floats tex_us = {tex_u}, tex_vs = {tex_v};
     /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
     lane_int back = lv_dot(face, v) < 0.0f;
 
@@ -396,10 +397,14 @@ void shade_pixels(__global const int *restrict vis_id,
         int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
         float4 c = rows[CLR_OBJ_COLOR], e = rows[CLR_OBJ_EMISSIVE];
         lane_vec3 base = lv_splat(c), emissive = lv_splat(e);
+        /* Other objects' lanes sample at this object's first lane instead, so that a run of
+         * this object's texels is not broken by uvs of another texture. */
+        lane_float obj_u = mine ? tex_u : (lane_float)(tex_us.s[first_object]),
+                   obj_v = mine ? tex_v : (lane_float)(tex_vs.s[first_object]);
         if (flags.z >= 0)
-            base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], tex_u, tex_v));
+            base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], obj_u, obj_v));
         if (flags.w >= 0)
-            emissive = sample_texture_lanes(texels, tex_table[flags.w], tex_u, tex_v);
+            emissive = sample_texture_lanes(texels, tex_table[flags.w], obj_u, obj_v);
         lane_vec3 n_obj = flags.y == CLR_CULL_NONE ? lv_scale(n, back ? -one : one) : n;
         lane_vec3 lit = lit_color(p, n_obj, v, base, emissive, rows[CLR_OBJ_SPECULAR], c.w,
                                   flags.x == CLR_SPECULAR_BLINN, lights, num_lights);
