@@ -328,10 +328,10 @@ void shade_pixels(__global const int *restrict vis_id,
      * and edges): its corners loaded once, and in its lanes the perspective-correct
      * barycentrics from the clip-space vertices (Olano-Greer: b_k ~ (c_k+1 x c_k+2) .
      * (nx, ny, 1) with c = (x, y, w), exact for clipped pieces too), left unnormalized, and
-     * the attributes they weight: world position and normal, uv, and the face normal for the
-     * back-face test. Lanes showing the background read triangle 0 and are masked later. */
+     * the attributes they weight: world position and normal, uv. Lanes showing the background
+     * read triangle 0 and are masked later. */
     lane_float zero = (lane_float)(0.0f);
-    lane_vec3 p_sum = lv(zero, zero, zero), n_sum = p_sum, face = p_sum;
+    lane_vec3 p_sum = lv(zero, zero, zero), n_sum = p_sum;
     lane_float b_sum = zero, u_sum = zero, v_sum = zero;
     objs.v = (lane_int)(0);
     lane_int todo = (lane_int)(-1);
@@ -352,7 +352,6 @@ void shade_pixels(__global const int *restrict vis_id,
         float4 e2 = (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
         lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
                    b2 = nx * e2.x + (e2.y * ny + e2.z);
-        float4 f = cross3(w1 - w0, w2 - w0);
         p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p_sum.x, mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p_sum.y,
                    mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p_sum.z);
         n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n_sum.x, mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n_sum.y,
@@ -360,7 +359,6 @@ void shade_pixels(__global const int *restrict vis_id,
         u_sum = mine ? b0 * uv0.x + b1 * uv1.x + b2 * uv2.x : u_sum;
         v_sum = mine ? b0 * uv0.y + b1 * uv1.y + b2 * uv2.y : v_sum;
         b_sum = mine ? b0 + b1 + b2 : b_sum;
-        face = lv(mine ? (lane_float)(f.x) : face.x, mine ? (lane_float)(f.y) : face.y, mine ? (lane_float)(f.z) : face.z);
         objs.v = mine ? (lane_int)(t.w) : objs.v;
         if (same_tri || !lanes_any(todo))
             break;
@@ -378,8 +376,10 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_floats dist = {hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w)};
     lane_float tex_u = u_sum * inv_sum, tex_v = v_sum * inv_sum;
     lane_floats tex_us = {tex_u}, tex_vs = {tex_v};
-    /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. */
-    lane_int back = lv_dot(face, v) < 0.0f;
+    /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. The
+     * barycentrics' sum is the clip-space determinant over w (w > 0 in the view): negative
+     * exactly where setup would cull a back face. */
+    lane_int back = b_sum < 0.0f;
 
     /* Per distinct object under the lanes (mostly one), with its material as uniform values:
      * C_lit from its material and textures (the colour texture multiplies C_d, the emissive

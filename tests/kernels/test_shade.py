@@ -1,5 +1,6 @@
 """Shading (paper eq. 2-7) and texturing against NumPy float64 references."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -236,3 +237,29 @@ def test07_texel_runs_match_float64(renderer, filter, wrap):
             assert np.mean(err.max(1) > 1e-6) <= 0.01, f"{scale}x: {np.mean(err.max(1) > 1e-6):.3f} differ"
         else:
             assert err.max() <= 1e-4, f"{scale}x: max error {err.max():.2e}"
+
+
+@pytest.mark.parametrize("model", ["phong", "blinn"])
+def test08_two_sided_back_faces_are_lit_with_the_flipped_normal(renderer, model):
+    """A two-sided object seen from behind is lit as if its normal faced the eye (paper eq.
+    2-7 with -N), against float64; a one-sided one is not drawn from behind at all."""
+    tm = trimesh.creation.icosphere(2, radius=0.8)
+    # Only the far half of the sphere: the eye sees its inside, the back faces.
+    keep = tm.triangles_center[:, 2] < -0.1
+    bowl = mesh_from_trimesh(trimesh.Trimesh(tm.vertices, tm.faces[keep], process=False), "bowl")
+    material = Material(color=(0.7, 0.5, 0.3), specular=(0.6, 0.6, 0.6), shininess=20, specular_model=model,
+                        cull="none")
+    lights = (Light((0.3, 0.5, 2.5), (0.9, 0.9, 0.8)),)
+    camera = Camera((0, 0, 2.5), (0, 0, 0), width=80, height=64, fov_y=45)
+    scene = Scene(camera, (Object(bowl, material),), lights, ambient=(0.1, 0.1, 0.1))
+    image = renderer.render(scene)
+    hit, points, normals, uvs, owner, bary_min = exact_surface(scene, image.tri_id)
+    inside = bary_min >= 0
+    assert inside.sum() > 1000
+    eye = np.asarray(camera.position, float)
+    assert (np.einsum("ij,ij->i", normals, eye - points) < 0).mean() > 0.99, "the eye should see back faces"
+    want = shade_points(points, -normals, uvs, material, lights, scene.ambient, eye)
+    got = image.rgb.reshape(-1, 3)[hit]
+    assert np.abs(got - want)[inside].max() <= 1e-4
+    one_sided = Scene(camera, (Object(bowl, dataclasses.replace(material, cull="back")),), lights)
+    assert (renderer.render(one_sided).tri_id < 0).all()
