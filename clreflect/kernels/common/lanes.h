@@ -158,7 +158,7 @@ static inline lane_vec3 lv_splat(float4 a) { return lv((lane_float)(a.x), (lane_
  * AVX-512, the hardware's 14-bit estimate (vrsqrt14ps) and one Newton step; elsewhere the
  * bit-level first guess (3.4e-2) and three steps (1.8e-3, 4.7e-6, then float precision; two
  * would show at a specular highlight). The estimate shortens every normalization's
- * dependency chain by two steps: shade 6 % faster. All lane widths take the same path, so
+ * dependency chain by two steps: shade 4-6 % faster. All lane widths take the same path, so
  * that the lanes knob leaves the image unchanged. */
 static inline lane_float lane_rsqrt(lane_float x)
 {
