@@ -308,21 +308,22 @@ class Pipeline:
                    "clipped_pieces": extra, "tile_entries": pool_used, "cube_maps_reused": reused},
         )
 
+    def _read(self, name: str, shape, dtype, first_byte: int = 0) -> np.ndarray:
+        """A blocking read of `shape` elements of buffer `name` from byte `first_byte`."""
+        host = np.empty(shape, dtype)
+        cl.enqueue_copy(self.device.queue, host, self.buffers[name], src_offset=first_byte)
+        self.device.queue.finish()
+        return host
+
     def read_visibility(self) -> np.ndarray:
         """The last frame's triangle id of every pixel of every view: (num_pixels,) int32,
         each view's pixels from its first pixel (`plan.pixel_base`), -1 where empty."""
-        vis_id = np.empty(self.plan.num_pixels, np.int32)
-        cl.enqueue_copy(self.device.queue, vis_id, self.buffers["vis_id"])
-        self.device.queue.finish()
-        return vis_id
+        return self._read("vis_id", self.plan.num_pixels, np.int32)
 
     def read_record_boxes(self, num_records: int) -> np.ndarray:
         """The last frame's first `num_records` record bounding boxes: (num_records, 4) int32
         pixel rectangles (x0, y0, x1, y1), inclusive; empty records have x0 > x1."""
-        boxes = np.empty((num_records, 4), np.int32)
-        cl.enqueue_copy(self.device.queue, boxes, self.buffers["rec_bbox"])
-        self.device.queue.finish()
-        return boxes
+        return self._read("rec_bbox", (num_records, 4), np.int32)
 
     def read_cube_map(self, probe_index: int) -> np.ndarray:
         """The rendered cube map of probe `probe_index` as (6, s, s, 4) float32
@@ -330,7 +331,5 @@ class Pipeline:
         probes = self.packed.probes
         first = sum(6 * p.cube_size ** 2 for p in probes[:probe_index])
         size = probes[probe_index].cube_size
-        texels = np.empty((6 * size * size, 4), np.float32)
-        cl.enqueue_copy(self.device.queue, texels, self.buffers["cube_texels"], src_offset=first * 16)
-        self.device.queue.finish()
+        texels = self._read("cube_texels", (6 * size * size, 4), np.float32, first * 16)
         return layout.cube_from_device(texels, size)

@@ -94,16 +94,6 @@ typedef union {
     int4 box[4];
 } record_quad;
 
-/* The boxes of records r .. r + 3 of a run that ends before r1 (past its end, its last). */
-static inline void four_boxes(__global const int4 *restrict rec_bbox, int r, int r1, int4 *b0, int4 *b1, int4 *b2,
-                              int4 *b3)
-{
-    *b0 = rec_bbox[r];
-    *b1 = rec_bbox[CLR_MIN(r + 1, r1 - 1)];
-    *b2 = rec_bbox[CLR_MIN(r + 2, r1 - 1)];
-    *b3 = rec_bbox[CLR_MIN(r + 3, r1 - 1)];
-}
-
 /* The joint bounding box of CLR_BIN_CHUNK consecutive records of one view (empty: x0 > x1). */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BOUND, 1, 1)))
 void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restrict chunk_bbox,
@@ -134,16 +124,13 @@ void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restric
         lo = CLR_MIN(CLR_MIN(lo4.box[0], lo4.box[1]), CLR_MIN(lo4.box[2], lo4.box[3]));
         hi = CLR_MAX(CLR_MAX(hi4.box[0], hi4.box[1]), CLR_MAX(hi4.box[2], hi4.box[3]));
     } else {
-        /* Four records at a time as int4 operations (lanes past the view's last record repeat it). */
-        for (int k = 0; k < CLR_BIN_CHUNK; k += 4) {
-            int r = r0 + k;
-            if (r >= r1)
+        /* A view's last chunk, or chunks off a multiple of four: one record at a time. */
+        for (int k = 0; k < CLR_BIN_CHUNK; ++k) {
+            if (r0 + k >= r1)
                 break;
-            int4 b0, b1, b2, b3;
-            four_boxes(rec_bbox, r, r1, &b0, &b1, &b2, &b3);
-            int4 lo01 = CLR_MIN(b0, b1), lo23 = CLR_MIN(b2, b3), hi01 = CLR_MAX(b0, b1), hi23 = CLR_MAX(b2, b3);
-            lo = CLR_MIN(lo, CLR_MIN(lo01, lo23));
-            hi = CLR_MAX(hi, CLR_MAX(hi01, hi23));
+            int4 b = rec_bbox[r0 + k];
+            lo = CLR_MIN(lo, b);
+            hi = CLR_MAX(hi, b);
         }
     }
     chunk_bbox[view * num_chunks + c] = (int4)(lo.x, lo.y, hi.z, hi.w);
@@ -196,8 +183,8 @@ void bin_triangles(__global const int4 *restrict rec_bbox,
                     break;
                 /* Four records' overlap tests as int4 operations and one branch: most records
                  * of an overlapping chunk miss the bin (lanes past the chunk repeat its last). */
-                int4 b0, b1, b2, b3;
-                four_boxes(rec_bbox, r, r1, &b0, &b1, &b2, &b3);
+                int4 b0 = rec_bbox[r], b1 = rec_bbox[CLR_MIN(r + 1, r1 - 1)], b2 = rec_bbox[CLR_MIN(r + 2, r1 - 1)],
+                     b3 = rec_bbox[CLR_MIN(r + 3, r1 - 1)];
                 int4 hit = ((int4)(b0.x, b1.x, b2.x, b3.x) <= bin_px.z) & ((int4)(b0.z, b1.z, b2.z, b3.z) >= bin_px.x) &
                            ((int4)(b0.y, b1.y, b2.y, b3.y) <= bin_px.w) & ((int4)(b0.w, b1.w, b2.w, b3.w) >= bin_px.y);
                 int2 any2 = hit.lo | hit.hi;
