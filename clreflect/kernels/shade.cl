@@ -322,7 +322,12 @@ void shade_pixels(__global const int *restrict vis_id,
             ids.s[l] = x < size.x ? vis_id[row + x] : -1;
         }
     }
-    int same_tri = lanes_all(ids.v == (lane_int)(ids.s[0]));
+    /* The lanes where a run of one triangle id starts (lane 0 always): a row crosses a
+     * triangle once, so the runs are its distinct triangles (one split by an occluder is
+     * taken twice, with the same result). Rounds go from start to start without waiting on
+     * the previous round, so that the rounds of small triangles overlap. */
+    int starts = lanes_bits(ids.v != lanes_shift_up(ids.v)) & ~1;
+    int same_tri = starts == 0;
 
     /* Per distinct triangle under the lanes (one for large triangles, several at small ones
      * and edges): its corners loaded once, and in its lanes the perspective-correct
@@ -334,13 +339,11 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_vec3 p_sum = lv(zero, zero, zero), n_sum = p_sum;
     lane_float b_sum = zero, u_sum = zero, v_sum = zero;
     objs.v = (lane_int)(0);
-    lane_int todo = (lane_int)(-1);
-    /* Lane 0 starts every round's search; the next triangle is at the lowest lane left. */
+    /* The first round takes lane 0 without waiting for the starts. */
     int first = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
         int id = ids.s[first];
-        lane_int mine = same_tri ? todo : todo & (ids.v == id);
-        todo &= ~mine;
+        lane_int mine = same_tri ? (lane_int)(-1) : ids.v == id;
         int4 t = tris[CLR_MAX(id, 0)];
         float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
         float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
@@ -360,12 +363,13 @@ void shade_pixels(__global const int *restrict vis_id,
         v_sum = mine ? b0 * uv0.y + b1 * uv1.y + b2 * uv2.y : v_sum;
         b_sum = mine ? b0 + b1 + b2 : b_sum;
         objs.v = mine ? (lane_int)(t.w) : objs.v;
-        if (same_tri || !lanes_any(todo))
+        if (starts == 0)
             break;
-        first = lanes_first(todo);
+        first = lowest_bit(starts);
+        starts &= starts - 1;
     }
     lane_int hit = ids.v >= 0;
-    lane_float inv_sum = 1.0f / (hit ? b_sum : (lane_float)(1.0f));
+    lane_float inv_sum = lane_recip(hit ? b_sum : (lane_float)(1.0f));
     lane_vec3 p = lv_scale(p_sum, inv_sum);
     lane_vec3 n = lv_normalize(lv_scale(n_sum, inv_sum));
     /* The unit vector to the eye and the distance from one reciprocal square root. */

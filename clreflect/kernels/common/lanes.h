@@ -64,20 +64,16 @@ static inline int lanes_or(lane_int x)
     return m2.x | m2.y;
 }
 
-/* The lowest lane value, by halves. */
-static inline int lanes_min(lane_int x)
+/* The smaller of the first and the last lane. */
+static inline int lanes_ends_min(lane_int x)
 {
 #if CLR_SHADE_LANES == 16
-    lane_halves m = {x};
-    int8 m8 = CLR_MIN(m.halves[0], m.halves[1]);
-    int4 m4 = CLR_MIN(m8.lo, m8.hi);
+    return CLR_MIN(x.s0, x.sf);
 #elif CLR_SHADE_LANES == 8
-    int4 m4 = CLR_MIN(x.lo, x.hi);
+    return CLR_MIN(x.s0, x.s7);
 #else
-    int4 m4 = x;
+    return CLR_MIN(x.s0, x.s3);
 #endif
-    int2 m2 = CLR_MIN(m4.lo, m4.hi);
-    return CLR_MIN(m2.x, m2.y);
 }
 
 /* Lane l: element idx[l] & 15 of a 16-entry table (a vector built from the table's
@@ -102,12 +98,26 @@ static inline lane_float lanes_lookup16(float16 table, lane_int idx)
 static inline int lanes_any(lane_int mask) { return lanes_or(mask) < 0; }
 static inline int lanes_all(lane_int mask) { return lanes_or(~mask) >= 0; }
 
-/* The lowest lane set in a -1 / 0 mask with some lane set: the lanes' bits or-ed, then the
- * lowest bit's position from its exponent as a float (exact below 2^24). */
-static inline int lanes_first(lane_int mask)
+/* The lanes of a -1 / 0 mask as the bits of an int (lane l: bit l). */
+static inline int lanes_bits(lane_int mask) { return lanes_or(mask & ((lane_int)(1) << LANE_INDEX)); }
+
+/* The position of the lowest bit set in bits != 0, from the exponent of that bit as a float
+ * (exact below 2^24). */
+static inline int lowest_bit(int bits) { return (as_int((float)(bits & -bits)) >> 23) - 127; }
+
+/* The lowest lane set in a -1 / 0 mask with some lane set. */
+static inline int lanes_first(lane_int mask) { return lowest_bit(lanes_bits(mask)); }
+
+/* Lane l: x's lane l - 1 (lane 0: x's lane 0). */
+static inline lane_int lanes_shift_up(lane_int x)
 {
-    int set = lanes_or(mask & ((lane_int)(1) << LANE_INDEX));
-    return (as_int((float)(set & -set)) >> 23) - 127;
+#if CLR_SHADE_LANES == 16
+    return (int16)(x.s0, x.s0, x.s1, x.s2, x.s3, x.s4, x.s5, x.s6, x.s7, x.s8, x.s9, x.sa, x.sb, x.sc, x.sd, x.se);
+#elif CLR_SHADE_LANES == 8
+    return (int8)(x.s0, x.s0, x.s1, x.s2, x.s3, x.s4, x.s5, x.s6);
+#else
+    return (int4)(x.s0, x.s0, x.s1, x.s2);
+#endif
 }
 
 /* How many lanes of a -1 / 0 mask are set. */
@@ -175,6 +185,25 @@ static inline lane_float lane_rsqrt(lane_float x)
     y = y * (1.5f - half_x * y * y);
 #endif
     return y * (1.5f - half_x * y * y);
+}
+
+/* 1 / x for normal x: where clang compiles for AVX-512, the hardware's 14-bit estimate
+ * (vrcp14ps) and one Newton step (relative error within 2 ulp), which waits a third less
+ * than a division; elsewhere the division. */
+static inline lane_float lane_recip(lane_float x)
+{
+#if defined(__AVX512F__) && defined(__AVX512VL__)
+#if CLR_SHADE_LANES == 16
+    lane_float y = __builtin_ia32_rcp14ps512_mask(x, (lane_float)(0.0f), (ushort)0xffff);
+#elif CLR_SHADE_LANES == 8
+    lane_float y = __builtin_ia32_rcp14ps256_mask(x, (lane_float)(0.0f), (uchar)0xff);
+#else
+    lane_float y = __builtin_ia32_rcp14ps128_mask(x, (lane_float)(0.0f), (uchar)0xf);
+#endif
+    return y * (2.0f - x * y);
+#else
+    return 1.0f / x;
+#endif
 }
 
 /* sqrt(x) for x >= 0 as x / sqrt(x), inline (sqrt() is a call); 0 stays 0. */

@@ -13,13 +13,30 @@
 #include "layout.h"
 #include "lanes.h"
 
-/* Texel indices (which may be -1 or n after filtering) wrapped or clamped into [0, n). */
-static inline lane_int wrap_lanes(lane_int i, int n, int clamp_mode)
+/* The two texel indices ix and ix + 1 of a bilinear footprint (ix in [-1, n], as filtering
+ * uv in [0, 1] gives) repeated or clamped into [0, n): the lower one follows from the upper
+ * one, so that each needs one test. */
+static inline void wrap_pair_lanes(lane_int ix, int n, int clamp_mode, lane_int *lower, lane_int *upper)
 {
-    if (clamp_mode)
-        return CLR_CLAMP(i, (lane_int)(0), (lane_int)(n - 1));
-    lane_int wrapped = i < 0 ? i + n : i;
-    return wrapped >= n ? wrapped - n : wrapped;
+    if (clamp_mode) {
+        *lower = CLR_CLAMP(ix, (lane_int)(0), (lane_int)(n - 1));
+        *upper = CLR_CLAMP(ix + 1, (lane_int)(0), (lane_int)(n - 1));
+        return;
+    }
+    lane_int next = ix + 1 >= n ? ix + (1 - n) : ix + 1;
+    *upper = next;
+    *lower = (next == 0 ? (lane_int)(n) : next) - 1;
+}
+
+/* floor(x) as an int for |x| < 2^31 (beyond, and for NaN, INT_MIN): where clang compiles for
+ * AVX-512, one conversion that rounds down; else truncation, corrected. */
+static inline lane_int lane_floor_int(lane_float x)
+{
+#if defined(__AVX512F__) && CLR_SHADE_LANES == 16
+    return __builtin_ia32_cvtps2dq512_mask(x, (lane_int)(0), (ushort)0xffff, 0x09);
+#else
+    return convert_lane_int(lane_floor(x));
+#endif
 }
 
 /* u - floor(u); 0 where |u| >= 2^23 (those floats are whole) or u is not a number, so
@@ -51,18 +68,38 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
                                              lane_float v)
 {
     int clamp_mode = (tex.w & CLR_TEX_CLAMP) != 0, nearest = (tex.w & CLR_TEX_NEAREST) != 0;
-    /* Repeat: reduce uv to [0, 1) first, so that one wrap step suffices per index. */
-    u = clamp_mode ? CLR_CLAMP(u, 0.0f, 1.0f) : lane_fract(u);
-    v = clamp_mode ? CLR_CLAMP(v, 0.0f, 1.0f) : lane_fract(v);
     /* Nearest is bilinear without the half-texel shift and with zero weights. */
     float shift = nearest ? 0.0f : 0.5f;
-    lane_float x = u * (float)tex.y - shift, y = (1.0f - v) * (float)tex.z - shift;
-    lane_float fx0 = lane_floor(x), fy0 = lane_floor(y);
-    lane_float fx = nearest ? (lane_float)(0.0f) : x - fx0, fy = nearest ? (lane_float)(0.0f) : y - fy0;
-    lane_int ix = convert_lane_int(fx0), iy = convert_lane_int(fy0);
-    lane_int x0 = wrap_lanes(ix, tex.y, clamp_mode), x1 = wrap_lanes(ix + 1, tex.y, clamp_mode);
-    lane_int row0 = tex.x + wrap_lanes(iy, tex.z, clamp_mode) * tex.y,
-             row1 = tex.x + wrap_lanes(iy + 1, tex.z, clamp_mode) * tex.y;
+    lane_float fx, fy;
+    lane_int x0, x1, row0, row1;
+    if (!clamp_mode && (tex.y & (tex.y - 1)) == 0 && (tex.z & (tex.z - 1)) == 0) {
+        /* Repeat on power-of-two sizes: indices wrap by masking, so uv is not reduced first
+         * (the texel loads wait on a chain three times shorter). Texel rows from the top. */
+        lane_float x = u * (float)tex.y - shift, y = v * (float)(-tex.z) + ((float)tex.z - shift);
+        lane_int ix = lane_floor_int(x), iy = lane_floor_int(y);
+        /* Clamped, so that weights stay bounded where |x| >= 2^31 made the index INT_MIN. */
+        fx = nearest ? (lane_float)(0.0f) : CLR_CLAMP(x - convert_lane_float(ix), 0.0f, 1.0f);
+        fy = nearest ? (lane_float)(0.0f) : CLR_CLAMP(y - convert_lane_float(iy), 0.0f, 1.0f);
+        /* Rows start at multiples of the width: a shift by its exponent. */
+        int width_log2 = (as_int((float)tex.y) >> 23) - 127;
+        x0 = ix & (tex.y - 1);
+        x1 = (ix + 1) & (tex.y - 1);
+        row0 = tex.x + ((iy & (tex.z - 1)) << width_log2);
+        row1 = tex.x + (((iy + 1) & (tex.z - 1)) << width_log2);
+    } else {
+        /* Repeat: uv reduced to [0, 1] first, so that one wrap step suffices per index. */
+        u = clamp_mode ? CLR_CLAMP(u, 0.0f, 1.0f) : lane_fract(u);
+        v = clamp_mode ? CLR_CLAMP(v, 0.0f, 1.0f) : lane_fract(v);
+        lane_float x = u * (float)tex.y - shift, y = (1.0f - v) * (float)tex.z - shift;
+        lane_float fx0 = lane_floor(x), fy0 = lane_floor(y);
+        fx = nearest ? (lane_float)(0.0f) : x - fx0;
+        fy = nearest ? (lane_float)(0.0f) : y - fy0;
+        lane_int y0, y1;
+        wrap_pair_lanes(convert_lane_int(fx0), tex.y, clamp_mode, &x0, &x1);
+        wrap_pair_lanes(convert_lane_int(fy0), tex.z, clamp_mode, &y0, &y1);
+        row0 = tex.x + y0 * tex.y;
+        row1 = tex.x + y1 * tex.y;
+    }
     lane_floats w00 = {(1.0f - fx) * (1.0f - fy)}, w10 = {fx * (1.0f - fy)}, w01 = {(1.0f - fx) * fy},
                 w11 = {fx * fy};
     /* Where every lane's taps lie in the same two texel rows and within one aligned run of
@@ -70,8 +107,10 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
      * of the textured groups on `standard`), the two runs are loaded once as vectors and each
      * tap is a lane lookup in them (a permute instead of 16 loads); the blend is the per-lane
      * one below, term for term, so the result is the same bit for bit. A run may reach up to
-     * 15 texels past the texture's last texel: the buffer ends with 16 spare texels. */
-    int r0 = row0.s0, r1 = row1.s0, col = lanes_min(x0);
+     * 15 texels past the texture's last texel: the buffer ends with 16 spare texels. The
+     * runs start at the end lanes' lower column (u along a pixel row across a plane is
+     * monotonic; a group where it is not fails the test and takes the per-lane path). */
+    int r0 = row0.s0, r1 = row1.s0, col = lanes_ends_min(x0);
     int run_a = (r0 + col) & ~3, run_b = (r1 + col) & ~3;
     lane_int i00 = row0 + x0 - run_a, i10 = row0 + x1 - run_a, i01 = row1 + x0 - run_b, i11 = row1 + x1 - run_b;
     if (lanes_or(((i00 | i10 | i01 | i11) & ~15) | (row0 ^ r0) | (row1 ^ r1)) == 0) {
