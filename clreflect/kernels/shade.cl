@@ -102,16 +102,16 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
             break;
         lane_vec3 light_color = lv_splat(lights[2 + 2 * i]);
         lane_vec3 l = lv_normalize(lv_sub(lv_splat(lights[1 + 2 * i]), p));
+        /* Only the side facing the light (N.L > 0) receives it, diffuse and specular. */
         lane_float ndl = lv_dot(n, l);
-        lane_float spec = (lane_float)(0.0f);
+        lane_int lit = ndl > 0.0f;
+        lane_vec3 term = lv_scale(base, lit ? ndl : (lane_float)(0.0f));
         if (shiny) {
             lane_float cos_spec = blinn ? lv_dot(n, lv_normalize(lv_add(l, v))) : lv_dot(r, l);
-            spec = spec_pow(CLR_MAX(cos_spec, 0.0f), shininess);
+            lane_float spec = spec_pow(CLR_MAX(cos_spec, 0.0f), shininess);
+            term = lv_add(term, lv_scale(lv_splat(specular), lit ? spec : (lane_float)(0.0f)));
         }
-        lane_int lit = ndl > 0.0f;
-        lane_vec3 term = lv_mul(light_color, lv_add(lv_scale(base, ndl), lv_scale(lv_splat(specular), spec)));
-        sum = lv(sum.x + (lit ? term.x : (lane_float)(0.0f)), sum.y + (lit ? term.y : (lane_float)(0.0f)),
-                 sum.z + (lit ? term.z : (lane_float)(0.0f)));
+        sum = lv_add(sum, lv_mul(light_color, term));
     }
     return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
 }
@@ -127,9 +127,9 @@ static inline lane_float dir_away_from_zero(lane_float r)
 static inline lane_float box_exit_lanes(lane_vec3 b, lane_vec3 r, float4 lo, float4 hi)
 {
     lane_vec3 rs = lv(dir_away_from_zero(r.x), dir_away_from_zero(r.y), dir_away_from_zero(r.z));
-    lane_float tx = ((rs.x > 0.0f ? (lane_float)(hi.x) : (lane_float)(lo.x)) - b.x) / rs.x;
-    lane_float ty = ((rs.y > 0.0f ? (lane_float)(hi.y) : (lane_float)(lo.y)) - b.y) / rs.y;
-    lane_float tz = ((rs.z > 0.0f ? (lane_float)(hi.z) : (lane_float)(lo.z)) - b.z) / rs.z;
+    lane_float tx = ((rs.x > 0.0f ? (lane_float)(hi.x) : (lane_float)(lo.x)) - b.x) * lane_recip(rs.x);
+    lane_float ty = ((rs.y > 0.0f ? (lane_float)(hi.y) : (lane_float)(lo.y)) - b.y) * lane_recip(rs.y);
+    lane_float tz = ((rs.z > 0.0f ? (lane_float)(hi.z) : (lane_float)(lo.z)) - b.z) * lane_recip(rs.z);
     return CLR_MIN(CLR_MIN(tx, ty), tz);
 }
 
@@ -307,8 +307,9 @@ void shade_pixels(__global const int *restrict vis_id,
     __global const float4 *restrict clip = pos_clip + view * num_verts;
     float4 eye = view_rows[CLR_VIEW_EYE];
     float4 proj = view_rows[CLR_VIEW_PROJ];
-    /* Pixel centres in NDC. */
-    lane_float nx = 2.0f * (convert_lane_float(LANE_INDEX) + ((float)x0 + 0.5f)) / (float)size.x - 1.0f;
+    /* Pixel centres in NDC: the column (exact as a float, whatever the lanes knob) times the
+     * pixel width, a multiply-add instead of a division per lane. */
+    lane_float nx = (convert_lane_float(LANE_INDEX) + ((float)x0 + 0.5f)) * (2.0f / (float)size.x) - 1.0f;
     float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
 
     /* Each lane's triangle id (-1: background, or beyond the row); a whole aligned run as one
@@ -340,7 +341,7 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_float b_sum = zero, u_sum = zero, v_sum = zero;
     objs.v = (lane_int)(0);
     /* The first round takes lane 0 without waiting for the starts. */
-    int first = 0;
+    int first = 0, obj_first = 0, one_object = 1;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
         int id = ids.s[first];
         lane_int mine = same_tri ? (lane_int)(-1) : ids.v == id;
@@ -363,6 +364,8 @@ void shade_pixels(__global const int *restrict vis_id,
         v_sum = mine ? b0 * uv0.y + b1 * uv1.y + b2 * uv2.y : v_sum;
         b_sum = mine ? b0 + b1 + b2 : b_sum;
         objs.v = mine ? (lane_int)(t.w) : objs.v;
+        obj_first = round == 0 ? t.w : obj_first;
+        one_object &= t.w == obj_first;
         if (starts == 0)
             break;
         first = lowest_bit(starts);
@@ -385,17 +388,17 @@ void shade_pixels(__global const int *restrict vis_id,
      * exactly where setup would cull a back face. */
     lane_int back = b_sum < 0.0f;
 
-    /* Per distinct object under the lanes (mostly one), with its material as uniform values:
-     * C_lit from its material and textures (the colour texture multiplies C_d, the emissive
-     * texture replaces C_emissive), for the main view mixed with its cube map where it is
-     * reflective (paper section 3), selected into its lanes. */
+    /* Per distinct object under the lanes (mostly one, which needs no selects), with its
+     * material as uniform values: C_lit from its material and textures (the colour texture
+     * multiplies C_d, the emissive texture replaces C_emissive), for the main view mixed with
+     * its cube map where it is reflective (paper section 3), selected into its lanes. */
     lane_float one = (lane_float)(1.0f);
     lane_vec3 color = lv(zero, zero, zero);
     lane_int todo_objects = (lane_int)(-1);
     int first_object = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
         int obj = objs.s[first_object];
-        lane_int mine = todo_objects & (objs.v == obj);
+        lane_int mine = one_object ? (lane_int)(-1) : todo_objects & (objs.v == obj);
         todo_objects &= ~mine;
         __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
         int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
@@ -403,8 +406,11 @@ void shade_pixels(__global const int *restrict vis_id,
         lane_vec3 base = lv_splat(c), emissive = lv_splat(e);
         /* Other objects' lanes sample at this object's first lane instead, so that a run of
          * this object's texels is not broken by uvs of another texture. */
-        lane_float obj_u = mine ? tex_u : (lane_float)(tex_us.s[first_object]),
-                   obj_v = mine ? tex_v : (lane_float)(tex_vs.s[first_object]);
+        lane_float obj_u = tex_u, obj_v = tex_v;
+        if (!one_object) {
+            obj_u = mine ? tex_u : (lane_float)(tex_us.s[first_object]);
+            obj_v = mine ? tex_v : (lane_float)(tex_vs.s[first_object]);
+        }
         if (flags.z >= 0)
             base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], obj_u, obj_v));
         if (flags.w >= 0)
@@ -424,6 +430,10 @@ void shade_pixels(__global const int *restrict vis_id,
             float k = e.w;
             lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
                      lit.z * (1.0f - k) + c_refl.z * k);
+        }
+        if (one_object) {
+            color = lit;
+            break;
         }
         color = lv(mine ? lit.x : color.x, mine ? lit.y : color.y, mine ? lit.z : color.z);
         if (!lanes_any(todo_objects))

@@ -109,7 +109,7 @@ static inline lane_int cube_face_st_lanes(lane_vec3 d, lane_float *s, lane_float
     lane_float sc = on_x ? (positive ? -d.z : d.z) : on_y ? d.x : (positive ? d.x : -d.x);
     lane_float tc = on_y ? (positive ? d.z : -d.z) : -d.y;
     lane_float ma = on_x ? ax : on_y ? ay : az;
-    lane_float inv = ma > 1e-30f ? 0.5f / CLR_MAX(ma, 1e-30f) : (lane_float)(0.0f);
+    lane_float inv = ma > 1e-30f ? 0.5f * lane_recip(CLR_MAX(ma, 1e-30f)) : (lane_float)(0.0f);
     *s = sc * inv + 0.5f;
     *t = tc * inv + 0.5f;
     return (on_x ? (lane_int)(0) : on_y ? (lane_int)(2) : (lane_int)(4)) + (positive ? (lane_int)(0) : (lane_int)(1));
