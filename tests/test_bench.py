@@ -110,6 +110,9 @@ def test03b_ceilings_are_sampled_between_the_frames(renderer):
     report = run_bench(small_scene(), device=renderer.device, min_time=0.0, warmup=1, min_frames=3)
     c = report["ceilings"]
     assert c["statistic"] == "median" and c["samples"] == report["frames"]["timed"] == 3
+    # Each ceiling round is followed by an untimed frame, so that the next timed frame finds
+    # the caches as frames rendered back to back leave them.
+    assert report["frames"]["settle"] == 3 and len(report["wall_ms"]["all"]) == 3
     assert c["best"]["gflops"] >= c["gflops"] > 0
     assert max(c["best"]["copy_kernel_gbs"], c["best"]["copy_buffer_gbs"]) >= c["bandwidth_gbs"] > 0
     for row in report["stages"]:

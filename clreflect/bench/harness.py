@@ -39,7 +39,7 @@ REPORT_FIELDS = {
     "build_options": "the OpenCL compiler options of the render programs",
     "scene": "name, source, width, height, num_verts, num_tris, num_views, probes, lights, tiles, bins, "
              "pixels (all views)",
-    "frames": "warmup, timed, min_time_s",
+    "frames": "warmup, timed, min_time_s, settle (untimed frames, one after each ceiling round)",
     "wall_ms": "median, min, max end-to-end frame time (render + read-back), per timed frame in 'all'",
     "device_ms": "median over frames of the summed stage device times",
     "stages": "list in pipeline order of {name, launches, total_ms, mean_ms, min_ms, max_ms, share, unit, "
@@ -137,8 +137,8 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     warmup : untimed frames first (program JIT, buffer planning, page faults).
     min_frames : at least this many timed frames each.
     roofline : True samples the device ceilings once per timed round, between the frames
-        (their medians are compared with the stages' median times), and reports each stage's
-        fraction; a dict reuses ceilings already measured
+        (their medians are compared with the stages' median times), each sample followed by
+        an untimed frame, and reports each stage's fraction; a dict reuses ceilings already measured
         (`clreflect.host.ceilings.measure_ceilings`); False skips.
     peer : render the same scene with the llvmpipe peer (`clreflect.bench.peer`) alternating
         with clreflect; raises PeerUnavailable when no GL context can be made.
@@ -177,7 +177,16 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
         images[:] = [image]
 
     frames = [clreflect_frame] + ([gl.render] if gl else [])
-    side = [lambda: ceiling_samples.append(probe.sample())] if probe else []
+    settle = []
+
+    def settle_frame():
+        # A ceiling round copies 4 x copy_mib MiB, which leaves the caches and TLBs cold as
+        # frames rendered back to back never find them (shade 4-10 % slower in the frame
+        # after it): one untimed frame restores their steady state before the next round.
+        renderer.render(scene)
+        settle.append(1)
+
+    side = [lambda: ceiling_samples.append(probe.sample()), settle_frame] if probe else []
     times = _timed_loop(frames, warmup, min_time, min_frames, side)
     if probe:
         ceilings = probe.summary(ceiling_samples)
@@ -203,7 +212,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
                               "cube_size": q.cube_size} for q in p.probes],
                   "lights": len(scene.lights), "tiles": len(plan.tile_info), "bins": len(plan.bin_info),
                   "pixels": plan.num_pixels},
-        "frames": {"warmup": warmup, "timed": len(wall), "min_time_s": min_time},
+        "frames": {"warmup": warmup, "timed": len(wall), "min_time_s": min_time, "settle": len(settle)},
         "wall_ms": {"median": statistics.median(wall), "min": min(wall), "max": max(wall), "all": wall},
         "device_ms": {"median": statistics.median(sum(r["total_ms"] for r in f.values()) for f in timed)},
         "stages": _stage_rows(timed, work, ceilings),
@@ -255,7 +264,7 @@ def format_report(report: dict) -> str:
         f"{sc['num_verts']} vertices, {sc['num_views']} views, cube maps: {probes}",
         "settings: " + " ".join(f"{k}={v}" for k, v in report["settings"].items()),
         f"frames: {report['frames']['warmup']} warm-up, {report['frames']['timed']} timed "
-        f"(>= {report['frames']['min_time_s']} s); wall {report['wall_ms']['median']:.2f} ms/frame median "
+        f"(>= {report['frames']['min_time_s']} s{', each after an untimed one' if report['frames']['settle'] else ''}); wall {report['wall_ms']['median']:.2f} ms/frame median "
         f"(min {report['wall_ms']['min']:.2f}, max {report['wall_ms']['max']:.2f}); "
         f"device {report['device_ms']['median']:.2f} ms",
         "",
