@@ -170,9 +170,9 @@ static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restri
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         float4 c;
         if (inside.s[l]) {
-            int i = at.s[l];
-            c = texels[i] * w00.s[l] + texels[i + 1] * w10.s[l] + texels[i - size] * w01.s[l] +
-                texels[i - size + 1] * w11.s[l];
+            /* Addressed from one pointer per lane: the row below is a fixed offset from it. */
+            __global const float4 *restrict tap = texels + at.s[l];
+            c = tap[0] * w00.s[l] + tap[1] * w10.s[l] + tap[-size] * w01.s[l] + tap[1 - size] * w11.s[l];
         } else {
             c = sample_cube_bilinear(texels, size, (float4)(dx.s[l], dy.s[l], dz.s[l], 0.0f));
         }
