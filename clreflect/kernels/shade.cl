@@ -349,7 +349,11 @@ void shade_pixels(__global const int *restrict vis_id,
         float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
         float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
         float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
-        float2 uv0 = uvs[t.x], uv1 = uvs[t.y], uv2 = uvs[t.z];
+        /* The uvs as single floats, which the lane multiply-adds take straight from memory (a
+         * float2 is loaded whole and each half then moved into the lanes by a shuffle). */
+        __global const float *restrict uv_flat = (__global const float *)uvs;
+        float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
+        float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
         /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
         float4 e0 = (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
         float4 e1 = (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
@@ -360,8 +364,8 @@ void shade_pixels(__global const int *restrict vis_id,
                    mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p_sum.z);
         n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n_sum.x, mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n_sum.y,
                    mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n_sum.z);
-        u_sum = mine ? b0 * uv0.x + b1 * uv1.x + b2 * uv2.x : u_sum;
-        v_sum = mine ? b0 * uv0.y + b1 * uv1.y + b2 * uv2.y : v_sum;
+        u_sum = mine ? b0 * u0 + b1 * u1 + b2 * u2 : u_sum;
+        v_sum = mine ? b0 * v0 + b1 * v1 + b2 * v2 : v_sum;
         b_sum = mine ? b0 + b1 + b2 : b_sum;
         objs.v = mine ? (lane_int)(t.w) : objs.v;
         obj_first = round == 0 ? t.w : obj_first;

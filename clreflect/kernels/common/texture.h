@@ -100,8 +100,7 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
         row0 = tex.x + y0 * tex.y;
         row1 = tex.x + y1 * tex.y;
     }
-    lane_floats w00 = {(1.0f - fx) * (1.0f - fy)}, w10 = {fx * (1.0f - fy)}, w01 = {(1.0f - fx) * fy},
-                w11 = {fx * fy};
+    lane_float w00 = (1.0f - fx) * (1.0f - fy), w10 = fx * (1.0f - fy), w01 = (1.0f - fx) * fy, w11 = fx * fy;
     /* Where every lane's taps lie in the same two texel rows and within one aligned run of
      * 16 texels in each (magnified textures, runs of pixels along texel rows: three quarters
      * of the textured groups on `standard`), the two runs are loaded once as vectors and each
@@ -121,16 +120,17 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
         lane_vec3 c10 = lv(lanes_lookup16(red_a, i10), lanes_lookup16(green_a, i10), lanes_lookup16(blue_a, i10));
         lane_vec3 c01 = lv(lanes_lookup16(red_b, i01), lanes_lookup16(green_b, i01), lanes_lookup16(blue_b, i01));
         lane_vec3 c11 = lv(lanes_lookup16(red_b, i11), lanes_lookup16(green_b, i11), lanes_lookup16(blue_b, i11));
-        return lv(c00.x * w00.v + c10.x * w10.v + c01.x * w01.v + c11.x * w11.v,
-                  c00.y * w00.v + c10.y * w10.v + c01.y * w01.v + c11.y * w11.v,
-                  c00.z * w00.v + c10.z * w10.v + c01.z * w01.v + c11.z * w11.v);
+        return lv(c00.x * w00 + c10.x * w10 + c01.x * w01 + c11.x * w11,
+                  c00.y * w00 + c10.y * w10 + c01.y * w01 + c11.y * w11,
+                  c00.z * w00 + c10.z * w10 + c01.z * w01 + c11.z * w11);
     }
     lane_ints at00 = {row0 + x0}, at10 = {row0 + x1}, at01 = {row1 + x0}, at11 = {row1 + x1};
+    lane_floats ws00 = {w00}, ws10 = {w10}, ws01 = {w01}, ws11 = {w11};
     /* Each lane blends its four texels as float4, then the channels become lane vectors. */
     lane_floats r, g, b;
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        float4 c = texels[at00.s[l]] * w00.s[l] + texels[at10.s[l]] * w10.s[l] +
-                   texels[at01.s[l]] * w01.s[l] + texels[at11.s[l]] * w11.s[l];
+        float4 c = texels[at00.s[l]] * ws00.s[l] + texels[at10.s[l]] * ws10.s[l] +
+                   texels[at01.s[l]] * ws01.s[l] + texels[at11.s[l]] * ws11.s[l];
         r.s[l] = c.x;
         g.s[l] = c.y;
         b.s[l] = c.z;
