@@ -377,14 +377,7 @@ void shade_pixels(__global const int *restrict vis_id,
     }
     lane_int hit = ids.v >= 0;
     lane_float inv_sum = lane_recip(hit ? b_sum : (lane_float)(1.0f));
-    lane_vec3 p = lv_scale(p_sum, inv_sum);
-    lane_vec3 n = lv_normalize(lv_scale(n_sum, inv_sum));
-    /* The unit vector to the eye and the distance from one reciprocal square root. */
-    lane_vec3 to_eye = lv_sub(lv_splat(eye), p);
-    lane_float eye_len2 = lv_dot(to_eye, to_eye);
-    lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
-    lane_vec3 v = lv_scale(to_eye, eye_len2 > 1e-30f ? inv_eye_len : (lane_float)(0.0f));
-    lane_floats dist = {hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w)};
+    lane_floats dist;
     lane_float tex_u = u_sum * inv_sum, tex_v = v_sum * inv_sum;
     lane_floats tex_us = {tex_u}, tex_vs = {tex_v};
     /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. The
@@ -401,7 +394,7 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_int todo_objects = (lane_int)(-1);
     int first_object = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
-        int obj = objs.s[first_object];
+        int obj = one_object ? obj_first : objs.s[first_object];
         lane_int mine = one_object ? (lane_int)(-1) : todo_objects & (objs.v == obj);
         todo_objects &= ~mine;
         __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
@@ -419,6 +412,16 @@ void shade_pixels(__global const int *restrict vis_id,
             base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], obj_u, obj_v));
         if (flags.w >= 0)
             emissive = sample_texture_lanes(texels, tex_table[flags.w], obj_u, obj_v);
+        /* Position, normal and the unit vector to the eye only after the texture calls, which
+         * spill every vector live across them (redone per object where there are several). The
+         * vector to the eye and the distance come from one reciprocal square root. */
+        lane_vec3 p = lv_scale(p_sum, inv_sum);
+        lane_vec3 n = lv_normalize(lv_scale(n_sum, inv_sum));
+        lane_vec3 to_eye = lv_sub(lv_splat(eye), p);
+        lane_float eye_len2 = lv_dot(to_eye, to_eye);
+        lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
+        lane_vec3 v = lv_scale(to_eye, eye_len2 > 1e-30f ? inv_eye_len : (lane_float)(0.0f));
+        dist.v = hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w);
         lane_vec3 n_obj = flags.y == CLR_CULL_NONE ? lv_scale(n, back ? -one : one) : n;
         lane_vec3 lit = lit_color(p, n_obj, v, base, emissive, rows[CLR_OBJ_SPECULAR], c.w,
                                   flags.x == CLR_SPECULAR_BLINN, lights, num_lights);
