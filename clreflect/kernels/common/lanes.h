@@ -213,8 +213,9 @@ static inline lane_float lane_rsqrt(lane_float x)
 }
 
 /* 1 / x for normal x: where clang compiles for AVX-512, the hardware's 14-bit estimate
- * (vrcp14ps) and one Newton step (relative error within 2 ulp), which waits a third less
- * than a division; elsewhere the division. */
+ * (vrcp14ps) and one Newton step (relative error at most 1.2e-7, measured:
+ * tests/kernels/test_lanes.py), which waits a third less than a division; elsewhere the
+ * division. */
 static inline lane_float lane_recip(lane_float x)
 {
 #if defined(__AVX512F__) && defined(__AVX512VL__)

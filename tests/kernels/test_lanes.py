@@ -1,0 +1,39 @@
+"""common/lanes.h's inline estimates against float64: lane_recip and lane_rsqrt, built with the
+options the pipeline uses on this device (so that the AVX-512 paths run where clang targets it)."""
+
+import numpy as np
+import pyopencl as cl
+
+from clreflect.host.program import device_options, kernels_dir
+
+PROBE = """
+#include "common/lanes.h"
+__kernel void probe(__global const lane_float *x, __global lane_float *recip, __global lane_float *rsqrt)
+{
+    int i = get_global_id(0);
+    recip[i] = lane_recip(x[i]);
+    rsqrt[i] = lane_rsqrt(x[i]);
+}
+"""
+
+
+def test01_recip_and_rsqrt_within_float_precision(renderer):
+    device = renderer.device
+    program = cl.Program(device.context, PROBE).build(
+        options=["-cl-std=CL1.2", f"-I{kernels_dir()}", *device_options(device)])
+    # Normal floats over 24 decades, and the values at the ends of the estimates' tables.
+    x = (10.0 ** np.random.default_rng(1).uniform(-12, 12, 1 << 18)).astype(np.float32)
+    x[:8] = [1.0, np.nextafter(np.float32(1), np.float32(2)), np.nextafter(np.float32(2), np.float32(1)),
+             2.0, 0.5, 3.0, 1e-30, 1e30]
+    flags = cl.mem_flags
+    x_buf = cl.Buffer(device.context, flags.READ_ONLY | flags.COPY_HOST_PTR, hostbuf=x)
+    recip_buf = cl.Buffer(device.context, flags.WRITE_ONLY, x.nbytes)
+    rsqrt_buf = cl.Buffer(device.context, flags.WRITE_ONLY, x.nbytes)
+    program.probe(device.queue, (len(x) // 16,), (64,), x_buf, recip_buf, rsqrt_buf)
+    recip, rsqrt = np.empty_like(x), np.empty_like(x)
+    cl.enqueue_copy(device.queue, recip, recip_buf)
+    cl.enqueue_copy(device.queue, rsqrt, rsqrt_buf)
+    x64 = x.astype(np.float64)
+    # One ulp of a float is 1.19e-7 relative at most; a missing Newton step would leave ~6e-5.
+    assert np.abs(recip * x64 - 1).max() <= 1.3e-7
+    assert np.abs(rsqrt * np.sqrt(x64) - 1).max() <= 1.3e-7
