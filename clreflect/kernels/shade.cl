@@ -341,7 +341,7 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_float b_sum = zero, u_sum = zero, v_sum = zero;
     objs.v = (lane_int)(0);
     /* The first round takes lane 0 without waiting for the starts. */
-    int first = 0, obj_first = 0, one_object = 1;
+    int first = 0, obj_first = 0, one_object = 1, background = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
         int id = ids.s[first];
         lane_int mine = same_tri ? (lane_int)(-1) : ids.v == id;
@@ -370,6 +370,7 @@ void shade_pixels(__global const int *restrict vis_id,
         objs.v = mine ? (lane_int)(t.w) : objs.v;
         obj_first = round == 0 ? t.w : obj_first;
         one_object &= t.w == obj_first;
+        background |= id < 0;
         if (starts == 0)
             break;
         first = lowest_bit(starts);
@@ -451,7 +452,7 @@ void shade_pixels(__global const int *restrict vis_id,
     /* Per lane, for the few groups that have such lanes: the background. */
     lane_floats c_r = {color.x}, c_g = {color.y}, c_b = {color.z};
     int num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - x0);
-    if (!lanes_all(hit)) {
+    if (background) {
         lane_floats ndc_x = {nx};
         for (int l = 0; l < CLR_SHADE_LANES; ++l) {
             if (l >= num_lanes)
