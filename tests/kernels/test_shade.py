@@ -173,13 +173,14 @@ def bilinear_reference(texels, uv, wrap):
             + fy * ((1 - fx) * tap(x0, y0 + 1) + fx * tap(x0 + 1, y0 + 1)))
 
 
-@pytest.mark.parametrize("wrap", ["repeat", "clamp"])
-def test06_bilinear_texture_matches_float64_at_every_magnification(renderer, wrap):
+@pytest.mark.parametrize("wrap, size", [("repeat", (6, 8)), ("clamp", (6, 8)), ("repeat", (8, 16))])
+def test06_bilinear_texture_matches_float64_at_every_magnification(renderer, wrap, size):
     """Every pixel of a head-on quad against float64 bilinear filtering, uvs turned by 25
     degrees and stretched past [0, 1] so that rows, wraps and clamps vary along each 16-pixel
-    run, at magnifications from one to twelve pixels per texel."""
+    run, at magnifications from one to twelve pixels per texel; power-of-two sizes wrap their
+    indices by masking, without reducing uv first (common/texture.h)."""
     rng = np.random.default_rng(6)
-    texels = rng.uniform(0, 1, (6, 8, 3)).astype(np.float32)
+    texels = rng.uniform(0, 1, (*size, 3)).astype(np.float32)
     angle = math.radians(25)
     turn = 1.3 * np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
     corners_st = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], float)
