@@ -111,7 +111,8 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
      * monotonic; a group where it is not fails the test and takes the per-lane path). */
     int r0 = row0.s0, r1 = row1.s0, col = lanes_ends_min(x0);
     int run_a = (r0 + col) & ~3, run_b = (r1 + col) & ~3;
-    lane_int i00 = row0 + x0 - run_a, i10 = row0 + x1 - run_a, i01 = row1 + x0 - run_b, i11 = row1 + x1 - run_b;
+    /* Relative to lane 0's rows: where another lane's rows differ, the test below fails anyway. */
+    lane_int i00 = x0 + (r0 - run_a), i10 = x1 + (r0 - run_a), i01 = x0 + (r1 - run_b), i11 = x1 + (r1 - run_b);
     if (lanes_or(((i00 | i10 | i01 | i11) & ~15) | (row0 ^ r0) | (row1 ^ r1)) == 0) {
         float16 red_a, green_a, blue_a, red_b, green_b, blue_b;
         texel_run_channels((__global const float16 *)(texels + run_a), &red_a, &green_a, &blue_a);
