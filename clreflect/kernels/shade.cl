@@ -323,10 +323,10 @@ void shade_pixels(__global const int *restrict vis_id,
             ids.s[l] = x < size.x ? vis_id[row + x] : -1;
         }
     }
-    /* The lanes where a run of one triangle id starts (lane 0 always): a row crosses a
-     * triangle once, so the runs are its distinct triangles (one split by an occluder is
-     * taken twice, with the same result). Rounds go from start to start without waiting on
-     * the previous round, so that the rounds of small triangles overlap. */
+    /* The lanes after lane 0 where a run of one triangle id starts: a row crosses a triangle
+     * once, so the runs are its distinct triangles (one split by an occluder is taken twice,
+     * with the same result). Rounds go from start to start without waiting on the previous
+     * round, so that the rounds of small triangles overlap. */
     int starts = lanes_bits(ids.v != lanes_shift_up(ids.v)) & ~1;
     int same_tri = starts == 0;
 
