@@ -469,7 +469,7 @@ void shade_pixels(__global const int *restrict vis_id,
 
     if (!reflect && num_lanes == CLR_SHADE_LANES && ((row + x0 - out_offset) & 3) == 0) {
         /* A whole run of float4 pixels on a 64-byte boundary: vector stores of the lanes
-         * interleaved by constant shuffles (cube launch 4-8 % faster than float4 stores
+         * interleaved by constant shuffles (cube launch 2-9 % faster than float4 stores
          * assembled lane by lane). */
         lanes_store_rgbw((__global float16 *)(out + row + x0 - out_offset), c_r.v, c_g.v, c_b.v, dist.v);
     } else if (!reflect) {

@@ -99,27 +99,22 @@ static inline lane_float lanes_lookup16(float16 table, lane_int idx)
 static inline void lanes_store_rgbw(__global float16 *restrict dst, lane_float r, lane_float g, lane_float b,
                                     lane_float w)
 {
-#if CLR_SHADE_LANES == 16
     dst[0] = (float16)(r.s0, g.s0, b.s0, w.s0, r.s1, g.s1, b.s1, w.s1,
                        r.s2, g.s2, b.s2, w.s2, r.s3, g.s3, b.s3, w.s3);
+#if CLR_SHADE_LANES >= 8
     dst[1] = (float16)(r.s4, g.s4, b.s4, w.s4, r.s5, g.s5, b.s5, w.s5,
                        r.s6, g.s6, b.s6, w.s6, r.s7, g.s7, b.s7, w.s7);
+#endif
+#if CLR_SHADE_LANES == 16
     dst[2] = (float16)(r.s8, g.s8, b.s8, w.s8, r.s9, g.s9, b.s9, w.s9,
                        r.sa, g.sa, b.sa, w.sa, r.sb, g.sb, b.sb, w.sb);
     dst[3] = (float16)(r.sc, g.sc, b.sc, w.sc, r.sd, g.sd, b.sd, w.sd,
                        r.se, g.se, b.se, w.se, r.sf, g.sf, b.sf, w.sf);
-#elif CLR_SHADE_LANES == 8
-    dst[0] = (float16)(r.s0, g.s0, b.s0, w.s0, r.s1, g.s1, b.s1, w.s1,
-                       r.s2, g.s2, b.s2, w.s2, r.s3, g.s3, b.s3, w.s3);
-    dst[1] = (float16)(r.s4, g.s4, b.s4, w.s4, r.s5, g.s5, b.s5, w.s5,
-                       r.s6, g.s6, b.s6, w.s6, r.s7, g.s7, b.s7, w.s7);
-#else
-    dst[0] = (float16)(r.s0, g.s0, b.s0, w.s0, r.s1, g.s1, b.s1, w.s1,
-                       r.s2, g.s2, b.s2, w.s2, r.s3, g.s3, b.s3, w.s3);
 #endif
 }
 
-/* Whether any / every lane of a -1 / 0 mask is set (sign bits or-ed / and-ed by halves). */
+/* Whether any / every lane of a -1 / 0 mask is set (the sign bits of the lanes, or of their
+ * complements, or-ed by halves). */
 static inline int lanes_any(lane_int mask) { return lanes_or(mask) < 0; }
 static inline int lanes_all(lane_int mask) { return lanes_or(~mask) >= 0; }
 
