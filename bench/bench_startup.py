@@ -16,7 +16,7 @@ SCENES = Path(__file__).resolve().parents[1] / "clreflect" / "scenes"
 FIRST_FRAME = """
 import sys, time
 from clreflect import render
-from clreflect.scenefile import load_scene
+from clreflect.io.scenefile import load_scene
 scene = load_scene(sys.argv[1])
 start = time.perf_counter()
 render(scene)

@@ -7,18 +7,18 @@ import sys
 from pathlib import Path
 
 from .image import check_output_path
-from .scene import SceneError
+from .scene.model import SceneError
 
 
 def _render(args) -> int:
     from .render import Renderer
-    from .scenefile import load_scene
+    from .io.scenefile import load_scene
     from .scenes import default_scene_path
 
     out = check_output_path(args.output)
     scene_path = Path(args.scene) if args.scene else default_scene_path()
     scene = load_scene(scene_path)
-    renderer = Renderer(device=args.device)
+    renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None)
     image = renderer.render(scene)
     image.save(out)
     cam = scene.camera
@@ -30,7 +30,7 @@ def _render(args) -> int:
 
 
 def _figure(args) -> int:
-    from . import figures
+    from .studies import figures
 
     out = check_output_path(args.output or f"figure{args.number}.png")
     make = {"6": figures.figure6, "7": figures.figure7}[args.number]
@@ -40,14 +40,14 @@ def _figure(args) -> int:
 
 
 def _tune(args) -> int:
-    from .tune import run
+    from .fpga.tune import run
 
     print(run(args.scene, args.device, args.budget, args.grid, args.frames))
     return 0
 
 
 def _export_kernels(args) -> int:
-    from .export import export_kernels, parse_settings
+    from .fpga.export import export_kernels, parse_settings
 
     paths = export_kernels(args.dir, parse_settings(args.settings))
     print(f"wrote {len(paths)} files to {args.dir} (see {args.dir}/README.md)")
@@ -55,7 +55,7 @@ def _export_kernels(args) -> int:
 
 
 def _bench_stability(args) -> int:
-    from . import stability
+    from .studies import stability
     from .render import Renderer
 
     chart = check_output_path(args.output)
@@ -91,14 +91,14 @@ def _bench(args) -> int:
             raise SceneError(f"{json_out}: folder {str(json_out.parent)!r} does not exist")
     peer = args.peer != "off"
     try:
-        report = run_bench(args.scene, device=args.device, min_time=args.min_time,
-                           roofline=not args.no_roofline, peer=peer)
+        report = run_bench(args.scene, device=args.device, settings="tuned" if args.tuned else None,
+                           min_time=args.min_time, roofline=not args.no_roofline, peer=peer)
     except PeerUnavailable as exc:
         if args.peer == "on":
             raise RuntimeError(str(exc)) from None
         print(f"clreflect: note: llvmpipe peer skipped: {exc}", file=sys.stderr)
-        report = run_bench(args.scene, device=args.device, min_time=args.min_time,
-                           roofline=not args.no_roofline, peer=False)
+        report = run_bench(args.scene, device=args.device, settings="tuned" if args.tuned else None,
+                           min_time=args.min_time, roofline=not args.no_roofline, peer=False)
     print(format_report(report))
     if args.json:
         import json
@@ -131,6 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", nargs="?", help="scene .toml file (default: the built-in default scene)")
     p.add_argument("-o", "--output", default="clreflect.png", help="output .png or .npy (default: %(default)s)")
     p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
+    p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
     p.set_defaults(run=_render)
     p = sub.add_parser("figure", help="reproduce a figure of paper 1 (6: flat mirror, uncorrected vs "
                                       "corrected; 7: increasing reflection intensity)")
@@ -148,6 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="also write the report as JSON to this file")
     p.add_argument("--min-time", type=float, default=0.2, help="timed seconds per renderer (default: %(default)s)")
     p.add_argument("--no-roofline", action="store_true", help="skip measuring the device ceilings")
+    p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
     p.add_argument("--peer", choices=("auto", "on", "off"), default="auto",
                    help="the llvmpipe OpenGL peer: auto runs it when a GL context can be made (default: %(default)s)")
     p.set_defaults(run=_bench)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scene import SceneError
+from .scene.model import SceneError
 
 OUTPUT_SUFFIXES = (".png", ".npy")
 

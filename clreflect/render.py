@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
+from .extras import require
 from .image import Image
-from .scene import Scene, SceneError
+from .scene.model import Scene, SceneError
 from .settings import RenderSettings
 
 
@@ -17,27 +18,24 @@ class Renderer:
     device : a `clreflect.host.device.Device`, a device name (substring of
         'platform version | device name'), or None (CLREFLECT_DEVICE, else the
         first PoCL CPU device).
-    settings : RenderSettings, or None: the settings `clreflect tune` stored for this
-        device, else the defaults.
+    settings : RenderSettings; "tuned": what `clreflect tune` stored for this device
+        (`RenderSettings.tuned`); None: the defaults.
     binaries : folder of prebuilt program binaries for this device and settings
         (`clreflect.host.program.save_binaries`), loaded instead of compiling.
     """
 
-    def __init__(self, device=None, settings: RenderSettings | None = None, binaries=None):
+    def __init__(self, device=None, settings: RenderSettings | str | None = None, binaries=None):
         from .host.device import Device
         from .host.pipeline import Pipeline
 
-        if settings is not None and not isinstance(settings, RenderSettings):
-            raise SceneError(f"settings: expected RenderSettings, got {type(settings).__name__}")
+        if settings is not None and not isinstance(settings, RenderSettings) and settings != "tuned":
+            raise SceneError(f"settings: expected RenderSettings or \"tuned\", got {settings!r}")
         if device is None or isinstance(device, str):
             device = Device(device)
         elif not isinstance(device, Device):
             raise SceneError(f"device: expected a device name or Device, got {device!r}")
-        if settings is None and binaries is None:
-            # `clreflect tune`'s stored choice for this device (binaries fix their own settings).
-            from .tune import tuned_settings
-
-            settings = tuned_settings(device)
+        if isinstance(settings, str):
+            settings = RenderSettings.tuned(device)
         self.pipeline = Pipeline(device, settings, binaries)
         self._auto = None  # (auto scene, its calibrated fixed scene, the choices)
 
@@ -56,7 +54,8 @@ class Renderer:
         stats = {}
         if scene.quality == "auto":
             if self._auto is None or self._auto[0] is not scene:
-                from .quality import calibrate
+                require("reference", 'quality = "auto"')
+                from .reference.quality import calibrate
 
                 fixed = dataclasses.replace(scene, quality="fixed")
                 resolved, choices = calibrate(fixed, scene.max_error, self)

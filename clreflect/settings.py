@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .scene import SceneError, check_choice, check_int
+from .scene.model import SceneError, check_choice, check_int
 
 
 @dataclass(frozen=True)
@@ -84,3 +84,12 @@ class RenderSettings:
     @property
     def bin_tiles(self) -> int:
         return 1 << self.bin_tiles_log2
+
+    @classmethod
+    def tuned(cls, device, scene=None) -> "RenderSettings":
+        """What `clreflect tune` stored for `device` (for `scene`'s size class when given),
+        else the defaults. Stored tunings apply only when asked for, here or through
+        `Renderer(settings="tuned")` and the CLI's `--tuned`."""
+        from .fpga.tune import tuned_settings
+
+        return tuned_settings(device, scene) or cls()

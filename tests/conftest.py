@@ -5,7 +5,7 @@ import pytest
 import trimesh
 
 from clreflect import Renderer
-from clreflect.scene import Mesh
+from clreflect.scene.model import Mesh
 
 
 @pytest.fixture(scope="session", autouse=True)

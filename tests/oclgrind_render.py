@@ -23,7 +23,7 @@ import numpy as np
 import trimesh
 
 import clreflect
-from clreflect.scene import (Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene,
+from clreflect.scene.model import (Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene,
                              Texture)
 from clreflect.settings import RenderSettings
 

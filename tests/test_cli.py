@@ -9,7 +9,7 @@ from PIL import Image as PILImage
 
 from clreflect import render
 from clreflect.cli import main
-from clreflect.scenefile import load_scene
+from clreflect.io.scenefile import load_scene
 
 SCENE = """
 ambient = [0.1, 0.1, 0.1]

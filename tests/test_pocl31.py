@@ -19,7 +19,7 @@ import pytest
 
 from clreflect import Renderer
 from clreflect.host.device import Device
-from clreflect.mirror_scenes import mirror_sphere
+from clreflect.scenes.mirror import mirror_sphere
 from clreflect.scenes import load_default_scene
 
 

@@ -1,4 +1,4 @@
-"""Precision limits of the fixed-point rasterizer, stated in clreflect.scene and the README:
+"""Precision limits of the fixed-point rasterizer, stated in clreflect.scene.model and the README:
 exact top-left coverage up to the 8192-pixel viewport, vertices anywhere in front of the eye
 (guard-band clipping), near-plane clipping up to MAX_NEAR_CLIP_RANGE x near, and refusals
 beyond. Property-based tests use a fixed, derandomized hypothesis profile."""
@@ -10,9 +10,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 from clreflect import Camera, Material, Object, Scene
-from clreflect import scene as scene_mod
-from clreflect import stability
-from clreflect.scene import MAX_NEAR_CLIP_RANGE, MAX_VIEWPORT, Mesh, SceneError
+from clreflect.scene import model as scene_mod
+from clreflect.studies import stability
+from clreflect.scene.model import MAX_NEAR_CLIP_RANGE, MAX_VIEWPORT, Mesh, SceneError
 from tests.kernels.test_raster import coverage_reference
 
 SUBPIXELS = 16

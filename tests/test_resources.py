@@ -6,7 +6,8 @@ import shutil
 import numpy as np
 import pytest
 
-from clreflect import Camera, Material, Object, Scene, primitives
+from clreflect import Camera, Material, Object, Scene
+from clreflect.scene import primitives
 from clreflect.host import program
 from clreflect.host.program import BuildError
 from clreflect.render import Renderer

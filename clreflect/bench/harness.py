@@ -22,7 +22,7 @@ from importlib import metadata
 
 import numpy as np
 
-from ..scene import SceneError, check_float, check_int
+from ..scene.model import SceneError, check_float, check_int
 from . import counts
 from .scenes import load_bench_scene
 
@@ -154,7 +154,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     check_float(min_time, "min_time", lo=0.0)
     check_int(warmup, "warmup", lo=0)
     check_int(min_frames, "min_frames", lo=1)
-    if settings is not None and settings.reuse_cube_maps:
+    if getattr(settings, "reuse_cube_maps", False):
         raise SceneError("settings.reuse_cube_maps: the benchmark re-renders every cube face each frame; "
                          "run it with reuse_cube_maps=False")
     name, source, scene = load_bench_scene(scene)

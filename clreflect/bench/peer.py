@@ -12,7 +12,7 @@ and a read-back of the 8-bit image.
 
 Conventions are made to match: the faces are rendered into one 6s x s float atlas per
 reflector, face f in columns [f s, (f + 1) s), GL framebuffer row r = the face's t row r
-(the [row = t * s] layout of `clreflect.cubemap_ref`); the main image is flipped after
+(the [row = t * s] layout of `clreflect.reference.cubemap`); the main image is flipped after
 read-back so row 0 is the top; 2D textures are uploaded bottom row first so GL's t equals
 the scene's v. Scenes with a static `[environment]` are refused (the peer draws no sky).
 
@@ -25,8 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..host.layout import METHOD, cube_face_views
-from ..probes import plan_probes
-from ..scene import Scene, SceneError
+from ..scene.probes import plan_probes
+from ..scene.model import Scene, SceneError
 
 MAX_LIGHTS = 16
 

@@ -1,7 +1,7 @@
 """The benchmark's named scenes: `standard`, `heavy`, `default` and the three mirror scenes.
 
 `standard` and `heavy` are scene files shipped with the package (clreflect/scenes/); the
-mirror scenes are built in code (`clreflect.mirror_scenes`) at 1024 x 768 with a 256 cube
+mirror scenes are built in code (`clreflect.scenes.mirror`) at 1024 x 768 with a 256 cube
 map and the box proxy, the `standard` set-up.
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .. import mirror_scenes
-from ..scene import Scene, SceneError
+from ..scenes import mirror as mirror_scenes
+from ..scene.model import Scene, SceneError
 
 SCENE_FILES = ("standard", "heavy", "default")
 MIRROR_SIZE = (1024, 768)
@@ -36,7 +36,7 @@ def load_bench_scene(spec) -> tuple:
     -------
     tuple (str name, str source, Scene): source is the file path or "built-in".
     """
-    from ..scenefile import load_scene
+    from ..io.scenefile import load_scene
 
     if isinstance(spec, Scene):
         return spec.name, "in memory", spec
@@ -46,7 +46,7 @@ def load_bench_scene(spec) -> tuple:
         return spec, f"clreflect/scenes/{path.name}", load_scene(path)
     if spec in mirror_scenes.MIRROR_SCENES:
         w, h = MIRROR_SIZE
-        return spec, "clreflect.mirror_scenes", mirror_scenes.MIRROR_SCENES[spec](MIRROR_CUBE, "box", w, h)
+        return spec, "clreflect.scenes.mirror", mirror_scenes.MIRROR_SCENES[spec](MIRROR_CUBE, "box", w, h)
     if spec.endswith(".toml"):
         return Path(spec).stem, spec, load_scene(spec)
     raise SceneError(f"scene {spec!r}: expected one of {', '.join(BENCH_SCENES)} or a .toml file")

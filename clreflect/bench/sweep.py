@@ -2,7 +2,7 @@
 
 For each scene the grid is method x cube size x resolution x tessellation (sphere-shaped
 reflectors are rebuilt with each segment count; other reflectors have one level). The
-error is `clreflect.accuracy.mirror_error` (mean absolute linear-RGB difference over the
+error is `clreflect.reference.accuracy.mirror_error` (mean absolute linear-RGB difference over the
 mirror's pixels) against the ray-traced truth of the *finest* tessellation at that
 resolution, so coarse spheres pay for their facets. Time is the median end-to-end wall
 time per frame (one warm-up, then frames until `min_time` s). `quality = "auto"` at the
@@ -21,12 +21,12 @@ import json
 import statistics
 from pathlib import Path
 
-from .. import primitives
-from ..accuracy import FALLBACK_STATS, mirror_error
-from ..mirror_scenes import with_reflection
-from ..quality import METHODS, calibrate, sphere_radius
+from ..scene import primitives
+from ..reference.accuracy import FALLBACK_STATS, mirror_error
+from ..scenes.mirror import with_reflection
+from ..reference.quality import METHODS, calibrate, sphere_radius
 from ..render import Renderer
-from ..truth import render_truth
+from ..reference.truth import render_truth
 from .harness import _timed_loop
 from .scenes import load_bench_scene
 

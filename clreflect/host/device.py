@@ -8,7 +8,7 @@ import re
 
 import pyopencl as cl
 
-from ..scene import SceneError
+from ..scene.model import SceneError
 
 
 class DeviceError(RuntimeError):

@@ -11,9 +11,8 @@ from typing import Tuple
 
 import numpy as np
 
-from .. import cubemap_ref
-from ..probes import Probe, plan_probes
-from ..scene import Scene, perspective
+from ..scene.probes import Probe, cube_face_view_matrices, plan_probes
+from ..scene.model import Scene, perspective
 from ..settings import RenderSettings
 
 # Row indices, as in common/layout.h.
@@ -98,7 +97,7 @@ def cube_face_views(probe: Probe, object_index: int) -> Tuple[View, ...]:
     """The six 90-degree GL cube-face cameras of a probe, the reflector left out."""
     clip_from_view = perspective(90.0, 1.0, probe.near, probe.far)
     return tuple(View(clip_from_view @ m, m, probe.cube_size, probe.cube_size, probe.far, object_index)
-                 for m in cubemap_ref.view_matrices(probe.center))
+                 for m in cube_face_view_matrices(probe.center))
 
 
 def cube_to_device(faces: np.ndarray) -> np.ndarray:

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyopencl as cl
 
-from ..probes import plan_probes
-from ..scene import Scene
+from ..scene.probes import plan_probes
+from ..scene.model import Scene
 from ..settings import RenderSettings
 from . import layout
 from .device import Device, DeviceError

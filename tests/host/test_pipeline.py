@@ -111,7 +111,7 @@ def test06_out_of_device_memory_is_a_clear_error():
 def mirror_room(camera_x=0.0, light=(0.0, 3.0, 1.0)):
     """A small room with a mirror sphere (a fixed cube size, so that moving the camera leaves
     the cube-face cameras alone)."""
-    from clreflect.scene import Reflection
+    from clreflect.scene.model import Reflection
 
     box = mesh_from_trimesh(trimesh.creation.box((6.0, 4.0, 6.0)), "room")
     box = dataclasses.replace(box, faces=box.faces[:, ::-1].copy())  # seen from inside
@@ -158,7 +158,7 @@ def test07_cube_maps_are_reused_only_while_what_they_show_is_unchanged():
 
 def test08_bench_refuses_reused_cube_maps():
     from clreflect.bench.harness import run_bench
-    from clreflect.scene import SceneError
+    from clreflect.scene.model import SceneError
 
     with pytest.raises(SceneError, match="reuse_cube_maps"):
         run_bench(mirror_room(), settings=RenderSettings(reuse_cube_maps=True), roofline=False)

@@ -1,8 +1,8 @@
-"""The output stage's sRGB encoding against the exact piecewise formula (clreflect.colors)."""
+"""The output stage's sRGB encoding against the exact piecewise formula (clreflect.scene.colors)."""
 
 import numpy as np
 
-from clreflect.colors import linear_to_srgb
+from clreflect.scene.colors import linear_to_srgb
 from tests.kernels.test_shade import texture_quad_scene
 
 

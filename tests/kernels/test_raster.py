@@ -1,7 +1,7 @@
 """Visibility (vertex + setup + bin + raster) against independent oracles.
 
 The oracle for which triangle is seen is trimesh's ray query through each pixel
-centre (clreflect.truth.trace); the oracle for exact coverage is a NumPy int64
+centre (clreflect.reference.truth.trace); the oracle for exact coverage is a NumPy int64
 evaluation of the same fixed-point edge functions with the top-left rule.
 """
 
@@ -12,9 +12,9 @@ import pytest
 import trimesh
 
 from clreflect import Camera, Light, Material, Object, RenderSettings, Renderer, Scene
-from clreflect import primitives
-from clreflect.scene import Mesh
-from clreflect.truth import render_truth
+from clreflect.scene import primitives
+from clreflect.scene.model import Mesh
+from clreflect.reference.truth import render_truth
 from tests.conftest import mesh_from_trimesh, quad_mesh
 
 SUBPIXELS = 16  # RenderSettings().subpixel_bits = 4

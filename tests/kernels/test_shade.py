@@ -8,8 +8,8 @@ import pytest
 import trimesh
 
 from clreflect import Camera, Light, Material, Object, Scene, Texture
-from clreflect.scene import Mesh
-from clreflect.truth import shade_points
+from clreflect.scene.model import Mesh
+from clreflect.reference.truth import shade_points
 from tests.conftest import mesh_from_trimesh, quad_mesh
 
 

@@ -1,0 +1,30 @@
+"""Optional dependencies, grouped as the package's extras: a missing one is reported in one
+line that names the extra to install, before any work is done."""
+
+from __future__ import annotations
+
+import importlib.util
+
+# Extra -> the modules it provides, as imported.
+EXTRAS = {
+    "reference": ("scipy", "rtree"),   # the float64 truth's ray queries, accuracy's image filters
+    "bench": ("matplotlib", "tqdm"),   # charts and progress of the long benchmark commands
+    "peer": ("moderngl",),             # the OpenGL (llvmpipe) peer
+}
+
+
+class MissingExtra(RuntimeError):
+    """An optional dependency is not installed; the message names the extra."""
+
+
+def missing_modules(extra: str) -> list:
+    """The modules of `extra` that cannot be imported here."""
+    return [name for name in EXTRAS[extra] if importlib.util.find_spec(name) is None]
+
+
+def require(extra: str, purpose: str) -> None:
+    """Raises MissingExtra unless every module of `extra` is importable; `purpose` says what
+    needed it (e.g. 'quality = "auto"')."""
+    absent = missing_modules(extra)
+    if absent:
+        raise MissingExtra(f"{purpose} needs {', '.join(absent)}: pip install 'clreflect[{extra}]'")

@@ -1,0 +1,291 @@
+"""`clreflect tune`: measure knob settings on the current device, keep the best per device.
+
+A small grid of image-neutral knobs (tile size, binning granularity, shade lanes,
+work-group sizes: the knobs whose images are bit-identical, tests/host/test_settings.py)
+is rendered on the device. Each setting gets warm-up frames first (PoCL compiles a kernel
+per local size at its first launch, and overflow retries size the buffers), then the
+median over several frames, taken round-robin over the settings, of the summed
+device-event stage times. The fastest setting is stored per device and scene size class
+in a JSON file, and `tuned_settings` returns it next time.
+
+The store is ``$CLREFLECT_TUNE_CACHE`` if set (a file path), else
+``$XDG_CACHE_HOME/clreflect/tuned.json``, else ``~/.cache/clreflect/tuned.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import json
+import math
+import os
+import statistics
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+from . import model as fpga_model
+from ..io.tables import option_items
+from ..scene.model import Scene, SceneError, check_int
+from ..settings import RenderSettings
+
+# Image-neutral knobs only, so a tuned default never changes a picture, only its speed.
+DEFAULT_GRID = {
+    "tile_log2": (3, 4),
+    "bin_tiles_log2": (3, 4),
+    "wg_raster": (4, 16),
+    "shade_lanes": (4, 8, 16),
+}
+TUNABLE = ("tile_log2", "bin_tiles_log2", "shade_lanes", "wg_vertex", "wg_setup", "wg_bound", "wg_bin", "wg_raster",
+           "wg_shade", "wg_output")
+STORE_VERSION = 1
+
+
+def store_path() -> Path:
+    """Where tuned settings are kept (see the module docstring)."""
+    override = os.environ.get("CLREFLECT_TUNE_CACHE")
+    if override:
+        return Path(override)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "clreflect" / "tuned.json"
+
+
+def device_key(device) -> str:
+    """The store key of a device: platform, version, device name and driver version."""
+    d = getattr(device, "device", device)  # a clreflect Device or a pyopencl Device
+    return f"{d.platform.name} {d.platform.version} | {d.name} | driver {d.driver_version}"
+
+
+def _bucket(n: int) -> int:
+    """The power of four at or above n."""
+    return 4 ** max(0, math.ceil(math.log(max(n, 1), 4)))
+
+
+def size_class(scene: Scene) -> str:
+    """A scene's size class: its pixel count over all views (main camera and cube faces) and
+    its triangle count times views, each rounded up to a power of four."""
+    from ..host import layout
+
+    packed = layout.pack_scene(scene)
+    pixels = sum(v.width * v.height for v in packed.views)
+    return f"pixels<={_bucket(pixels)},tri_views<={_bucket(packed.num_tris * len(packed.views))}"
+
+
+def parse_grid(text: str) -> dict:
+    """'tile_log2=3/4,wg_shade=16/64' to {'tile_log2': (3, 4), 'wg_shade': (16, 64)}.
+
+    Raises SceneError naming the bad item; the values are checked by RenderSettings.
+    """
+    grid = {}
+    for key, raw in option_items(text, "--grid", TUNABLE, form="knob=value/value/...",
+                                 unknown="{key!r} is not a tunable knob", noun="knobs"):
+        try:
+            values = tuple(int(v) for v in raw.split("/"))
+        except ValueError:
+            raise SceneError(f"--grid: {key}={raw!r} is not integers separated by '/'") from None
+        for value in values:
+            RenderSettings(**{key: value})  # one clear error for an out-of-range value
+        grid[key] = values
+    return grid
+
+
+def grid_settings(grid: dict, base: RenderSettings | None = None) -> list:
+    """Every combination of `grid` applied to `base` (default settings), as (knobs, settings)."""
+    base = base or RenderSettings()
+    names = list(grid)
+    rows = []
+    for values in itertools.product(*(grid[n] for n in names)):
+        knobs = dict(zip(names, values))
+        rows.append((knobs, dataclasses.replace(base, **knobs)))
+    return rows
+
+
+def frame_counts(pipeline, stats: dict) -> fpga_model.FrameCounts:
+    """The model's counts of the frame `pipeline` rendered last, with its measured stats."""
+    p, plan = pipeline.packed, pipeline.plan
+    cam = p.views[0]
+    return fpga_model.FrameCounts(
+        num_verts=p.num_verts, num_tris=p.num_tris, num_views=len(p.views), pixels=plan.num_pixels,
+        main_pixels=cam.width * cam.height, num_tiles=len(plan.tile_info), num_bins=len(plan.bin_info),
+        tile_entries=stats["tile_entries"], clipped_pieces=stats["clipped_pieces"])
+
+
+def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, warmup: int = 2) -> list:
+    """Renders `scene` under every grid setting on `device`; one `fpga_model.Candidate` each.
+
+    The measured frames go round-robin over the settings, so that a change in the machine's
+    load during the run affects every setting alike instead of the ones measured last.
+
+    Parameters
+    ----------
+    scene : the scene to render.
+    device : a `clreflect.host.device.Device`.
+    grid : knob -> values (DEFAULT_GRID if None).
+    frames : measured frames per setting (the median is kept).
+    warmup : unmeasured frames first, per setting.
+    """
+    from ..host.pipeline import Pipeline
+
+    check_int(frames, "frames", lo=1)
+    check_int(warmup, "warmup", lo=0)
+    runs = []
+    for knobs, settings in grid_settings(grid or DEFAULT_GRID):
+        pipeline = Pipeline(device, settings)
+        for _ in range(warmup):
+            pipeline.render(scene)
+        runs.append((knobs, settings, pipeline, [], {}))
+    for _ in range(frames):
+        for _, _, pipeline, times, stats in runs:
+            frame = pipeline.render(scene)
+            # Kernel stages only: the counter clears are host writes, not a stage.
+            times.append({name: row["total_ms"] for name, row in frame.stage_times.items()
+                          if name in fpga_model.STAGES})
+            stats.update(frame.stats)
+    candidates = []
+    for knobs, settings, pipeline, times, stats in runs:
+        candidates.append(fpga_model.Candidate(
+            settings=settings, knobs=knobs, median_ms=statistics.median(sum(t.values()) for t in times),
+            stage_ms={name: statistics.median(t[name] for t in times) for name in times[0]},
+            estimate=fpga_model.estimate(settings, frame_counts(pipeline, stats))))
+    return candidates
+
+
+def _read_store(path: Path) -> dict:
+    """The store's contents; a missing file is empty, an unreadable one is an error."""
+    if not path.exists():
+        return {"version": STORE_VERSION, "devices": {}}
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise SceneError(f"{path}: not a clreflect tune store ({exc})") from None
+    if not isinstance(data, dict) or data.get("version") != STORE_VERSION or not isinstance(data.get("devices"), dict):
+        raise SceneError(f"{path}: not a version-{STORE_VERSION} clreflect tune store")
+    return data
+
+
+def store(device, scene: Scene, best: fpga_model.Candidate, scene_name: str, path: Path | None = None) -> Path:
+    """Records `best` for `device` and the scene's size class (atomic write); returns the path."""
+    path = path or store_path()
+    data = _read_store(path)
+    entries = data["devices"].setdefault(device_key(device), {})
+    entries[size_class(scene)] = {
+        "settings": {k: getattr(best.settings, k) for k in TUNABLE},
+        "median_ms": round(best.median_ms, 3),
+        "scene": scene_name,
+        "measured_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, prefix=".tuned-", suffix=".json", delete=False) as tmp:
+        json.dump(data, tmp, indent=2, sort_keys=True)
+    os.replace(tmp.name, path)
+    return path
+
+
+def tuned_settings(device, scene: Scene | None = None) -> RenderSettings | None:
+    """The stored best settings for `device` (a clreflect Device or pyopencl Device).
+
+    With a scene, the entry of its size class; without, the device's most recently measured
+    entry. None when nothing is stored. A store that cannot be used (unreadable, or naming
+    knobs this version does not accept) gives a warning and None, so rendering goes on
+    with the defaults.
+    """
+    path = store_path()
+    try:
+        entries = _read_store(path)["devices"].get(device_key(device), {})
+    except SceneError as exc:
+        warnings.warn(f"ignoring tuned settings: {exc}", stacklevel=2)
+        return None
+    if scene is not None:
+        entry = entries.get(size_class(scene))
+    else:
+        entry = max(entries.values(), key=lambda e: e.get("measured_at", ""), default=None)
+    if entry is None:
+        return None
+    try:
+        return RenderSettings(**entry["settings"])
+    except (SceneError, TypeError, KeyError) as exc:
+        warnings.warn(f"ignoring tuned settings in {path}: {exc}", stacklevel=2)
+        return None
+
+
+def format_table(candidates: list, best, choice, budget: fpga_model.Budget) -> str:
+    """The tune table in Markdown: knobs, measured ms, estimated DSP / BRAM / bandwidth, fit."""
+    knob_names = list(candidates[0].knobs)
+    head = knob_names + ["measured ms", "est. DSP", "est. BRAM KiB", f"est. GB/s @{budget.fps:g} fps", "fits", ""]
+    lines = ["| " + " | ".join(head) + " |",
+             "|" + "|".join("---:" if i < len(head) - 1 else "---" for i in range(len(head))) + "|"]
+    for c in candidates:
+        marks = []
+        if c is best:
+            marks.append("fastest here (stored)")
+        if c is choice:
+            marks.append("**budget choice**")
+        est = c.estimate
+        cells = [str(c.knobs[k]) for k in knob_names] + [
+            f"{c.median_ms:.2f}", str(est.dsp), f"{est.bram_kib:.1f}", f"{est.bandwidth_gbs(budget.fps):.2f}",
+            "yes" if c.fits else "no", ", ".join(marks)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def budget_text(budget: fpga_model.Budget) -> str:
+    limits = [f"{k}={getattr(budget, k)}" for k in ("dsp", "bram_kib", "bandwidth_gbs") if getattr(budget, k) is not None]
+    return ", ".join(limits) or "none"
+
+
+def builtin_scenes() -> dict:
+    """Built-in scene name -> a function making it: the package's scene files and the
+    mirror scenes of the accuracy tables."""
+    from ..scenes.mirror import MIRROR_SCENES
+    from ..io.scenefile import load_scene
+    from ..scenes import default_scene_path
+
+    folder = default_scene_path().parent
+    scenes = {path.stem: functools.partial(load_scene, path) for path in sorted(folder.glob("*.toml"))}
+    scenes.update(MIRROR_SCENES)
+    return scenes
+
+
+def load_named_scene(spec: str | None) -> tuple:
+    """(scene, name) for `--scene`: None (the default scene), a built-in name or a .toml file."""
+    from ..io.scenefile import load_scene
+
+    scenes = builtin_scenes()
+    spec = spec or "default"
+    if spec in scenes:
+        return scenes[spec](), spec
+    path = Path(spec)
+    if path.is_file():
+        return load_scene(path), path.name
+    raise SceneError(f"--scene: {spec!r} is neither a built-in scene ({', '.join(scenes)}) nor a file")
+
+
+def run(scene_spec: str | None = None, device_spec: str | None = None, budget: str | None = None,
+        grid: str | None = None, frames: int = 5) -> str:
+    """`clreflect tune`: measures, stores the fastest, and reports the table and the choice."""
+    from ..host.device import Device
+
+    frames = check_int(frames, "--frames", lo=1, hi=1000)
+    limits = fpga_model.parse_budget(budget) if budget else fpga_model.Budget()
+    knob_grid = parse_grid(grid) if grid else DEFAULT_GRID
+    scene, name = load_named_scene(scene_spec)
+    device = Device(device_spec)
+    candidates = measure(scene, device, knob_grid, frames=frames)
+    best = min(candidates, key=lambda c: c.median_ms)
+    choice = fpga_model.choose(candidates, limits)
+    path = store(device, scene, best, name)
+    cam = scene.camera
+    lines = [f"{name}: {cam.width}x{cam.height}, {scene.num_tris} triangles ({size_class(scene)}) on {device}",
+             f"median of {frames} frames after warm-up, device-event stage times summed; "
+             f"DSP / BRAM / bandwidth are estimates (clreflect.fpga.model), not synthesis results",
+             "", format_table(candidates, best, choice, limits), "",
+             f"stored the fastest here in {path}"]
+    if budget:
+        if choice is None:
+            lines.append(f"budget {budget_text(limits)}: no measured setting fits")
+        else:
+            knobs = ", ".join(f"{k}={v}" for k, v in choice.knobs.items())
+            lines.append(f"budget {budget_text(limits)}: choice {knobs} ({choice.median_ms:.2f} ms here)")
+    return "\n".join(lines)

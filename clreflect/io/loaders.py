@@ -1,0 +1,249 @@
+"""Loaders from files to scene objects: meshes (trimesh), textures and cube maps (Pillow)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import trimesh
+from PIL import Image
+
+from .tables import Table
+from ..scene.colors import srgb_to_linear
+from ..scene.model import TEXTURE_FILTERS, TEXTURE_WRAPS, Environment, Mesh, SceneError, Texture
+
+COLOR_SPACES = ("srgb", "linear")
+TEXTURE_KEYS = ("path", "color_space", "filter", "wrap")
+ENVIRONMENT_KEYS = ("faces", "cross", "color_space")
+
+# Cell (row, column) of each GL face, +X -X +Y -Y +Z -Z, in a 4x3 horizontal cross.
+# The cross unfolds the cube as seen from inside in GL's own cube-map orientation,
+# so every face is cut out as is, without rotation.
+CROSS_CELLS = ((1, 2), (1, 0), (0, 1), (2, 1), (1, 1), (1, 3))
+
+
+def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals, shared by all vertices at the same position.
+
+    Vertices split only for UV seams (or never merged, as in STL) therefore get
+    one continuous normal.
+
+    Parameters
+    ----------
+    positions : (n, 3) float.
+    faces : (m, 3) int, counter-clockwise seen from the front.
+
+    Returns
+    -------
+    (n, 3) float64, unit length. A vertex whose faces cancel out keeps the sum
+    over its own faces, and one used by no face (or only degenerate ones) gets +Z.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    # The cross product's length is twice the triangle's area: the weight we want.
+    face_n = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
+    per_vertex = np.zeros_like(p)
+    np.add.at(per_vertex, f.ravel(), np.repeat(face_n, 3, axis=0))
+    # Adding 0.0 turns -0.0 into 0.0, which np.unique would otherwise tell apart.
+    _, group = np.unique(p + 0.0, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    shared = np.zeros((group.max() + 1, 3))
+    np.add.at(shared, group, per_vertex)
+    normals = shared[group]
+    # "Zero" is relative to the mesh's own triangles; all-degenerate gives tiny = 0.
+    tiny = 1e-9 * np.linalg.norm(face_n, axis=1).max(initial=0.0)
+    cancelled = np.linalg.norm(normals, axis=1) <= tiny
+    normals[cancelled] = per_vertex[cancelled]
+    normals[np.linalg.norm(normals, axis=1) <= tiny] = (0.0, 0.0, 1.0)
+    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+
+def _mesh_part(geom: trimesh.Trimesh, transform: np.ndarray):
+    """One scene-graph instance as world-space (positions, normals or None, uvs, faces)."""
+    linear, offset = transform[:3, :3], transform[:3, 3]
+    positions = np.asarray(geom.vertices, dtype=np.float64) @ linear.T + offset
+    faces = np.asarray(geom.faces, dtype=np.int64)
+    if np.linalg.det(linear) < 0:
+        # A mirroring transform turns CCW faces clockwise (glTF 2.0 §3.7.4).
+        faces = faces[:, ::-1]
+    normals = None
+    # With process=False trimesh keeps the file's normals in its cache and computes
+    # them only on demand, so their presence there tells us the file had them.
+    if "vertex_normals" in geom._cache:
+        normals = np.asarray(geom.vertex_normals, dtype=np.float64) @ np.linalg.inv(linear)
+    uv = getattr(geom.visual, "uv", None)
+    if uv is None or len(uv) != len(positions):
+        uv = np.zeros((len(positions), 2))
+    return positions, normals, np.asarray(uv, dtype=np.float64), faces
+
+
+def load_mesh(path) -> Mesh:
+    """Read a triangle mesh (OBJ, STL, PLY, glTF/GLB, ...) with trimesh.
+
+    Vertices are not merged, so UV seams and hard edges survive. The file's own
+    vertex normals are kept where it has them; otherwise smooth area-weighted
+    normals are computed (see `smooth_normals`). Multi-part files are flattened
+    with their scene-graph transforms applied.
+
+    Parameters
+    ----------
+    path : str or Path.
+
+    Returns
+    -------
+    Mesh named after `path`.
+
+    Raises
+    ------
+    SceneError
+        Naming the file, if it is missing, unreadable or has no triangles.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"{path}: mesh file not found")
+    try:
+        loaded = trimesh.load_scene(str(path), process=False)
+    # trimesh's parsers raise whatever their input provokes (ValueError, KeyError,
+    # IndexError, struct.error, NotImplementedError for unknown formats, ...).
+    except Exception as e:
+        raise SceneError(f"{path}: cannot read mesh: {type(e).__name__}: {e}") from None
+    parts = []
+    for node in loaded.graph.nodes_geometry:
+        transform, geom_name = loaded.graph[node]
+        geom = loaded.geometry[geom_name]
+        if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
+            parts.append(_mesh_part(geom, np.asarray(transform, dtype=np.float64)))
+    if not parts:
+        raise SceneError(f"{path}: mesh has no faces")
+
+    positions, normals, uvs, faces = [], [], [], []
+    first = 0
+    for p, n, uv, f in parts:
+        if n is None:
+            n = smooth_normals(p, f)
+        else:
+            length = np.linalg.norm(n, axis=1)
+            missing = length <= 1e-12
+            n = n / np.maximum(length, 1e-30)[:, None]
+            if missing.any():
+                # Zero normals in a file mean "none here", not a direction.
+                n[missing] = smooth_normals(p, f)[missing]
+        positions.append(p)
+        normals.append(n)
+        uvs.append(uv)
+        faces.append(f + first)
+        first += len(p)
+    return Mesh(np.concatenate(positions), np.concatenate(normals), np.concatenate(uvs),
+                np.concatenate(faces), name=str(path))
+
+
+def _read_image(path: Path, where: str) -> np.ndarray:
+    """Pixels of an image file as (h, w, 3) float64 in [0, 1], row 0 at the top, not decoded."""
+    if not path.is_file():
+        raise SceneError(f"{where}: image file not found: {path}")
+    try:
+        with Image.open(path) as img:
+            img.load()
+            if img.mode == "F":
+                pixels = np.asarray(img, dtype=np.float64)
+            elif img.mode.startswith("I"):
+                # 16-bit greyscale (PNG opens as "I;16" or, in older Pillow, "I").
+                pixels = np.asarray(img, dtype=np.float64) / 65535.0
+            else:
+                pixels = np.asarray(img.convert("RGB"), dtype=np.float64) / 255.0
+    except (OSError, ValueError, Image.DecompressionBombError) as e:
+        raise SceneError(f"{where}: cannot read image {path}: {e}") from None
+    if pixels.ndim == 2:
+        pixels = np.repeat(pixels[:, :, None], 3, axis=2)
+    return pixels
+
+
+def _decode(pixels: np.ndarray, color_space: str) -> np.ndarray:
+    return srgb_to_linear(pixels) if color_space == "srgb" else pixels
+
+
+def load_texture(spec, base_dir, name: str, cache: dict | None = None) -> Texture:
+    """Read a texture described by a scene file.
+
+    Parameters
+    ----------
+    spec : str or dict
+        A file name, or a table ``{path, color_space = "srgb" | "linear",
+        filter = "bilinear" | "nearest", wrap = "repeat" | "clamp"}``; a bare
+        file name means srgb, bilinear, repeat.
+    base_dir : str or Path, folder that relative paths resolve against.
+    name : the field being read (e.g. "objects[2].color_texture"), for messages.
+    cache : optional dict shared between calls, so a file used with the same
+        settings by several fields is read once and yields one Texture.
+
+    Returns
+    -------
+    Texture with (h, w, 3) float32 linear texels, row 0 the image's top row,
+    named after the file.
+    """
+    if isinstance(spec, str):
+        spec = {"path": spec}
+    elif not isinstance(spec, dict):
+        raise SceneError(f"{name}: expected a file name or a table, got {spec!r}")
+    table = Table(spec, name, TEXTURE_KEYS)
+    path = table.path("path", Path(base_dir))
+    color_space = table.choice("color_space", COLOR_SPACES, "srgb")
+    filter_ = table.choice("filter", TEXTURE_FILTERS, "bilinear")
+    wrap = table.choice("wrap", TEXTURE_WRAPS, "repeat")
+    key = (path.resolve(), color_space, filter_, wrap)
+    if cache is not None and key in cache:
+        return cache[key]
+    texture = Texture(_decode(_read_image(path, name), color_space), filter=filter_, wrap=wrap,
+                      name=str(path))
+    if cache is not None:
+        cache[key] = texture
+    return texture
+
+
+def load_environment(spec, base_dir) -> Environment:
+    """Read a static cube map from a scene file's ``[environment]`` table.
+
+    Parameters
+    ----------
+    spec : dict
+        Either ``faces = [px, nx, py, ny, pz, nz]`` (six files in GL order
+        +X, -X, +Y, -Y, +Z, -Z) or ``cross = file`` (a 4x3 horizontal cross:
+        middle row -X, +Z, +X, -Z; +Y above and -Y below +Z), plus
+        ``color_space = "srgb" | "linear"`` (default srgb). Face images are in
+        GL cube-map orientation, i.e. as usually shipped for skyboxes.
+    base_dir : str or Path, folder that relative paths resolve against.
+
+    Returns
+    -------
+    Environment with (6, s, s, 3) float32 linear faces.
+    """
+    table = Table(spec, "environment", ENVIRONMENT_KEYS)
+    if ("faces" in table) == ("cross" in table):
+        raise SceneError("environment: give exactly one of 'faces' (six files) or 'cross' (one file)")
+    color_space = table.choice("color_space", COLOR_SPACES, "srgb")
+    base_dir = Path(base_dir)
+
+    if "cross" in table:
+        path = table.path("cross", base_dir)
+        cross = _read_image(path, "environment.cross")
+        h, w = cross.shape[:2]
+        s = w // 4
+        if w != 4 * s or h != 3 * s or s == 0:
+            raise SceneError(f"environment.cross: {path} is {w}x{h}, expected a 4:3 horizontal "
+                             "cross of square faces (width divisible by 4)")
+        faces = np.stack([cross[r * s:(r + 1) * s, c * s:(c + 1) * s] for r, c in CROSS_CELLS])
+        return Environment(_decode(faces, color_space), name=str(path))
+
+    names = table.raw("faces")
+    if not (isinstance(names, list) and len(names) == 6 and all(isinstance(n, str) and n for n in names)):
+        raise SceneError(f"environment.faces: expected 6 file names (+X, -X, +Y, -Y, +Z, -Z), got {names!r}")
+    paths = [base_dir / n for n in names]
+    images = [_read_image(p, f"environment.faces[{i}]") for i, p in enumerate(paths)]
+    for i, (p, img) in enumerate(zip(paths, images)):
+        h, w = img.shape[:2]
+        if h != w:
+            raise SceneError(f"environment.faces[{i}]: {p} is {w}x{h}, faces must be square")
+        if img.shape != images[0].shape:
+            raise SceneError(f"environment.faces[{i}]: {p} is {w}x{h}, but faces[0] is "
+                             f"{images[0].shape[1]}x{images[0].shape[0]}; all faces must be the same size")
+    return Environment(_decode(np.stack(images), color_space), name=", ".join(map(str, paths)))

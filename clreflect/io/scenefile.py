@@ -1,0 +1,264 @@
+"""Scene files: TOML in, a validated `Scene` out.
+
+A scene file looks like::
+
+    name = "room"
+    ambient = [0.1, 0.1, 0.1]
+
+    [camera]
+    position = [0, 1.6, 4]
+    target = [0, 1, 0]
+    fov_y = 60            # degrees, full vertical
+    width = 640
+    height = 480
+
+    [[lights]]
+    position = [0, 3, 0]
+    color = [1, 1, 1]
+
+    [[objects]]
+    primitive = "sphere"  # or mesh = "teapot.obj"
+    radius = 0.5
+    position = [0, 1, 0]
+    color_texture = { path = "marble.png", filter = "bilinear" }
+    reflectivity = 0.6
+    reflection = { method = "box" }
+
+    [environment]
+    cross = "sky.png"
+
+Relative file names resolve against the scene file's folder. Every problem
+raises one SceneError whose message starts with the scene file's path and names
+the field and value, e.g. ``room.toml: objects[2].color: expected 3 numbers, got [1, 2]``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from contextlib import contextmanager
+from pathlib import Path
+
+from .tables import Table
+from .loaders import load_environment, load_mesh, load_texture
+from ..scene.primitives import PRIMITIVES
+from ..scene.model import (CULL_MODES, REFLECTION_METHODS, SPECULAR_MODELS, Camera, Light, Material,
+                    Object, Reflection, Scene, SceneError)
+
+TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error")
+CAMERA_KEYS = ("position", "target", "up", "fov_y", "width", "height", "near", "far")
+LIGHT_KEYS = ("position", "color")
+REFLECTION_KEYS = ("method", "cube_size", "radius", "box_min", "box_max", "distance")
+MATERIAL_KEYS = ("color", "color_texture", "emissive", "emissive_texture", "specular",
+                 "shininess", "specular_model", "reflectivity", "cull")
+OBJECT_KEYS = ("name", "mesh", "primitive", "position", "rotation", "scale", "reflection") + MATERIAL_KEYS
+
+# Each primitive's size fields with their type: "number", "integer", or n for
+# "one number, or n numbers".
+PRIMITIVE_FIELDS = {
+    "sphere": {"radius": "number", "segments": "integer", "rings": "integer"},
+    "box": {"size": 3},
+    "plane": {"size": 2, "subdivisions": "integer"},
+    "torus": {"major_radius": "number", "minor_radius": "number",
+              "segments": "integer", "sides": "integer"},
+}
+
+ALL_PRIMITIVE_FIELDS = tuple(dict.fromkeys(k for f in PRIMITIVE_FIELDS.values() for k in f))
+
+# A textured surface shows the texture's own colours unless `color` tints it.
+TEXTURED_COLOR = (1.0, 1.0, 1.0)
+
+
+@contextmanager
+def _located(where: str, own: str = ""):
+    """Re-raise a dataclass's SceneError at `where` in the file.
+
+    Dataclasses name fields relative to themselves: `own` is the prefix they
+    use ("camera", "light", an object's name, or "" for bare field names) and
+    is replaced by `where`, e.g. "light.color: ..." -> "lights[1].color: ...".
+    """
+    try:
+        yield
+    except SceneError as e:
+        message = str(e)
+        if own and message.startswith(own) and message[len(own):len(own) + 1] in (".", ":"):
+            rest = message[len(own):]
+        else:
+            rest = "." + message
+        raise SceneError(where + rest if where else rest.lstrip(".:").lstrip()) from None
+
+
+class _Reader:
+    """Builds scene objects from parsed TOML, resolving files against `base_dir`."""
+
+    def __init__(self, base_dir: Path):
+        self.base_dir = base_dir
+        self.meshes = {}
+        self.textures = {}
+
+    def scene(self, data: dict, default_name: str) -> Scene:
+        top = Table(data, "", TOP_KEYS)
+        name = top.string("name", default_name)
+        ambient = top.numbers("ambient", 3, (0.0, 0.0, 0.0))
+        camera = self.camera(top.table("camera", CAMERA_KEYS))
+        lights = [self.light(Table(item, where, LIGHT_KEYS)) for where, item in top.tables("lights")]
+        objects = [self.object(Table(item, where)) for where, item in top.tables("objects")]
+        environment = None
+        if "environment" in top:
+            environment = load_environment(top.raw("environment"), self.base_dir)
+        quality = top.string("quality", "fixed")
+        max_error = top.number("max_error", 0.04)
+        with _located("", name):
+            return Scene(camera=camera, objects=objects, lights=lights, ambient=ambient,
+                         environment=environment, name=name, quality=quality, max_error=max_error)
+
+    def camera(self, t: Table) -> Camera:
+        kwargs = {"position": t.numbers("position", 3), "target": t.numbers("target", 3)}
+        if "up" in t:
+            kwargs["up"] = t.numbers("up", 3)
+        for key in ("fov_y", "near", "far"):
+            if key in t:
+                kwargs[key] = t.number(key)
+        for key in ("width", "height"):
+            if key in t:
+                kwargs[key] = t.integer(key)
+        with _located("camera", "camera"):
+            return Camera(**kwargs)
+
+    def light(self, t: Table) -> Light:
+        kwargs = {"position": t.numbers("position", 3)}
+        if "color" in t:
+            kwargs["color"] = t.numbers("color", 3)
+        with _located(t.where, "light"):
+            return Light(**kwargs)
+
+    def object(self, t: Table) -> Object:
+        t.check_keys(OBJECT_KEYS + ALL_PRIMITIVE_FIELDS)
+        if ("mesh" in t) == ("primitive" in t):
+            raise SceneError(f"{t.where}: give exactly one of 'mesh' (a file) or 'primitive' "
+                             f"({', '.join(map(repr, PRIMITIVES))})")
+        if "mesh" in t:
+            kind, fields = None, ()
+        else:
+            kind = t.choice("primitive", PRIMITIVES)
+            fields = tuple(PRIMITIVE_FIELDS[kind])
+        for key in t.data:
+            if key in ALL_PRIMITIVE_FIELDS and key not in fields:
+                owner = f"primitive {kind!r}" if kind else "a mesh file"
+                allowed = f" (its fields: {', '.join(fields)})" if fields else ""
+                raise t.error(key, f"not a field of {owner}{allowed}")
+        if kind is None:
+            mesh = self.mesh(t)
+            default_name = Path(t.string("mesh")).stem
+        else:
+            mesh = self.primitive(t, kind)
+            default_name = kind
+        name = t.string("name", default_name)
+        material = self.material(t)
+        reflection = Reflection()
+        if "reflection" in t:
+            reflection = self.reflection(t.table("reflection", REFLECTION_KEYS))
+        kwargs = {"mesh": mesh, "material": material, "reflection": reflection, "name": name}
+        for key in ("position", "rotation"):
+            if key in t:
+                kwargs[key] = t.numbers(key, 3)
+        if "scale" in t:
+            kwargs["scale"] = t.numbers("scale", 3, scalar=True)
+        with _located(t.where, name):
+            return Object(**kwargs)
+
+    def mesh(self, t: Table):
+        path = t.path("mesh", self.base_dir)
+        key = path.resolve()
+        if key not in self.meshes:
+            try:
+                self.meshes[key] = load_mesh(path)
+            except SceneError as e:
+                raise t.error("mesh", str(e)) from None
+        return self.meshes[key]
+
+    def primitive(self, t: Table, kind: str):
+        kwargs = {}
+        for key, kind_of_value in PRIMITIVE_FIELDS[kind].items():
+            if key not in t:
+                continue
+            if kind_of_value == "integer":
+                kwargs[key] = t.integer(key)
+            elif kind_of_value == "number":
+                kwargs[key] = t.number(key)
+            else:
+                kwargs[key] = t.numbers(key, kind_of_value, scalar=True)
+        with _located(t.where):
+            return PRIMITIVES[kind](**kwargs)
+
+    def material(self, t: Table) -> Material:
+        if "emissive" in t and "emissive_texture" in t:
+            # The texture replaces the emissive colour, so giving both is a mistake.
+            raise SceneError(f"{t.where}: give 'emissive' or 'emissive_texture', not both")
+        kwargs = {}
+        for key in ("color", "emissive", "specular"):
+            if key in t:
+                kwargs[key] = t.numbers(key, 3)
+        for key in ("color_texture", "emissive_texture"):
+            if key in t:
+                kwargs[key] = load_texture(t.raw(key), self.base_dir, t.field(key), self.textures)
+        if "color_texture" in t and "color" not in t:
+            kwargs["color"] = TEXTURED_COLOR
+        for key in ("shininess", "reflectivity"):
+            if key in t:
+                kwargs[key] = t.number(key)
+        if "specular_model" in t:
+            kwargs["specular_model"] = t.choice("specular_model", SPECULAR_MODELS)
+        if "cull" in t:
+            kwargs["cull"] = t.choice("cull", CULL_MODES)
+        with _located(t.where):
+            return Material(**kwargs)
+
+    def reflection(self, t: Table) -> Reflection:
+        kwargs = {}
+        if "method" in t:
+            kwargs["method"] = t.choice("method", REFLECTION_METHODS)
+        if "cube_size" in t:
+            kwargs["cube_size"] = t.integer("cube_size")
+        for key in ("radius", "distance"):
+            if key in t:
+                kwargs[key] = t.number(key)
+        for key in ("box_min", "box_max"):
+            if key in t:
+                kwargs[key] = t.numbers(key, 3)
+        with _located(t.where, "reflection"):
+            return Reflection(**kwargs)
+
+
+def load_scene(path) -> Scene:
+    """Read a TOML scene file.
+
+    Parameters
+    ----------
+    path : str or Path. Relative file names inside resolve against its folder.
+
+    Returns
+    -------
+    Scene, named by the file's `name` key or else the file's stem.
+
+    Raises
+    ------
+    SceneError
+        For any problem, with a message that starts with `path` and names the
+        field and value at fault.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError:
+        raise SceneError(f"{path}: scene file not found") from None
+    except OSError as e:
+        raise SceneError(f"{path}: cannot read scene file: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{path}: not UTF-8 text (byte {e.start}): TOML files must be UTF-8") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: invalid TOML: {e}") from None
+    try:
+        return _Reader(path.parent).scene(data, path.stem)
+    except SceneError as e:
+        raise SceneError(f"{path}: {e}") from None

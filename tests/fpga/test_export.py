@@ -1,0 +1,156 @@
+"""`clreflect export-kernels`: the export is self-contained (the files and their config header
+alone compile, with PoCL and strict clang), honours the chosen knobs, and renders the same
+image as the package's kernels."""
+
+import dataclasses
+import re
+import subprocess
+
+import numpy as np
+import pyopencl as cl
+import pytest
+
+from clreflect import Renderer
+from clreflect.fpga import export
+from clreflect.cli import main
+from clreflect.host.device import Device
+from clreflect.host.pipeline import Pipeline
+from clreflect.host.program import STAGE_FILES, build_options, kernels_dir
+from clreflect.scenes.mirror import mirror_sphere
+from clreflect.scene.model import SceneError
+from clreflect.settings import RenderSettings
+from tests.fpga.test_portability import CLANG, CLANG_BASE, CLANG_MODES, needs_clang
+
+KNOBS = "tile_log2=3,bin_tiles_log2=1,shade_lanes=16,wg_raster=4,wg_shade=32,wg_bin=2,cube_filter=nearest,march_steps=8"
+SETTINGS = RenderSettings(tile_log2=3, bin_tiles_log2=1, shade_lanes=16, wg_raster=4, wg_shade=32, wg_bin=2,
+                          cube_filter="nearest", march_steps=8)
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("export") / "kernels"
+    export.export_kernels(folder, export.parse_settings(KNOBS))
+    return folder
+
+
+@pytest.fixture(scope="module")
+def device():
+    return Device()
+
+
+def build_exported(device, folder, filename):
+    """Builds an exported file with the include path only: no -D options."""
+    program = cl.Program(device.context, (folder / filename).read_text())
+    return program.build(options=["-cl-std=CL1.2", "-I", str(folder)])
+
+
+def test01_export_writes_sources_headers_config_and_readme(exported):
+    names = {p.relative_to(exported).as_posix() for p in exported.rglob("*") if p.is_file()}
+    expected = set(STAGE_FILES.values()) | {f"common/{h.name}" for h in (kernels_dir() / "common").glob("*.h")}
+    assert names == expected | {"clreflect_config.h", "README.md"}
+    for filename in STAGE_FILES.values():
+        text = (exported / filename).read_text()
+        first_directive = next(line for line in text.splitlines() if line.startswith("#"))
+        assert first_directive == '#include "clreflect_config.h"'
+        assert text.replace('#include "clreflect_config.h"\n', "", 1) == (kernels_dir() / filename).read_text()
+
+
+def test02_config_header_holds_every_chosen_macro(exported):
+    header = (exported / "clreflect_config.h").read_text()
+    for option in build_options(SETTINGS):
+        if option.startswith("-D"):
+            name, _, value = option[2:].partition("=")
+            assert re.search(rf"^#define {name}{' ' + value if value else ''}$", header, re.M), option
+
+
+def test03_exported_files_build_on_pocl_with_the_chosen_work_group_sizes(exported, device):
+    for filename in STAGE_FILES.values():
+        program = build_exported(device, exported, filename)
+        entries = export.kernel_entries((exported / filename).read_text())
+        assert entries, filename
+        for name, macro in entries:  # CLR_WG_RASTER -> settings.wg_raster
+            wg = cl.Kernel(program, name).get_work_group_info(cl.kernel_work_group_info.COMPILE_WORK_GROUP_SIZE,
+                                                              device.device)
+            assert list(wg) == [getattr(SETTINGS, macro.removeprefix("CLR_").lower()), 1, 1], name
+
+
+@needs_clang
+@pytest.mark.parametrize("mode", sorted(CLANG_MODES))
+@pytest.mark.parametrize("filename", sorted(STAGE_FILES.values()))
+def test04_exported_files_pass_strict_clang_alone(exported, filename, mode):
+    cmd = [CLANG, *CLANG_BASE, *CLANG_MODES[mode], "-I", str(exported), str(exported / filename)]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+
+
+def test05_exported_programs_render_the_same_image(exported, device):
+    """Programs built from the export, placed in the device's program cache under the key the
+    pipeline looks up, render what the package's kernels render with the same settings."""
+    scene = mirror_sphere(cube_size=16, width=48, height=36)
+    reference = Renderer(Device(), settings=SETTINGS).render(scene)
+    fresh = Device()
+    for stage, filename in STAGE_FILES.items():
+        fresh.programs[(stage, build_options(SETTINGS))] = build_exported(fresh, exported, filename)
+    frame = Pipeline(fresh, SETTINGS).render(scene)
+    assert np.array_equal(frame.tri_id, reference.tri_id)
+    assert np.array_equal(frame.rgb, reference.rgb)
+
+
+def test06_readme_documents_files_macros_and_consumes_produces(exported):
+    text = (exported / "README.md").read_text()
+    for stage, filename in STAGE_FILES.items():
+        source = (kernels_dir() / filename).read_text()
+        assert f"### {stage}: `{filename}`" in text
+        for line in export.header_comment(source).splitlines():
+            if line.startswith(("Consumes:", "Produces:")):
+                assert line in text
+        for name, _ in export.kernel_entries(source):
+            assert f"`{name}`" in text
+    for name in export.MACRO_DOC:
+        assert f"`{name}`" in text
+    assert "Intel FPGA SDK for OpenCL" in text and "Vitis" in text
+
+
+def test07_fast_math_is_a_compiler_flag_in_header_and_readme(tmp_path):
+    export.export_kernels(tmp_path, RenderSettings(fast_math=True))
+    assert "-cl-fast-relaxed-math" in (tmp_path / "clreflect_config.h").read_text()
+    assert "-cl-fast-relaxed-math" in (tmp_path / "README.md").read_text()
+
+
+def test08_macro_docs_and_host_fields_match_build_options():
+    """Guards: every macro build_options can emit is documented, and exactly the host fields
+    leave the kernel options unchanged."""
+    alt = RenderSettings(cube_filter="nearest")
+    macros = set(export.config_macros(RenderSettings())[0]) | set(export.config_macros(alt)[0])
+    assert macros == set(export.MACRO_DOC)
+    base = RenderSettings()
+    changed = {"tile_log2": 3, "bin_tiles_log2": 1, "bin_chunk_log2": 3, "subpixel_bits": 2, "shade_lanes": 4, "wg_vertex": 8, "wg_setup": 8,
+               "wg_bound": 4, "wg_bin": 8, "wg_raster": 4, "wg_shade": 4, "wg_output": 4, "march_steps": 2,
+               "march_refine": 1, "cube_filter": "nearest", "fast_math": True,
+               "initial_pool": 7, "initial_extra": 7, "reuse_cube_maps": True}
+    assert set(changed) == {f.name for f in dataclasses.fields(RenderSettings)}
+    for name, value in changed.items():
+        same = build_options(dataclasses.replace(base, **{name: value})) == build_options(base)
+        assert same == (name in export.HOST_FIELDS), name
+
+
+@pytest.mark.parametrize("text, message", [
+    ("tile_log2=9", "settings.tile_log2"),
+    ("tile=3", "unknown key 'tile'"),
+    ("initial_pool=5", "host setting"),
+    ("wg_raster=four", "wg_raster='four' is not an integer"),
+    ("fast_math=maybe", "fast_math='maybe' is not true or false"),
+    ("tile_log2=3,tile_log2=4", "given twice"),
+    ("tile_log2", "'tile_log2' is not key=value"),
+])
+def test09_bad_settings_are_one_clear_error(text, message):
+    with pytest.raises(SceneError, match=re.escape(message)):
+        export.parse_settings(text)
+
+
+def test10_cli_exports_and_reports_bad_settings_writing_nothing(tmp_path, capsys):
+    assert main(["export-kernels", str(tmp_path / "good"), "--settings", KNOBS]) == 0
+    assert (tmp_path / "good" / "clreflect_config.h").read_text() == export.config_header(SETTINGS)
+    assert main(["export-kernels", str(tmp_path / "out"), "--settings", "wg_shade=3"]) == 2
+    assert "wg_shade" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
