@@ -325,14 +325,14 @@ class GLPeer:
         m = obj.mesh
         data = np.concatenate([m.positions, m.normals, m.uvs], axis=1).astype(np.float32)
         vbo = self.ctx.buffer(data.tobytes())
-        ibo = self.ctx.buffer(np.ascontiguousarray(m.faces, np.uint32).tobytes())
+        ibo = self.ctx.buffer(np.ascontiguousarray(obj.world_faces(), np.uint32).tobytes())
         vao = self.ctx.vertex_array(self.prog, [(vbo, "3f 3f 2f", "in_pos", "in_nrm", "in_uv")], ibo)
         world = obj.world_from_model
         mat = obj.material
         return {
             "vao": vao,
             "world": _mat4(world),
-            "normal": np.ascontiguousarray(np.linalg.inv(world[:3, :3]).astype(np.float32)).tobytes(),
+            "normal": np.ascontiguousarray(obj.normal_from_model.T.astype(np.float32)).tobytes(),
             "material": mat,
             "color_tex": self._texture(mat.color_texture) if mat.color_texture else None,
             "emissive_tex": self._texture(mat.emissive_texture) if mat.emissive_texture else None,
@@ -345,7 +345,7 @@ class GLPeer:
         o = self.objects[index]
         mat = o["material"]
         self._write("world_from_model", o["world"])
-        # normal_from_model = inverse-transpose: the column-major bytes of inv(M)^T are inv(M) row-major.
+        # normal_from_model (the scaled inverse-transpose N): GL reads the row-major bytes of N^T as N.
         self._write("normal_from_model", o["normal"])
         self._set("base_color", tuple(mat.color))
         self._set("shininess", float(mat.shininess))

@@ -119,17 +119,20 @@ TEXEL_RUN_SPARE = 16
 
 
 def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
-    table, chunks, first = [], [], 0
+    """The texture table and every texture's texels as float4 rows, written once into one
+    allocation (no per-texture intermediate): 16 bytes per texel, what the kernels read."""
+    table, first = [], 0
     for tex in textures:
         h, w, _ = tex.texels.shape
         flags = (TEX_NEAREST if tex.filter == "nearest" else 0) | (TEX_CLAMP if tex.wrap == "clamp" else 0)
         table.append((first, w, h, flags))
-        rgba = np.zeros((h * w, 4), np.float32)
-        rgba[:, :3] = tex.texels.reshape(-1, 3)
-        chunks.append(rgba)
         first += h * w
-    chunks.append(np.zeros((TEXEL_RUN_SPARE, 4), np.float32))
-    return (np.asarray(table, np.int32) if table else np.zeros((1, 4), np.int32)), np.concatenate(chunks)
+    texels = np.empty((first + TEXEL_RUN_SPARE, 4), np.float32)
+    for (start, w, h, _), tex in zip(table, textures):
+        texels[start:start + w * h, :3] = tex.texels.reshape(-1, 3)
+    texels[:first, 3] = 0.0
+    texels[first:] = 0.0
+    return (np.asarray(table, np.int32) if table else np.zeros((1, 4), np.int32)), texels
 
 
 def pack_scene(scene: Scene) -> PackedScene:
@@ -146,7 +149,7 @@ def pack_scene(scene: Scene) -> PackedScene:
         nrm.append(np.c_[m.normals, np.zeros(n, np.float32)])
         uvs.append(m.uvs)
         vobj.append(np.full(n, i, np.int32))
-        tris.append(np.c_[m.faces + base, np.full(len(m.faces), i, np.int32)])
+        tris.append(np.c_[obj.world_faces() + base, np.full(len(m.faces), i, np.int32)])
         base += n
 
     textures, tex_index = [], {}
@@ -166,7 +169,7 @@ def pack_scene(scene: Scene) -> PackedScene:
         mat = obj.material
         world_from_model = obj.world_from_model
         objects[i, OBJ_WORLD_FROM_MODEL:OBJ_WORLD_FROM_MODEL + 3] = world_from_model[:3]
-        objects[i, OBJ_NORMAL_FROM_MODEL:OBJ_NORMAL_FROM_MODEL + 3, :3] = np.linalg.inv(world_from_model[:3, :3]).T
+        objects[i, OBJ_NORMAL_FROM_MODEL:OBJ_NORMAL_FROM_MODEL + 3, :3] = obj.normal_from_model
         objects[i, OBJ_COLOR] = (*mat.color, mat.shininess)
         objects[i, OBJ_EMISSIVE] = (*mat.emissive, mat.reflectivity)
         objects[i, OBJ_SPECULAR, :3] = mat.specular

@@ -150,7 +150,7 @@ def _geometry(objects: Tuple[Object, ...], backend: str) -> _Geometry:
         vertices.append(o.world_positions())
         normals.append(o.world_normals())
         uvs.append(o.mesh.uvs.astype(np.float64))
-        faces.append(o.mesh.faces.astype(np.int64) + base)
+        faces.append(o.world_faces().astype(np.int64) + base)
         tri_object.append(np.full(o.mesh.num_tris, i, np.int32))
         base += len(o.mesh.positions)
     vertices = np.concatenate(vertices)

@@ -79,15 +79,80 @@ def check_choice(value, name: str, choices) -> str:
     return value
 
 
-def _frozen_array(array, shape_tail, dtype, name: str) -> np.ndarray:
-    a = np.ascontiguousarray(array, dtype=dtype)
+# Largest finite float32; values beyond it would become Inf on the device.
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+# Setup's homogeneous determinant multiplies three clip coordinates (six such terms): they
+# overflow float32 (3.4e38) from about 3.8e12, and frames lose triangles from there (measured:
+# a sphere at 1e13 units loses half its pixels, at 1e15 all). The limit keeps a margin.
+MAX_CLIP_COORDINATE = 1e12
+# World positions are float32 and shading squares distances: they must stay well below 1.8e19.
+MAX_WORLD_COORDINATE = 1e18
+# Normals scale by 1 / scale per axis (normalized to a largest factor of 1): a factor below
+# 1e-18 would leave squared lengths below float32's smallest normal number (1.2e-38).
+MIN_AXIS_SCALE_RATIO = 1e-18
+# Texels a scene's textures and environment may hold together (each costs 12 bytes on the host
+# as Texture.texels, 16 more in the packed table and 16 in the device buffer, float4 RGBA).
+MAX_TEXTURE_TEXELS = 1 << 26
+
+
+def _numeric(array, name: str) -> np.ndarray:
+    """`array` as a NumPy array of real numbers in its own dtype (no cast yet), or SceneError."""
+    try:
+        a = np.asarray(array)
+    except (TypeError, ValueError) as exc:
+        raise SceneError(f"{_where(name)}expected an array of numbers: {exc}") from None
+    if a.dtype.kind == "O":
+        try:
+            a = a.astype(np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise SceneError(f"{_where(name)}expected an array of numbers, got {a.dtype} elements") from None
+    if a.dtype.kind not in "iuf":
+        raise SceneError(f"{_where(name)}expected an array of numbers, got {a.dtype} elements")
+    return a
+
+
+def _check_shape(a: np.ndarray, shape_tail, name: str) -> None:
     if a.ndim != 1 + len(shape_tail) or tuple(a.shape[1:]) != tuple(shape_tail):
         raise SceneError(f"{_where(name)}expected shape (n, {', '.join(map(str, shape_tail))}), got {a.shape}")
+
+
+def _frozen_floats(array, shape_tail, name: str) -> np.ndarray:
+    """A read-only contiguous float32 copy of `array`, checked in its own precision first:
+    NaN or Inf, and finite values that float32 cannot hold, are refused by value."""
+    a = _numeric(array, name)
+    _check_shape(a, shape_tail, name)
     if a.dtype.kind == "f" and not np.isfinite(a).all():
         raise SceneError(f"{_where(name)}contains NaN or Inf")
-    a = a.copy() if a is array else a
-    a.setflags(write=False)
-    return a
+    if a.size:
+        big = float(np.abs(a).max())
+        if big > FLOAT32_MAX:
+            raise SceneError(f"{_where(name)}value {big:.6g} exceeds the float32 range (largest {FLOAT32_MAX:.6g})")
+    out = np.ascontiguousarray(a, dtype=np.float32)
+    out = out.copy() if out is array else out
+    out.setflags(write=False)
+    return out
+
+
+def _frozen_indices(array, num_verts: int, name: str) -> np.ndarray:
+    """Face indices as a read-only (m, 3) int32 array, checked on the original values (a
+    float must be integral, every value in [0, num_verts)) before the cast, which would
+    otherwise truncate 1.7 to 1 and wrap 2^32 + 1 to 1."""
+    a = _numeric(array, name)
+    _check_shape(a, (3,), name)
+    if a.size:
+        if a.dtype.kind == "f":
+            bad = ~np.isfinite(a) | (a != np.floor(a))
+            if bad.any():
+                raise SceneError(f"{_where(name)}index {a[bad][0]!r} is not an integer")
+        lo, hi = a.min(), a.max()
+        if lo < 0 or hi >= num_verts:
+            value = lo if lo < 0 else hi
+            raise SceneError(f"{_where(name)}index {value!r} out of range [0, {num_verts})")
+    out = np.ascontiguousarray(a, dtype=np.int32)
+    out = out.copy() if out is array else out
+    out.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,19 +175,17 @@ class Mesh:
     name: str = "mesh"
 
     def __post_init__(self):
-        pos = _frozen_array(self.positions, (3,), np.float32, f"{self.name}.positions")
-        nrm = _frozen_array(self.normals, (3,), np.float32, f"{self.name}.normals")
-        uvs = _frozen_array(self.uvs, (2,), np.float32, f"{self.name}.uvs")
-        faces = _frozen_array(self.faces, (3,), np.int32, f"{self.name}.faces")
-        if len(faces) == 0:
-            raise SceneError(f"{self.name}: mesh has no faces")
+        pos = _frozen_floats(self.positions, (3,), f"{self.name}.positions")
+        nrm = _frozen_floats(self.normals, (3,), f"{self.name}.normals")
+        uvs = _frozen_floats(self.uvs, (2,), f"{self.name}.uvs")
         if not (len(nrm) == len(uvs) == len(pos)):
             raise SceneError(f"{self.name}: positions, normals and uvs differ in length "
                              f"({len(pos)}, {len(nrm)}, {len(uvs)})")
+        faces = _frozen_indices(self.faces, len(pos), f"{self.name}.faces")
+        if len(faces) == 0:
+            raise SceneError(f"{self.name}: mesh has no faces")
         if len(faces) > MAX_TRIS:
             raise SceneError(f"{self.name}: {len(faces)} triangles, more than the limit of {MAX_TRIS}")
-        if faces.min() < 0 or faces.max() >= len(pos):
-            raise SceneError(f"{self.name}: face index out of range [0, {len(pos)})")
         # Single degenerate faces cover no pixel and are harmless; a mesh of nothing but
         # them is a mistake (points or lines exported as a mesh).
         p = pos.astype(np.float64)
@@ -154,16 +217,24 @@ class Texture:
     name: str = "texture"
 
     def __post_init__(self):
+        shape = np.shape(self.texels)
+        if len(shape) != 3 or shape[2] != 3 or shape[0] < 1 or shape[1] < 1:
+            raise SceneError(f"{self.name}: expected an (h, w, 3) image, got shape {shape}")
+        # Already float32 and contiguous (as the loaders make them): checked in place, no copy
+        # unless the caller could still write to it.
         t = np.ascontiguousarray(self.texels, dtype=np.float32)
-        if t.ndim != 3 or t.shape[2] != 3 or t.shape[0] < 1 or t.shape[1] < 1:
-            raise SceneError(f"{self.name}: expected an (h, w, 3) image, got shape {t.shape}")
         if not np.isfinite(t).all():
             raise SceneError(f"{self.name}: texels contain NaN or Inf")
-        t = t.copy() if t is self.texels else t
+        if t is self.texels and (t.flags.writeable or t.base is not None):
+            t = t.copy()
         t.setflags(write=False)
         object.__setattr__(self, "texels", t)
         check_choice(self.filter, f"{self.name}.filter", TEXTURE_FILTERS)
         check_choice(self.wrap, f"{self.name}.wrap", TEXTURE_WRAPS)
+
+    @property
+    def num_texels(self) -> int:
+        return self.texels.shape[0] * self.texels.shape[1]
 
 
 @dataclass(frozen=True)
@@ -278,6 +349,19 @@ class Object:
         if any(s == 0 for s in scale):
             raise SceneError(f"{self.name}.scale: must be non-zero on every axis, got {scale}")
         object.__setattr__(self, "scale", scale)
+        # The device transforms in float32: world positions must stay finite, and normals, which
+        # scale by 1 / scale per axis before they are normalized, must keep a representable
+        # squared length (see normal_from_model).
+        world = self.mesh.positions.astype(np.float64) @ self.world_from_model[:3, :3].T + np.asarray(self.position)
+        reach = float(np.abs(world).max())
+        if reach > MAX_WORLD_COORDINATE:
+            raise SceneError(f"{self.name}.scale: vertices reach {reach:.6g} world units from the origin, more "
+                             f"than the float32 limit of {MAX_WORLD_COORDINATE:g}; scale the object down")
+        ratio = min(map(abs, scale)) / max(map(abs, scale))
+        if ratio < MIN_AXIS_SCALE_RATIO:
+            raise SceneError(f"{self.name}.scale: axis scales {scale} differ by a factor of {1 / ratio:.6g}, more "
+                             f"than {1 / MIN_AXIS_SCALE_RATIO:g}: float32 normals would lose their length "
+                             f"(the normal matrix scales by 1 / scale); flatten the mesh itself instead")
 
     @property
     def world_from_model(self) -> np.ndarray:
@@ -287,6 +371,25 @@ class Object:
         m[:3, 3] = self.position
         return m
 
+    @property
+    def mirrors(self) -> bool:
+        """Whether the transform mirrors (negative determinant: an odd number of negative
+        scales), which turns counter-clockwise faces clockwise."""
+        return (sum(s < 0 for s in self.scale) % 2) == 1
+
+    @property
+    def normal_from_model(self) -> np.ndarray:
+        """(3, 3) float64: the inverse transpose of the linear part, R diag(1 / scale), divided
+        by its largest axis factor so that its entries lie in [-1, 1] (normals are normalized
+        after the transform; a positive factor keeps their direction, also when mirrored)."""
+        inv_scale = 1.0 / np.asarray(self.scale)
+        return rotation_matrix(self.rotation) * (inv_scale / np.abs(inv_scale).max())[None, :]
+
+    def world_faces(self) -> np.ndarray:
+        """(m, 3) int32 faces, counter-clockwise from the front in world space: the mesh's
+        own, with the winding reversed where the transform mirrors."""
+        return self.mesh.faces[:, ::-1] if self.mirrors else self.mesh.faces
+
     def world_positions(self) -> np.ndarray:
         """(n, 3) float64 mesh positions in world space."""
         m = self.world_from_model
@@ -294,8 +397,7 @@ class Object:
 
     def world_normals(self) -> np.ndarray:
         """(n, 3) float64 unit mesh normals in world space (inverse-transpose)."""
-        normal_from_model = np.linalg.inv(self.world_from_model[:3, :3]).T
-        n = self.mesh.normals.astype(np.float64) @ normal_from_model.T
+        n = self.mesh.normals.astype(np.float64) @ self.normal_from_model.T
         return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-30)
 
     @property
@@ -445,6 +547,11 @@ class Scene:
         renderer choose method, cube size and sphere tessellation so that the mirrors'
         error against the ray-traced truth stays within `max_error` (mean absolute linear
         RGB) at the least cost (`clreflect.reference.quality.calibrate`, measured once per scene).
+        When no set-up meets the budget, the most accurate one measured is rendered and
+        `image.stats["auto"]` says so (`meets_budget` false; a warning is issued too).
+    max_texture_texels : most texels the scene's distinct textures and environment faces may
+        hold together (default `MAX_TEXTURE_TEXELS`, 2^26); the scene-file loader also refuses
+        a single image beyond it before decoding it.
     """
 
     camera: Camera
@@ -455,9 +562,12 @@ class Scene:
     name: str = "scene"
     quality: str = "fixed"
     max_error: float = 0.04
+    max_texture_texels: int = MAX_TEXTURE_TEXELS
 
     def __post_init__(self):
         check_choice(self.quality, "quality", QUALITY_MODES)
+        object.__setattr__(self, "max_texture_texels",
+                           check_int(self.max_texture_texels, "max_texture_texels", lo=1, hi=1 << 40))
         object.__setattr__(self, "max_error", check_float(self.max_error, "max_error", lo=0.0, hi=1.0,
                                                           lo_open=True))
         if not isinstance(self.camera, Camera):
@@ -487,6 +597,16 @@ class Scene:
                              f"{MAX_NEAR_CLIP_RANGE * self.camera.near:.6g}; raise near to at least "
                              f"{reach / MAX_NEAR_CLIP_RANGE:.6g} or split those triangles")
 
+        reach, name = clip_coordinate_reach(self)
+        if reach > MAX_CLIP_COORDINATE:
+            raise SceneError(f"{name}: vertices reach {reach:.6g} units in the camera's clip space, more than the "
+                             f"float32 limit of {MAX_CLIP_COORDINATE:g} (setup multiplies three clip coordinates); "
+                             f"scale the scene down or bring the camera closer to it")
+        texels = texture_texels(self)
+        if texels > self.max_texture_texels:
+            raise SceneError(f"{self.name}: textures and environment hold {texels} texels, more than "
+                             f"max_texture_texels = {self.max_texture_texels}")
+
     @property
     def num_tris(self) -> int:
         return sum(o.mesh.num_tris for o in self.objects)
@@ -495,6 +615,35 @@ class Scene:
         """World-space AABB of all objects: ((3,), (3,)) float64."""
         pts = np.concatenate([o.world_positions() for o in self.objects])
         return pts.min(0), pts.max(0)
+
+
+def clip_coordinate_reach(scene: Scene) -> Tuple[float, str]:
+    """The largest |x|, |y| or |w| of any vertex in the main camera's clip space, and the name of
+    the object that has it; with a reflector, at least the scene's bounding-box diagonal (its
+    cube faces look from inside the scene with a 90-degree frustum)."""
+    clip_from_world = scene.camera.clip_from_world
+    reach, name = 0.0, scene.name
+    for o in scene.objects:
+        rows = clip_from_world[[0, 1, 3]]                            # x, y and w
+        clip = o.world_positions() @ rows[:, :3].T + rows[:, 3]
+        r = float(np.abs(clip).max())
+        if r > reach:
+            reach, name = r, o.name
+    if any(o.is_reflective for o in scene.objects):
+        lo, hi = scene.bounds()
+        reach = max(reach, float(np.linalg.norm(hi - lo)))
+    return reach, name
+
+
+def texture_texels(scene: Scene) -> int:
+    """Texels of the scene's distinct textures plus its environment's cube faces."""
+    textures = {}
+    for o in scene.objects:
+        for tex in (o.material.color_texture, o.material.emissive_texture):
+            if tex is not None:
+                textures[id(tex)] = tex.num_texels
+    env = 0 if scene.environment is None else scene.environment.faces.size // 3
+    return sum(textures.values()) + env
 
 
 def near_clip_reach(scene: Scene) -> float:
