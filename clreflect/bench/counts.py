@@ -161,7 +161,7 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
     # texels without the spare ones after the last texture, which no tap reads).
     vertex_tables = p.tris.nbytes + 2 * F4 * p.num_verts + p.uvs.nbytes + p.lights.nbytes \
         + p.objects.nbytes + p.object_flags.nbytes + p.tex_table.nbytes + p.env_texels.nbytes \
-        + p.texels.nbytes - layout.TEXEL_RUN_SPARE * F4
+        + p.num_texels * F4
     cube_bytes = F4 * sum(6 * probe.cube_size ** 2 for probe in p.probes)
 
     # Launches as the pipeline issues them: one per probe (its six faces), then the main view.

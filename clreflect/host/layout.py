@@ -12,7 +12,7 @@ from typing import Tuple
 import numpy as np
 
 from ..scene.probes import Probe, cube_face_view_matrices, plan_probes
-from ..scene.model import Scene, perspective
+from ..scene.model import Scene, Texture, perspective
 from ..settings import RenderSettings
 
 # Row indices, as in common/layout.h.
@@ -55,7 +55,7 @@ class PackedScene:
     object_flags: np.ndarray  # (num_objects * OFL_ROWS, 4) int32
     lights: np.ndarray        # (1 + 2 * num_lights, 4) float32
     tex_table: np.ndarray     # (num_textures, 4) int32 (at least one row)
-    texels: np.ndarray        # (num_texels + TEXEL_RUN_SPARE, 4) float32
+    textures: Tuple[Texture, ...]  # in tex_table order; their texels go up as `texel_blocks` rows
     env_texels: np.ndarray    # (6 * env_size^2, 4) float32, stored as rendered (bottom row first)
     env_size: int
     views: Tuple[View, ...]
@@ -68,6 +68,20 @@ class PackedScene:
     @property
     def num_tris(self) -> int:
         return len(self.tris)
+
+    @property
+    def num_texels(self) -> int:
+        """Texels of the textures (the device table adds TEXEL_RUN_SPARE zero rows)."""
+        return sum(t.num_texels for t in self.textures)
+
+    def texture_memory(self) -> dict:
+        """Texture and environment memory: texels, and bytes on the device (float4 rows) and
+        on the host (the scene's Texture and Environment arrays, float32 RGB)."""
+        env = len(self.env_texels) if self.env_size else 0
+        host = sum(t.texels.nbytes for t in self.textures) + 12 * env
+        return {"texture_texels": self.num_texels + env,
+                "texture_device_bytes": 16 * (self.num_texels + TEXEL_RUN_SPARE) + self.env_texels.nbytes,
+                "texture_host_bytes": host}
 
 
 def main_view(cam) -> View:
@@ -88,9 +102,12 @@ def same_cube_faces(a: PackedScene, b: PackedScene) -> bool:
                 or not np.array_equal(va.clip_from_world, vb.clip_from_world) \
                 or not np.array_equal(va.view_from_world, vb.view_from_world):
             return False
+    if len(a.textures) != len(b.textures) or not all(
+            ta is tb or np.array_equal(ta.texels, tb.texels) for ta, tb in zip(a.textures, b.textures)):
+        return False
     return all(getattr(a, name) is getattr(b, name) or np.array_equal(getattr(a, name), getattr(b, name))
                for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
-                            "lights", "tex_table", "texels", "env_texels"))
+                            "lights", "tex_table", "env_texels"))
 
 
 def cube_face_views(probe: Probe, object_index: int) -> Tuple[View, ...]:
@@ -118,21 +135,31 @@ def cube_from_device(texels: np.ndarray, size: int) -> np.ndarray:
 TEXEL_RUN_SPARE = 16
 
 
-def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
-    """The texture table and every texture's texels as float4 rows, written once into one
-    allocation (no per-texture intermediate): 16 bytes per texel, what the kernels read."""
+def _texture_table(textures) -> np.ndarray:
+    """(num_textures, 4) int32 rows (first texel, width, height, flags); one zero row if none."""
     table, first = [], 0
     for tex in textures:
         h, w, _ = tex.texels.shape
         flags = (TEX_NEAREST if tex.filter == "nearest" else 0) | (TEX_CLAMP if tex.wrap == "clamp" else 0)
         table.append((first, w, h, flags))
         first += h * w
-    texels = np.empty((first + TEXEL_RUN_SPARE, 4), np.float32)
-    for (start, w, h, _), tex in zip(table, textures):
-        texels[start:start + w * h, :3] = tex.texels.reshape(-1, 3)
-    texels[:first, 3] = 0.0
-    texels[first:] = 0.0
-    return (np.asarray(table, np.int32) if table else np.zeros((1, 4), np.int32)), texels
+    return np.asarray(table, np.int32) if table else np.zeros((1, 4), np.int32)
+
+
+def texel_blocks(packed: PackedScene, max_rows: int = 1 << 20):
+    """The device texel table, (num_texels + TEXEL_RUN_SPARE, 4) float32 rgb0 rows in
+    tex_table order, as (first row, rows) blocks of at most `max_rows` rows: the table is
+    uploaded block by block, so it never exists whole on the host (16 bytes per texel)."""
+    row = 0
+    for tex in packed.textures:
+        flat = tex.texels.reshape(-1, 3)
+        for start in range(0, len(flat), max_rows):
+            part = flat[start:start + max_rows]
+            block = np.zeros((len(part), 4), np.float32)
+            block[:, :3] = part
+            yield row + start, block
+        row += len(flat)
+    yield row, np.zeros((TEXEL_RUN_SPARE, 4), np.float32)
 
 
 def pack_scene(scene: Scene) -> PackedScene:
@@ -184,7 +211,6 @@ def pack_scene(scene: Scene) -> PackedScene:
             objects[i, OBJ_BOX_MAX, :3] = p.box_max
             flags[i, OFL_CUBE] = (probe_of[i], METHOD[p.method], p.cube_size, cube_texel)
             cube_texel += 6 * p.cube_size ** 2
-    tex_table, texels = _texture_rows(textures)
 
     lights = np.zeros((1 + 2 * len(scene.lights), 4), np.float32)
     lights[0, :3] = scene.ambient
@@ -211,8 +237,8 @@ def pack_scene(scene: Scene) -> PackedScene:
         objects=objects.reshape(-1, 4),
         object_flags=flags.reshape(-1, 4),
         lights=lights,
-        tex_table=tex_table,
-        texels=texels,
+        tex_table=_texture_table(textures),
+        textures=tuple(textures),
         env_texels=env_texels,
         env_size=env_size,
         views=tuple(views),

@@ -122,8 +122,11 @@ class Pipeline:
         packed = layout.pack_scene(scene)
         plan = layout.plan_frame(packed.views, self.settings)
         for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
-                     "lights", "tex_table", "texels", "env_texels"):
+                     "lights", "tex_table", "env_texels"):
             self._upload(name, getattr(packed, name))
+        texels = self._buffer("texels", 16 * (packed.num_texels + layout.TEXEL_RUN_SPARE))
+        for first_row, rows in layout.texel_blocks(packed):
+            cl.enqueue_copy(self.device.queue, texels, rows, dst_offset=16 * first_row)
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
         self._upload("tile_info", plan.tile_info)
@@ -305,7 +308,8 @@ class Pipeline:
             tri_id=tri_id,
             stage_times=self.times.summary(),
             stats={**dict(zip(STAT_NAMES, map(int, stats))), "retries": retries,
-                   "clipped_pieces": extra, "tile_entries": pool_used, "cube_maps_reused": reused},
+                   "clipped_pieces": extra, "tile_entries": pool_used, "cube_maps_reused": reused,
+                   **self.packed.texture_memory()},
         )
 
     def _read(self, name: str, shape, dtype, first_byte: int = 0) -> np.ndarray:

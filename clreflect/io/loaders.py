@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import trimesh
 from PIL import Image
 
-from .tables import Table
+from .tables import Table, file_problem
 from ..scene.colors import srgb_to_linear
-from ..scene.model import TEXTURE_FILTERS, TEXTURE_WRAPS, Environment, Mesh, SceneError, Texture
+from ..scene.model import (MAX_TEXTURE_TEXELS, TEXTURE_FILTERS, TEXTURE_WRAPS, Environment, Mesh, SceneError,
+                           Texture, check_floats)
 
 COLOR_SPACES = ("srgb", "linear")
 TEXTURE_KEYS = ("path", "color_space", "filter", "wrap")
@@ -99,10 +101,18 @@ def load_mesh(path) -> Mesh:
         Naming the file, if it is missing, unreadable or has no triangles.
     """
     path = Path(path)
-    if not path.is_file():
-        raise SceneError(f"{path}: mesh file not found")
+    problem = file_problem(path)
+    if problem:
+        raise SceneError(f"{path}: mesh file {problem}")
     try:
-        loaded = trimesh.load_scene(str(path), process=False)
+        # Files with Inf or huge numbers make trimesh's own arithmetic warn; they are refused below.
+        with np.errstate(all="ignore"):
+            loaded = trimesh.load_scene(str(path), process=False)
+    except ImportError:
+        # trimesh guesses the encoding of text that is not UTF-8 with an optional module: for
+        # the formats read here such bytes are garbage, not another encoding.
+        raise SceneError(f"{path}: cannot read mesh: not a valid {path.suffix or 'mesh'} file "
+                         f"(neither UTF-8 text nor a binary layout trimesh reads)") from None
     # trimesh's parsers raise whatever their input provokes (ValueError, KeyError,
     # IndexError, struct.error, NotImplementedError for unknown formats, ...).
     except Exception as e:
@@ -112,13 +122,19 @@ def load_mesh(path) -> Mesh:
         transform, geom_name = loaded.graph[node]
         geom = loaded.geometry[geom_name]
         if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
-            parts.append(_mesh_part(geom, np.asarray(transform, dtype=np.float64)))
+            with np.errstate(all="ignore"):   # non-finite positions are refused below, by value
+                parts.append(_mesh_part(geom, np.asarray(transform, dtype=np.float64)))
     if not parts:
         raise SceneError(f"{path}: mesh has no faces")
 
     positions, normals, uvs, faces = [], [], [], []
     first = 0
     for p, n, uv, f in parts:
+        # Before any arithmetic on them: NaN, Inf and values beyond float32 are refused by value.
+        check_floats(p, f"{path}.positions")
+        if n is not None:
+            check_floats(n, f"{path}.normals")
+        check_floats(uv, f"{path}.uvs")
         if n is None:
             n = smooth_normals(p, f)
         else:
@@ -137,32 +153,68 @@ def load_mesh(path) -> Mesh:
                 np.concatenate(faces), name=str(path))
 
 
-def _read_image(path: Path, where: str) -> np.ndarray:
-    """Pixels of an image file as (h, w, 3) float64 in [0, 1], row 0 at the top, not decoded."""
-    if not path.is_file():
-        raise SceneError(f"{where}: image file not found: {path}")
+# Decoded values of every 8-bit and 16-bit code (float64 math, stored float32), so that an
+# image converts in one table lookup per channel, with no float64 copy of the whole image.
+_LEVELS = {8: 256, 16: 65536}
+
+
+def _decode(values: np.ndarray, color_space: str) -> np.ndarray:
+    return srgb_to_linear(values) if color_space == "srgb" else values
+
+
+def _code_table(bits: int, color_space: str) -> np.ndarray:
+    codes = np.arange(_LEVELS[bits], dtype=np.float64) / (_LEVELS[bits] - 1)
+    return _decode(codes, color_space).astype(np.float32)
+
+
+def _read_image(path: Path, where: str, color_space: str, max_texels: int = MAX_TEXTURE_TEXELS) -> np.ndarray:
+    """An image file as (h, w, 3) float32 linear RGB, row 0 at the top, decoded from
+    `color_space` in one pass: 12 bytes per texel plus at most 4 of scratch. Images of more
+    than `max_texels` texels are refused from their header, before their pixels are read."""
+    problem = file_problem(path)
+    if problem:
+        raise SceneError(f"{where}: image file {problem}: {path}")
     try:
         with Image.open(path) as img:
+            w, h = img.size
+            if w * h > max_texels:
+                raise SceneError(f"{where}: {path} is {w}x{h} = {w * h} texels, more than "
+                                 f"max_texture_texels = {max_texels}")
             img.load()
             if img.mode == "F":
-                pixels = np.asarray(img, dtype=np.float64)
+                grey = _decode_floats(np.asarray(img, dtype=np.float32), color_space)
             elif img.mode.startswith("I"):
                 # 16-bit greyscale (PNG opens as "I;16" or, in older Pillow, "I").
-                pixels = np.asarray(img, dtype=np.float64) / 65535.0
+                codes = np.asarray(img)
+                if codes.min(initial=0) >= 0 and codes.max(initial=0) < _LEVELS[16]:
+                    grey = _code_table(16, color_space)[codes]
+                else:
+                    grey = _decode_floats(codes.astype(np.float32) / 65535.0, color_space)
+            elif img.mode in ("1", "L", "LA", "La", "I;8"):
+                grey = _code_table(8, color_space)[np.asarray(img.convert("L"))]
             else:
-                pixels = np.asarray(img.convert("RGB"), dtype=np.float64) / 255.0
+                return _code_table(8, color_space)[np.asarray(img.convert("RGB"))]
     except (OSError, ValueError, Image.DecompressionBombError) as e:
         raise SceneError(f"{where}: cannot read image {path}: {e}") from None
-    if pixels.ndim == 2:
-        pixels = np.repeat(pixels[:, :, None], 3, axis=2)
-    return pixels
+    rgb = np.empty(grey.shape + (3,), np.float32)
+    rgb[...] = grey[..., None]
+    return rgb
 
 
-def _decode(pixels: np.ndarray, color_space: str) -> np.ndarray:
-    return srgb_to_linear(pixels) if color_space == "srgb" else pixels
+def _decode_floats(values: np.ndarray, color_space: str) -> np.ndarray:
+    """Float32 image values decoded from `color_space`, a block of rows at a time (the
+    transfer function works in float64)."""
+    if color_space != "srgb":
+        return values
+    out = np.empty(values.shape, np.float32)
+    rows = max(1, (1 << 20) // max(1, values.shape[1]))
+    for r in range(0, values.shape[0], rows):
+        out[r:r + rows] = srgb_to_linear(values[r:r + rows])
+    return out
 
 
-def load_texture(spec, base_dir, name: str, cache: dict | None = None) -> Texture:
+def load_texture(spec, base_dir, name: str, cache: dict | None = None,
+                 max_texels: int = MAX_TEXTURE_TEXELS) -> Texture:
     """Read a texture described by a scene file.
 
     Parameters
@@ -175,6 +227,7 @@ def load_texture(spec, base_dir, name: str, cache: dict | None = None) -> Textur
     name : the field being read (e.g. "objects[2].color_texture"), for messages.
     cache : optional dict shared between calls, so a file used with the same
         settings by several fields is read once and yields one Texture.
+    max_texels : images with more texels are refused before they are decoded.
 
     Returns
     -------
@@ -190,17 +243,18 @@ def load_texture(spec, base_dir, name: str, cache: dict | None = None) -> Textur
     color_space = table.choice("color_space", COLOR_SPACES, "srgb")
     filter_ = table.choice("filter", TEXTURE_FILTERS, "bilinear")
     wrap = table.choice("wrap", TEXTURE_WRAPS, "repeat")
-    key = (path.resolve(), color_space, filter_, wrap)
+    key = (os.path.realpath(path), color_space, filter_, wrap)
     if cache is not None and key in cache:
         return cache[key]
-    texture = Texture(_decode(_read_image(path, name), color_space), filter=filter_, wrap=wrap,
-                      name=str(path))
+    texels = _read_image(path, name, color_space, max_texels)
+    texels.setflags(write=False)
+    texture = Texture(texels, filter=filter_, wrap=wrap, name=str(path))
     if cache is not None:
         cache[key] = texture
     return texture
 
 
-def load_environment(spec, base_dir) -> Environment:
+def load_environment(spec, base_dir, max_texels: int = MAX_TEXTURE_TEXELS) -> Environment:
     """Read a static cube map from a scene file's ``[environment]`` table.
 
     Parameters
@@ -225,20 +279,20 @@ def load_environment(spec, base_dir) -> Environment:
 
     if "cross" in table:
         path = table.path("cross", base_dir)
-        cross = _read_image(path, "environment.cross")
+        cross = _read_image(path, "environment.cross", color_space, max_texels)
         h, w = cross.shape[:2]
         s = w // 4
         if w != 4 * s or h != 3 * s or s == 0:
             raise SceneError(f"environment.cross: {path} is {w}x{h}, expected a 4:3 horizontal "
                              "cross of square faces (width divisible by 4)")
         faces = np.stack([cross[r * s:(r + 1) * s, c * s:(c + 1) * s] for r, c in CROSS_CELLS])
-        return Environment(_decode(faces, color_space), name=str(path))
+        return Environment(faces, name=str(path))
 
     names = table.raw("faces")
     if not (isinstance(names, list) and len(names) == 6 and all(isinstance(n, str) and n for n in names)):
         raise SceneError(f"environment.faces: expected 6 file names (+X, -X, +Y, -Y, +Z, -Z), got {names!r}")
     paths = [base_dir / n for n in names]
-    images = [_read_image(p, f"environment.faces[{i}]") for i, p in enumerate(paths)]
+    images = [_read_image(p, f"environment.faces[{i}]", color_space, max_texels // 6) for i, p in enumerate(paths)]
     for i, (p, img) in enumerate(zip(paths, images)):
         h, w = img.shape[:2]
         if h != w:
@@ -246,4 +300,4 @@ def load_environment(spec, base_dir) -> Environment:
         if img.shape != images[0].shape:
             raise SceneError(f"environment.faces[{i}]: {p} is {w}x{h}, but faces[0] is "
                              f"{images[0].shape[1]}x{images[0].shape[0]}; all faces must be the same size")
-    return Environment(_decode(np.stack(images), color_space), name=", ".join(map(str, paths)))
+    return Environment(np.stack(images), name=", ".join(map(str, paths)))

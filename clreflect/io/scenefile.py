@@ -34,17 +34,20 @@ the field and value, e.g. ``room.toml: objects[2].color: expected 3 numbers, got
 
 from __future__ import annotations
 
+import os
+import sys
 import tomllib
 from contextlib import contextmanager
 from pathlib import Path
 
-from .tables import Table
+from .tables import Table, file_problem
 from .loaders import load_environment, load_mesh, load_texture
 from ..scene.primitives import PRIMITIVES
-from ..scene.model import (CULL_MODES, REFLECTION_METHODS, SPECULAR_MODELS, Camera, Light, Material,
-                    Object, Reflection, Scene, SceneError)
+from ..scene.model import (CULL_MODES, MAX_TEXTURE_TEXELS, REFLECTION_METHODS, SPECULAR_MODELS, Camera, Light,
+                           Material, Object, Reflection, Scene, SceneError, check_int)
 
-TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error")
+TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error",
+            "max_texture_texels")
 CAMERA_KEYS = ("position", "target", "up", "fov_y", "width", "height", "near", "far")
 LIGHT_KEYS = ("position", "color")
 REFLECTION_KEYS = ("method", "cube_size", "radius", "box_min", "box_max", "distance")
@@ -94,22 +97,28 @@ class _Reader:
         self.base_dir = base_dir
         self.meshes = {}
         self.textures = {}
+        self.max_texels = MAX_TEXTURE_TEXELS
 
     def scene(self, data: dict, default_name: str) -> Scene:
         top = Table(data, "", TOP_KEYS)
         name = top.string("name", default_name)
+        # Read first: every image is checked against it before it is decoded.
+        with _located(""):
+            self.max_texels = check_int(top.integer("max_texture_texels", MAX_TEXTURE_TEXELS),
+                                        "max_texture_texels", lo=1, hi=1 << 40)
         ambient = top.numbers("ambient", 3, (0.0, 0.0, 0.0))
         camera = self.camera(top.table("camera", CAMERA_KEYS))
         lights = [self.light(Table(item, where, LIGHT_KEYS)) for where, item in top.tables("lights")]
         objects = [self.object(Table(item, where)) for where, item in top.tables("objects")]
         environment = None
         if "environment" in top:
-            environment = load_environment(top.raw("environment"), self.base_dir)
+            environment = load_environment(top.raw("environment"), self.base_dir, self.max_texels)
         quality = top.string("quality", "fixed")
         max_error = top.number("max_error", 0.04)
         with _located("", name):
             return Scene(camera=camera, objects=objects, lights=lights, ambient=ambient,
-                         environment=environment, name=name, quality=quality, max_error=max_error)
+                         environment=environment, name=name, quality=quality, max_error=max_error,
+                         max_texture_texels=self.max_texels)
 
     def camera(self, t: Table) -> Camera:
         kwargs = {"position": t.numbers("position", 3), "target": t.numbers("target", 3)}
@@ -168,7 +177,7 @@ class _Reader:
 
     def mesh(self, t: Table):
         path = t.path("mesh", self.base_dir)
-        key = path.resolve()
+        key = os.path.realpath(path)
         if key not in self.meshes:
             try:
                 self.meshes[key] = load_mesh(path)
@@ -200,7 +209,7 @@ class _Reader:
                 kwargs[key] = t.numbers(key, 3)
         for key in ("color_texture", "emissive_texture"):
             if key in t:
-                kwargs[key] = load_texture(t.raw(key), self.base_dir, t.field(key), self.textures)
+                kwargs[key] = load_texture(t.raw(key), self.base_dir, t.field(key), self.textures, self.max_texels)
         if "color_texture" in t and "color" not in t:
             kwargs["color"] = TEXTURED_COLOR
         for key in ("shininess", "reflectivity"):
@@ -247,6 +256,9 @@ def load_scene(path) -> Scene:
         field and value at fault.
     """
     path = Path(path)
+    problem = file_problem(path)
+    if problem:
+        raise SceneError(f"{path}: scene file {problem}")
     try:
         with path.open("rb") as f:
             data = tomllib.load(f)
@@ -258,6 +270,10 @@ def load_scene(path) -> Scene:
         raise SceneError(f"{path}: not UTF-8 text (byte {e.start}): TOML files must be UTF-8") from None
     except tomllib.TOMLDecodeError as e:
         raise SceneError(f"{path}: invalid TOML: {e}") from None
+    except RecursionError:
+        # tomllib parses nested arrays and inline tables recursively.
+        raise SceneError(f"{path}: invalid TOML: arrays or inline tables nested too deeply for the "
+                         f"parser (Python's recursion limit, {sys.getrecursionlimit()})") from None
     try:
         return _Reader(path.parent).scene(data, path.stem)
     except SceneError as e:

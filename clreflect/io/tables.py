@@ -8,6 +8,9 @@ dataclasses and primitives so that each rule lives in one place.
 from __future__ import annotations
 
 import difflib
+import errno
+import os
+import stat
 from pathlib import Path
 from typing import Iterable
 
@@ -165,4 +168,30 @@ class Table:
         value = self.string(key)
         if not value:
             raise self.error(key, "expected a file name, got ''")
+        if "\0" in value:
+            raise self.error(key, f"file name {value!r} contains a NUL character")
         return Path(base_dir) / value
+
+
+FILE_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"),
+              (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"))
+
+
+def file_problem(path: Path) -> str | None:
+    """What keeps `path` from being read as a regular file ("not found", "is a FIFO, not a
+    regular file", ...), or None. Symlinks are followed; only regular files are read, since a
+    FIFO or a device would block or never end."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return "not found"
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "is a symbolic link loop"
+        return f"cannot be read ({exc.strerror or exc})"
+    except ValueError as exc:  # a NUL byte in a path given in code
+        return f"has an invalid name ({exc})"
+    if stat.S_ISREG(mode):
+        return None
+    kind = next((name for test, name in FILE_KINDS if test(mode)), "not a regular file")
+    return f"is {kind}, not a regular file"

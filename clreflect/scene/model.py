@@ -117,17 +117,23 @@ def _check_shape(a: np.ndarray, shape_tail, name: str) -> None:
         raise SceneError(f"{_where(name)}expected shape (n, {', '.join(map(str, shape_tail))}), got {a.shape}")
 
 
-def _frozen_floats(array, shape_tail, name: str) -> np.ndarray:
-    """A read-only contiguous float32 copy of `array`, checked in its own precision first:
-    NaN or Inf, and finite values that float32 cannot hold, are refused by value."""
-    a = _numeric(array, name)
-    _check_shape(a, shape_tail, name)
+def check_floats(values, name: str) -> None:
+    """Raise SceneError naming `name` if `values` holds NaN, Inf or a finite value beyond float32."""
+    a = _numeric(values, name)
     if a.dtype.kind == "f" and not np.isfinite(a).all():
         raise SceneError(f"{_where(name)}contains NaN or Inf")
     if a.size:
         big = float(np.abs(a).max())
         if big > FLOAT32_MAX:
             raise SceneError(f"{_where(name)}value {big:.6g} exceeds the float32 range (largest {FLOAT32_MAX:.6g})")
+
+
+def _frozen_floats(array, shape_tail, name: str) -> np.ndarray:
+    """A read-only contiguous float32 copy of `array`, checked in its own precision first:
+    NaN or Inf, and finite values that float32 cannot hold, are refused by value."""
+    a = _numeric(array, name)
+    _check_shape(a, shape_tail, name)
+    check_floats(a, name)
     out = np.ascontiguousarray(a, dtype=np.float32)
     out = out.copy() if out is array else out
     out.setflags(write=False)

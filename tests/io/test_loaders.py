@@ -195,7 +195,7 @@ def test_mesh_errors_name_the_file(tmp_path):
     empty.write_text(CUBE_V)
     with pytest.raises(SceneError, match=f"^{re.escape(str(empty))}: mesh has no faces$"):
         load_mesh(empty)
-    with pytest.raises(SceneError, match="mesh file not found"):
+    with pytest.raises(SceneError, match="mesh file is a directory, not a regular file$"):
         load_mesh(tmp_path)  # a folder is not a mesh file
 
 

@@ -317,7 +317,7 @@ def test_too_many_lights(folder):
 
 def test_scene_file_itself_missing_or_unreadable(folder):
     expect_error(folder / "nothere.toml", "scene file not found$")
-    expect_error(folder, "cannot read scene file: ")
+    expect_error(folder, "scene file is a directory, not a regular file$")
     (folder / "latin1.toml").write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
     expect_error(folder / "latin1.toml", r"not UTF-8 text")
 
