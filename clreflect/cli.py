@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 from .image import check_output_path
@@ -19,7 +20,11 @@ def _render(args) -> int:
     scene_path = Path(args.scene) if args.scene else default_scene_path()
     scene = load_scene(scene_path)
     renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None)
-    image = renderer.render(scene)
+    with warnings.catch_warnings(record=True) as notes:
+        warnings.simplefilter("always", UserWarning)
+        image = renderer.render(scene)
+    for note in notes:
+        print(f"clreflect: note: {note.message}", file=sys.stderr)
     image.save(out)
     cam = scene.camera
     print(f"{scene_path.name}: {cam.width}x{cam.height}, {scene.num_tris} triangles, "
@@ -186,16 +191,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# Exit statuses: 2 bad input (scene, options, output path), 3 device or build failure,
+# 4 writing the output failed (full disk, I/O error), 130 interrupted (Ctrl-C).
+EXIT_INPUT, EXIT_DEVICE, EXIT_WRITE, EXIT_INTERRUPTED = 2, 3, 4, 130
+
+
+def describe_os_error(exc: OSError) -> str:
+    """One line for an OSError: the file, then the system's reason (e.g. "No space left on device")."""
+    reason = exc.strerror or str(exc)
+    return f"{exc.filename}: cannot write: {reason}" if exc.filename else f"cannot write output: {reason}"
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
     except SceneError as exc:
         print(f"clreflect: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_INPUT
     except RuntimeError as exc:  # device and build errors carry their own explanation
         print(f"clreflect: error: {exc}", file=sys.stderr)
-        return 3
+        return EXIT_DEVICE
+    except OSError as exc:  # what the checks before rendering cannot know: a full disk, I/O errors
+        print(f"clreflect: error: {describe_os_error(exc)}", file=sys.stderr)
+        return EXIT_WRITE
+    except KeyboardInterrupt:
+        print("clreflect: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
+import stat
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,14 +18,78 @@ OUTPUT_SUFFIXES = (".png", ".npy")
 
 
 def check_output_path(path) -> Path:
-    """The output path if its suffix is one we write and its folder exists; else SceneError."""
+    """The output path if its suffix is one we write, its folder exists and can be written,
+    and it does not name a folder or a non-regular file; else SceneError. Checked before
+    rendering, so that a bad target costs no frame."""
     path = Path(path)
+    if "\0" in str(path):
+        raise SceneError(f"{str(path)!r}: output file name contains a NUL character")
     if path.suffix.lower() not in OUTPUT_SUFFIXES:
         raise SceneError(f"{path}: output must end in .png (8-bit sRGB) or .npy (linear float32), "
                          f"got {path.suffix or 'no suffix'!r}")
     if not path.parent.is_dir():
         raise SceneError(f"{path}: folder {str(path.parent)!r} does not exist")
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    if mode is not None and stat.S_ISDIR(mode):
+        raise SceneError(f"{path}: is a folder; name the output file inside it")
+    if mode is not None and not stat.S_ISREG(mode):
+        raise SceneError(f"{path}: exists and is not a regular file; the output replaces only regular files")
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        reason = "read-only file system" if _read_only_fs(path.parent) else "permission denied"
+        raise SceneError(f"{path}: cannot write into folder {str(path.parent)!r}: {reason}")
     return path
+
+
+def _read_only_fs(folder: Path) -> bool:
+    try:
+        return bool(os.statvfs(folder).f_flag & os.ST_RDONLY)
+    except OSError:
+        return False
+
+
+# Temporary files of `Image.save`: ".<name>.<random>.<suffix>" beside the target. A save that
+# was killed leaves one; the next save to the same path removes those no live save holds
+# (each save keeps an exclusive lock on its own) and that are older than this many seconds.
+STALE_TEMP_AGE_S = 2.0
+
+
+def _temp_prefix(path: Path) -> str:
+    return f".{path.name}."
+
+
+def remove_stale_temporaries(path: Path) -> list:
+    """Removes the temporaries of earlier, interrupted saves to `path` (not locked by a live
+    save, older than STALE_TEMP_AGE_S); returns the paths removed."""
+    prefix, removed = _temp_prefix(path), []
+    try:
+        names = os.listdir(path.parent)
+    except OSError:
+        return removed
+    for name in names:
+        if not (name.startswith(prefix) and name.endswith(path.suffix) and len(name) > len(prefix) + len(path.suffix)):
+            continue
+        candidate = path.parent / name
+        try:
+            fd = os.open(candidate, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        except OSError:
+            continue
+        try:
+            info = os.fstat(fd)
+            if not stat.S_ISREG(info.st_mode) or time.time() - info.st_mtime < STALE_TEMP_AGE_S:
+                continue
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            os.unlink(candidate)
+            removed.append(candidate)
+        except OSError:
+            continue
+        finally:
+            os.close(fd)
+    return removed
 
 
 def _new_file_mode() -> int:
@@ -59,23 +126,38 @@ class Image:
 
     def save(self, path) -> Path:
         """Writes .png (8-bit sRGB) or .npy (linear float32) atomically: a temporary file in
-        the same folder renamed into place, so a failure never leaves a partial file."""
+        the same folder renamed into place, so a failure or an interrupt (removed in a
+        `finally`) never leaves a partial file; temporaries of earlier saves to the same path
+        that were killed outright are removed first (`remove_stale_temporaries`)."""
         from PIL import Image as PILImage
 
         path = check_output_path(path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+        remove_stale_temporaries(path)
+        tmp = None
         try:
+            fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=path.suffix, dir=path.parent)
             with os.fdopen(fd, "wb") as f:
+                fcntl.flock(f, fcntl.LOCK_EX)      # marks the temporary as a live save's
                 if path.suffix.lower() == ".png":
                     PILImage.fromarray(self.srgb).save(f, format="PNG")
                 else:
                     np.save(f, self.rgb.astype(np.float32))
-            # mkstemp makes the file owner-only; give it the mode a plain open() would have.
-            os.chmod(tmp, _new_file_mode())
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
+                f.flush()                           # all bytes written (or ENOSPC raised) before the rename
+                # mkstemp makes the file owner-only; give it the mode a plain open() would have.
+                os.chmod(tmp, _new_file_mode())
+                os.replace(tmp, path)
+                tmp = None
+        except OSError as exc:
+            if exc.errno is None:
+                raise
+            # Named after the target, not the temporary the user never asked for.
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
+        finally:
+            if tmp is not None:
+                try:
+                    os.unlink(tmp)
+                except FileNotFoundError:
+                    pass
         return path
 
     def timing_table(self) -> str:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
+import warnings
 
 from .extras import require
 from .image import Image
@@ -22,6 +24,11 @@ class Renderer:
         (`RenderSettings.tuned`); None: the defaults.
     binaries : folder of prebuilt program binaries for this device and settings
         (`clreflect.host.program.save_binaries`), loaded instead of compiling.
+
+    A Renderer may be shared by threads: `render` holds a lock for the whole frame (the
+    device queue, the planned buffers and the last scene are one state), so calls from
+    several threads run one after another, each returning its own frame in arrays it owns.
+    For frames in parallel, give each thread its own Renderer.
     """
 
     def __init__(self, device=None, settings: RenderSettings | str | None = None, binaries=None):
@@ -38,6 +45,8 @@ class Renderer:
             settings = RenderSettings.tuned(device)
         self.pipeline = Pipeline(device, settings, binaries)
         self._auto = None  # (auto scene, its calibrated fixed scene, the choices)
+        # Re-entrant: calibrating quality = "auto" renders trial frames through `render`.
+        self._lock = threading.RLock()
 
     @property
     def device(self):
@@ -51,19 +60,36 @@ class Renderer:
         """
         if not isinstance(scene, Scene):
             raise SceneError(f"render: expected a Scene, got {type(scene).__name__}")
-        stats = {}
-        if scene.quality == "auto":
-            if self._auto is None or self._auto[0] is not scene:
-                require("reference", 'quality = "auto"')
-                from .reference.quality import calibrate
+        with self._lock:
+            stats = {}
+            if scene.quality == "auto":
+                if self._auto is None or self._auto[0] is not scene:
+                    self._auto = self._calibrate(scene)
+                scene, stats = self._auto[1], {"auto": self._auto[2]}
+            frame = self.pipeline.render(scene)
+            return Image(rgb=frame.rgb, srgb=frame.srgb, stage_times=frame.stage_times,
+                         stats={**frame.stats, **stats}, tri_id=frame.tri_id, distance=frame.distance)
 
-                fixed = dataclasses.replace(scene, quality="fixed")
-                resolved, choices = calibrate(fixed, scene.max_error, self)
-                self._auto = (scene, resolved, [dataclasses.asdict(c) for c in choices])
-            scene, stats = self._auto[1], {"auto": self._auto[2]}
-        frame = self.pipeline.render(scene)
-        return Image(rgb=frame.rgb, srgb=frame.srgb, stage_times=frame.stage_times,
-                     stats={**frame.stats, **stats}, tri_id=frame.tri_id, distance=frame.distance)
+    def _calibrate(self, scene: Scene) -> tuple:
+        """(scene, its calibrated fixed scene, the choices as dicts); warns for each reflector
+        whose best measured set-up misses the budget (that set-up is the one rendered)."""
+        require("reference", 'quality = "auto"')
+        from .reference.quality import calibrate
+
+        fixed = dataclasses.replace(scene, quality="fixed")
+        resolved, choices = calibrate(fixed, scene.max_error, self)
+        for c in choices:
+            if not c.meets_budget:
+                warnings.warn(budget_missed(scene, c), stacklevel=3)
+        return scene, resolved, [dataclasses.asdict(c) for c in choices]
+
+
+def budget_missed(scene: Scene, choice) -> str:
+    """One line: reflector `choice.object_index` of `scene` misses max_error, what is rendered instead."""
+    obj = scene.objects[choice.object_index]
+    return (f'quality = "auto": no set-up of {obj.name} meets max_error = {scene.max_error:g}; rendering the '
+            f"most accurate one measured ({choice.method}, cube size {choice.cube_size}, mirror MAE "
+            f"{choice.measured_error:.4g})")
 
 
 def render(scene: Scene, *, settings: RenderSettings | None = None, device=None) -> Image:

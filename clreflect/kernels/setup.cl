@@ -8,9 +8,11 @@
  *           (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1));
  *           further pieces, from clipping, are appended after num_views * num_tris slots,
  *           counted in counters[0]; at most max_extra are written (the host retries).
- * Culls back faces (object cull mode), the excluded object of each view, and triangles
- * wholly outside the frustum; clips to the near plane and the guard band before the
- * divide (Sutherland-Hodgman in clip space), then snaps to fixed point once.
+ * Culls the excluded object of each view and triangles wholly outside the frustum; clips
+ * to the near plane and the guard band before the divide (Sutherland-Hodgman in clip
+ * space), then snaps to fixed point once and culls back faces (object cull mode) by the
+ * sign of the snapped area, the same integers the coverage test uses: a sliver that snapping
+ * turns around is drawn or culled as it is rasterized, so a closed mesh stays watertight.
  * NDRange (num_tris rounded up, num_views).
  * Knobs: CLR_WG_SETUP (64), CLR_SUBPIXEL_BITS (4), CLR_GUARD_BAND (8192),
  *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
@@ -93,18 +95,37 @@ static inline void write_empty(__global int4 *restrict rec_bbox, __global int4 *
     rec_edge_b[slot] = (int4)(0, 0, 0, view);
 }
 
-/* Writes one fixed-point triangle piece; returns 0 if it snapped to zero area. */
-static inline int write_piece(float2 s0, float2 s1, float2 s2, int width, int height,
+/* Screen position snapped to the fixed-point grid. */
+static inline int2 snap(float2 s)
+{
+    return convert_int2_rte(s * (float)CLR_SUBPIXELS);
+}
+
+/* Twice the signed area of a snapped triangle. Screen y points down: a triangle that is
+ * counter-clockwise from the front has area < 0. */
+static inline long snapped_area(int2 v0, int2 v1, int2 v2)
+{
+    return (long)(v1.x - v0.x) * (v2.y - v0.y) - (long)(v2.x - v0.x) * (v1.y - v0.y);
+}
+
+/* Whether a piece survives snapping: non-zero area, and front-facing where back faces are culled. */
+static inline int piece_drawn(float2 s0, float2 s1, float2 s2, int cull_back)
+{
+    long area = snapped_area(snap(s0), snap(s1), snap(s2));
+    return area != 0 && !(cull_back && area > 0);
+}
+
+/* Writes one fixed-point triangle piece; returns 0 if it snapped to zero area or, with
+ * cull_back, to a back face. */
+static inline int write_piece(float2 s0, float2 s1, float2 s2, int width, int height, int cull_back,
                               int tri, int view, float4 depth_plane, int slot,
                               __global int4 *restrict rec_edge_a, __global int4 *restrict rec_edge_b,
                               __global long4 *restrict rec_edge_c, __global int4 *restrict rec_bbox,
                               __global float4 *restrict rec_depth)
 {
-    int2 v0 = convert_int2_rte(s0 * (float)CLR_SUBPIXELS);
-    int2 v1 = convert_int2_rte(s1 * (float)CLR_SUBPIXELS);
-    int2 v2 = convert_int2_rte(s2 * (float)CLR_SUBPIXELS);
-    long area = (long)(v1.x - v0.x) * (v2.y - v0.y) - (long)(v2.x - v0.x) * (v1.y - v0.y);
-    if (area == 0)
+    int2 v0 = snap(s0), v1 = snap(s1), v2 = snap(s2);
+    long area = snapped_area(v0, v1, v2);
+    if (area == 0 || (cull_back && area > 0))
         return 0;
     if (area < 0) { /* orient so that the inside is E >= 0 on every edge */
         int2 t = v1;
@@ -166,27 +187,20 @@ void setup_triangles(__global const int4 *restrict tris,
 #endif
     int4 t = tris[tri];
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
-    int cull = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y;
+    int cull_back = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK;
     __global const float4 *restrict clip = pos_clip + view * num_verts;
     float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
 
-    /* Facing from the homogeneous determinant: valid even when a vertex is behind the eye. */
+    /* The homogeneous determinant (valid even when a vertex is behind the eye) is used for the
+     * depth plane only: facing is decided after snapping (write_piece). A triangle whose
+     * plane passes exactly through the eye projects to a line and is skipped. */
     float det = c0.x * (c1.y * c2.w - c1.w * c2.y) - c1.x * (c0.y * c2.w - c0.w * c2.y) +
                 c2.x * (c0.y * c1.w - c0.w * c1.y);
     int out_all = frustum_outcode(c0) & frustum_outcode(c1) & frustum_outcode(c2);
-    if (t.w == size.z || out_all != 0 || det == 0.0f || (cull == CLR_CULL_BACK && det < 0.0f)) {
+    if (t.w == size.z || out_all != 0 || det == 0.0f) {
         write_empty(rec_bbox, rec_edge_b, slot, view);
         return;
     }
-
-    /* 1/w over the whole triangle as a plane in pixel coordinates (Olano-Greer): with
-     * columns c_k = (x, y, w)_k, 1/w at NDC (nx, ny) = ((c1xc2)+(c2xc0)+(c0xc1)).(nx, ny, 1)/det. */
-    float4 h0 = (float4)(c0.x, c0.y, c0.w, 0.0f), h1 = (float4)(c1.x, c1.y, c1.w, 0.0f),
-           h2 = (float4)(c2.x, c2.y, c2.w, 0.0f);
-    float4 e = (cross3(h1, h2) + cross3(h2, h0) + cross3(h0, h1)) / det;
-    float sx = 2.0f / (float)size.x, sy = 2.0f / (float)size.y;
-    float4 depth_plane = (float4)(e.x * sx, -e.y * sy,
-                                  e.x * (0.5f * sx - 1.0f) + e.y * (1.0f - 0.5f * sy) + e.z, 0.0f);
 
     float guard_x = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.x;
     float guard_y = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.y;
@@ -212,19 +226,36 @@ void setup_triangles(__global const int4 *restrict tris,
         screen[i] = (float2)((poly[i].x * inv_w * 0.5f + 0.5f) * (float)size.x,
                              (0.5f - poly[i].y * inv_w * 0.5f) * (float)size.y);
     }
+    /* An unclipped triangle that snaps to nothing or to a back face ends here, before its
+     * depth plane is computed (the common case for back faces). */
+    if (n == 3 && !piece_drawn(screen[0], screen[1], screen[2], cull_back)) {
+        write_empty(rec_bbox, rec_edge_b, slot, view);
+        return;
+    }
+
+    /* 1/w over the whole triangle as a plane in pixel coordinates (Olano-Greer): with
+     * columns c_k = (x, y, w)_k, 1/w at NDC (nx, ny) = ((c1xc2)+(c2xc0)+(c0xc1)).(nx, ny, 1)/det. */
+    float4 h0 = (float4)(c0.x, c0.y, c0.w, 0.0f), h1 = (float4)(c1.x, c1.y, c1.w, 0.0f),
+           h2 = (float4)(c2.x, c2.y, c2.w, 0.0f);
+    float4 e = (cross3(h1, h2) + cross3(h2, h0) + cross3(h0, h1)) / det;
+    float sx = 2.0f / (float)size.x, sy = 2.0f / (float)size.y;
+    float4 depth_plane = (float4)(e.x * sx, -e.y * sy,
+                                  e.x * (0.5f * sx - 1.0f) + e.y * (1.0f - 0.5f * sy) + e.z, 0.0f);
+
     int written = 0;
     int extra_base = get_global_size(1) * num_tris;
     for (int i = 1; i + 1 < CLR_MAX_POLY; ++i) {
         if (i + 1 >= n)
             break;
         if (written == 0) {
-            written = write_piece(screen[0], screen[i], screen[i + 1], size.x, size.y, tri, view,
+            written = write_piece(screen[0], screen[i], screen[i + 1], size.x, size.y, cull_back, tri, view,
                                   depth_plane, slot, rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox,
                                   rec_depth);
-        } else {
+        } else if (piece_drawn(screen[0], screen[i], screen[i + 1], cull_back)) {
+            /* Only pieces that will be drawn take an appended slot. */
             int extra = atomic_inc(counters);
             if (extra < max_extra &&
-                !write_piece(screen[0], screen[i], screen[i + 1], size.x, size.y, tri, view,
+                !write_piece(screen[0], screen[i], screen[i + 1], size.x, size.y, cull_back, tri, view,
                              depth_plane, extra_base + extra, rec_edge_a, rec_edge_b, rec_edge_c,
                              rec_bbox, rec_depth))
                 write_empty(rec_bbox, rec_edge_b, extra_base + extra, view);

@@ -289,7 +289,9 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
 
     Returns
     -------
-    (Scene, list of AutoChoice with measured_error and measured_ms).
+    (Scene, list of AutoChoice with measured_error and measured_ms). A reflector for which
+    no candidate meets the budget gets the most accurate one measured, with meets_budget
+    False (`Renderer` warns then; the CLI prints a note).
     """
     from .accuracy import mirror_error
     from .truth import render_truth
@@ -301,10 +303,14 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
     for (index, screen, off), candidates in ranked_candidates(scene, silhouette_px=None):
         finalists, best_effort = [], None
         first_cost = None
-        for cost, err, method, size, seg in candidates:
+        # With a budget below what the model thinks any candidate can do, the one it predicts
+        # most accurate is still measured, so that there is a best effort to render.
+        most_accurate = min(candidates, key=lambda c: c[1])
+        for candidate in candidates:
+            cost, err, method, size, seg = candidate
             if first_cost is not None and cost > reach * first_cost:
                 break
-            if err > optimism * max_error:
+            if err > optimism * max_error and candidate is not most_accurate:
                 continue
             choice = AutoChoice(index, method, size, seg, screen, off, err, cost, False)
             trial = with_choices(current, choices + [choice])

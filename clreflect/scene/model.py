@@ -150,10 +150,10 @@ def _frozen_indices(array, num_verts: int, name: str) -> np.ndarray:
         if a.dtype.kind == "f":
             bad = ~np.isfinite(a) | (a != np.floor(a))
             if bad.any():
-                raise SceneError(f"{_where(name)}index {a[bad][0]!r} is not an integer")
+                raise SceneError(f"{_where(name)}index {a[bad][0].item()!r} is not an integer")
         lo, hi = a.min(), a.max()
         if lo < 0 or hi >= num_verts:
-            value = lo if lo < 0 else hi
+            value = (lo if lo < 0 else hi).item()
             raise SceneError(f"{_where(name)}index {value!r} out of range [0, {num_verts})")
     out = np.ascontiguousarray(a, dtype=np.int32)
     out = out.copy() if out is array else out
