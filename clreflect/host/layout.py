@@ -80,7 +80,7 @@ class PackedScene:
         env = len(self.env_texels) if self.env_size else 0
         host = sum(t.texels.nbytes for t in self.textures) + 12 * env
         return {"texture_texels": self.num_texels + env,
-                "texture_device_bytes": 16 * (self.num_texels + TEXEL_RUN_SPARE) + self.env_texels.nbytes,
+                "texture_device_bytes": 16 * (self.num_texels + TEXEL_RUN_SPARE) + 16 * env,
                 "texture_host_bytes": host}
 
 

@@ -123,8 +123,8 @@ def check_floats(values, name: str) -> None:
     if a.dtype.kind == "f" and not np.isfinite(a).all():
         raise SceneError(f"{_where(name)}contains NaN or Inf")
     if a.size:
-        big = float(np.abs(a).max())
-        if big > FLOAT32_MAX:
+        big = float(a.flat[np.abs(a).argmax()])
+        if abs(big) > FLOAT32_MAX:
             raise SceneError(f"{_where(name)}value {big:.6g} exceeds the float32 range (largest {FLOAT32_MAX:.6g})")
 
 
