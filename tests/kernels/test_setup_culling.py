@@ -1,0 +1,147 @@
+"""Back-face culling uses the snapped integer area, the same numbers the coverage test uses.
+
+A sub-pixel sliver that is back-facing in float and front-facing once its vertices snap to
+the 1/16-pixel grid must be drawn: its neighbours' snapped edges leave the pixel centres
+inside it to it alone. Culled on the float determinant it left a hole through closed meshes
+(one pixel of a 100k-triangle scan; 491 of its triangles flip on snapping). The oracle is a
+NumPy int64 evaluation of the snapped edge functions with the top-left rule."""
+
+import numpy as np
+
+from clreflect import Material, Object, Scene
+from clreflect.scene.model import Mesh
+from tests.kernels.test_raster import pixel_camera
+
+SUBPIXELS = 16
+W, H = 22, 16
+# The sheet's rectangle and a sliver A, B, C across it (screen pixels, y down). In float, C lies
+# 0.002 px below the line AB, so the sheet folds over and the sliver A, B, C is back-facing;
+# snapped, C lies above the snapped line AB and the sliver is front-facing, owning the pixel
+# centre (12.5, 6.5). Every coordinate is at least 0.1/16 px from a rounding tie, so the
+# device's float32 transform snaps exactly as the float64 oracle does.
+X_LEFT, X_RIGHT, Y_TOP, Y_BOTTOM = 1.3, 20.7, 1.2, 14.8
+A = (X_LEFT, 4.31174786)
+B = (X_RIGHT, 8.10126798)
+C = (11.85279442, 6.38585102)
+
+
+def sheet_faces():
+    """Screen points and faces (counter-clockwise seen from the camera) of the folded sheet:
+    the part above the chain A-C-B, the part below the segment A-B, and the sliver between."""
+    pts = [(X_LEFT, Y_TOP), (X_RIGHT, Y_TOP), (X_RIGHT, Y_BOTTOM), (X_LEFT, Y_BOTTOM), A, B, C]
+    tl, tr, br, bl, a, b, c = range(7)
+    # Screen y points down, so counter-clockwise from the camera is clockwise on screen.
+    faces = [(tl, a, c), (tl, c, tr), (tr, c, b), (a, bl, br), (a, br, b), (a, b, c)]
+    return np.array(pts, float), np.array(faces)
+
+
+def closed_slab(camera, depth=3.0):
+    """The sheet at z = 0, a back `depth` further along the eye rays (its boundary at the same
+    screen points, a fan without the sliver, facing away) and side walls joining them: a
+    closed, consistently oriented mesh."""
+    screen, front = sheet_faces()
+    eye = np.asarray(camera.position)
+    on_plane = np.c_[screen[:, 0], -screen[:, 1], np.zeros(len(screen))]
+    behind = eye + (on_plane - eye) * (1.0 + depth / eye[2])
+    n = len(screen)
+    tl, tr, br, bl, a, b = range(6)
+    back_fan = ((a, bl, br), (a, br, b), (a, b, tr), (a, tr, tl))     # as the front would wind them
+    faces = [tuple(f) for f in front] + [(f[0] + n, f[2] + n, f[1] + n) for f in back_fan]
+    for i, j in ((0, 4), (4, 3), (3, 2), (2, 5), (5, 1), (1, 0)):   # the boundary, walked as the front faces do
+        faces += [(j, i, i + n), (j, i + n, j + n)]
+    positions = np.r_[on_plane, behind]
+    normals = np.tile((0, 0, 1.0), (2 * n, 1))
+    return Mesh(positions, normals, np.zeros((2 * n, 2)), faces, "slab")
+
+
+def snapped(camera, positions):
+    """Float64 screen positions of world points, snapped to int64 subpixels."""
+    clip = np.c_[positions, np.ones(len(positions))] @ camera.clip_from_world.T
+    sx = (clip[:, 0] / clip[:, 3] * 0.5 + 0.5) * camera.width
+    sy = (0.5 - clip[:, 1] / clip[:, 3] * 0.5) * camera.height
+    return np.stack([np.rint(sx * SUBPIXELS), np.rint(sy * SUBPIXELS)], -1).astype(np.int64), np.c_[sx, sy]
+
+
+def twice_area(v):
+    return (v[1, 0] - v[0, 0]) * (v[2, 1] - v[0, 1]) - (v[2, 0] - v[0, 0]) * (v[1, 1] - v[0, 1])
+
+
+def covered(v):
+    """Top-left coverage of pixel centres by the snapped triangle v (3, 2) int64, either winding."""
+    if twice_area(v) < 0:
+        v = v[[0, 2, 1]]
+    jj, ii = np.mgrid[0:H, 0:W]
+    px, py = ii * SUBPIXELS + SUBPIXELS // 2, jj * SUBPIXELS + SUBPIXELS // 2
+    inside = np.ones((H, W), bool)
+    for a, b in ((1, 2), (2, 0), (0, 1)):
+        ea, eb = v[a, 1] - v[b, 1], v[b, 0] - v[a, 0]
+        e = ea * (px - v[a, 0]) + eb * (py - v[a, 1])
+        top_left = ea > 0 or (ea == 0 and eb > 0)
+        inside &= (e >= 0) if top_left else (e > 0)
+    return inside
+
+
+def front_coverage(camera, mesh, facing):
+    """Per pixel, how many triangles `facing` ("snapped" or "float") calls front-facing cover it."""
+    v, s = snapped(camera, mesh.positions.astype(np.float64))
+    count = np.zeros((H, W), np.int64)
+    for f in mesh.faces:
+        area = twice_area(v[f]) if facing == "snapped" else twice_area(s[f])
+        if area < 0 and twice_area(v[f]) != 0:      # y down: counter-clockwise from the front is < 0
+            count += covered(v[f])
+    return count
+
+
+def inside_rectangle():
+    jj, ii = np.mgrid[0:H, 0:W]
+    return (ii + 0.5 > X_LEFT) & (ii + 0.5 < X_RIGHT) & (jj + 0.5 > Y_TOP) & (jj + 0.5 < Y_BOTTOM)
+
+
+def test01_the_constructed_sliver_flips_on_snapping_and_owns_a_pixel_centre():
+    camera = pixel_camera(W, H)
+    mesh = closed_slab(camera)
+    edges = {(int(f[k]), int(f[(k + 1) % 3])) for f in mesh.faces for k in range(3)}
+    assert len(edges) == 3 * mesh.num_tris and all((b, a) in edges for a, b in edges), "not closed"
+    v, s = snapped(camera, mesh.positions.astype(np.float64))
+    sliver = mesh.faces[5]
+    assert twice_area(s[sliver]) > 0 > twice_area(v[sliver])       # back in float, front snapped
+    assert covered(v[sliver])[6, 12]
+    # The float rule leaves that pixel to no front face: the hole (to the background) this test
+    # guards against.
+    assert front_coverage(camera, mesh, "float")[6, 12] == 0
+    want = front_coverage(camera, mesh, "snapped")
+    assert (want == inside_rectangle()).all(), "the snapped rule covers the slab once"
+
+
+def render_each_triangle(renderer, mesh, camera):
+    count = np.zeros((camera.height, camera.width), np.int64)
+    for f in mesh.faces:
+        one = Mesh(mesh.positions, mesh.normals, mesh.uvs, f[None], "one")
+        count += renderer.render(Scene(camera, (Object(one),))).tri_id >= 0
+    return count
+
+
+def test02_a_closed_mesh_with_a_flipping_sliver_covers_every_pixel_exactly_once(renderer):
+    camera = pixel_camera(W, H)
+    mesh = closed_slab(camera)
+    count = render_each_triangle(renderer, mesh, camera)
+    assert (count == front_coverage(camera, mesh, "snapped")).all()
+    assert (count == inside_rectangle()).all()
+    whole = renderer.render(Scene(camera, (Object(mesh),))).tri_id
+    assert ((whole >= 0) == inside_rectangle()).all(), "a hole through the closed mesh"
+    assert whole[6, 12] == 5
+
+
+def test03_a_sliver_that_snaps_to_a_back_face_is_culled(renderer):
+    """The reverse case: the same triangle wound the other way is front-facing in float and
+    back-facing once snapped; culled by the snapped area it draws nothing, two-sided it draws
+    its snapped pixels."""
+    camera = pixel_camera(W, H)
+    screen, faces = sheet_faces()
+    pts = np.c_[screen[:, 0], -screen[:, 1], np.zeros(len(screen))]
+    reverse = Mesh(pts, np.tile((0, 0, 1.0), (len(pts), 1)), np.zeros((len(pts), 2)), [faces[5][::-1]], "sliver")
+    v, s = snapped(camera, pts)
+    assert twice_area(s[faces[5][::-1]]) < 0 < twice_area(v[faces[5][::-1]])
+    assert not (renderer.render(Scene(camera, (Object(reverse),))).tri_id >= 0).any()
+    two_sided = renderer.render(Scene(camera, (Object(reverse, Material(cull="none")),))).tri_id >= 0
+    assert (two_sided == covered(v[faces[5]])).all() and two_sided.sum() >= 1
