@@ -1,8 +1,21 @@
-"""Shared fixtures: one Renderer per test session (programs build once), small meshes."""
+"""Shared fixtures: one Renderer per test session (programs build once), small meshes, and
+the hypothesis profiles of the property tests that take the profile's example count:
+"ci" (the default: few examples, derandomized, so CI stays short and repeatable) and "fuzz"
+(CLREFLECT_HYPOTHESIS_PROFILE=fuzz; CLREFLECT_FUZZ_EXAMPLES examples per test, default 3400,
+random seeds: the long local run)."""
+
+import os
 
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import HealthCheck, settings
+
+_QUIET = dict(deadline=None, database=None,
+              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+settings.register_profile("ci", max_examples=20, derandomize=True, **_QUIET)
+settings.register_profile("fuzz", max_examples=int(os.environ.get("CLREFLECT_FUZZ_EXAMPLES", "3400")), **_QUIET)
+settings.load_profile(os.environ.get("CLREFLECT_HYPOTHESIS_PROFILE", "ci"))
 
 from clreflect import Renderer
 from clreflect.scene.model import Mesh

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -175,25 +176,29 @@ def _read_image(path: Path, where: str, color_space: str, max_texels: int = MAX_
     if problem:
         raise SceneError(f"{where}: image file {problem}: {path}")
     try:
-        with Image.open(path) as img:
-            w, h = img.size
-            if w * h > max_texels:
-                raise SceneError(f"{where}: {path} is {w}x{h} = {w * h} texels, more than "
-                                 f"max_texture_texels = {max_texels}")
-            img.load()
-            if img.mode == "F":
-                grey = _decode_floats(np.asarray(img, dtype=np.float32), color_space)
-            elif img.mode.startswith("I"):
-                # 16-bit greyscale (PNG opens as "I;16" or, in older Pillow, "I").
-                codes = np.asarray(img)
-                if codes.min(initial=0) >= 0 and codes.max(initial=0) < _LEVELS[16]:
-                    grey = _code_table(16, color_space)[codes]
+        # Pillow warns about damaged files it can still read (one more line on stderr); the
+        # result is checked like any other, and oversized images are refused below.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with Image.open(path) as img:
+                w, h = img.size
+                if w * h > max_texels:
+                    raise SceneError(f"{where}: {path} is {w}x{h} = {w * h} texels, more than "
+                                     f"max_texture_texels = {max_texels}")
+                img.load()
+                if img.mode == "F":
+                    grey = _decode_floats(np.asarray(img), color_space)
+                elif img.mode.startswith("I"):
+                    # 16-bit greyscale (PNG opens as "I;16" or, in older Pillow, "I").
+                    codes = np.asarray(img)
+                    if codes.min(initial=0) >= 0 and codes.max(initial=0) < _LEVELS[16]:
+                        grey = _code_table(16, color_space)[codes]
+                    else:
+                        grey = _decode_floats(codes, color_space, 65535.0)
+                elif img.mode in ("1", "L", "LA", "La"):
+                    grey = _code_table(8, color_space)[np.asarray(img.convert("L"))]
                 else:
-                    grey = _decode_floats(codes.astype(np.float32) / 65535.0, color_space)
-            elif img.mode in ("1", "L", "LA", "La", "I;8"):
-                grey = _code_table(8, color_space)[np.asarray(img.convert("L"))]
-            else:
-                return _code_table(8, color_space)[np.asarray(img.convert("RGB"))]
+                    return _code_table(8, color_space)[np.asarray(img.convert("RGB"))]
     except (OSError, ValueError, Image.DecompressionBombError) as e:
         raise SceneError(f"{where}: cannot read image {path}: {e}") from None
     rgb = np.empty(grey.shape + (3,), np.float32)
@@ -201,15 +206,13 @@ def _read_image(path: Path, where: str, color_space: str, max_texels: int = MAX_
     return rgb
 
 
-def _decode_floats(values: np.ndarray, color_space: str) -> np.ndarray:
-    """Float32 image values decoded from `color_space`, a block of rows at a time (the
-    transfer function works in float64)."""
-    if color_space != "srgb":
-        return values
+def _decode_floats(values: np.ndarray, color_space: str, scale: float = 1.0) -> np.ndarray:
+    """Image values / `scale` decoded from `color_space` as float32, in float64 a block of
+    rows at a time, so that no float64 copy of the whole image exists."""
     out = np.empty(values.shape, np.float32)
     rows = max(1, (1 << 20) // max(1, values.shape[1]))
     for r in range(0, values.shape[0], rows):
-        out[r:r + rows] = srgb_to_linear(values[r:r + rows])
+        out[r:r + rows] = _decode(values[r:r + rows].astype(np.float64) / scale, color_space)
     return out
 
 

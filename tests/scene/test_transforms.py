@@ -1,11 +1,13 @@
 """Object transforms: mirroring flips the winding, normals follow the inverse transpose (also
 for non-uniform scales), and transforms or coordinates that float32 cannot carry are refused
-with one line, like the near-plane limit."""
+with one line, like the near-plane limit. The property test takes its example count from the
+hypothesis profile (tests/conftest.py)."""
 
 import re
 
 import numpy as np
 import pytest
+from hypothesis import given, strategies as st
 
 from clreflect import Camera, Light, Material, Object, Scene
 from clreflect.reference.truth import render_truth
@@ -104,3 +106,64 @@ def test07_coordinates_beyond_float32_are_named_by_value_not_as_nan():
         Mesh([[0, 0, 0], [1e39, 0, 0], [0, 1, 0]], nrm, uvs, [[0, 1, 2]], "tri")
     with pytest.raises(SceneError, match=r"^tri\.positions: contains NaN or Inf$"):
         Mesh([[0, 0, 0], [np.inf, 0, 0], [0, 1, 0]], nrm, uvs, [[0, 1, 2]], "tri")
+
+
+# ---- property test: random transforms, mirrored and extreme ones included ----------------
+
+SCALES = st.one_of(st.floats(0.2, 3.0), st.floats(-3.0, -0.2),
+                   st.sampled_from([1e-30, 1e-20, 1e-9, 1e9, 1e13, 1e20, -1e-20, -1e13]))
+
+
+def centre_in_triangle(scene, tri, i, j, tolerance_px=0.05) -> bool:
+    """Whether pixel (i, j)'s centre lies in triangle `tri` of the scene's only object, or within
+    `tolerance_px` of it (snapping moves vertices up to 1/32 px), in float64 screen space."""
+    obj, cam = scene.objects[0], scene.camera
+    p = obj.world_positions()[obj.world_faces()[tri]]
+    clip = np.c_[p, np.ones(3)] @ cam.clip_from_world.T
+    s = np.c_[(clip[:, 0] / clip[:, 3] * 0.5 + 0.5) * cam.width, (0.5 - clip[:, 1] / clip[:, 3] * 0.5) * cam.height]
+    q = np.array([i + 0.5, j + 0.5])
+    area = (s[1, 0] - s[0, 0]) * (s[2, 1] - s[0, 1]) - (s[2, 0] - s[0, 0]) * (s[1, 1] - s[0, 1])
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        edge = s[b] - s[a]
+        side = (edge[0] * (q[1] - s[a, 1]) - edge[1] * (q[0] - s[a, 0])) * np.sign(area)
+        if side < -tolerance_px * np.hypot(*edge):
+            return False
+    return True
+
+
+@given(scale=st.tuples(SCALES, SCALES, SCALES), rotation=st.tuples(*[st.floats(-180, 180)] * 3),
+       position=st.tuples(*[st.floats(-0.5, 0.5)] * 3), box=st.booleans(), cull=st.sampled_from(["back", "none"]))
+def test08_random_transforms_render_like_the_float64_truth_or_fail_in_one_line(renderer, scale, rotation, position,
+                                                                               box, cull):
+    mesh = primitives.box(1.2) if box else primitives.sphere(0.8, 16, 8)
+    try:
+        obj = Object(mesh, Material(color=(0.7, 0.5, 0.3), cull=cull), position=position, rotation=rotation,
+                     scale=scale, name="thing")
+        extent = float(np.abs(obj.world_positions()).max())
+        cam = Camera((0.0, 0.0, 3.0 * extent + 2.0), (0, 0, 0), width=32, height=24, fov_y=50,
+                     near=0.5, far=10.0 * extent + 10.0)
+        scene = Scene(cam, (obj,), LIGHTS, ambient=(0.1, 0.1, 0.1))
+    except SceneError as exc:
+        message = str(exc)
+        assert message.startswith(("thing", "camera", "scene")) and "\n" not in message, message
+        return
+    image = renderer.render(scene)
+    assert np.isfinite(image.rgb).all()
+    if min(map(abs, scale)) < 1e-3 * max(map(abs, scale)):
+        return   # thinner than the reference's own (float32 embree) ray queries resolve
+    truth = render_truth(scene, max_bounces=0)
+    # Snapping moves vertices by up to 1/32 pixel, so pixel centres that close to the
+    # silhouette may go either way: coverage may differ only on the truth's silhouette band
+    # (pixels whose 3 x 3 neighbourhood holds both hits and misses).
+    hit = np.pad(truth.tri_id >= 0, 1, mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(hit, (3, 3))
+    band = windows.any(axis=(2, 3)) & ~windows.all(axis=(2, 3))
+    differ = ((image.tri_id >= 0) != (truth.tri_id >= 0)) & ~band
+    # Off the band, the reference's ray queries can slip between triangles meeting at a vertex
+    # on the ray: there the drawn triangle must contain the pixel centre in float64.
+    for j, i in np.argwhere(differ):
+        assert image.tri_id[j, i] >= 0, f"pixel {(j, i)} missing inside the silhouette"
+        assert centre_in_triangle(scene, image.tri_id[j, i], i, j), f"pixel {(j, i)} drawn outside its triangle"
+    same = (image.tri_id == truth.tri_id) & (truth.tri_id >= 0)
+    if same.any():
+        assert np.abs(image.rgb[same] - truth.rgb[same]).mean() < 0.01
