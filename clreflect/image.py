@@ -108,7 +108,8 @@ class Image:
     rgb : (H, W, 3) float32, linear RGB.
     srgb : (H, W, 3) uint8, sRGB-encoded by the output stage.
     stage_times : stage name -> {launches, total_ms, min_ms, max_ms} device times.
-    stats : render statistics: fallbacks per reflection method, overflow retries, ...
+    stats : render statistics: fallbacks per reflection method, overflow retries, texture
+        memory (texture_texels, texture_host_bytes, texture_device_bytes), ...
     tri_id : (H, W) int32 visible triangle (global id over the scene's objects), -1 empty.
     distance : (H, W) float32, distance from the eye to the visible point (world units).
     """
