@@ -35,7 +35,7 @@ MACRO_DOC = {
     "CLR_WG_VERTEX": "required work-group size of transform_vertices (vertex.cl)",
     "CLR_WG_SETUP": "required work-group size of setup_triangles (setup.cl)",
     "CLR_WG_BOUND": "required work-group size of bound_chunks (bin.cl)",
-    "CLR_WG_BIN": "required work-group size of bin_triangles (bin.cl)",
+    "CLR_WG_BIN": "required work-group size of count_bins and write_bins (bin.cl)",
     "CLR_WG_RASTER": "required work-group size of raster_tiles (raster.cl)",
     "CLR_WG_SHADE": "required work-group size of shade_pixels, along x (shade.cl)",
     "CLR_SHADE_LANES": "pixels of a row one shade work-item processes as one vector: 4, 8 or 16 (shade.cl)",

@@ -86,7 +86,28 @@ CASES = {
     "sphere": (dict(width=24, height=16, method="sphere", env=True), RenderSettings()),
     "classic": (dict(width=24, height=16, method="classic"), RenderSettings(tile_log2=3)),
     "paper": (dict(width=24, height=16, method="paper", env=True), RenderSettings()),
+    # "depth" again with a tile-list pool and a clipped-piece capacity too small: the first
+    # pass overflows both (bins that do not fit write nothing), the retry must match "depth"
+    "overflow": (dict(method="depth", textured=True, blinn=True, two_sided=True),
+                 RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8,
+                                initial_pool=16, initial_extra=1)),
 }
+
+
+def keep_released_buffers() -> list:
+    """Makes `cl.Buffer.release` keep the buffer alive until exit; returns the kept buffers.
+
+    Oclgrind 21.10's --uninitialized check reports every read of a buffer created after
+    another was released (and filled by a kernel before the read) as uninitialized: with
+    pyopencl, fill a 16-int buffer, release it, create and fill a 64-int one, read it in a
+    kernel: 96 reports; the same without the release: none. The pipeline releases a buffer it
+    outgrows (the "overflow" case's retry), so under Oclgrind nothing is released.
+    """
+    import pyopencl as cl
+
+    kept = []
+    cl.Buffer.release = lambda self: kept.append(self)
+    return kept
 
 
 def main(argv=None) -> int:
@@ -95,11 +116,14 @@ def main(argv=None) -> int:
     parser.add_argument("--device", default=None, help="device name substring (default: PoCL)")
     parser.add_argument("--case", action="append", choices=sorted(CASES), help="case(s) to render (default: all)")
     args = parser.parse_args(argv)
+    if args.device == "Oclgrind":
+        keep_released_buffers()
     images = {}
     for name in args.case or list(CASES):
         scene_args, settings = CASES[name]
         image = clreflect.render(tiny_scene(**scene_args), settings=settings, device=args.device)
         images[name] = np.asarray(image.rgb, np.float32)
+        images[f"{name}.retries"] = np.int64(image.stats["retries"])
         print(f"{name}: {images[name].shape} mean {images[name].mean():.4f} stats {image.stats}", flush=True)
     np.savez(args.out, **images)
     return 0

@@ -67,10 +67,11 @@ def test03_exported_files_build_on_pocl_with_the_chosen_work_group_sizes(exporte
         program = build_exported(device, exported, filename)
         entries = export.kernel_entries((exported / filename).read_text())
         assert entries, filename
-        for name, macro in entries:  # CLR_WG_RASTER -> settings.wg_raster
+        for name, macro in entries:  # CLR_WG_RASTER -> settings.wg_raster; a literal (scan_bins: 1) as is
             wg = cl.Kernel(program, name).get_work_group_info(cl.kernel_work_group_info.COMPILE_WORK_GROUP_SIZE,
                                                               device.device)
-            assert list(wg) == [getattr(SETTINGS, macro.removeprefix("CLR_").lower()), 1, 1], name
+            size = int(macro) if macro.isdigit() else getattr(SETTINGS, macro.removeprefix("CLR_").lower())
+            assert list(wg) == [size, 1, 1], name
 
 
 @needs_clang

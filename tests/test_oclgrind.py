@@ -164,3 +164,16 @@ def test_oclgrind_image_matches_pocl(case, oclgrind_run, reference_images):
     assert diff.max() <= TOLERANCE, (
         f"{case}: oclgrind differs from PoCL by {diff.max():.3g} at pixel {worst[:2]} "
         f"({(diff.max(axis=2) > TOLERANCE).sum()} pixels over {TOLERANCE})")
+
+
+def test_overflow_retry_under_oclgrind_matches_a_big_enough_pool(oclgrind_run):
+    """The "overflow" case's first pass overflows the tile-list pool and the clipped-piece
+    capacity (checked clean of invalid accesses above); its retry is bit-identical to the
+    "depth" case, the same scene with capacities that fit."""
+    result, out = oclgrind_run
+    if result.returncode != 0 or not out.exists():
+        pytest.fail(f"render under oclgrind failed:\n{result.stderr[-4000:]}")
+    images = np.load(out)
+    assert int(images["overflow.retries"]) >= 1, "the overflow path was not exercised"
+    assert int(images["depth.retries"]) == 0
+    assert np.array_equal(images["overflow"], images["depth"])

@@ -15,6 +15,7 @@ from .. import cubemap_ref
 from ..probes import Probe, plan_probes
 from ..scene import Scene, perspective
 from ..settings import RenderSettings
+from . import contract
 
 # Row indices, as in common/layout.h.
 OBJ_WORLD_FROM_MODEL, OBJ_NORMAL_FROM_MODEL, OBJ_COLOR, OBJ_EMISSIVE, OBJ_SPECULAR = 0, 3, 6, 7, 8
@@ -129,6 +130,8 @@ def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
         rgba[:, :3] = tex.texels.reshape(-1, 3)
         chunks.append(rgba)
         first += h * w
+    # tex_table holds first texels as int32, shade indexes texels with ints.
+    contract.check_count("texels", first + TEXEL_RUN_SPARE, 16)
     chunks.append(np.zeros((TEXEL_RUN_SPARE, 4), np.float32))
     return (np.asarray(table, np.int32) if table else np.zeros((1, 4), np.int32)), np.concatenate(chunks)
 
@@ -182,6 +185,8 @@ def pack_scene(scene: Scene) -> PackedScene:
             objects[i, OBJ_BOX_MAX, :3] = p.box_max
             flags[i, OFL_CUBE] = (probe_of[i], METHOD[p.method], p.cube_size, cube_texel)
             cube_texel += 6 * p.cube_size ** 2
+    # OFL_CUBE holds first texels as int32, shade indexes cube_texels with ints.
+    contract.check_count("cube_texels", cube_texel, 16)
     tex_table, texels = _texture_rows(textures)
 
     lights = np.zeros((1 + 2 * len(scene.lights), 4), np.float32)
@@ -259,6 +264,9 @@ def plan_frame(views: Tuple[View, ...], settings: RenderSettings) -> FramePlan:
     tile, bin_tiles = settings.tile, settings.bin_tiles
     view_rows = np.zeros((len(views), VIEW_ROWS, 4), np.float32)
     info = np.zeros((len(views), VINFO_ROWS, 4), np.int32)
+    # view_info holds first pixels as int32, raster and shade index vis_id with ints: the
+    # total is checked before any row is built.
+    contract.check_count("vis_id", sum(view.width * view.height for view in views), 4)
     tiles, bins, pixel_base = [], [], []
     pixel = 0
     for v, view in enumerate(views):

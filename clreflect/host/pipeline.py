@@ -20,7 +20,7 @@ import pyopencl as cl
 from ..probes import plan_probes
 from ..scene import Scene
 from ..settings import RenderSettings
-from . import layout
+from . import contract, layout
 from .device import Device, DeviceError
 from .profile import StageTimes
 from .program import build_stage, load_stage_binary
@@ -81,13 +81,16 @@ class Pipeline:
 
     # -- buffers -------------------------------------------------------------------------
 
-    def _buffer(self, name: str, nbytes: int) -> cl.Buffer:
-        """The buffer `name`, reallocated only when it must grow.
+    def _buffer(self, name: str, itemsize: int, count: int) -> cl.Buffer:
+        """The buffer `name` of `count` elements of `itemsize` bytes, reallocated only when it
+        must grow.
 
         Raises DeviceError naming the buffer when the device cannot hold it (OpenCL reports
-        that only later, as an unnamed failure of some enqueue).
+        that only later, as an unnamed failure of some enqueue), or when its kernels' 32-bit
+        indices could not reach every element (`contract.INDEX_LIMIT`).
         """
-        nbytes = max(int(nbytes), 16)
+        self._check_count(name, count, itemsize)
+        nbytes = max(int(itemsize) * int(count), 16)
         buf = self.buffers.get(name)
         if buf is None or buf.size < nbytes:
             limit = self.device.device.max_mem_alloc_size
@@ -103,9 +106,17 @@ class Pipeline:
             self.buffers[name] = buf
         return buf
 
+    @staticmethod
+    def _check_count(name: str, count: int, itemsize: int) -> None:
+        try:
+            contract.check_count(name, count, itemsize)
+        except contract.SizeLimitError as exc:
+            raise DeviceError(f"out of device memory: {exc}") from None
+
     def _upload(self, name: str, array: np.ndarray) -> None:
         array = np.ascontiguousarray(array)
-        cl.enqueue_copy(self.device.queue, self._buffer(name, array.nbytes), array)
+        rows = len(array) if array.ndim else 1
+        cl.enqueue_copy(self.device.queue, self._buffer(name, array.nbytes // max(rows, 1), rows), array)
 
     def _prepare(self, scene: Scene) -> bool:
         """Uploads a scene's tables and plans the frame buffers (skipped for the same scene);
@@ -119,8 +130,11 @@ class Pipeline:
             self._upload("views", self.plan.views)
             self._scene = scene
             return False
-        packed = layout.pack_scene(scene)
-        plan = layout.plan_frame(packed.views, self.settings)
+        try:
+            packed = layout.pack_scene(scene)
+            plan = layout.plan_frame(packed.views, self.settings)
+        except contract.SizeLimitError as exc:
+            raise DeviceError(f"out of device memory: {exc}") from None
         for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
                      "lights", "tex_table", "texels", "env_texels"):
             self._upload(name, getattr(packed, name))
@@ -159,6 +173,10 @@ class Pipeline:
         num_records = num_views * p.num_tris + self.max_extra
         cam = p.views[0]
         num_cube_texels = sum(6 * probe.cube_size ** 2 for probe in p.probes)
+        num_bins = len(plan.bin_info)
+        # setup.cl counts every appended piece in counters[0], a 32-bit atomic, also past
+        # max_extra: the most it can reach must stay within 32-bit indices too.
+        self._check_count("counters", contract.MAX_APPENDED_PER_TRIANGLE * num_views * p.num_tris, 4)
         table = {
             "pos_world": (16, p.num_verts),
             "nrm_world": (16, p.num_verts),
@@ -169,25 +187,29 @@ class Pipeline:
             "rec_bbox": (16, num_records),
             "rec_depth": (16, num_records),
             "chunk_bbox": (16, num_views * self.bin.num_chunks(p.num_tris)),
-            "counters": (4, 2),
+            "counters": (4, 1),
             "stats": (4, len(STAT_NAMES)),
             "tile_offset": (4, len(plan.tile_info)),
             "tile_count": (4, len(plan.tile_info)),
             "tile_tris": (4, self.pool_capacity),
+            "bin_entries": (8, num_bins),
+            "bin_first": (8, num_bins + 1),
             "unused_out": (16, 1),
             "vis_id": (4, plan.num_pixels),
             "cube_texels": (16, num_cube_texels),
-            "rgb": (12, round_up(cam.width * cam.height, 16)),
-            "srgb": (3, round_up(cam.width * cam.height, 16)),
+            "rgb": (4, 3 * round_up(cam.width * cam.height, 16)),
+            "srgb": (1, 3 * round_up(cam.width * cam.height, 16)),
             "distance": (4, round_up(cam.width * cam.height, 4)),
         }
         rgb = self.buffers.get("rgb")
         for name, (itemsize, count) in table.items():
-            self._buffer(name, itemsize * count)
+            self._check_count(name, count, itemsize)
+        for name, (itemsize, count) in table.items():
+            self._buffer(name, itemsize, count)
         if self.buffers["rgb"] is not rgb:
             # Shade writes W x H pixels; output reads them in groups of 16. The padding of the
             # last group is zeroed once, so it is never read uninitialized.
-            cl.enqueue_copy(self.device.queue, self.buffers["rgb"], np.zeros(table["rgb"][1] * 3, np.float32))
+            cl.enqueue_copy(self.device.queue, self.buffers["rgb"], np.zeros(table["rgb"][1], np.float32))
 
     # -- one frame -----------------------------------------------------------------------
 
@@ -203,15 +225,15 @@ class Pipeline:
         q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
         num_bins = len(plan.bin_info) if num_views == len(p.views) else self._main_bins
         zero = np.zeros(4, np.int32)
-        events = [("clear", cl.enqueue_copy(q, b["counters"], zero[:2])),
+        events = [("clear", cl.enqueue_copy(q, b["counters"], zero[:1])),
                   ("clear", cl.enqueue_copy(q, b["stats"], zero[:len(STAT_NAMES)]))]
         ev = self.vertex.enqueue(q, b, p.num_verts, num_views, wait_for=[e for _, e in events])
         events.append((self.vertex.name, ev))
         ev = self.setup.enqueue(q, b, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
         events.append((self.setup.name, ev))
-        bound, ev = self.bin.enqueue(q, b, num_bins, p.num_tris, num_views, self.max_extra,
-                                     self.pool_capacity, wait_for=[ev])
-        events += [(self.bin.name, bound), (self.bin.name, ev)]
+        events += [(self.bin.name, e) for e in self.bin.enqueue(q, b, num_bins, p.num_tris, num_views, self.max_extra,
+                                                                self.pool_capacity, wait_for=[ev])]
+        self._bins_launched = num_bins
         return events
 
     def _enqueue_pixels(self, after, cube_faces: bool) -> list:
@@ -236,20 +258,29 @@ class Pipeline:
         return events
 
     def _counters(self, after) -> tuple:
-        """(clipped pieces, tile-list entries) the frame needed, read after event `after`."""
-        counters = np.zeros(2, np.int32)
-        cl.enqueue_copy(self.device.queue, counters, self.buffers["counters"], wait_for=[after])
-        return int(counters[0]), int(counters[1])
+        """(clipped pieces, tile-list entries) the frame needed, read after event `after`:
+        counters[0] and the launched bins' total, bin_first[num_bins] (64-bit)."""
+        q = self.device.queue
+        extra = np.zeros(1, np.int32)
+        entries = np.zeros(1, np.int64)
+        cl.enqueue_copy(q, extra, self.buffers["counters"], wait_for=[after])
+        cl.enqueue_copy(q, entries, self.buffers["bin_first"], src_offset=8 * self._bins_launched, wait_for=[after])
+        return int(extra[0]), int(entries[0])
 
     def _grow(self, extra: int, pool_used: int) -> bool:
         """Enlarges the capacities that `extra` pieces or `pool_used` entries overflowed, with
-        headroom so that a slowly changing scene does not retry every frame; whether any did."""
+        headroom so that a slowly changing scene does not retry every frame (never past
+        `contract.INDEX_LIMIT`); whether any did. Raises DeviceError naming the buffer when
+        the need itself is past the limit."""
         grown = False
         if extra > self.max_extra:
-            self.max_extra = int(extra * 1.25) + 64
+            slots = len(self.packed.views) * self.packed.num_tris
+            self._check_count("rec_bbox", slots + extra, 16)
+            self.max_extra = contract.grown_capacity(extra, 1.25, 64, contract.INDEX_LIMIT - slots)
             grown = True
         if pool_used > self.pool_capacity:
-            self.pool_capacity = int(pool_used * 1.25) + 1024
+            self._check_count("tile_tris", pool_used, 4)
+            self.pool_capacity = contract.grown_capacity(pool_used, 1.25, 1024)
             grown = True
         return grown
 

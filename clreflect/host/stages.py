@@ -69,16 +69,24 @@ class SetupStage(Stage):
 
 
 class BinStage(Stage):
-    """Records to per-tile lists: tile_offset, tile_count (num_tiles,) and tile_tris (pool) int32,
-    after bounding each run of 2**chunk_log2 records (chunk_bbox, num_views * num_chunks int4)."""
+    """Records to per-tile lists: tile_offset, tile_count (num_tiles,) and tile_tris (pool) int32.
 
-    name, kernel_name = "bin", "bin_triangles"
-    scalar_types = (None,) * 9 + (I32,) * 5
+    Four launches (bin.cl): bound_chunks (chunk_bbox, num_views * num_chunks int4, each run of
+    2**chunk_log2 records bounded), count_bins (tile_count, bin_entries), scan_bins (bin_first,
+    the 64-bit prefix sum; bin_first[num_bins] = the entries needed) and write_bins.
+    """
+
+    name, kernel_name = "bin", "write_bins"
+    scalar_types = (None,) * 10 + (I32,) * 5
 
     def __init__(self, program: cl.Program, local_size: int, bound_local_size: int, chunk_log2: int):
         super().__init__(program, local_size)
         self.bound = cl.Kernel(program, "bound_chunks")
         self.bound.set_scalar_arg_dtypes((None, None, I32, I32))
+        self.count = cl.Kernel(program, "count_bins")
+        self.count.set_scalar_arg_dtypes((None,) * 8 + (I32,) * 4)
+        self.scan = cl.Kernel(program, "scan_bins")
+        self.scan.set_scalar_arg_dtypes((None, None, I32))
         self.bound_local_size = bound_local_size
         self.chunk_log2 = chunk_log2
 
@@ -86,16 +94,20 @@ class BinStage(Stage):
         return -(-num_tris >> self.chunk_log2)
 
     def enqueue(self, queue, b, num_bins, num_tris, num_views, max_extra, pool_capacity, wait_for=()):
-        """Two launches, chained; returns both events (bound_chunks, bin_triangles)."""
+        """Four launches, chained; returns their events in order."""
         num_chunks = self.num_chunks(num_tris)
         wg = self.bound_local_size
         bound = self.bound(queue, (round_up(num_chunks, wg), num_views), (wg, 1),
                            b["rec_bbox"], b["chunk_bbox"], num_tris, num_chunks, wait_for=list(wait_for))
-        binned = self._enqueue(queue, (num_bins,),
-                               (b["rec_bbox"], b["rec_edge_b"], b["chunk_bbox"], b["bin_info"], b["view_info"],
-                                b["counters"], b["tile_offset"], b["tile_count"], b["tile_tris"],
-                                num_bins, num_tris, num_views, max_extra, pool_capacity), [bound])
-        return bound, binned
+        records = (b["rec_bbox"], b["rec_edge_b"], b["chunk_bbox"], b["bin_info"], b["view_info"], b["counters"])
+        bins = (round_up(num_bins, self.local_size),)
+        count = self.count(queue, bins, (self.local_size,), *records, b["tile_count"], b["bin_entries"],
+                           num_bins, num_tris, num_views, max_extra, wait_for=[bound])
+        scan = self.scan(queue, (1,), (1,), b["bin_entries"], b["bin_first"], num_bins, wait_for=[count])
+        write = self._enqueue(queue, (num_bins,),
+                              records + (b["bin_first"], b["tile_offset"], b["tile_count"], b["tile_tris"],
+                                         num_bins, num_tris, num_views, max_extra, pool_capacity), [scan])
+        return bound, count, scan, write
 
 
 class RasterStage(Stage):

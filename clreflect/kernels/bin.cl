@@ -5,14 +5,23 @@
  *           bin_info   int4 x num_bins (view, first tile column, first tile row, 0);
  *                      a bin is CLR_BIN_TILES x CLR_BIN_TILES tiles of one view
  *           view_info  int4 x CLR_VINFO_ROWS per view
- *           counters   int[0] = appended pieces (setup.cl), int[1] = pool fill (this stage)
+ *           counters   int[0] = appended pieces (setup.cl)
  * Produces: tile_offset, tile_count  int x num_tiles: the tile's slice of tile_tris
- *           tile_tris  int x pool_capacity: record indices, in record order within a tile.
- * bound_chunks first bounds each run of CLR_BIN_CHUNK records (chunk_bbox int4 x num_views *
- * chunks); then one work-item per bin scans the records of its view's overlapping chunks
- * twice (count, then write) and takes its slice of the pool with one atomic add. If the pool overflows, counters[1] still
- * reaches the size needed; the tiles of bins that did not fit get no triangles and
- * the host enlarges the pool and renders the frame again (never a silent drop).
+ *           tile_tris  int x pool_capacity: record indices, in record order within a tile,
+ *                      the tiles' lists in bin order (the same layout whatever the schedule)
+ *           bin_entries ulong x num_bins: the entries each bin needs
+ *           bin_first  long x (num_bins + 1): each bin's first entry in tile_tris (an
+ *                      exclusive prefix sum of bin_entries); bin_first[num_bins] = the
+ *                      entries the frame needs, read by the host
+ * Four launches: bound_chunks bounds each run of CLR_BIN_CHUNK records (chunk_bbox int4 x
+ * num_views * chunks); count_bins (one work-item per bin) counts each tile's records over its
+ * view's overlapping chunks; scan_bins (one work-item) sums the counts to bin_first in 64
+ * bits; write_bins scans the records again and appends them, for the bins whose slice ends
+ * within pool_capacity. The tiles of bins that do not fit get no triangles and the host,
+ * seeing bin_first[num_bins] > pool_capacity, enlarges the pool and renders the frame again
+ * (never a silent drop). No atomics, and no count that can pass 2^31 in 32 bits: a tile's
+ * count is at most the record count, which the host keeps below 2^31; sums over tiles and
+ * bins are 64-bit.
  * Knobs: CLR_WG_BIN (1), CLR_WG_BOUND (16: bound_chunks' work-group), CLR_TILE_LOG2 (4: 16-pixel
  *        tiles), CLR_BIN_TILES_LOG2 (4), CLR_BIN_CHUNK_LOG2 (6: 64-record chunks),
  *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
@@ -136,93 +145,149 @@ void bound_chunks(__global const int4 *restrict rec_bbox, __global int4 *restric
     chunk_bbox[view * num_chunks + c] = (int4)(lo.x, lo.y, hi.z, hi.w);
 }
 
+/* A bin's pixel rectangle, inclusive, inside the viewport, and its tiles across and down. */
+static inline int4 bin_pixels(int4 bin, int4 size, int4 tiles, int *ntx, int *nty)
+{
+    int tx0 = bin.y, ty0 = bin.z;
+    *ntx = CLR_MIN(CLR_BIN_TILES, tiles.x - tx0);
+    *nty = CLR_MIN(CLR_BIN_TILES, tiles.y - ty0);
+    return (int4)(tx0 << CLR_TILE_LOG2, ty0 << CLR_TILE_LOG2, CLR_MIN((tx0 + *ntx) << CLR_TILE_LOG2, size.x) - 1,
+                  CLR_MIN((ty0 + *nty) << CLR_TILE_LOG2, size.y) - 1);
+}
+
+/* Counts (pass 0) or appends (pass 1) every record of `view` that overlaps the bin: the
+ * view's own slots chunk by chunk, then the appended pieces tagged with the view. */
+static inline void bin_records(__global const int4 *restrict rec_bbox, __global const int4 *restrict rec_edge_b,
+                               __global const int4 *restrict chunk_bbox, int view, int4 bin_px, int tx0, int ty0,
+                               int num_tris, int extra_base, int num_extra, int pass, int *slots,
+                               __global int *restrict tile_tris)
+{
+    int first = view * num_tris;
+    int num_chunks = (num_tris + CLR_BIN_CHUNK - 1) >> CLR_BIN_CHUNK_LOG2;
+    /* Skip chunks of records whose joint bounding box misses the bin (meshes are
+     * spatially coherent in index order, so most chunks are skipped). */
+    for (int c = 0; c < num_chunks; ++c) {
+        if (!overlaps(chunk_bbox[view * num_chunks + c], bin_px))
+            continue;
+        int r0 = first + (c << CLR_BIN_CHUNK_LOG2);
+        int r1 = CLR_MIN(r0 + CLR_BIN_CHUNK, first + num_tris);
+        for (int k = 0; k < CLR_BIN_CHUNK; k += 4) {
+            int r = r0 + k;
+            if (r >= r1)
+                break;
+            /* Four records' overlap tests as int4 operations and one branch: most records
+             * of an overlapping chunk miss the bin (lanes past the chunk repeat its last). */
+            int4 b0 = rec_bbox[r], b1 = rec_bbox[CLR_MIN(r + 1, r1 - 1)], b2 = rec_bbox[CLR_MIN(r + 2, r1 - 1)],
+                 b3 = rec_bbox[CLR_MIN(r + 3, r1 - 1)];
+            int4 hit = ((int4)(b0.x, b1.x, b2.x, b3.x) <= bin_px.z) & ((int4)(b0.z, b1.z, b2.z, b3.z) >= bin_px.x) &
+                       ((int4)(b0.y, b1.y, b2.y, b3.y) <= bin_px.w) & ((int4)(b0.w, b1.w, b2.w, b3.w) >= bin_px.y);
+            int2 any2 = hit.lo | hit.hi;
+            if ((any2.x | any2.y) == 0)
+                continue;
+            if (hit.x)
+                bin_record(b0, r, bin_px, tx0, ty0, pass, slots, tile_tris);
+            if (hit.y && r + 1 < r1)
+                bin_record(b1, r + 1, bin_px, tx0, ty0, pass, slots, tile_tris);
+            if (hit.z && r + 2 < r1)
+                bin_record(b2, r + 2, bin_px, tx0, ty0, pass, slots, tile_tris);
+            if (hit.w && r + 3 < r1)
+                bin_record(b3, r + 3, bin_px, tx0, ty0, pass, slots, tile_tris);
+        }
+    }
+    for (int r = extra_base; r < extra_base + num_extra; ++r)
+        if (rec_edge_b[r].w == view)
+            bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
+}
+
+/* Pass 0: each tile's entry count (tile_count) and the bin's total (bin_entries, 64-bit). */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BIN, 1, 1)))
-void bin_triangles(__global const int4 *restrict rec_bbox,
-                   __global const int4 *restrict rec_edge_b,
-                   __global const int4 *restrict chunk_bbox,
-                   __global const int4 *restrict bin_info,
-                   __global const int4 *restrict view_info,
-                   __global int *restrict counters,
-                   __global int *restrict tile_offset,
-                   __global int *restrict tile_count,
-                   __global int *restrict tile_tris,
-                   int num_bins, int num_tris, int num_views, int max_extra, int pool_capacity)
+void count_bins(__global const int4 *restrict rec_bbox,
+                __global const int4 *restrict rec_edge_b,
+                __global const int4 *restrict chunk_bbox,
+                __global const int4 *restrict bin_info,
+                __global const int4 *restrict view_info,
+                __global const int *restrict counters,
+                __global int *restrict tile_count,
+                __global ulong *restrict bin_entries,
+                int num_bins, int num_tris, int num_views, int max_extra)
 {
     int b = get_global_id(0);
     if (b >= num_bins)
         return;
     int4 bin = bin_info[b];
-    int view = bin.x, tx0 = bin.y, ty0 = bin.z;
-    int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
+    int view = bin.x, tx0 = bin.y, ty0 = bin.z, ntx, nty;
     int4 tiles = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_TILES];
-    int ntx = CLR_MIN(CLR_BIN_TILES, tiles.x - tx0), nty = CLR_MIN(CLR_BIN_TILES, tiles.y - ty0);
-    /* The bin's pixel rectangle, inclusive, inside the viewport. */
-    int4 bin_px = (int4)(tx0 << CLR_TILE_LOG2, ty0 << CLR_TILE_LOG2,
-                         CLR_MIN((tx0 + ntx) << CLR_TILE_LOG2, size.x) - 1,
-                         CLR_MIN((ty0 + nty) << CLR_TILE_LOG2, size.y) - 1);
-    int first = view * num_tris;
-    int extra_base = num_views * num_tris;
-    int appended = counters[0];
-    int num_extra = CLR_MIN(appended, max_extra);
-
+    int4 bin_px = bin_pixels(bin, view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE], tiles, &ntx, &nty);
     int slots[CLR_BIN_TILES * CLR_BIN_TILES];
     for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k)
         slots[k] = 0;
-    int num_chunks = (num_tris + CLR_BIN_CHUNK - 1) >> CLR_BIN_CHUNK_LOG2;
-    for (int pass = 0; pass < 2; ++pass) {
-        /* Skip chunks of records whose joint bounding box misses the bin (meshes are
-         * spatially coherent in index order, so most chunks are skipped). */
-        for (int c = 0; c < num_chunks; ++c) {
-            if (!overlaps(chunk_bbox[view * num_chunks + c], bin_px))
-                continue;
-            int r0 = first + (c << CLR_BIN_CHUNK_LOG2);
-            int r1 = CLR_MIN(r0 + CLR_BIN_CHUNK, first + num_tris);
-            for (int k = 0; k < CLR_BIN_CHUNK; k += 4) {
-                int r = r0 + k;
-                if (r >= r1)
-                    break;
-                /* Four records' overlap tests as int4 operations and one branch: most records
-                 * of an overlapping chunk miss the bin (lanes past the chunk repeat its last). */
-                int4 b0 = rec_bbox[r], b1 = rec_bbox[CLR_MIN(r + 1, r1 - 1)], b2 = rec_bbox[CLR_MIN(r + 2, r1 - 1)],
-                     b3 = rec_bbox[CLR_MIN(r + 3, r1 - 1)];
-                int4 hit = ((int4)(b0.x, b1.x, b2.x, b3.x) <= bin_px.z) & ((int4)(b0.z, b1.z, b2.z, b3.z) >= bin_px.x) &
-                           ((int4)(b0.y, b1.y, b2.y, b3.y) <= bin_px.w) & ((int4)(b0.w, b1.w, b2.w, b3.w) >= bin_px.y);
-                int2 any2 = hit.lo | hit.hi;
-                if ((any2.x | any2.y) == 0)
-                    continue;
-                if (hit.x)
-                    bin_record(b0, r, bin_px, tx0, ty0, pass, slots, tile_tris);
-                if (hit.y && r + 1 < r1)
-                    bin_record(b1, r + 1, bin_px, tx0, ty0, pass, slots, tile_tris);
-                if (hit.z && r + 2 < r1)
-                    bin_record(b2, r + 2, bin_px, tx0, ty0, pass, slots, tile_tris);
-                if (hit.w && r + 3 < r1)
-                    bin_record(b3, r + 3, bin_px, tx0, ty0, pass, slots, tile_tris);
-            }
-        }
-        for (int r = extra_base; r < extra_base + num_extra; ++r)
-            if (rec_edge_b[r].w == view)
-                bin_record(rec_bbox[r], r, bin_px, tx0, ty0, pass, slots, tile_tris);
-        if (pass == 1)
-            break;
-        /* Counts to pool offsets: one atomic per bin, not per triangle. */
-        int total = 0;
-        for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k)
-            total += slots[k];
-        int base = atomic_add(counters + 1, total);
-        int fits = base + total <= pool_capacity;
-        for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k) {
-            int lx = k & (CLR_BIN_TILES - 1), ly = k >> CLR_BIN_TILES_LOG2;
-            int count = slots[k];
-            if (lx < ntx && ly < nty) {
-                int tile = tiles.z + (ty0 + ly) * tiles.x + tx0 + lx;
-                tile_offset[tile] = base;
-                tile_count[tile] = fits ? count : 0;
-            }
-            slots[k] = base;
-            base += count;
-        }
-        if (!fits)
-            break;
+    bin_records(rec_bbox, rec_edge_b, chunk_bbox, view, bin_px, tx0, ty0, num_tris, num_views * num_tris,
+                CLR_MIN(counters[0], max_extra), 0, slots, 0);
+    /* Records clipped to the viewport cover only the bin's tiles inside it. */
+    ulong total = 0;
+    for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k) {
+        int lx = k & (CLR_BIN_TILES - 1), ly = k >> CLR_BIN_TILES_LOG2;
+        if (lx < ntx && ly < nty)
+            tile_count[tiles.z + (ty0 + ly) * tiles.x + tx0 + lx] = slots[k];
+        total += (ulong)slots[k];
     }
+    bin_entries[b] = total;
+}
+
+/* The bins' first entries as a prefix sum in bin order, in 64 bits (at most num_bins x
+ * CLR_BIN_TILES^2 x 2^31 entries: no wrap). One work-item: a few thousand bins at most. */
+__kernel __attribute__((reqd_work_group_size(1, 1, 1)))
+void scan_bins(__global const ulong *restrict bin_entries, __global long *restrict bin_first, int num_bins)
+{
+    if (get_global_id(0) != 0)
+        return;
+    long sum = 0;
+    for (int b = 0; b < num_bins; ++b) {
+        bin_first[b] = sum;
+        sum += (long)bin_entries[b];
+    }
+    bin_first[num_bins] = sum;
+}
+
+/* Pass 1: the tiles' offsets and lists, for a bin whose slice ends within the pool; the
+ * tiles of a bin that does not fit get no entries (and no offset past the pool). */
+__kernel __attribute__((reqd_work_group_size(CLR_WG_BIN, 1, 1)))
+void write_bins(__global const int4 *restrict rec_bbox,
+                __global const int4 *restrict rec_edge_b,
+                __global const int4 *restrict chunk_bbox,
+                __global const int4 *restrict bin_info,
+                __global const int4 *restrict view_info,
+                __global const int *restrict counters,
+                __global const long *restrict bin_first,
+                __global int *restrict tile_offset,
+                __global int *restrict tile_count,
+                __global int *restrict tile_tris,
+                int num_bins, int num_tris, int num_views, int max_extra, int pool_capacity)
+{
+    int b = get_global_id(0);
+    if (b >= num_bins)
+        return;
+    int4 bin = bin_info[b];
+    int view = bin.x, tx0 = bin.y, ty0 = bin.z, ntx, nty;
+    int4 tiles = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_TILES];
+    int4 bin_px = bin_pixels(bin, view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE], tiles, &ntx, &nty);
+    /* pool_capacity < 2^31, so a fitting bin's offsets are ints. */
+    int fits = bin_first[b + 1] <= (long)pool_capacity;
+    int base = fits ? (int)bin_first[b] : 0;
+    int slots[CLR_BIN_TILES * CLR_BIN_TILES];
+    for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k) {
+        int lx = k & (CLR_BIN_TILES - 1), ly = k >> CLR_BIN_TILES_LOG2;
+        slots[k] = base;
+        if (lx < ntx && ly < nty) {
+            int tile = tiles.z + (ty0 + ly) * tiles.x + tx0 + lx;
+            tile_offset[tile] = base;
+            if (fits)
+                base += tile_count[tile];
+            else
+                tile_count[tile] = 0;
+        }
+    }
+    if (fits)
+        bin_records(rec_bbox, rec_edge_b, chunk_bbox, view, bin_px, tx0, ty0, num_tris, num_views * num_tris,
+                    CLR_MIN(counters[0], max_extra), 1, slots, tile_tris);
 }
