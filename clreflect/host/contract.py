@@ -1,9 +1,30 @@
-"""The host/device contract: the limits every size the kernels index must stay within.
+"""The host/device contract, declared once as data.
 
-Pure Python (no pyopencl), so that the bench and the FPGA model can read it too.
+Everything that crosses between the host and the kernels, or between two stages, is
+declared here and nowhere else: the tables' rows and fields, the named constants, every
+buffer (element type, count formula, producer, consumers), the counter and statistics
+slots, every kernel's name, file and argument list, the `-D` knobs with their defaults,
+and the size limits. From it come
+
+* `kernels/common/layout.h` (generated, checked in, plain C: `python -m
+  clreflect.host.contract --write-header`; a test fails when it is stale),
+* the pipeline's buffer plan (`frame_buffers`) and the stage wrappers' argument lists
+  (`KERNELS`, bound by name),
+* the one traffic model (`frame_traffic`) that both the bench's counts and the FPGA
+  model's bandwidth use.
+
+Pure Python (no pyopencl, no NumPy), so that the bench, the FPGA model and the tests read it
+without a device. docs/contract.md explains it in prose.
 """
 
 from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+# ----------------------------------------------------------------------------- limits
 
 # Kernels index every buffer with 32-bit signed ints (OpenCL C `int`, as an FPGA datapath
 # wants), and some indices run a little past a count before a bound stops them (the four
@@ -14,6 +35,10 @@ INDEX_LIMIT = 2 ** 31 - 2 ** 16
 # setup.cl clips a triangle to at most CLR_MAX_POLY = 8 vertices and fans it into at most 6
 # pieces: the first keeps its slot, the other 5 are counted in counters[0] (a 32-bit atomic).
 MAX_APPENDED_PER_TRIANGLE = 5
+
+# Zero texels after the last texture: shade's texel runs (common/texture.h) load 16 texels
+# from a multiple of 4 at or below a tap, so they may reach 15 texels past the last one.
+TEXEL_RUN_SPARE = 16
 
 
 class SizeLimitError(ValueError):
@@ -35,5 +60,547 @@ def check_count(name: str, count: int, itemsize: int) -> int:
 
 def grown_capacity(needed: int, headroom: float, spare: int, limit: int = INDEX_LIMIT) -> int:
     """A capacity for `needed` entries with headroom (needed * headroom + spare), at most
-    `limit`; SizeLimitError-free only when `needed` itself fits (callers check first)."""
+    `limit` (callers check that `needed` itself fits)."""
     return min(int(needed * headroom) + spare, limit)
+
+
+# ----------------------------------------------------------------------------- tables
+
+@dataclass(frozen=True)
+class Row:
+    """Rows [index, index + span) of a per-item block of a table."""
+
+    name: str
+    index: int
+    meaning: str
+    span: int = 1
+
+
+@dataclass(frozen=True)
+class Table:
+    """A buffer of float4 / int4 rows, `rows` of them per `per` (never structs, never 3-vectors)."""
+
+    buffer: str
+    prefix: str
+    per: str
+    rows: tuple
+
+    @property
+    def num_rows(self) -> int:
+        return max(r.index + r.span for r in self.rows)
+
+
+TABLES = (
+    Table("objects", "OBJ", "object", (
+        Row("WORLD_FROM_MODEL", 0, "rows 0..2: world_from_model (row-major 3x4 affine, world space)", 3),
+        Row("NORMAL_FROM_MODEL", 3, "rows 3..5: inverse-transpose of the 3x3 part", 3),
+        Row("COLOR", 6, "rgb = C_d = C_a, w = shininess n"),
+        Row("EMISSIVE", 7, "rgb = C_emissive, w = reflectivity k"),
+        Row("SPECULAR", 8, "rgb = C_s, w unused"),
+        Row("PROBE", 9, "xyz = capture centre B' (world), w = h or sphere radius"),
+        Row("BOX_MIN", 10, "xyz = box proxy minimum (world)"),
+        Row("BOX_MAX", 11, "xyz = box proxy maximum (world)"),
+    )),
+    Table("object_flags", "OFL", "object", (
+        Row("SHADING", 0, "x = specular model, y = cull mode, z = color texture, w = emissive texture (-1: none)"),
+        Row("CUBE", 1, "x = cube-map index (-1: not reflective), y = method, z = face size, w = first texel"),
+    )),
+    Table("views", "VIEW", "view", (
+        Row("CLIP_FROM_WORLD", 0, "rows 0..3", 4),
+        Row("VIEW_FROM_WORLD", 4, "rows 4..6: rigid 3x4, for the paper's view-space lookup", 3),
+        Row("EYE", 7, "xyz = eye (world), w = 1/far"),
+        Row("PROJ", 8, "x = clip_from_view[0][0], y = [1][1] (for pixel rays)"),
+    )),
+    Table("view_info", "VINFO", "view", (
+        Row("SIZE", 0, "x = width, y = height, z = excluded object (-1 none), w = first pixel"),
+        Row("TILES", 1, "x = tiles across, y = tiles down, z = first tile, w = 0 (unused)"),
+    )),
+)
+TABLE = {t.buffer: t for t in TABLES}
+
+
+def rows(buffer: str, *names: str) -> tuple:
+    """The indices of rows `names` of table `buffer` ("ROWS": rows per item)."""
+    table = TABLE[buffer]
+    index = {r.name: r.index for r in table.rows}
+    return tuple(table.num_rows if n == "ROWS" else index[n] for n in names)
+
+
+# Named values stored in table fields: (group comment, ((name, value), ...)).
+CONSTANTS = (
+    ("object_flags SHADING.x", (("SPECULAR_PHONG", 0), ("SPECULAR_BLINN", 1))),
+    ("object_flags SHADING.y", (("CULL_BACK", 0), ("CULL_NONE", 1))),
+    ("object_flags CUBE.y", (("METHOD_CLASSIC", 0), ("METHOD_PAPER", 1), ("METHOD_SPHERE", 2),
+                              ("METHOD_BOX", 3), ("METHOD_DEPTH", 4))),
+    ("tex_table w: flag bits", (("TEX_NEAREST", 1), ("TEX_CLAMP", 2))),
+)
+CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}
+SPECULAR_MODEL = {"phong": CONSTANT["SPECULAR_PHONG"], "blinn": CONSTANT["SPECULAR_BLINN"]}
+CULL_MODE = {"back": CONSTANT["CULL_BACK"], "none": CONSTANT["CULL_NONE"]}
+METHOD = {m: CONSTANT[f"METHOD_{m.upper()}"] for m in ("classic", "paper", "sphere", "box", "depth")}
+
+
+@dataclass(frozen=True)
+class Slot:
+    """One int slot of a small shared buffer (counters, stats)."""
+
+    name: str
+    index: int
+    macro: str
+    producer: str
+    meaning: str
+
+
+COUNTERS = (
+    Slot("appended_pieces", 0, "COUNTER_APPENDED", "setup",
+         "clipped pieces appended after the num_views * num_tris slots, counted also past max_extra "
+         "(at most MAX_APPENDED_PER_TRIANGLE per triangle and view); the host grows max_extra from it"),
+)
+STATS = (
+    Slot("sphere_misses", 0, "STAT_SPHERE_MISS", "shade", "sphere-proxy lookups whose ray missed the sphere"),
+    Slot("box_misses", 1, "STAT_BOX_MISS", "shade", "box-proxy lookups whose ray missed the box"),
+    Slot("depth_escapes", 2, "STAT_DEPTH_ESCAPE", "shade",
+         "depth marches that found no crossing (the box proxy's lookup is used)"),
+)
+STAT_NAMES = tuple(s.name for s in STATS)
+
+
+# ----------------------------------------------------------------------------- buffers
+
+# Bytes of each element type a buffer may hold (OpenCL C names, as in the kernels).
+ITEMSIZE = {"float4": 16, "int4": 16, "long4": 32, "float2": 8, "float": 4, "int": 4, "uchar": 1,
+            "ulong": 8, "long": 8}
+
+
+@dataclass(frozen=True)
+class Buffer:
+    """A device buffer: `count` elements of `dtype` (a formula over `Sizes` fields)."""
+
+    name: str
+    dtype: str
+    count: str
+    producer: str
+    consumers: tuple
+    meaning: str
+
+    @property
+    def itemsize(self) -> int:
+        return ITEMSIZE[self.dtype]
+
+    def elements(self, sizes) -> int:
+        return int(eval(self.count, {"__builtins__": {}}, sizes.formula_names()))
+
+
+# One setup record is one piece of one triangle in one view, stored as five parallel arrays.
+RECORD_FIELDS = ("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth")
+# What an empty record slot gets (setup.cl write_empty): its box and its view tag.
+EMPTY_RECORD_FIELDS = ("rec_bbox", "rec_edge_b")
+
+BUFFERS = (
+    # Scene tables, uploaded by the host once per scene.
+    Buffer("pos_model", "float4", "num_verts", "host", ("vertex",), "model-space positions, w unused"),
+    Buffer("nrm_model", "float4", "num_verts", "host", ("vertex",), "model-space unit normals, w unused"),
+    Buffer("uvs", "float2", "num_verts", "host", ("shade",), "texture coordinates, (0, 0) bottom-left"),
+    Buffer("vert_object", "int", "num_verts", "host", ("vertex",), "each vertex's object"),
+    Buffer("tris", "int4", "num_tris", "host", ("setup", "shade"), "(i0, i1, i2, object), counter-clockwise front"),
+    Buffer("objects", "float4", "num_objects * OBJ_ROWS", "host", ("vertex", "shade"), "table `objects`"),
+    Buffer("object_flags", "int4", "num_objects * OFL_ROWS", "host", ("setup", "shade"), "table `object_flags`"),
+    Buffer("lights", "float4", "1 + 2 * num_lights", "host", ("shade",),
+           "row 0: ambient rgb; then per light (position, w = 1) and (colour, w unused)"),
+    Buffer("tex_table", "int4", "max(num_textures, 1)", "host", ("shade",),
+           "per texture (first texel, width, height, TEX_* flags)"),
+    Buffer("texels", "float4", "num_texels + TEXEL_RUN_SPARE", "host", ("shade",),
+           "every texture's linear rgb texels, rows from the top, then TEXEL_RUN_SPARE zero texels"),
+    Buffer("env_texels", "float4", "max(env_texels, 1)", "host", ("shade",),
+           "the static environment cube map, 6 faces of env_size^2, bottom row first"),
+    # Frame plan, uploaded by the host once per scene size (views also on a camera move).
+    Buffer("views", "float4", "num_views * VIEW_ROWS", "host", ("vertex", "raster", "shade"), "table `views`"),
+    Buffer("view_info", "int4", "num_views * VINFO_ROWS", "host", ("setup", "bin", "raster", "shade"),
+           "table `view_info`"),
+    Buffer("tile_info", "int4", "num_tiles", "host", ("raster",),
+           "per tile (view, first pixel column, first pixel row, 0)"),
+    Buffer("bin_info", "int4", "num_bins", "host", ("bin",),
+           "per bin of BIN_TILES x BIN_TILES tiles of one view (view, first tile column, first tile row, 0)"),
+    # Per-frame buffers, written by the stages.
+    Buffer("pos_world", "float4", "num_verts", "vertex", ("shade",), "world-space positions, w = 1"),
+    Buffer("nrm_world", "float4", "num_verts", "vertex", ("shade",), "world-space unit normals, w = 0"),
+    Buffer("pos_clip", "float4", "num_views * num_verts", "vertex", ("setup", "shade"),
+           "clip-space positions, view-major"),
+    Buffer("rec_edge_a", "int4", "num_records", "setup", ("raster",),
+           "(A0, A1, A2, tri_id): edge functions' x coefficients, fixed point"),
+    Buffer("rec_edge_b", "int4", "num_records", "setup", ("bin", "raster"),
+           "(B0, B1, B2, view): edge functions' y coefficients"),
+    Buffer("rec_edge_c", "long4", "num_records", "setup", ("raster",),
+           "(C0, C1, C2, 0): values at pixel (0, 0)'s centre, fill-rule bias folded in"),
+    Buffer("rec_bbox", "int4", "num_records", "setup", ("bin", "raster"),
+           "(x0, y0, x1, y1) covered pixels, inclusive, clipped to the viewport; x0 > x1: an empty slot"),
+    Buffer("rec_depth", "float4", "num_records", "setup", ("raster",),
+           "(a, b, c, 0): 1/w at pixel (i, j)'s centre = a*i + b*j + c"),
+    Buffer("counters", "int", "len(COUNTERS)", "setup", ("bin", "host"), "the COUNTER_* slots"),
+    Buffer("chunk_bbox", "int4", "num_views * num_chunks", "bin", ("bin",),
+           "joint bounding box of each run of BIN_CHUNK records of a view"),
+    Buffer("bin_entries", "ulong", "num_bins", "bin", ("bin",), "tile-list entries each bin needs"),
+    Buffer("bin_first", "long", "num_bins + 1", "bin", ("bin", "host"),
+           "each bin's first entry (prefix sum of bin_entries); [num_bins] = the entries the frame needs"),
+    Buffer("tile_offset", "int", "num_tiles", "bin", ("raster",), "each tile's first entry in tile_tris"),
+    Buffer("tile_count", "int", "num_tiles", "bin", ("raster",), "each tile's entries (0 where its bin did not fit)"),
+    Buffer("tile_tris", "int", "pool_capacity", "bin", ("raster",), "record indices, the tiles' lists in bin order"),
+    Buffer("vis_id", "int", "num_pixels", "raster", ("shade", "host"),
+           "per pixel of every view, row-major from the view's first pixel: nearest triangle, -1 empty"),
+    Buffer("stats", "int", "len(STATS)", "shade", ("host",), "the STAT_* slots"),
+    Buffer("cube_texels", "float4", "num_cube_texels", "shade", ("shade", "host"),
+           "the reflectors' cube maps: rgb linear, w = distance from the capture centre"),
+    Buffer("unused_out", "float4", "1", "host", ("shade",), "the main view's stand-in for shade's float4 `out`"),
+    Buffer("rgb", "float", "3 * round_up(main_pixels, 16)", "shade", ("output", "host"),
+           "main view linear rgb, packed (padding zeroed once by the host)"),
+    Buffer("distance", "float", "round_up(main_pixels, 4)", "shade", ("host",), "main view eye-to-surface distance"),
+    Buffer("srgb", "uchar", "3 * round_up(main_pixels, 16)", "output", ("host",), "main view 8-bit sRGB, packed"),
+)
+BUFFER = {b.name: b for b in BUFFERS}
+RECORD_BYTES = sum(BUFFER[n].itemsize for n in RECORD_FIELDS)
+EMPTY_RECORD_BYTES = sum(BUFFER[n].itemsize for n in EMPTY_RECORD_FIELDS)
+SCENE_BUFFERS = ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags", "lights",
+                 "tex_table", "texels", "env_texels")
+PLAN_BUFFERS = ("views", "view_info", "tile_info", "bin_info")
+FRAME_BUFFERS = tuple(b.name for b in BUFFERS if b.name not in SCENE_BUFFERS + PLAN_BUFFERS)
+
+
+def round_up(n: int, multiple: int) -> int:
+    return -(-max(int(n), 1) // multiple) * multiple
+
+
+@dataclass(frozen=True)
+class Sizes:
+    """The named sizes the buffer counts and the traffic model are written in.
+
+    Attributes
+    ----------
+    num_verts, num_tris : scene vertices and triangles.
+    num_views : main camera + 6 per cube map.
+    pixels : pixels of all views; main_pixels : those of the main camera.
+    num_tiles, num_bins : raster tiles and binning work-items over all views.
+    tile_entries : tile-list entries the frame needed (`stats['tile_entries']`).
+    clipped_pieces : clipped pieces appended (`stats['clipped_pieces']`).
+    live_records : records that cover pixels (None: every record, an upper bound).
+    num_objects, num_lights, num_textures, num_texels, env_texels, cube_sizes : the scene's
+        tables (cube_sizes: each reflector's face size, in launch order).
+    max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
+    chunk_log2 : RenderSettings.bin_chunk_log2.
+    """
+
+    num_verts: int
+    num_tris: int
+    num_views: int
+    pixels: int
+    main_pixels: int
+    num_tiles: int
+    num_bins: int
+    tile_entries: int
+    clipped_pieces: int
+    live_records: int | None = None
+    num_objects: int = 1
+    num_lights: int = 1
+    num_textures: int = 0
+    num_texels: int = 0
+    env_texels: int = 0
+    cube_sizes: tuple = ()
+    max_extra: int | None = None
+    pool_capacity: int | None = None
+    chunk_log2: int = 6
+
+    @property
+    def num_records(self) -> int:
+        extra = self.clipped_pieces if self.max_extra is None else self.max_extra
+        return self.num_views * self.num_tris + extra
+
+    @property
+    def num_chunks(self) -> int:
+        return -(-self.num_tris >> self.chunk_log2)
+
+    @property
+    def num_cube_texels(self) -> int:
+        return sum(6 * s * s for s in self.cube_sizes)
+
+    def formula_names(self) -> dict:
+        names = {f.name: getattr(self, f.name) for f in fields(self)}
+        names.update(num_records=self.num_records, num_chunks=self.num_chunks, num_pixels=self.pixels,
+                     num_cube_texels=self.num_cube_texels,
+                     pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
+                     TEXEL_RUN_SPARE=TEXEL_RUN_SPARE, COUNTERS=COUNTERS, STATS=STATS, round_up=round_up,
+                     max=max, len=len)
+        names.update({f"{t.prefix}_ROWS": t.num_rows for t in TABLES})
+        return names
+
+
+def frame_buffers(sizes: Sizes) -> dict:
+    """The per-frame buffers as name -> (itemsize, element count), checked against
+    `INDEX_LIMIT` (SizeLimitError names the first that is past it)."""
+    # setup.cl counts every appended piece in counters[0], also past max_extra: the most
+    # it can reach must stay within 32-bit ints too.
+    check_count("counters", MAX_APPENDED_PER_TRIANGLE * sizes.num_views * sizes.num_tris, 4)
+    out = {}
+    for name in FRAME_BUFFERS:
+        buf = BUFFER[name]
+        out[name] = (buf.itemsize, check_count(name, buf.elements(sizes), buf.itemsize))
+    return out
+
+
+# ----------------------------------------------------------------------------- kernels
+
+@dataclass(frozen=True)
+class Arg:
+    """One kernel argument: a `__global` buffer (`ctype` the element type, `const` for
+    inputs) or an `int` scalar. `name` is the parameter's name in the kernel and, for a
+    buffer, the name of the buffer bound to it unless the wrapper binds another (shade's
+    `cube_texels` and `out`, see host/stages.py)."""
+
+    name: str
+    ctype: str
+    const: bool = False
+    scalar: bool = False
+
+    def signature(self) -> str:
+        if self.scalar:
+            return f"{self.ctype} {self.name}"
+        return f"__global {'const ' if self.const else ''}{self.ctype} *restrict {self.name}"
+
+
+def _inputs(*names):
+    return tuple(Arg(n, BUFFER[n].dtype, const=True) for n in names)
+
+
+def _outputs(*names):
+    return tuple(Arg(n, BUFFER[n].dtype) for n in names)
+
+
+def _ints(*names):
+    return tuple(Arg(n, "int", scalar=True) for n in names)
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """A `__kernel` of stage `stage` (file `<stage>.cl`), its work-group-size macro (or a
+    literal) and its arguments in order."""
+
+    name: str
+    stage: str
+    work_group: str
+    args: tuple
+
+    @property
+    def scalar_names(self) -> tuple:
+        return tuple(a.name for a in self.args if a.scalar)
+
+
+KERNELS = (
+    Kernel("transform_vertices", "vertex", "CLR_WG_VERTEX",
+           _inputs("pos_model", "nrm_model", "vert_object", "objects", "views")
+           + _outputs("pos_world", "nrm_world", "pos_clip") + _ints("num_verts", "num_views")),
+    Kernel("setup_triangles", "setup", "CLR_WG_SETUP",
+           _inputs("tris", "pos_clip", "object_flags", "view_info")
+           + _outputs("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth", "counters")
+           + _ints("num_tris", "num_verts", "max_extra")),
+    Kernel("bound_chunks", "bin", "CLR_WG_BOUND",
+           _inputs("rec_bbox") + _outputs("chunk_bbox") + _ints("num_tris", "num_chunks")),
+    Kernel("count_bins", "bin", "CLR_WG_BIN",
+           _inputs("rec_bbox", "rec_edge_b", "chunk_bbox", "bin_info", "view_info", "counters")
+           + _outputs("tile_count", "bin_entries") + _ints("num_bins", "num_tris", "num_views", "max_extra")),
+    Kernel("scan_bins", "bin", "1", _inputs("bin_entries") + _outputs("bin_first") + _ints("num_bins")),
+    Kernel("write_bins", "bin", "CLR_WG_BIN",
+           _inputs("rec_bbox", "rec_edge_b", "chunk_bbox", "bin_info", "view_info", "counters", "bin_first")
+           + _outputs("tile_offset", "tile_count", "tile_tris")
+           + _ints("num_bins", "num_tris", "num_views", "max_extra", "pool_capacity")),
+    Kernel("raster_tiles", "raster", "CLR_WG_RASTER",
+           _inputs("tile_info", "tile_offset", "tile_count", "tile_tris", "rec_edge_a", "rec_edge_b", "rec_edge_c",
+                   "rec_bbox", "rec_depth", "view_info", "views")
+           + _outputs("vis_id") + _ints("num_tiles")),
+    Kernel("shade_pixels", "shade", "CLR_WG_SHADE",
+           _inputs("vis_id", "tris", "pos_clip", "pos_world", "nrm_world", "uvs", "objects", "object_flags", "views",
+                   "view_info", "lights", "tex_table", "texels", "env_texels", "cube_texels")
+           + (Arg("out", "float4"),) + _outputs("rgb", "distance", "stats")
+           + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect")),
+    Kernel("encode_output", "output", "CLR_WG_OUTPUT",
+           (Arg("rgb", "float16", const=True), Arg("srgb", "uchar16")) + _ints("num_chunks")),
+)
+KERNEL = {k.name: k for k in KERNELS}
+STAGES = ("vertex", "setup", "bin", "raster", "shade", "output")
+
+
+def kernel_args(kernel: str, bindings: dict) -> list:
+    """`kernel`'s arguments in declared order from `bindings` (argument name -> buffer or
+    value); KeyError names a missing one."""
+    out = []
+    for arg in KERNEL[kernel].args:
+        if arg.name not in bindings:
+            raise KeyError(f"{kernel}: no value bound to argument {arg.name!r}")
+        out.append(bindings[arg.name])
+    return out
+
+
+# ----------------------------------------------------------------------------- knobs
+
+@dataclass(frozen=True)
+class Knob:
+    """A `-D` macro the kernels read (`#ifndef NAME / #define NAME default`): `setting`
+    names the RenderSettings field that sets it at build time (None: the default stands,
+    or `host` says who sets it), `files` where it is read."""
+
+    name: str
+    default: str
+    files: tuple
+    setting: str | None = None
+    host: str = ""
+
+
+KNOBS = (
+    Knob("CLR_WG_VERTEX", "64", ("vertex.cl",), "wg_vertex"),
+    Knob("CLR_MAX_VIEWS", "(1 + 6 * 64)", ("vertex.cl",), host="1 + 6 * scene.MAX_REFLECTORS"),
+    Knob("CLR_WG_SETUP", "64", ("setup.cl",), "wg_setup"),
+    Knob("CLR_WG_BIN", "1", ("bin.cl",), "wg_bin"),
+    Knob("CLR_WG_BOUND", "16", ("bin.cl",), "wg_bound"),
+    Knob("CLR_TILE_LOG2", "4", ("bin.cl", "raster.cl"), "tile_log2"),
+    Knob("CLR_BIN_TILES_LOG2", "4", ("bin.cl",), "bin_tiles_log2"),
+    Knob("CLR_BIN_CHUNK_LOG2", "6", ("bin.cl",), "bin_chunk_log2"),
+    Knob("CLR_MAX_VIEWPORT", "8192", ("bin.cl", "common/fixed.h"), host="scene.MAX_VIEWPORT"),
+    Knob("CLR_WG_RASTER", "8", ("raster.cl",), "wg_raster"),
+    Knob("CLR_SUBPIXEL_BITS", "4", ("common/fixed.h",), "subpixel_bits"),
+    Knob("CLR_GUARD_BAND", "8192", ("common/fixed.h",), host="fixed; with CLR_MAX_VIEWPORT bounds the edge values"),
+    Knob("CLR_WG_SHADE", "2", ("shade.cl",), "wg_shade"),
+    Knob("CLR_SHADE_LANES", "16", ("common/lanes.h",), "shade_lanes"),
+    Knob("CLR_MAX_LIGHTS", "16", ("shade.cl",), host="scene.MAX_LIGHTS"),
+    Knob("CLR_MARCH_STEPS", "32", ("shade.cl",), "march_steps"),
+    Knob("CLR_MARCH_REFINE", "4", ("shade.cl",), "march_refine"),
+    Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
+    Knob("CLR_PREFETCH_AHEAD", "0", ("bin.cl", "raster.cl", "setup.cl", "shade.cl"),
+         host="program.device_options: PREFETCH_AHEAD on PoCL's CPU device"),
+)
+KNOB = {k.name: k for k in KNOBS}
+
+
+# ----------------------------------------------------------------------------- traffic
+
+F4 = ITEMSIZE["float4"]
+
+
+def _shade_launches(s: Sizes) -> list:
+    """(views, pixels, reflect) per shade launch, as the pipeline issues them: one per
+    reflector (its six faces), then the main view."""
+    out = [(6, 6 * size * size, False) for size in s.cube_sizes]
+    out.append((1, s.main_pixels, True))
+    return out
+
+
+def frame_traffic(s: Sizes) -> dict:
+    """Compulsory global bytes read + written per frame, per stage: every element a kernel
+    launch touches, counted once per launch (what a perfect cache would move).
+
+    Setup writes a whole record (RECORD_BYTES) only for a piece that covers pixels; an empty
+    slot gets EMPTY_RECORD_BYTES (its box and view tag). Bin's kernels each read the records'
+    boxes (and the appended pieces' view tags) once; raster reads at most every record once
+    and every tile-list entry once; shade reads its launch's clip positions and the whole
+    vertex, material, light and texture tables once per launch, the cube maps once in the
+    main view's launch. Tables every work-item shares (objects, views, view_info,
+    object_flags) count once per launch that reads them.
+    """
+    b = {name: buf.itemsize for name, buf in BUFFER.items()}
+    rows = {t.buffer: t.num_rows for t in TABLES}
+    objects = s.num_objects * (rows["objects"] * F4 + rows["object_flags"] * F4)
+    views = s.num_views * (rows["views"] * F4 + rows["view_info"] * F4)
+    records = s.num_views * s.num_tris + s.clipped_pieces
+    live = records if s.live_records is None else min(s.live_records, records)
+    slots = s.num_views * s.num_tris
+    box = b["rec_bbox"]
+    # Every record's box and each appended piece's view tag, with the shared tables.
+    record_scan = records * box + s.clipped_pieces * b["rec_edge_b"] + s.num_bins * b["bin_info"] + views + 4
+    out = {
+        "vertex": s.num_verts * (b["pos_model"] + b["nrm_model"] + b["vert_object"] + b["pos_world"]
+                                 + b["nrm_world"]) + s.num_views * s.num_verts * b["pos_clip"] + objects + views,
+        "setup": s.num_tris * b["tris"] + s.num_views * s.num_verts * b["pos_clip"] + objects + views
+        + live * RECORD_BYTES + (records - live) * EMPTY_RECORD_BYTES + 4,
+        "bin": slots * box + s.num_views * s.num_chunks * b["chunk_bbox"]                  # bound_chunks
+        + record_scan + s.num_views * s.num_chunks * b["chunk_bbox"]
+        + s.num_tiles * b["tile_count"] + s.num_bins * b["bin_entries"]                    # count_bins
+        + s.num_bins * b["bin_entries"] + (s.num_bins + 1) * b["bin_first"]                # scan_bins
+        + record_scan + s.num_views * s.num_chunks * b["chunk_bbox"] + (s.num_bins + 1) * b["bin_first"]
+        + s.num_tiles * (b["tile_count"] + b["tile_offset"] + b["tile_count"])
+        + s.tile_entries * b["tile_tris"],                                                 # write_bins
+        "raster": s.num_tiles * (b["tile_info"] + b["tile_offset"] + b["tile_count"])
+        + s.tile_entries * b["tile_tris"] + min(s.tile_entries, records) * RECORD_BYTES
+        + s.pixels * b["vis_id"] + views,
+        "output": s.main_pixels * 3 * (b["rgb"] + b["srgb"]),
+    }
+    tables = s.num_tris * b["tris"] + s.num_verts * (b["pos_world"] + b["nrm_world"] + b["uvs"]) \
+        + (1 + 2 * s.num_lights) * b["lights"] + objects + views + max(s.num_textures, 1) * b["tex_table"] \
+        + s.num_texels * b["texels"] + max(s.env_texels, 1) * b["env_texels"]
+    shade = 0
+    for n_views, n_pixels, reflect in _shade_launches(s):
+        # vis_id in; a float4 out per pixel (cube faces) or packed rgb + distance (as many bytes).
+        shade += n_pixels * (b["vis_id"] + F4) + n_views * s.num_verts * b["pos_clip"] + tables \
+            + len(STATS) * b["stats"]
+        if reflect:
+            shade += s.num_cube_texels * b["cube_texels"]
+    out["shade"] = shade
+    return {stage: int(out[stage]) for stage in STAGES}
+
+
+# ----------------------------------------------------------------------------- layout.h
+
+HEADER_PATH = Path(__file__).resolve().parent.parent / "kernels" / "common" / "layout.h"
+
+
+def _define(name: str, value, comment: str = "", width: int = 34) -> str:
+    text = f"#define CLR_{name} {value}"
+    return f"{text:<{width}} /* {comment} */" if comment else text
+
+
+def header_text() -> str:
+    """kernels/common/layout.h, generated from this module."""
+    out = ["/* layout.h: the records that cross stage and host/device boundaries.",
+           " *",
+           " * GENERATED from clreflect/host/contract.py (python -m clreflect.host.contract --write-header);",
+           " * edit the contract, not this file. Every table is an array of float4 / int4 rows (never",
+           " * structs, never 3-vectors); docs/contract.md describes every buffer.",
+           " */",
+           "#ifndef CLR_LAYOUT_H",
+           "#define CLR_LAYOUT_H", ""]
+    for table in TABLES:
+        kind = BUFFER[table.buffer].dtype
+        out.append(f"/* Per {table.per}, {kind} rows of `{table.buffer}`. */")
+        for row in table.rows:
+            out.append(_define(f"{table.prefix}_{row.name}", row.index, row.meaning))
+        out += [_define(f"{table.prefix}_ROWS", table.num_rows), ""]
+    for comment, group in CONSTANTS:
+        out.append(f"/* {comment} */")
+        out += [_define(name, value) for name, value in group]
+        out.append("")
+    for title, slots in (("counters", COUNTERS), ("stats", STATS)):
+        out.append(f"/* Slots of the int buffer `{title}`. */")
+        out += [_define(slot.macro, slot.index, f"{slot.name}, {slot.producer}") for slot in slots]
+        out.append("")
+    out += ["/* Setup records (one triangle piece each), structure of arrays:"]
+    out += [f" *   {name:<11} {BUFFER[name].dtype:<6} {BUFFER[name].meaning}" for name in RECORD_FIELDS]
+    out += [" * An empty slot writes only " + " and ".join(EMPTY_RECORD_FIELDS) + ".", " */", "", "#endif", ""]
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m clreflect.host.contract",
+                                     description="Write or check kernels/common/layout.h from the contract.")
+    parser.add_argument("--write-header", action="store_true", help="write kernels/common/layout.h")
+    parser.add_argument("--check", action="store_true", help="exit 1 if the checked-in header is stale")
+    args = parser.parse_args(argv)
+    text = header_text()
+    if args.write_header:
+        HEADER_PATH.write_text(text)
+        print(f"wrote {HEADER_PATH}")
+        return 0
+    if args.check:
+        stale = HEADER_PATH.read_text() != text
+        print(f"{HEADER_PATH}: {'stale: run --write-header' if stale else 'up to date'}")
+        return 1 if stale else 0
+    sys.stdout.write(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

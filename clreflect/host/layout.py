@@ -1,4 +1,5 @@
-"""NumPy mirrors of kernels/common/layout.h: a Scene packed into the device tables.
+"""A Scene packed into the device tables that host/contract.py declares (and
+kernels/common/layout.h, generated from it, names for the kernels).
 
 Nothing here touches OpenCL; `pipeline.py` uploads what `pack_scene` returns.
 """
@@ -17,19 +18,16 @@ from ..scene import Scene, perspective
 from ..settings import RenderSettings
 from . import contract
 
-# Row indices, as in common/layout.h.
-OBJ_WORLD_FROM_MODEL, OBJ_NORMAL_FROM_MODEL, OBJ_COLOR, OBJ_EMISSIVE, OBJ_SPECULAR = 0, 3, 6, 7, 8
-OBJ_PROBE, OBJ_BOX_MIN, OBJ_BOX_MAX, OBJ_ROWS = 9, 10, 11, 12
-OFL_SHADING, OFL_CUBE, OFL_ROWS = 0, 1, 2
-VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = 0, 4, 7, 8, 9
-VINFO_SIZE, VINFO_TILES, VINFO_ROWS = 0, 1, 2
-TEX_NEAREST, TEX_CLAMP = 1, 2
-# One setup record: rec_edge_a int4, rec_edge_b int4, rec_edge_c long4, rec_bbox int4, rec_depth float4.
-RECORD_BYTES = 16 + 16 + 32 + 16 + 16
-
-SPECULAR_MODEL = {"phong": 0, "blinn": 1}
-CULL_MODE = {"back": 0, "none": 1}
-METHOD = {"classic": 0, "paper": 1, "sphere": 2, "box": 3, "depth": 4}
+(OBJ_WORLD_FROM_MODEL, OBJ_NORMAL_FROM_MODEL, OBJ_COLOR, OBJ_EMISSIVE, OBJ_SPECULAR, OBJ_PROBE, OBJ_BOX_MIN,
+ OBJ_BOX_MAX, OBJ_ROWS) = contract.rows("objects", "WORLD_FROM_MODEL", "NORMAL_FROM_MODEL", "COLOR", "EMISSIVE",
+                                        "SPECULAR", "PROBE", "BOX_MIN", "BOX_MAX", "ROWS")
+OFL_SHADING, OFL_CUBE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "ROWS")
+VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = contract.rows(
+    "views", "CLIP_FROM_WORLD", "VIEW_FROM_WORLD", "EYE", "PROJ", "ROWS")
+VINFO_SIZE, VINFO_TILES, VINFO_ROWS = contract.rows("view_info", "SIZE", "TILES", "ROWS")
+TEX_NEAREST, TEX_CLAMP = contract.CONSTANT["TEX_NEAREST"], contract.CONSTANT["TEX_CLAMP"]
+SPECULAR_MODEL, CULL_MODE, METHOD = contract.SPECULAR_MODEL, contract.CULL_MODE, contract.METHOD
+TEXEL_RUN_SPARE = contract.TEXEL_RUN_SPARE
 
 
 @dataclass(frozen=True)
@@ -113,11 +111,6 @@ def cube_to_device(faces: np.ndarray) -> np.ndarray:
 def cube_from_device(texels: np.ndarray, size: int) -> np.ndarray:
     """Inverse of `cube_to_device`, keeping all four channels: (6, s, s, 4)."""
     return np.asarray(texels).reshape(6, size, size, 4)[:, ::-1]
-
-
-# Zero texels after the last texture: shade's texel runs (common/texture.h) load 16 texels
-# from a multiple of 4 at or below a tap, so they may reach 15 texels past the last one.
-TEXEL_RUN_SPARE = 16
 
 
 def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
@@ -233,6 +226,24 @@ class FramePlan:
     bin_info: np.ndarray   # (num_bins, 4) int32: view, first tile column, first tile row, 0
     pixel_base: Tuple[int, ...]
     num_pixels: int
+
+
+def frame_sizes(packed: PackedScene, plan: FramePlan, settings: RenderSettings, *, tile_entries: int = 0,
+                clipped_pieces: int = 0, live_records: int | None = None, max_extra: int | None = None,
+                pool_capacity: int | None = None) -> contract.Sizes:
+    """The named sizes of a frame of `packed` under `plan` (contract.Sizes): what the buffer
+    counts and the traffic model are written in. The measured ones (tile entries, clipped
+    pieces, live records) and the capacities come from the caller."""
+    cam = packed.views[0]
+    num_texels = len(packed.texels) - TEXEL_RUN_SPARE
+    return contract.Sizes(
+        num_verts=packed.num_verts, num_tris=packed.num_tris, num_views=len(packed.views), pixels=plan.num_pixels,
+        main_pixels=cam.width * cam.height, num_tiles=len(plan.tile_info), num_bins=len(plan.bin_info),
+        tile_entries=tile_entries, clipped_pieces=clipped_pieces, live_records=live_records,
+        num_objects=len(packed.objects) // OBJ_ROWS, num_lights=(len(packed.lights) - 1) // 2,
+        num_textures=len(packed.tex_table) if num_texels else 0, num_texels=num_texels,
+        env_texels=6 * packed.env_size ** 2, cube_sizes=tuple(p.cube_size for p in packed.probes),
+        max_extra=max_extra, pool_capacity=pool_capacity, chunk_log2=settings.bin_chunk_log2)
 
 
 def _view_rows(view: View) -> np.ndarray:

@@ -24,9 +24,9 @@ from . import contract, layout
 from .device import Device, DeviceError
 from .profile import StageTimes
 from .program import build_stage, load_stage_binary
-from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage, round_up
+from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage
 
-STAT_NAMES = ("sphere_misses", "box_misses", "depth_escapes")
+STAT_NAMES = contract.STAT_NAMES
 
 
 @dataclass
@@ -167,43 +167,15 @@ class Pipeline:
         return [p.cube_size for p in plan_probes(scene)] == [p.cube_size for p in self.packed.probes]
 
     def _frame_buffers(self) -> None:
-        """The per-frame buffers, from the declared table (bytes per element x count)."""
-        p, plan = self.packed, self.plan
-        num_views = len(p.views)
-        num_records = num_views * p.num_tris + self.max_extra
-        cam = p.views[0]
-        num_cube_texels = sum(6 * probe.cube_size ** 2 for probe in p.probes)
-        num_bins = len(plan.bin_info)
-        # setup.cl counts every appended piece in counters[0], a 32-bit atomic, also past
-        # max_extra: the most it can reach must stay within 32-bit indices too.
-        self._check_count("counters", contract.MAX_APPENDED_PER_TRIANGLE * num_views * p.num_tris, 4)
-        table = {
-            "pos_world": (16, p.num_verts),
-            "nrm_world": (16, p.num_verts),
-            "pos_clip": (16, num_views * p.num_verts),
-            "rec_edge_a": (16, num_records),
-            "rec_edge_b": (16, num_records),
-            "rec_edge_c": (32, num_records),
-            "rec_bbox": (16, num_records),
-            "rec_depth": (16, num_records),
-            "chunk_bbox": (16, num_views * self.bin.num_chunks(p.num_tris)),
-            "counters": (4, 1),
-            "stats": (4, len(STAT_NAMES)),
-            "tile_offset": (4, len(plan.tile_info)),
-            "tile_count": (4, len(plan.tile_info)),
-            "tile_tris": (4, self.pool_capacity),
-            "bin_entries": (8, num_bins),
-            "bin_first": (8, num_bins + 1),
-            "unused_out": (16, 1),
-            "vis_id": (4, plan.num_pixels),
-            "cube_texels": (16, num_cube_texels),
-            "rgb": (4, 3 * round_up(cam.width * cam.height, 16)),
-            "srgb": (1, 3 * round_up(cam.width * cam.height, 16)),
-            "distance": (4, round_up(cam.width * cam.height, 4)),
-        }
+        """The per-frame buffers, as the contract declares them (bytes per element x count),
+        every count checked before any is allocated."""
+        sizes = layout.frame_sizes(self.packed, self.plan, self.settings, max_extra=self.max_extra,
+                                   pool_capacity=self.pool_capacity)
+        try:
+            table = contract.frame_buffers(sizes)
+        except contract.SizeLimitError as exc:
+            raise DeviceError(f"out of device memory: {exc}") from None
         rgb = self.buffers.get("rgb")
-        for name, (itemsize, count) in table.items():
-            self._check_count(name, count, itemsize)
         for name, (itemsize, count) in table.items():
             self._buffer(name, itemsize, count)
         if self.buffers["rgb"] is not rgb:
@@ -225,8 +197,8 @@ class Pipeline:
         q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
         num_bins = len(plan.bin_info) if num_views == len(p.views) else self._main_bins
         zero = np.zeros(4, np.int32)
-        events = [("clear", cl.enqueue_copy(q, b["counters"], zero[:1])),
-                  ("clear", cl.enqueue_copy(q, b["stats"], zero[:len(STAT_NAMES)]))]
+        events = [("clear", cl.enqueue_copy(q, b["counters"], zero[:len(contract.COUNTERS)])),
+                  ("clear", cl.enqueue_copy(q, b["stats"], zero[:len(contract.STATS)]))]
         ev = self.vertex.enqueue(q, b, p.num_verts, num_views, wait_for=[e for _, e in events])
         events.append((self.vertex.name, ev))
         ev = self.setup.enqueue(q, b, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])

@@ -5,7 +5,7 @@
  *           bin_info   int4 x num_bins (view, first tile column, first tile row, 0);
  *                      a bin is CLR_BIN_TILES x CLR_BIN_TILES tiles of one view
  *           view_info  int4 x CLR_VINFO_ROWS per view
- *           counters   int[0] = appended pieces (setup.cl)
+ *           counters   int[CLR_COUNTER_APPENDED] = appended pieces (setup.cl)
  * Produces: tile_offset, tile_count  int x num_tiles: the tile's slice of tile_tris
  *           tile_tris  int x pool_capacity: record indices, in record order within a tile,
  *                      the tiles' lists in bin order (the same layout whatever the schedule)
@@ -222,7 +222,7 @@ void count_bins(__global const int4 *restrict rec_bbox,
     for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k)
         slots[k] = 0;
     bin_records(rec_bbox, rec_edge_b, chunk_bbox, view, bin_px, tx0, ty0, num_tris, num_views * num_tris,
-                CLR_MIN(counters[0], max_extra), 0, slots, 0);
+                CLR_MIN(counters[CLR_COUNTER_APPENDED], max_extra), 0, slots, 0);
     /* Records clipped to the viewport cover only the bin's tiles inside it. */
     ulong total = 0;
     for (int k = 0; k < CLR_BIN_TILES * CLR_BIN_TILES; ++k) {
@@ -289,5 +289,5 @@ void write_bins(__global const int4 *restrict rec_bbox,
     }
     if (fits)
         bin_records(rec_bbox, rec_edge_b, chunk_bbox, view, bin_px, tx0, ty0, num_tris, num_views * num_tris,
-                    CLR_MIN(counters[0], max_extra), 1, slots, tile_tris);
+                    CLR_MIN(counters[CLR_COUNTER_APPENDED], max_extra), 1, slots, tile_tris);
 }

@@ -12,7 +12,7 @@
  * depth test with ties broken towards the lower triangle id (order-independent).
  * Edge values start at the tile origin in 64 bits, are clamped to +-2^30 (the sign over
  * the tile is unchanged, steps inside a tile stay below 2^30) and then step in 32 bits.
- * Knobs: CLR_WG_RASTER (16), CLR_TILE_LOG2 (4: 16-wide rows; 3: 8-wide), CLR_SUBPIXEL_BITS,
+ * Knobs: CLR_WG_RASTER (8), CLR_TILE_LOG2 (4: 16-wide rows; 3: 8-wide), CLR_SUBPIXEL_BITS,
  *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
  */
 #include "common/layout.h"
@@ -20,7 +20,7 @@
 #include "common/ops.h"
 
 #ifndef CLR_WG_RASTER
-#define CLR_WG_RASTER 16
+#define CLR_WG_RASTER 8
 #endif
 #ifndef CLR_TILE_LOG2
 #define CLR_TILE_LOG2 4

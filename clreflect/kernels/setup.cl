@@ -7,7 +7,8 @@
  *           slot view * num_tris + tri holds the triangle's first piece (empty: bbox
  *           (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1));
  *           further pieces, from clipping, are appended after num_views * num_tris slots,
- *           counted in counters[0]; at most max_extra are written (the host retries).
+ *           counted in counters[CLR_COUNTER_APPENDED] (also past max_extra); at most max_extra
+ *           are written (the host retries).
  * Culls back faces (object cull mode), the excluded object of each view, and triangles
  * wholly outside the frustum; clips to the near plane and the guard band before the
  * divide (Sutherland-Hodgman in clip space), then snaps to fixed point once.
@@ -222,7 +223,7 @@ void setup_triangles(__global const int4 *restrict tris,
                                   depth_plane, slot, rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox,
                                   rec_depth);
         } else {
-            int extra = atomic_inc(counters);
+            int extra = atomic_inc(counters + CLR_COUNTER_APPENDED);
             if (extra < max_extra &&
                 !write_piece(screen[0], screen[i], screen[i + 1], size.x, size.y, tri, view,
                              depth_plane, extra_base + extra, rec_edge_a, rec_edge_b, rec_edge_c,

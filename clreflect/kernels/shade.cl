@@ -12,7 +12,7 @@
  *           was hit); pixel p of a view goes to out[first pixel - out_offset + p]
  *           reflect != 0 (the main view, view 0): rgb float x 3 per pixel, linear, packed,
  *           and distance float per pixel, the arrays the host hands out (out is not touched)
- *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks:
+ *           stats int x CLR_STAT_* (common/layout.h): sphere misses, box misses, depth-march escapes (fallbacks:
  *           the direction alone, or for depth the box proxy's lookup).
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
@@ -53,10 +53,6 @@
 
 /* Direction denominators below this are replaced, so no lookup relies on x/0 = inf. */
 #define CLR_DIR_EPS 1e-6f
-
-#define STAT_SPHERE_MISS 0
-#define STAT_BOX_MISS 1
-#define STAT_DEPTH_ESCAPE 2
 
 static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
 {
@@ -190,7 +186,7 @@ static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mi
     }
     lane_int escaped = mine & ~crossed;
     if (lanes_any(escaped))
-        atomic_add(stats + STAT_DEPTH_ESCAPE, lanes_set(escaped));
+        atomic_add(stats + CLR_STAT_DEPTH_ESCAPE, lanes_set(escaped));
     /* Regula falsi converges from one side only: keep the end nearer the surface. */
     lane_float t_hit = crossed ? (lane_abs(g_lo) < lane_abs(g_hi) ? t_lo : t_hi) : t_box;
     lane_int along = crossed | (t_box > 0.0f);
@@ -234,12 +230,12 @@ static inline lane_vec3 reflection_lookup_lanes(int method, lane_vec3 b, lane_ve
         miss = mine & (disc < 0.0f);
         t = lane_sqrt(CLR_MAX(disc, 0.0f)) - bl;
         if (lanes_any(miss))
-            atomic_add(stats + STAT_SPHERE_MISS, lanes_set(miss));
+            atomic_add(stats + CLR_STAT_SPHERE_MISS, lanes_set(miss));
     } else {
         t = box_exit_lanes(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
         miss = mine & (t <= 0.0f);
         if (lanes_any(miss))
-            atomic_add(stats + STAT_BOX_MISS, lanes_set(miss));
+            atomic_add(stats + CLR_STAT_BOX_MISS, lanes_set(miss));
     }
     /* lookup = from_probe + t R, or R alone where the proxy was missed. */
     from_probe = lv(miss ? zero : from_probe.x, miss ? zero : from_probe.y, miss ? zero : from_probe.z);

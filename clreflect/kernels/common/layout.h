@@ -1,37 +1,27 @@
 /* layout.h: the records that cross stage and host/device boundaries.
  *
- * Every table is an array of float4 / int4 rows (never structs, never 3-vectors),
- * mirrored row for row by clreflect/host/layout.py. Change both together.
+ * GENERATED from clreflect/host/contract.py (python -m clreflect.host.contract --write-header);
+ * edit the contract, not this file. Every table is an array of float4 / int4 rows (never
+ * structs, never 3-vectors); docs/contract.md describes every buffer.
  */
 #ifndef CLR_LAYOUT_H
 #define CLR_LAYOUT_H
 
-/* Per object, float4 rows of `objects` (world space, row-major 3x4 affine). */
-#define CLR_OBJ_WORLD_FROM_MODEL 0  /* rows 0..2: world_from_model */
+/* Per object, float4 rows of `objects`. */
+#define CLR_OBJ_WORLD_FROM_MODEL 0 /* rows 0..2: world_from_model (row-major 3x4 affine, world space) */
 #define CLR_OBJ_NORMAL_FROM_MODEL 3 /* rows 3..5: inverse-transpose of the 3x3 part */
-#define CLR_OBJ_COLOR 6             /* rgb = C_d = C_a, w = shininess n */
-#define CLR_OBJ_EMISSIVE 7          /* rgb = C_emissive, w = reflectivity k */
-#define CLR_OBJ_SPECULAR 8          /* rgb = C_s, w unused */
-#define CLR_OBJ_PROBE 9             /* xyz = capture centre B' (world), w = h or sphere radius */
-#define CLR_OBJ_BOX_MIN 10          /* xyz = box proxy minimum (world) */
-#define CLR_OBJ_BOX_MAX 11          /* xyz = box proxy maximum (world) */
+#define CLR_OBJ_COLOR 6            /* rgb = C_d = C_a, w = shininess n */
+#define CLR_OBJ_EMISSIVE 7         /* rgb = C_emissive, w = reflectivity k */
+#define CLR_OBJ_SPECULAR 8         /* rgb = C_s, w unused */
+#define CLR_OBJ_PROBE 9            /* xyz = capture centre B' (world), w = h or sphere radius */
+#define CLR_OBJ_BOX_MIN 10         /* xyz = box proxy minimum (world) */
+#define CLR_OBJ_BOX_MAX 11         /* xyz = box proxy maximum (world) */
 #define CLR_OBJ_ROWS 12
 
 /* Per object, int4 rows of `object_flags`. */
-#define CLR_OFL_SHADING 0  /* x = specular model, y = cull mode, z = color texture, w = emissive texture */
-#define CLR_OFL_CUBE 1     /* x = cube-map index (-1: not reflective), y = method, z = face size, w = first texel */
+#define CLR_OFL_SHADING 0          /* x = specular model, y = cull mode, z = color texture, w = emissive texture (-1: none) */
+#define CLR_OFL_CUBE 1             /* x = cube-map index (-1: not reflective), y = method, z = face size, w = first texel */
 #define CLR_OFL_ROWS 2
-
-#define CLR_SPECULAR_PHONG 0
-#define CLR_SPECULAR_BLINN 1
-#define CLR_CULL_BACK 0
-#define CLR_CULL_NONE 1
-
-#define CLR_METHOD_CLASSIC 0
-#define CLR_METHOD_PAPER 1
-#define CLR_METHOD_SPHERE 2
-#define CLR_METHOD_BOX 3
-#define CLR_METHOD_DEPTH 4
 
 /* Per view, float4 rows of `views`. */
 #define CLR_VIEW_CLIP_FROM_WORLD 0 /* rows 0..3 */
@@ -41,25 +31,44 @@
 #define CLR_VIEW_ROWS 9
 
 /* Per view, int4 rows of `view_info`. */
-#define CLR_VINFO_SIZE 0   /* x = width, y = height, z = excluded object (-1 none), w = first pixel */
-#define CLR_VINFO_TILES 1  /* x = tiles across, y = tiles down, z = first tile, w = first record */
+#define CLR_VINFO_SIZE 0           /* x = width, y = height, z = excluded object (-1 none), w = first pixel */
+#define CLR_VINFO_TILES 1          /* x = tiles across, y = tiles down, z = first tile, w = 0 (unused) */
 #define CLR_VINFO_ROWS 2
 
-/* Texture table, one int4 per texture: x = first texel, y = width, z = height,
- * w = flags (bit 0: nearest, bit 1: clamp). Texels are float4 linear rgb. */
+/* object_flags SHADING.x */
+#define CLR_SPECULAR_PHONG 0
+#define CLR_SPECULAR_BLINN 1
+
+/* object_flags SHADING.y */
+#define CLR_CULL_BACK 0
+#define CLR_CULL_NONE 1
+
+/* object_flags CUBE.y */
+#define CLR_METHOD_CLASSIC 0
+#define CLR_METHOD_PAPER 1
+#define CLR_METHOD_SPHERE 2
+#define CLR_METHOD_BOX 3
+#define CLR_METHOD_DEPTH 4
+
+/* tex_table w: flag bits */
 #define CLR_TEX_NEAREST 1
 #define CLR_TEX_CLAMP 2
 
-/* A tile's pixel origin and view, one int4 per tile in `tile_info`:
- * x = view, y = first pixel column, z = first pixel row, w unused. */
+/* Slots of the int buffer `counters`. */
+#define CLR_COUNTER_APPENDED 0     /* appended_pieces, setup */
+
+/* Slots of the int buffer `stats`. */
+#define CLR_STAT_SPHERE_MISS 0     /* sphere_misses, shade */
+#define CLR_STAT_BOX_MISS 1        /* box_misses, shade */
+#define CLR_STAT_DEPTH_ESCAPE 2    /* depth_escapes, shade */
 
 /* Setup records (one triangle piece each), structure of arrays:
- *   rec_edge_a  int4  (A0, A1, A2, tri_id)   edge function x coefficient, fixed point
- *   rec_edge_b  int4  (B0, B1, B2, view)     edge function y coefficient
- *   rec_edge_c  long4 (C0, C1, C2, 0)        value at pixel (0, 0)'s centre, fill-rule bias folded in
- *   rec_bbox    int4  (x0, y0, x1, y1)       covered pixels, inclusive, clipped to the viewport;
- *                                            x0 > x1 marks an empty slot
- *   rec_depth   float4 (a, b, c, 0)          1/w at pixel (i, j)'s centre = a*i + b*j + c
+ *   rec_edge_a  int4   (A0, A1, A2, tri_id): edge functions' x coefficients, fixed point
+ *   rec_edge_b  int4   (B0, B1, B2, view): edge functions' y coefficients
+ *   rec_edge_c  long4  (C0, C1, C2, 0): values at pixel (0, 0)'s centre, fill-rule bias folded in
+ *   rec_bbox    int4   (x0, y0, x1, y1) covered pixels, inclusive, clipped to the viewport; x0 > x1: an empty slot
+ *   rec_depth   float4 (a, b, c, 0): 1/w at pixel (i, j)'s centre = a*i + b*j + c
+ * An empty slot writes only rec_bbox and rec_edge_b.
  */
 
 #endif
