@@ -377,6 +377,10 @@ def _ints(*names):
     return tuple(Arg(n, "int", scalar=True) for n in names)
 
 
+def _floats(*names):
+    return tuple(Arg(n, "float", scalar=True) for n in names)
+
+
 @dataclass(frozen=True)
 class Kernel:
     """A `__kernel` of stage `stage` (file `<stage>.cl`), its work-group-size macro (or a
@@ -421,6 +425,9 @@ KERNELS = (
            + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect")),
     Kernel("encode_output", "output", "CLR_WG_OUTPUT",
            (Arg("rgb", "float16", const=True), Arg("srgb", "uchar16")) + _ints("num_chunks")),
+    # Not a stage: host/ceilings.py's measurements of the device's bandwidth and arithmetic.
+    Kernel("copy_float16", "ceilings", "CLR_WG_CEIL", (Arg("src", "float16", const=True), Arg("dst", "float16"))),
+    Kernel("madd_float16", "ceilings", "CLR_WG_CEIL", (Arg("data", "float16"),) + _floats("b", "c")),
 )
 KERNEL = {k.name: k for k in KERNELS}
 STAGES = ("vertex", "setup", "bin", "raster", "shade", "output")
@@ -473,6 +480,8 @@ KNOBS = (
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
     Knob("CLR_PREFETCH_AHEAD", "0", ("bin.cl", "raster.cl", "setup.cl", "shade.cl"),
          host="program.device_options: PREFETCH_AHEAD on PoCL's CPU device"),
+    Knob("CLR_WG_CEIL", "64", ("ceilings.cl",), host="host/ceilings.py: WG"),
+    Knob("CLR_MADD_ITERS", "256", ("ceilings.cl",), host="host/ceilings.py: MADD_ITERS"),
 )
 KNOB = {k.name: k for k in KNOBS}
 

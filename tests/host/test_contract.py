@@ -1,14 +1,24 @@
-"""The host/device contract: sizes at the 2^31 boundary fail cleanly, never wrap."""
+"""The host/device contract: declared once (the generated header, every kernel signature and
+knob, the buffer counts), and sizes at the 2^31 boundary that fail cleanly, never wrap."""
+
+import re
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
 from clreflect import Camera, Material, Object, Reflection, RenderSettings, Renderer, Scene
-from clreflect.host import contract
+from clreflect.host import contract, layout
 from clreflect.host.device import DeviceError
 from clreflect.host.pipeline import Pipeline
+from clreflect.host.program import build_options, kernels_dir
+from clreflect.kernel_lint import strip_comments
 from tests.conftest import mesh_from_trimesh
+from tests.test_kernel_portability import CLANG, CLANG_BASE, needs_clang
+
+KERNELS = kernels_dir()
 
 
 def test_counts_up_to_the_limit_pass_and_past_it_fail():
@@ -57,3 +67,133 @@ def test_setup_counter_bound_is_checked():
     with pytest.raises(contract.SizeLimitError, match="'counters' needs"):
         contract.check_count("counters", contract.MAX_APPENDED_PER_TRIANGLE * (2 ** 29), 4)
     assert np.int64(contract.MAX_APPENDED_PER_TRIANGLE) * (2 ** 28) < contract.INDEX_LIMIT
+
+
+# --------------------------------------------------------------------------- declared once
+
+
+def test_checked_in_layout_header_is_generated_from_the_contract():
+    assert contract.HEADER_PATH == KERNELS / "common" / "layout.h"
+    assert contract.HEADER_PATH.read_text() == contract.header_text(), (
+        "kernels/common/layout.h is stale: run python -m clreflect.host.contract --write-header")
+    assert contract.main(["--check"]) == 0
+
+
+def test_header_check_fails_when_stale(tmp_path, monkeypatch):
+    stale = tmp_path / "layout.h"
+    stale.write_text(contract.header_text().replace("#define CLR_OBJ_ROWS 12", "#define CLR_OBJ_ROWS 13"))
+    monkeypatch.setattr(contract, "HEADER_PATH", stale)
+    assert contract.main(["--check"]) == 1
+
+
+@needs_clang
+def test_layout_header_compiles_alone(tmp_path):
+    """Plain C: the header alone, and a kernel that only includes it, pass strict clang."""
+    source = tmp_path / "only_layout.cl"
+    source.write_text('#include "common/layout.h"\n'
+                      "__kernel __attribute__((reqd_work_group_size(1, 1, 1)))\n"
+                      "void rows(__global int *restrict out) { out[0] = CLR_OBJ_ROWS + CLR_STAT_DEPTH_ESCAPE; }\n")
+    result = subprocess.run([CLANG, *CLANG_BASE, "-Werror", "-I", str(KERNELS), str(source)],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+def kernel_signatures() -> dict:
+    """name -> (file stem, work-group size text, [parameter declarations]) of every __kernel."""
+    pattern = re.compile(r"__kernel\s+__attribute__\(\(reqd_work_group_size\(\s*(\w+)\s*,[^)]*\)\)\)\s*"
+                         r"void\s+(\w+)\s*\(([^)]*)\)")
+    found = {}
+    for path in sorted(KERNELS.glob("*.cl")):
+        text = strip_comments(path.read_text())
+        assert text.count("__kernel") == len(pattern.findall(text)), f"{path.name}: a __kernel the test cannot parse"
+        for wg, name, params in pattern.findall(text):
+            found[name] = (path.stem, wg, [" ".join(p.split()) for p in params.split(",")])
+    return found
+
+
+def test_every_kernel_signature_matches_the_contract():
+    found = kernel_signatures()
+    assert set(found) == set(contract.KERNEL), "kernels in the sources and in the contract differ"
+    for name, (stem, wg, params) in found.items():
+        k = contract.KERNEL[name]
+        assert (k.stage, k.work_group) == (stem, wg), name
+        assert params == [a.signature() for a in k.args], name
+
+
+def test_kernel_arguments_bind_by_name():
+    bindings = {a.name: a.name.upper() for a in contract.KERNEL["scan_bins"].args}
+    assert contract.kernel_args("scan_bins", dict(bindings, extra=1)) == ["BIN_ENTRIES", "BIN_FIRST", "NUM_BINS"]
+    with pytest.raises(KeyError, match="scan_bins: no value bound to argument 'num_bins'"):
+        contract.kernel_args("scan_bins", {"bin_entries": 1, "bin_first": 2})
+
+
+def knob_defaults() -> dict:
+    """name -> (default text, [files]) of every `#ifndef NAME / #define NAME value` knob."""
+    found = {}
+    for path in sorted(KERNELS.glob("*.cl")) + sorted((KERNELS / "common").glob("*.h")):
+        text = strip_comments(path.read_text())
+        for name, value in re.findall(r"#ifndef (CLR_\w+)\s*\n\s*#define \1 ([^\n]+)", text):
+            entry = found.setdefault(name, (value.strip(), []))
+            assert entry[0] == value.strip(), f"{name}: default {value.strip()} in {path.name}, {entry[0]} elsewhere"
+            entry[1].append(path.relative_to(KERNELS).as_posix())
+    return found
+
+
+def test_every_knob_default_matches_the_contract_and_the_settings():
+    from clreflect import scene
+    from clreflect.host import ceilings
+
+    found = knob_defaults()
+    assert set(found) == set(contract.KNOB), "knobs in the sources and in the contract differ"
+    defaults = RenderSettings()
+    for name, (value, files) in found.items():
+        knob = contract.KNOB[name]
+        assert (value, sorted(files)) == (knob.default, sorted(knob.files)), name
+        if knob.setting:
+            assert value == str(getattr(defaults, knob.setting)), f"{name} {value} vs settings.{knob.setting}"
+    # The macros the settings set at build time are exactly the knobs with a setting.
+    built = {o[2:].partition("=")[0]: o.partition("=")[2] for o in build_options(defaults) if o.startswith("-D")}
+    assert set(built) == {k.name for k in contract.KNOBS if k.setting}
+    assert all(built[k.name] == k.default for k in contract.KNOBS if k.setting)
+    # Knobs the host does not set at build time agree with the host's limits.
+    assert int(found["CLR_MAX_VIEWPORT"][0]) == scene.MAX_VIEWPORT
+    assert int(found["CLR_MAX_LIGHTS"][0]) == scene.MAX_LIGHTS
+    assert eval(found["CLR_MAX_VIEWS"][0]) == 1 + 6 * scene.MAX_REFLECTORS
+    assert (int(found["CLR_WG_CEIL"][0]), int(found["CLR_MADD_ITERS"][0])) == (ceilings.WG, ceilings.MADD_ITERS)
+
+
+def test_uploaded_tables_have_the_declared_counts():
+    """Every scene and plan table that pack_scene / plan_frame build has the element count the
+    contract's formula gives (a textured, environment-lit scene with a reflector)."""
+    from tests.oclgrind_render import tiny_scene
+
+    scene = tiny_scene(method="box", textured=True, env=True)
+    packed = layout.pack_scene(scene)
+    plan = layout.plan_frame(packed.views, RenderSettings())
+    sizes = layout.frame_sizes(packed, plan, RenderSettings())
+    assert sizes.num_textures == 1 and sizes.env_texels > 0 and sizes.cube_sizes == (8,)
+    tables = {**{name: getattr(packed, name) for name in contract.SCENE_BUFFERS},
+              **{name: getattr(plan, name) for name in contract.PLAN_BUFFERS}}
+    for name, array in tables.items():
+        buf = contract.BUFFER[name]
+        assert len(array) == buf.elements(sizes), name
+        assert array.dtype.itemsize * (array.size // len(array)) == buf.itemsize, name
+
+
+def test_frame_buffers_are_allocated_as_declared(renderer):
+    from tests.oclgrind_render import tiny_scene
+
+    renderer.render(tiny_scene(method="depth"))
+    p = renderer.pipeline
+    sizes = layout.frame_sizes(p.packed, p.plan, p.settings, max_extra=p.max_extra, pool_capacity=p.pool_capacity)
+    for name, (itemsize, count) in contract.frame_buffers(sizes).items():
+        assert p.buffers[name].size >= max(itemsize * count, 16), name
+
+
+def test_record_bytes_and_stats_come_from_the_buffers():
+    assert contract.RECORD_BYTES == 16 + 16 + 32 + 16 + 16
+    assert contract.EMPTY_RECORD_BYTES == 32
+    assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes")
+    shade = Path(KERNELS / "shade.cl").read_text()
+    for slot in contract.STATS:
+        assert f"CLR_{slot.macro}" in shade, slot.macro
