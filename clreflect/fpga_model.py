@@ -24,9 +24,11 @@ The model, per stage s (vertex, setup, bin, raster, shade, output):
   id rows, 8 * T^2 + 8 * T bytes for T = CLR_TILE; bin: the per-tile counters,
   4 * CLR_BIN_TILES^2; setup: two 8-vertex clip polygons and the edge arrays, 352; the
   other stages: none). ``bram_kib = sum(bram_s) / 1024``.
-* Global traffic per frame: the bytes each stage reads and writes, from the buffer element
-  sizes in `clreflect.host.pipeline` and the frame's counts (see `frame_bytes`);
-  ``bandwidth_gbs = bytes_per_frame * fps / 1e9`` at the budget's frame rate (default 60).
+* Global traffic per frame: the compulsory bytes each stage's kernels read and write, from
+  the one traffic model that the benchmark reports too (`clreflect.host.contract.frame_traffic`,
+  buffer element sizes from the contract) and the frame's counts; an FPGA without caches
+  moves at least this. ``bandwidth_gbs = bytes_per_frame * fps / 1e9`` at the budget's frame
+  rate (default 60).
 
 A setting fits a budget when each given limit holds (``dsp <= dsp``, ``bram_kib <= bram_kib``,
 ``bandwidth_gbs <= bandwidth_gbs``); among the fitting settings the one with the lowest
@@ -39,10 +41,9 @@ import math
 from dataclasses import dataclass
 
 from ._tables import option_items
+from .host.contract import STAGES, Sizes, frame_traffic
 from .scene import SceneError
 from .settings import RenderSettings
-
-STAGES = ("vertex", "setup", "bin", "raster", "shade", "output")
 
 # Intel Arria 10 / Stratix 10 / Agilex DSP blocks have a hard fp32 multiply-add; AMD's
 # DSP48 needs about three per fp32 multiply-add, so scale DSP numbers by ~3 for AMD parts.
@@ -101,62 +102,8 @@ def private_bytes(settings: RenderSettings, stage: str) -> int:
             "setup": SETUP_PRIVATE_BYTES}.get(stage, 0)
 
 
-@dataclass(frozen=True)
-class FrameCounts:
-    """The counts of one frame that the traffic estimate needs.
-
-    Attributes
-    ----------
-    num_verts, num_tris : scene vertices and triangles.
-    num_views : main camera + 6 per cube map.
-    pixels : pixels of all views; main_pixels : those of the main camera.
-    num_tiles, num_bins : raster tiles and binning work-items over all views.
-    tile_entries : tile-list entries the bin stage wrote (measured: `stats['tile_entries']`).
-    clipped_pieces : extra records from clipping (measured: `stats['clipped_pieces']`).
-    """
-
-    num_verts: int
-    num_tris: int
-    num_views: int
-    pixels: int
-    main_pixels: int
-    num_tiles: int
-    num_bins: int
-    tile_entries: int
-    clipped_pieces: int
-
-
-RECORD_BYTES = 16 + 16 + 32 + 16 + 16   # rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox, rec_depth
-SHADE_PIXEL_READ = 4 + 16 + 3 * (16 + 16 + 16 + 8) + 4 * 16   # vis_id, tri, 3 vertices, 4 texel taps
-
-
-def frame_bytes(c: FrameCounts) -> dict:
-    """Global bytes read + written per frame, per stage.
-
-    vertex: reads positions, normals (16 B) and object ids (4 B) per vertex, writes world
-      position and normal (32 B) per vertex and a clip position (16 B) per vertex and view.
-    setup: reads a triangle (16 B) and three clip positions (48 B) per triangle and view,
-      writes a 96 B record per triangle and view and per clipped piece.
-    bin: every bin reads the bounding box (16 B) of each of its view's records twice (count,
-      then write) and the view tag (16 B) of every clipped piece twice, writes 4 B per
-      tile-list entry and offset + count (8 B) per tile.
-    raster: reads tile info, offset, count (24 B) per tile and per entry the index (4 B)
-      and the record (96 B), writes the id (4 B) per pixel.
-    shade: per pixel reads the id, triangle, three vertices (clip, world, normal, uv) and
-      four texel taps (SHADE_PIXEL_READ bytes; every pixel counted as covered, an upper
-      bound), writes 16 B.
-    output: reads packed linear rgb (12 B) and writes sRGB (3 B) per main-view pixel.
-    """
-    bins_per_view = c.num_bins / max(c.num_views, 1)
-    return {
-        "vertex": c.num_verts * (16 + 16 + 4 + 32) + c.num_views * c.num_verts * 16,
-        "setup": c.num_views * c.num_tris * (16 + 48) + (c.num_views * c.num_tris + c.clipped_pieces) * RECORD_BYTES,
-        "bin": int(2 * bins_per_view * (c.num_views * c.num_tris * 16 + c.clipped_pieces * 32))
-        + c.tile_entries * 4 + c.num_tiles * 8,
-        "raster": c.num_tiles * 24 + c.tile_entries * (4 + RECORD_BYTES) + c.pixels * 4,
-        "shade": c.pixels * (SHADE_PIXEL_READ + 16),
-        "output": c.main_pixels * (12 + 3),
-    }
+# The counts of one frame that the traffic estimate needs: the contract's named sizes.
+FrameCounts = Sizes
 
 
 @dataclass(frozen=True)
@@ -193,7 +140,7 @@ class Estimate:
 
 def estimate(settings: RenderSettings, counts: FrameCounts) -> Estimate:
     """The estimated DSP blocks, on-chip bytes and global traffic of `settings` per stage."""
-    traffic = frame_bytes(counts)
+    traffic = frame_traffic(counts)
     stages = {}
     for stage in STAGES:
         width = vector_width(settings, stage)

@@ -27,6 +27,7 @@ import warnings
 from pathlib import Path
 
 from . import fpga_model
+from .host import layout
 from ._tables import option_items
 from .scene import Scene, SceneError, check_int
 from .settings import RenderSettings
@@ -103,13 +104,12 @@ def grid_settings(grid: dict, base: RenderSettings | None = None) -> list:
 
 
 def frame_counts(pipeline, stats: dict) -> fpga_model.FrameCounts:
-    """The model's counts of the frame `pipeline` rendered last, with its measured stats."""
+    """The model's counts of the frame `pipeline` rendered last, with its measured stats and
+    its records that cover pixels (the others are written as empty slots)."""
     p, plan = pipeline.packed, pipeline.plan
-    cam = p.views[0]
-    return fpga_model.FrameCounts(
-        num_verts=p.num_verts, num_tris=p.num_tris, num_views=len(p.views), pixels=plan.num_pixels,
-        main_pixels=cam.width * cam.height, num_tiles=len(plan.tile_info), num_bins=len(plan.bin_info),
-        tile_entries=stats["tile_entries"], clipped_pieces=stats["clipped_pieces"])
+    live = layout.live_records(pipeline.read_record_boxes(len(p.views) * p.num_tris + stats["clipped_pieces"]))
+    return layout.frame_sizes(p, plan, pipeline.settings, tile_entries=stats["tile_entries"],
+                              clipped_pieces=stats["clipped_pieces"], live_records=live)
 
 
 def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, warmup: int = 2) -> list:

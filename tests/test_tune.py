@@ -99,10 +99,18 @@ def test04_model_numbers_follow_the_formulas():
     assert st["setup"].bram_bytes == 64 * 352
     assert st["shade"].bram_bytes == st["vertex"].bram_bytes == st["output"].bram_bytes == 0
     assert est.bram_kib == (4 * 576 + 128 + 64 * 352) / 1024
-    # traffic: spot checks of the per-stage byte formulas, then the GB/s conversion
-    assert st["vertex"].bytes_per_frame == 100 * 68 + 7 * 100 * 16
-    assert st["raster"].bytes_per_frame == 170 * 24 + 900 * 100 + 10000 * 4
-    assert st["bin"].bytes_per_frame == 2 * 2 * (7 * 50 * 16 + 5 * 32) + 900 * 4 + 170 * 8
+    # traffic (contract.frame_traffic, each kernel launch's elements once): spot checks of the
+    # per-stage byte formulas, then the GB/s conversion. One object's 12 + 2 rows and seven
+    # views' 9 + 2 rows are read by every launch that needs them; 7 * 50 + 5 records, all live.
+    objects, views, records = (12 + 2) * 16, 7 * (9 + 2) * 16, 7 * 50 + 5
+    assert st["vertex"].bytes_per_frame == 100 * (16 + 16 + 4 + 16 + 16) + 7 * 100 * 16 + objects + views
+    assert st["setup"].bytes_per_frame == 50 * 16 + 7 * 100 * 16 + objects + views + records * 96 + 4
+    assert st["raster"].bytes_per_frame == 170 * (16 + 4 + 4) + 900 * 4 + records * 96 + 10000 * 4 + views
+    # bin: bound_chunks (the view slots' boxes, one chunk per view), then count_bins and
+    # write_bins each read every record's box, the pieces' view tags, the bins and views.
+    scan = records * 16 + 5 * 16 + 14 * 16 + views + 4
+    assert st["bin"].bytes_per_frame == (350 * 16 + 7 * 16) + (scan + 7 * 16 + 170 * 4 + 14 * 8) \
+        + (14 * 8 + 15 * 8) + (scan + 7 * 16 + 15 * 8 + 170 * 12 + 900 * 4)
     assert st["output"].bytes_per_frame == 4000 * 15
     assert est.bandwidth_gbs(30) == pytest.approx(est.bytes_per_frame * 30 / 1e9)
 

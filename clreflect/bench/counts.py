@@ -10,12 +10,13 @@ how well an implementation does the work the frame needs (a roofline's rule). Th
   bilinear, 1 per nearest sample) on covered pixels, plus cube-map taps on reflective
   main-view pixels (4 per bilinear lookup; the depth method adds one nearest tap per
   march step and per refinement).
-* **bytes** are compulsory traffic: every element a stage reads or writes, counted once
-  per launch (what a perfect cache would move). Setup's records count whole (96 B) only for
-  pieces that cover pixels; an empty slot is its box and view tag (32 B). Tables every
-  work-item shares (objects, views, lights) count once. Raster reads at most each record once and every tile-list
-  entry once; shade reads the whole vertex tables, the textures and (main view) the cube
-  maps once per launch.
+* **bytes** are compulsory traffic, from the one traffic model that the FPGA estimate uses
+  too (`clreflect.host.contract.frame_traffic`): every element a kernel launch reads or
+  writes, counted once per launch (what a perfect cache would move). Setup's records count
+  whole (96 B) only for pieces that cover pixels; an empty slot is its box and view tag
+  (32 B). Bin's four kernels each count what they touch; raster reads at most each record
+  once and every tile-list entry once; shade reads the whole vertex tables, the textures
+  and (main view) the cube maps once per launch.
 * **ops** are arithmetic operations of the algorithm, floating-point and integer alike
   (one multiply-add is two), per unit as listed in `OPS`; integer edge tests count as
   ops because on a CPU they use the same vector lanes as the flops of the ceiling.
@@ -28,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..host import layout
+from ..host import contract, layout
 
 # Ops per work unit, from the formulas each stage evaluates (float4 dot = 7, 3x4 affine = 21).
 OPS = {
@@ -47,10 +48,12 @@ OPS = {
     "cube_bilinear": 80,     # face selection, cross-face taps, 3 lerps
     "cube_nearest": 25,
     "reflect_mix": 20,       # R = reflect(-V, N) and the (1 - k) C_lit + k C_refl mix
-    "output_pixel": 24,      # per pixel, 3 channels: clamp, sqrt, table index, interpolate, round
+    # per pixel, 3 channels of output.cl's srgb_levels: clamp (3), exponent and mantissa
+    # bits (6), the log2 polynomial (12) and scale (3), floor (5), the exp2 polynomial (10)
+    # and power (4), the final select and multiply-add (5), rounding (2): 50 per channel
+    "output_pixel": 150,
 }
 LOOKUP_OPS = {"classic": 40, "paper": 8, "sphere": 20, "box": 25, "depth": 25}
-F4, I4, I1 = 16, 16, 4       # bytes of a float4, an int4, an int
 
 
 def _taps(filter_name: str) -> int:
@@ -99,51 +102,37 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     nv, nt, nviews = p.num_verts, p.num_tris, len(p.views)
     pieces, entries = int(stats["clipped_pieces"]), int(stats["tile_entries"])
     records = nviews * nt + pieces
-    rec_b = layout.RECORD_BYTES
     # Setup writes a whole record only for a piece that covers pixels; an empty slot (culled,
     # clipped away or outside the view) gets its bounding box and view tag (setup.cl).
-    boxes = pipeline.read_record_boxes(records)
-    live = int(np.count_nonzero((boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])))
-    tiles, bins = len(plan.tile_info), len(plan.bin_info)
+    live = layout.live_records(pipeline.read_record_boxes(records))
+    traffic = contract.frame_traffic(layout.frame_sizes(p, plan, s, tile_entries=entries, clipped_pieces=pieces,
+                                                        live_records=live))
+    tiles = len(plan.tile_info)
     tile_px = s.tile * s.tile
-    shared_tables = p.objects.nbytes + p.object_flags.nbytes + plan.views.nbytes + plan.view_info.nbytes
-
-    out = {
-        "clear": {"unit": "counters", "units": 2, "bytes": 2 * I1 + 3 * I1, "ops": 0},
-        "vertex": {
-            "unit": "vertices", "units": nv * nviews,
-            "bytes": nv * (F4 + F4 + I1) + shared_tables + nv * 2 * F4 + nv * nviews * F4,
-            "ops": nv * OPS["vertex_world"] + nv * nviews * OPS["vertex_clip"],
-        },
-        "setup": {
-            "unit": "triangles", "units": nt * nviews,
-            "bytes": nt * I4 + nv * nviews * F4 + shared_tables + live * rec_b + (records - live) * 2 * I4,
-            "ops": (nt * nviews + pieces) * OPS["setup"],
-        },
-        "bin": {
-            "unit": "triangles", "units": records,
-            # Bounding boxes of every record, edge_b (its view) of appended pieces, the lists.
-            "bytes": records * I4 + pieces * I4 + bins * I4 + tiles * 2 * I1 + entries * I1 + shared_tables,
-            "ops": records * OPS["bin_record"] + entries * OPS["bin_entry"],
-        },
-        "raster": {
-            "unit": "tiles", "units": tiles,
-            "bytes": tiles * (I4 + 2 * I1) + entries * I1 + min(entries, records) * rec_b
-            + plan.num_pixels * I1 + shared_tables,
-            "ops": entries * (OPS["raster_entry"] + tile_px * OPS["raster_pixel"]),
-        },
-    }
-    out["shade"] = _shade_counts(scene, pipeline, vis_id)
+    slots = len(contract.COUNTERS) + len(contract.STATS)
     cam = p.views[0]
-    out["output"] = {"unit": "pixels", "units": cam.width * cam.height,
-                     # Reads packed rgb (3 floats), writes sRGB (3 bytes).
-                     "bytes": cam.width * cam.height * (3 * 4 + 3),
-                     "ops": cam.width * cam.height * OPS["output_pixel"]}
-    return out
+    out = {
+        "clear": {"unit": "counters", "units": slots, "bytes": 4 * slots, "ops": 0},
+        "vertex": {"unit": "vertices", "units": nv * nviews,
+                   "ops": nv * OPS["vertex_world"] + nv * nviews * OPS["vertex_clip"]},
+        "setup": {"unit": "triangles", "units": nt * nviews, "ops": (nt * nviews + pieces) * OPS["setup"]},
+        "bin": {"unit": "triangles", "units": records,
+                "ops": records * OPS["bin_record"] + entries * OPS["bin_entry"]},
+        "raster": {"unit": "tiles", "units": tiles,
+                   "ops": entries * (OPS["raster_entry"] + tile_px * OPS["raster_pixel"])},
+        "shade": _shade_counts(scene, pipeline, vis_id),
+        "output": {"unit": "pixels", "units": cam.width * cam.height,
+                   "ops": cam.width * cam.height * OPS["output_pixel"]},
+    }
+    for stage in contract.STAGES:
+        out[stage]["bytes"] = traffic[stage]
+    return {name: {key: row[key] for key in ("unit", "units", "bytes", "ops", "texel_lookups") if key in row}
+            for name, row in out.items()}
 
 
 def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
-    """Shade's pixels, texel lookups, bytes and ops, summed over its launches."""
+    """Shade's pixels, texel lookups and ops, summed over its launches (its bytes come from
+    the traffic model)."""
     p, plan, s = pipeline.packed, pipeline.plan, pipeline.settings
     covered, empty = view_coverage(scene, p, plan, vis_id)
     num_lights = len(scene.lights)
@@ -157,12 +146,6 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
     cube_taps = 1 if s.cube_filter == "nearest" else 4
     cube_ops = OPS["cube_nearest" if s.cube_filter == "nearest" else "cube_bilinear"]
     probe_of = {probe.object_index: probe for probe in p.probes}
-    # tris, pos_world + nrm_world, uvs and the material, light and texture tables (the
-    # texels without the spare ones after the last texture, which no tap reads).
-    vertex_tables = p.tris.nbytes + 2 * F4 * p.num_verts + p.uvs.nbytes + p.lights.nbytes \
-        + p.objects.nbytes + p.object_flags.nbytes + p.tex_table.nbytes + p.env_texels.nbytes \
-        + p.texels.nbytes - layout.TEXEL_RUN_SPARE * F4
-    cube_bytes = F4 * sum(6 * probe.cube_size ** 2 for probe in p.probes)
 
     # Launches as the pipeline issues them: one per probe (its six faces), then the main view.
     launches, first = [], 1
@@ -171,7 +154,7 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
         first += 6
     launches.append(([0], True))
 
-    pixels = lookups = nbytes = ops = 0
+    pixels = lookups = ops = 0
     for views, reflect in launches:
         n_pix = sum(p.views[v].width * p.views[v].height for v in views)
         n_cov = sum(covered[v] for v in views)
@@ -180,15 +163,11 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
         lookups += int(n_cov @ tex_taps) + n_empty * env_taps
         ops += n_pix * OPS["shade_ray"] + int(n_cov.sum()) * (OPS["shade_surface"] + num_lights * OPS["shade_light"])
         ops += int(n_cov @ tex_ops) + (n_empty * OPS["cube_bilinear"] if p.env_size else 0)
-        # Pixels (vis_id in; a float4 out, or for the main view packed rgb + distance, as many
-        # bytes), this launch's clip positions, the shared tables.
-        nbytes += n_pix * (I1 + F4) + len(views) * p.num_verts * F4 + vertex_tables
         if reflect:
-            nbytes += cube_bytes
             for index, probe in probe_of.items():
                 n_refl = int(n_cov[index])
                 march = s.march_steps + 1 + s.march_refine if probe.method == "depth" else 0
                 lookups += n_refl * (cube_taps + march)
                 ops += n_refl * (OPS["reflect_mix"] + LOOKUP_OPS[probe.method] + cube_ops
                                  + march * (OPS["cube_nearest"] + 8))
-    return {"unit": "pixels", "units": pixels, "bytes": nbytes, "ops": ops, "texel_lookups": lookups}
+    return {"unit": "pixels", "units": pixels, "ops": ops, "texel_lookups": lookups}

@@ -228,6 +228,12 @@ class FramePlan:
     num_pixels: int
 
 
+def live_records(boxes: np.ndarray) -> int:
+    """How many of the records with pixel rectangles `boxes` ((n, 4) int: x0, y0, x1, y1,
+    inclusive) cover pixels; the others are empty slots (x0 > x1 or y0 > y1)."""
+    return int(np.count_nonzero((boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])))
+
+
 def frame_sizes(packed: PackedScene, plan: FramePlan, settings: RenderSettings, *, tile_entries: int = 0,
                 clipped_pieces: int = 0, live_records: int | None = None, max_extra: int | None = None,
                 pool_capacity: int | None = None) -> contract.Sizes:

@@ -1,6 +1,7 @@
 """The host/device contract: declared once (the generated header, every kernel signature and
 knob, the buffer counts), and sizes at the 2^31 boundary that fail cleanly, never wrap."""
 
+import dataclasses
 import re
 import subprocess
 from pathlib import Path
@@ -197,3 +198,23 @@ def test_record_bytes_and_stats_come_from_the_buffers():
     shade = Path(KERNELS / "shade.cl").read_text()
     for slot in contract.STATS:
         assert f"CLR_{slot.macro}" in shade, slot.macro
+
+
+def test_bench_and_fpga_model_use_one_traffic_model(renderer):
+    """The bench's per-stage bytes and the FPGA estimate's are the same numbers for a frame."""
+    from clreflect import fpga_model, tune
+    from clreflect.bench.counts import frame_counts
+    from tests.oclgrind_render import tiny_scene
+
+    scene = tiny_scene(method="box", textured=True, env=True)
+    image = renderer.render(scene)
+    pipe = renderer.pipeline
+    work = frame_counts(scene, pipe, image.stats, pipe.read_visibility())
+    est = fpga_model.estimate(pipe.settings, tune.frame_counts(pipe, image.stats))
+    assert {stage: work[stage]["bytes"] for stage in contract.STAGES} == \
+        {stage: est.stages[stage].bytes_per_frame for stage in contract.STAGES}
+    # Empty record slots cost their box and view tag, not a whole record.
+    sizes = tune.frame_counts(pipe, image.stats)
+    assert sizes.live_records < sizes.num_records
+    full = contract.frame_traffic(dataclasses.replace(sizes, live_records=None))["setup"]
+    assert full - work["setup"]["bytes"] == (sizes.num_records - sizes.live_records) * (96 - 32)
