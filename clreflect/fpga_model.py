@@ -18,11 +18,12 @@ The model, per stage s (vertex, setup, bin, raster, shade, output):
   + imul64 * DSP_PER_IMUL64``: one pipelined operator per operation in the source
   (loops pipelined, not unrolled, so a loop body counts once). The counts in `STAGE_OPS`
   were read off the kernels' per-item code at one light and the most expensive
-  reflection method (depth march).
+  reflection method (depth march); vertex, setup, bin, raster and output were re-read
+  after bin became four kernels, shade's count predates its latest rework.
 * On-chip memory: ``bram_s = wg_s * private_bytes_s``, assuming one work-group in flight
   per pipeline, every work-item holding its private arrays (raster: the tile's depth and
-  id rows, 8 * T^2 + 8 * T bytes for T = CLR_TILE; bin: the per-tile counters,
-  4 * CLR_BIN_TILES^2; setup: two 8-vertex clip polygons and the edge arrays, 352; the
+  id rows, 8 * T^2 + 8 * T bytes for T = CLR_TILE; bin: the per-tile counters of
+  count_bins and of write_bins, 2 * 4 * CLR_BIN_TILES^2; setup: two 8-vertex clip polygons and the edge arrays, 352; the
   other stages: none). ``bram_kib = sum(bram_s) / 1024``.
 * Global traffic per frame: the compulsory bytes each stage's kernels read and write, from
   the one traffic model that the benchmark reports too (`clreflect.host.contract.frame_traffic`,
@@ -68,23 +69,33 @@ class Ops:
                 + self.imul32 * DSP_PER_IMUL32 + self.imul64 * DSP_PER_IMUL64)
 
 
-# stage -> (ops per vector lane, ops once per work-item), read off the kernel sources.
+# stage -> (ops per vector lane, ops once per work-item), read off the kernel sources (a
+# multiply followed by a dependent add counts as one fma; multiplies by powers of two are
+# shifts, so logic).
 STAGE_OPS = {
-    # two affine points, the 4x4 clip product, the normal's 3x3 product and normalize
-    "vertex": (Ops(fma=40, special=1, imul32=2), Ops()),
-    # perspective divide, snap, 1/w plane, one clip-loop body; 64-bit edge constants
-    "setup": (Ops(fma=32, special=3, imul32=4, imul64=6), Ops()),
-    # bounding-box tests and shifts are logic; tile index and record base multiply
-    "bin": (Ops(imul32=2), Ops()),
-    # per lane: the depth start value and step, the lane offsets of three edges;
-    # per tile and triangle: the 64-bit edge start values
-    "raster": (Ops(fma=2, imul32=3), Ops(imul64=6)),
+    # vertex.cl: the affine position (12) and normal (9) products, normalize3 (6 + rsqrt),
+    # one body of the views loop (the 4x4 clip product, 16); object row and view offsets
+    "vertex": (Ops(fma=43, special=1, imul32=2), Ops()),
+    # setup.cl: the facing determinant (9), the 1/w plane (three cross products, their sum and
+    # the scale by 1/det: 27; to pixels: 6), the pixel and guard-band scales (2 + 4 divides),
+    # one clip-plane body with one polygon-clip body (14 + a divide), one projection body
+    # (6 + a reciprocal), the snap (6); the area and one edge constant in 64 bits (4);
+    # slot, appended-slot and clip-position offsets
+    "setup": (Ops(fma=70, special=7, imul32=3, imul64=4), Ops()),
+    # bin.cl's four kernels, each its own pipeline: box tests, shifts and the prefix sum are
+    # logic; record and chunk offsets in bound_chunks (3), record, chunk and tile offsets in
+    # count_bins and in write_bins (4 each)
+    "bin": (Ops(imul32=11), Ops()),
+    # raster.cl per lane: the 1/w start value and step (3), the lane offsets of three edges;
+    # per tile and triangle: the 64-bit edge start values, the 1/w row start, the row base
+    "raster": (Ops(fma=3, imul32=3), Ops(fma=1, imul32=1, imul64=6)),
     # pixel ray, barycentrics, interpolation, two textures, one light, reflection
     # vector, one march step, a bilinear cube-map sample, the mix
     "shade": (Ops(fma=309, special=22, imul32=20), Ops()),
-    # per channel: the log2 (6) and exp2 (5) polynomials, the scale by 1 / 2.4, the
-    # exponent's conversion and the final multiply-add (the rest is logic)
-    "output": (Ops(fma=14), Ops()),
+    # output.cl per channel: the mantissa's offset (1), the log2 (6) and exp2 (5) polynomials,
+    # the exponent sum and scale by 1 / 2.4 (2), the fraction (1), the linear and power
+    # branches' scales (2) and the rounding offset (1) (the rest is logic)
+    "output": (Ops(fma=18), Ops()),
 }
 
 SETUP_PRIVATE_BYTES = 2 * 8 * 16 + 96
@@ -98,7 +109,7 @@ def vector_width(settings: RenderSettings, stage: str) -> int:
 def private_bytes(settings: RenderSettings, stage: str) -> int:
     """Bytes of private arrays one work-item of `stage` holds on chip."""
     t = settings.tile
-    return {"raster": 8 * t * t + 8 * t, "bin": 4 * settings.bin_tiles ** 2,
+    return {"raster": 8 * t * t + 8 * t, "bin": 2 * 4 * settings.bin_tiles ** 2,
             "setup": SETUP_PRIVATE_BYTES}.get(stage, 0)
 
 

@@ -85,20 +85,21 @@ def test04_model_numbers_follow_the_formulas():
                                     num_tiles=170, num_bins=14, tile_entries=900, clipped_pieces=5)
     est = fpga_model.estimate(s, counts)
     st = est.stages
-    # raster: 8 lanes x (2 fma x 1 + 3 imul32 x 2) + 6 imul64 x 4 per tile row
-    assert st["raster"].lanes == 8 and st["raster"].dsp == 8 * (2 + 6) + 24 == 88
+    # raster: 8 lanes x (3 fma x 1 + 3 imul32 x 2) + (1 fma + 1 imul32 x 2 + 6 imul64 x 4) per tile row
+    assert st["raster"].lanes == 8 and st["raster"].dsp == 8 * (3 + 6) + 1 + 2 + 24 == 99
     # shade: 4 lanes x (309 fma + 22 special x 8 + 20 imul32 x 2)
     assert st["shade"].lanes == 4 and st["shade"].dsp == 4 * (309 + 176 + 40)
-    # output: 16 channels x 14 fma
-    assert st["output"].lanes == 16 and st["output"].dsp == 16 * 14
-    assert st["vertex"].lanes == 1 and st["vertex"].dsp == 40 + 8 + 4
+    # output: 16 channels x 18 fma
+    assert st["output"].lanes == 16 and st["output"].dsp == 16 * 18
+    assert st["vertex"].lanes == 1 and st["vertex"].dsp == 43 + 8 + 4
+    assert st["bin"].dsp == 11 * 2
     assert est.dsp == sum(x.dsp for x in st.values())
     # on-chip: work-group size x private bytes
     assert st["raster"].bram_bytes == 4 * (8 * 8 * 8 + 8 * 8)
-    assert st["bin"].bram_bytes == 2 * 4 * 4 * 4
+    assert st["bin"].bram_bytes == 2 * 2 * 4 * 4 * 4  # count_bins' and write_bins' counters
     assert st["setup"].bram_bytes == 64 * 352
     assert st["shade"].bram_bytes == st["vertex"].bram_bytes == st["output"].bram_bytes == 0
-    assert est.bram_kib == (4 * 576 + 128 + 64 * 352) / 1024
+    assert est.bram_kib == (4 * 576 + 256 + 64 * 352) / 1024
     # traffic (contract.frame_traffic, each kernel launch's elements once): spot checks of the
     # per-stage byte formulas, then the GB/s conversion. One object's 12 + 2 rows and seven
     # views' 9 + 2 rows are read by every launch that needs them; 7 * 50 + 5 records, all live.
