@@ -592,22 +592,57 @@ def header_text() -> str:
     return "\n".join(out)
 
 
+DOCS_PATH = Path(__file__).resolve().parents[2] / "docs" / "contract.md"
+DOCS_BEGIN, DOCS_END = "<!-- generated from clreflect/host/contract.py: begin -->", \
+    "<!-- generated from clreflect/host/contract.py: end -->"
+
+
+def docs_tables() -> str:
+    """The buffer, kernel and knob tables of docs/contract.md (Markdown)."""
+    out = [DOCS_BEGIN, "", "### Buffers", "",
+           "| buffer | element | count | producer | consumers | holds |", "|---|---|---|---|---|---|"]
+    out += [f"| `{b.name}` | {b.dtype} | `{b.count}` | {b.producer} | {', '.join(b.consumers)} | {b.meaning} |"
+            for b in BUFFERS]
+    out += ["", "### Kernels", "", "| kernel | file | work-group | arguments, in order |", "|---|---|---|---|"]
+    out += [f"| `{k.name}` | {k.stage}.cl | `{k.work_group}` | "
+            + ", ".join(f"{a.name} ({a.ctype})" if a.scalar else a.name for a in k.args) + " |" for k in KERNELS]
+    out += ["", "### Knobs", "", "| knob | default | read in | set by |", "|---|---|---|---|"]
+    out += [f"| `{k.name}` | `{k.default}` | {', '.join(k.files)} | "
+            f"{'RenderSettings.' + k.setting if k.setting else k.host} |" for k in KNOBS]
+    out += ["", DOCS_END]
+    return "\n".join(out)
+
+
+def docs_text(current: str) -> str:
+    """`current` (docs/contract.md) with its generated section replaced by `docs_tables`."""
+    head, _, rest = current.partition(DOCS_BEGIN)
+    _, _, tail = rest.partition(DOCS_END)
+    return head + docs_tables() + tail
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m clreflect.host.contract",
-                                     description="Write or check kernels/common/layout.h from the contract.")
-    parser.add_argument("--write-header", action="store_true", help="write kernels/common/layout.h")
-    parser.add_argument("--check", action="store_true", help="exit 1 if the checked-in header is stale")
+                                     description="Write or check kernels/common/layout.h and the tables of "
+                                                 "docs/contract.md from the contract.")
+    parser.add_argument("--write-header", action="store_true",
+                        help="write kernels/common/layout.h and docs/contract.md's tables")
+    parser.add_argument("--check", action="store_true", help="exit 1 if either is stale")
     args = parser.parse_args(argv)
-    text = header_text()
+    header = header_text()
+    docs = docs_text(DOCS_PATH.read_text()) if DOCS_PATH.is_file() else None
     if args.write_header:
-        HEADER_PATH.write_text(text)
+        HEADER_PATH.write_text(header)
         print(f"wrote {HEADER_PATH}")
+        if docs is not None:
+            DOCS_PATH.write_text(docs)
+            print(f"wrote {DOCS_PATH}")
         return 0
     if args.check:
-        stale = HEADER_PATH.read_text() != text
-        print(f"{HEADER_PATH}: {'stale: run --write-header' if stale else 'up to date'}")
+        stale = [str(path) for path, text in ((HEADER_PATH, header), (DOCS_PATH, docs))
+                 if text is not None and path.read_text() != text]
+        print(f"stale, run --write-header: {', '.join(stale)}" if stale else "up to date")
         return 1 if stale else 0
-    sys.stdout.write(text)
+    sys.stdout.write(header)
     return 0
 
 

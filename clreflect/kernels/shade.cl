@@ -12,7 +12,7 @@
  *           was hit); pixel p of a view goes to out[first pixel - out_offset + p]
  *           reflect != 0 (the main view, view 0): rgb float x 3 per pixel, linear, packed,
  *           and distance float per pixel, the arrays the host hands out (out is not touched)
- *           stats int x CLR_STAT_* (common/layout.h): sphere misses, box misses, depth-march escapes (fallbacks:
+ *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks:
  *           the direction alone, or for depth the box proxy's lookup).
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
