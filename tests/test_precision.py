@@ -1,4 +1,4 @@
-"""Precision limits of the fixed-point rasterizer, stated in clreflect.scene.model and the README:
+"""Precision limits of the fixed-point rasterizer, stated in clreflect.scene.model and docs/testing.md:
 exact top-left coverage up to the 8192-pixel viewport, vertices anywhere in front of the eye
 (guard-band clipping), near-plane clipping up to MAX_NEAR_CLIP_RANGE x near, and refusals
 beyond. Property-based tests use a fixed, derandomized hypothesis profile."""

@@ -1,4 +1,4 @@
-"""kernel_lint: checks the FPGA-portable OpenCL C subset (DESIGN §6) that clang does not.
+"""kernel_lint: checks the FPGA-portable OpenCL C subset (docs/design.md, "The FPGA-portable subset") that clang does not.
 
 Pure Python and textual (no pyopencl, no compiler): comments and string contents are
 blanked first, keeping every line number, then each rule scans the code. The strict
@@ -457,12 +457,12 @@ def lint_source(text: str, name: str = "<source>") -> list:
     found = []
 
     simple = [
-        (_IMAGE, "image-type", "image/sampler '{0}' is not portable; use buffers (DESIGN §6.2)"),
-        (_DOUBLE, "double", "'{0}': float only, no double (DESIGN §6.1)"),
-        (_VEC3, "vec3", "3-element vector '{0}'; use float4/int4 with w ignored (DESIGN §6.1)"),
+        (_IMAGE, "image-type", "image/sampler '{0}' is not portable; use buffers (portable subset rule 2)"),
+        (_DOUBLE, "double", "'{0}': float only, no double (portable subset rule 1)"),
+        (_VEC3, "vec3", "3-element vector '{0}'; use float4/int4 with w ignored (portable subset rule 1)"),
         (_FMA, "fma", "'{0}()' is emulated in software on PoCL 3.0 (~10x slower); write a * b + c"),
-        (_GOTO, "goto", "'goto' is not allowed (DESIGN §6.5)"),
-        (_FUNC_PTR, "function-pointer", "function pointers are not allowed (DESIGN §6.5)"),
+        (_GOTO, "goto", "'goto' is not allowed (portable subset rule 5)"),
+        (_FUNC_PTR, "function-pointer", "function pointers are not allowed (portable subset rule 5)"),
     ]
     for pattern, rule, message in simple:
         for m in pattern.finditer(code):
@@ -470,7 +470,7 @@ def lint_source(text: str, name: str = "<source>") -> list:
     for m in _PRINTF.finditer(code):
         line = _line_of(code, m.start())
         if not debug[line - 1]:
-            found.append(Finding(name, line, "printf", f"printf outside '#ifdef {_DEBUG_MACRO}' (DESIGN §6.9)"))
+            found.append(Finding(name, line, "printf", f"printf outside '#ifdef {_DEBUG_MACRO}' (portable subset rule 9)"))
     found += _literal_findings(code, name, directive)
 
     structural = _blank_directives(code)

@@ -1,6 +1,6 @@
 """`quality = "auto"`: choose each reflector's method, cube size and tessellation from the scene.
 
-"Model no more than a scene needs" (DESIGN §7): given an error budget `max_error` (mean
+"Model no more than a scene needs" (docs/design.md, "Accuracy"): given an error budget `max_error` (mean
 absolute linear-RGB error over the mirror's pixels, as `clreflect.reference.accuracy.mirror_error`
 measures it against the ray-traced truth), pick the cheapest set-up that meets it.
 

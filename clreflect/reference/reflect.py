@@ -1,7 +1,7 @@
 """Reference cube-map lookup vectors of the five reflection methods, NumPy float64.
 
 These restate `reflection_lookup_lanes` and `depth_lookup` of kernels/shade.cl
-(DESIGN §3) one formula per function, vectorized over points, for the tests:
+(docs/reflections.md) one formula per function, vectorized over points, for the tests:
 what the kernel computes for a surface point B with shading normal N seen from
 the eye E, given the probe's capture centre B' and proxies. All vectors are world space; a lookup
 vector needs no normalization (the cube map is addressed by direction).

@@ -198,7 +198,7 @@ class Material:
 
 @dataclass(frozen=True)
 class Reflection:
-    """How a reflective object looks up its cube map (DESIGN §3).
+    """How a reflective object looks up its cube map (docs/reflections.md).
 
     Attributes
     ----------

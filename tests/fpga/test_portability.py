@@ -1,4 +1,4 @@
-"""The kernels keep to the FPGA-portable OpenCL C subset (DESIGN §6).
+"""The kernels keep to the FPGA-portable OpenCL C subset (docs/design.md).
 
 Two independent checks per kernel file:
   * clreflect.fpga.lint, for the rules a compiler does not check;

@@ -43,7 +43,7 @@ R_DIAGONAL = np.full((1, 3), 1.0 / np.sqrt(3.0))
 
 
 def test01_box_lookup_hand_checked_vector():
-    """DESIGN §3: R ∝ (1,1,1), B = 0, B' = (0.25,0.5,0.75), box [-1,1]³ → (0.75,0.5,0.25).
+    """The box proxy's check by hand: R ∝ (1,1,1), B = 0, B' = (0.25,0.5,0.75), box [-1,1]³ → (0.75,0.5,0.25).
 
     The ray from the origin leaves the box at its corner (1,1,1), t = √3, and
     the corner seen from B' is (1,1,1) - B'.
