@@ -149,7 +149,7 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
 
     # Launches as the pipeline issues them: one per probe (its six faces), then the main view.
     launches, first = [], 1
-    for probe in p.probes:
+    for _ in p.probes:
         launches.append((list(range(first, first + 6)), False))
         first += 6
     launches.append(([0], True))

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from clreflect import Camera, Material, Object, Reflection, RenderSettings, Renderer, Scene
+from clreflect import Camera, Material, Object, Reflection, Renderer, RenderSettings, Scene
+from clreflect.fpga.lint import strip_comments
 from clreflect.host import contract, layout
 from clreflect.host.device import DeviceError
 from clreflect.host.pipeline import Pipeline
 from clreflect.host.program import build_options, kernels_dir
-from clreflect.kernel_lint import strip_comments
 from tests.conftest import mesh_from_trimesh
-from tests.test_kernel_portability import CLANG, CLANG_BASE, needs_clang
+from tests.fpga.test_portability import CLANG, CLANG_BASE, needs_clang
 
 KERNELS = kernels_dir()
 
@@ -141,8 +141,8 @@ def knob_defaults() -> dict:
 
 
 def test_every_knob_default_matches_the_contract_and_the_settings():
-    from clreflect import scene
     from clreflect.host import ceilings
+    from clreflect.scene import model as scene
 
     found = knob_defaults()
     assert set(found) == set(contract.KNOB), "knobs in the sources and in the contract differ"
@@ -202,8 +202,9 @@ def test_record_bytes_and_stats_come_from_the_buffers():
 
 def test_bench_and_fpga_model_use_one_traffic_model(renderer):
     """The bench's per-stage bytes and the FPGA estimate's are the same numbers for a frame."""
-    from clreflect import fpga_model, tune
     from clreflect.bench.counts import frame_counts
+    from clreflect.fpga import model as fpga_model
+    from clreflect.fpga import tune
     from tests.oclgrind_render import tiny_scene
 
     scene = tiny_scene(method="box", textured=True, env=True)
