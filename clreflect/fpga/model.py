@@ -18,8 +18,7 @@ The model, per stage s (vertex, setup, bin, raster, shade, output):
   + imul64 * DSP_PER_IMUL64``: one pipelined operator per operation in the source
   (loops pipelined, not unrolled, so a loop body counts once). The counts in `STAGE_OPS`
   were read off the kernels' per-item code at one light and the most expensive
-  reflection method (depth march); vertex, setup, bin, raster and output were re-read
-  after bin became four kernels, shade's count predates its latest rework.
+  reflection method (depth march).
 * On-chip memory: ``bram_s = wg_s * private_bytes_s``, assuming one work-group in flight
   per pipeline, every work-item holding its private arrays (raster: the tile's depth and
   id rows, 8 * T^2 + 8 * T bytes for T = CLR_TILE; bin: the per-tile counters of
@@ -89,9 +88,15 @@ STAGE_OPS = {
     # raster.cl per lane: the 1/w start value and step (3), the lane offsets of three edges;
     # per tile and triangle: the 64-bit edge start values, the 1/w row start, the row base
     "raster": (Ops(fma=3, imul32=3), Ops(fma=1, imul32=1, imul64=6)),
-    # pixel ray, barycentrics, interpolation, two textures, one light, reflection
-    # vector, one march step, a bilinear cube-map sample, the mix
-    "shade": (Ops(fma=309, special=22, imul32=20), Ops()),
+    # shade.cl per lane, one body of each loop: the pixel column (2), barycentrics (3) and
+    # the interpolated position, normal, uv and sum (26) with their reciprocal, two bilinear
+    # textures (47), position, normal, eye vector and distance (25, 2 rsqrt), one light of
+    # lit_color (39, an rsqrt and pow's exp2/log2), the depth march's reflection vector, box
+    # exit, start, step and refinement (56, 10 divides/square roots), a bilinear cube-map
+    # sample (24 and a divide) and the mix (6); texel and tap addresses. Per work-item: a
+    # round's cross products and row terms (23), the row's NDC (2 divides) and one background
+    # pixel's ray and environment sample (36, 3 specials); row, view, clip and object offsets
+    "shade": (Ops(fma=230, special=17, imul32=11), Ops(fma=59, special=5, imul32=4)),
     # output.cl per channel: the mantissa's offset (1), the log2 (6) and exp2 (5) polynomials,
     # the exponent sum and scale by 1 / 2.4 (2), the fraction (1), the linear and power
     # branches' scales (2) and the rounding offset (1) (the rest is logic)

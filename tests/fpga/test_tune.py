@@ -88,8 +88,8 @@ def test04_model_numbers_follow_the_formulas():
     st = est.stages
     # raster: 8 lanes x (3 fma x 1 + 3 imul32 x 2) + (1 fma + 1 imul32 x 2 + 6 imul64 x 4) per tile row
     assert st["raster"].lanes == 8 and st["raster"].dsp == 8 * (3 + 6) + 1 + 2 + 24 == 99
-    # shade: 4 lanes x (309 fma + 22 special x 8 + 20 imul32 x 2)
-    assert st["shade"].lanes == 4 and st["shade"].dsp == 4 * (309 + 176 + 40)
+    # shade: 4 lanes x (230 fma + 17 special x 8 + 11 imul32 x 2) + (59 fma + 5 special x 8 + 4 imul32 x 2)
+    assert st["shade"].lanes == 4 and st["shade"].dsp == 4 * (230 + 136 + 22) + (59 + 40 + 8)
     # output: 16 channels x 18 fma
     assert st["output"].lanes == 16 and st["output"].dsp == 16 * 18
     assert st["vertex"].lanes == 1 and st["vertex"].dsp == 43 + 8 + 4
@@ -120,7 +120,8 @@ def test04_model_numbers_follow_the_formulas():
 def test05_lanes_scale_dsp_and_work_groups_scale_on_chip_memory():
     counts = fpga_model.FrameCounts(1, 1, 1, 1, 1, 1, 1, 1, 0)
     shade = [fpga_model.estimate(RenderSettings(shade_lanes=n), counts).stages["shade"].dsp for n in (4, 8, 16)]
-    assert shade[1] == 2 * shade[0] and shade[2] == 2 * shade[1]
+    # per-lane DSPs double with the lanes; the per-work-item ones stay
+    assert shade[2] - shade[1] == 2 * (shade[1] - shade[0]) > 0
     raster = [fpga_model.estimate(RenderSettings(wg_raster=w), counts).stages["raster"] for w in (4, 8)]
     assert raster[1].bram_bytes == 2 * raster[0].bram_bytes and raster[1].dsp == raster[0].dsp
 
