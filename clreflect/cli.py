@@ -1,48 +1,113 @@
-"""The `clreflect` command line: render a scene file (or the built-in default scene)."""
+"""The `clreflect` command line: render scenes, reproduce the paper's figures, benchmark, tune
+and export the kernels. `clreflect COMMAND -h` describes each command; docs/cli.md lists them."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 from pathlib import Path
 
-from .image import check_output_path
+from . import __version__
+from .extras import require
+from .image import FORMAT_HELP, check_output_path, output_bits
 from .scene.model import SceneError
 
+DEVICE_HELP = ("OpenCL device: a substring of 'platform version | device name' as `clreflect devices` "
+               "lists them, '#N' for the N-th match (default: CLREFLECT_DEVICE, else pip's PoCL CPU device)")
 
-def _render(args) -> int:
-    from .render import Renderer
-    from .io.scenefile import load_scene
+
+# ---- shared by the commands ------------------------------------------------------------------
+
+def _say(args, text: str) -> None:
+    """Normal output (stdout), silenced by -q."""
+    if not args.quiet:
+        print(text)
+
+
+def _note(args, text: str) -> None:
+    """A remark on how the command runs (stderr), silenced by -q."""
+    if not args.quiet:
+        print(f"clreflect: note: {text}", file=sys.stderr)
+
+
+def _check_json_path(path) -> Path | None:
+    """The --json path if its folder exists (checked before any work); None when not given."""
+    if path is None:
+        return None
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise SceneError(f"{path}: folder {str(path.parent)!r} does not exist")
+    return path
+
+
+def _write_json(path: Path, data) -> None:
+    """Writes `data` as JSON to `path` through a temporary file renamed into place."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(json.dumps(data, indent=1))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _scene_path(spec) -> Path:
     from .scenes import default_scene_path
 
+    return Path(spec) if spec else default_scene_path()
+
+
+# ---- the commands ----------------------------------------------------------------------------
+
+def _render(args) -> int:
+    from .io.scenefile import load_scene
+    from .render import Renderer
+
     out = check_output_path(args.output)
-    scene_path = Path(args.scene) if args.scene else default_scene_path()
+    bits = output_bits(out, args.bits)
+    json_out = _check_json_path(args.json)
+    scene_path = _scene_path(args.scene)
     scene = load_scene(scene_path)
-    renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None)
+    if scene.quality == "auto":
+        require("reference", f'{scene_path.name}: quality = "auto"')
+    renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None,
+                        show_progress=not args.quiet)
     image = renderer.render(scene)
-    image.save(out)
+    image.save(out, bits=bits)
     cam = scene.camera
-    print(f"{scene_path.name}: {cam.width}x{cam.height}, {scene.num_tris} triangles, "
-          f"{len(renderer.pipeline.packed.probes)} cube maps on {renderer.device}")
-    print(image.timing_table())
-    print(f"wrote {out}")
+    _say(args, f"{scene_path.name}: {cam.width}x{cam.height}, {scene.num_tris} triangles, "
+               f"{len(renderer.pipeline.packed.probes)} cube maps on {renderer.device}")
+    _say(args, image.timing_table())
+    for line in image.notes():
+        _say(args, line)
+    if json_out:
+        _write_json(json_out, {"scene": str(scene_path), "output": str(out), "bits": bits,
+                               "device": renderer.device.describe(), "width": cam.width, "height": cam.height,
+                               "num_tris": scene.num_tris, "stage_times": image.stage_times,
+                               "stats": image.stats, "notes": image.notes()})
+    _say(args, f"wrote {out}" + (f" and {json_out}" if json_out else ""))
     return 0
 
 
 def _figure(args) -> int:
-    from .studies import figures
+    from .render import Renderer
 
     out = check_output_path(args.output or f"figure{args.number}.png")
+    require("reference", f"clreflect figure {args.number} (the ray-traced truth)")
+    from .studies import figures
+
     make = {"6": figures.figure6, "7": figures.figure7}[args.number]
-    make(out)
-    print(f"wrote {out}")
+    make(out, renderer=Renderer(device=args.device))
+    _say(args, f"wrote {out}")
     return 0
 
 
 def _tune(args) -> int:
     from .fpga.tune import run
 
-    print(run(args.scene, args.device, args.budget, args.grid, args.frames))
+    _say(args, run(args.scene, args.device, args.budget, args.grid, args.frames, show_progress=not args.quiet))
     return 0
 
 
@@ -50,136 +115,196 @@ def _export_kernels(args) -> int:
     from .fpga.export import export_kernels, parse_settings
 
     paths = export_kernels(args.dir, parse_settings(args.settings))
-    print(f"wrote {len(paths)} files to {args.dir} (see {args.dir}/README.md)")
+    _say(args, f"wrote {len(paths)} files to {args.dir} (see {args.dir}/README.md)")
     return 0
 
 
 def _bench_stability(args) -> int:
-    from .studies import stability
     from .render import Renderer
 
+    if Path(args.output).suffix.lower() != ".png":
+        raise SceneError(f"{args.output}: the chart is written as .png, got {Path(args.output).suffix or 'no suffix'!r}")
     chart = check_output_path(args.output)
-    if Path(args.table).suffix.lower() not in (".csv", ".json"):
-        raise SceneError(f"{args.table}: the table must end in .csv or .json")
-    rows = stability.run(Renderer(device=args.device), width=args.width, height=args.height)
+    table = Path(args.table) if args.table else chart.with_suffix(".csv")
+    if table.suffix.lower() not in (".csv", ".json"):
+        raise SceneError(f"{table}: the table must end in .csv or .json")
+    if not table.parent.is_dir():
+        raise SceneError(f"{table}: folder {str(table.parent)!r} does not exist")
+    require("bench", "clreflect bench stability (its chart and the ray-traced truth)")
+    from .studies import stability
+
+    rows = stability.run(Renderer(device=args.device), width=args.width, height=args.height,
+                         show_progress=not args.quiet)
     stability.plot(rows, chart)
-    stability.write_table(rows, args.table)
+    stability.write_table(rows, table)
     for b in stability.breakpoints(rows):
         state = ("out of bound throughout" if not b["holds_at_start"] else
                  f"leaves the bound at {b['breaks_at']:g}" if b["breaks_at"] is not None else "within the bound")
-        print(f"{b['sweep']:<17} {b['method']:<8} {state:<28} first {b['first_error']:.4g}  "
-              f"worst {b['worst_error']:.4g}")
-    print(f"wrote {chart} and {args.table}")
+        _say(args, f"{b['sweep']:<17} {b['method']:<8} {state:<28} first {b['first_error']:.4g}  "
+                   f"worst {b['worst_error']:.4g}")
+    _say(args, f"wrote {chart} and {table}")
     return 0
 
 
-def _devices(_args) -> int:
-    from .host.device import describe_all
+def _devices(args) -> int:
+    from .errors import DeviceError
+    from .host.device import default_label, describe_all
 
-    for row in describe_all():
-        print(row)
+    rows = describe_all()
+    try:
+        default = default_label()
+    except DeviceError as exc:
+        default = None
+        _note(args, f"no default device: {exc}")
+    for row in rows:
+        _say(args, f"* {row}  (default)" if row == default else f"  {row}")
+    if not rows:
+        _say(args, "no OpenCL device found; install 'pyopencl[pocl]'")
     return 0
 
 
 def _bench(args) -> int:
     from .bench import format_report, run_bench
-    from .bench.peer import PeerUnavailable
+    from .bench.peer import unavailable
+    from .bench.scenes import load_bench_scene
 
-    if args.json:
-        json_out = Path(args.json)
-        if not json_out.parent.is_dir():
-            raise SceneError(f"{json_out}: folder {str(json_out.parent)!r} does not exist")
+    json_out = _check_json_path(args.json)
+    _, _, scene = load_bench_scene(args.scene)
     peer = args.peer != "off"
-    try:
-        report = run_bench(args.scene, device=args.device, settings="tuned" if args.tuned else None,
-                           min_time=args.min_time, roofline=not args.no_roofline, peer=peer)
-    except PeerUnavailable as exc:
-        if args.peer == "on":
-            raise RuntimeError(str(exc)) from None
-        print(f"clreflect: note: llvmpipe peer skipped: {exc}", file=sys.stderr)
-        report = run_bench(args.scene, device=args.device, settings="tuned" if args.tuned else None,
-                           min_time=args.min_time, roofline=not args.no_roofline, peer=False)
-    print(format_report(report))
-    if args.json:
-        import json
-
-        json_out.write_text(json.dumps(report, indent=1))
-        print(f"wrote {json_out}")
+    if peer:
+        reason = unavailable(scene)
+        if reason and args.peer == "on":
+            raise RuntimeError(f"--peer on: the llvmpipe peer cannot run: {reason}")
+        if reason:
+            _note(args, f"llvmpipe peer skipped: {reason}")
+            peer = False
+    report = run_bench(args.scene, device=args.device, settings="tuned" if args.tuned else None,
+                       min_time=args.min_time, roofline=not args.no_roofline, peer=peer)
+    _say(args, format_report(report))
+    if json_out:
+        _write_json(json_out, report)
+        _say(args, f"wrote {json_out}")
     return 0
 
 
 def _bench_sweep(args) -> int:
+    require("bench", "clreflect bench sweep (its chart and the ray-traced truth)")
     from .bench.sweep import SWEEP_SCENES, run_sweep
 
     result = run_sweep(args.scenes or SWEEP_SCENES, args.out_dir, device=args.device, max_error=args.max_error,
-                       min_time=args.min_time)
+                       min_time=args.min_time, show_progress=not args.quiet)
     for row in result["rows"]:
         if row["auto"]:
             gap = "n/a" if row["gap"] is None else f"{100 * row['gap']:+.1f}%"
-            print(f"{row['scene']}: auto -> {row['auto_method']} {row['cube_size']}, {row['ms']:.1f} ms, "
-                  f"MAE {row['mae']:.4f} (budget {row['max_error']}, "
-                  f"{'met' if row['meets_budget'] else 'MISSED'}), vs Pareto front at budget {gap}")
+            _say(args, f"{row['scene']}: auto -> {row['auto_method']} {row['cube_size']}, {row['ms']:.1f} ms, "
+                       f"MAE {row['mae']:.4f} (budget {row['max_error']}, "
+                       f"{'met' if row['meets_budget'] else 'MISSED'}), vs Pareto front at budget {gap}")
     for path in result["paths"].values():
-        print(f"wrote {path}")
+        _say(args, f"wrote {path}")
     return 0
 
 
+# ---- the parser ------------------------------------------------------------------------------
+
+def _common_options() -> argparse.ArgumentParser:
+    """-q and -v, which every command takes."""
+    common = argparse.ArgumentParser(add_help=False)
+    group = common.add_mutually_exclusive_group()
+    group.add_argument("-q", "--quiet", action="store_true",
+                       help="print nothing but errors (no progress bars, no decisions, no tables)")
+    group.add_argument("-v", "--verbose", action="store_true",
+                       help="also show the OpenCL compiler's output of each kernel build")
+    return common
+
+
+def _device_option() -> argparse.ArgumentParser:
+    device = argparse.ArgumentParser(add_help=False)
+    device.add_argument("--device", help=DEVICE_HELP)
+    return device
+
+
+def _command(sub, name: str, summary: str, details: str = "", parents=()) -> argparse.ArgumentParser:
+    """A subcommand whose one-line `summary` is its entry in the command list and the first
+    line of its own -h, followed by `details`."""
+    return sub.add_parser(name, help=summary, description=f"{summary}\n\n{details}".strip(), parents=list(parents),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="clreflect", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("render", help="render a scene file to .png (8-bit sRGB) or .npy (linear float32)")
-    p.add_argument("scene", nargs="?", help="scene .toml file (default: the built-in default scene)")
-    p.add_argument("-o", "--output", default="clreflect.png", help="output .png or .npy (default: %(default)s)")
-    p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
+    parser = argparse.ArgumentParser(prog="clreflect", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    common, device = _common_options(), _device_option()
+    with_device = (common, device)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = _command(sub, "render", "render a scene file to an image, with per-stage device times",
+                 "Prints the image size, the per-stage device times, one line per non-zero fallback "
+                 "counter and what quality = \"auto\" chose.\nOutput formats: " + FORMAT_HELP + ".",
+                 with_device)
+    p.add_argument("scene", nargs="?", help="scene .toml, .gltf or .glb file (default: the built-in default scene)")
+    p.add_argument("-o", "--output", default="clreflect.png", help="output image (default: %(default)s)")
+    p.add_argument("--bits", type=int, choices=(8, 16, 32),
+                   help="bits per channel: .png 8 or 16, .exr 16 (half) or 32 (float) (default: 8, exr 16)")
+    p.add_argument("--json", help="also write the stats, notes and stage times as JSON to this file")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
     p.set_defaults(run=_render)
-    p = sub.add_parser("figure", help="reproduce a figure of paper 1 (6: flat mirror, uncorrected vs "
-                                      "corrected; 7: increasing reflection intensity)")
+
+    p = _command(sub, "figure", "reproduce a figure of paper 1",
+                 "6: a flat mirror, uncorrected against corrected lookups; 7: increasing reflection "
+                 "intensity. Needs the [reference] extra (the ray-traced truth).", with_device)
     p.add_argument("number", choices=("6", "7"))
     p.add_argument("-o", "--output", help="output .png (default: figureN.png)")
     p.set_defaults(run=_figure)
-    p = sub.add_parser("devices", help="list OpenCL devices")
+
+    p = _command(sub, "devices", "list the OpenCL devices, the default marked with *",
+                 "The default is what --device falls back to: CLREFLECT_DEVICE's match, else pip's PoCL "
+                 "CPU device.", (common,))
     p.set_defaults(run=_devices)
-    p = sub.add_parser("bench", help="per-stage device times, throughput, roofline and the llvmpipe peer "
-                                     "on one scene; 'bench sweep' maps speed against accuracy")
+
+    p = _command(sub, "bench", "per-stage device times, throughput, roofline and the llvmpipe peer on one scene",
+                 "'bench sweep' maps speed against accuracy; 'bench stability' sweeps each method into its "
+                 "failure region.", with_device)
     p.add_argument("--scene", default="standard",
-                   help="standard | heavy | default | mirror_sphere | flat_mirror | mirror_cube | FILE.toml "
+                   help="standard | heavy | default | mirror_sphere | flat_mirror | mirror_cube | FILE "
                         "(default: %(default)s)")
-    p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
     p.add_argument("--json", help="also write the report as JSON to this file")
     p.add_argument("--min-time", type=float, default=0.2, help="timed seconds per renderer (default: %(default)s)")
     p.add_argument("--no-roofline", action="store_true", help="skip measuring the device ceilings")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
     p.add_argument("--peer", choices=("auto", "on", "off"), default="auto",
-                   help="the llvmpipe OpenGL peer: auto runs it when a GL context can be made (default: %(default)s)")
+                   help="the llvmpipe OpenGL peer: auto runs it if it can run here (the [peer] extra, a "
+                        "headless GL context and a scene it supports), on requires it (default: %(default)s)")
     p.set_defaults(run=_bench)
-    bench_sub = p.add_subparsers(dest="bench_command")
-    q = bench_sub.add_parser("sweep", help="method x cube size x resolution x tessellation: error vs time "
-                                           "chart (PNG) and table (CSV, JSON)")
-    q.add_argument("scenes", nargs="*", help="scene names or .toml files (default: the three mirror "
-                                             "scenes and standard)")
-    q.add_argument("--out-dir", default=".", help="folder for sweep.png, sweep.csv, sweep.json (default: %(default)s)")
+    bench_sub = p.add_subparsers(dest="bench_command", metavar="STUDY")
+    q = _command(bench_sub, "sweep", "method x cube size x resolution x tessellation: error against time",
+                 "Writes sweep.png (chart), sweep.csv and sweep.json to the output folder. Needs the "
+                 "[bench] extra.", with_device)
+    q.add_argument("scenes", nargs="*", help="scene names or files (default: the three mirror scenes and standard)")
+    q.add_argument("-o", "--out-dir", default=".",
+                   help="folder for sweep.png, sweep.csv, sweep.json, created if needed (default: %(default)s)")
     q.add_argument("--max-error", type=float, default=0.04, help="auto quality's mirror MAE budget (default: %(default)s)")
     q.add_argument("--min-time", type=float, default=0.2, help="timed seconds per set-up (default: %(default)s)")
-    q.add_argument("--device", help="OpenCL device name substring")
     q.set_defaults(run=_bench_sweep)
-    q = bench_sub.add_parser("stability", help="error against the truth as each method is swept into its "
-                                               "failure region: chart (PNG) and table (CSV, JSON)")
+    q = _command(bench_sub, "stability", "error against the truth as each method is swept into its failure region",
+                 "Writes the chart (PNG) and the table (CSV or JSON, beside the chart unless --table "
+                 "says otherwise). Needs the [bench] extra.", with_device)
     q.add_argument("-o", "--output", default="stability.png", help="chart .png (default: %(default)s)")
-    q.add_argument("--table", default="stability.csv", help="table .csv or .json (default: %(default)s)")
+    q.add_argument("--table", help="table .csv or .json (default: the chart's path with .csv)")
     q.add_argument("--width", type=int, default=160, help="reflection sweeps' image width (default: %(default)s)")
     q.add_argument("--height", type=int, default=120, help="reflection sweeps' image height (default: %(default)s)")
-    q.add_argument("--device", help="OpenCL device name substring")
     q.set_defaults(run=_bench_stability)
-    p = sub.add_parser("tune", help="measure knob settings on this device, store the fastest, and pick the "
-                                    "fastest that fits an FPGA budget (estimated resources)")
-    p.add_argument("--scene", help="built-in scene name or scene .toml file (default: the default scene)")
+
+    p = _command(sub, "tune", "measure knob settings on this device, store the fastest, fit an FPGA budget",
+                 "The FPGA resources are estimates (clreflect.fpga.model), not synthesis results.", with_device)
+    p.add_argument("--scene", help="built-in scene name or scene file (default: the default scene)")
     p.add_argument("--budget", help="FPGA limits, e.g. dsp=1500,bram_kib=4096,bandwidth_gbs=19.2[,fps=60]")
     p.add_argument("--grid", help="knob values to try, e.g. tile_log2=3/4,wg_shade=16/64 (default: a small grid)")
     p.add_argument("--frames", type=int, default=5, help="measured frames per setting (default: %(default)s)")
-    p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
     p.set_defaults(run=_tune)
-    p = sub.add_parser("export-kernels", help="write the kernels, a config header and a README for offline compilers")
+
+    p = _command(sub, "export-kernels", "write the kernels, a config header and a README for offline compilers",
+                 parents=(common,))
     p.add_argument("dir", help="output folder (created if needed)")
     p.add_argument("--settings", default="", help="knob values, e.g. tile_log2=3,wg_raster=4 (default: defaults)")
     p.set_defaults(run=_export_kernels)
@@ -188,12 +313,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if args.verbose:
+        # pyopencl shows a build's compiler output in full only when this is set.
+        os.environ["PYOPENCL_COMPILER_OUTPUT"] = "1"
     try:
         return args.run(args)
     except SceneError as exc:
         print(f"clreflect: error: {exc}", file=sys.stderr)
         return 2
-    except RuntimeError as exc:  # device and build errors carry their own explanation
+    except RuntimeError as exc:  # device, build and missing-extra errors carry their own explanation
         print(f"clreflect: error: {exc}", file=sys.stderr)
         return 3
 

@@ -8,8 +8,9 @@ import importlib.util
 # Extra -> the modules it provides, as imported.
 EXTRAS = {
     "reference": ("scipy", "rtree"),   # the float64 truth's ray queries, accuracy's image filters
-    "bench": ("matplotlib", "tqdm"),   # charts and progress of the long benchmark commands
+    "bench": ("matplotlib", "scipy", "rtree"),  # the studies' charts, and [reference] for their truth
     "peer": ("moderngl",),             # the OpenGL (llvmpipe) peer
+    "exr": ("OpenEXR",),               # .exr output (linear half or float)
 }
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -9,20 +10,63 @@ from pathlib import Path
 
 import numpy as np
 
+from .extras import require
+from .scene.colors import linear_to_srgb
 from .scene.model import SceneError
 
-OUTPUT_SUFFIXES = (".png", ".npy")
+# Suffix -> the bit depths it is written with, the default first. PNG and JPEG hold sRGB-encoded
+# values (JPEG 8-bit only); EXR holds linear light as half (16) or float (32); NPY linear float32.
+OUTPUT_BITS = {".png": (8, 16), ".jpg": (8,), ".jpeg": (8,), ".exr": (16, 32), ".npy": (32,)}
+OUTPUT_SUFFIXES = tuple(OUTPUT_BITS)
+FORMAT_HELP = ".png (sRGB, 8 or 16 bits), .jpg (sRGB, 8 bits), .exr (linear, 16 = half or 32 = float) " \
+              "or .npy (linear float32)"
 
 
 def check_output_path(path) -> Path:
-    """The output path if its suffix is one we write and its folder exists; else SceneError."""
+    """The output path if its suffix is one we write and its folder exists; else SceneError.
+    A .exr output needs the `exr` extra, checked here, before any work."""
     path = Path(path)
     if path.suffix.lower() not in OUTPUT_SUFFIXES:
-        raise SceneError(f"{path}: output must end in .png (8-bit sRGB) or .npy (linear float32), "
-                         f"got {path.suffix or 'no suffix'!r}")
+        raise SceneError(f"{path}: output must end in {FORMAT_HELP}, got {path.suffix or 'no suffix'!r}")
     if not path.parent.is_dir():
         raise SceneError(f"{path}: folder {str(path.parent)!r} does not exist")
+    if path.suffix.lower() == ".exr":
+        require("exr", f"writing {path.name}")
     return path
+
+
+def output_bits(path, bits: int | None) -> int:
+    """The bit depth `path` is written with: `bits` if its format has it, its default for None."""
+    allowed = OUTPUT_BITS[Path(path).suffix.lower()]
+    if bits is None:
+        return allowed[0]
+    if bits not in allowed:
+        raise SceneError(f"{path}: {Path(path).suffix} is written with {' or '.join(map(str, allowed))} bits, "
+                         f"got {bits!r}")
+    return bits
+
+
+# The frame's fallback counters (image.stats) and what each non-zero one means.
+FALLBACK_NOTES = {
+    "sphere_misses": "pixels whose reflection ray missed the sphere proxy: looked up by direction alone",
+    "box_misses": "pixels whose reflection ray missed the box proxy (the point lies outside it): "
+                  "looked up by direction alone",
+    "depth_escapes": "pixels whose depth march found no surface: looked up where the ray leaves the box proxy",
+    "retries": "times a buffer overflowed and the frame was rendered again with larger buffers",
+}
+
+
+def _auto_note(choice: dict) -> str:
+    """One line on what quality = "auto" chose for a reflector (`Renderer.render`'s stats entry)."""
+    segments = f", {choice['segments']} sphere segments" if choice["segments"] else ""
+    measured = "" if choice["measured_error"] is None else f"measured MAE {choice['measured_error']:.4f}, "
+    verdict = "met" if choice["meets_budget"] else "MISSED"
+    timing = "" if choice["measured_ms"] is None else f", {choice['measured_ms']:.2f} ms"
+    line = (f'quality = "auto": {choice["object"]!r} rendered with {choice["method"]} at cube size '
+            f'{choice["cube_size"]}{segments} ({measured}budget {choice["max_error"]:g} {verdict}{timing})')
+    if choice["scene_method"] != choice["method"]:
+        line += f"; replaces the scene's method {choice['scene_method']!r}"
+    return line
 
 
 def _new_file_mode() -> int:
@@ -57,19 +101,39 @@ class Image:
     def shape(self):
         return self.rgb.shape
 
-    def save(self, path) -> Path:
-        """Writes .png (8-bit sRGB) or .npy (linear float32) atomically: a temporary file in
-        the same folder renamed into place, so a failure never leaves a partial file."""
+    def to_pil(self):
+        """The 8-bit sRGB frame as a PIL image (mode RGB)."""
         from PIL import Image as PILImage
 
+        return PILImage.fromarray(self.srgb)
+
+    def _repr_png_(self) -> bytes:
+        """The 8-bit sRGB frame as PNG bytes: how Jupyter and IPython display an Image."""
+        buffer = io.BytesIO()
+        self.to_pil().save(buffer, format="PNG")
+        return buffer.getvalue()
+
+    def srgb16(self) -> np.ndarray:
+        """(H, W, 3) uint16: the linear frame clamped to [0, 1] and sRGB-encoded to 16 bits
+        (`srgb` is the output stage's 8-bit encode of the same values)."""
+        encoded = linear_to_srgb(np.clip(self.rgb, 0.0, 1.0))
+        return np.round(encoded * 65535.0).astype(np.uint16)
+
+    def save(self, path, bits: int | None = None) -> Path:
+        """Writes the frame in the format its suffix names (`OUTPUT_BITS`): .png 8-bit (or
+        `bits=16`) sRGB, .jpg 8-bit sRGB, .exr linear half (or `bits=32` float, needs the `exr`
+        extra), .npy linear float32. Atomic: a temporary file in the same folder renamed into
+        place, so a failure never leaves a partial file."""
         path = check_output_path(path)
+        bits = output_bits(path, bits)
+        suffix = path.suffix.lower()
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
         try:
             with os.fdopen(fd, "wb") as f:
-                if path.suffix.lower() == ".png":
-                    PILImage.fromarray(self.srgb).save(f, format="PNG")
-                else:
-                    np.save(f, self.rgb.astype(np.float32))
+                if suffix != ".exr":
+                    self._write(f, suffix, bits)
+            if suffix == ".exr":
+                self._write_exr(tmp, bits)
             # mkstemp makes the file owner-only; give it the mode a plain open() would have.
             os.chmod(tmp, _new_file_mode())
             os.replace(tmp, path)
@@ -77,6 +141,35 @@ class Image:
             os.unlink(tmp)
             raise
         return path
+
+    def _write(self, f, suffix: str, bits: int) -> None:
+        """Encodes the frame as `suffix` with `bits` per channel into the binary file `f`."""
+        if suffix == ".png" and bits == 16:
+            import png
+
+            h, w = self.srgb.shape[:2]
+            png.Writer(w, h, greyscale=False, bitdepth=16).write_array(f, self.srgb16().reshape(-1))
+        elif suffix == ".png":
+            self.to_pil().save(f, format="PNG")
+        elif suffix in (".jpg", ".jpeg"):
+            self.to_pil().save(f, format="JPEG", quality=95)
+        else:
+            np.save(f, self.rgb.astype(np.float32))
+
+    def _write_exr(self, path: str, bits: int) -> None:
+        """Writes the linear frame to the EXR file `path` as half (16) or float (32) RGB."""
+        import OpenEXR
+
+        pixels = self.rgb.astype(np.float16 if bits == 16 else np.float32)
+        header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+        OpenEXR.File(header, {"RGB": pixels}).write(path)
+
+    def notes(self) -> list:
+        """The frame's visible decisions in words: one line per non-zero fallback counter
+        (`FALLBACK_NOTES`) and one per reflector that quality = "auto" chose for."""
+        lines = [f"{name} = {self.stats[name]}: {text}" for name, text in FALLBACK_NOTES.items()
+                 if self.stats.get(name)]
+        return lines + [_auto_note(choice) for choice in self.stats.get("auto", ())]
 
     def timing_table(self) -> str:
         """The per-stage device times as a small text table."""

@@ -22,9 +22,11 @@ class Renderer:
         (`RenderSettings.tuned`); None: the defaults.
     binaries : folder of prebuilt program binaries for this device and settings
         (`clreflect.host.program.save_binaries`), loaded instead of compiling.
+    show_progress : count quality = "auto"'s calibration renders on stderr (tqdm).
     """
 
-    def __init__(self, device=None, settings: RenderSettings | str | None = None, binaries=None):
+    def __init__(self, device=None, settings: RenderSettings | str | None = None, binaries=None,
+                 show_progress: bool = False):
         from .host.device import Device
         from .host.pipeline import Pipeline
 
@@ -37,6 +39,7 @@ class Renderer:
         if isinstance(settings, str):
             settings = RenderSettings.tuned(device)
         self.pipeline = Pipeline(device, settings, binaries)
+        self.show_progress = show_progress
         self._auto = None  # (auto scene, its calibrated fixed scene, the choices)
 
     @property
@@ -47,7 +50,9 @@ class Renderer:
         """Renders one frame of `scene` (linear float32 H x W x 3, sRGB, per-stage timings).
 
         A scene with quality = "auto" is calibrated on its first frame (the choice is kept
-        for this scene object and reported in `image.stats["auto"]`).
+        for this scene object and reported in `image.stats["auto"]`: one dict per reflector,
+        `AutoChoice`'s fields plus its object's name, the method and cube size its own
+        `reflection` gave, and the budget; `image.notes()` says it in words).
         """
         if not isinstance(scene, Scene):
             raise SceneError(f"render: expected a Scene, got {type(scene).__name__}")
@@ -58,8 +63,13 @@ class Renderer:
                 from .reference.quality import calibrate
 
                 fixed = dataclasses.replace(scene, quality="fixed")
-                resolved, choices = calibrate(fixed, scene.max_error, self)
-                self._auto = (scene, resolved, [dataclasses.asdict(c) for c in choices])
+                resolved, choices = calibrate(fixed, scene.max_error, self, show_progress=self.show_progress)
+                # What each reflector's own `reflection` asked for, which the choice replaces.
+                given = [{"object": scene.objects[c.object_index].name,
+                          "scene_method": scene.objects[c.object_index].reflection.method,
+                          "scene_cube_size": scene.objects[c.object_index].reflection.cube_size,
+                          "max_error": scene.max_error} for c in choices]
+                self._auto = (scene, resolved, [{**dataclasses.asdict(c), **g} for c, g in zip(choices, given)])
             scene, stats = self._auto[1], {"auto": self._auto[2]}
         frame = self.pipeline.render(scene)
         return Image(rgb=frame.rgb, srgb=frame.srgb, stage_times=frame.stage_times,

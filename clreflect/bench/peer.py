@@ -48,6 +48,21 @@ def create_context():
                               f"libegl1 libegl-mesa0 libgl1-mesa-dri): {exc}") from None
 
 
+def unavailable(scene: Scene) -> str | None:
+    """Why the peer cannot render `scene` here (moderngl missing, no headless GL context, a
+    static environment, too many lights), or None when it can; checked before any work, by
+    making and releasing a context."""
+    if scene.environment is not None:
+        return "scenes with a static [environment] are not supported"
+    if len(scene.lights) > MAX_LIGHTS:
+        return f"at most {MAX_LIGHTS} lights, got {len(scene.lights)}"
+    try:
+        create_context().release()
+    except PeerUnavailable as exc:
+        return str(exc)
+    return None
+
+
 VERTEX_SHADER = """
 #version 330
 uniform mat4 clip_from_world;
@@ -263,9 +278,10 @@ class GLPeer:
             raise SceneError("peer: scenes with a static [environment] are not supported")
         if len(scene.lights) > MAX_LIGHTS:
             raise SceneError(f"peer: at most {MAX_LIGHTS} lights, got {len(scene.lights)}")
+        # The context first: without moderngl it raises PeerUnavailable, not ImportError.
+        self.ctx = ctx if ctx is not None else create_context()
         import moderngl
 
-        self.ctx = ctx if ctx is not None else create_context()
         self.scene = scene
         sample = "cube_nearest" if cube_filter == "nearest" else "cube_bilinear"
         source = FRAGMENT_SHADER.replace("MAX_LIGHTS", str(MAX_LIGHTS)).replace("CUBE_SAMPLE", sample)

@@ -8,20 +8,27 @@ import re
 
 import pyopencl as cl
 
+from ..errors import DeviceError
 from ..scene.model import SceneError
 
+__all__ = ["Device", "DeviceError", "describe_all", "default_label"]
 
-class DeviceError(RuntimeError):
-    """No usable OpenCL device, or one named that does not exist."""
+
+def _label(device: cl.Device) -> str:
+    """'platform version | device name': what a device spec is matched against."""
+    return f"{device.platform.name} {device.platform.version} | {device.name}"
 
 
 def describe_all() -> list:
     """Every OpenCL device on this machine as 'platform version | device name' strings."""
-    rows = []
-    for platform in cl.get_platforms():
-        for device in platform.get_devices():
-            rows.append(f"{platform.name} {platform.version} | {device.name}")
-    return rows
+    return [_label(device) for platform in cl.get_platforms() for device in platform.get_devices()]
+
+
+def default_label() -> str:
+    """The label (as in `describe_all`) of the device `Device(None)` opens: CLREFLECT_DEVICE's
+    match if that is set, else `_default`'s choice."""
+    spec = os.environ.get("CLREFLECT_DEVICE") or None
+    return _label(_find(spec) if spec else _default())
 
 
 def _find(spec: str) -> cl.Device:
@@ -31,8 +38,7 @@ def _find(spec: str) -> cl.Device:
     matches = []
     for platform in cl.get_platforms():
         for device in platform.get_devices():
-            label = f"{platform.name} {platform.version} | {device.name}"
-            if text.lower() in label.lower():
+            if text.lower() in _label(device).lower():
                 matches.append(device)
     if not matches:
         raise DeviceError(f"device {spec!r}: no OpenCL device matches; available: {describe_all() or 'none'}")

@@ -266,7 +266,7 @@ def _device_ms(renderer, scene: Scene, frames: int) -> tuple:
 
 
 def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: int = 3,
-              reach: float = 2.0, optimism: float = 4.0) -> tuple:
+              reach: float = 2.0, optimism: float = 4.0, show_progress: bool = False) -> tuple:
     """`quality = "auto"` by measurement: the cheapest set-up whose measured error meets the budget.
 
     The model ranks every candidate by predicted cost; candidates are then rendered in that
@@ -286,6 +286,7 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
     reach : how much dearer (predicted) than the first fit a finalist may be.
     optimism : candidates the model predicts worse than `optimism` times the budget are not
         tried (the model is an upper envelope, so it errs high, not low).
+    show_progress : count the trial renders on stderr (tqdm), the reflector in the postfix.
 
     Returns
     -------
@@ -294,11 +295,16 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
     from .accuracy import mirror_error
     from .truth import render_truth
 
+    from tqdm import tqdm
+
     max_error = check_float(max_error, "max_error", lo=0.0, lo_open=True)
+    bar = tqdm(desc='quality = "auto"', unit="render", disable=not show_progress)
+    bar.set_postfix_str("ray-traced truth")
     truth = truth if truth is not None else render_truth(scene)
     choices, current = [], scene
     # Measurement judges tessellation too: every segment count is a candidate.
     for (index, screen, off), candidates in ranked_candidates(scene, silhouette_px=None):
+        bar.set_postfix_str(scene.objects[index].name)
         finalists, best_effort = [], None
         first_cost = None
         for cost, err, method, size, seg in candidates:
@@ -309,6 +315,7 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
             choice = AutoChoice(index, method, size, seg, screen, off, err, cost, False)
             trial = with_choices(current, choices + [choice])
             mae = mirror_error(renderer.render(trial).rgb, truth)["mae"]
+            bar.update()
             if best_effort is None or mae < best_effort[0]:
                 best_effort = (mae, choice)
             if mae <= max_error:
@@ -322,4 +329,5 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
             mae, choice = best_effort
             choice = dataclasses.replace(choice, measured_error=mae)
         choices.append(choice)
+    bar.close()
     return with_choices(scene, choices), choices

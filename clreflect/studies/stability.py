@@ -392,7 +392,7 @@ def raster_check(renderer, scene: Scene) -> dict:
 # ---- running ------------------------------------------------------------------------------
 
 def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int = 120,
-                         methods: Sequence[str] = REFLECTION_METHODS) -> List[dict]:
+                         methods: Sequence[str] = REFLECTION_METHODS, progress=None) -> List[dict]:
     """Mirror error of every method at every point of a reflection sweep.
 
     Returns
@@ -400,7 +400,8 @@ def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int =
     list of dict rows: sweep, parameter, value, method, error (MAE; NaN where
     the mirror has no measurable pixel at this size), psnr, pixels, nonfinite,
     fallbacks (sphere + box misses + depth escapes), within_bound (error not
-    above `REFLECTION_BOUND` and no non-finite pixel).
+    above `REFLECTION_BOUND` and no non-finite pixel). `progress`, a tqdm bar (or None), is
+    advanced once per sweep value.
     """
     from ..reference.truth import render_truth
 
@@ -418,10 +419,12 @@ def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int =
                              method=method, error=err["mae"], psnr=err["psnr"], pixels=err["pixels"],
                              nonfinite=nonfinite, fallbacks=sum(image.stats[k] for k in FALLBACK_STATS),
                              within_bound=bool(not err["mae"] > REFLECTION_BOUND and nonfinite == 0)))
+        if progress is not None:
+            progress.update()
     return rows
 
 
-def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48) -> List[dict]:
+def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48, progress=None) -> List[dict]:
     """`raster_check` at every point of a rasterizer sweep.
 
     Returns
@@ -429,6 +432,7 @@ def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48) 
     list of dict rows: sweep, parameter, value, method ("raster"), error
     (wrong + holes + doubles pixels), the `raster_check` fields, refused (a
     Scene refuses this geometry unless built with `limits_lifted`) and within_bound.
+    `progress`, a tqdm bar (or None), is advanced once per sweep value.
     """
     rows = []
     for value in sweep.values:
@@ -439,20 +443,29 @@ def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48) 
         rows.append(dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value, method="raster",
                          error=error, **check, refused=bool(refused),
                          within_bound=bool(error <= RASTER_BOUND and check["nonfinite"] == 0)))
+        if progress is not None:
+            progress.update()
     return rows
 
 
-def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Sweep] = SWEEPS) -> List[dict]:
-    """Every sweep's rows: reflection sweeps at `width` x `height`, rasterizer sweeps at 64 x 48."""
+def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Sweep] = SWEEPS,
+        show_progress: bool = False) -> List[dict]:
+    """Every sweep's rows: reflection sweeps at `width` x `height`, rasterizer sweeps at 64 x 48.
+    `show_progress` draws a progress bar on stderr, one step per sweep value."""
+    from tqdm import tqdm
+
     from ..render import Renderer
 
     renderer = renderer if renderer is not None else Renderer()
     rows = []
-    for sweep in sweeps:
-        if sweep.kind == "reflection":
-            rows += run_reflection_sweep(sweep, renderer, width, height)
-        else:
-            rows += run_raster_sweep(sweep, renderer)
+    with tqdm(total=sum(len(s.values) for s in sweeps), desc="stability", unit="point",
+              disable=not show_progress) as bar:
+        for sweep in sweeps:
+            bar.set_postfix_str(sweep.name)
+            if sweep.kind == "reflection":
+                rows += run_reflection_sweep(sweep, renderer, width, height, progress=bar)
+            else:
+                rows += run_raster_sweep(sweep, renderer, progress=bar)
     return rows
 
 
