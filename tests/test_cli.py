@@ -61,7 +61,9 @@ def test02_bad_scene_names_the_problem_and_writes_nothing(tmp_path, capsys, text
 
 
 def test03_bad_output_path_is_refused_before_rendering(tmp_path, capsys):
-    assert main(["render", "-o", str(tmp_path / "out.jpg")]) == 2
+    assert main(["render", "-o", str(tmp_path / "out.tif")]) == 2
+    assert "out.tif" in capsys.readouterr().err
+    assert main(["render", "-o", str(tmp_path / "out.jpg"), "--bits", "16"]) == 2
     assert "out.jpg" in capsys.readouterr().err
     assert main(["render", "-o", str(tmp_path / "nowhere" / "out.png")]) == 2
     assert not any(tmp_path.iterdir())

@@ -30,7 +30,7 @@ def load_bench_scene(spec) -> tuple:
 
     Parameters
     ----------
-    spec : one of `BENCH_SCENES`, a path to a scene .toml file, or a Scene.
+    spec : one of `BENCH_SCENES`, a path to a scene file (.toml, .gltf, .glb), or a Scene.
 
     Returns
     -------
@@ -47,6 +47,6 @@ def load_bench_scene(spec) -> tuple:
     if spec in mirror_scenes.MIRROR_SCENES:
         w, h = MIRROR_SIZE
         return spec, "clreflect.scenes.mirror", mirror_scenes.MIRROR_SCENES[spec](MIRROR_CUBE, "box", w, h)
-    if spec.endswith(".toml"):
+    if spec.lower().endswith((".toml", ".gltf", ".glb")):
         return Path(spec).stem, spec, load_scene(spec)
-    raise SceneError(f"scene {spec!r}: expected one of {', '.join(BENCH_SCENES)} or a .toml file")
+    raise SceneError(f"scene {spec!r}: expected one of {', '.join(BENCH_SCENES)} or a .toml, .gltf or .glb file")

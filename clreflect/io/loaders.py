@@ -58,8 +58,11 @@ def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return normals / np.linalg.norm(normals, axis=1, keepdims=True)
 
 
-def _mesh_part(geom: trimesh.Trimesh, transform: np.ndarray):
-    """One scene-graph instance as world-space (positions, normals or None, uvs, faces)."""
+def mesh_part(geom: trimesh.Trimesh, transform: np.ndarray):
+    """One scene-graph instance as world-space float64 (positions, normals, uvs) and int64 faces.
+
+    The file's own vertex normals are kept where it has them (zero ones mean "none here");
+    the others are smooth area-weighted normals (`smooth_normals`)."""
     linear, offset = transform[:3, :3], transform[:3, 3]
     positions = np.asarray(geom.vertices, dtype=np.float64) @ linear.T + offset
     faces = np.asarray(geom.faces, dtype=np.int64)
@@ -74,7 +77,28 @@ def _mesh_part(geom: trimesh.Trimesh, transform: np.ndarray):
     uv = getattr(geom.visual, "uv", None)
     if uv is None or len(uv) != len(positions):
         uv = np.zeros((len(positions), 2))
+    if normals is None:
+        normals = smooth_normals(positions, faces)
+    else:
+        length = np.linalg.norm(normals, axis=1)
+        missing = length <= 1e-12
+        normals = normals / np.maximum(length, 1e-30)[:, None]
+        if missing.any():
+            normals[missing] = smooth_normals(positions, faces)[missing]
     return positions, normals, np.asarray(uv, dtype=np.float64), faces
+
+
+def read_scene_graph(path: Path, what: str = "mesh"):
+    """The trimesh scene of a mesh or glTF file (not processed: vertices are not merged, so
+    UV seams and hard edges survive); SceneError naming the file if it cannot be read."""
+    if not path.is_file():
+        raise SceneError(f"{path}: {what} file not found")
+    try:
+        return trimesh.load_scene(str(path), process=False)
+    # trimesh's parsers raise whatever their input provokes (ValueError, KeyError,
+    # IndexError, struct.error, NotImplementedError for unknown formats, ...).
+    except Exception as e:
+        raise SceneError(f"{path}: cannot read {what}: {type(e).__name__}: {e}") from None
 
 
 def load_mesh(path) -> Mesh:
@@ -99,35 +123,19 @@ def load_mesh(path) -> Mesh:
         Naming the file, if it is missing, unreadable or has no triangles.
     """
     path = Path(path)
-    if not path.is_file():
-        raise SceneError(f"{path}: mesh file not found")
-    try:
-        loaded = trimesh.load_scene(str(path), process=False)
-    # trimesh's parsers raise whatever their input provokes (ValueError, KeyError,
-    # IndexError, struct.error, NotImplementedError for unknown formats, ...).
-    except Exception as e:
-        raise SceneError(f"{path}: cannot read mesh: {type(e).__name__}: {e}") from None
+    loaded = read_scene_graph(path)
     parts = []
     for node in loaded.graph.nodes_geometry:
         transform, geom_name = loaded.graph[node]
         geom = loaded.geometry[geom_name]
         if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
-            parts.append(_mesh_part(geom, np.asarray(transform, dtype=np.float64)))
+            parts.append(mesh_part(geom, np.asarray(transform, dtype=np.float64)))
     if not parts:
         raise SceneError(f"{path}: mesh has no faces")
 
     positions, normals, uvs, faces = [], [], [], []
     first = 0
     for p, n, uv, f in parts:
-        if n is None:
-            n = smooth_normals(p, f)
-        else:
-            length = np.linalg.norm(n, axis=1)
-            missing = length <= 1e-12
-            n = n / np.maximum(length, 1e-30)[:, None]
-            if missing.any():
-                # Zero normals in a file mean "none here", not a direction.
-                n[missing] = smooth_normals(p, f)[missing]
         positions.append(p)
         normals.append(n)
         uvs.append(uv)

@@ -27,6 +27,18 @@ A scene file looks like::
     [environment]
     cross = "sky.png"
 
+A scene file may also `include` a glTF 2.0 file (.gltf, .glb: its meshes, materials, lights
+and camera, see `clreflect.io.gltf`) and change what it brings::
+
+    include = { path = "shop.glb", camera = "Camera.001", width = 800 }   # or include = "shop.glb"
+
+    [overrides.Teapot]     # the included object (glTF node) named Teapot
+    reflectivity = 0.7
+    reflection = { method = "depth", cube_size = 256 }
+
+A `[camera]` table replaces the included camera; `[[lights]]` and `[[objects]]` add to what
+the glTF file brings. A scene without any light gets one white light at the camera.
+
 Relative file names resolve against the scene file's folder. Every problem
 raises one SceneError whose message starts with the scene file's path and names
 the field and value, e.g. ``room.toml: objects[2].color: expected 3 numbers, got [1, 2]``.
@@ -38,19 +50,25 @@ import tomllib
 from contextlib import contextmanager
 from pathlib import Path
 
+import dataclasses
+
+from .gltf import GLTF_SUFFIXES, framing_camera, headlight, load_gltf, read_gltf
 from .tables import Table
 from .loaders import load_environment, load_mesh, load_texture
 from ..scene.primitives import PRIMITIVES
 from ..scene.model import (CULL_MODES, REFLECTION_METHODS, SPECULAR_MODELS, Camera, Light, Material,
                     Object, Reflection, Scene, SceneError)
 
-TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error")
+TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error", "include",
+            "overrides")
+INCLUDE_KEYS = ("path", "camera", "width", "height")
 CAMERA_KEYS = ("position", "target", "up", "fov_y", "width", "height", "near", "far")
 LIGHT_KEYS = ("position", "color")
 REFLECTION_KEYS = ("method", "cube_size", "radius", "box_min", "box_max", "distance")
 MATERIAL_KEYS = ("color", "color_texture", "emissive", "emissive_texture", "specular",
                  "shininess", "specular_model", "reflectivity", "cull")
 OBJECT_KEYS = ("name", "mesh", "primitive", "position", "rotation", "scale", "reflection") + MATERIAL_KEYS
+OVERRIDE_KEYS = MATERIAL_KEYS + ("reflection",)
 
 # Each primitive's size fields with their type: "number", "integer", or n for
 # "one number, or n numbers".
@@ -99,9 +117,20 @@ class _Reader:
         top = Table(data, "", TOP_KEYS)
         name = top.string("name", default_name)
         ambient = top.numbers("ambient", 3, (0.0, 0.0, 0.0))
-        camera = self.camera(top.table("camera", CAMERA_KEYS))
+        included = self.include(top) if "include" in top else None
+        if "overrides" in top and included is None:
+            raise top.error("overrides", "changes included objects: give 'include' too")
+        if included is not None and "camera" not in top:
+            camera = included.camera
+        else:
+            camera = self.camera(top.table("camera", CAMERA_KEYS))
         lights = [self.light(Table(item, where, LIGHT_KEYS)) for where, item in top.tables("lights")]
         objects = [self.object(Table(item, where)) for where, item in top.tables("objects")]
+        if included is not None:
+            objects = self.overridden(top, included.objects) + objects
+            lights = list(included.lights) + lights
+            camera = camera or framing_camera(objects)
+            lights = lights or [headlight(camera)]
         environment = None
         if "environment" in top:
             environment = load_environment(top.raw("environment"), self.base_dir)
@@ -110,6 +139,40 @@ class _Reader:
         with _located("", name):
             return Scene(camera=camera, objects=objects, lights=lights, ambient=ambient,
                          environment=environment, name=name, quality=quality, max_error=max_error)
+
+    def include(self, top: Table):
+        """The `include`d glTF file's content (`clreflect.io.gltf.GltfContent`)."""
+        spec = top.raw("include")
+        t = Table({"path": spec} if isinstance(spec, str) else spec, "include", INCLUDE_KEYS)
+        path = t.path("path", self.base_dir)
+        if path.suffix.lower() not in GLTF_SUFFIXES:
+            raise t.error("path", f"expected a .gltf or .glb file, got {path.name!r}")
+        kwargs = {"camera": t.string("camera", None)}
+        for key in ("width", "height"):
+            kwargs[key] = t.integer(key, None)
+        try:
+            return read_gltf(path, **kwargs)
+        except SceneError as e:
+            raise t.error("path", str(e)) from None
+
+    def overridden(self, top: Table, objects) -> list:
+        """The included `objects` with `[overrides.NAME]` applied to the object named NAME."""
+        table = top.table("overrides") if "overrides" in top else None
+        if table is None:
+            return list(objects)
+        by_name = {o.name: i for i, o in enumerate(objects)}
+        objects = list(objects)
+        for name in table.data:
+            if name not in by_name:
+                raise table.error(name, f"no included object of that name (objects: {', '.join(by_name)})")
+            t = table.table(name, OVERRIDE_KEYS)
+            index = by_name[name]
+            kwargs = {"material": self.material(t, objects[index].material)}
+            if "reflection" in t:
+                kwargs["reflection"] = self.reflection(t.table("reflection", REFLECTION_KEYS))
+            with _located(t.where, name):
+                objects[index] = dataclasses.replace(objects[index], **kwargs)
+        return objects
 
     def camera(self, t: Table) -> Camera:
         kwargs = {"position": t.numbers("position", 3), "target": t.numbers("target", 3)}
@@ -190,7 +253,8 @@ class _Reader:
         with _located(t.where):
             return PRIMITIVES[kind](**kwargs)
 
-    def material(self, t: Table) -> Material:
+    def material(self, t: Table, base: Material | None = None) -> Material:
+        """The material the table's keys give; with `base`, those keys replace its fields."""
         if "emissive" in t and "emissive_texture" in t:
             # The texture replaces the emissive colour, so giving both is a mistake.
             raise SceneError(f"{t.where}: give 'emissive' or 'emissive_texture', not both")
@@ -210,8 +274,14 @@ class _Reader:
             kwargs["specular_model"] = t.choice("specular_model", SPECULAR_MODELS)
         if "cull" in t:
             kwargs["cull"] = t.choice("cull", CULL_MODES)
+        if base is not None:
+            # A colour or a texture given here replaces the included one, the other of the pair too.
+            if "emissive" in t:
+                kwargs.setdefault("emissive_texture", None)
+            if "emissive_texture" in t:
+                kwargs.setdefault("emissive", (0.0, 0.0, 0.0))
         with _located(t.where):
-            return Material(**kwargs)
+            return dataclasses.replace(base, **kwargs) if base is not None else Material(**kwargs)
 
     def reflection(self, t: Table) -> Reflection:
         kwargs = {}
@@ -230,7 +300,7 @@ class _Reader:
 
 
 def load_scene(path) -> Scene:
-    """Read a TOML scene file.
+    """Read a TOML scene file, or a glTF 2.0 file (.gltf, .glb: `clreflect.io.gltf.load_gltf`).
 
     Parameters
     ----------
@@ -247,6 +317,10 @@ def load_scene(path) -> Scene:
         field and value at fault.
     """
     path = Path(path)
+    if path.suffix.lower() in GLTF_SUFFIXES:
+        if not path.is_file():
+            raise SceneError(f"{path}: scene file not found")
+        return load_gltf(path)
     try:
         with path.open("rb") as f:
             data = tomllib.load(f)

@@ -77,15 +77,24 @@ def test05_breakpoints_and_tables(tmp_path):
 def test06_cli_writes_chart_and_table(tmp_path, monkeypatch, capsys):
     run = stability.run
     few = (stability.REFLECTION_SWEEPS[1], stability.RASTER_SWEEPS[0])
-    monkeypatch.setattr(stability, "run", lambda renderer, width, height: run(renderer, width, height, few))
+    monkeypatch.setattr(stability, "run", lambda renderer, width, height, **kw: run(renderer, width, height, few, **kw))
     out, table = tmp_path / "s.png", tmp_path / "s.json"
     assert cli.main(["bench", "stability", "-o", str(out), "--table", str(table),
                      "--width", "64", "--height", "48"]) == 0
     rows = json.loads(table.read_text())
     assert {r["sweep"] for r in rows} == {"environment_gap", "triangle_size"}
     assert out.stat().st_size > 1000
-    text = capsys.readouterr().out
-    assert "environment_gap" in text and "triangle_size" in text
+    captured = capsys.readouterr()
+    assert "environment_gap" in captured.out and "triangle_size" in captured.out
+    assert "stability" in captured.err  # the progress bar
+    # Without --table, the table goes beside the chart (not into the current folder), and -q
+    # prints nothing and no progress bar.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "charts").mkdir()
+    assert cli.main(["bench", "stability", "-o", "charts/x.png", "--width", "64", "--height", "48", "-q"]) == 0
+    assert sorted(p.name for p in (tmp_path / "charts").iterdir()) == ["x.csv", "x.png"]
+    captured = capsys.readouterr()
+    assert captured.out == "" and "stability" not in captured.err
 
 
 def test07_limit_is_the_one_the_sweep_marks():
