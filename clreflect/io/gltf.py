@@ -258,7 +258,9 @@ def read_gltf(path, camera: str | None = None, width: int | None = None, height:
     except (IndexError, KeyError, TypeError, ValueError) as e:
         raise SceneError(f"{path}: invalid node hierarchy: {type(e).__name__}: {e}") from None
     objects, textures = [], {}
-    for node in loaded.graph.nodes_geometry:
+    # Objects in the file's node order (trimesh's graph keeps its own), named nodes by name.
+    order = {header["nodes"][index].get("name"): rank for rank, (index, _) in enumerate(placed)}
+    for node in sorted(loaded.graph.nodes_geometry, key=lambda n: order.get(n, len(order))):
         transform, geom_name = loaded.graph[node]
         geom = loaded.geometry[geom_name]
         if not (isinstance(geom, trimesh.Trimesh) and len(geom.faces)):
