@@ -77,3 +77,103 @@ def test04_default_scene_from_a_fresh_process(tmp_path):
     assert PILImage.open(out).size == (640, 480)
     for stage in ("vertex", "setup", "bin", "raster", "shade", "output"):
         assert stage in done.stdout
+
+
+def _subcommands(parser, prefix=()):
+    """(name path, parser) of every subcommand, nested ones (bench sweep) included."""
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield prefix + (name,), sub
+                yield from _subcommands(sub, prefix + (name,))
+
+
+def test05_version_and_a_description_for_every_command(capsys):
+    from clreflect import __version__
+    from clreflect.cli import build_parser
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out.strip() == f"clreflect {__version__}"
+    commands = dict(_subcommands(build_parser()))
+    assert {("render",), ("figure",), ("devices",), ("bench",), ("bench", "sweep"), ("bench", "stability"),
+            ("tune",), ("export-kernels",)} <= set(commands)
+    for name, sub in commands.items():
+        assert sub.description and len(sub.description) > 20, name
+        options = {o for a in sub._actions for o in a.option_strings}
+        assert {"-q", "-v"} <= options, name
+        if name not in (("devices",), ("export-kernels",)):
+            assert "--device" in options, name
+
+
+MIRROR = 'reflectivity = 0.5\nreflection = { method = "box", box_min = [-0.1, -0.1, -0.1], ' \
+         'box_max = [0.1, 0.1, 0.1], cube_size = 16 }\n'
+
+
+def test06_render_shows_fallbacks_writes_json_and_q_silences(tmp_path, capsys):
+    import json
+
+    path = tmp_path / "ball.toml"
+    # A box proxy far inside the ball: reflection rays from its surface miss it.
+    path.write_text(SCENE.replace('specular = [0.5, 0.5, 0.5]\n', 'specular = [0.5, 0.5, 0.5]\n' + MIRROR))
+    assert main(["render", str(path), "-o", str(tmp_path / "a.png"), "--json", str(tmp_path / "a.json")]) == 0
+    out = capsys.readouterr().out
+    report = json.loads((tmp_path / "a.json").read_text())
+    assert report["stats"]["box_misses"] > 0 and "shade" in report["stage_times"]
+    assert f"box_misses = {report['stats']['box_misses']}: " in out
+    assert report["notes"] == [line for line in out.splitlines() if " = " in line and ": " in line]
+    assert main(["render", str(path), "-o", str(tmp_path / "b.png"), "-q"]) == 0
+    assert capsys.readouterr().out == ""
+    assert np.array_equal(np.asarray(PILImage.open(tmp_path / "a.png")), np.asarray(PILImage.open(tmp_path / "b.png")))
+    assert main(["render", str(path), "-o", str(tmp_path / "c.png"), "--json", str(tmp_path / "no" / "c.json")]) == 2
+    assert not (tmp_path / "c.png").exists()
+
+
+def test07_devices_marks_the_default_and_figure_takes_device(tmp_path, capsys):
+    assert main(["devices"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    marked = [line for line in lines if line.startswith("* ")]
+    assert len(marked) == 1 and marked[0].endswith("(default)") and len(lines) >= 1
+    assert main(["figure", "6", "--device", "no such device", "-o", str(tmp_path / "f.png")]) == 3
+    assert "no such device" in capsys.readouterr().err and not any(tmp_path.iterdir())
+
+
+# As if an extra were not installed: importing its modules fails, find_spec finds nothing.
+BLOCKED = """
+import sys
+for name in {names!r}:
+    sys.modules[name] = None
+from clreflect.cli import main
+sys.exit(main({argv!r}))
+"""
+
+
+def _run_without(names, argv, cwd):
+    code = BLOCKED.format(names=tuple(names), argv=list(argv))
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+@pytest.mark.parametrize("names, argv, extra", [
+    (("matplotlib",), ["bench", "sweep", "-o", "sweep_out"], "clreflect[bench]"),
+    (("matplotlib",), ["bench", "stability", "-o", "s.png"], "clreflect[bench]"),
+    (("OpenEXR",), ["render", "-o", "a.exr"], "clreflect[exr]"),
+    (("scipy", "rtree"), ["figure", "7"], "clreflect[reference]"),
+])
+def test08_a_missing_extra_is_one_line_before_any_work(tmp_path, names, argv, extra):
+    done = _run_without(names, argv, tmp_path)
+    assert done.returncode == 3, done.stderr
+    assert extra in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test09_peer_auto_skips_a_peer_that_cannot_run(tmp_path):
+    path = tmp_path / "ball.toml"
+    path.write_text(SCENE)
+    argv = ["bench", "--scene", str(path), "--min-time", "0", "--no-roofline"]
+    done = _run_without(("moderngl",), argv, tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "peer skipped" in done.stderr and "moderngl" in done.stderr and "shade" in done.stdout
+    done = _run_without(("moderngl",), argv + ["--peer", "on"], tmp_path)
+    assert done.returncode == 3 and "moderngl" in done.stderr and "shade" not in done.stdout
