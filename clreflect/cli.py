@@ -122,8 +122,9 @@ def _export_kernels(args) -> int:
 def _bench_stability(args) -> int:
     from .render import Renderer
 
-    if Path(args.output).suffix.lower() != ".png":
-        raise SceneError(f"{args.output}: the chart is written as .png, got {Path(args.output).suffix or 'no suffix'!r}")
+    suffix = Path(args.output).suffix
+    if suffix.lower() != ".png":
+        raise SceneError(f"{args.output}: the chart is written as .png, got {suffix or 'no suffix'!r}")
     chart = check_output_path(args.output)
     table = Path(args.table) if args.table else chart.with_suffix(".csv")
     if table.suffix.lower() not in (".csv", ".json"):
@@ -283,7 +284,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("scenes", nargs="*", help="scene names or files (default: the three mirror scenes and standard)")
     q.add_argument("-o", "--out-dir", default=".",
                    help="folder for sweep.png, sweep.csv, sweep.json, created if needed (default: %(default)s)")
-    q.add_argument("--max-error", type=float, default=0.04, help="auto quality's mirror MAE budget (default: %(default)s)")
+    q.add_argument("--max-error", type=float, default=0.04,
+                   help="auto quality's mirror MAE budget (default: %(default)s)")
     q.add_argument("--min-time", type=float, default=0.2, help="timed seconds per set-up (default: %(default)s)")
     q.set_defaults(run=_bench_sweep)
     q = _command(bench_sub, "stability", "error against the truth as each method is swept into its failure region",

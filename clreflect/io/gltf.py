@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .loaders import mesh_part, read_scene_graph
 from ..scene.colors import srgb_to_linear
 from ..scene.model import Camera, Light, Material, Mesh, Object, Scene, SceneError, Texture
+from .loaders import mesh_part, read_scene_graph
 
 GLTF_SUFFIXES = (".gltf", ".glb")
 # Below this, a reflection is not worth six cube faces per frame: the object is not a reflector.

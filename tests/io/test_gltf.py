@@ -153,9 +153,9 @@ def test01_exported_scene_renders_the_same_image(tmp_path, toml_scene, renderer)
     assert np.allclose(scene.camera.position, toml_scene.camera.position)
     assert np.allclose(scene.camera.world_from_view, toml_scene.camera.world_from_view)
     assert scene.ambient == (0.0, 0.0, 0.0)  # glTF has no ambient light; a scene file including it may set one
-    assert np.allclose([l.position for l in scene.lights], [l.position for l in toml_scene.lights])
-    assert np.allclose([l.color for l in scene.lights], [l.color for l in toml_scene.lights])
-    for mine, theirs in zip(scene.objects, toml_scene.objects):
+    assert np.allclose([light.position for light in scene.lights], [light.position for light in toml_scene.lights])
+    assert np.allclose([light.color for light in scene.lights], [light.color for light in toml_scene.lights])
+    for mine, theirs in zip(scene.objects, toml_scene.objects, strict=True):
         assert np.allclose(mine.world_positions(), theirs.world_positions(), atol=1e-5)
         assert np.allclose(mine.material.color, theirs.material.color)
         assert np.allclose(mine.material.emissive, theirs.material.emissive)
@@ -171,7 +171,7 @@ def test02_glb_and_light_intensity(tmp_path, toml_scene, renderer):
     glb = export_gltf(toml_scene, tmp_path / "scene.glb", light_intensity=4.0)
     scene = load_scene(glb)  # load_scene dispatches on the suffix
     assert scene.camera.width == 640 and scene.camera.height == 480
-    assert np.allclose([l.color for l in scene.lights], [l.color for l in toml_scene.lights])
+    assert np.allclose([light.color for light in scene.lights], [light.color for light in toml_scene.lights])
     small = dataclasses.replace(load_gltf(glb, width=64), ambient=toml_scene.ambient)
     _same_image(renderer.render(small), renderer.render(toml_scene))
 
