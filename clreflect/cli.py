@@ -77,8 +77,9 @@ def _render(args) -> int:
     image = renderer.render(scene)
     image.save(out, bits=bits)
     cam = scene.camera
+    probes = len(renderer.pipeline.packed.probes)
     _say(args, f"{scene_path.name}: {cam.width}x{cam.height}, {scene.num_tris} triangles, "
-               f"{len(renderer.pipeline.packed.probes)} cube maps on {renderer.device}")
+               f"{probes} cube map{'' if probes == 1 else 's'} on {renderer.device}")
     _say(args, image.timing_table())
     for line in image.notes():
         _say(args, line)
@@ -94,7 +95,10 @@ def _render(args) -> int:
 def _figure(args) -> int:
     from .render import Renderer
 
-    out = check_output_path(args.output or f"figure{args.number}.png")
+    out = Path(args.output or f"figure{args.number}.png")
+    if out.suffix.lower() != ".png":
+        raise SceneError(f"{out}: a figure is written as .png, got {out.suffix or 'no suffix'!r}")
+    out = check_output_path(out)
     require("reference", f"clreflect figure {args.number} (the ray-traced truth)")
     from .studies import figures
 

@@ -1,5 +1,6 @@
 """The command line: same results as the API, clear errors, nothing written on failure."""
 
+import json
 import subprocess
 import sys
 
@@ -113,8 +114,6 @@ MIRROR = 'reflectivity = 0.5\nreflection = { method = "box", box_min = [-0.1, -0
 
 
 def test06_render_shows_fallbacks_writes_json_and_q_silences(tmp_path, capsys):
-    import json
-
     path = tmp_path / "ball.toml"
     # A box proxy far inside the ball: reflection rays from its surface miss it.
     path.write_text(SCENE.replace('specular = [0.5, 0.5, 0.5]\n', 'specular = [0.5, 0.5, 0.5]\n' + MIRROR))
@@ -177,3 +176,19 @@ def test09_peer_auto_skips_a_peer_that_cannot_run(tmp_path):
     assert "peer skipped" in done.stderr and "moderngl" in done.stderr and "shade" in done.stdout
     done = _run_without(("moderngl",), argv + ["--peer", "on"], tmp_path)
     assert done.returncode == 3 and "moderngl" in done.stderr and "shade" not in done.stdout
+
+
+def test10_auto_quality_says_what_it_chose_and_what_it_replaced(tmp_path, capsys):
+    path = tmp_path / "auto.toml"
+    mirror = 'reflectivity = 0.8\nreflection = { method = "classic", cube_size = 32 }\n'
+    path.write_text('quality = "auto"\nmax_error = 0.2\n'
+                    + SCENE.replace('specular = [0.5, 0.5, 0.5]\n', 'specular = [0.5, 0.5, 0.5]\n' + mirror)
+                    + '[[objects]]\nprimitive = "box"\nsize = [6, 0.2, 6]\nposition = [0, -1.5, 0]\n')
+    assert main(["render", str(path), "-o", str(tmp_path / "a.png"), "--json", str(tmp_path / "a.json")]) == 0
+    captured = capsys.readouterr()
+    (choice,) = json.loads((tmp_path / "a.json").read_text())["stats"]["auto"]
+    (line,) = [line for line in captured.out.splitlines() if line.startswith('quality = "auto"')]
+    assert f"rendered with {choice['method']} at cube size {choice['cube_size']}" in line
+    assert f"measured MAE {choice['measured_error']:.4f}" in line and "budget 0.2" in line
+    assert ("replaces the scene's method 'classic'" in line) == (choice["method"] != "classic")
+    assert 'quality = "auto"' in captured.err  # the calibration's progress

@@ -149,8 +149,10 @@ def test08_malformed_grid_names_the_bad_item(text, message):
 def test09_cli_tune_stores_the_fastest_and_reports_the_choice(tmp_path, capsys, store_file, device, scene):
     assert main(["tune", "--scene", "mirror_sphere", "--grid", "wg_raster=4/16", "--frames", "1",
                  "--budget", "dsp=1000000,bram_kib=1000000"]) == 0
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
     assert "estimates" in out and "budget dsp=1000000, bram_kib=1000000.0: choice wg_raster=" in out
+    assert "tune: 100%" in captured.err and "6/6" in captured.err  # progress: 2 settings x (2 warm-up + 1)
     data = json.loads(store_file.read_text())
     (entries,) = data["devices"].values()
     (entry,) = entries.values()
