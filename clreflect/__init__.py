@@ -9,8 +9,19 @@ from .errors import DeviceError
 from .image import Image
 from .io.scenefile import load_scene
 from .render import Renderer, render
-from .scene import (Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene, SceneError,
-                    Texture, primitives)
+from .scene import (
+                    Camera,
+                    Environment,
+                    Light,
+                    Material,
+                    Mesh,
+                    Object,
+                    Reflection,
+                    Scene,
+                    SceneError,
+                    Texture,
+                    primitives,
+)
 from .settings import RenderSettings
 
 __version__ = _metadata.version("clreflect")
