@@ -10,17 +10,17 @@ from .image import Image
 from .io.scenefile import load_scene
 from .render import Renderer, render
 from .scene import (
-                    Camera,
-                    Environment,
-                    Light,
-                    Material,
-                    Mesh,
-                    Object,
-                    Reflection,
-                    Scene,
-                    SceneError,
-                    Texture,
-                    primitives,
+    Camera,
+    Environment,
+    Light,
+    Material,
+    Mesh,
+    Object,
+    Reflection,
+    Scene,
+    SceneError,
+    Texture,
+    primitives,
 )
 from .settings import RenderSettings
 
