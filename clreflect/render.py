@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import threading
-import warnings
 
 from .extras import require
 from .image import Image
@@ -24,6 +23,7 @@ class Renderer:
         (`RenderSettings.tuned`); None: the defaults.
     binaries : folder of prebuilt program binaries for this device and settings
         (`clreflect.host.program.save_binaries`), loaded instead of compiling.
+    show_progress : count quality = "auto"'s calibration renders on stderr (tqdm).
 
     A Renderer may be shared by threads: `render` holds a lock for the whole frame (the
     device queue, the planned buffers and the last scene are one state), so calls from
@@ -31,7 +31,8 @@ class Renderer:
     For frames in parallel, give each thread its own Renderer.
     """
 
-    def __init__(self, device=None, settings: RenderSettings | str | None = None, binaries=None):
+    def __init__(self, device=None, settings: RenderSettings | str | None = None, binaries=None,
+                 show_progress: bool = False):
         from .host.device import Device
         from .host.pipeline import Pipeline
 
@@ -44,6 +45,7 @@ class Renderer:
         if isinstance(settings, str):
             settings = RenderSettings.tuned(device)
         self.pipeline = Pipeline(device, settings, binaries)
+        self.show_progress = show_progress
         self._auto = None  # (auto scene, its calibrated fixed scene, the choices)
         # Re-entrant: calibrating quality = "auto" renders trial frames through `render`.
         self._lock = threading.RLock()
@@ -56,7 +58,9 @@ class Renderer:
         """Renders one frame of `scene` (linear float32 H x W x 3, sRGB, per-stage timings).
 
         A scene with quality = "auto" is calibrated on its first frame (the choice is kept
-        for this scene object and reported in `image.stats["auto"]`).
+        for this scene object and reported in `image.stats["auto"]`: one dict per reflector,
+        `AutoChoice`'s fields plus its object's name, the method and cube size its own
+        `reflection` gave, and the budget; `image.notes()` says it in words).
         """
         if not isinstance(scene, Scene):
             raise SceneError(f"render: expected a Scene, got {type(scene).__name__}")
@@ -64,32 +68,21 @@ class Renderer:
             stats = {}
             if scene.quality == "auto":
                 if self._auto is None or self._auto[0] is not scene:
-                    self._auto = self._calibrate(scene)
+                    require("reference", 'quality = "auto"')
+                    from .reference.quality import calibrate
+
+                    fixed = dataclasses.replace(scene, quality="fixed")
+                    resolved, choices = calibrate(fixed, scene.max_error, self, show_progress=self.show_progress)
+                    # What each reflector's own `reflection` asked for, which the choice replaces.
+                    given = [{"object": scene.objects[c.object_index].name,
+                              "scene_method": scene.objects[c.object_index].reflection.method,
+                              "scene_cube_size": scene.objects[c.object_index].reflection.cube_size,
+                              "max_error": scene.max_error} for c in choices]
+                    self._auto = (scene, resolved, [{**dataclasses.asdict(c), **g} for c, g in zip(choices, given)])
                 scene, stats = self._auto[1], {"auto": self._auto[2]}
             frame = self.pipeline.render(scene)
             return Image(rgb=frame.rgb, srgb=frame.srgb, stage_times=frame.stage_times,
                          stats={**frame.stats, **stats}, tri_id=frame.tri_id, distance=frame.distance)
-
-    def _calibrate(self, scene: Scene) -> tuple:
-        """(scene, its calibrated fixed scene, the choices as dicts); warns for each reflector
-        whose best measured set-up misses the budget (that set-up is the one rendered)."""
-        require("reference", 'quality = "auto"')
-        from .reference.quality import calibrate
-
-        fixed = dataclasses.replace(scene, quality="fixed")
-        resolved, choices = calibrate(fixed, scene.max_error, self)
-        for c in choices:
-            if not c.meets_budget:
-                warnings.warn(budget_missed(scene, c), stacklevel=3)
-        return scene, resolved, [dataclasses.asdict(c) for c in choices]
-
-
-def budget_missed(scene: Scene, choice) -> str:
-    """One line: reflector `choice.object_index` of `scene` misses max_error, what is rendered instead."""
-    obj = scene.objects[choice.object_index]
-    return (f'quality = "auto": no set-up of {obj.name} meets max_error = {scene.max_error:g}; rendering the '
-            f"most accurate one measured ({choice.method}, cube size {choice.cube_size}, mirror MAE "
-            f"{choice.measured_error:.4g})")
 
 
 def render(scene: Scene, *, settings: RenderSettings | None = None, device=None) -> Image:

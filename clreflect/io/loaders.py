@@ -61,10 +61,17 @@ def smooth_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return normals / np.linalg.norm(normals, axis=1, keepdims=True)
 
 
-def _mesh_part(geom: trimesh.Trimesh, transform: np.ndarray):
-    """One scene-graph instance as world-space (positions, normals or None, uvs, faces)."""
+def mesh_part(geom: trimesh.Trimesh, transform: np.ndarray, name: str = "mesh"):
+    """One scene-graph instance as world-space float64 (positions, normals, uvs) and int64 faces.
+
+    The file's own vertex normals are kept where it has them (zero ones mean "none here");
+    the others are smooth area-weighted normals (`smooth_normals`). NaN, Inf and values beyond
+    float32 are refused by value (SceneError naming `name`) before any arithmetic on them."""
     linear, offset = transform[:3, :3], transform[:3, 3]
-    positions = np.asarray(geom.vertices, dtype=np.float64) @ linear.T + offset
+    check_floats(geom.vertices, f"{name}.positions")
+    with np.errstate(over="ignore", invalid="ignore"):   # overflow is refused just below, by value
+        positions = np.asarray(geom.vertices, dtype=np.float64) @ linear.T + offset
+    check_floats(positions, f"{name}.positions")
     faces = np.asarray(geom.faces, dtype=np.int64)
     if np.linalg.det(linear) < 0:
         # A mirroring transform turns CCW faces clockwise (glTF 2.0 §3.7.4).
@@ -73,11 +80,42 @@ def _mesh_part(geom: trimesh.Trimesh, transform: np.ndarray):
     # With process=False trimesh keeps the file's normals in its cache and computes
     # them only on demand, so their presence there tells us the file had them.
     if "vertex_normals" in geom._cache:
+        check_floats(geom.vertex_normals, f"{name}.normals")
         normals = np.asarray(geom.vertex_normals, dtype=np.float64) @ np.linalg.inv(linear)
     uv = getattr(geom.visual, "uv", None)
     if uv is None or len(uv) != len(positions):
         uv = np.zeros((len(positions), 2))
+    check_floats(uv, f"{name}.uvs")
+    if normals is None:
+        normals = smooth_normals(positions, faces)
+    else:
+        length = np.linalg.norm(normals, axis=1)
+        missing = length <= 1e-12
+        normals = normals / np.maximum(length, 1e-30)[:, None]
+        if missing.any():
+            normals[missing] = smooth_normals(positions, faces)[missing]
     return positions, normals, np.asarray(uv, dtype=np.float64), faces
+
+
+def read_scene_graph(path: Path, what: str = "mesh"):
+    """The trimesh scene of a mesh or glTF file (not processed: vertices are not merged, so
+    UV seams and hard edges survive); SceneError naming the file if it cannot be read."""
+    problem = file_problem(path)
+    if problem:
+        raise SceneError(f"{path}: {what} file {problem}")
+    try:
+        # Files with Inf or huge numbers make trimesh's own arithmetic warn; mesh_part refuses them.
+        with np.errstate(all="ignore"):
+            return trimesh.load_scene(str(path), process=False)
+    except ImportError:
+        # trimesh guesses the encoding of text that is not UTF-8 with an optional module: for
+        # the formats read here such bytes are garbage, not another encoding.
+        raise SceneError(f"{path}: cannot read {what}: not a valid {path.suffix or 'mesh'} file "
+                         f"(neither UTF-8 text nor a binary layout trimesh reads)") from None
+    # trimesh's parsers raise whatever their input provokes (ValueError, KeyError,
+    # IndexError, struct.error, NotImplementedError for unknown formats, ...).
+    except Exception as e:
+        raise SceneError(f"{path}: cannot read {what}: {type(e).__name__}: {e}") from None
 
 
 def load_mesh(path) -> Mesh:
@@ -102,49 +140,19 @@ def load_mesh(path) -> Mesh:
         Naming the file, if it is missing, unreadable or has no triangles.
     """
     path = Path(path)
-    problem = file_problem(path)
-    if problem:
-        raise SceneError(f"{path}: mesh file {problem}")
-    try:
-        # Files with Inf or huge numbers make trimesh's own arithmetic warn; they are refused below.
-        with np.errstate(all="ignore"):
-            loaded = trimesh.load_scene(str(path), process=False)
-    except ImportError:
-        # trimesh guesses the encoding of text that is not UTF-8 with an optional module: for
-        # the formats read here such bytes are garbage, not another encoding.
-        raise SceneError(f"{path}: cannot read mesh: not a valid {path.suffix or 'mesh'} file "
-                         f"(neither UTF-8 text nor a binary layout trimesh reads)") from None
-    # trimesh's parsers raise whatever their input provokes (ValueError, KeyError,
-    # IndexError, struct.error, NotImplementedError for unknown formats, ...).
-    except Exception as e:
-        raise SceneError(f"{path}: cannot read mesh: {type(e).__name__}: {e}") from None
+    loaded = read_scene_graph(path)
     parts = []
     for node in loaded.graph.nodes_geometry:
         transform, geom_name = loaded.graph[node]
         geom = loaded.geometry[geom_name]
         if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
-            with np.errstate(all="ignore"):   # non-finite positions are refused below, by value
-                parts.append(_mesh_part(geom, np.asarray(transform, dtype=np.float64)))
+            parts.append(mesh_part(geom, np.asarray(transform, dtype=np.float64), str(path)))
     if not parts:
         raise SceneError(f"{path}: mesh has no faces")
 
     positions, normals, uvs, faces = [], [], [], []
     first = 0
     for p, n, uv, f in parts:
-        # Before any arithmetic on them: NaN, Inf and values beyond float32 are refused by value.
-        check_floats(p, f"{path}.positions")
-        if n is not None:
-            check_floats(n, f"{path}.normals")
-        check_floats(uv, f"{path}.uvs")
-        if n is None:
-            n = smooth_normals(p, f)
-        else:
-            length = np.linalg.norm(n, axis=1)
-            missing = length <= 1e-12
-            n = n / np.maximum(length, 1e-30)[:, None]
-            if missing.any():
-                # Zero normals in a file mean "none here", not a direction.
-                n[missing] = smooth_normals(p, f)[missing]
         positions.append(p)
         normals.append(n)
         uvs.append(uv)

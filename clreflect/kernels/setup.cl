@@ -7,7 +7,8 @@
  *           slot view * num_tris + tri holds the triangle's first piece (empty: bbox
  *           (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1));
  *           further pieces, from clipping, are appended after num_views * num_tris slots,
- *           counted in counters[0]; at most max_extra are written (the host retries).
+ *           counted in counters[CLR_COUNTER_APPENDED] (also past max_extra); at most max_extra
+ *           are written (the host retries).
  * Culls the excluded object of each view and triangles wholly outside the frustum; clips
  * to the near plane and the guard band before the divide (Sutherland-Hodgman in clip
  * space), then snaps to fixed point once and culls back faces (object cull mode) by the
@@ -253,7 +254,7 @@ void setup_triangles(__global const int4 *restrict tris,
                                   rec_depth);
         } else if (piece_drawn(screen[0], screen[i], screen[i + 1], cull_back)) {
             /* Only pieces that will be drawn take an appended slot. */
-            int extra = atomic_inc(counters);
+            int extra = atomic_inc(counters + CLR_COUNTER_APPENDED);
             if (extra < max_extra &&
                 !write_piece(screen[0], screen[i], screen[i + 1], size.x, size.y, cull_back, tri, view,
                              depth_plane, extra_base + extra, rec_edge_a, rec_edge_b, rec_edge_c,

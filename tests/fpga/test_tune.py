@@ -7,11 +7,12 @@ import re
 
 import pytest
 
-from clreflect.fpga import model as fpga_model, tune
 from clreflect.cli import main
+from clreflect.fpga import model as fpga_model
+from clreflect.fpga import tune
 from clreflect.host.device import Device
-from clreflect.scenes.mirror import mirror_sphere
 from clreflect.scene.model import SceneError
+from clreflect.scenes.mirror import mirror_sphere
 from clreflect.settings import RenderSettings
 
 GRID = {"tile_log2": (3, 4), "shade_lanes": (4, 8)}
@@ -85,24 +86,33 @@ def test04_model_numbers_follow_the_formulas():
                                     num_tiles=170, num_bins=14, tile_entries=900, clipped_pieces=5)
     est = fpga_model.estimate(s, counts)
     st = est.stages
-    # raster: 8 lanes x (2 fma x 1 + 3 imul32 x 2) + 6 imul64 x 4 per tile row
-    assert st["raster"].lanes == 8 and st["raster"].dsp == 8 * (2 + 6) + 24 == 88
-    # shade: 4 lanes x (309 fma + 22 special x 8 + 20 imul32 x 2)
-    assert st["shade"].lanes == 4 and st["shade"].dsp == 4 * (309 + 176 + 40)
-    # output: 16 channels x 14 fma
-    assert st["output"].lanes == 16 and st["output"].dsp == 16 * 14
-    assert st["vertex"].lanes == 1 and st["vertex"].dsp == 40 + 8 + 4
+    # raster: 8 lanes x (3 fma x 1 + 3 imul32 x 2) + (1 fma + 1 imul32 x 2 + 6 imul64 x 4) per tile row
+    assert st["raster"].lanes == 8 and st["raster"].dsp == 8 * (3 + 6) + 1 + 2 + 24 == 99
+    # shade: 4 lanes x (230 fma + 17 special x 8 + 11 imul32 x 2) + (59 fma + 5 special x 8 + 4 imul32 x 2)
+    assert st["shade"].lanes == 4 and st["shade"].dsp == 4 * (230 + 136 + 22) + (59 + 40 + 8)
+    # output: 16 channels x 18 fma
+    assert st["output"].lanes == 16 and st["output"].dsp == 16 * 18
+    assert st["vertex"].lanes == 1 and st["vertex"].dsp == 43 + 8 + 4
+    assert st["bin"].dsp == 11 * 2
     assert est.dsp == sum(x.dsp for x in st.values())
     # on-chip: work-group size x private bytes
     assert st["raster"].bram_bytes == 4 * (8 * 8 * 8 + 8 * 8)
-    assert st["bin"].bram_bytes == 2 * 4 * 4 * 4
+    assert st["bin"].bram_bytes == 2 * 2 * 4 * 4 * 4  # count_bins' and write_bins' counters
     assert st["setup"].bram_bytes == 64 * 352
     assert st["shade"].bram_bytes == st["vertex"].bram_bytes == st["output"].bram_bytes == 0
-    assert est.bram_kib == (4 * 576 + 128 + 64 * 352) / 1024
-    # traffic: spot checks of the per-stage byte formulas, then the GB/s conversion
-    assert st["vertex"].bytes_per_frame == 100 * 68 + 7 * 100 * 16
-    assert st["raster"].bytes_per_frame == 170 * 24 + 900 * 100 + 10000 * 4
-    assert st["bin"].bytes_per_frame == 2 * 2 * (7 * 50 * 16 + 5 * 32) + 900 * 4 + 170 * 8
+    assert est.bram_kib == (4 * 576 + 256 + 64 * 352) / 1024
+    # traffic (contract.frame_traffic, each kernel launch's elements once): spot checks of the
+    # per-stage byte formulas, then the GB/s conversion. One object's 12 + 2 rows and seven
+    # views' 9 + 2 rows are read by every launch that needs them; 7 * 50 + 5 records, all live.
+    objects, views, records = (12 + 2) * 16, 7 * (9 + 2) * 16, 7 * 50 + 5
+    assert st["vertex"].bytes_per_frame == 100 * (16 + 16 + 4 + 16 + 16) + 7 * 100 * 16 + objects + views
+    assert st["setup"].bytes_per_frame == 50 * 16 + 7 * 100 * 16 + objects + views + records * 96 + 4
+    assert st["raster"].bytes_per_frame == 170 * (16 + 4 + 4) + 900 * 4 + records * 96 + 10000 * 4 + views
+    # bin: bound_chunks (the view slots' boxes, one chunk per view), then count_bins and
+    # write_bins each read every record's box, the pieces' view tags, the bins and views.
+    scan = records * 16 + 5 * 16 + 14 * 16 + views + 4
+    assert st["bin"].bytes_per_frame == (350 * 16 + 7 * 16) + (scan + 7 * 16 + 170 * 4 + 14 * 8) \
+        + (14 * 8 + 15 * 8) + (scan + 7 * 16 + 15 * 8 + 170 * 12 + 900 * 4)
     assert st["output"].bytes_per_frame == 4000 * 15
     assert est.bandwidth_gbs(30) == pytest.approx(est.bytes_per_frame * 30 / 1e9)
 
@@ -110,7 +120,8 @@ def test04_model_numbers_follow_the_formulas():
 def test05_lanes_scale_dsp_and_work_groups_scale_on_chip_memory():
     counts = fpga_model.FrameCounts(1, 1, 1, 1, 1, 1, 1, 1, 0)
     shade = [fpga_model.estimate(RenderSettings(shade_lanes=n), counts).stages["shade"].dsp for n in (4, 8, 16)]
-    assert shade[1] == 2 * shade[0] and shade[2] == 2 * shade[1]
+    # per-lane DSPs double with the lanes; the per-work-item ones stay
+    assert shade[2] - shade[1] == 2 * (shade[1] - shade[0]) > 0
     raster = [fpga_model.estimate(RenderSettings(wg_raster=w), counts).stages["raster"] for w in (4, 8)]
     assert raster[1].bram_bytes == 2 * raster[0].bram_bytes and raster[1].dsp == raster[0].dsp
 
@@ -149,8 +160,10 @@ def test08_malformed_grid_names_the_bad_item(text, message):
 def test09_cli_tune_stores_the_fastest_and_reports_the_choice(tmp_path, capsys, store_file, device, scene):
     assert main(["tune", "--scene", "mirror_sphere", "--grid", "wg_raster=4/16", "--frames", "1",
                  "--budget", "dsp=1000000,bram_kib=1000000"]) == 0
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
     assert "estimates" in out and "budget dsp=1000000, bram_kib=1000000.0: choice wg_raster=" in out
+    assert "tune: 100%" in captured.err and "6/6" in captured.err  # progress: 2 settings x (2 warm-up + 1)
     data = json.loads(store_file.read_text())
     (entries,) = data["devices"].values()
     (entry,) = entries.values()

@@ -243,12 +243,12 @@ def test16_unreachable_auto_budget_renders_the_best_candidate_and_says_so(render
 
     fixed = mirror_scenes.flat_mirror(16, "classic", 48, 36)
     scene = dataclasses.replace(fixed, quality="auto", max_error=1e-6)
-    with pytest.warns(UserWarning, match=r'quality = "auto": no set-up of .* meets max_error = 1e-06; rendering the '
-                                         r"most accurate one measured"):
-        image = renderer.render(scene)
+    image = renderer.render(scene)           # once a TypeError: nothing was measured
     (choice,) = image.stats["auto"]
     assert not choice["meets_budget"] and choice["measured_error"] > 1e-6
     assert np.isfinite(image.rgb).all()
+    (note,) = [line for line in image.notes() if line.startswith('quality = "auto"')]
+    assert "budget 1e-06 MISSED" in note
 
 
 # ---- threads -------------------------------------------------------------------------------
