@@ -138,7 +138,7 @@ class Pipeline:
         for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
                      "lights", "tex_table", "env_texels"):
             self._upload(name, getattr(packed, name))
-        texels = self._buffer("texels", 16 * (packed.num_texels + layout.TEXEL_RUN_SPARE))
+        texels = self._buffer("texels", 16, packed.num_texels + layout.TEXEL_RUN_SPARE)
         for first_row, rows in layout.texel_blocks(packed):
             cl.enqueue_copy(self.device.queue, texels, rows, dst_offset=16 * first_row)
         self._upload("views", plan.views)
