@@ -9,7 +9,7 @@ import io
 import os
 
 import numpy as np
-from hypothesis import assume, given, strategies as st
+from hypothesis import assume, event, given, strategies as st
 from PIL import Image as PILImage
 
 from clreflect.image import Image
@@ -77,7 +77,9 @@ def test01_texture_files_load_exactly_or_fail_in_one_line(tmp_path_factory, img,
     except SceneError as exc:
         message = str(exc)
         assert message.startswith("objects[0].color_texture: ") and "\n" not in message, message
+        event(f"refused ({damage})")
         return
+    event(f"loaded ({damage})")
     want = reference_texels(path, color_space)
     assert texture.texels.shape == want.shape and texture.texels.dtype == np.float32
     assert np.array_equal(texture.texels, want)
@@ -101,7 +103,7 @@ def test02_output_targets_get_the_image_or_one_line_and_no_debris(tmp_path_facto
     elif kind == "missing_parent":
         target = folder / "nowhere" / target.name
     elif kind == "bad_suffix":
-        target = folder / "out.jpeg"
+        target = folder / "out.gif"
     elif kind == "no_suffix":
         target = folder / "out"
     elif kind == "symlink":
@@ -130,7 +132,9 @@ def test02_output_targets_get_the_image_or_one_line_and_no_debris(tmp_path_facto
         assert "\n" not in message and ("out" in message or "o\\x00ut" in message), message
         assert {p.name: (p.is_symlink(), p.is_dir()) for p in folder.iterdir()} == before
         assert kind in ("folder", "missing_parent", "bad_suffix", "no_suffix", "symlink_loop", "fifo", "nul"), kind
+        event("refused")
         return
+    event("written")
     assert kind not in ("folder", "missing_parent", "bad_suffix", "no_suffix", "symlink_loop", "fifo", "nul"), kind
     assert written == target and target.is_file() and not target.is_symlink()
     if suffix.lower() == ".png":

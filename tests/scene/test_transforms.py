@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import event, given, strategies as st
 
 from clreflect import Camera, Light, Material, Object, Scene
 from clreflect.reference.truth import render_truth
@@ -146,11 +146,14 @@ def test08_random_transforms_render_like_the_float64_truth_or_fail_in_one_line(r
     except SceneError as exc:
         message = str(exc)
         assert message.startswith(("thing", "camera", "scene")) and "\n" not in message, message
+        event("refused: " + message.split(":")[1].strip().split(" ")[0])
         return
     image = renderer.render(scene)
     assert np.isfinite(image.rgb).all()
     if min(map(abs, scale)) < 1e-3 * max(map(abs, scale)):
+        event("rendered, thinner than the reference resolves")
         return   # thinner than the reference's own (float32 embree) ray queries resolve
+    event("rendered and compared" + (", mirrored" if obj.mirrors else ""))
     truth = render_truth(scene, max_bounces=0)
     # Snapping moves vertices by up to 1/32 pixel, so pixel centres that close to the
     # silhouette may go either way: coverage may differ only on the truth's silhouette band
