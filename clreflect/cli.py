@@ -75,9 +75,20 @@ def _bench_stability(args) -> int:
 
 def _devices(_args) -> int:
     from .host.device import describe_all
+    from .host.icd import stale_icds
 
     for row in describe_all():
         print(row)
+    for line in stale_icds():
+        print(f"clreflect: note: {line}", file=sys.stderr)
+    return 0
+
+
+def _setup_icd(_args) -> int:
+    from .host.icd import write_environment_icds
+
+    for path in write_environment_icds():
+        print(f"wrote {path}: {path.read_text().strip()}")
     return 0
 
 
@@ -140,6 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_figure)
     p = sub.add_parser("devices", help="list OpenCL devices")
     p.set_defaults(run=_devices)
+    p = sub.add_parser("setup-icd", help="register the OpenCL runtimes installed in this environment "
+                                         "(clreflect[intel]) by writing their ICD files under it")
+    p.set_defaults(run=_setup_icd)
     p = sub.add_parser("bench", help="per-stage device times, throughput, roofline and the llvmpipe peer "
                                      "on one scene; 'bench sweep' maps speed against accuracy")
     p.add_argument("--scene", default="standard",
