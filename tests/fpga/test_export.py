@@ -15,11 +15,13 @@ from clreflect.fpga import export
 from clreflect.cli import main
 from clreflect.host.device import Device
 from clreflect.host.pipeline import Pipeline
-from clreflect.host.program import STAGE_FILES, build_options, kernels_dir
+from clreflect.host.program import STAGE_FILES, build_options, device_options, kernels_dir
 from clreflect.scenes.mirror import mirror_sphere
 from clreflect.scene.model import SceneError
 from clreflect.settings import RenderSettings
 from tests.fpga.test_portability import CLANG, CLANG_BASE, CLANG_MODES, needs_clang
+from tests.test_implementations import IMPLEMENTATIONS
+from tests.test_implementations import LABELS as IMPLEMENTATION_LABELS
 
 KNOBS = "tile_log2=3,bin_tiles_log2=1,shade_lanes=16,wg_raster=4,wg_shade=32,wg_bin=2,cube_filter=nearest,march_steps=8"
 SETTINGS = RenderSettings(tile_log2=3, bin_tiles_log2=1, shade_lanes=16, wg_raster=4, wg_shade=32, wg_bin=2,
@@ -83,15 +85,23 @@ def test04_exported_files_pass_strict_clang_alone(exported, filename, mode):
     assert result.returncode == 0, result.stderr
 
 
-def test05_exported_programs_render_the_same_image(exported, device):
-    """Programs built from the export, placed in the device's program cache under the key the
-    pipeline looks up, render what the package's kernels render with the same settings."""
+@pytest.mark.parametrize("where", ["pip-pocl", "intel-fpga-emulator"])
+def test05_exported_programs_render_the_same_image(exported, where):
+    """Programs built from the export with the include path only (as an offline compiler
+    would, e.g. `aoc -march=emulator -I DIR`), placed in the device's program cache under the
+    key the pipeline looks up, render what the package's kernels render on pip's PoCL with the
+    same settings; on PoCL and, where installed, on Intel's FPGA emulator."""
+    if where != "pip-pocl" and where not in IMPLEMENTATION_LABELS:
+        pytest.skip(f"{where} not present: {IMPLEMENTATIONS[where]}")
     scene = mirror_sphere(cube_size=16, width=48, height=36)
     reference = Renderer(Device(), settings=SETTINGS).render(scene)
-    fresh = Device()
+    fresh = Device(IMPLEMENTATION_LABELS.get(where))
     for stage, filename in STAGE_FILES.items():
-        fresh.programs[(stage, build_options(SETTINGS))] = build_exported(fresh, exported, filename)
+        fresh.programs[(stage, build_options(SETTINGS) + device_options(fresh))] = \
+            build_exported(fresh, exported, filename)
+    exported_keys = set(fresh.programs)
     frame = Pipeline(fresh, SETTINGS).render(scene)
+    assert set(fresh.programs) == exported_keys  # the pipeline built nothing from the package's files
     assert np.array_equal(frame.tri_id, reference.tri_id)
     assert np.array_equal(frame.rgb, reference.rgb)
 
