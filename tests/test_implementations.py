@@ -10,6 +10,11 @@ proxy, and the depth march on the sphere), so that every kernel and reflection p
 Tolerance: the rasterizer is exact integer arithmetic, so triangle ids and the frame's
 counts must be identical; colours may differ by libm rounding between compilers, at most
 1e-4 per linear channel (measured 2026-12-17 on an AMD EPYC (AVX2): all bit-identical).
+On an AVX-512 CPU they are not the same code: PoCL (clang for the host) takes shade's
+AVX-512 reciprocal and reciprocal-square-root estimates (common/lanes.h), while Intel's
+runtimes define no x86 ISA macro and take the portable paths. Emulating those estimates
+here (14-bit truncated first guesses, the same Newton step) moved colours by at most
+2.5e-5 and left ids and counts unchanged, within the tolerance.
 """
 
 import dataclasses
