@@ -1,4 +1,5 @@
-"""NumPy mirrors of kernels/common/layout.h: a Scene packed into the device tables.
+"""A Scene packed into the device tables that host/contract.py declares (and
+kernels/common/layout.h, generated from it, names for the kernels).
 
 Nothing here touches OpenCL; `pipeline.py` uploads what `pack_scene` returns.
 """
@@ -11,23 +12,21 @@ from typing import Tuple
 
 import numpy as np
 
-from ..scene.probes import Probe, cube_face_view_matrices, plan_probes
 from ..scene.model import Scene, perspective
+from ..scene.probes import Probe, cube_face_view_matrices, plan_probes
 from ..settings import RenderSettings
+from . import contract
 
-# Row indices, as in common/layout.h.
-OBJ_WORLD_FROM_MODEL, OBJ_NORMAL_FROM_MODEL, OBJ_COLOR, OBJ_EMISSIVE, OBJ_SPECULAR = 0, 3, 6, 7, 8
-OBJ_PROBE, OBJ_BOX_MIN, OBJ_BOX_MAX, OBJ_ROWS = 9, 10, 11, 12
-OFL_SHADING, OFL_CUBE, OFL_ROWS = 0, 1, 2
-VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = 0, 4, 7, 8, 9
-VINFO_SIZE, VINFO_TILES, VINFO_ROWS = 0, 1, 2
-TEX_NEAREST, TEX_CLAMP = 1, 2
-# One setup record: rec_edge_a int4, rec_edge_b int4, rec_edge_c long4, rec_bbox int4, rec_depth float4.
-RECORD_BYTES = 16 + 16 + 32 + 16 + 16
-
-SPECULAR_MODEL = {"phong": 0, "blinn": 1}
-CULL_MODE = {"back": 0, "none": 1}
-METHOD = {"classic": 0, "paper": 1, "sphere": 2, "box": 3, "depth": 4}
+(OBJ_WORLD_FROM_MODEL, OBJ_NORMAL_FROM_MODEL, OBJ_COLOR, OBJ_EMISSIVE, OBJ_SPECULAR, OBJ_PROBE, OBJ_BOX_MIN,
+ OBJ_BOX_MAX, OBJ_ROWS) = contract.rows("objects", "WORLD_FROM_MODEL", "NORMAL_FROM_MODEL", "COLOR", "EMISSIVE",
+                                        "SPECULAR", "PROBE", "BOX_MIN", "BOX_MAX", "ROWS")
+OFL_SHADING, OFL_CUBE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "ROWS")
+VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = contract.rows(
+    "views", "CLIP_FROM_WORLD", "VIEW_FROM_WORLD", "EYE", "PROJ", "ROWS")
+VINFO_SIZE, VINFO_TILES, VINFO_ROWS = contract.rows("view_info", "SIZE", "TILES", "ROWS")
+TEX_NEAREST, TEX_CLAMP = contract.CONSTANT["TEX_NEAREST"], contract.CONSTANT["TEX_CLAMP"]
+SPECULAR_MODEL, CULL_MODE, METHOD = contract.SPECULAR_MODEL, contract.CULL_MODE, contract.METHOD
+TEXEL_RUN_SPARE = contract.TEXEL_RUN_SPARE
 
 
 @dataclass(frozen=True)
@@ -113,11 +112,6 @@ def cube_from_device(texels: np.ndarray, size: int) -> np.ndarray:
     return np.asarray(texels).reshape(6, size, size, 4)[:, ::-1]
 
 
-# Zero texels after the last texture: shade's texel runs (common/texture.h) load 16 texels
-# from a multiple of 4 at or below a tap, so they may reach 15 texels past the last one.
-TEXEL_RUN_SPARE = 16
-
-
 def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
     table, chunks, first = [], [], 0
     for tex in textures:
@@ -128,6 +122,8 @@ def _texture_rows(textures) -> Tuple[np.ndarray, np.ndarray]:
         rgba[:, :3] = tex.texels.reshape(-1, 3)
         chunks.append(rgba)
         first += h * w
+    # tex_table holds first texels as int32, shade indexes texels with ints.
+    contract.check_count("texels", first + TEXEL_RUN_SPARE, 16)
     chunks.append(np.zeros((TEXEL_RUN_SPARE, 4), np.float32))
     return (np.asarray(table, np.int32) if table else np.zeros((1, 4), np.int32)), np.concatenate(chunks)
 
@@ -181,6 +177,8 @@ def pack_scene(scene: Scene) -> PackedScene:
             objects[i, OBJ_BOX_MAX, :3] = p.box_max
             flags[i, OFL_CUBE] = (probe_of[i], METHOD[p.method], p.cube_size, cube_texel)
             cube_texel += 6 * p.cube_size ** 2
+    # OFL_CUBE holds first texels as int32, shade indexes cube_texels with ints.
+    contract.check_count("cube_texels", cube_texel, 16)
     tex_table, texels = _texture_rows(textures)
 
     lights = np.zeros((1 + 2 * len(scene.lights), 4), np.float32)
@@ -229,6 +227,30 @@ class FramePlan:
     num_pixels: int
 
 
+def live_records(boxes: np.ndarray) -> int:
+    """How many of the records with pixel rectangles `boxes` ((n, 4) int: x0, y0, x1, y1,
+    inclusive) cover pixels; the others are empty slots (x0 > x1 or y0 > y1)."""
+    return int(np.count_nonzero((boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])))
+
+
+def frame_sizes(packed: PackedScene, plan: FramePlan, settings: RenderSettings, *, tile_entries: int = 0,
+                clipped_pieces: int = 0, live_records: int | None = None, max_extra: int | None = None,
+                pool_capacity: int | None = None) -> contract.Sizes:
+    """The named sizes of a frame of `packed` under `plan` (contract.Sizes): what the buffer
+    counts and the traffic model are written in. The measured ones (tile entries, clipped
+    pieces, live records) and the capacities come from the caller."""
+    cam = packed.views[0]
+    num_texels = len(packed.texels) - TEXEL_RUN_SPARE
+    return contract.Sizes(
+        num_verts=packed.num_verts, num_tris=packed.num_tris, num_views=len(packed.views), pixels=plan.num_pixels,
+        main_pixels=cam.width * cam.height, num_tiles=len(plan.tile_info), num_bins=len(plan.bin_info),
+        tile_entries=tile_entries, clipped_pieces=clipped_pieces, live_records=live_records,
+        num_objects=len(packed.objects) // OBJ_ROWS, num_lights=(len(packed.lights) - 1) // 2,
+        num_textures=len(packed.tex_table) if num_texels else 0, num_texels=num_texels,
+        env_texels=6 * packed.env_size ** 2, cube_sizes=tuple(p.cube_size for p in packed.probes),
+        max_extra=max_extra, pool_capacity=pool_capacity, chunk_log2=settings.bin_chunk_log2)
+
+
 def _view_rows(view: View) -> np.ndarray:
     """A view's VIEW_ROWS float4 rows of the views table."""
     rows = np.zeros((VIEW_ROWS, 4), np.float32)
@@ -258,6 +280,9 @@ def plan_frame(views: Tuple[View, ...], settings: RenderSettings) -> FramePlan:
     tile, bin_tiles = settings.tile, settings.bin_tiles
     view_rows = np.zeros((len(views), VIEW_ROWS, 4), np.float32)
     info = np.zeros((len(views), VINFO_ROWS, 4), np.int32)
+    # view_info holds first pixels as int32, raster and shade index vis_id with ints: the
+    # total is checked before any row is built.
+    contract.check_count("vis_id", sum(view.width * view.height for view in views), 4)
     tiles, bins, pixel_base = [], [], []
     pixel = 0
     for v, view in enumerate(views):
