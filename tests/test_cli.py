@@ -100,12 +100,12 @@ def test05_version_and_a_description_for_every_command(capsys):
     assert done.value.code == 0 and capsys.readouterr().out.strip() == f"clreflect {__version__}"
     commands = dict(_subcommands(build_parser()))
     assert {("render",), ("figure",), ("devices",), ("bench",), ("bench", "sweep"), ("bench", "stability"),
-            ("tune",), ("export-kernels",)} <= set(commands)
+            ("tune",), ("export-kernels",), ("setup-icd",)} <= set(commands)
     for name, sub in commands.items():
         assert sub.description and len(sub.description) > 20, name
         options = {o for a in sub._actions for o in a.option_strings}
         assert {"-q", "-v"} <= options, name
-        if name not in (("devices",), ("export-kernels",)):
+        if name not in (("devices",), ("export-kernels",), ("setup-icd",)):
             assert "--device" in options, name
 
 
