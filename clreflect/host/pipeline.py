@@ -139,8 +139,13 @@ class Pipeline:
                      "lights", "tex_table", "env_texels"):
             self._upload(name, getattr(packed, name))
         texels = self._buffer("texels", 16, packed.num_texels + layout.TEXEL_RUN_SPARE)
+        # Written block by block through a map: the table never exists whole on the host (a
+        # buffer written by offset copies instead reads as uninitialized on Oclgrind 21.10).
+        mapped, _ = cl.enqueue_map_buffer(self.device.queue, texels, cl.map_flags.WRITE_INVALIDATE_REGION, 0,
+                                          (packed.num_texels + layout.TEXEL_RUN_SPARE, 4), np.float32)
         for first_row, rows in layout.texel_blocks(packed):
-            cl.enqueue_copy(self.device.queue, texels, rows, dst_offset=16 * first_row)
+            mapped[first_row:first_row + len(rows)] = rows
+        mapped.base.release()
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
         self._upload("tile_info", plan.tile_info)
