@@ -19,6 +19,8 @@ with fp64 disabled). Rules:
   unbounded-loop  `while` / `do` loops, and `for` loops with no bound in their condition
   size_t-arg      size_t / ptrdiff_t / intptr_t kernel arguments
   struct-arg      struct, union or other non-builtin types passed to a kernel by value
+  builtin         a compiler builtin (`__builtin_*`) outside kernels/common/target.h, the one
+                  header of target-only instructions behind host-set macros
 
 CLI: `python -m clreflect.kernel_lint [FILES...]` (default: every kernel file); prints
 `file:line: rule: message` per finding and exits 1 if there is any.
@@ -278,6 +280,9 @@ _DOUBLE = re.compile(r"\b(double(?:2|3|4|8|16)?|cl_khr_fp64)\b")
 _VEC3 = re.compile(
     r"\b((?:unsigned\s+)?(?:char|uchar|short|ushort|int|uint|long|ulong|float|double|half|bool)3"
     r"|vload3|vstore3|vload_half3|vstore_half3\w*|vloada_half3|vstorea_half3\w*)\b")
+# Compiler builtins belong to one header, behind macros the host sets from the device profile.
+_BUILTIN = re.compile(r"\b(__builtin_\w+)")
+TARGET_HEADER = "target.h"
 _FMA = re.compile(r"\b(fma|mad)\s*\(")
 _GOTO = re.compile(r"\b(goto)\b")
 _FUNC_PTR = re.compile(r"(\(\s*\*\s*(?:const\s+)?[A-Za-z_]\w*\s*\))\s*\(")
@@ -472,6 +477,11 @@ def lint_source(text: str, name: str = "<source>") -> list:
         if not debug[line - 1]:
             found.append(Finding(name, line, "printf", f"printf outside '#ifdef {_DEBUG_MACRO}' (DESIGN §6.9)"))
     found += _literal_findings(code, name, directive)
+    if Path(name).name != TARGET_HEADER:
+        for m in _BUILTIN.finditer(code):
+            found.append(Finding(name, _line_of(code, m.start()), "builtin",
+                                 f"'{m.group(1)}' outside common/{TARGET_HEADER}: target-only instructions go "
+                                 "there, behind the macros the host sets"))
 
     structural = _blank_directives(code)
     found += _loop_findings(structural, name)

@@ -18,7 +18,7 @@ class Renderer:
         'platform version | device name'), or None (CLREFLECT_DEVICE, else the
         first PoCL CPU device).
     settings : RenderSettings, or None: the settings `clreflect tune` stored for this
-        device, else the defaults.
+        device, else the defaults fitted to the device (`clreflect.host.fitted`).
     binaries : folder of prebuilt program binaries for this device and settings
         (`clreflect.host.program.save_binaries`), loaded instead of compiling.
     """

@@ -51,7 +51,8 @@ def _macro_variants() -> dict:
     """-D sets to compile with: the files' own defaults, the product's default settings, the
     other side of every compile-time switch (from the one place that makes options), and
     what PoCL's CPU device adds (`device_options`)."""
-    from clreflect.host.program import PREFETCH_AHEAD, build_options
+    from clreflect.host.fitted import PREFETCH_AHEAD
+    from clreflect.host.program import build_options
     from clreflect.scene import SceneError
     from clreflect.settings import RenderSettings
 
@@ -69,6 +70,8 @@ def _macro_variants() -> dict:
         "settings": options(RenderSettings()),
         "alt-settings": options(alt),
         "pocl-cpu-device": options(RenderSettings()) + [f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}"],
+        "avx2-widths": options(RenderSettings(shade_lanes=8)) + ["-DCLR_VECTOR_WIDTH=8"],
+        "sse-widths": options(RenderSettings(shade_lanes=4, tile_log2=3)) + ["-DCLR_VECTOR_WIDTH=4"],
     }
 
 
@@ -191,7 +194,13 @@ SNIPPETS = {
     "const-input": "__kernel __attribute__((reqd_work_group_size(1,1,1))) void k(__global float *restrict i,"
                    " __global float *restrict o) { o[0] = i[0]; }",
     "vec3": "static float g(float4 a) { int3 b = (int3)(0); return a.x; }",
+    "builtin": "static void g(__global float *restrict o) { __builtin_prefetch(o, 1); }",
 }
+
+
+def test_builtins_are_allowed_in_the_target_header_only():
+    """The same builtin is no finding in common/target.h, the one header of target-only code."""
+    assert "builtin" not in {f.rule for f in lint_source(SNIPPETS["builtin"], "kernels/common/target.h")}
 
 
 @pytest.mark.parametrize("rule", sorted(SNIPPETS))

@@ -98,10 +98,20 @@ class Device:
         self.context = cl.Context([self.device])
         self.queue = cl.CommandQueue(self.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
         self.programs = {}
+        self._profile = None
 
     @property
     def platform(self) -> cl.Platform:
         return self.device.platform
+
+    @property
+    def profile(self):
+        """What this device reports that the kernels' shapes depend on (host/fitted.py)."""
+        if self._profile is None:
+            from .fitted import device_profile
+
+            self._profile = device_profile(self)
+        return self._profile
 
     @property
     def is_pocl_cpu(self) -> bool:

@@ -22,6 +22,7 @@ from ..scene import Scene
 from ..settings import RenderSettings
 from . import layout
 from .device import Device, DeviceError
+from .fitted import fitted_settings
 from .profile import StageTimes
 from .program import build_stage, load_stage_binary
 from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage, round_up
@@ -47,7 +48,8 @@ class Pipeline:
     Parameters
     ----------
     device : a `Device`; None picks one (see `Device`).
-    settings : RenderSettings; None uses the defaults.
+    settings : RenderSettings; None fits them to the device (host/fitted.py), or with
+        `binaries` takes RenderSettings() (the settings a binary was saved with must be given).
     binaries : a folder of prebuilt program binaries (`program.save_binaries`) to load
         instead of compiling the sources; None compiles.
     """
@@ -55,7 +57,9 @@ class Pipeline:
     def __init__(self, device: Device | None = None, settings: RenderSettings | None = None,
                  binaries=None):
         self.device = device if device is not None else Device()
-        self.settings = settings or RenderSettings()
+        if settings is None:
+            settings = RenderSettings() if binaries is not None else fitted_settings(self.device.profile)
+        self.settings = settings
         s, d = self.settings, self.device
 
         def program(stage):

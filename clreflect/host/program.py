@@ -7,11 +7,13 @@ a program can also come from a prebuilt binary, as an FPGA flow requires.
 from __future__ import annotations
 
 from importlib import resources
+import warnings
 from pathlib import Path
 
 import pyopencl as cl
 
 from ..settings import RenderSettings
+from .fitted import target_options
 
 STAGE_FILES = {
     "vertex": "vertex.cl",
@@ -21,6 +23,11 @@ STAGE_FILES = {
     "shade": "shade.cl",
     "output": "output.cl",
 }
+
+
+# The compiler's output of each program built in this process, by source or binary path (the
+# last build of each): empty where the build was silent. `clreflect -v` prints the non-empty ones.
+build_logs: dict = {}
 
 
 class BuildError(RuntimeError):
@@ -59,26 +66,25 @@ def build_options(settings: RenderSettings) -> tuple:
     return tuple(options)
 
 
-# On PoCL's CPU device, the stages that write long streams prefetch for writing what a later
-# work-item will write (CLR_PREFETCH_AHEAD): shade the output of the run this many work-items
-# on (4 to 16 measured alike), raster the vis_id rows of the tile this many on, setup the
-# record slots this many cache lines on. Stores that miss in cache hold up the store buffer,
-# which the hardware prefetchers did not prevent (docs/performance.md, rows 68-69).
-PREFETCH_AHEAD = 8
-
-
 def device_options(device) -> tuple:
-    """The options for what `device` is, beyond the settings: on PoCL's CPU device (clang,
-    where `__builtin_prefetch` becomes a prefetch instruction) the write prefetches. Other
-    devices get none: a GPU's or FPGA's compiler need not know the builtin."""
-    return (f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}",) if device.is_pocl_cpu else ()
+    """The options for what `device` is, beyond the settings: kernels/common/target.h's macros
+    from the device's profile (host/fitted.py: the write prefetches and estimate instructions on
+    PoCL's CPU device, the native vector width everywhere)."""
+    return target_options(device.profile)
 
 
-def _checked_build(program: cl.Program, options: list, what: str) -> cl.Program:
-    try:
-        return program.build(options=options)
-    except cl.RuntimeError as exc:
-        raise BuildError(f"{what}: build failed with options {' '.join(options)}\n{exc}") from None
+def _checked_build(program: cl.Program, device, options: list, what: str) -> cl.Program:
+    """`program` built; the compiler's output is kept in `build_logs` (shown by the CLI's -v)
+    instead of pyopencl's CompilerWarning, and carried by the BuildError of a failed build."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=cl.CompilerWarning)
+        try:
+            built = program.build(options=options)
+        except cl.RuntimeError as exc:
+            build_logs[what] = str(exc)
+            raise BuildError(f"{what}: build failed with options {' '.join(options)}\n{exc}") from None
+    build_logs[what] = built.get_build_info(device.device, cl.program_build_info.LOG).strip()
+    return built
 
 
 def build_stage(device, stage: str, settings: RenderSettings) -> cl.Program:
@@ -88,7 +94,7 @@ def build_stage(device, stage: str, settings: RenderSettings) -> cl.Program:
     if key not in device.programs:
         path = kernels_dir() / STAGE_FILES[stage]
         program = cl.Program(device.context, path.read_text())
-        device.programs[key] = _checked_build(program, list(options) + ["-I", str(kernels_dir())], str(path))
+        device.programs[key] = _checked_build(program, device, list(options) + ["-I", str(kernels_dir())], str(path))
     return device.programs[key]
 
 
@@ -121,6 +127,6 @@ def load_stage_binary(device, stage: str, settings: RenderSettings, folder) -> c
         raise BuildError(f"{path}: no prebuilt binary for stage {stage!r}")
     program = cl.Program(device.context, [device.device], [path.read_bytes()])
     options = build_options(settings) + device_options(device)
-    built = _checked_build(program, list(options), str(path))
+    built = _checked_build(program, device, list(options), str(path))
     device.programs[(stage, options)] = built
     return built

@@ -19,6 +19,7 @@
  */
 #include "common/layout.h"
 #include "common/ops.h"
+#include "common/target.h"
 
 #ifndef CLR_WG_BIN
 #define CLR_WG_BIN 1
@@ -79,7 +80,7 @@ static inline void bin_record(int4 bb, int rec, int4 bin_px, int tx0, int ty0, i
                 slots[k] += 1;
             } else {
 #if CLR_PREFETCH_AHEAD > 0
-                __builtin_prefetch(tile_tris + slots[k] + 16, 1);
+                CLR_PREFETCH_WRITE(tile_tris + slots[k] + 16);
 #endif
                 tile_tris[slots[k]++] = rec;
             }

@@ -13,11 +13,12 @@
  * Edge values start at the tile origin in 64 bits, are clamped to +-2^30 (the sign over
  * the tile is unchanged, steps inside a tile stay below 2^30) and then step in 32 bits.
  * Knobs: CLR_WG_RASTER (16), CLR_TILE_LOG2 (4: 16-wide rows; 3: 8-wide), CLR_SUBPIXEL_BITS,
- *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
+ *        CLR_PREFETCH_AHEAD (common/target.h; the host sets it on PoCL's CPU device, host/fitted.py).
  */
 #include "common/layout.h"
 #include "common/fixed.h"
 #include "common/ops.h"
+#include "common/target.h"
 
 #ifndef CLR_WG_RASTER
 #define CLR_WG_RASTER 16
@@ -25,24 +26,21 @@
 #ifndef CLR_TILE_LOG2
 #define CLR_TILE_LOG2 4
 #endif
-/* Tiles ahead whose vis_id rows each work-item prefetches for writing (clang's
- * __builtin_prefetch, a CPU's prefetchw): a tile's rows are a view width apart, one cache
- * line each, and stores that miss in cache would hold up the store buffer. */
-#ifndef CLR_PREFETCH_AHEAD
-#define CLR_PREFETCH_AHEAD 0
-#endif
+/* CLR_PREFETCH_AHEAD (common/target.h): tiles ahead whose vis_id rows each work-item
+ * prefetches for writing: a tile's rows are a view width apart, one cache line each, and
+ * stores that miss in cache would hold up the store buffer. */
 #define CLR_TILE (1 << CLR_TILE_LOG2)
 
 #if CLR_TILE_LOG2 == 4
 typedef int16 row_int;
 typedef float16 row_float;
 #define ROW_LANES (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15)
-#define convert_row_float convert_float16
+#define ROW_LANES_FLOAT (float16)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f, 8.0f, 9.0f, 10.0f, 11.0f, 12.0f, 13.0f, 14.0f, 15.0f)
 #elif CLR_TILE_LOG2 == 3
 typedef int8 row_int;
 typedef float8 row_float;
 #define ROW_LANES (int8)(0, 1, 2, 3, 4, 5, 6, 7)
-#define convert_row_float convert_float8
+#define ROW_LANES_FLOAT (float8)(0.0f, 1.0f, 2.0f, 3.0f, 4.0f, 5.0f, 6.0f, 7.0f)
 #else
 #error "CLR_TILE_LOG2 must be 3 or 4"
 #endif
@@ -89,7 +87,7 @@ void raster_tiles(__global const int4 *restrict tile_info,
     int4 next = tile_info[CLR_MIN(t + CLR_PREFETCH_AHEAD, num_tiles - 1)];
     int4 next_size = view_info[next.x * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
     for (int r = 0; r < CLR_TILE; ++r)
-        __builtin_prefetch(vis_id + next_size.w + CLR_MIN(next.z + r, next_size.y - 1) * next_size.x + next.y, 1);
+        CLR_PREFETCH_WRITE(vis_id + next_size.w + CLR_MIN(next.z + r, next_size.y - 1) * next_size.x + next.y);
 #endif
 
     row_float depth[CLR_TILE];
@@ -99,7 +97,9 @@ void raster_tiles(__global const int4 *restrict tile_info,
         ids[r] = (row_int)(-1);
     }
     row_int lanes = ROW_LANES;
-    row_float lanes_f = convert_row_float(lanes);
+    /* A literal, not a conversion: the builtin is a call, and a 16-wide row wider than AVX2's
+     * vectors would cross it through memory. */
+    row_float lanes_f = ROW_LANES_FLOAT;
     int begin = tile_offset[t], count = tile_count[t];
     for (int k = 0; k < count; ++k) {
         int rec = tile_tris[begin + k];

@@ -13,24 +13,22 @@
  * divide (Sutherland-Hodgman in clip space), then snaps to fixed point once.
  * NDRange (num_tris rounded up, num_views).
  * Knobs: CLR_WG_SETUP (64), CLR_SUBPIXEL_BITS (4), CLR_GUARD_BAND (8192),
- *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
+ *        CLR_PREFETCH_AHEAD (common/target.h; the host sets it on PoCL's CPU device, host/fitted.py).
  */
 #include "common/layout.h"
 #include "common/fixed.h"
 #include "common/ops.h"
 #include "common/vecmath.h"
+#include "common/target.h"
 
 #ifndef CLR_WG_SETUP
 #define CLR_WG_SETUP 64
 #endif
 
-/* Cache lines ahead (four 16-byte records each) of the record slots that every work-item
- * writes, rec_bbox and rec_edge_b (empty slots write only those), that each work-item
- * prefetches for writing (clang's __builtin_prefetch, a CPU's prefetchw): stores that miss
- * in cache would hold up the store buffer. */
-#ifndef CLR_PREFETCH_AHEAD
-#define CLR_PREFETCH_AHEAD 0
-#endif
+/* CLR_PREFETCH_AHEAD (common/target.h): cache lines ahead (four 16-byte records each) of the
+ * record slots that every work-item writes, rec_bbox and rec_edge_b (empty slots write only
+ * those), that each work-item prefetches for writing: stores that miss in cache would hold up
+ * the store buffer. */
 
 /* Near plane (z >= -w) and four guard-band planes: a triangle has at most 3 + 5 vertices. */
 #define CLR_CLIP_PLANES 5
@@ -161,8 +159,8 @@ void setup_triangles(__global const int4 *restrict tris,
     int slot = view * num_tris + tri;
 #if CLR_PREFETCH_AHEAD > 0
     int ahead = view * num_tris + CLR_MIN(tri + 4 * CLR_PREFETCH_AHEAD, num_tris - 1);
-    __builtin_prefetch(rec_bbox + ahead, 1);
-    __builtin_prefetch(rec_edge_b + ahead, 1);
+    CLR_PREFETCH_WRITE(rec_bbox + ahead);
+    CLR_PREFETCH_WRITE(rec_edge_b + ahead);
 #endif
     int4 t = tris[tri];
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];

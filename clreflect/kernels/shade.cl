@@ -19,7 +19,11 @@
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections),
- *        CLR_PREFETCH_AHEAD (0: none; the host sets 8 on PoCL's CPU device, host/program.py).
+ *        CLR_PREFETCH_AHEAD, CLR_ESTIMATES (common/target.h: CPU-only instructions the host
+ *        sets from the device's profile, host/fitted.py).
+ * The entry runs five phases, each a function of its own: load the lanes' triangle ids, the
+ * triangle rounds (barycentrics and the attributes they weight), the object rounds (materials,
+ * textures, lighting, reflections), the background lanes, and the stores.
  */
 #include "common/layout.h"
 #include "common/vecmath.h"
@@ -34,13 +38,6 @@
 #endif
 #ifndef CLR_MAX_LIGHTS
 #define CLR_MAX_LIGHTS 16
-#endif
-/* Work-items ahead whose output lines each work-item prefetches for writing, and whose
- * triangle ids for reading (clang's __builtin_prefetch: prefetchw and prefetcht0 on a CPU):
- * stores that miss in cache hold up the store buffer, which the hardware prefetchers did not
- * prevent (PoCL 3.0: shade 15-20 % faster; the ids another 7 %). */
-#ifndef CLR_PREFETCH_AHEAD
-#define CLR_PREFETCH_AHEAD 0
 #endif
 #ifndef CLR_MARCH_STEPS
 #define CLR_MARCH_STEPS 32
@@ -247,11 +244,288 @@ static inline lane_vec3 reflection_lookup_lanes(int method, lane_vec3 b, lane_ve
     return lv(mine ? d.x : one, mine ? d.y : zero, mine ? d.z : zero);
 }
 
+/* The phases below are always inlined: a call would spill every lane vector live across it. */
+#define CLR_PHASE static inline __attribute__((always_inline))
+
 /* Three lane vectors of packed rgb: lane l's channels at s[3 l], s[3 l + 1], s[3 l + 2]. */
 typedef union {
     lane_float v[3];
     float s[3 * CLR_SHADE_LANES];
 } lane_rgb;
+
+/* What the triangle rounds leave for the object rounds: per lane the unnormalized
+ * barycentrics' sum and the world position, normal and uv they weight, the lane's object;
+ * per group the first object, whether all lanes show it, and whether any shows the background. */
+typedef struct {
+    lane_vec3 p_sum, n_sum;
+    lane_float b_sum, u_sum, v_sum;
+    lane_ints objs;
+    int obj_first, one_object, background;
+} surface_sums;
+
+/* Where this group's pixels and those of the run CLR_PREFETCH_AHEAD work-items on lie. */
+typedef struct {
+    int x0, y, row, num_lanes;
+} run_place;
+
+/* Prefetches of the run CLR_PREFETCH_AHEAD work-items on (further along the row, or on the
+ * next rows, kept within the view): its triangle ids for reading (the run's vis_id load was
+ * shade's hottest), its output lines for writing (stores that miss hold up the store buffer). */
+CLR_PHASE void prefetch_ahead(__global const int *restrict vis_id, __global float4 *restrict out,
+                              __global float *restrict rgb, __global float *restrict distance, int4 size, run_place at,
+                              int out_offset, int reflect)
+{
+#if CLR_PREFETCH_AHEAD > 0
+    int last_run = size.w + size.x * size.y - CLR_SHADE_LANES;
+    int ahead = CLR_MAX(CLR_MIN(at.row + at.x0 + CLR_PREFETCH_AHEAD * CLR_SHADE_LANES, last_run), size.w);
+    CLR_PREFETCH_READ(vis_id + ahead);
+    if (reflect) {
+        /* The run's packed rgb (3 floats a pixel): its first, 17th and last float's lines. */
+        CLR_PREFETCH_WRITE(rgb + 3 * ahead);
+        CLR_PREFETCH_WRITE(rgb + 3 * ahead + CLR_MIN(16, 3 * CLR_SHADE_LANES - 1));
+        CLR_PREFETCH_WRITE(rgb + 3 * ahead + 3 * CLR_SHADE_LANES - 1);
+        CLR_PREFETCH_WRITE(distance + ahead);
+    } else {
+        /* Four float4 pixels a cache line (written out: as a loop, shade is 10 % slower). */
+        __global float4 *restrict px = out + ahead - out_offset;
+        CLR_PREFETCH_WRITE(px);
+#if CLR_SHADE_LANES >= 8
+        CLR_PREFETCH_WRITE(px + 4);
+#endif
+#if CLR_SHADE_LANES == 16
+        CLR_PREFETCH_WRITE(px + 8);
+        CLR_PREFETCH_WRITE(px + 12);
+#endif
+    }
+#endif
+}
+
+/* Phase 1: each lane's triangle id (-1: background, or beyond the row); a whole aligned run as
+ * one vector load (lane-by-lane stores reloaded as a vector would wait for the store buffer). */
+CLR_PHASE lane_ints load_ids(__global const int *restrict vis_id, int4 size, run_place at)
+{
+    lane_ints ids;
+    if (at.num_lanes == CLR_SHADE_LANES && ((at.row + at.x0) & (CLR_SHADE_LANES - 1)) == 0) {
+        ids.v = *(__global const lane_int *)(vis_id + at.row + at.x0);
+    } else {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l)
+            ids.s[l] = l < at.num_lanes ? vis_id[at.row + at.x0 + l] : -1;
+    }
+    return ids;
+}
+
+/* Phase 2: per distinct triangle under the lanes (one for large triangles, several at small
+ * ones and edges) its corners loaded once, and in its lanes the perspective-correct
+ * barycentrics from the clip-space vertices (Olano-Greer: b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1)
+ * with c = (x, y, w), exact for clipped pieces too), left unnormalized, and the attributes
+ * they weight: world position and normal, uv. Lanes showing the background read triangle 0
+ * and are masked later.
+ * The rounds are the lanes after lane 0 where a run of one id starts: a row crosses a triangle
+ * once, so the runs are its distinct triangles (one split by an occluder is taken twice, with
+ * the same result). Rounds go from start to start without waiting on the previous round, so
+ * that the rounds of small triangles overlap; the first takes lane 0 without waiting for the
+ * starts. */
+CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, float ny, __global const int4 *restrict tris,
+                                       __global const float4 *restrict clip, __global const float4 *restrict pos_world,
+                                       __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
+{
+    int starts = lanes_bits(ids.v != lanes_shift_up(ids.v)) & ~1;
+    int same_tri = starts == 0;
+    lane_float zero = (lane_float)(0.0f);
+    surface_sums sums;
+    sums.p_sum = lv(zero, zero, zero);
+    sums.n_sum = sums.p_sum;
+    sums.b_sum = zero;
+    sums.u_sum = zero;
+    sums.v_sum = zero;
+    sums.objs.v = (lane_int)(0);
+    sums.obj_first = 0;
+    sums.one_object = 1;
+    sums.background = 0;
+    int first = 0;
+    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
+        int id = ids.s[first];
+        lane_int mine = same_tri ? (lane_int)(-1) : ids.v == id;
+        int4 t = tris[CLR_MAX(id, 0)];
+        float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
+        float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
+        float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
+        /* The uvs as single floats, which the lane multiply-adds take straight from memory (a
+         * float2 is loaded whole and each half then moved into the lanes by a shuffle). */
+        __global const float *restrict uv_flat = (__global const float *)uvs;
+        float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
+        float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
+        /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
+        float4 e0 = (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
+        float4 e1 = (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
+        float4 e2 = (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
+        lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
+                   b2 = nx * e2.x + (e2.y * ny + e2.z);
+        lane_vec3 p = sums.p_sum, n = sums.n_sum;
+        sums.p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p.x, mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p.y,
+                        mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p.z);
+        sums.n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n.x, mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n.y,
+                        mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n.z);
+        sums.u_sum = mine ? b0 * u0 + b1 * u1 + b2 * u2 : sums.u_sum;
+        sums.v_sum = mine ? b0 * v0 + b1 * v1 + b2 * v2 : sums.v_sum;
+        sums.b_sum = mine ? b0 + b1 + b2 : sums.b_sum;
+        sums.objs.v = mine ? (lane_int)(t.w) : sums.objs.v;
+        sums.obj_first = round == 0 ? t.w : sums.obj_first;
+        sums.one_object &= t.w == sums.obj_first;
+        sums.background |= id < 0;
+        if (starts == 0)
+            break;
+        first = lowest_bit(starts);
+        starts &= starts - 1;
+    }
+    return sums;
+}
+
+/* Phase 3: per distinct object under the lanes (mostly one, which needs no selects), with its
+ * material as uniform values: C_lit from its material and textures (the colour texture
+ * multiplies C_d, the emissive texture replaces C_emissive), for the main view mixed with its
+ * cube map where it is reflective (paper section 3), selected into its lanes. Sets each lane's
+ * distance from the eye (1/far where nothing was hit). */
+CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats *dist,
+                                  __global const float4 *restrict objects, __global const int4 *restrict object_flags,
+                                  __global const float4 *restrict view_rows, __global const float4 *restrict lights,
+                                  int num_lights, __global const int4 *restrict tex_table,
+                                  __global const float4 *restrict texels, __global const float4 *restrict cube_texels,
+                                  __global int *restrict stats, int reflect)
+{
+    __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
+    float4 eye = view_rows[CLR_VIEW_EYE];
+    lane_int hit = ids.v >= 0;
+    lane_float inv_sum = lane_recip(hit ? sums->b_sum : (lane_float)(1.0f));
+    lane_float tex_u = sums->u_sum * inv_sum, tex_v = sums->v_sum * inv_sum;
+    lane_floats tex_us = {tex_u}, tex_vs = {tex_v};
+    /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. The
+     * barycentrics' sum is the clip-space determinant over w (w > 0 in the view): negative
+     * exactly where setup would cull a back face. */
+    lane_int back = sums->b_sum < 0.0f;
+    int one_object = sums->one_object;
+    lane_float zero = (lane_float)(0.0f), one = (lane_float)(1.0f);
+    lane_vec3 color = lv(zero, zero, zero);
+    lane_int todo_objects = (lane_int)(-1);
+    int first_object = 0;
+    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
+        int obj = one_object ? sums->obj_first : sums->objs.s[first_object];
+        lane_int mine = one_object ? (lane_int)(-1) : todo_objects & (sums->objs.v == obj);
+        todo_objects &= ~mine;
+        __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+        int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
+        float4 c = rows[CLR_OBJ_COLOR], e = rows[CLR_OBJ_EMISSIVE];
+        lane_vec3 base = lv_splat(c), emissive = lv_splat(e);
+        /* Other objects' lanes sample at this object's first lane instead, so that a run of
+         * this object's texels is not broken by uvs of another texture. */
+        lane_float obj_u = tex_u, obj_v = tex_v;
+        if (!one_object) {
+            obj_u = mine ? tex_u : (lane_float)(tex_us.s[first_object]);
+            obj_v = mine ? tex_v : (lane_float)(tex_vs.s[first_object]);
+        }
+        if (flags.z >= 0)
+            base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], obj_u, obj_v));
+        if (flags.w >= 0)
+            emissive = sample_texture_lanes(texels, tex_table[flags.w], obj_u, obj_v);
+        /* Position, normal and the unit vector to the eye only after the texture calls, which
+         * spill every vector live across them (redone per object where there are several). The
+         * vector to the eye and the distance come from one reciprocal square root. */
+        lane_vec3 p = lv_scale(sums->p_sum, inv_sum);
+        lane_vec3 n = lv_normalize(lv_scale(sums->n_sum, inv_sum));
+        lane_vec3 to_eye = lv_sub(lv_splat(eye), p);
+        lane_float eye_len2 = lv_dot(to_eye, to_eye);
+        lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
+        lane_vec3 v = lv_scale(to_eye, eye_len2 > 1e-30f ? inv_eye_len : (lane_float)(0.0f));
+        dist->v = hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w);
+        lane_vec3 n_obj = flags.y == CLR_CULL_NONE ? lv_scale(n, back ? -one : one) : n;
+        lane_vec3 lit = lit_color(p, n_obj, v, base, emissive, rows[CLR_OBJ_SPECULAR], c.w,
+                                  flags.x == CLR_SPECULAR_BLINN, lights, num_lights);
+        int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
+        if (reflect && cube.x >= 0) {
+            lane_int shown = mine & hit;
+            __global const float4 *restrict cube_map = cube_texels + cube.w;
+            lane_vec3 d = cube.y == CLR_METHOD_DEPTH
+                              ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
+                                                   cube_map, cube.z, stats)
+                              : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
+            lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
+            float k = e.w;
+            lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
+                     lit.z * (1.0f - k) + c_refl.z * k);
+        }
+        if (one_object)
+            return lit;
+        color = lv(mine ? lit.x : color.x, mine ? lit.y : color.y, mine ? lit.z : color.z);
+        if (!lanes_any(todo_objects))
+            break;
+        first_object = lanes_first(todo_objects);
+    }
+    return color;
+}
+
+/* Phase 4, for the few groups that have such lanes: the static environment seen through each
+ * background pixel (black without one), lane by lane. */
+CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, float ny, int num_lanes,
+                                __global const float4 *restrict view_rows, __global const float4 *restrict env_texels,
+                                int env_size, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b)
+{
+    __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
+    float4 proj = view_rows[CLR_VIEW_PROJ];
+    lane_floats ndc_x = {nx};
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        if (l >= num_lanes)
+            break;
+        if (ids.s[l] >= 0)
+            continue;
+        float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
+        float4 c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
+        c_r->s[l] = c.x;
+        c_g->s[l] = c.y;
+        c_b->s[l] = c.z;
+    }
+}
+
+/* Phase 5: the cube faces' float4 pixels (rgb, distance), or the main view's packed rgb and
+ * distances; whole aligned runs as vector stores (scalar stores to lines not yet in the cache
+ * fill the store buffer), others lane by lane. */
+CLR_PHASE void store_pixels(run_place at, lane_floats c_r, lane_floats c_g, lane_floats c_b, lane_floats dist,
+                            __global float4 *restrict out, int out_offset, __global float *restrict rgb,
+                            __global float *restrict distance, int reflect)
+{
+    int first = at.row + at.x0, whole = at.num_lanes == CLR_SHADE_LANES;
+    if (!reflect && whole && ((first - out_offset) & 3) == 0) {
+        /* Lanes interleaved by constant shuffles (cube launch 2-9 % faster than float4 stores
+         * assembled lane by lane). */
+        lanes_store_rgbw((__global lane_float *)(out + first - out_offset), c_r.v, c_g.v, c_b.v, dist.v);
+    } else if (!reflect) {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (l >= at.num_lanes)
+                break;
+            out[first + l - out_offset] = (float4)(c_r.s[l], c_g.s[l], c_b.s[l], dist.s[l]);
+        }
+    } else if (whole && (first & (CLR_SHADE_LANES - 1)) == 0) {
+        lane_rgb packed;
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            packed.s[3 * l] = c_r.s[l];
+            packed.s[3 * l + 1] = c_g.s[l];
+            packed.s[3 * l + 2] = c_b.s[l];
+        }
+        __global lane_float *restrict rgb_run = (__global lane_float *)(rgb + 3 * first);
+        rgb_run[0] = packed.v[0];
+        rgb_run[1] = packed.v[1];
+        rgb_run[2] = packed.v[2];
+        *(__global lane_float *)(distance + first) = dist.v;
+    } else {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (l >= at.num_lanes)
+                break;
+            rgb[3 * (first + l)] = c_r.s[l];
+            rgb[3 * (first + l) + 1] = c_g.s[l];
+            rgb[3 * (first + l) + 2] = c_b.s[l];
+            distance[first + l] = dist.s[l];
+        }
+    }
+}
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_SHADE, 1, 1)))
 void shade_pixels(__global const int *restrict vis_id,
@@ -276,230 +550,29 @@ void shade_pixels(__global const int *restrict vis_id,
                   int num_verts, int num_lights, int env_size, int view_first, int out_offset,
                   int reflect)
 {
-    int x0 = get_global_id(0) * CLR_SHADE_LANES, y = get_global_id(1), view = view_first + get_global_id(2);
+    run_place at;
+    at.x0 = get_global_id(0) * CLR_SHADE_LANES;
+    at.y = get_global_id(1);
+    int view = view_first + get_global_id(2);
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
-    if (x0 >= size.x)
+    if (at.x0 >= size.x)
         return;
-    int row = size.w + y * size.x;
-#if CLR_PREFETCH_AHEAD > 0
-    /* The run this many work-items on (further along the row, or on the next rows), kept
-     * within the view. */
-    int last_run = size.w + size.x * size.y - CLR_SHADE_LANES;
-    int ahead = CLR_MAX(CLR_MIN(row + x0 + CLR_PREFETCH_AHEAD * CLR_SHADE_LANES, last_run), size.w);
-    /* Its triangle ids too (a read prefetch: the run's vis_id was the hottest load). */
-    __builtin_prefetch(vis_id + ahead, 0);
-    if (reflect) {
-        /* 16 pixels of packed rgb are three cache lines, their distances one. */
-        __builtin_prefetch(rgb + 3 * ahead, 1);
-        __builtin_prefetch(rgb + 3 * ahead + 16, 1);
-        __builtin_prefetch(rgb + 3 * ahead + 32, 1);
-        __builtin_prefetch(distance + ahead, 1);
-    } else {
-        /* 16 float4 pixels are four cache lines (written out: as a loop, shade is 10 % slower). */
-        __builtin_prefetch(out + ahead - out_offset, 1);
-        __builtin_prefetch(out + ahead - out_offset + 4, 1);
-        __builtin_prefetch(out + ahead - out_offset + 8, 1);
-        __builtin_prefetch(out + ahead - out_offset + 12, 1);
-    }
-#endif
+    at.row = size.w + at.y * size.x;
+    at.num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - at.x0);
+    prefetch_ahead(vis_id, out, rgb, distance, size, at, out_offset, reflect);
     __global const float4 *restrict view_rows = views + view * CLR_VIEW_ROWS;
-    __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
-    __global const float4 *restrict clip = pos_clip + view * num_verts;
-    float4 eye = view_rows[CLR_VIEW_EYE];
-    float4 proj = view_rows[CLR_VIEW_PROJ];
     /* Pixel centres in NDC: the column (exact as a float, whatever the lanes knob) times the
      * pixel width, a multiply-add instead of a division per lane. */
-    lane_float nx = (convert_lane_float(LANE_INDEX) + ((float)x0 + 0.5f)) * (2.0f / (float)size.x) - 1.0f;
-    float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
+    lane_float nx = (convert_lane_float(LANE_INDEX) + ((float)at.x0 + 0.5f)) * (2.0f / (float)size.x) - 1.0f;
+    float ny = 1.0f - 2.0f * ((float)at.y + 0.5f) / (float)size.y;
 
-    /* Each lane's triangle id (-1: background, or beyond the row); a whole aligned run as one
-     * vector load (lane-by-lane stores reloaded as a vector would wait for the store buffer). */
-    lane_ints ids, objs;
-    if (x0 + CLR_SHADE_LANES <= size.x && ((row + x0) & (CLR_SHADE_LANES - 1)) == 0) {
-        ids.v = *(__global const lane_int *)(vis_id + row + x0);
-    } else {
-        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-            int x = x0 + l;
-            ids.s[l] = x < size.x ? vis_id[row + x] : -1;
-        }
-    }
-    /* The lanes after lane 0 where a run of one triangle id starts: a row crosses a triangle
-     * once, so the runs are its distinct triangles (one split by an occluder is taken twice,
-     * with the same result). Rounds go from start to start without waiting on the previous
-     * round, so that the rounds of small triangles overlap. */
-    int starts = lanes_bits(ids.v != lanes_shift_up(ids.v)) & ~1;
-    int same_tri = starts == 0;
-
-    /* Per distinct triangle under the lanes (one for large triangles, several at small ones
-     * and edges): its corners loaded once, and in its lanes the perspective-correct
-     * barycentrics from the clip-space vertices (Olano-Greer: b_k ~ (c_k+1 x c_k+2) .
-     * (nx, ny, 1) with c = (x, y, w), exact for clipped pieces too), left unnormalized, and
-     * the attributes they weight: world position and normal, uv. Lanes showing the background
-     * read triangle 0 and are masked later. */
-    lane_float zero = (lane_float)(0.0f);
-    lane_vec3 p_sum = lv(zero, zero, zero), n_sum = p_sum;
-    lane_float b_sum = zero, u_sum = zero, v_sum = zero;
-    objs.v = (lane_int)(0);
-    /* The first round takes lane 0 without waiting for the starts. */
-    int first = 0, obj_first = 0, one_object = 1, background = 0;
-    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
-        int id = ids.s[first];
-        lane_int mine = same_tri ? (lane_int)(-1) : ids.v == id;
-        int4 t = tris[CLR_MAX(id, 0)];
-        float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
-        float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
-        float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
-        /* The uvs as single floats, which the lane multiply-adds take straight from memory (a
-         * float2 is loaded whole and each half then moved into the lanes by a shuffle). */
-        __global const float *restrict uv_flat = (__global const float *)uvs;
-        float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
-        float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
-        /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
-        float4 e0 = (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
-        float4 e1 = (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
-        float4 e2 = (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
-        lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
-                   b2 = nx * e2.x + (e2.y * ny + e2.z);
-        p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p_sum.x, mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p_sum.y,
-                   mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p_sum.z);
-        n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n_sum.x, mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n_sum.y,
-                   mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n_sum.z);
-        u_sum = mine ? b0 * u0 + b1 * u1 + b2 * u2 : u_sum;
-        v_sum = mine ? b0 * v0 + b1 * v1 + b2 * v2 : v_sum;
-        b_sum = mine ? b0 + b1 + b2 : b_sum;
-        objs.v = mine ? (lane_int)(t.w) : objs.v;
-        obj_first = round == 0 ? t.w : obj_first;
-        one_object &= t.w == obj_first;
-        background |= id < 0;
-        if (starts == 0)
-            break;
-        first = lowest_bit(starts);
-        starts &= starts - 1;
-    }
-    lane_int hit = ids.v >= 0;
-    lane_float inv_sum = lane_recip(hit ? b_sum : (lane_float)(1.0f));
+    lane_ints ids = load_ids(vis_id, size, at);
+    surface_sums sums = triangle_rounds(ids, nx, ny, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs);
     lane_floats dist;
-    lane_float tex_u = u_sum * inv_sum, tex_v = v_sum * inv_sum;
-    lane_floats tex_us = {tex_u}, tex_vs = {tex_v};
-    /* Two-sided objects light their back faces (seen from the eye) with the flipped normal. The
-     * barycentrics' sum is the clip-space determinant over w (w > 0 in the view): negative
-     * exactly where setup would cull a back face. */
-    lane_int back = b_sum < 0.0f;
-
-    /* Per distinct object under the lanes (mostly one, which needs no selects), with its
-     * material as uniform values: C_lit from its material and textures (the colour texture
-     * multiplies C_d, the emissive texture replaces C_emissive), for the main view mixed with
-     * its cube map where it is reflective (paper section 3), selected into its lanes. */
-    lane_float one = (lane_float)(1.0f);
-    lane_vec3 color = lv(zero, zero, zero);
-    lane_int todo_objects = (lane_int)(-1);
-    int first_object = 0;
-    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
-        int obj = one_object ? obj_first : objs.s[first_object];
-        lane_int mine = one_object ? (lane_int)(-1) : todo_objects & (objs.v == obj);
-        todo_objects &= ~mine;
-        __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
-        int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
-        float4 c = rows[CLR_OBJ_COLOR], e = rows[CLR_OBJ_EMISSIVE];
-        lane_vec3 base = lv_splat(c), emissive = lv_splat(e);
-        /* Other objects' lanes sample at this object's first lane instead, so that a run of
-         * this object's texels is not broken by uvs of another texture. */
-        lane_float obj_u = tex_u, obj_v = tex_v;
-        if (!one_object) {
-            obj_u = mine ? tex_u : (lane_float)(tex_us.s[first_object]);
-            obj_v = mine ? tex_v : (lane_float)(tex_vs.s[first_object]);
-        }
-        if (flags.z >= 0)
-            base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], obj_u, obj_v));
-        if (flags.w >= 0)
-            emissive = sample_texture_lanes(texels, tex_table[flags.w], obj_u, obj_v);
-        /* Position, normal and the unit vector to the eye only after the texture calls, which
-         * spill every vector live across them (redone per object where there are several). The
-         * vector to the eye and the distance come from one reciprocal square root. */
-        lane_vec3 p = lv_scale(p_sum, inv_sum);
-        lane_vec3 n = lv_normalize(lv_scale(n_sum, inv_sum));
-        lane_vec3 to_eye = lv_sub(lv_splat(eye), p);
-        lane_float eye_len2 = lv_dot(to_eye, to_eye);
-        lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
-        lane_vec3 v = lv_scale(to_eye, eye_len2 > 1e-30f ? inv_eye_len : (lane_float)(0.0f));
-        dist.v = hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w);
-        lane_vec3 n_obj = flags.y == CLR_CULL_NONE ? lv_scale(n, back ? -one : one) : n;
-        lane_vec3 lit = lit_color(p, n_obj, v, base, emissive, rows[CLR_OBJ_SPECULAR], c.w,
-                                  flags.x == CLR_SPECULAR_BLINN, lights, num_lights);
-        int4 cube = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_CUBE];
-        if (reflect && cube.x >= 0) {
-            lane_int shown = mine & hit;
-            __global const float4 *restrict cube_map = cube_texels + cube.w;
-            lane_vec3 d = cube.y == CLR_METHOD_DEPTH
-                              ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
-                                                   cube_map, cube.z, stats)
-                              : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
-            lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
-            float k = e.w;
-            lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
-                     lit.z * (1.0f - k) + c_refl.z * k);
-        }
-        if (one_object) {
-            color = lit;
-            break;
-        }
-        color = lv(mine ? lit.x : color.x, mine ? lit.y : color.y, mine ? lit.z : color.z);
-        if (!lanes_any(todo_objects))
-            break;
-        first_object = lanes_first(todo_objects);
-    }
-
-    /* Per lane, for the few groups that have such lanes: the background. */
+    lane_vec3 color = object_rounds(&sums, ids, &dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
+                                    texels, cube_texels, stats, reflect);
     lane_floats c_r = {color.x}, c_g = {color.y}, c_b = {color.z};
-    int num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - x0);
-    if (background) {
-        lane_floats ndc_x = {nx};
-        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-            if (l >= num_lanes)
-                break;
-            if (ids.s[l] >= 0)
-                continue;
-            float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
-            float4 c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
-            c_r.s[l] = c.x;
-            c_g.s[l] = c.y;
-            c_b.s[l] = c.z;
-        }
-    }
-
-    if (!reflect && num_lanes == CLR_SHADE_LANES && ((row + x0 - out_offset) & 3) == 0) {
-        /* A whole run of float4 pixels on a 64-byte boundary: vector stores of the lanes
-         * interleaved by constant shuffles (cube launch 2-9 % faster than float4 stores
-         * assembled lane by lane). */
-        lanes_store_rgbw((__global float16 *)(out + row + x0 - out_offset), c_r.v, c_g.v, c_b.v, dist.v);
-    } else if (!reflect) {
-        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-            if (l >= num_lanes)
-                break;
-            out[row + x0 + l - out_offset] = (float4)(c_r.s[l], c_g.s[l], c_b.s[l], dist.s[l]);
-        }
-    } else if (num_lanes == CLR_SHADE_LANES && ((row + x0) & (CLR_SHADE_LANES - 1)) == 0) {
-        /* A whole, aligned run of the row: the packed rgb as three vector stores and the
-         * distances as one (scalar stores to lines not yet in the cache fill the store buffer). */
-        lane_rgb packed;
-        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-            packed.s[3 * l] = c_r.s[l];
-            packed.s[3 * l + 1] = c_g.s[l];
-            packed.s[3 * l + 2] = c_b.s[l];
-        }
-        __global lane_float *restrict rgb_run = (__global lane_float *)(rgb + 3 * (row + x0));
-        rgb_run[0] = packed.v[0];
-        rgb_run[1] = packed.v[1];
-        rgb_run[2] = packed.v[2];
-        *(__global lane_float *)(distance + row + x0) = dist.v;
-    } else {
-        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-            if (l >= num_lanes)
-                break;
-            rgb[3 * (row + x0 + l)] = c_r.s[l];
-            rgb[3 * (row + x0 + l) + 1] = c_g.s[l];
-            rgb[3 * (row + x0 + l) + 2] = c_b.s[l];
-            distance[row + x0 + l] = dist.s[l];
-        }
-    }
+    if (sums.background)
+        background_lanes(ids, nx, ny, at.num_lanes, view_rows, env_texels, env_size, &c_r, &c_g, &c_b);
+    store_pixels(at, c_r, c_g, c_b, dist, out, out_offset, rgb, distance, reflect);
 }

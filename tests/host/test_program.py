@@ -10,7 +10,9 @@ import pytest
 
 from clreflect import RenderSettings, Renderer
 from clreflect.host.device import Device
-from clreflect.host.program import PREFETCH_AHEAD, BuildError, build_options, device_options, save_binaries
+from clreflect.host import fitted
+from clreflect.host.program import (STAGE_FILES, BuildError, build_logs, build_options, device_options,
+                                     kernels_dir, save_binaries)
 from clreflect.scenes import load_default_scene
 
 RENDER_FROM_BINARIES = """
@@ -57,15 +59,33 @@ def test04_missing_binary_is_a_clear_error(tmp_path):
         Renderer(binaries=tmp_path)
 
 
-def test05_write_prefetches_on_pocl_cpu_only_and_they_change_no_pixel(renderer, monkeypatch):
-    """PoCL's CPU device builds with -DCLR_PREFETCH_AHEAD (shade's write prefetches), other
-    devices with no device options; a build without the prefetches renders the same image."""
+def test05_target_options_on_pocl_cpu_only_and_prefetches_change_no_pixel(renderer, monkeypatch):
+    """PoCL's CPU device builds with the prefetches and its ISA's estimates (common/target.h),
+    other devices with the vector width only; a build without the prefetches renders the same
+    image, one without the estimates an image within 2e-5."""
     if not renderer.device.is_pocl_cpu:
         pytest.skip(f"the default device is not PoCL's CPU device: {renderer.device}")
-    assert device_options(renderer.device) == (f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}",)
+    profile = renderer.device.profile
+    options = device_options(renderer.device)
+    assert f"-DCLR_PREFETCH_AHEAD={fitted.PREFETCH_AHEAD}" in options
+    assert f"-DCLR_ESTIMATES={ {'avx512': 2, 'avx2': 1, 'avx': 1}.get(profile.isa, 0)}" in options
     scene = small_default_scene()
-    with_prefetches = renderer.render(scene).rgb
+    settings = fitted.fitted_settings(profile)
+    with_prefetches = Renderer(settings=settings).render(scene).rgb
+    monkeypatch.setattr(fitted, "PREFETCH_AHEAD", 0)
+    assert np.array_equal(Renderer(settings=settings).render(scene).rgb, with_prefetches)
     monkeypatch.setattr(Device, "is_pocl_cpu", property(lambda self: False))
     plain = Device()
-    assert device_options(plain) == ()
-    assert np.array_equal(Renderer(device=plain).render(scene).rgb, with_prefetches)
+    assert device_options(plain) == (f"-DCLR_VECTOR_WIDTH={settings.shade_lanes}",)
+    assert np.abs(Renderer(device=plain, settings=settings).render(scene).rgb - with_prefetches).max() <= 2e-5
+
+
+def test06_fitted_builds_are_silent_and_logs_kept(renderer):
+    """At the device-fitted settings no stage's compiler says anything (no ABI warnings: no
+    vector wider than the hardware's crosses a call); the logs are kept per source file."""
+    Renderer(settings=fitted.fitted_settings(renderer.device.profile))
+    for stage, name in STAGE_FILES.items():
+        key = str(kernels_dir() / name)
+        assert key in build_logs, stage
+        assert "warning" not in build_logs[key], (stage, build_logs[key][:400])
+

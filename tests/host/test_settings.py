@@ -29,6 +29,7 @@ def reference(scene):
     dict(bin_tiles_log2=4, tile_log2=3),
     dict(wg_vertex=16, wg_setup=128, wg_bin=1, wg_raster=32, wg_shade=64, wg_output=16),
     dict(shade_lanes=4),
+    dict(shade_lanes=8, wg_shade=4),
     dict(shade_lanes=16, wg_shade=4),
     dict(initial_pool=16, initial_extra=1),
 ], ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()))

@@ -1,8 +1,11 @@
 """common/lanes.h's inline estimates against float64: lane_recip and lane_rsqrt, built with the
 options the pipeline uses on this device (so that the AVX-512 paths run where clang targets it)."""
 
+import warnings
+
 import numpy as np
 import pyopencl as cl
+import pytest
 
 from clreflect.host.program import device_options, kernels_dir
 
@@ -17,10 +20,14 @@ __kernel void probe(__global const lane_float *x, __global lane_float *recip, __
 """
 
 
-def test01_recip_and_rsqrt_within_float_precision(renderer):
+@pytest.mark.parametrize("lanes", [4, 8, 16])
+def test01_recip_and_rsqrt_within_float_precision(renderer, lanes):
+    """At every lane width (each takes its own width of the target's estimate instructions)."""
     device = renderer.device
-    program = cl.Program(device.context, PROBE).build(
-        options=["-cl-std=CL1.2", f"-I{kernels_dir()}", *device_options(device)])
+    with warnings.catch_warnings():  # 16 lanes on a CPU without AVX-512 warn of the ABI
+        warnings.simplefilter("ignore", cl.CompilerWarning)
+        program = cl.Program(device.context, PROBE).build(
+            options=["-cl-std=CL1.2", f"-I{kernels_dir()}", f"-DCLR_SHADE_LANES={lanes}", *device_options(device)])
     # Normal floats over 24 decades, and the values at the ends of the estimates' tables.
     x = (10.0 ** np.random.default_rng(1).uniform(-12, 12, 1 << 18)).astype(np.float32)
     x[:8] = [1.0, np.nextafter(np.float32(1), np.float32(2)), np.nextafter(np.float32(2), np.float32(1)),
@@ -29,7 +36,7 @@ def test01_recip_and_rsqrt_within_float_precision(renderer):
     x_buf = cl.Buffer(device.context, flags.READ_ONLY | flags.COPY_HOST_PTR, hostbuf=x)
     recip_buf = cl.Buffer(device.context, flags.WRITE_ONLY, x.nbytes)
     rsqrt_buf = cl.Buffer(device.context, flags.WRITE_ONLY, x.nbytes)
-    program.probe(device.queue, (len(x) // 16,), (64,), x_buf, recip_buf, rsqrt_buf)
+    program.probe(device.queue, (len(x) // lanes,), (64,), x_buf, recip_buf, rsqrt_buf)
     recip, rsqrt = np.empty_like(x), np.empty_like(x)
     cl.enqueue_copy(device.queue, recip, recip_buf)
     cl.enqueue_copy(device.queue, rsqrt, rsqrt_buf)

@@ -6,6 +6,7 @@
 #define CLR_LANES_H
 
 #include "ops.h"
+#include "target.h"
 
 #ifndef CLR_SHADE_LANES
 #define CLR_SHADE_LANES 16
@@ -76,12 +77,13 @@ static inline int lanes_ends_min(lane_int x)
 #endif
 }
 
-/* Lane l: element idx[l] & 15 of a 16-entry table (a vector built from the table's
- * elements at lane indices: one permute instruction where the target has it, e.g.
- * AVX-512's vpermps; OpenCL's shuffle() is an out-of-line call on PoCL 3.0). */
-static inline lane_float lanes_lookup16(float16 table, lane_int idx)
+/* Lane l: element idx[l] & (CLR_SHADE_LANES - 1) of `table` (a vector built from the table's
+ * elements at lane indices: one permute instruction where the target has one, e.g. AVX2's
+ * vpermps, AVX-512's vpermps, AVX's vpermilps at 4 lanes; OpenCL's shuffle() is an
+ * out-of-line call on PoCL 3.0). */
+static inline lane_float lanes_lookup(lane_float table, lane_int idx)
 {
-    idx &= (lane_int)(15);
+    idx &= (lane_int)(CLR_SHADE_LANES - 1);
 #if CLR_SHADE_LANES == 16
     return (float16)(table[idx.s0], table[idx.s1], table[idx.s2], table[idx.s3], table[idx.s4], table[idx.s5],
                      table[idx.s6], table[idx.s7], table[idx.s8], table[idx.s9], table[idx.sa], table[idx.sb],
@@ -94,22 +96,30 @@ static inline lane_float lanes_lookup16(float16 table, lane_int idx)
 #endif
 }
 
-/* Lane l's (r, g, b, w) as float4 number l from dst (64-byte aligned): four lanes per
- * float16, built by constant shuffles. */
-static inline void lanes_store_rgbw(__global float16 *restrict dst, lane_float r, lane_float g, lane_float b,
+/* Lane l's (r, g, b, w) as float4 number l from dst (aligned to a lane vector): four
+ * stores of lane vectors, each CLR_SHADE_LANES / 4 pixels built by constant shuffles. */
+static inline void lanes_store_rgbw(__global lane_float *restrict dst, lane_float r, lane_float g, lane_float b,
                                     lane_float w)
 {
+#if CLR_SHADE_LANES == 16
     dst[0] = (float16)(r.s0, g.s0, b.s0, w.s0, r.s1, g.s1, b.s1, w.s1,
                        r.s2, g.s2, b.s2, w.s2, r.s3, g.s3, b.s3, w.s3);
-#if CLR_SHADE_LANES >= 8
     dst[1] = (float16)(r.s4, g.s4, b.s4, w.s4, r.s5, g.s5, b.s5, w.s5,
                        r.s6, g.s6, b.s6, w.s6, r.s7, g.s7, b.s7, w.s7);
-#endif
-#if CLR_SHADE_LANES == 16
     dst[2] = (float16)(r.s8, g.s8, b.s8, w.s8, r.s9, g.s9, b.s9, w.s9,
                        r.sa, g.sa, b.sa, w.sa, r.sb, g.sb, b.sb, w.sb);
     dst[3] = (float16)(r.sc, g.sc, b.sc, w.sc, r.sd, g.sd, b.sd, w.sd,
                        r.se, g.se, b.se, w.se, r.sf, g.sf, b.sf, w.sf);
+#elif CLR_SHADE_LANES == 8
+    dst[0] = (float8)(r.s0, g.s0, b.s0, w.s0, r.s1, g.s1, b.s1, w.s1);
+    dst[1] = (float8)(r.s2, g.s2, b.s2, w.s2, r.s3, g.s3, b.s3, w.s3);
+    dst[2] = (float8)(r.s4, g.s4, b.s4, w.s4, r.s5, g.s5, b.s5, w.s5);
+    dst[3] = (float8)(r.s6, g.s6, b.s6, w.s6, r.s7, g.s7, b.s7, w.s7);
+#else
+    dst[0] = (float4)(r.x, g.x, b.x, w.x);
+    dst[1] = (float4)(r.y, g.y, b.y, w.y);
+    dst[2] = (float4)(r.z, g.z, b.z, w.z);
+    dst[3] = (float4)(r.w, g.w, b.w, w.w);
 #endif
 }
 
@@ -184,21 +194,20 @@ static inline lane_float lv_dot(lane_vec3 a, lane_vec3 b) { return a.x * b.x + a
 static inline lane_vec3 lv_splat(float4 a) { return lv((lane_float)(a.x), (lane_float)(a.y), (lane_float)(a.z)); }
 
 /* 1 / sqrt(x) for normal x > 0, inline (rsqrt() is an out-of-line call, ops.h), to float
- * precision (relative error at most 1.3e-7 either way, measured): where clang compiles for
- * AVX-512, the hardware's 14-bit estimate (vrsqrt14ps) and one Newton step; elsewhere the
- * bit-level first guess (3.4e-2) and three steps (1.8e-3, 4.7e-6, then float precision; two
- * would show at a specular highlight). The estimate shortens every normalization's
- * dependency chain by two steps: shade 4-6 % faster. All lane widths take the same path, so
- * that the lanes knob leaves the image unchanged. */
+ * precision (relative error at most 1.3e-7 either way, measured): from the target's estimate
+ * where the host enabled one (common/target.h: AVX-512's 14-bit one and one Newton step, AVX's
+ * 12-bit one and two), else the bit-level first guess (3.4e-2) and three steps (1.8e-3,
+ * 4.7e-6, then float precision; two would show at a specular highlight). The estimate
+ * shortens every normalization's dependency chain: shade 4-6 % faster on AVX-512. Every lane
+ * width takes the same instruction, so that the lanes knob leaves the image unchanged. */
 static inline lane_float lane_rsqrt(lane_float x)
 {
     lane_float half_x = 0.5f * x;
-#if defined(__AVX512F__) && defined(__AVX512VL__) && CLR_SHADE_LANES == 16
-    lane_float y = __builtin_ia32_rsqrt14ps512_mask(x, (lane_float)(0.0f), (ushort)0xffff);
-#elif defined(__AVX512F__) && defined(__AVX512VL__) && CLR_SHADE_LANES == 8
-    lane_float y = __builtin_ia32_rsqrt14ps256_mask(x, (lane_float)(0.0f), (uchar)0xff);
-#elif defined(__AVX512F__) && defined(__AVX512VL__)
-    lane_float y = __builtin_ia32_rsqrt14ps128_mask(x, (lane_float)(0.0f), (uchar)0xf);
+#ifdef CLR_RSQRT_STEPS
+    lane_float y = CLR_CAT(CLR_RSQRT_ESTIMATE, CLR_SHADE_LANES)(x);
+#if CLR_RSQRT_STEPS == 2
+    y = y * (1.5f - half_x * y * y);
+#endif
 #else
     lane_float y = as_lane_float(0x5f375a86 - (as_lane_int(x) >> 1));
     y = y * (1.5f - half_x * y * y);
@@ -207,23 +216,28 @@ static inline lane_float lane_rsqrt(lane_float x)
     return y * (1.5f - half_x * y * y);
 }
 
-/* 1 / x for normal x: where clang compiles for AVX-512, the hardware's 14-bit estimate
- * (vrcp14ps) and one Newton step (relative error at most 1.2e-7, measured:
- * tests/kernels/test_lanes.py), which waits a third less than a division; elsewhere the
- * division. */
+/* 1 / x for normal x: from the target's 14-bit estimate (AVX-512, common/target.h) and one
+ * Newton step (relative error at most 1.2e-7, measured: tests/kernels/test_lanes.py), which
+ * waits a third less than a division; elsewhere the division (AVX's 12-bit estimate would
+ * need two steps, no shorter than a division). */
 static inline lane_float lane_recip(lane_float x)
 {
-#if defined(__AVX512F__) && defined(__AVX512VL__)
-#if CLR_SHADE_LANES == 16
-    lane_float y = __builtin_ia32_rcp14ps512_mask(x, (lane_float)(0.0f), (ushort)0xffff);
-#elif CLR_SHADE_LANES == 8
-    lane_float y = __builtin_ia32_rcp14ps256_mask(x, (lane_float)(0.0f), (uchar)0xff);
-#else
-    lane_float y = __builtin_ia32_rcp14ps128_mask(x, (lane_float)(0.0f), (uchar)0xf);
-#endif
+#ifdef CLR_RECIP_ESTIMATE16
+    lane_float y = CLR_CAT(CLR_RECIP_ESTIMATE, CLR_SHADE_LANES)(x);
     return y * (2.0f - x * y);
 #else
     return 1.0f / x;
+#endif
+}
+
+/* floor(x) as an int for |x| < 2^31 (beyond, and for NaN, INT_MIN): one conversion rounding
+ * down where the target has it at this width (common/target.h), else truncation, corrected. */
+static inline lane_int lane_floor_int(lane_float x)
+{
+#if defined(CLR_FLOOR_INT16) && CLR_SHADE_LANES == 16
+    return CLR_FLOOR_INT16(x);
+#else
+    return convert_lane_int(lane_floor(x));
 #endif
 }
 

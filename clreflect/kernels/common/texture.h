@@ -4,8 +4,8 @@
  * uv (0, 0) is the image's bottom-left (trimesh); texel rows run from the top. Bilinear
  * filtering interpolates between texel centres; wrapping applies per texel index. The
  * buffer ends with 16 spare texels (host/layout.py, TEXEL_RUN_SPARE) and starts aligned
- * (OpenCL aligns buffers to at least the largest vector type), so that runs of 16 texels
- * from a multiple of 4 load as float16.
+ * (OpenCL aligns buffers to at least the largest vector type), so that runs of up to 16
+ * texels from a multiple of 4 load as lane vectors.
  */
 #ifndef CLR_TEXTURE_H
 #define CLR_TEXTURE_H
@@ -28,17 +28,6 @@ static inline void wrap_pair_lanes(lane_int ix, int n, int clamp_mode, lane_int 
     *lower = (next == 0 ? (lane_int)(n) : next) - 1;
 }
 
-/* floor(x) as an int for |x| < 2^31 (beyond, and for NaN, INT_MIN): where clang compiles for
- * AVX-512, one conversion that rounds down; else truncation, corrected. */
-static inline lane_int lane_floor_int(lane_float x)
-{
-#if defined(__AVX512F__) && CLR_SHADE_LANES == 16
-    return __builtin_ia32_cvtps2dq512_mask(x, (lane_int)(0), (ushort)0xffff, 0x09);
-#else
-    return convert_lane_int(lane_floor(x));
-#endif
-}
-
 /* u - floor(u); 0 where |u| >= 2^23 (those floats are whole) or u is not a number, so
  * that lane_floor stays within int range. */
 static inline lane_float lane_fract(lane_float u)
@@ -48,18 +37,64 @@ static inline lane_float lane_fract(lane_float u)
     return kept - lane_floor(kept);
 }
 
-/* The red, green and blue of 16 consecutive texels, loaded as four vectors of four texels
- * (constant shuffles). */
-static inline void texel_run_channels(__global const float16 *restrict run, float16 *red, float16 *green,
-                                      float16 *blue)
+/* A texel run: CLR_RUN_TEXELS consecutive texels as CLR_RUN_PARTS lane vectors per channel,
+ * at least the span of the lanes' taps where a texture is magnified (lanes + 1 texels) plus
+ * the run's alignment (up to 3): one vector at 16 lanes (three quarters of the textured groups
+ * on `standard` fit 16 texels), two below. */
+#if CLR_SHADE_LANES == 16
+#define CLR_RUN_PARTS 1
+#else
+#define CLR_RUN_PARTS 2
+#endif
+#define CLR_RUN_TEXELS (CLR_RUN_PARTS * CLR_SHADE_LANES)
+
+/* The red, green and blue of CLR_SHADE_LANES consecutive texels from four lane-vector loads
+ * (each CLR_SHADE_LANES / 4 texels; constant shuffles). */
+static inline void texel_channels(__global const lane_float *restrict src, lane_float *red, lane_float *green,
+                                  lane_float *blue)
 {
-    float16 q0 = run[0], q1 = run[1], q2 = run[2], q3 = run[3];
+    lane_float q0 = src[0], q1 = src[1], q2 = src[2], q3 = src[3];
+#if CLR_SHADE_LANES == 16
     *red = (float16)(q0.s0, q0.s4, q0.s8, q0.sc, q1.s0, q1.s4, q1.s8, q1.sc, q2.s0, q2.s4, q2.s8, q2.sc, q3.s0,
                      q3.s4, q3.s8, q3.sc);
     *green = (float16)(q0.s1, q0.s5, q0.s9, q0.sd, q1.s1, q1.s5, q1.s9, q1.sd, q2.s1, q2.s5, q2.s9, q2.sd, q3.s1,
                        q3.s5, q3.s9, q3.sd);
     *blue = (float16)(q0.s2, q0.s6, q0.sa, q0.se, q1.s2, q1.s6, q1.sa, q1.se, q2.s2, q2.s6, q2.sa, q2.se, q3.s2,
                       q3.s6, q3.sa, q3.se);
+#elif CLR_SHADE_LANES == 8
+    *red = (float8)(q0.s0, q0.s4, q1.s0, q1.s4, q2.s0, q2.s4, q3.s0, q3.s4);
+    *green = (float8)(q0.s1, q0.s5, q1.s1, q1.s5, q2.s1, q2.s5, q3.s1, q3.s5);
+    *blue = (float8)(q0.s2, q0.s6, q1.s2, q1.s6, q2.s2, q2.s6, q3.s2, q3.s6);
+#else
+    *red = (float4)(q0.x, q1.x, q2.x, q3.x);
+    *green = (float4)(q0.y, q1.y, q2.y, q3.y);
+    *blue = (float4)(q0.z, q1.z, q2.z, q3.z);
+#endif
+}
+
+/* One channel of a texel run, its parts as lane vectors. */
+typedef struct {
+    lane_float part[CLR_RUN_PARTS];
+} run_channel;
+
+/* The red, green and blue runs of CLR_RUN_TEXELS texels from `first` (aligned to a lane vector). */
+static inline void texel_run(__global const float4 *restrict first, run_channel *red, run_channel *green,
+                             run_channel *blue)
+{
+    __global const lane_float *restrict src = (__global const lane_float *)first;
+    for (int k = 0; k < CLR_RUN_PARTS; ++k)
+        texel_channels(src + 4 * k, &red->part[k], &green->part[k], &blue->part[k]);
+}
+
+/* Lane l: texel idx[l] (in [0, CLR_RUN_TEXELS)) of a run channel. */
+static inline lane_float run_lookup(run_channel run, lane_int idx)
+{
+#if CLR_RUN_PARTS == 1
+    return lanes_lookup(run.part[0], idx);
+#else
+    lane_float low = lanes_lookup(run.part[0], idx), high = lanes_lookup(run.part[1], idx);
+    return (idx & CLR_SHADE_LANES) != 0 ? high : low;
+#endif
 }
 
 /* Per lane: texture `tex` (first texel, width, height, flags; one texture for all lanes)
@@ -103,25 +138,26 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
     }
     lane_float w00 = (1.0f - fx) * (1.0f - fy), w10 = fx * (1.0f - fy), w01 = (1.0f - fx) * fy, w11 = fx * fy;
     /* Where every lane's taps lie in the same two texel rows and within one aligned run of
-     * 16 texels in each (magnified textures, runs of pixels along texel rows: three quarters
-     * of the textured groups on `standard`), the two runs are loaded once as vectors and each
-     * tap is a lane lookup in them (a permute instead of 16 loads); the blend is the per-lane
-     * one below, term for term, so the result is the same bit for bit. A run may reach up to
-     * 15 texels past the texture's last texel: the buffer ends with 16 spare texels. The
-     * runs start at the end lanes' lower column (u along a pixel row across a plane is
-     * monotonic; a group where it is not fails the test and takes the per-lane path). */
+     * CLR_RUN_TEXELS texels in each (magnified textures, runs of pixels along texel rows:
+     * three quarters of the textured groups on `standard` at 16 lanes), the two runs are loaded
+     * once as vectors and each tap is a lane lookup in them (permutes instead of a load per
+     * lane and tap); the blend is the per-lane one below, term for term, so the result is the
+     * same bit for bit at every width. A run may reach up to 15 texels past the texture's
+     * last texel: the buffer ends with 16 spare texels. The runs start at the end lanes' lower
+     * column (u along a pixel row across a plane is monotonic; a group where it is not fails
+     * the test and takes the per-lane path). */
     int r0 = row0.s0, r1 = row1.s0, col = lanes_ends_min(x0);
     int run_a = (r0 + col) & ~3, run_b = (r1 + col) & ~3;
     /* Relative to lane 0's rows: where another lane's rows differ, the test below fails anyway. */
     lane_int i00 = x0 + (r0 - run_a), i10 = x1 + (r0 - run_a), i01 = x0 + (r1 - run_b), i11 = x1 + (r1 - run_b);
-    if (lanes_or(((i00 | i10 | i01 | i11) & ~15) | (row0 ^ r0) | (row1 ^ r1)) == 0) {
-        float16 red_a, green_a, blue_a, red_b, green_b, blue_b;
-        texel_run_channels((__global const float16 *)(texels + run_a), &red_a, &green_a, &blue_a);
-        texel_run_channels((__global const float16 *)(texels + run_b), &red_b, &green_b, &blue_b);
-        lane_vec3 c00 = lv(lanes_lookup16(red_a, i00), lanes_lookup16(green_a, i00), lanes_lookup16(blue_a, i00));
-        lane_vec3 c10 = lv(lanes_lookup16(red_a, i10), lanes_lookup16(green_a, i10), lanes_lookup16(blue_a, i10));
-        lane_vec3 c01 = lv(lanes_lookup16(red_b, i01), lanes_lookup16(green_b, i01), lanes_lookup16(blue_b, i01));
-        lane_vec3 c11 = lv(lanes_lookup16(red_b, i11), lanes_lookup16(green_b, i11), lanes_lookup16(blue_b, i11));
+    if (lanes_or(((i00 | i10 | i01 | i11) & ~(CLR_RUN_TEXELS - 1)) | (row0 ^ r0) | (row1 ^ r1)) == 0) {
+        run_channel red_a, green_a, blue_a, red_b, green_b, blue_b;
+        texel_run(texels + run_a, &red_a, &green_a, &blue_a);
+        texel_run(texels + run_b, &red_b, &green_b, &blue_b);
+        lane_vec3 c00 = lv(run_lookup(red_a, i00), run_lookup(green_a, i00), run_lookup(blue_a, i00));
+        lane_vec3 c10 = lv(run_lookup(red_a, i10), run_lookup(green_a, i10), run_lookup(blue_a, i10));
+        lane_vec3 c01 = lv(run_lookup(red_b, i01), run_lookup(green_b, i01), run_lookup(blue_b, i01));
+        lane_vec3 c11 = lv(run_lookup(red_b, i11), run_lookup(green_b, i11), run_lookup(blue_b, i11));
         return lv(c00.x * w00 + c10.x * w10 + c01.x * w01 + c11.x * w11,
                   c00.y * w00 + c10.y * w10 + c01.y * w01 + c11.y * w11,
                   c00.z * w00 + c10.z * w10 + c01.z * w01 + c11.z * w11);

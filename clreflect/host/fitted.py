@@ -1,0 +1,191 @@
+"""Device-fitted defaults: what a device reports, and the knob values that follow from it.
+
+`device_profile` reads what the OpenCL device reports (native and preferred vector widths,
+compute units, local memory, global cache, extensions) and, for PoCL's CPU device, which
+compiles the kernels for the host CPU, that CPU's instruction set and L1 data cache (Linux:
+/proc/cpuinfo flags, /sys cache sizes). `fitted_settings` derives every knob's default from the
+profile by the rules below; `target_options` the `-D` macros of kernels/common/target.h (the
+CPU-only instructions). No rule is a measurement of one machine: each follows from a width or
+size the device reports, so AVX-512, AVX2, SSE-only CPUs and non-CPU devices each get values
+fitted to them. `clreflect tune` measures the knobs on the device to do better still.
+
+The rules (docs/performance.md, "Device-fitted defaults", says why):
+
+- shade_lanes: the native float vector width (4, 8 or 16; 4 below that): a lane vector is one
+  register, so that nothing wider than the hardware's vectors crosses a function call.
+- tile_log2: raster's tile rows are vectors of 2**tile_log2 ints: 16-wide where the native int
+  width is at least 8 (AVX2's 16-wide rows are two registers without any call), else 8.
+- wg_shade: a shade work-item keeps about 512 bytes of lane arrays per lane on the stack (PoCL
+  gives every work-item of a group its own copy); the largest power of two of work-items whose
+  copies fill at most half the L1 data cache, 1 to 8. Non-CPU devices: their preferred
+  work-group multiple.
+- the streaming stages (vertex, setup, output: 64), chunk bounds (16), binning (1 bin per
+  work-group) and raster (8 tiles): on a CPU every work-group is one task for PoCL's threads,
+  which take them dynamically, so groups stay small enough that every launch has many more
+  groups than compute units (a descheduled thread then delays only its current group, not a
+  static share of the frame); non-CPU devices take their preferred work-group multiple.
+- prefetch distance (CPU only): 8 work-items ahead.
+- estimates (PoCL CPU only): AVX-512F with VL -> 2, AVX -> 1, else 0 (common/target.h).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..settings import RenderSettings
+
+# Work-items ahead whose output lines (and shade's triangle ids) a CPU work-item prefetches:
+# 4 to 16 measured alike (docs/performance.md, rows 68-70 and 94).
+PREFETCH_AHEAD = 8
+# Bytes of private lane arrays a shade work-item keeps per lane (PoCL 3.0's stack frame of the
+# shade kernel: about 8 KB at 16 lanes, docs/performance.md row 46).
+SHADE_STACK_PER_LANE = 512
+# L1 data cache assumed where the CPU's is not readable.
+DEFAULT_L1D_BYTES = 32 * 1024
+CPU_INFO = Path("/proc/cpuinfo")
+L1D_SIZE = Path("/sys/devices/system/cpu/cpu0/cache/index0/size")
+
+
+@dataclass(frozen=True)
+class DeviceProfile:
+    """What a device reports that the kernels' shapes depend on.
+
+    isa : for PoCL's CPU device the CPU's vector instruction set ("avx512", "avx2", "avx",
+        "sse"), else "" (the device's compiler is not clang for this CPU).
+    cpu_flags : the CPU flags the isa was read from (a subset: the vector extensions).
+    l1d_bytes : the CPU's L1 data cache per core (0 for non-CPU devices).
+    """
+
+    name: str
+    platform: str
+    is_cpu: bool
+    is_pocl_cpu: bool
+    native_float_width: int
+    preferred_float_width: int
+    native_int_width: int
+    compute_units: int
+    local_mem_bytes: int
+    global_cache_bytes: int
+    wg_multiple: int
+    isa: str
+    cpu_flags: tuple
+    l1d_bytes: int
+
+    def describe(self) -> dict:
+        return dataclasses.asdict(self) | {"cpu_flags": list(self.cpu_flags)}
+
+
+VECTOR_FLAGS = ("sse2", "sse4_1", "sse4_2", "avx", "avx2", "fma", "f16c", "avx512f", "avx512vl", "avx512bw",
+                "avx512dq")
+
+
+def _cpu_flags() -> tuple:
+    """The vector extensions among the host CPU's flags (Linux), or () where unreadable."""
+    try:
+        text = CPU_INFO.read_text()
+    except OSError:
+        return ()
+    match = re.search(r"^flags\s*:\s*(.*)$", text, re.MULTILINE)
+    flags = set(match.group(1).split()) if match else set()
+    return tuple(f for f in VECTOR_FLAGS if f in flags)
+
+
+def _l1d_bytes() -> int:
+    """The host CPU's L1 data cache per core (Linux sysfs), else DEFAULT_L1D_BYTES."""
+    try:
+        text = L1D_SIZE.read_text().strip()
+    except OSError:
+        return DEFAULT_L1D_BYTES
+    match = re.fullmatch(r"(\d+)\s*([KM]?)", text)
+    if not match:
+        return DEFAULT_L1D_BYTES
+    return int(match.group(1)) * {"": 1, "K": 1024, "M": 1 << 20}[match.group(2)]
+
+
+def isa_of(flags: tuple, native_float_width: int) -> str:
+    """The vector instruction set from CPU flags; without flags, from the native width."""
+    if flags:
+        if "avx512f" in flags and "avx512vl" in flags:
+            return "avx512"
+        if "avx2" in flags:
+            return "avx2"
+        if "avx" in flags:
+            return "avx"
+        return "sse"
+    return {16: "avx512", 8: "avx2"}.get(native_float_width, "sse")
+
+
+def device_profile(device) -> DeviceProfile:
+    """The profile of a clreflect `Device` (its OpenCL device's reports, and for PoCL's CPU
+    device the host CPU's instruction set and L1 data cache)."""
+    import pyopencl as cl
+
+    d = device.device
+    is_cpu = bool(d.type & cl.device_type.CPU)
+    pocl_cpu = device.is_pocl_cpu
+    flags = _cpu_flags() if pocl_cpu else ()
+    try:
+        multiple = int(d.get_info(cl.device_info.PREFERRED_WORK_GROUP_SIZE_MULTIPLE))
+    except (cl.Error, AttributeError):
+        multiple = 1
+    return DeviceProfile(
+        name=d.name, platform=f"{d.platform.name} {d.platform.version}", is_cpu=is_cpu, is_pocl_cpu=pocl_cpu,
+        native_float_width=int(d.native_vector_width_float), preferred_float_width=int(d.preferred_vector_width_float),
+        native_int_width=int(d.native_vector_width_int), compute_units=int(d.max_compute_units),
+        local_mem_bytes=int(d.local_mem_size), global_cache_bytes=int(d.global_mem_cache_size),
+        wg_multiple=multiple, isa=isa_of(flags, int(d.native_vector_width_float)) if pocl_cpu else "",
+        cpu_flags=flags, l1d_bytes=_l1d_bytes() if is_cpu else 0)
+
+
+def _lanes(width: int) -> int:
+    """4, 8 or 16: the widest of those not above `width` (4 below 4)."""
+    return max((w for w in (4, 8, 16) if w <= width), default=4)
+
+
+def fitted_knobs(profile: DeviceProfile) -> dict:
+    """Every image-neutral knob's value for `profile`, by the module's rules."""
+    lanes = _lanes(profile.native_float_width)
+    if profile.is_cpu:
+        l1d = profile.l1d_bytes or DEFAULT_L1D_BYTES
+        per_item = lanes * SHADE_STACK_PER_LANE
+        wg_shade = 1
+        while wg_shade < 8 and 2 * wg_shade * per_item <= l1d // 2:
+            wg_shade *= 2
+        groups = {"wg_vertex": 64, "wg_setup": 64, "wg_bound": 16, "wg_bin": 1, "wg_raster": 8,
+                  "wg_shade": wg_shade, "wg_output": 64}
+    else:
+        multiple = 1 << max(0, min(profile.wg_multiple, 256).bit_length() - 1)
+        group = max(64, multiple)
+        groups = {"wg_vertex": group, "wg_setup": group, "wg_bound": group, "wg_bin": 1, "wg_raster": group,
+                  "wg_shade": group, "wg_output": group}
+    return {"shade_lanes": lanes, "tile_log2": 4 if profile.native_int_width >= 8 else 3, **groups}
+
+
+def fitted_settings(profile: DeviceProfile, base: RenderSettings | None = None) -> RenderSettings:
+    """`base` (default: RenderSettings()) with every image-neutral knob fitted to `profile`."""
+    return dataclasses.replace(base or RenderSettings(), **fitted_knobs(profile))
+
+
+def target_options(profile: DeviceProfile) -> tuple:
+    """The `-D` options of kernels/common/target.h and the device's vector width for
+    `profile`: the CPU-only instructions on PoCL's CPU device only (a GPU's or FPGA's compiler
+    need not know clang's builtins)."""
+    options = [f"-DCLR_VECTOR_WIDTH={_lanes(profile.native_float_width)}"]
+    if profile.is_pocl_cpu:
+        estimates = {"avx512": 2, "avx2": 1, "avx": 1}.get(profile.isa, 0)
+        options += [f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}", f"-DCLR_ESTIMATES={estimates}"]
+    return tuple(options)
+
+
+def format_profile(profile: DeviceProfile) -> str:
+    """The profile and the knobs it implies, for `clreflect devices` and bench reports."""
+    isa = f", ISA {profile.isa} ({' '.join(profile.cpu_flags) or 'flags unread'})" if profile.isa else ""
+    l1 = f", L1d {profile.l1d_bytes // 1024} KiB" if profile.l1d_bytes else ""
+    knobs = " ".join(f"{k}={v}" for k, v in fitted_knobs(profile).items())
+    return (f"  profile: native float x{profile.native_float_width} (preferred x{profile.preferred_float_width}), "
+            f"int x{profile.native_int_width}, {profile.compute_units} compute units{isa}{l1}, "
+            f"local {profile.local_mem_bytes // 1024} KiB, cache {profile.global_cache_bytes // 1024} KiB\n"
+            f"  fitted: {knobs} | {' '.join(target_options(profile))}")
