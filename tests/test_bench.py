@@ -87,7 +87,7 @@ def test02_coverage_and_texel_lookups(renderer):
 def test03_report_schema_is_stable(renderer, ceilings):
     report = run_bench(small_scene(), device=renderer.device, min_time=0.0, warmup=1, min_frames=2,
                        roofline=ceilings)
-    assert report["schema_version"] == SCHEMA_VERSION == 2
+    assert report["schema_version"] == SCHEMA_VERSION == 3
     assert set(report) == set(REPORT_FIELDS)
     assert [r["name"] for r in report["stages"]] == ["clear", "vertex", "setup", "bin", "raster", "shade", "output"]
     for row in report["stages"]:

@@ -26,7 +26,7 @@ from ..scene import SceneError, check_float, check_int
 from . import counts
 from .scenes import load_bench_scene
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 # The report's top-level fields, the schema `--json` writes (version SCHEMA_VERSION).
 REPORT_FIELDS = {
@@ -49,7 +49,10 @@ REPORT_FIELDS = {
     "ceilings": "bandwidth_gbs, gflops: medians of rounds sampled between the timed frames (statistic, samples; "
                 "best: the fastest round), ... (clreflect.host.ceilings.CeilingProbe), or null with --no-roofline",
     "stats": "the last frame's image.stats (retries, fallbacks, clipped_pieces, tile_entries)",
-    "peer": "the llvmpipe peer: renderer, wall_ms, ratio (clreflect / peer), psnr_db; or null",
+    "profile": "the device profile the default knobs were fitted to (clreflect.host.fitted.DeviceProfile) "
+               "and the knobs it implies ('fitted_knobs'), whether or not the run used them",
+    "peer": "the llvmpipe peer, judged by its faster mode: renderer, gl_version, mode, wall_ms, ratio "
+            "(clreflect / peer), psnr_db; 'modes': the same per mode ('atlas', 'native'); or null",
 }
 
 
@@ -147,6 +150,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     -------
     dict, see `REPORT_FIELDS`.
     """
+    from ..host.fitted import fitted_knobs
     from ..host.program import build_options, device_options
     from ..render import Renderer
     from ..host.ceilings import CeilingProbe
@@ -163,11 +167,12 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     probe = CeilingProbe(pipeline.device) if roofline and not isinstance(roofline, dict) else None
     ceiling_samples = []
 
-    gl = None
+    gls = []
     if peer:
-        from .peer import GLPeer
+        from .peer import PEER_MODES, GLPeer
 
-        gl = GLPeer(scene)
+        for mode in PEER_MODES:
+            gls.append(GLPeer(scene, ctx=gls[0].ctx if gls else None, mode=mode))
     stage_frames = []
     images = []
 
@@ -176,7 +181,7 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
         stage_frames.append(image.stage_times)
         images[:] = [image]
 
-    frames = [clreflect_frame] + ([gl.render] if gl else [])
+    frames = [clreflect_frame] + [gl.render for gl in gls]
     settle = []
 
     def settle_frame():
@@ -218,17 +223,22 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
         "stages": _stage_rows(timed, work, ceilings),
         "ceilings": ceilings,
         "stats": dict(image.stats),
+        "profile": {**pipeline.device.profile.describe(), "fitted_knobs": fitted_knobs(pipeline.device.profile)},
         "peer": None,
     }
-    if gl:
-        peer_wall = [t * 1e3 for t in times[1]]
-        report["peer"] = {
+    modes = {}
+    for gl, peer_times in zip(gls, times[1:]):
+        peer_wall = [t * 1e3 for t in peer_times]
+        modes[gl.mode] = {
             **gl.describe(),
             "wall_ms": {"median": statistics.median(peer_wall), "min": min(peer_wall), "max": max(peer_wall),
                         "all": peer_wall},
             "ratio": report["wall_ms"]["median"] / statistics.median(peer_wall),
             "psnr_db": psnr(image.srgb, gl.last_srgb),
         }
+    if modes:
+        faster = min(modes.values(), key=lambda m: m["wall_ms"]["median"])
+        report["peer"] = {**faster, "modes": modes}
     return report
 
 
@@ -292,9 +302,16 @@ def format_report(report: dict) -> str:
             lines.append(f"{r['name']:<7} {r['bytes'] / 1e6:>9.2f} {r['ops'] / 1e6:>9.2f} {r['ops_per_byte']:>7.2f} "
                          f"{r['gbs']:>7.2f} {r['gops']:>7.2f} {r['bound']:>9} {100 * r['fraction']:>9.1f}% "
                          f"{100 * r['fraction_best']:>8.1f}%")
+    prof = report.get("profile")
+    if prof:
+        knobs = " ".join(f"{k}={v}" for k, v in prof["fitted_knobs"].items())
+        lines.insert(3, f"profile: {prof['isa'] or 'not a PoCL CPU'}, native float x{prof['native_float_width']}, "
+                        f"{prof['compute_units']} compute units; fitted knobs: {knobs}")
     peer = report["peer"]
     if peer:
-        lines += ["", f"llvmpipe peer ({peer['renderer']}, {peer['gl_version']}): "
-                      f"{peer['wall_ms']['median']:.2f} ms/frame median; clreflect / peer = {peer['ratio']:.2f}; "
-                      f"images agree to {peer['psnr_db']:.1f} dB PSNR (8-bit sRGB)"]
+        lines += ["", f"llvmpipe peer ({peer['renderer']}, {peer['gl_version']}):"]
+        for mode, m in peer["modes"].items():
+            lines.append(f"  {mode:<6} {m['wall_ms']['median']:8.2f} ms/frame median; clreflect / peer = "
+                         f"{m['ratio']:.2f}; images agree to {m['psnr_db']:.1f} dB PSNR (8-bit sRGB)")
+        lines.append(f"  judged against the faster ({peer['mode']}): clreflect / peer = {peer['ratio']:.2f}")
     return "\n".join(lines)

@@ -16,6 +16,14 @@ reflector, face f in columns [f s, (f + 1) s), GL framebuffer row r = the face's
 read-back so row 0 is the top; 2D textures are uploaded bottom row first so GL's t equals
 the scene's v. Scenes with a static `[environment]` are refused (the peer draws no sky).
 
+`mode="native"` renders the same frame the way an OpenGL user writes it instead: each
+reflector's faces rendered straight into the faces of a GL_TEXTURE_CUBE_MAP (RGBA16F where the
+depth method needs the stored distance, else RGBA8), sampled by the hardware's cube lookup
+with GL_TEXTURE_CUBE_MAP_SEAMLESS, 8-bit material textures, and the method's lookup vector
+computed in the fragment shader as above. Its images differ from clreflect's by the 8-bit
+cube faces and textures and by GL's own seam filtering; the bench reports the agreement of
+both modes and judges against the faster.
+
 Needs the `peer` extra (moderngl) and an EGL-capable Mesa (Debian: libegl1, libegl-mesa0,
 libgl1-mesa-dri); `PeerUnavailable` says which part is missing.
 """
@@ -29,6 +37,11 @@ from ..probes import plan_probes
 from ..scene import Scene, SceneError
 
 MAX_LIGHTS = 16
+PEER_MODES = ("atlas", "native")
+GL_FRAMEBUFFER = 0x8D40
+GL_COLOR_ATTACHMENT0 = 0x8CE0
+GL_TEXTURE_CUBE_MAP_POSITIVE_X = 0x8515
+GL_TEXTURE_CUBE_MAP_SEAMLESS = 0x884F
 
 
 class PeerUnavailable(RuntimeError):
@@ -68,7 +81,8 @@ void main() {
 }
 """
 
-# shade.cl and common/cubemap.h in GLSL, line for line where the formulas matter.
+# shade.cl and common/cubemap.h in GLSL, line for line where the formulas matter; the cube
+# lookups (CUBE_FUNCTIONS) by hand from the atlas, or in native mode by the GL cube map.
 FRAGMENT_SHADER = """
 #version 330
 uniform vec3 eye;
@@ -102,67 +116,7 @@ in vec3 v_nrm;
 in vec2 v_uv;
 out vec4 frag;
 
-int cube_face_st(vec3 d, out float s, out float t) {
-    float ax = abs(d.x), ay = abs(d.y), az = abs(d.z);
-    int face; float sc, tc, ma;
-    if (ax >= ay && ax >= az) { face = d.x >= 0.0 ? 0 : 1; sc = d.x >= 0.0 ? -d.z : d.z; tc = -d.y; ma = ax; }
-    else if (ay >= az) { face = d.y >= 0.0 ? 2 : 3; sc = d.x; tc = d.y >= 0.0 ? d.z : -d.z; ma = ay; }
-    else { face = d.z >= 0.0 ? 4 : 5; sc = d.z >= 0.0 ? d.x : -d.x; tc = -d.y; ma = az; }
-    float inv = ma > 1e-30 ? 0.5 / ma : 0.0;
-    s = sc * inv + 0.5;
-    t = tc * inv + 0.5;
-    return face;
-}
-
-vec3 cube_face_dir(int face, float sc, float tc) {
-    if (face == 0) return vec3(1.0, -tc, -sc);
-    if (face == 1) return vec3(-1.0, -tc, sc);
-    if (face == 2) return vec3(sc, 1.0, tc);
-    if (face == 3) return vec3(sc, -1.0, -tc);
-    if (face == 4) return vec3(sc, -tc, 1.0);
-    return vec3(-sc, -tc, -1.0);
-}
-
-vec4 texel(int face, int col, int row) {
-    return texelFetch(cube_atlas, ivec2(face * cube_size + clamp(col, 0, cube_size - 1),
-                                        clamp(row, 0, cube_size - 1)), 0);
-}
-
-vec4 texel_across(int face, int col, int row) {
-    if (col >= 0 && col < cube_size && row >= 0 && row < cube_size) return texel(face, col, row);
-    float inv = 2.0 / float(cube_size);
-    vec3 d = cube_face_dir(face, (float(col) + 0.5) * inv - 1.0, (float(row) + 0.5) * inv - 1.0);
-    float s, t;
-    int f = cube_face_st(d, s, t);
-    return texel(f, int(floor(s * float(cube_size))), int(floor(t * float(cube_size))));
-}
-
-vec4 cube_nearest(vec3 d) {
-    float s, t;
-    int face = cube_face_st(d, s, t);
-    return texel(face, int(floor(s * float(cube_size))), int(floor(t * float(cube_size))));
-}
-
-vec4 cube_bilinear(vec3 d) {
-    float s, t;
-    int face = cube_face_st(d, s, t);
-    float x = s * float(cube_size) - 0.5, y = t * float(cube_size) - 0.5;
-    float fx0 = floor(x), fy0 = floor(y), fx = x - fx0, fy = y - fy0;
-    int x0 = int(fx0), y0 = int(fy0);
-    vec4 c00 = texel_across(face, x0, y0), c10 = texel_across(face, x0 + 1, y0);
-    vec4 c01 = texel_across(face, x0, y0 + 1), c11 = texel_across(face, x0 + 1, y0 + 1);
-    bool ox0 = x0 < 0, ox1 = x0 + 1 >= cube_size, oy0 = y0 < 0, oy1 = y0 + 1 >= cube_size;
-    if (ox0 && oy0) c00 = (c10 + c01 + c11) / 3.0;
-    else if (ox1 && oy0) c10 = (c00 + c01 + c11) / 3.0;
-    else if (ox0 && oy1) c01 = (c00 + c10 + c11) / 3.0;
-    else if (ox1 && oy1) c11 = (c00 + c10 + c01) / 3.0;
-    return (c00 * (1.0 - fx) + c10 * fx) * (1.0 - fy) + (c01 * (1.0 - fx) + c11 * fx) * fy;
-}
-
-vec4 sample_reflection(vec3 d) {
-    return CUBE_SAMPLE(d);
-}
-
+CUBE_FUNCTIONS
 float box_exit(vec3 b, vec3 r) {
     vec3 rs = mix(r, sign(r) * 1e-6, lessThan(abs(r), vec3(1e-6)));
     rs = mix(rs, vec3(1e-6), equal(rs, vec3(0.0)));
@@ -242,6 +196,90 @@ void main() {
 """
 
 
+ATLAS_CUBE_FUNCTIONS = """int cube_face_st(vec3 d, out float s, out float t) {
+    float ax = abs(d.x), ay = abs(d.y), az = abs(d.z);
+    int face; float sc, tc, ma;
+    if (ax >= ay && ax >= az) { face = d.x >= 0.0 ? 0 : 1; sc = d.x >= 0.0 ? -d.z : d.z; tc = -d.y; ma = ax; }
+    else if (ay >= az) { face = d.y >= 0.0 ? 2 : 3; sc = d.x; tc = d.y >= 0.0 ? d.z : -d.z; ma = ay; }
+    else { face = d.z >= 0.0 ? 4 : 5; sc = d.z >= 0.0 ? d.x : -d.x; tc = -d.y; ma = az; }
+    float inv = ma > 1e-30 ? 0.5 / ma : 0.0;
+    s = sc * inv + 0.5;
+    t = tc * inv + 0.5;
+    return face;
+}
+
+vec3 cube_face_dir(int face, float sc, float tc) {
+    if (face == 0) return vec3(1.0, -tc, -sc);
+    if (face == 1) return vec3(-1.0, -tc, sc);
+    if (face == 2) return vec3(sc, 1.0, tc);
+    if (face == 3) return vec3(sc, -1.0, -tc);
+    if (face == 4) return vec3(sc, -tc, 1.0);
+    return vec3(-sc, -tc, -1.0);
+}
+
+vec4 texel(int face, int col, int row) {
+    return texelFetch(cube_atlas, ivec2(face * cube_size + clamp(col, 0, cube_size - 1),
+                                        clamp(row, 0, cube_size - 1)), 0);
+}
+
+vec4 texel_across(int face, int col, int row) {
+    if (col >= 0 && col < cube_size && row >= 0 && row < cube_size) return texel(face, col, row);
+    float inv = 2.0 / float(cube_size);
+    vec3 d = cube_face_dir(face, (float(col) + 0.5) * inv - 1.0, (float(row) + 0.5) * inv - 1.0);
+    float s, t;
+    int f = cube_face_st(d, s, t);
+    return texel(f, int(floor(s * float(cube_size))), int(floor(t * float(cube_size))));
+}
+
+vec4 cube_nearest(vec3 d) {
+    float s, t;
+    int face = cube_face_st(d, s, t);
+    return texel(face, int(floor(s * float(cube_size))), int(floor(t * float(cube_size))));
+}
+
+vec4 cube_bilinear(vec3 d) {
+    float s, t;
+    int face = cube_face_st(d, s, t);
+    float x = s * float(cube_size) - 0.5, y = t * float(cube_size) - 0.5;
+    float fx0 = floor(x), fy0 = floor(y), fx = x - fx0, fy = y - fy0;
+    int x0 = int(fx0), y0 = int(fy0);
+    vec4 c00 = texel_across(face, x0, y0), c10 = texel_across(face, x0 + 1, y0);
+    vec4 c01 = texel_across(face, x0, y0 + 1), c11 = texel_across(face, x0 + 1, y0 + 1);
+    bool ox0 = x0 < 0, ox1 = x0 + 1 >= cube_size, oy0 = y0 < 0, oy1 = y0 + 1 >= cube_size;
+    if (ox0 && oy0) c00 = (c10 + c01 + c11) / 3.0;
+    else if (ox1 && oy0) c10 = (c00 + c01 + c11) / 3.0;
+    else if (ox0 && oy1) c01 = (c00 + c10 + c11) / 3.0;
+    else if (ox1 && oy1) c11 = (c00 + c10 + c01) / 3.0;
+    return (c00 * (1.0 - fx) + c10 * fx) * (1.0 - fy) + (c01 * (1.0 - fx) + c11 * fx) * fy;
+}
+
+vec4 sample_reflection(vec3 d) {
+    return CUBE_SAMPLE(d);
+}
+
+"""
+
+# A GL user's cube map: the hardware's face selection and seamless bilinear filter.
+NATIVE_CUBE_FUNCTIONS = """
+uniform samplerCube cube_map;
+vec4 cube_nearest(vec3 d) { return texture(cube_map, d); }
+vec4 sample_reflection(vec3 d) { return texture(cube_map, d); }
+"""
+
+
+def _gl_function(name: str, *argtypes):
+    """A GL entry point moderngl does not wrap, through EGL (the peer's context is EGL's)."""
+    import ctypes
+
+    egl = ctypes.CDLL("libEGL.so.1")
+    egl.eglGetProcAddress.restype = ctypes.c_void_p
+    egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    address = egl.eglGetProcAddress(name.encode())
+    if not address:
+        raise PeerUnavailable(f"the native peer needs {name}, which EGL does not provide")
+    return ctypes.CFUNCTYPE(None, *argtypes)(address)
+
+
 def _mat4(m) -> bytes:
     """A row-major (4, 4) matrix as GL's column-major float32 bytes."""
     return np.ascontiguousarray(np.asarray(m, np.float32).T).tobytes()
@@ -255,10 +293,14 @@ class GLPeer:
     scene : the Scene (no static environment).
     cube_filter, march_steps, march_refine : as RenderSettings (the same reflection sampling).
     ctx : a moderngl context to reuse; None creates a headless EGL one.
+    mode : "atlas" (clreflect's sampling, by hand from a float atlas) or "native" (a GL cube
+        map rendered into face by face, seamless hardware filtering; the module docstring).
     """
 
     def __init__(self, scene: Scene, cube_filter: str = "bilinear", march_steps: int = 32,
-                 march_refine: int = 4, ctx=None):
+                 march_refine: int = 4, ctx=None, mode: str = "atlas"):
+        if mode not in PEER_MODES:
+            raise SceneError(f"peer: mode must be one of {', '.join(PEER_MODES)}, got {mode!r}")
         if scene.environment is not None:
             raise SceneError("peer: scenes with a static [environment] are not supported")
         if len(scene.lights) > MAX_LIGHTS:
@@ -267,8 +309,11 @@ class GLPeer:
 
         self.ctx = ctx if ctx is not None else create_context()
         self.scene = scene
+        self.mode = mode
         sample = "cube_nearest" if cube_filter == "nearest" else "cube_bilinear"
-        source = FRAGMENT_SHADER.replace("MAX_LIGHTS", str(MAX_LIGHTS)).replace("CUBE_SAMPLE", sample)
+        cube_functions = NATIVE_CUBE_FUNCTIONS if mode == "native" else ATLAS_CUBE_FUNCTIONS
+        source = FRAGMENT_SHADER.replace("CUBE_FUNCTIONS", cube_functions).replace(
+            "MAX_LIGHTS", str(MAX_LIGHTS)).replace("CUBE_SAMPLE", sample)
         self.prog = self.ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=source)
         self._set("march_steps", march_steps)
         self._set("march_refine", march_refine)
@@ -280,18 +325,33 @@ class GLPeer:
             lights[:, i] = light.position, light.color
         self._write("light_pos", lights[0])
         self._write("light_color", lights[1])
-        for unit, name in enumerate(("color_tex", "emissive_tex", "cube_atlas")):
+        for unit, name in enumerate(("color_tex", "emissive_tex", "cube_atlas", "cube_map")):
             self._set(name, unit)
 
         self.textures = {}
         self.objects = [self._object(obj) for obj in scene.objects]
         self.probes = plan_probes(scene)
         self.atlases = []
+        if mode == "native":
+            import ctypes
+
+            self._attach_face = _gl_function("glFramebufferTexture2D", ctypes.c_uint, ctypes.c_uint, ctypes.c_uint,
+                                             ctypes.c_uint, ctypes.c_int)
+            self.ctx.enable_direct(GL_TEXTURE_CUBE_MAP_SEAMLESS)
         for probe in self.probes:
             s = probe.cube_size
-            color = self.ctx.texture((6 * s, s), 4, dtype="f4")
-            color.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            fbo = self.ctx.framebuffer([color], self.ctx.depth_renderbuffer((6 * s, s)))
+            if mode == "native":
+                # The stored distance only where the depth method marches through it.
+                color = self.ctx.texture_cube((s, s), 4, dtype="f2" if probe.method == "depth" else "f1")
+                color.filter = (moderngl.NEAREST, moderngl.NEAREST) if cube_filter == "nearest" else \
+                    (moderngl.LINEAR, moderngl.LINEAR)
+                # The framebuffer's own colour texture is replaced by each face before drawing it.
+                face = self.ctx.texture((s, s), 4, dtype="f1")
+                fbo = self.ctx.framebuffer([face], self.ctx.depth_renderbuffer((s, s)))
+            else:
+                color = self.ctx.texture((6 * s, s), 4, dtype="f4")
+                color.filter = (moderngl.NEAREST, moderngl.NEAREST)
+                fbo = self.ctx.framebuffer([color], self.ctx.depth_renderbuffer((6 * s, s)))
             self.atlases.append((probe, color, fbo, cube_face_views(probe, probe.object_index)))
         cam = scene.camera
         self.main_fbo = self.ctx.framebuffer([self.ctx.renderbuffer((cam.width, cam.height), 4, dtype="f1")],
@@ -308,13 +368,18 @@ class GLPeer:
             self.prog[name].write(data if isinstance(data, bytes) else np.ascontiguousarray(data).tobytes())
 
     def _texture(self, tex):
-        """The GL texture of a scene Texture: float32 linear texels, bottom row first."""
+        """The GL texture of a scene Texture, bottom row first: float32 linear texels, or in
+        native mode 8-bit ones (as the image files hold them)."""
         import moderngl
 
         if id(tex) not in self.textures:
             h, w, _ = tex.texels.shape
-            gl_tex = self.ctx.texture((w, h), 3, np.ascontiguousarray(tex.texels[::-1], np.float32).tobytes(),
-                                      dtype="f4")
+            texels = np.ascontiguousarray(tex.texels[::-1], np.float32)
+            if self.mode == "native":
+                levels = np.clip(np.rint(texels * 255.0), 0, 255).astype(np.uint8)
+                gl_tex = self.ctx.texture((w, h), 3, levels.tobytes(), dtype="f1", alignment=1)
+            else:
+                gl_tex = self.ctx.texture((w, h), 3, texels.tobytes(), dtype="f4")
             gl_tex.filter = (moderngl.NEAREST, moderngl.NEAREST) if tex.filter == "nearest" else \
                 (moderngl.LINEAR, moderngl.LINEAR)
             gl_tex.repeat_x = gl_tex.repeat_y = tex.wrap == "repeat"
@@ -361,7 +426,7 @@ class GLPeer:
         if reflect and mat.reflectivity > 0:
             probe, atlas = next((p, a) for p, a, _, _ in self.atlases if p.object_index == index)
             method = METHOD[probe.method]
-            atlas.use(2)
+            atlas.use(3 if self.mode == "native" else 2)
             self._set("k", float(mat.reflectivity))
             self._set("cube_size", probe.cube_size)
             self._set("probe", (*map(float, probe.center),
@@ -389,14 +454,22 @@ class GLPeer:
         ctx.front_face = "ccw"
         ctx.cull_face = "back"
         self._set("encode_srgb", 0)
-        for probe, _, fbo, views in self.atlases:
+        for probe, color, fbo, views in self.atlases:
             fbo.use()
-            # Empty texels hold (0, 0, 0, far), as the shade stage writes them.
-            fbo.clear(0.0, 0.0, 0.0, float(probe.far), depth=1.0)
+            native = self.mode == "native"
+            if not native:
+                # Empty texels hold (0, 0, 0, far), as the shade stage writes them.
+                fbo.clear(0.0, 0.0, 0.0, float(probe.far), depth=1.0)
             self._set("eye", tuple(map(float, probe.center)))
             s = probe.cube_size
             for face, view in enumerate(views):
-                fbo.viewport = (face * s, 0, s, s)
+                if native:
+                    self._attach_face(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_CUBE_MAP_POSITIVE_X + face,
+                                      color.glo, 0)
+                    fbo.viewport = (0, 0, s, s)
+                    fbo.clear(0.0, 0.0, 0.0, float(probe.far), depth=1.0)
+                else:
+                    fbo.viewport = (face * s, 0, s, s)
                 self._write("clip_from_world", _mat4(view.clip_from_world))
                 for i in range(len(self.objects)):
                     if i != probe.object_index:
@@ -419,4 +492,5 @@ class GLPeer:
     def describe(self) -> dict:
         """The GL implementation's names, for benchmark reports."""
         info = self.ctx.info
-        return {"renderer": info["GL_RENDERER"], "gl_version": info["GL_VERSION"], "vendor": info["GL_VENDOR"]}
+        return {"renderer": info["GL_RENDERER"], "gl_version": info["GL_VERSION"], "vendor": info["GL_VENDOR"],
+                "mode": self.mode}
