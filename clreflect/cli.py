@@ -74,10 +74,11 @@ def _bench_stability(args) -> int:
 
 
 def _devices(_args) -> int:
-    from .host.device import describe_all
+    from .host.device import profiles_all
 
-    for row in describe_all():
-        print(row)
+    for label, profile in profiles_all():
+        print(label)
+        print(profile)
     return 0
 
 
@@ -126,6 +127,8 @@ def _bench_sweep(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="clreflect", description=__doc__)
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="print the OpenCL compiler's output of every program built (silent builds: nothing)")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("render", help="render a scene file to .png (8-bit sRGB) or .npy (linear float32)")
     p.add_argument("scene", nargs="?", help="scene .toml file (default: the built-in default scene)")
@@ -137,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("number", choices=("6", "7"))
     p.add_argument("-o", "--output", help="output .png (default: figureN.png)")
     p.set_defaults(run=_figure)
-    p = sub.add_parser("devices", help="list OpenCL devices")
+    p = sub.add_parser("devices", help="list OpenCL devices, each with its profile and the knobs fitted to it")
     p.set_defaults(run=_devices)
     p = sub.add_parser("bench", help="per-stage device times, throughput, roofline and the llvmpipe peer "
                                      "on one scene; 'bench sweep' maps speed against accuracy")
@@ -194,6 +197,13 @@ def main(argv=None) -> int:
     except RuntimeError as exc:  # device and build errors carry their own explanation
         print(f"clreflect: error: {exc}", file=sys.stderr)
         return 3
+    finally:
+        if args.verbose:
+            from .host.program import build_logs
+
+            for source, log in build_logs.items():
+                if log:
+                    print(f"clreflect: compiler output of {source}:\n{log}", file=sys.stderr)
 
 
 if __name__ == "__main__":

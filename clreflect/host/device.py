@@ -24,6 +24,17 @@ def describe_all() -> list:
     return rows
 
 
+def profiles_all() -> list:
+    """(label, profile text) for every OpenCL device: what it reports and the knobs fitted to it
+    (host/fitted.py), as `clreflect devices` prints them."""
+    from .fitted import format_profile
+
+    labels = describe_all()
+    # A label shared by several devices names each by its index among them ('#N', see _find).
+    return [(label, format_profile(Device(f"{label}#{labels[:i].count(label)}").profile))
+            for i, label in enumerate(labels)]
+
+
 def _find(spec: str) -> cl.Device:
     """The device whose 'platform version | device name' contains `spec` (case-insensitive);
     'TEXT#N' picks the N-th match."""

@@ -1,0 +1,71 @@
+"""Device-fitted defaults: the knobs follow from what a device reports, by the documented rules."""
+
+import dataclasses
+
+import pytest
+
+from clreflect import RenderSettings, Renderer
+from clreflect.host import fitted
+from clreflect.host.fitted import DeviceProfile, fitted_knobs, fitted_settings, isa_of, target_options
+
+
+def cpu(width, flags, l1d=32 * 1024, pocl=True):
+    return DeviceProfile(name="cpu", platform="PoCL", is_cpu=True, is_pocl_cpu=pocl, native_float_width=width,
+                         preferred_float_width=width, native_int_width=width, compute_units=2,
+                         local_mem_bytes=1 << 19, global_cache_bytes=1 << 23, wg_multiple=1,
+                         isa=isa_of(flags, width) if pocl else "", cpu_flags=flags, l1d_bytes=l1d)
+
+
+AVX512 = cpu(16, ("sse2", "sse4_1", "avx", "avx2", "fma", "avx512f", "avx512vl"), l1d=48 * 1024)
+AVX2 = cpu(8, ("sse2", "sse4_1", "avx", "avx2", "fma"))
+SSE = cpu(4, ("sse2", "sse4_1"))
+
+
+def test01_lanes_and_estimates_follow_the_vector_width_and_isa():
+    assert [fitted_knobs(p)["shade_lanes"] for p in (AVX512, AVX2, SSE)] == [16, 8, 4]
+    assert [p.isa for p in (AVX512, AVX2, SSE)] == ["avx512", "avx2", "sse"]
+    assert "-DCLR_ESTIMATES=2" in target_options(AVX512)
+    assert "-DCLR_ESTIMATES=1" in target_options(AVX2)
+    assert "-DCLR_ESTIMATES=0" in target_options(SSE)
+    assert [o for o in target_options(AVX2) if "VECTOR_WIDTH" in o] == ["-DCLR_VECTOR_WIDTH=8"]
+
+
+def test02_shade_groups_fit_half_the_l1_data_cache():
+    # 16 lanes x 512 B per work-item: two fit half of a 48 KiB L1 (the AVX-512 Xeon's tuned value).
+    assert fitted_knobs(AVX512)["wg_shade"] == 2
+    assert fitted_knobs(AVX2)["wg_shade"] == 4
+    assert fitted_knobs(dataclasses.replace(AVX2, l1d_bytes=8 * 1024))["wg_shade"] == 1
+
+
+def test03_isa_without_flags_comes_from_the_width():
+    assert [isa_of((), w) for w in (16, 8, 4, 1)] == ["avx512", "avx2", "sse", "sse"]
+
+
+def test04_other_devices_get_no_cpu_instructions_and_their_group_multiple():
+    gpu = dataclasses.replace(AVX2, name="gpu", is_cpu=False, is_pocl_cpu=False, native_float_width=1,
+                              native_int_width=1, wg_multiple=32, isa="", cpu_flags=(), l1d_bytes=0)
+    assert target_options(gpu) == ("-DCLR_VECTOR_WIDTH=4",)
+    knobs = fitted_knobs(gpu)
+    assert knobs["shade_lanes"] == 4 and knobs["wg_shade"] == 64 and knobs["tile_log2"] == 3
+
+
+def test05_fitted_settings_are_valid_and_keep_the_rest():
+    for profile in (AVX512, AVX2, SSE):
+        s = fitted_settings(profile, RenderSettings(march_steps=7))
+        assert s.march_steps == 7 and s.shade_lanes == fitted_knobs(profile)["shade_lanes"]
+
+
+def test06_this_device_renders_with_its_fitted_settings(renderer):
+    """A Renderer without settings (and no tuned store) uses the fitted knobs of its device."""
+    profile = renderer.device.profile
+    assert fitted_knobs(profile)["shade_lanes"] in (4, 8, 16)
+    if profile.is_pocl_cpu:
+        assert profile.isa in ("avx512", "avx2", "avx", "sse")
+    text = fitted.format_profile(profile)
+    assert "fitted: shade_lanes=" in text
+
+
+def test07_renderer_defaults_to_the_fitted_knobs(monkeypatch, tmp_path):
+    monkeypatch.setenv("CLREFLECT_TUNE_CACHE", str(tmp_path / "none.json"))
+    r = Renderer()
+    assert r.pipeline.settings == fitted_settings(r.device.profile)
