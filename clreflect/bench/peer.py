@@ -305,8 +305,6 @@ class GLPeer:
             raise SceneError("peer: scenes with a static [environment] are not supported")
         if len(scene.lights) > MAX_LIGHTS:
             raise SceneError(f"peer: at most {MAX_LIGHTS} lights, got {len(scene.lights)}")
-        import moderngl
-
         self.ctx = ctx if ctx is not None else create_context()
         self.scene = scene
         self.mode = mode
@@ -314,7 +312,23 @@ class GLPeer:
         cube_functions = NATIVE_CUBE_FUNCTIONS if mode == "native" else ATLAS_CUBE_FUNCTIONS
         source = FRAGMENT_SHADER.replace("CUBE_FUNCTIONS", cube_functions).replace(
             "MAX_LIGHTS", str(MAX_LIGHTS)).replace("CUBE_SAMPLE", sample)
-        self.prog = self.ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=source)
+        if mode == "native":
+            # A program per kind of material, as a GL user compiles them: lit only (every
+            # non-reflective object, and every object in the cube faces), and per reflection
+            # method one with that method's lookup as a constant (no runtime branch on it).
+            keys = [-1] + sorted({METHOD[q.method] for q in plan_probes(scene)})
+            self.programs = {key: self.ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=source.replace(
+                "uniform int method;", f"const int method = {key};")) for key in keys}
+        else:
+            self.programs = {None: self.ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=source)}
+        # Uniforms of the frame (eye, cameras, encoding), applied to each program before it draws.
+        self._frame_uniforms = {}
+        for self.prog in self.programs.values():
+            self._init_uniforms(scene, march_steps, march_refine)
+        self._setup_scene(scene, cube_filter)
+
+    def _init_uniforms(self, scene, march_steps, march_refine):
+        """The uniforms that stay for the scene, on the current program."""
         self._set("march_steps", march_steps)
         self._set("march_refine", march_refine)
         self._set("ambient", tuple(scene.ambient))
@@ -328,11 +342,15 @@ class GLPeer:
         for unit, name in enumerate(("color_tex", "emissive_tex", "cube_atlas", "cube_map")):
             self._set(name, unit)
 
+    def _setup_scene(self, scene, cube_filter):
+        """Textures, meshes, the cube maps' render targets and the main view's framebuffer."""
+        import moderngl
+
         self.textures = {}
         self.objects = [self._object(obj) for obj in scene.objects]
         self.probes = plan_probes(scene)
         self.atlases = []
-        if mode == "native":
+        if self.mode == "native":
             import ctypes
 
             self._attach_face = _gl_function("glFramebufferTexture2D", ctypes.c_uint, ctypes.c_uint, ctypes.c_uint,
@@ -340,7 +358,7 @@ class GLPeer:
             self.ctx.enable_direct(GL_TEXTURE_CUBE_MAP_SEAMLESS)
         for probe in self.probes:
             s = probe.cube_size
-            if mode == "native":
+            if self.mode == "native":
                 # The stored distance only where the depth method marches through it.
                 color = self.ctx.texture_cube((s, s), 4, dtype="f2" if probe.method == "depth" else "f1")
                 color.filter = (moderngl.NEAREST, moderngl.NEAREST) if cube_filter == "nearest" else \
@@ -367,6 +385,19 @@ class GLPeer:
         if name in self.prog:
             self.prog[name].write(data if isinstance(data, bytes) else np.ascontiguousarray(data).tobytes())
 
+    def _frame(self, name, value):
+        """A uniform of the frame: written to each program before its next draw."""
+        self._frame_uniforms[name] = value
+
+    def _use(self, key):
+        """Makes program `key` current, with the frame's uniforms."""
+        self.prog = self.programs[key]
+        for name, value in self._frame_uniforms.items():
+            if isinstance(value, bytes):
+                self._write(name, value)
+            else:
+                self._set(name, value)
+
     def _texture(self, tex):
         """The GL texture of a scene Texture, bottom row first: float32 linear texels, or in
         native mode 8-bit ones (as the image files hold them)."""
@@ -391,11 +422,12 @@ class GLPeer:
         data = np.concatenate([m.positions, m.normals, m.uvs], axis=1).astype(np.float32)
         vbo = self.ctx.buffer(data.tobytes())
         ibo = self.ctx.buffer(np.ascontiguousarray(m.faces, np.uint32).tobytes())
-        vao = self.ctx.vertex_array(self.prog, [(vbo, "3f 3f 2f", "in_pos", "in_nrm", "in_uv")], ibo)
+        vaos = {key: self.ctx.vertex_array(prog, [(vbo, "3f 3f 2f", "in_pos", "in_nrm", "in_uv")], ibo)
+                for key, prog in self.programs.items()}
         world = obj.world_from_model
         mat = obj.material
         return {
-            "vao": vao,
+            "vaos": vaos,
             "world": _mat4(world),
             "normal": np.ascontiguousarray(np.linalg.inv(world[:3, :3]).astype(np.float32)).tobytes(),
             "material": mat,
@@ -409,6 +441,11 @@ class GLPeer:
 
         o = self.objects[index]
         mat = o["material"]
+        reflective = reflect and mat.reflectivity > 0
+        if reflective:
+            probe, atlas = next((p, a) for p, a, _, _ in self.atlases if p.object_index == index)
+        program = None if self.mode != "native" else (METHOD[probe.method] if reflective else -1)
+        self._use(program)
         self._write("world_from_model", o["world"])
         # normal_from_model = inverse-transpose: the column-major bytes of inv(M)^T are inv(M) row-major.
         self._write("normal_from_model", o["normal"])
@@ -423,8 +460,7 @@ class GLPeer:
             if o[key] is not None:
                 o[key].use(unit)
         method = -1
-        if reflect and mat.reflectivity > 0:
-            probe, atlas = next((p, a) for p, a, _, _ in self.atlases if p.object_index == index)
+        if reflective:
             method = METHOD[probe.method]
             atlas.use(3 if self.mode == "native" else 2)
             self._set("k", float(mat.reflectivity))
@@ -438,7 +474,7 @@ class GLPeer:
             self.ctx.disable(moderngl.CULL_FACE)
         else:
             self.ctx.enable(moderngl.CULL_FACE)
-        o["vao"].render(moderngl.TRIANGLES)
+        o["vaos"][program].render(moderngl.TRIANGLES)
 
     def render(self) -> np.ndarray:
         """One frame: the cube faces, the main view, glFinish, read-back.
@@ -453,14 +489,14 @@ class GLPeer:
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.front_face = "ccw"
         ctx.cull_face = "back"
-        self._set("encode_srgb", 0)
+        self._frame("encode_srgb", 0)
         for probe, color, fbo, views in self.atlases:
             fbo.use()
             native = self.mode == "native"
             if not native:
                 # Empty texels hold (0, 0, 0, far), as the shade stage writes them.
                 fbo.clear(0.0, 0.0, 0.0, float(probe.far), depth=1.0)
-            self._set("eye", tuple(map(float, probe.center)))
+            self._frame("eye", tuple(map(float, probe.center)))
             s = probe.cube_size
             for face, view in enumerate(views):
                 if native:
@@ -470,7 +506,7 @@ class GLPeer:
                     fbo.clear(0.0, 0.0, 0.0, float(probe.far), depth=1.0)
                 else:
                     fbo.viewport = (face * s, 0, s, s)
-                self._write("clip_from_world", _mat4(view.clip_from_world))
+                self._frame("clip_from_world", _mat4(view.clip_from_world))
                 for i in range(len(self.objects)):
                     if i != probe.object_index:
                         self._draw(i, reflect=False)
@@ -478,10 +514,10 @@ class GLPeer:
         self.main_fbo.use()
         self.main_fbo.viewport = (0, 0, cam.width, cam.height)
         self.main_fbo.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-        self._set("encode_srgb", 1)
-        self._set("eye", tuple(map(float, cam.position)))
-        self._write("clip_from_world", _mat4(cam.clip_from_world))
-        self._write("view_rot", np.ascontiguousarray(cam.view_from_world[:3, :3].T, np.float32).tobytes())
+        self._frame("encode_srgb", 1)
+        self._frame("eye", tuple(map(float, cam.position)))
+        self._frame("clip_from_world", _mat4(cam.clip_from_world))
+        self._frame("view_rot", np.ascontiguousarray(cam.view_from_world[:3, :3].T, np.float32).tobytes())
         for i in range(len(self.objects)):
             self._draw(i, reflect=True)
         ctx.finish()
