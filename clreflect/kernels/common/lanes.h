@@ -169,11 +169,26 @@ static inline int lanes_set(lane_int mask)
 
 static inline lane_float lane_abs(lane_float x) { return as_lane_float(as_lane_int(x) & 0x7fffffff); }
 
-/* floor(x) for |x| < 2^31 (what fits an int; callers keep their arguments there). */
+/* The target's floor instruction at this width, if the host enabled one (common/target.h). */
+#if CLR_SHADE_LANES == 16 && defined(CLR_FLOOR16)
+#define CLR_LANE_FLOOR CLR_FLOOR16
+#elif CLR_SHADE_LANES == 8 && defined(CLR_FLOOR8)
+#define CLR_LANE_FLOOR CLR_FLOOR8
+#elif CLR_SHADE_LANES == 4 && defined(CLR_FLOOR4)
+#define CLR_LANE_FLOOR CLR_FLOOR4
+#endif
+
+/* floor(x) for |x| < 2^31 (what fits an int; callers keep their arguments there): one rounding
+ * instruction where the target has it, else truncation, corrected (exact either way, so the
+ * lanes knob still leaves the image unchanged). */
 static inline lane_float lane_floor(lane_float x)
 {
+#ifdef CLR_LANE_FLOOR
+    return CLR_LANE_FLOOR(x);
+#else
     lane_float whole = convert_lane_float(convert_lane_int(x));
     return whole > x ? whole - 1.0f : whole;
+#endif
 }
 
 /* One world-space 3-vector per lane. */

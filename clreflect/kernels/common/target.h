@@ -11,7 +11,8 @@
  *   CLR_ESTIMATES        0: none; 1: AVX's 12-bit reciprocal square root (vrsqrtps);
  *                        2: AVX-512's 14-bit reciprocal and reciprocal square root
  *                        (vrcp14ps, vrsqrt14ps, with VL at 4 and 8 lanes) and the conversion
- *                        that rounds down. The host sets them where PoCL compiles for a CPU
+ *                        that rounds down; both: floor in one rounding instruction (vroundps)
+ *                        at 4 and 8 lanes (and at 16 on AVX as two halves). The host sets them where PoCL compiles for a CPU
  *                        with those extensions; where the compiler does not target them after
  *                        all (its own macros), the portable path is taken.
  *
@@ -53,11 +54,17 @@
 #define CLR_FLOOR_INT16(x) __builtin_ia32_cvtps2dq512_mask((x), (int16)(0), (ushort)0xffff, 0x09)
 /* Newton steps after the estimate that reach float precision (measured: tests/kernels/test_lanes.py). */
 #define CLR_RSQRT_STEPS 1
+#define CLR_FLOOR8(x) __builtin_ia32_roundps256((x), 0x09)
+#define CLR_FLOOR4(x) __builtin_ia32_roundps((x), 0x09)
 #elif CLR_ESTIMATES >= 1 && defined(__AVX__)
 #define CLR_RSQRT_ESTIMATE8(x) __builtin_ia32_rsqrtps256(x)
 #define CLR_RSQRT_ESTIMATE4(x) __builtin_ia32_rsqrtps(x)
 #define CLR_RSQRT_ESTIMATE16(x) ((float16)(__builtin_ia32_rsqrtps256((x).lo), __builtin_ia32_rsqrtps256((x).hi)))
 #define CLR_RSQRT_STEPS 2
+/* Rounding towards -inf without the precision exception (imm 0x09). */
+#define CLR_FLOOR8(x) __builtin_ia32_roundps256((x), 0x09)
+#define CLR_FLOOR4(x) __builtin_ia32_roundps((x), 0x09)
+#define CLR_FLOOR16(x) ((float16)(__builtin_ia32_roundps256((x).lo, 0x09), __builtin_ia32_roundps256((x).hi, 0x09)))
 #endif
 
 #endif
