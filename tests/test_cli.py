@@ -75,3 +75,18 @@ def test04_default_scene_from_a_fresh_process(tmp_path):
     assert PILImage.open(out).size == (640, 480)
     for stage in ("vertex", "setup", "bin", "raster", "shade", "output"):
         assert stage in done.stdout
+
+
+def test05_devices_prints_each_profile_and_its_fitted_knobs(capsys):
+    assert main(["devices"]) == 0
+    out = capsys.readouterr().out
+    assert "profile: native float x" in out and "fitted: shade_lanes=" in out
+
+
+def test06_verbose_prints_kept_compiler_output(capsys, monkeypatch):
+    """-v prints each non-empty build log kept by the host (silent builds print nothing)."""
+    from clreflect.host import program
+
+    monkeypatch.setitem(program.build_logs, "probe.cl", "warning: probe")
+    assert main(["-v", "devices"]) == 0
+    assert "compiler output of probe.cl:\nwarning: probe" in capsys.readouterr().err

@@ -203,5 +203,8 @@ def test14_renderer_uses_the_stored_choice_only_when_asked(device, scene, candid
     tune.store(device, scene, best, "test")
     assert Renderer(device, settings="tuned").pipeline.settings == best.settings
     assert RenderSettings.tuned(device) == best.settings
-    assert Renderer(device).pipeline.settings == RenderSettings()
+    # Without settings: the defaults fitted to the device (host/fitted.py), never the store.
+    from clreflect.host.fitted import fitted_settings
+
+    assert Renderer(device).pipeline.settings == fitted_settings(Renderer(device).device.profile)
     assert Renderer(device, settings=RenderSettings()).pipeline.settings == RenderSettings()
