@@ -17,13 +17,13 @@ The rules (docs/performance.md, "Device-fitted defaults", says why):
   width is at least 8 (AVX2's 16-wide rows are two registers without any call), else 8.
 - wg_shade: a shade work-item keeps about 512 bytes of lane arrays per lane on the stack (PoCL
   gives every work-item of a group its own copy); the largest power of two of work-items whose
-  copies fill at most half the L1 data cache, 1 to 8. Non-CPU devices: their preferred
-  work-group multiple.
+  copies fill at most half the L1 data cache, 1 to 8. Non-CPU devices: 64 (a warp or
+  wavefront multiple), or their largest group if smaller.
 - the streaming stages (vertex, setup, output: 64), chunk bounds (16), binning (1 bin per
   work-group) and raster (8 tiles): on a CPU every work-group is one task for PoCL's threads,
   which take them dynamically, so groups stay small enough that every launch has many more
   groups than compute units (a descheduled thread then delays only its current group, not a
-  static share of the frame); non-CPU devices take their preferred work-group multiple.
+  static share of the frame); non-CPU devices take 64 as for shade.
 - prefetch distance (CPU only): 8 work-items ahead.
 - estimates (PoCL CPU only): AVX-512F with VL -> 2, AVX -> 1, else 0 (common/target.h).
 """
@@ -69,7 +69,7 @@ class DeviceProfile:
     compute_units: int
     local_mem_bytes: int
     global_cache_bytes: int
-    wg_multiple: int
+    max_work_group_size: int
     isa: str
     cpu_flags: tuple
     l1d_bytes: int
@@ -127,16 +127,12 @@ def device_profile(device) -> DeviceProfile:
     is_cpu = bool(d.type & cl.device_type.CPU)
     pocl_cpu = device.is_pocl_cpu
     flags = _cpu_flags() if pocl_cpu else ()
-    try:
-        multiple = int(d.get_info(cl.device_info.PREFERRED_WORK_GROUP_SIZE_MULTIPLE))
-    except (cl.Error, AttributeError):
-        multiple = 1
     return DeviceProfile(
         name=d.name, platform=f"{d.platform.name} {d.platform.version}", is_cpu=is_cpu, is_pocl_cpu=pocl_cpu,
         native_float_width=int(d.native_vector_width_float), preferred_float_width=int(d.preferred_vector_width_float),
         native_int_width=int(d.native_vector_width_int), compute_units=int(d.max_compute_units),
         local_mem_bytes=int(d.local_mem_size), global_cache_bytes=int(d.global_mem_cache_size),
-        wg_multiple=multiple, isa=isa_of(flags, int(d.native_vector_width_float)) if pocl_cpu else "",
+        max_work_group_size=int(d.max_work_group_size), isa=isa_of(flags, int(d.native_vector_width_float)) if pocl_cpu else "",
         cpu_flags=flags, l1d_bytes=_l1d_bytes() if is_cpu else 0)
 
 
@@ -157,8 +153,9 @@ def fitted_knobs(profile: DeviceProfile) -> dict:
         groups = {"wg_vertex": 64, "wg_setup": 64, "wg_bound": 16, "wg_bin": 1, "wg_raster": 8,
                   "wg_shade": wg_shade, "wg_output": 64}
     else:
-        multiple = 1 << max(0, min(profile.wg_multiple, 256).bit_length() - 1)
-        group = max(64, multiple)
+        # A GPU's warp or wavefront is 32 or 64 work-items; 64 fills either (OpenCL reports the
+        # multiple per kernel only), within the device's largest group.
+        group = 1 << (min(64, profile.max_work_group_size).bit_length() - 1)
         groups = {"wg_vertex": group, "wg_setup": group, "wg_bound": group, "wg_bin": 1, "wg_raster": group,
                   "wg_shade": group, "wg_output": group}
     return {"shade_lanes": lanes, "tile_log2": 4 if profile.native_int_width >= 8 else 3, **groups}

@@ -244,8 +244,10 @@ static inline lane_vec3 reflection_lookup_lanes(int method, lane_vec3 b, lane_ve
     return lv(mine ? d.x : one, mine ? d.y : zero, mine ? d.z : zero);
 }
 
-/* The phases below are always inlined: a call would spill every lane vector live across it. */
-#define CLR_PHASE static inline __attribute__((always_inline))
+/* The phases below are called once each, so that the compiler inlines them (a call would spill
+ * every lane vector live across it); always_inline is not used: forced inlining of restrict
+ * parameters emits alias-scope intrinsics that oclgrind cannot run. */
+#define CLR_PHASE static inline
 
 /* Three lane vectors of packed rgb: lane l's channels at s[3 l], s[3 l + 1], s[3 l + 2]. */
 typedef union {
