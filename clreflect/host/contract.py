@@ -478,8 +478,11 @@ KNOBS = (
     Knob("CLR_MARCH_STEPS", "32", ("shade.cl",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("shade.cl",), "march_refine"),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
-    Knob("CLR_PREFETCH_AHEAD", "0", ("bin.cl", "raster.cl", "setup.cl", "shade.cl"),
-         host="program.device_options: PREFETCH_AHEAD on PoCL's CPU device"),
+    Knob("CLR_PREFETCH_AHEAD", "0", ("bin.cl", "common/target.h"),
+         host="fitted.target_options: PREFETCH_AHEAD on PoCL's CPU device"),
+    Knob("CLR_ESTIMATES", "0", ("common/target.h",),
+         host="fitted.target_options: 2 AVX-512, 1 AVX, else 0, on PoCL's CPU device"),
+    Knob("CLR_VECTOR_WIDTH", "16", ("output.cl",), host="fitted.target_options: the native float width"),
     Knob("CLR_WG_CEIL", "64", ("ceilings.cl",), host="host/ceilings.py: WG"),
     Knob("CLR_MADD_ITERS", "256", ("ceilings.cl",), host="host/ceilings.py: MADD_ITERS"),
 )
