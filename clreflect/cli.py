@@ -154,6 +154,7 @@ def _bench_stability(args) -> int:
 def _devices(args) -> int:
     from .errors import DeviceError
     from .host.device import default_label, describe_all, profiles_all
+    from .host.icd import stale_icds
 
     rows = describe_all()
     try:
@@ -167,6 +168,16 @@ def _devices(args) -> int:
         _say(args, profiles[row])
     if not rows:
         _say(args, "no OpenCL device found; install 'pyopencl[pocl]'")
+    for line in stale_icds():
+        _note(args, line)
+    return 0
+
+
+def _setup_icd(args) -> int:
+    from .host.icd import write_environment_icds
+
+    for path in write_environment_icds():
+        _say(args, f"wrote {path}: {path.read_text().strip()}")
     return 0
 
 
@@ -269,6 +280,12 @@ def build_parser() -> argparse.ArgumentParser:
                  "CPU device. Under each device: what it reports (vector widths, compute units, for PoCL's "
                  "CPU device the ISA and L1 data cache) and the knobs fitted to it (clreflect.host.fitted).", (common,))
     p.set_defaults(run=_devices)
+
+    p = _command(sub, "setup-icd", "register the OpenCL runtimes installed in this environment (clreflect[intel])",
+                 "Rewrites the ICD files that Intel's wheels put in <environment>/etc/OpenCL/vendors to name "
+                 "the environment's lib/libintelocl.so and lib/libintelocl_emu.so; clreflect then loads them "
+                 "beside the system's and pip's PoCL (docs/fpga.md).", (common,))
+    p.set_defaults(run=_setup_icd)
 
     p = _command(sub, "bench", "per-stage device times, throughput, roofline and the llvmpipe peer on one scene",
                  "'bench sweep' maps speed against accuracy; 'bench stability' sweeps each method into its "

@@ -37,9 +37,14 @@ def profiles_all() -> list:
     from .fitted import format_profile
 
     labels = describe_all()
-    # A label shared by several devices names each by its index among them ('#N', see _find).
-    return [(label, format_profile(Device(f"{label}#{labels[:i].count(label)}").profile))
-            for i, label in enumerate(labels)]
+    rows = []
+    for i, label in enumerate(labels):
+        # A label shared by several devices names each by its index among them ('#N', see _find).
+        try:
+            rows.append((label, format_profile(Device(f"{label}#{labels[:i].count(label)}").profile)))
+        except (cl.Error, DeviceError) as exc:
+            rows.append((label, f"  profile: unavailable ({exc})"))
+    return rows
 
 
 def _find(spec: str) -> cl.Device:
