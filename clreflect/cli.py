@@ -153,7 +153,7 @@ def _bench_stability(args) -> int:
 
 def _devices(args) -> int:
     from .errors import DeviceError
-    from .host.device import default_label, describe_all
+    from .host.device import default_label, describe_all, profiles_all
     from .host.icd import stale_icds
 
     rows = describe_all()
@@ -162,8 +162,10 @@ def _devices(args) -> int:
     except DeviceError as exc:
         default = None
         _note(args, f"no default device: {exc}")
+    profiles = dict(profiles_all())
     for row in rows:
         _say(args, f"* {row}  (default)" if row == default else f"  {row}")
+        _say(args, profiles[row])
     if not rows:
         _say(args, "no OpenCL device found; install 'pyopencl[pocl]'")
     for line in stale_icds():
@@ -273,9 +275,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="output .png (default: figureN.png)")
     p.set_defaults(run=_figure)
 
-    p = _command(sub, "devices", "list the OpenCL devices, the default marked with *",
+    p = _command(sub, "devices", "list the OpenCL devices, the default marked with *, each with its profile and fitted knobs",
                  "The default is what --device falls back to: CLREFLECT_DEVICE's match, else pip's PoCL "
-                 "CPU device.", (common,))
+                 "CPU device. Under each device: what it reports (vector widths, compute units, for PoCL's "
+                 "CPU device the ISA and L1 data cache) and the knobs fitted to it (clreflect.host.fitted).", (common,))
     p.set_defaults(run=_devices)
 
     p = _command(sub, "setup-icd", "register the OpenCL runtimes installed in this environment (clreflect[intel])",
@@ -347,9 +350,6 @@ def describe_os_error(exc: OSError) -> str:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    if args.verbose:
-        # pyopencl shows a build's compiler output in full only when this is set.
-        os.environ["PYOPENCL_COMPILER_OUTPUT"] = "1"
     try:
         return args.run(args)
     except SceneError as exc:
@@ -364,6 +364,14 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("clreflect: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        # The compiler's output, which the host keeps instead of printing (host/program.py).
+        if args.verbose:
+            from .host.program import build_logs
+
+            for source, log in build_logs.items():
+                if log:
+                    print(f"clreflect: compiler output of {source}:\n{log}", file=sys.stderr)
 
 
 if __name__ == "__main__":

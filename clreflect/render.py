@@ -20,7 +20,8 @@ class Renderer:
         'platform version | device name'), or None (CLREFLECT_DEVICE, else the
         first PoCL CPU device).
     settings : RenderSettings; "tuned": what `clreflect tune` stored for this device
-        (`RenderSettings.tuned`); None: the defaults.
+        (`RenderSettings.tuned`); None: the defaults fitted to the device
+        (`clreflect.host.fitted`).
     binaries : folder of prebuilt program binaries for this device and settings
         (`clreflect.host.program.save_binaries`), loaded instead of compiling.
     show_progress : count quality = "auto"'s calibration renders on stderr (tqdm).

@@ -192,3 +192,18 @@ def test10_auto_quality_says_what_it_chose_and_what_it_replaced(tmp_path, capsys
     assert f"measured MAE {choice['measured_error']:.4f}" in line and "budget 0.2" in line
     assert ("replaces the scene's method 'classic'" in line) == (choice["method"] != "classic")
     assert 'quality = "auto"' in captured.err  # the calibration's progress
+
+
+def test08_devices_prints_each_profile_and_its_fitted_knobs(capsys):
+    assert main(["devices"]) == 0
+    out = capsys.readouterr().out
+    assert "profile: native float x" in out and "fitted: shade_lanes=" in out
+
+
+def test09_verbose_prints_kept_compiler_output(capsys, monkeypatch):
+    """-v prints each non-empty build log kept by the host (silent builds print nothing)."""
+    from clreflect.host import program
+
+    monkeypatch.setitem(program.build_logs, "probe.cl", "warning: probe")
+    assert main(["devices", "-v"]) == 0
+    assert "compiler output of probe.cl:\nwarning: probe" in capsys.readouterr().err

@@ -31,6 +31,22 @@ def default_label() -> str:
     return _label(_find(spec) if spec else _default())
 
 
+def profiles_all() -> list:
+    """(label, profile text) for every OpenCL device: what it reports and the knobs fitted to it
+    (host/fitted.py), as `clreflect devices` prints them."""
+    from .fitted import format_profile
+
+    labels = describe_all()
+    rows = []
+    for i, label in enumerate(labels):
+        # A label shared by several devices names each by its index among them ('#N', see _find).
+        try:
+            rows.append((label, format_profile(Device(f"{label}#{labels[:i].count(label)}").profile)))
+        except (cl.Error, DeviceError) as exc:
+            rows.append((label, f"  profile: unavailable ({exc})"))
+    return rows
+
+
 def _find(spec: str) -> cl.Device:
     """The device whose 'platform version | device name' contains `spec` (case-insensitive);
     'TEXT#N' picks the N-th match."""
@@ -104,10 +120,20 @@ class Device:
         self.context = cl.Context([self.device])
         self.queue = cl.CommandQueue(self.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
         self.programs = {}
+        self._profile = None
 
     @property
     def platform(self) -> cl.Platform:
         return self.device.platform
+
+    @property
+    def profile(self):
+        """What this device reports that the kernels' shapes depend on (host/fitted.py)."""
+        if self._profile is None:
+            from .fitted import device_profile
+
+            self._profile = device_profile(self)
+        return self._profile
 
     @property
     def is_pocl_cpu(self) -> bool:
