@@ -88,8 +88,9 @@ class RenderSettings:
     @classmethod
     def tuned(cls, device, scene=None) -> "RenderSettings":
         """What `clreflect tune` stored for `device` (for `scene`'s size class when given),
-        else the defaults. Stored tunings apply only when asked for, here or through
-        `Renderer(settings="tuned")` and the CLI's `--tuned`."""
-        from .fpga.tune import tuned_settings
+        else the defaults fitted to the device (`clreflect.host.fitted`). Stored tunings apply
+        only when asked for, here or through `Renderer(settings="tuned")` and the CLI's
+        `--tuned`."""
+        from .fpga.tune import tuned_or_fitted
 
-        return tuned_settings(device, scene) or cls()
+        return tuned_or_fitted(device, scene)

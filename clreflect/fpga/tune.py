@@ -221,6 +221,13 @@ def tuned_settings(device, scene: Scene | None = None) -> RenderSettings | None:
         return None
 
 
+def tuned_or_fitted(device, scene: Scene | None = None) -> RenderSettings:
+    """`tuned_settings` of `device` (a clreflect Device), else the defaults fitted to it."""
+    from ..host.fitted import fitted_settings
+
+    return tuned_settings(device, scene) or fitted_settings(device.profile)
+
+
 def format_table(candidates: list, best, choice, budget: fpga_model.Budget) -> str:
     """The tune table in Markdown: knobs, measured ms, estimated DSP / BRAM / bandwidth, fit."""
     knob_names = list(candidates[0].knobs)
