@@ -39,7 +39,7 @@ static inline lane_float lane_fract(lane_float u)
 
 /* A texel run: CLR_RUN_TEXELS consecutive texels as CLR_RUN_PARTS lane vectors per channel,
  * at least the span of the lanes' taps where a texture is magnified (lanes + 1 texels) plus
- * the run's alignment (up to 3): one vector at 16 lanes (three quarters of the textured groups
+ * the run's alignment (up to 3 texels at 16 lanes, 1 at 8): one vector at 16 lanes (three quarters of the textured groups
  * on `standard` fit 16 texels), two below. */
 #if CLR_SHADE_LANES == 16
 #define CLR_RUN_PARTS 1
@@ -77,22 +77,27 @@ typedef struct {
     lane_float part[CLR_RUN_PARTS];
 } run_channel;
 
-/* The red, green and blue runs of CLR_RUN_TEXELS texels from `first` (aligned to a lane vector). */
-static inline void texel_run(__global const float4 *restrict first, run_channel *red, run_channel *green,
-                             run_channel *blue)
+/* The red, green and blue of the first `parts` run parts (CLR_SHADE_LANES texels each) from
+ * `first` (aligned to a lane vector); the other parts are left unset. */
+static inline void texel_run(__global const float4 *restrict first, int parts, run_channel *red,
+                             run_channel *green, run_channel *blue)
 {
     __global const lane_float *restrict src = (__global const lane_float *)first;
     for (int k = 0; k < CLR_RUN_PARTS; ++k)
-        texel_channels(src + 4 * k, &red->part[k], &green->part[k], &blue->part[k]);
+        if (k < parts)
+            texel_channels(src + 4 * k, &red->part[k], &green->part[k], &blue->part[k]);
 }
 
-/* Lane l: texel idx[l] (in [0, CLR_RUN_TEXELS)) of a run channel. */
-static inline lane_float run_lookup(run_channel run, lane_int idx)
+/* Lane l: texel idx[l] (in [0, parts * CLR_SHADE_LANES)) of a run channel. */
+static inline lane_float run_lookup(run_channel run, int parts, lane_int idx)
 {
 #if CLR_RUN_PARTS == 1
     return lanes_lookup(run.part[0], idx);
 #else
-    lane_float low = lanes_lookup(run.part[0], idx), high = lanes_lookup(run.part[1], idx);
+    lane_float low = lanes_lookup(run.part[0], idx);
+    if (parts == 1)
+        return low;
+    lane_float high = lanes_lookup(run.part[1], idx);
     return (idx & CLR_SHADE_LANES) != 0 ? high : low;
 #endif
 }
@@ -147,17 +152,27 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
      * column (u along a pixel row across a plane is monotonic; a group where it is not fails
      * the test and takes the per-lane path). */
     int r0 = row0.s0, r1 = row1.s0, col = lanes_ends_min(x0);
-    int run_a = (r0 + col) & ~3, run_b = (r1 + col) & ~3;
+    /* Runs start at a lane vector's texels (4 at 16 lanes, 2 at 8, 1 at 4), the alignment of
+     * its loads. */
+    int run_a = (r0 + col) & ~(CLR_SHADE_LANES / 4 - 1), run_b = (r1 + col) & ~(CLR_SHADE_LANES / 4 - 1);
     /* Relative to lane 0's rows: where another lane's rows differ, the test below fails anyway. */
     lane_int i00 = x0 + (r0 - run_a), i10 = x1 + (r0 - run_a), i01 = x0 + (r1 - run_b), i11 = x1 + (r1 - run_b);
-    if (lanes_or(((i00 | i10 | i01 | i11) & ~(CLR_RUN_TEXELS - 1)) | (row0 ^ r0) | (row1 ^ r1)) == 0) {
+    lane_int taps = i00 | i10 | i01 | i11;
+    if (lanes_or((taps & ~(CLR_RUN_TEXELS - 1)) | (row0 ^ r0) | (row1 ^ r1)) == 0) {
+        /* Below 16 lanes a run has two parts; where every tap lies in the first, the second is
+         * neither loaded nor looked up (half the shuffles and permutes). */
+        int parts = CLR_RUN_PARTS == 1 || lanes_or(taps & ~(CLR_SHADE_LANES - 1)) == 0 ? 1 : CLR_RUN_PARTS;
         run_channel red_a, green_a, blue_a, red_b, green_b, blue_b;
-        texel_run(texels + run_a, &red_a, &green_a, &blue_a);
-        texel_run(texels + run_b, &red_b, &green_b, &blue_b);
-        lane_vec3 c00 = lv(run_lookup(red_a, i00), run_lookup(green_a, i00), run_lookup(blue_a, i00));
-        lane_vec3 c10 = lv(run_lookup(red_a, i10), run_lookup(green_a, i10), run_lookup(blue_a, i10));
-        lane_vec3 c01 = lv(run_lookup(red_b, i01), run_lookup(green_b, i01), run_lookup(blue_b, i01));
-        lane_vec3 c11 = lv(run_lookup(red_b, i11), run_lookup(green_b, i11), run_lookup(blue_b, i11));
+        texel_run(texels + run_a, parts, &red_a, &green_a, &blue_a);
+        texel_run(texels + run_b, parts, &red_b, &green_b, &blue_b);
+        lane_vec3 c00 = lv(run_lookup(red_a, parts, i00), run_lookup(green_a, parts, i00),
+                           run_lookup(blue_a, parts, i00));
+        lane_vec3 c10 = lv(run_lookup(red_a, parts, i10), run_lookup(green_a, parts, i10),
+                           run_lookup(blue_a, parts, i10));
+        lane_vec3 c01 = lv(run_lookup(red_b, parts, i01), run_lookup(green_b, parts, i01),
+                           run_lookup(blue_b, parts, i01));
+        lane_vec3 c11 = lv(run_lookup(red_b, parts, i11), run_lookup(green_b, parts, i11),
+                           run_lookup(blue_b, parts, i11));
         return lv(c00.x * w00 + c10.x * w10 + c01.x * w01 + c11.x * w11,
                   c00.y * w00 + c10.y * w10 + c01.y * w01 + c11.y * w11,
                   c00.z * w00 + c10.z * w10 + c01.z * w01 + c11.z * w11);
