@@ -10,6 +10,8 @@ EXTRAS = {
     "reference": ("scipy", "rtree"),   # the float64 truth's ray queries, accuracy's image filters
     "bench": ("matplotlib", "tqdm"),   # charts and progress of the long benchmark commands
     "peer": ("moderngl",),             # the OpenGL (llvmpipe) peer
+    "video": ("imageio", "imageio_ffmpeg"),  # `clreflect animate`'s .mp4 and .gif output
+    "dask": ("dask", "distributed"),   # renders as Dask tasks (clreflect.distributed)
 }
 
 

@@ -27,6 +27,11 @@ A scene file looks like::
     [environment]
     cross = "sky.png"
 
+    [animation]           # optional: frames for `clreflect animate` (io/animation.py)
+    frames = 120
+    fps = 30
+    camera = { orbit = { target = [0, 1, 0], radius = 4, height = 0.6 } }
+
 Relative file names resolve against the scene file's folder. Every problem
 raises one SceneError whose message starts with the scene file's path and names
 the field and value, e.g. ``room.toml: objects[2].color: expected 3 numbers, got [1, 2]``.
@@ -38,13 +43,14 @@ import tomllib
 from contextlib import contextmanager
 from pathlib import Path
 
+from .animation import ANIMATION_KEYS, read_animation
 from .tables import Table
 from .loaders import load_environment, load_mesh, load_texture
 from ..scene.primitives import PRIMITIVES
 from ..scene.model import (CULL_MODES, REFLECTION_METHODS, SPECULAR_MODELS, Camera, Light, Material,
                     Object, Reflection, Scene, SceneError)
 
-TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error")
+TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error", "animation")
 CAMERA_KEYS = ("position", "target", "up", "fov_y", "width", "height", "near", "far")
 LIGHT_KEYS = ("position", "color")
 REFLECTION_KEYS = ("method", "cube_size", "radius", "box_min", "box_max", "distance")
@@ -107,9 +113,13 @@ class _Reader:
             environment = load_environment(top.raw("environment"), self.base_dir)
         quality = top.string("quality", "fixed")
         max_error = top.number("max_error", 0.04)
+        animation = None
+        if "animation" in top:
+            animation = read_animation(top.table("animation", ANIMATION_KEYS))
         with _located("", name):
             return Scene(camera=camera, objects=objects, lights=lights, ambient=ambient,
-                         environment=environment, name=name, quality=quality, max_error=max_error)
+                         environment=environment, name=name, quality=quality, max_error=max_error,
+                         animation=animation)
 
     def camera(self, t: Table) -> Camera:
         kwargs = {"position": t.numbers("position", 3), "target": t.numbers("target", 3)}

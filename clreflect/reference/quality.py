@@ -265,8 +265,19 @@ def _device_ms(renderer, scene: Scene, frames: int) -> tuple:
     return image, float(np.median(times))
 
 
+def _trial(renderer, shared, choices) -> tuple:
+    """One calibration candidate: (mirror MAE against the truth, median device ms if it meets
+    the budget, else None). `shared` is (scene so far, truth, max_error, timed frames)."""
+    from .accuracy import mirror_error
+
+    current, truth, max_error, frames = shared
+    trial = with_choices(current, choices)
+    mae = mirror_error(renderer.render(trial).rgb, truth)["mae"]
+    return mae, (_device_ms(renderer, trial, frames)[1] if mae <= max_error else None)
+
+
 def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: int = 3,
-              reach: float = 2.0, optimism: float = 4.0) -> tuple:
+              reach: float = 2.0, optimism: float = 4.0, engine=None) -> tuple:
     """`quality = "auto"` by measurement: the cheapest set-up whose measured error meets the budget.
 
     The model ranks every candidate by predicted cost; candidates are then rendered in that
@@ -280,41 +291,48 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
     ----------
     scene : the Scene (its own method and cube size are ignored for reflective objects).
     max_error : float > 0, the mirror MAE budget (linear RGB, 0..1).
-    renderer : a `clreflect.Renderer` on the device that will render the scene.
+    renderer : a `clreflect.Renderer` on the device that will render the scene (None with a
+        Dask `engine`).
     truth : `clreflect.reference.truth.render_truth(scene)`, if already at hand.
     frames : timed frames per finalist.
     reach : how much dearer (predicted) than the first fit a finalist may be.
     optimism : candidates the model predicts worse than `optimism` times the budget are not
         tried (the model is an upper envelope, so it errs high, not low).
+    engine : a `clreflect.distributed.Engine`: its workers measure as many candidates at once
+        as it has workers, in the same order, and the same candidates are kept as in one
+        process (the measured times differ between runs either way). None: `renderer` alone.
 
     Returns
     -------
     (Scene, list of AutoChoice with measured_error and measured_ms).
     """
-    from .accuracy import mirror_error
+    from ..distributed import in_process, parallel_width
     from .truth import render_truth
 
     max_error = check_float(max_error, "max_error", lo=0.0, lo_open=True)
     truth = truth if truth is not None else render_truth(scene)
-    choices, current = [], scene
+    engine = engine if engine is not None else in_process(renderer)
+    width = parallel_width(engine)
+    choices = []
     # Measurement judges tessellation too: every segment count is a candidate.
     for (index, screen, off), candidates in ranked_candidates(scene, silhouette_px=None):
+        tried = [AutoChoice(index, method, size, seg, screen, off, err, cost, False)
+                 for cost, err, method, size, seg in candidates if err <= optimism * max_error]
+        shared = (scene, truth, max_error, frames)
         finalists, best_effort = [], None
-        first_cost = None
-        for cost, err, method, size, seg in candidates:
-            if first_cost is not None and cost > reach * first_cost:
-                break
-            if err > optimism * max_error:
-                continue
-            choice = AutoChoice(index, method, size, seg, screen, off, err, cost, False)
-            trial = with_choices(current, choices + [choice])
-            mae = mirror_error(renderer.render(trial).rgb, truth)["mae"]
-            if best_effort is None or mae < best_effort[0]:
-                best_effort = (mae, choice)
-            if mae <= max_error:
-                first_cost = cost if first_cost is None else first_cost
-                _, ms = _device_ms(renderer, trial, frames)
-                finalists.append((ms, mae, choice))
+        first_cost, start = None, 0
+        while start < len(tried) and not (first_cost is not None and tried[start].predicted_cost > reach * first_cost):
+            batch = tried[start:start + width]
+            results = engine.map(_trial, [choices + [choice] for choice in batch], shared=shared)
+            for choice, (mae, ms) in zip(batch, results):
+                if first_cost is not None and choice.predicted_cost > reach * first_cost:
+                    break
+                start += 1
+                if best_effort is None or mae < best_effort[0]:
+                    best_effort = (mae, choice)
+                if mae <= max_error:
+                    first_cost = choice.predicted_cost if first_cost is None else first_cost
+                    finalists.append((ms, mae, choice))
         if finalists:
             ms, mae, choice = min(finalists, key=lambda f: f[0])
             choice = dataclasses.replace(choice, meets_budget=True, measured_error=mae, measured_ms=ms)

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional, Tuple
+from typing import TYPE_CHECKING, Optional, Tuple
 
 import numpy as np
+
+if TYPE_CHECKING:  # scene.animation imports this module
+    from .animation import Animation
 
 Vec3 = Tuple[float, float, float]
 
@@ -445,6 +448,8 @@ class Scene:
         renderer choose method, cube size and sphere tessellation so that the mirrors'
         error against the ray-traced truth stays within `max_error` (mean absolute linear
         RGB) at the least cost (`clreflect.reference.quality.calibrate`, measured once per scene).
+    animation : a `clreflect.scene.animation.Animation` (frames, camera path, keyframed
+        objects) or None; `render` draws the scene as it is, `clreflect.animate` its frames.
     """
 
     camera: Camera
@@ -455,6 +460,7 @@ class Scene:
     name: str = "scene"
     quality: str = "fixed"
     max_error: float = 0.04
+    animation: Optional[Animation] = None
 
     def __post_init__(self):
         check_choice(self.quality, "quality", QUALITY_MODES)
@@ -486,6 +492,12 @@ class Scene:
                              f"eye, more than {MAX_NEAR_CLIP_RANGE:g} x near = "
                              f"{MAX_NEAR_CLIP_RANGE * self.camera.near:.6g}; raise near to at least "
                              f"{reach / MAX_NEAR_CLIP_RANGE:.6g} or split those triangles")
+        if self.animation is not None:
+            from .animation import Animation
+
+            if not isinstance(self.animation, Animation):
+                raise SceneError(f"{self.name}.animation: expected an Animation, got {type(self.animation).__name__}")
+            self.animation.check(self)
 
     @property
     def num_tris(self) -> int:

@@ -1,0 +1,253 @@
+"""Where independent renders run: in this process, on an embedded Dask `LocalCluster`, or on
+a Dask cluster reached through its scheduler.
+
+Frames of an animation, `bench sweep` points, `bench stability` points, `tune` settings and
+`quality = "auto"` calibration candidates are each a *task*: a module-level function
+``task(renderer, shared, item)`` run once per item, with `renderer` a `Renderer` of the
+worker running it and `shared` one object common to all items (a scene, truth images),
+sent to each worker once. `Engine.map` runs the tasks and returns their results in item
+order; the results are the same whichever way they ran, because every way runs the same
+function on the same inputs.
+
+* ``Engine(workers=1)``: the plain in-process loop, one Renderer, no Dask.
+* ``Engine()`` / ``Engine(workers=N)``: an embedded LocalCluster of N worker processes
+  (default: sized to this machine, `default_workers`), one thread each, and each told to
+  give PoCL its share of the cores (``POCL_MAX_PTHREAD_COUNT``, PoCL 3.0's name, and
+  ``POCL_CPU_MAX_CU_COUNT``, its name from PoCL 4 on), so that N workers do not run N x
+  cores threads.
+* ``Engine(scheduler="tcp://host:8786")`` (or ``$CLREFLECT_SCHEDULER``): the workers of a
+  running cluster (``dask scheduler``, ``dask worker``; docs/distributed.md).
+
+Each worker process builds its OpenCL device and Renderer once per (device, settings) and
+keeps it (`worker_renderer`), so programs compile and buffers are planned once per worker.
+A worker lost mid-run costs its tasks a retry on another worker (Dask reschedules them;
+`RETRIES` more tries for a task that itself fails), never a result.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Callable, Iterable, Iterator
+
+from .extras import require
+from .scene.model import SceneError
+
+SCHEDULER_ENV = "CLREFLECT_SCHEDULER"
+# PoCL 3.0 reads the first; later PoCL versions renamed it to the second.
+POCL_THREAD_VARS = ("POCL_MAX_PTHREAD_COUNT", "POCL_CPU_MAX_CU_COUNT")
+MAX_DEFAULT_WORKERS = 8
+RETRIES = 2
+CONNECT_TIMEOUT_S = 10
+
+_RENDERERS = {}
+
+
+class SchedulerError(RuntimeError):
+    """The Dask scheduler cannot be reached, or its workers cannot run the work."""
+
+
+def worker_renderer(device=None, settings=None):
+    """This process's Renderer for (device spec, settings), built on first use and kept."""
+    from .render import Renderer
+
+    key = (device, settings)
+    if key not in _RENDERERS:
+        _RENDERERS[key] = Renderer(device=device, settings=settings)
+    return _RENDERERS[key]
+
+
+def available_cores() -> int:
+    """CPU cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
+
+
+def default_workers(cores: int | None = None) -> int:
+    """The embedded cluster's size: a worker per core, at most MAX_DEFAULT_WORKERS (beyond
+    that each worker gets several PoCL threads instead)."""
+    cores = cores or available_cores()
+    return max(1, min(cores, MAX_DEFAULT_WORKERS))
+
+
+def pocl_threads_env(threads: int) -> dict:
+    """The environment that gives PoCL `threads` threads."""
+    return {name: str(threads) for name in POCL_THREAD_VARS}
+
+
+class PoclThreads:
+    """A Dask worker plugin that gives PoCL a worker's share of its machine's cores, before
+    the worker creates an OpenCL context (PoCL reads the variable once, at start-up).
+
+    `threads_by_host` maps a worker's host to its threads; a worker on another host takes
+    that host's cores divided by `workers_per_host`. A variable already set (by the
+    `dask worker` command's environment, or a LocalCluster) is left as it is.
+    """
+
+    name = "clreflect-pocl-threads"
+
+    def __init__(self, threads_by_host: dict, workers_per_host: int = 1):
+        self.threads_by_host = dict(threads_by_host)
+        self.workers_per_host = workers_per_host
+
+    def setup(self, worker):
+        threads = self.threads_by_host.get(worker.address.rsplit(":", 1)[0].split("://")[-1])
+        if threads is None:
+            threads = max(1, available_cores() // self.workers_per_host)
+        for name, value in pocl_threads_env(threads).items():
+            os.environ.setdefault(name, value)
+
+
+def _run_task(task, shared, item, device, settings):
+    return task(worker_renderer(device, settings), shared, item)
+
+
+def _worker_facts() -> tuple:
+    """(host name, cores, PoCL threads variable) of the worker process running this."""
+    import socket
+
+    return socket.gethostname(), available_cores(), os.environ.get(POCL_THREAD_VARS[0])
+
+
+class Engine:
+    """Runs tasks (see the module docstring) in-process or on Dask workers.
+
+    Parameters
+    ----------
+    workers : 1: in this process; N > 1: an embedded LocalCluster of N workers; None: the
+        scheduler of $CLREFLECT_SCHEDULER if set, else a LocalCluster of `default_workers`.
+    scheduler : a Dask scheduler address (tcp://host:port); excludes `workers`.
+    device : OpenCL device spec every worker opens (None: its default device).
+    settings : RenderSettings (or "tuned") of every worker's Renderer.
+    renderer : for the in-process engine, a Renderer to use instead of building one.
+    """
+
+    def __init__(self, workers: int | None = 1, scheduler: str | None = None, *, device=None, settings=None,
+                 renderer=None):
+        if workers is not None and scheduler is not None:
+            raise SceneError("give a number of workers or a scheduler address, not both")
+        if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+            raise SceneError(f"workers: expected an integer >= 1, got {workers!r}")
+        if workers is None and scheduler is None:
+            scheduler = os.environ.get(SCHEDULER_ENV) or None
+        self.device, self.settings = device, settings
+        self._renderer = renderer
+        self.client = self.cluster = None
+        self.pocl_threads = None
+        if scheduler is None and workers == 1:
+            self.workers = 1
+            return
+        require("dask", "running on Dask workers")
+        if scheduler is not None:
+            self._connect(scheduler)
+        else:
+            self._start_local(workers or default_workers())
+
+    # -- set-up ---------------------------------------------------------------------------
+
+    def _start_local(self, workers: int) -> None:
+        from distributed import Client, LocalCluster
+
+        cores = available_cores()
+        self.pocl_threads = max(1, cores // workers)
+        # The variables go into each worker process's environment before it starts (a
+        # restarted worker gets them too); the in-process PoCL of this client is unaffected.
+        self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                    dashboard_address=None, env=pocl_threads_env(self.pocl_threads),
+                                    silence_logs="error")
+        self.client = Client(self.cluster)
+        self.workers = workers
+        self.address = self.cluster.scheduler_address
+
+    def _connect(self, address: str) -> None:
+        from distributed import Client
+
+        try:
+            self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise SchedulerError(f"scheduler {address}: cannot connect within {CONNECT_TIMEOUT_S} s ({reason})") \
+                from None
+        self.address = address
+        facts = self.client.run(_worker_facts)
+        if not facts:
+            self.client.close()
+            raise SchedulerError(f"scheduler {address}: no workers connected")
+        per_host = {}
+        for host, cores, _ in facts.values():
+            per_host.setdefault(host, []).append(cores)
+        threads = {host: max(1, cores[0] // len(cores)) for host, cores in per_host.items()}
+        self.client.register_plugin(PoclThreads(threads, max(len(c) for c in per_host.values())))
+        self.workers = len(facts)
+
+    # -- running --------------------------------------------------------------------------
+
+    @property
+    def is_local(self) -> bool:
+        """Whether tasks run in this process."""
+        return self.client is None
+
+    def renderer(self):
+        """The in-process engine's Renderer."""
+        if self._renderer is None:
+            self._renderer = worker_renderer(self.device, self.settings)
+        return self._renderer
+
+    def map_unordered(self, task: Callable, items: Iterable, shared=None) -> Iterator[tuple]:
+        """(index, result) of every item as each finishes."""
+        items = list(items)
+        if self.is_local:
+            renderer = self.renderer()
+            for i, item in enumerate(items):
+                yield i, task(renderer, shared, item)
+            return
+        from distributed import as_completed
+
+        shared_future = self.client.scatter(shared, broadcast=True) if shared is not None else None
+        futures = self.client.map(_run_task, [task] * len(items), [shared_future] * len(items), items,
+                                  [self.device] * len(items), [self.settings] * len(items),
+                                  pure=False, retries=RETRIES)
+        index = {f.key: i for i, f in enumerate(futures)}
+        try:
+            for future in as_completed(futures):
+                yield index[future.key], future.result()
+        finally:
+            self.client.cancel(futures)
+
+    def map(self, task: Callable, items: Iterable, shared=None) -> list:
+        """The results of `task` over `items`, in item order."""
+        items = list(items)
+        results = [None] * len(items)
+        for i, result in self.map_unordered(task, items, shared):
+            results[i] = result
+        return results
+
+    def describe(self) -> str:
+        if self.is_local:
+            return "in-process (1 worker)"
+        split = f", {self.pocl_threads} PoCL threads each" if self.pocl_threads else ""
+        return f"{self.workers} Dask workers at {self.address}{split}"
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        self.client = self.cluster = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def in_process(renderer) -> Engine:
+    """The in-process engine around an existing Renderer."""
+    return Engine(1, renderer=renderer)
+
+
+def parallel_width(engine: Engine | None) -> int:
+    """How many tasks `engine` runs at once (1 for None or in-process)."""
+    return 1 if engine is None else engine.workers
