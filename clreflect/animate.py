@@ -247,7 +247,8 @@ def write_animation(scene: Scene, out, *, engine: Engine | None = None, frame_fo
     if not manifest.exists():
         _write_atomically(manifest, lambda tmp: Path(tmp).write_text(json.dumps(fingerprint, indent=1)))
     if todo:
-        with tqdm(total=len(todo), desc=scene.name, unit="frame", file=sys.stderr, disable=not progress) as bar:
+        with tqdm(total=len(todo), desc=scene.name, unit="frame", file=sys.stderr,
+                  disable=None if progress else True) as bar:
             for frame, image in _frames_unordered(scene, todo, engine):
                 image.save(output.frame_path(frame))
                 bar.update()

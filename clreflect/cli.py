@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -42,7 +43,8 @@ def _figure(args) -> int:
 def _tune(args) -> int:
     from .fpga.tune import run
 
-    print(run(args.scene, args.device, args.budget, args.grid, args.frames))
+    with _engine(args, "tune") as engine:
+        print(run(args.scene, args.device, args.budget, args.grid, args.frames, engine=engine))
     return 0
 
 
@@ -56,12 +58,12 @@ def _export_kernels(args) -> int:
 
 def _bench_stability(args) -> int:
     from .studies import stability
-    from .render import Renderer
 
     chart = check_output_path(args.output)
     if Path(args.table).suffix.lower() not in (".csv", ".json"):
         raise SceneError(f"{args.table}: the table must end in .csv or .json")
-    rows = stability.run(Renderer(device=args.device), width=args.width, height=args.height)
+    with _engine(args, "bench stability") as engine:
+        rows = stability.run(width=args.width, height=args.height, engine=engine)
     stability.plot(rows, chart)
     stability.write_table(rows, args.table)
     for b in stability.breakpoints(rows):
@@ -111,8 +113,9 @@ def _bench(args) -> int:
 def _bench_sweep(args) -> int:
     from .bench.sweep import SWEEP_SCENES, run_sweep
 
-    result = run_sweep(args.scenes or SWEEP_SCENES, args.out_dir, device=args.device, max_error=args.max_error,
-                       min_time=args.min_time)
+    with _engine(args, "bench sweep") as engine:
+        result = run_sweep(args.scenes or SWEEP_SCENES, args.out_dir, device=args.device, max_error=args.max_error,
+                           min_time=args.min_time, engine=engine)
     for row in result["rows"]:
         if row["auto"]:
             gap = "n/a" if row["gap"] is None else f"{100 * row['gap']:+.1f}%"
@@ -121,6 +124,54 @@ def _bench_sweep(args) -> int:
                   f"{'met' if row['meets_budget'] else 'MISSED'}), vs Pareto front at budget {gap}")
     for path in result["paths"].values():
         print(f"wrote {path}")
+    return 0
+
+
+def _engine(args, purpose: str):
+    """The Engine that --workers / --scheduler (or $CLREFLECT_SCHEDULER) ask for; without
+    either, a LocalCluster sized to the machine, or this process when Dask is not installed."""
+    from .distributed import SCHEDULER_ENV, Engine
+    from .extras import missing_modules
+
+    workers, scheduler = args.workers, args.scheduler
+    if workers is None and scheduler is None and not os.environ.get(SCHEDULER_ENV) and missing_modules("dask"):
+        print(f"clreflect: note: {purpose} runs in this process; pip install 'clreflect[dask]' to use "
+              f"every core", file=sys.stderr)
+        workers = 1
+    return Engine(workers, scheduler, device=args.device,
+                  settings="tuned" if getattr(args, "tuned", False) else getattr(args, "settings", None))
+
+
+def _add_engine_flags(p) -> None:
+    p.add_argument("--workers", type=int, help="Dask workers of an embedded LocalCluster; 1: this process "
+                                               "(default: $CLREFLECT_SCHEDULER, else one per core, at most 8)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:8786) whose workers "
+                                       "do the work (default: $CLREFLECT_SCHEDULER)")
+
+
+def _animate(args) -> int:
+    import hashlib
+
+    from .animate import plan_output, write_animation
+    from .io.scenefile import load_scene
+    from .settings import RenderSettings
+
+    scene_path = Path(args.scene)
+    scene = load_scene(scene_path)
+    if scene.animation is None:
+        raise SceneError(f"{scene_path}: no [animation] table (docs/animation.md)")
+    output = plan_output(args.output, scene.animation.frames, args.format)
+    # Frames of one camera-only animation share their cube faces (images identical).
+    args.settings = RenderSettings(reuse_cube_maps=True)
+    with _engine(args, "animate") as engine:
+        fingerprint = {"scene_sha256": hashlib.sha256(scene_path.read_bytes()).hexdigest()}
+        result = write_animation(scene, args.output, engine=engine, fingerprint=fingerprint,
+                                 progress=not args.no_progress, output=output)
+        where = engine.describe()
+    print(f"{scene_path.name}: {result['rendered']} frames rendered ({where}), {result['skipped']} already in "
+          f"{result['folder']}")
+    if result["video"] is not None:
+        print(f"wrote {result['video']}")
     return 0
 
 
@@ -133,6 +184,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
     p.set_defaults(run=_render)
+    p = sub.add_parser("animate", help="render a scene file's [animation] to numbered frames, an .mp4 or a .gif "
+                                       "(resumable: a re-run renders only missing frames)")
+    p.add_argument("scene", help="scene .toml file with an [animation] table")
+    p.add_argument("-o", "--output", required=True, help="a folder of numbered frames, or OUT.mp4 / OUT.gif "
+                                                         "(frames kept in OUT.mp4.frames/)")
+    p.add_argument("--format", default="png", help="frame format in a folder: png or npy (default: %(default)s)")
+    p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    _add_engine_flags(p)
+    p.set_defaults(run=_animate)
     p = sub.add_parser("figure", help="reproduce a figure of paper 1 (6: flat mirror, uncorrected vs "
                                       "corrected; 7: increasing reflection intensity)")
     p.add_argument("number", choices=("6", "7"))
@@ -162,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--max-error", type=float, default=0.04, help="auto quality's mirror MAE budget (default: %(default)s)")
     q.add_argument("--min-time", type=float, default=0.2, help="timed seconds per set-up (default: %(default)s)")
     q.add_argument("--device", help="OpenCL device name substring")
+    _add_engine_flags(q)
     q.set_defaults(run=_bench_sweep)
     q = bench_sub.add_parser("stability", help="error against the truth as each method is swept into its "
                                                "failure region: chart (PNG) and table (CSV, JSON)")
@@ -170,6 +232,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--width", type=int, default=160, help="reflection sweeps' image width (default: %(default)s)")
     q.add_argument("--height", type=int, default=120, help="reflection sweeps' image height (default: %(default)s)")
     q.add_argument("--device", help="OpenCL device name substring")
+    _add_engine_flags(q)
     q.set_defaults(run=_bench_stability)
     p = sub.add_parser("tune", help="measure knob settings on this device, store the fastest, and pick the "
                                     "fastest that fits an FPGA budget (estimated resources)")
@@ -178,6 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", help="knob values to try, e.g. tile_log2=3/4,wg_shade=16/64 (default: a small grid)")
     p.add_argument("--frames", type=int, default=5, help="measured frames per setting (default: %(default)s)")
     p.add_argument("--device", help="OpenCL device name substring (default: CLREFLECT_DEVICE, else PoCL CPU)")
+    _add_engine_flags(p)
     p.set_defaults(run=_tune)
     p = sub.add_parser("export-kernels", help="write the kernels, a config header and a README for offline compilers")
     p.add_argument("dir", help="output folder (created if needed)")

@@ -26,6 +26,7 @@ A worker lost mid-run costs its tasks a retry on another worker (Dask reschedule
 
 from __future__ import annotations
 
+import logging
 import os
 from typing import Callable, Iterable, Iterator
 
@@ -155,7 +156,7 @@ class Engine:
         # restarted worker gets them too); the in-process PoCL of this client is unaffected.
         self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                     dashboard_address=None, env=pocl_threads_env(self.pocl_threads),
-                                    silence_logs="error")
+                                    silence_logs=logging.ERROR)
         self.client = Client(self.cluster)
         self.workers = workers
         self.address = self.cluster.scheduler_address

@@ -85,19 +85,40 @@ def _paired_ratio(renderer, scene_a, scene_b, min_time: float, rounds: int = 7) 
     return statistics.median(a / b for a, b in zip(times[0][:pairs], times[1][:pairs]))
 
 
-def sweep_scene(name, renderer, *, methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS,
-                segments=SEGMENTS, max_error: float = 0.04, min_time: float = 0.2, progress=None) -> list:
+def _point_task(renderer, shared, item) -> dict:
+    """One grid point's measures; `shared` is (scene at the resolution, truth, min_time)."""
+    sized, truth, min_time = shared
+    segments, method, size = item
+    scene = with_reflection(_tessellated(sized, segments), method=method, cube_size=size)
+    return _measure(renderer, scene, truth, min_time)
+
+
+def _auto_task(renderer, shared, item) -> dict:
+    """The auto set-up's measures and, with a front set-up, its paired time ratio to it."""
+    auto_scene, truth, min_time = shared
+    row = _measure(renderer, auto_scene, truth, min_time)
+    if item is not None:
+        row["ratio"] = _paired_ratio(renderer, auto_scene, item, min_time)
+    return row
+
+
+def sweep_scene(name, renderer=None, *, methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS,
+                segments=SEGMENTS, max_error: float = 0.04, min_time: float = 0.2, progress=None,
+                engine=None) -> list:
     """Rows (dicts with `FIELDS`) of one scene's grid plus its auto row.
 
     Parameters
     ----------
     name : a bench scene name or .toml path (`scenes.load_bench_scene`).
-    renderer : a clreflect.Renderer.
+    renderer : a clreflect.Renderer (the in-process run; None with a Dask `engine`).
     methods, cube_sizes, resolutions, segments : the grid axes (resolutions as (w, h) pairs;
         segments apply to sphere-shaped reflectors only).
     max_error : the auto set-up's budget (mirror MAE).
     min_time : timed seconds per grid point.
     progress : a tqdm bar (or None) advanced once per rendered set-up.
+    engine : a `clreflect.distributed.Engine` whose workers measure the grid points (and the
+        auto calibration's candidates) as tasks; None: `renderer` in this process. The rows
+        are the same either way but for the measured times.
 
     Returns
     -------
@@ -105,42 +126,46 @@ def sweep_scene(name, renderer, *, methods=METHODS, cube_sizes=CUBE_SIZES, resol
     the auto row, which also carries `front_ms` (the cheapest grid time meeting the budget)
     and `gap` (auto time / front_ms - 1).
     """
+    from ..distributed import in_process
+
+    engine = engine if engine is not None else in_process(renderer)
     scene_name, _, base = load_bench_scene(name)
     levels = tuple(segments) if _has_sphere(base) else (None,)
     rows = []
     for width, height in resolutions:
         sized = _resized(base, width, height)
         truth = render_truth(_tessellated(sized, max(levels) if levels[0] else None))
-        for seg in levels:
-            tess = _tessellated(sized, seg)
-            for method in methods:
-                for size in cube_sizes:
-                    scene = with_reflection(tess, method=method, cube_size=size)
-                    rows.append({"scene": scene_name, "method": method, "cube_size": size, "width": width,
-                                 "height": height, "segments": seg, "auto": False,
-                                 **_measure(renderer, scene, truth, min_time)})
-                    if progress is not None:
-                        progress.update()
-        if (width, height) == tuple(resolutions[-1]):
-            auto_scene, choices = calibrate(sized, max_error, renderer, truth=truth)
-            c = choices[0]
-            auto = {"scene": scene_name, "method": "auto", "cube_size": c.cube_size, "width": width,
-                    "height": height, "segments": c.segments, "auto": True, "auto_method": c.method,
-                    "max_error": max_error, "predicted_error": c.predicted_error,
-                    **_measure(renderer, auto_scene, truth, min_time)}
+        grid = [(seg, method, size) for seg in levels for method in methods for size in cube_sizes]
+        measured = [None] * len(grid)
+        for i, row in engine.map_unordered(_point_task, grid, shared=(sized, truth, min_time)):
+            measured[i] = row
             if progress is not None:
                 progress.update()
-    same_res = [r for r in rows if (r["width"], r["height"]) == (auto["width"], auto["height"])]
+        for (seg, method, size), row in zip(grid, measured):
+            rows.append({"scene": scene_name, "method": method, "cube_size": size, "width": width,
+                         "height": height, "segments": seg, "auto": False, **row})
+        if (width, height) == tuple(resolutions[-1]):
+            auto_scene, choices = calibrate(sized, max_error, renderer, truth=truth, engine=engine)
+            c = choices[0]
+            auto_sized, auto_truth = sized, truth
+    same_res = [r for r in rows if (r["width"], r["height"]) == tuple(resolutions[-1])]
     meeting = [r for r in same_res if r["mae"] <= max_error]
-    auto["front_ms"] = min(r["ms"] for r in meeting) if meeting else None
-    auto["gap"] = None
+    front_scene = None
     if meeting:
         # The grid's times were taken minutes apart on a shared machine; auto against the
         # front is timed again side by side, alternating, as a median ratio.
         front = min(meeting, key=lambda r: r["ms"])
-        front_scene = with_reflection(_tessellated(sized, front["segments"]), method=front["method"],
+        front_scene = with_reflection(_tessellated(auto_sized, front["segments"]), method=front["method"],
                                       cube_size=front["cube_size"])
-        auto["gap"] = _paired_ratio(renderer, auto_scene, front_scene, min_time) - 1.0
+    measured = engine.map(_auto_task, [front_scene], shared=(auto_scene, auto_truth, min_time))[0]
+    if progress is not None:
+        progress.update()
+    ratio = measured.pop("ratio", None)
+    auto = {"scene": scene_name, "method": "auto", "cube_size": c.cube_size, "width": auto_sized.camera.width,
+            "height": auto_sized.camera.height, "segments": c.segments, "auto": True, "auto_method": c.method,
+            "max_error": max_error, "predicted_error": c.predicted_error, **measured}
+    auto["front_ms"] = min(r["ms"] for r in meeting) if meeting else None
+    auto["gap"] = None if ratio is None else ratio - 1.0
     auto["meets_budget"] = auto["mae"] <= max_error
     front = {id(r) for r in pareto(rows)}
     for r in rows:
@@ -214,8 +239,10 @@ def plot(rows: list, path) -> None:
 
 def run_sweep(names=SWEEP_SCENES, out_dir=".", *, device=None, max_error: float = 0.04, min_time: float = 0.2,
               methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS, segments=SEGMENTS,
-              show_progress: bool = True) -> dict:
-    """Runs the sweep on `names` and writes sweep.csv, sweep.json and sweep.png to `out_dir`.
+              show_progress: bool = True, engine=None) -> dict:
+    """Runs the sweep on `names` and writes sweep.csv, sweep.json and sweep.png to `out_dir`;
+    `engine` (a `clreflect.distributed.Engine`) runs the grid points as tasks, None in this
+    process on `device`.
 
     Returns
     -------
@@ -227,13 +254,14 @@ def run_sweep(names=SWEEP_SCENES, out_dir=".", *, device=None, max_error: float 
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    renderer = Renderer(device=device)
+    renderer = Renderer(device=device) if engine is None else None
     axes = dict(methods=methods, cube_sizes=cube_sizes, resolutions=resolutions, segments=segments)
     rows = []
     with tqdm(total=grid_size(names, **axes), desc="sweep", unit="set-up", disable=not show_progress) as bar:
         for name in names:
             bar.set_postfix_str(str(name))
-            rows += sweep_scene(name, renderer, max_error=max_error, min_time=min_time, progress=bar, **axes)
+            rows += sweep_scene(name, renderer, max_error=max_error, min_time=min_time, progress=bar,
+                                engine=engine, **axes)
     paths = {"csv": out_dir / "sweep.csv", "json": out_dir / "sweep.json", "png": out_dir / "sweep.png"}
     write_tables(rows, paths["csv"], paths["json"])
     plot(rows, paths["png"])

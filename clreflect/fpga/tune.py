@@ -53,7 +53,10 @@ def store_path() -> Path:
 
 
 def device_key(device) -> str:
-    """The store key of a device: platform, version, device name and driver version."""
+    """The store key of a device: platform, version, device name and driver version (a key
+    already made is returned as it is)."""
+    if isinstance(device, str):
+        return device
     d = getattr(device, "device", device)  # a clreflect Device or a pyopencl Device
     return f"{d.platform.name} {d.platform.version} | {d.name} | driver {d.driver_version}"
 
@@ -143,13 +146,48 @@ def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, war
             times.append({name: row["total_ms"] for name, row in frame.stage_times.items()
                           if name in fpga_model.STAGES})
             stats.update(frame.stats)
-    candidates = []
-    for knobs, settings, pipeline, times, stats in runs:
-        candidates.append(fpga_model.Candidate(
-            settings=settings, knobs=knobs, median_ms=statistics.median(sum(t.values()) for t in times),
-            stage_ms={name: statistics.median(t[name] for t in times) for name in times[0]},
-            estimate=fpga_model.estimate(settings, frame_counts(pipeline, stats))))
-    return candidates
+    return [_candidate(*run) for run in runs]
+
+
+def _candidate(knobs, settings, pipeline, times, stats) -> fpga_model.Candidate:
+    """A setting's Candidate from its frames' kernel stage times and the last frame's stats."""
+    return fpga_model.Candidate(
+        settings=settings, knobs=knobs, median_ms=statistics.median(sum(t.values()) for t in times),
+        stage_ms={name: statistics.median(t[name] for t in times) for name in times[0]},
+        estimate=fpga_model.estimate(settings, frame_counts(pipeline, stats)))
+
+
+def _setting_task(renderer, shared, item) -> tuple:
+    """(device key, Candidate) of one setting measured alone on a worker's device; `shared`
+    is (scene, frames, warmup), item (knobs, settings)."""
+    from ..host.pipeline import Pipeline
+
+    scene, frames, warmup = shared
+    knobs, settings = item
+    pipeline = Pipeline(renderer.device, settings)
+    for _ in range(warmup):
+        pipeline.render(scene)
+    times, stats = [], {}
+    for _ in range(frames):
+        frame = pipeline.render(scene)
+        times.append({name: row["total_ms"] for name, row in frame.stage_times.items() if name in fpga_model.STAGES})
+        stats.update(frame.stats)
+    return device_key(renderer.device), _candidate(knobs, settings, pipeline, times, stats)
+
+
+def measure_on(engine, scene: Scene, grid: dict | None = None, frames: int = 5, warmup: int = 2) -> tuple:
+    """(device key, Candidates): every grid setting measured as a task on `engine`'s workers,
+    each setting's frames back to back on one worker (not round-robin as `measure` does).
+
+    Raises SceneError when the workers have different devices: a tuning is per device.
+    """
+    check_int(frames, "frames", lo=1)
+    check_int(warmup, "warmup", lo=0)
+    results = engine.map(_setting_task, grid_settings(grid or DEFAULT_GRID), shared=(scene, frames, warmup))
+    keys = sorted({key for key, _ in results})
+    if len(keys) > 1:
+        raise SceneError(f"tune: the workers have different devices ({'; '.join(keys)}); tune on one kind of machine")
+    return keys[0], [candidate for _, candidate in results]
 
 
 def _read_store(path: Path) -> dict:
@@ -263,16 +301,20 @@ def load_named_scene(spec: str | None) -> tuple:
 
 
 def run(scene_spec: str | None = None, device_spec: str | None = None, budget: str | None = None,
-        grid: str | None = None, frames: int = 5) -> str:
-    """`clreflect tune`: measures, stores the fastest, and reports the table and the choice."""
+        grid: str | None = None, frames: int = 5, engine=None) -> str:
+    """`clreflect tune`: measures, stores the fastest, and reports the table and the choice;
+    with a Dask `engine` (clreflect.distributed), the settings are measured as its tasks."""
     from ..host.device import Device
 
     frames = check_int(frames, "--frames", lo=1, hi=1000)
     limits = fpga_model.parse_budget(budget) if budget else fpga_model.Budget()
     knob_grid = parse_grid(grid) if grid else DEFAULT_GRID
     scene, name = load_named_scene(scene_spec)
-    device = Device(device_spec)
-    candidates = measure(scene, device, knob_grid, frames=frames)
+    if engine is None or engine.is_local:
+        device = engine.renderer().device if engine is not None else Device(device_spec)
+        candidates = measure(scene, device, knob_grid, frames=frames)
+    else:
+        device, candidates = measure_on(engine, scene, knob_grid, frames=frames)
     best = min(candidates, key=lambda c: c.median_ms)
     choice = fpga_model.choose(candidates, limits)
     path = store(device, scene, best, name)

@@ -391,6 +391,27 @@ def raster_check(renderer, scene: Scene) -> dict:
 
 # ---- running ------------------------------------------------------------------------------
 
+def reflection_point(sweep: Sweep, value, renderer, width: int = 160, height: int = 120,
+                     methods: Sequence[str] = REFLECTION_METHODS) -> List[dict]:
+    """The rows of every method at one `value` of a reflection sweep (see `run_reflection_sweep`)."""
+    from ..reference.truth import render_truth
+
+    rows = []
+    truth = render_truth(sweep.build(value, methods[0], width, height))
+    for method in methods:
+        image = renderer.render(sweep.build(value, method, width, height))
+        try:
+            err = mirror_error(image.rgb, truth)
+        except ValueError:  # the mirror is too small at this image size to measure
+            err = dict(mae=math.nan, psnr=math.nan, pixels=0)
+        nonfinite = int((~np.isfinite(image.rgb)).sum())
+        rows.append(dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value,
+                         method=method, error=err["mae"], psnr=err["psnr"], pixels=err["pixels"],
+                         nonfinite=nonfinite, fallbacks=sum(image.stats[k] for k in FALLBACK_STATS),
+                         within_bound=bool(not err["mae"] > REFLECTION_BOUND and nonfinite == 0)))
+    return rows
+
+
 def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int = 120,
                          methods: Sequence[str] = REFLECTION_METHODS) -> List[dict]:
     """Mirror error of every method at every point of a reflection sweep.
@@ -402,23 +423,18 @@ def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int =
     fallbacks (sphere + box misses + depth escapes), within_bound (error not
     above `REFLECTION_BOUND` and no non-finite pixel).
     """
-    from ..reference.truth import render_truth
+    return [row for value in sweep.values for row in reflection_point(sweep, value, renderer, width, height, methods)]
 
-    rows = []
-    for value in sweep.values:
-        truth = render_truth(sweep.build(value, methods[0], width, height))
-        for method in methods:
-            image = renderer.render(sweep.build(value, method, width, height))
-            try:
-                err = mirror_error(image.rgb, truth)
-            except ValueError:  # the mirror is too small at this image size to measure
-                err = dict(mae=math.nan, psnr=math.nan, pixels=0)
-            nonfinite = int((~np.isfinite(image.rgb)).sum())
-            rows.append(dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value,
-                             method=method, error=err["mae"], psnr=err["psnr"], pixels=err["pixels"],
-                             nonfinite=nonfinite, fallbacks=sum(image.stats[k] for k in FALLBACK_STATS),
-                             within_bound=bool(not err["mae"] > REFLECTION_BOUND and nonfinite == 0)))
-    return rows
+
+def raster_point(sweep: Sweep, value, renderer, width: int = 64, height: int = 48) -> dict:
+    """The row of one `value` of a rasterizer sweep (see `run_raster_sweep`)."""
+    scene = sweep.build(value, width, height)
+    check = raster_check(renderer, scene)
+    error = check["wrong"] + check["holes"] + check["doubles"]
+    refused = scene_mod.near_clip_reach(scene) > scene_mod.MAX_NEAR_CLIP_RANGE * scene.camera.near
+    return dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value, method="raster",
+                error=error, **check, refused=bool(refused),
+                within_bound=bool(error <= RASTER_BOUND and check["nonfinite"] == 0))
 
 
 def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48) -> List[dict]:
@@ -430,30 +446,32 @@ def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48) 
     (wrong + holes + doubles pixels), the `raster_check` fields, refused (a
     Scene refuses this geometry unless built with `limits_lifted`) and within_bound.
     """
-    rows = []
-    for value in sweep.values:
-        scene = sweep.build(value, width, height)
-        check = raster_check(renderer, scene)
-        error = check["wrong"] + check["holes"] + check["doubles"]
-        refused = scene_mod.near_clip_reach(scene) > scene_mod.MAX_NEAR_CLIP_RANGE * scene.camera.near
-        rows.append(dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value, method="raster",
-                         error=error, **check, refused=bool(refused),
-                         within_bound=bool(error <= RASTER_BOUND and check["nonfinite"] == 0)))
-    return rows
+    return [raster_point(sweep, value, renderer, width, height) for value in sweep.values]
 
 
-def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Sweep] = SWEEPS) -> List[dict]:
-    """Every sweep's rows: reflection sweeps at `width` x `height`, rasterizer sweeps at 64 x 48."""
+def _point_task(renderer, shared, item) -> List[dict]:
+    """The rows of one sweep value: item is (sweep, value, width, height)."""
+    sweep, value, width, height = item
+    if sweep.kind == "reflection":
+        return reflection_point(sweep, value, renderer, width, height)
+    return [raster_point(sweep, value, renderer, width, height)]
+
+
+def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Sweep] = SWEEPS,
+        engine=None) -> List[dict]:
+    """Every sweep's rows: reflection sweeps at `width` x `height`, rasterizer sweeps at 64 x 48.
+
+    engine : a `clreflect.distributed.Engine` whose workers measure the sweep values as tasks
+        (the rows are the same as in one process); None: `renderer` (default: a new one) here.
+    """
+    from ..distributed import in_process
     from ..render import Renderer
 
-    renderer = renderer if renderer is not None else Renderer()
-    rows = []
-    for sweep in sweeps:
-        if sweep.kind == "reflection":
-            rows += run_reflection_sweep(sweep, renderer, width, height)
-        else:
-            rows += run_raster_sweep(sweep, renderer)
-    return rows
+    if engine is None:
+        engine = in_process(renderer if renderer is not None else Renderer())
+    items = [(sweep, value, width, height) if sweep.kind == "reflection" else (sweep, value, 64, 48)
+             for sweep in sweeps for value in sweep.values]
+    return [row for rows in engine.map(_point_task, items) for row in rows]
 
 
 def breakpoints(rows: List[dict]) -> List[dict]:
