@@ -20,8 +20,8 @@ function on the same inputs.
 
 Each worker process builds its OpenCL device and Renderer once per (device, settings) and
 keeps it (`worker_renderer`), so programs compile and buffers are planned once per worker.
-A worker lost mid-run costs its tasks a retry on another worker (Dask reschedules them;
-`RETRIES` more tries for a task that itself fails), never a result.
+A worker lost mid-run costs its tasks a retry on another worker (the scheduler reschedules
+them), never a result; a task that itself fails (bad input) fails the run at once.
 """
 
 from __future__ import annotations
@@ -37,7 +37,6 @@ SCHEDULER_ENV = "CLREFLECT_SCHEDULER"
 # PoCL 3.0 reads the first; later PoCL versions renamed it to the second.
 POCL_THREAD_VARS = ("POCL_MAX_PTHREAD_COUNT", "POCL_CPU_MAX_CU_COUNT")
 MAX_DEFAULT_WORKERS = 8
-RETRIES = 2
 CONNECT_TIMEOUT_S = 10
 
 _RENDERERS = {}
@@ -205,10 +204,12 @@ class Engine:
             return
         from distributed import as_completed
 
-        shared_future = self.client.scatter(shared, broadcast=True) if shared is not None else None
+        # A key of its own (hash=False): releasing an earlier map's copy of equal data must
+        # not cancel this map's tasks.
+        shared_future = self.client.scatter(shared, broadcast=True, hash=False) if shared is not None else None
         futures = self.client.map(_run_task, [task] * len(items), [shared_future] * len(items), items,
                                   [self.device] * len(items), [self.settings] * len(items),
-                                  pure=False, retries=RETRIES)
+                                  pure=False)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for future in as_completed(futures):
