@@ -175,6 +175,28 @@ def _animate(args) -> int:
     return 0
 
 
+def _bench_scaling(args) -> int:
+    import dataclasses
+
+    from .bench.scaling import cpu_description, format_rows, measure, orbit_of
+    from .fpga.tune import load_named_scene
+    from .scene.model import check_int
+
+    counts = []
+    for item in args.workers_list.split(","):
+        try:
+            counts.append(check_int(int(item), "--workers-list", lo=1, hi=1024))
+        except ValueError:
+            raise SceneError(f"--workers-list: {item!r} is not an integer") from None
+    check_int(args.frames, "--frames", lo=1, hi=100000)
+    scene, _ = load_named_scene(args.scene)
+    camera = dataclasses.replace(scene.camera, width=args.width, height=args.height)
+    scene = orbit_of(dataclasses.replace(scene, camera=camera), args.frames)
+    rows = measure(scene, counts, rounds=args.rounds, device=args.device)
+    print(format_rows(rows, scene, cpu_description()))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="clreflect", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -234,6 +256,16 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--device", help="OpenCL device name substring")
     _add_engine_flags(q)
     q.set_defaults(run=_bench_stability)
+    q = bench_sub.add_parser("scaling", help="animation frames per second for 1, 2, ... Dask workers on "
+                                             "this machine (each worker given cores / N PoCL threads)")
+    q.add_argument("--scene", default="default", help="built-in scene name or .toml (default: %(default)s)")
+    q.add_argument("--frames", type=int, default=24, help="orbit frames per round (default: %(default)s)")
+    q.add_argument("--width", type=int, default=320, help="frame width (default: %(default)s)")
+    q.add_argument("--height", type=int, default=240, help="frame height (default: %(default)s)")
+    q.add_argument("--workers-list", default="1,2", help="worker counts to measure (default: %(default)s)")
+    q.add_argument("--rounds", type=int, default=3, help="timed rounds per count, median kept (default: %(default)s)")
+    q.add_argument("--device", help="OpenCL device name substring")
+    q.set_defaults(run=_bench_scaling)
     p = sub.add_parser("tune", help="measure knob settings on this device, store the fastest, and pick the "
                                     "fastest that fits an FPGA budget (estimated resources)")
     p.add_argument("--scene", help="built-in scene name or scene .toml file (default: the default scene)")
