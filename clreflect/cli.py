@@ -129,12 +129,14 @@ def _bench_sweep(args) -> int:
 
 def _engine(args, purpose: str):
     """The Engine that --workers / --scheduler (or $CLREFLECT_SCHEDULER) ask for; without
-    either, a LocalCluster sized to the machine, or this process when Dask is not installed."""
-    from .distributed import SCHEDULER_ENV, Engine
+    either, an embedded cluster sized to the machine (`default_workers`), or this process
+    when that is one worker or Dask is not installed."""
+    from .distributed import SCHEDULER_ENV, Engine, default_workers
     from .extras import missing_modules
 
     workers, scheduler = args.workers, args.scheduler
-    if workers is None and scheduler is None and not os.environ.get(SCHEDULER_ENV) and missing_modules("dask"):
+    if workers is None and scheduler is None and not os.environ.get(SCHEDULER_ENV) and default_workers() > 1 \
+            and missing_modules("dask"):
         print(f"clreflect: note: {purpose} runs in this process; pip install 'clreflect[dask]' to use "
               f"every core", file=sys.stderr)
         workers = 1
@@ -144,7 +146,8 @@ def _engine(args, purpose: str):
 
 def _add_engine_flags(p) -> None:
     p.add_argument("--workers", type=int, help="Dask workers of an embedded LocalCluster; 1: this process "
-                                               "(default: $CLREFLECT_SCHEDULER, else one per core, at most 8)")
+                                               "(default: $CLREFLECT_SCHEDULER, else one per 4 cores, at most 8; "
+                                               "below 8 cores this process)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:8786) whose workers "
                                        "do the work (default: $CLREFLECT_SCHEDULER)")
 

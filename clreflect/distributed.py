@@ -10,11 +10,12 @@ order; the results are the same whichever way they ran, because every way runs t
 function on the same inputs.
 
 * ``Engine(workers=1)``: the plain in-process loop, one Renderer, no Dask.
-* ``Engine()`` / ``Engine(workers=N)``: an embedded LocalCluster of N worker processes
-  (default: sized to this machine, `default_workers`), one thread each, and each told to
-  give PoCL its share of the cores (``POCL_MAX_PTHREAD_COUNT``, PoCL 3.0's name, and
-  ``POCL_CPU_MAX_CU_COUNT``, its name from PoCL 4 on), so that N workers do not run N x
-  cores threads.
+* ``Engine(workers=N)``: an embedded LocalCluster of N worker processes, one thread each,
+  and each told to give PoCL its share of the cores (``POCL_MAX_PTHREAD_COUNT``, PoCL
+  3.0's name, and ``POCL_CPU_MAX_CU_COUNT``, its name from PoCL 4 on), so that N workers
+  do not run N x cores threads.
+* ``Engine(workers=None)``: `default_workers` for this machine (1, this process, below
+  2 x MIN_DEFAULT_CORES_PER_WORKER cores), unless ``$CLREFLECT_SCHEDULER`` names a cluster.
 * ``Engine(scheduler="tcp://host:8786")`` (or ``$CLREFLECT_SCHEDULER``): the workers of a
   running cluster (``dask scheduler``, ``dask worker``; docs/distributed.md).
 
@@ -37,6 +38,10 @@ SCHEDULER_ENV = "CLREFLECT_SCHEDULER"
 # PoCL 3.0 reads the first; later PoCL versions renamed it to the second.
 POCL_THREAD_VARS = ("POCL_MAX_PTHREAD_COUNT", "POCL_CPU_MAX_CU_COUNT")
 MAX_DEFAULT_WORKERS = 8
+# The embedded cluster's default keeps at least this many cores per worker: on 2 cores two
+# 1-thread workers ran 0.53-0.77x the frames per second of one process (docs/distributed.md),
+# Dask's dispatch costing ~9 ms a task there.
+MIN_DEFAULT_CORES_PER_WORKER = 4
 CONNECT_TIMEOUT_S = 10
 
 _RENDERERS = {}
@@ -65,10 +70,10 @@ def available_cores() -> int:
 
 
 def default_workers(cores: int | None = None) -> int:
-    """The embedded cluster's size: a worker per core, at most MAX_DEFAULT_WORKERS (beyond
-    that each worker gets several PoCL threads instead)."""
+    """The embedded cluster's size: a worker per MIN_DEFAULT_CORES_PER_WORKER cores, at most
+    MAX_DEFAULT_WORKERS; 1 (this process, no Dask) on a machine of fewer cores."""
     cores = cores or available_cores()
-    return max(1, min(cores, MAX_DEFAULT_WORKERS))
+    return max(1, min(cores // MIN_DEFAULT_CORES_PER_WORKER, MAX_DEFAULT_WORKERS))
 
 
 def pocl_threads_env(threads: int) -> dict:
@@ -116,7 +121,7 @@ class Engine:
     Parameters
     ----------
     workers : 1: in this process; N > 1: an embedded LocalCluster of N workers; None: the
-        scheduler of $CLREFLECT_SCHEDULER if set, else a LocalCluster of `default_workers`.
+        scheduler of $CLREFLECT_SCHEDULER if set, else `default_workers` for this machine.
     scheduler : a Dask scheduler address (tcp://host:port); excludes `workers`.
     device : OpenCL device spec every worker opens (None: its default device).
     settings : RenderSettings (or "tuned") of every worker's Renderer.
@@ -135,6 +140,8 @@ class Engine:
         self._renderer = renderer
         self.client = self.cluster = None
         self.pocl_threads = None
+        if scheduler is None and workers is None:
+            workers = default_workers()
         if scheduler is None and workers == 1:
             self.workers = 1
             return
@@ -142,7 +149,7 @@ class Engine:
         if scheduler is not None:
             self._connect(scheduler)
         else:
-            self._start_local(workers or default_workers())
+            self._start_local(workers)
 
     # -- set-up ---------------------------------------------------------------------------
 
@@ -153,9 +160,11 @@ class Engine:
         self.pocl_threads = max(1, cores // workers)
         # The variables go into each worker process's environment before it starts (a
         # restarted worker gets them too); the in-process PoCL of this client is unaffected.
+        # Workers log only what is fatal: a task's own error reaches the caller as an
+        # exception, and the heartbeats cut short by closing the cluster are not news.
         self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                     dashboard_address=None, env=pocl_threads_env(self.pocl_threads),
-                                    silence_logs=logging.ERROR)
+                                    silence_logs=logging.CRITICAL)
         self.client = Client(self.cluster)
         self.workers = workers
         self.address = self.cluster.scheduler_address

@@ -4,7 +4,7 @@ Each worker count renders the same frames of an orbit around a scene: 1 worker i
 process with PoCL's default threads, N workers as an embedded Dask LocalCluster whose
 workers each give PoCL cores / N threads. Every worker builds its Renderer and renders a
 frame before the clock starts (compiling is not scaling); then the frames are rendered as
-tasks `rounds` times and the median wall time is kept. Frames per second count the whole
+tasks `rounds` times per count, the counts in turn, and the median wall time is kept. Frames per second count the whole
 run as a user sees it: task dispatch and sending the images back included.
 """
 
@@ -62,21 +62,28 @@ def _frame(renderer, scene, frame):
 
 
 def measure(scene, worker_counts=(1, 2), *, rounds: int = 3, device=None, settings=None) -> list:
-    """Rows {workers, pocl_threads, frames, seconds, fps} per worker count (median of `rounds`)."""
+    """Rows {workers, pocl_threads, frames, seconds, fps} per worker count: the median of
+    `rounds`, the counts' runs taken in turn within each round so that a change in the
+    machine's load affects every count alike."""
+    from contextlib import ExitStack
+
     frames = list(range(scene.animation.frames))
-    rows = []
-    for count in worker_counts:
-        with Engine(count, device=device, settings=settings) as engine:
+    with ExitStack() as stack:
+        engines = [stack.enter_context(Engine(count, device=device, settings=settings)) for count in worker_counts]
+        for engine in engines:
             if engine.is_local:
                 _warm(device, settings, scene)
             else:
                 engine.client.run(_warm, device, settings, scene)
-            times = []
-            for _ in range(rounds):
+        times = [[] for _ in engines]
+        for _ in range(rounds):
+            for engine, runs in zip(engines, times):
                 start = time.perf_counter()
                 engine.map(_frame, frames, shared=scene)
-                times.append(time.perf_counter() - start)
-            seconds = statistics.median(times)
+                runs.append(time.perf_counter() - start)
+        rows = []
+        for count, engine, runs in zip(worker_counts, engines, times):
+            seconds = statistics.median(runs)
             rows.append({"workers": count, "pocl_threads": engine.pocl_threads or available_cores(),
                          "frames": len(frames), "seconds": seconds, "fps": len(frames) / seconds})
     return rows
