@@ -77,10 +77,11 @@ def test05_breakpoints_and_tables(tmp_path):
 def test06_cli_writes_chart_and_table(tmp_path, monkeypatch, capsys):
     run = stability.run
     few = (stability.REFLECTION_SWEEPS[1], stability.RASTER_SWEEPS[0])
-    monkeypatch.setattr(stability, "run", lambda renderer, width, height: run(renderer, width, height, few))
+    monkeypatch.setattr(stability, "run", lambda width, height, engine: run(width=width, height=height, sweeps=few,
+                                                                             engine=engine))
     out, table = tmp_path / "s.png", tmp_path / "s.json"
     assert cli.main(["bench", "stability", "-o", str(out), "--table", str(table),
-                     "--width", "64", "--height", "48"]) == 0
+                     "--width", "64", "--height", "48", "--workers", "1"]) == 0
     rows = json.loads(table.read_text())
     assert {r["sweep"] for r in rows} == {"environment_gap", "triangle_size"}
     assert out.stat().st_size > 1000
