@@ -73,9 +73,8 @@ def resolve_quality(scene: Scene, first_frame: int = 0, engine: Engine | None = 
     from .reference.quality import calibrate, with_choices
 
     fixed = dataclasses.replace(scene, quality="fixed")
-    engine = engine or Engine(1)
-    _, choices = calibrate(scene_at(fixed, fixed.animation, first_frame), scene.max_error,
-                           engine.renderer() if engine.is_local else None, engine=engine)
+    _, choices = calibrate(scene_at(fixed, fixed.animation, first_frame), scene.max_error, None,
+                           engine=engine or Engine(1))
     return with_choices(fixed, choices)
 
 
@@ -121,8 +120,8 @@ def animate(scene: Scene, frames: Iterable[int] | None = None, *, engine: Engine
 
 @dataclasses.dataclass(frozen=True)
 class Output:
-    """Where `write_animation` puts a run: `folder` of frames named `pattern % frame` with
-    `suffix`, and the `video` (.mp4 / .gif) assembled from them, if any."""
+    """Where `write_animation` puts a run: `folder` of frames frame_NNNNN`suffix` (`digits`
+    wide), and the `video` (.mp4 / .gif) assembled from them, if any."""
 
     folder: Path
     suffix: str

@@ -311,7 +311,7 @@ def run(scene_spec: str | None = None, device_spec: str | None = None, budget: s
     knob_grid = parse_grid(grid) if grid else DEFAULT_GRID
     scene, name = load_named_scene(scene_spec)
     if engine is None or engine.is_local:
-        device = engine.renderer().device if engine is not None else Device(device_spec)
+        device = Device(device_spec)
         candidates = measure(scene, device, knob_grid, frames=frames)
     else:
         device, candidates = measure_on(engine, scene, knob_grid, frames=frames)
