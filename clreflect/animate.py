@@ -160,6 +160,8 @@ def plan_output(out, frames: int, frame_format: str = "png") -> Output:
         raise SceneError(f"{folder}: exists and is not a folder")
     if video is not None and video.suffix.lower() == ".mp4":
         require("video", "writing .mp4")
+    if suffix == ".exr":
+        require("exr", "writing .exr frames")
     return Output(folder, suffix, video, digits)
 
 
@@ -217,7 +219,7 @@ def write_animation(scene: Scene, out, *, engine: Engine | None = None, frame_fo
     scene : a Scene with an animation.
     out : a folder, or a .mp4 / .gif path (see `plan_output`).
     engine : where the frames render (default: in this process).
-    frame_format : "png", or another `Image.save` format ("npy"); videos need PNG.
+    frame_format : "png", or another `Image.save` format ("jpg", "exr", "npy"); videos need PNG.
     fingerprint : what identifies this run's frames (scene, size, frames); stored in the
         folder's manifest and compared on a re-run.
     progress : a tqdm progress bar on stderr.

@@ -8,7 +8,7 @@ import numpy as np
 import PIL.Image
 import pytest
 
-from clreflect import RenderSettings, Renderer, animate
+from clreflect import Renderer, RenderSettings, animate
 from clreflect.animate import write_animation
 from clreflect.cli import main
 from clreflect.scene import primitives
@@ -51,7 +51,7 @@ def test_orbit_frames_equal_single_renders_and_keep_cube_faces(reference):
     images = list(animate(scene, renderer=Renderer(settings=RenderSettings(reuse_cube_maps=True))))
     expected = single_renders(scene, reference)
     assert len(images) == FRAMES
-    for f, (image, single) in enumerate(zip(images, expected)):
+    for f, (image, single) in enumerate(zip(images, expected, strict=True)):
         np.testing.assert_array_equal(image.rgb, single.rgb, err_msg=f"frame {f}")
         assert image.stats["cube_maps_reused"] == (f > 0)
     assert not np.array_equal(images[0].rgb, images[1].rgb)
@@ -61,7 +61,7 @@ def test_moving_object_renders_its_reflection_again(reference):
     scene = room(MOVING_CRATE)
     images = list(animate(scene, renderer=Renderer(settings=RenderSettings(reuse_cube_maps=True))))
     expected = single_renders(scene, reference)
-    for f, (image, single) in enumerate(zip(images, expected)):
+    for f, (image, single) in enumerate(zip(images, expected, strict=True)):
         np.testing.assert_array_equal(image.rgb, single.rgb, err_msg=f"frame {f}")
         assert not image.stats["cube_maps_reused"]
     # The mirror ball (image centre) shows the crate where it moved.
@@ -100,7 +100,7 @@ def test_writing_is_resumable(reference, tmp_path):
     assert (again["rendered"], again["skipped"]) == (1, FRAMES - 1)
     assert {n: (out / n).read_bytes() for n in names} == before
     expected = single_renders(scene, reference)
-    for n, single in zip(names, expected):
+    for n, single in zip(names, expected, strict=True):
         np.testing.assert_array_equal(np.asarray(PIL.Image.open(out / n)), single.srgb)
 
 
@@ -144,6 +144,22 @@ def test_mp4_has_every_frame(reference, tmp_path):
     single = single_renders(room(ORBIT), reference)
     # Lossy H.264: close to the frames, not equal.
     assert np.abs(video[1].astype(float) - single[1].srgb).mean() < 12
+
+
+def test_exr_frames_hold_the_linear_image(reference, tmp_path):
+    pytest.importorskip("OpenEXR")
+    import OpenEXR
+
+    from clreflect.distributed import in_process
+
+    out = tmp_path / "frames"
+    write_animation(room(ORBIT), out, engine=in_process(reference), frame_format="exr", progress=False)
+    assert sorted(p.name for p in out.glob("frame_*.exr")) == [f"frame_{f:05d}.exr" for f in range(FRAMES)]
+    with OpenEXR.File(str(out / "frame_00002.exr")) as f:
+        channels = f.channels()
+        rgb = np.stack([channels[c].pixels for c in "RGB"], -1) if "R" in channels else channels["RGB"].pixels
+    single = single_renders(room(ORBIT), reference)[2]
+    np.testing.assert_allclose(rgb.astype(np.float32), single.rgb, rtol=1e-3, atol=1e-3)  # half precision
 
 
 def test_frames_of_another_scene_are_not_mixed_in(reference, tmp_path):

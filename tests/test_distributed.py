@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from clreflect import RenderSettings, Renderer, animate  # noqa: E402
+from clreflect import Renderer, RenderSettings, animate  # noqa: E402
 from clreflect.distributed import POCL_THREAD_VARS, Engine, available_cores, in_process  # noqa: E402
 from clreflect.scene.animation import Animation, Key, Keyframes, Orbit  # noqa: E402
 
@@ -52,7 +52,7 @@ def test_workers_split_the_cores_for_pocl(cluster):
 def test_animation_equals_the_serial_run(cluster, serial_frames):
     frames = list(animate(room(ANIMATION), engine=cluster))
     assert len(frames) == FRAMES
-    for f, (a, b) in enumerate(zip(frames, serial_frames)):
+    for f, (a, b) in enumerate(zip(frames, serial_frames, strict=True)):
         np.testing.assert_array_equal(a.rgb, b.rgb, err_msg=f"frame {f}")
         np.testing.assert_array_equal(a.srgb, b.srgb, err_msg=f"frame {f}")
     # Frames 1-5 move only the camera: some worker kept its cube faces for at least one.

@@ -26,7 +26,7 @@ def orbit_of(scene, frames: int):
     if scene.animation is not None:
         return scene
     cam = scene.camera
-    dx, dy, dz = (p - t for p, t in zip(cam.position, cam.target))
+    dx, dy, dz = (p - t for p, t in zip(cam.position, cam.target, strict=True))
     orbit = Orbit(target=cam.target, radius=math.hypot(dx, dz) or 1.0, height=dy,
                   start_angle=math.degrees(math.atan2(dx, dz)))
     return dataclasses.replace(scene, animation=Animation(frames=frames, camera=orbit))
@@ -77,12 +77,12 @@ def measure(scene, worker_counts=(1, 2), *, rounds: int = 3, device=None, settin
                 engine.client.run(_warm, device, settings, scene)
         times = [[] for _ in engines]
         for _ in range(rounds):
-            for engine, runs in zip(engines, times):
+            for engine, runs in zip(engines, times, strict=True):
                 start = time.perf_counter()
                 engine.map(_frame, frames, shared=scene)
                 runs.append(time.perf_counter() - start)
         rows = []
-        for count, engine, runs in zip(worker_counts, engines, times):
+        for count, engine, runs in zip(worker_counts, engines, times, strict=True):
             seconds = statistics.median(runs)
             rows.append({"workers": count, "pocl_threads": engine.pocl_threads or available_cores(),
                          "frames": len(frames), "seconds": seconds, "fps": len(frames) / seconds})

@@ -141,7 +141,7 @@ def sweep_scene(name, renderer=None, *, methods=METHODS, cube_sizes=CUBE_SIZES, 
             measured[i] = row
             if progress is not None:
                 progress.update()
-        for (seg, method, size), row in zip(grid, measured):
+        for (seg, method, size), row in zip(grid, measured, strict=True):
             rows.append({"scene": scene_name, "method": method, "cube_size": size, "width": width,
                          "height": height, "segments": seg, "auto": False, **row})
         if (width, height) == tuple(resolutions[-1]):

@@ -115,7 +115,8 @@ def frame_counts(pipeline, stats: dict) -> fpga_model.FrameCounts:
         tile_entries=stats["tile_entries"], clipped_pieces=stats["clipped_pieces"])
 
 
-def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, warmup: int = 2) -> list:
+def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, warmup: int = 2,
+            show_progress: bool = False) -> list:
     """Renders `scene` under every grid setting on `device`; one `fpga_model.Candidate` each.
 
     The measured frames go round-robin over the settings, so that a change in the machine's
@@ -128,24 +129,34 @@ def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, war
     grid : knob -> values (DEFAULT_GRID if None).
     frames : measured frames per setting (the median is kept).
     warmup : unmeasured frames first, per setting.
+    show_progress : draw a progress bar on stderr, one step per frame.
     """
+    from tqdm import tqdm
+
     from ..host.pipeline import Pipeline
 
     check_int(frames, "frames", lo=1)
     check_int(warmup, "warmup", lo=0)
+    settings_grid = grid_settings(grid or DEFAULT_GRID)
     runs = []
-    for knobs, settings in grid_settings(grid or DEFAULT_GRID):
-        pipeline = Pipeline(device, settings)
-        for _ in range(warmup):
-            pipeline.render(scene)
-        runs.append((knobs, settings, pipeline, [], {}))
-    for _ in range(frames):
-        for _, _, pipeline, times, stats in runs:
-            frame = pipeline.render(scene)
-            # Kernel stages only: the counter clears are host writes, not a stage.
-            times.append({name: row["total_ms"] for name, row in frame.stage_times.items()
-                          if name in fpga_model.STAGES})
-            stats.update(frame.stats)
+    with tqdm(total=len(settings_grid) * (warmup + frames), desc="tune", unit="frame",
+              disable=not show_progress) as bar:
+        bar.set_postfix_str("warm-up (builds the programs)")
+        for knobs, settings in settings_grid:
+            pipeline = Pipeline(device, settings)
+            for _ in range(warmup):
+                pipeline.render(scene)
+                bar.update()
+            runs.append((knobs, settings, pipeline, [], {}))
+        bar.set_postfix_str("measuring")
+        for _ in range(frames):
+            for _, _, pipeline, times, stats in runs:
+                frame = pipeline.render(scene)
+                # Kernel stages only: the counter clears are host writes, not a stage.
+                times.append({name: row["total_ms"] for name, row in frame.stage_times.items()
+                              if name in fpga_model.STAGES})
+                stats.update(frame.stats)
+                bar.update()
     return [_candidate(*run) for run in runs]
 
 
@@ -175,15 +186,24 @@ def _setting_task(renderer, shared, item) -> tuple:
     return device_key(renderer.device), _candidate(knobs, settings, pipeline, times, stats)
 
 
-def measure_on(engine, scene: Scene, grid: dict | None = None, frames: int = 5, warmup: int = 2) -> tuple:
+def measure_on(engine, scene: Scene, grid: dict | None = None, frames: int = 5, warmup: int = 2,
+               show_progress: bool = False) -> tuple:
     """(device key, Candidates): every grid setting measured as a task on `engine`'s workers,
-    each setting's frames back to back on one worker (not round-robin as `measure` does).
+    each setting's frames back to back on one worker (not round-robin as `measure` does);
+    `show_progress` counts the settings on stderr.
 
     Raises SceneError when the workers have different devices: a tuning is per device.
     """
+    from tqdm import tqdm
+
     check_int(frames, "frames", lo=1)
     check_int(warmup, "warmup", lo=0)
-    results = engine.map(_setting_task, grid_settings(grid or DEFAULT_GRID), shared=(scene, frames, warmup))
+    settings_grid = grid_settings(grid or DEFAULT_GRID)
+    results = [None] * len(settings_grid)
+    with tqdm(total=len(settings_grid), desc="tune", unit="setting", disable=not show_progress) as bar:
+        for i, result in engine.map_unordered(_setting_task, settings_grid, shared=(scene, frames, warmup)):
+            results[i] = result
+            bar.update()
     keys = sorted({key for key, _ in results})
     if len(keys) > 1:
         raise SceneError(f"tune: the workers have different devices ({'; '.join(keys)}); tune on one kind of machine")
@@ -301,9 +321,10 @@ def load_named_scene(spec: str | None) -> tuple:
 
 
 def run(scene_spec: str | None = None, device_spec: str | None = None, budget: str | None = None,
-        grid: str | None = None, frames: int = 5, engine=None) -> str:
-    """`clreflect tune`: measures, stores the fastest, and reports the table and the choice;
-    with a Dask `engine` (clreflect.distributed), the settings are measured as its tasks."""
+        grid: str | None = None, frames: int = 5, show_progress: bool = False, engine=None) -> str:
+    """`clreflect tune`: measures, stores the fastest, and reports the table and the choice
+    (`show_progress`: a progress bar on stderr while measuring); with a Dask `engine`
+    (clreflect.distributed), the settings are measured as its tasks."""
     from ..host.device import Device
 
     frames = check_int(frames, "--frames", lo=1, hi=1000)
@@ -312,9 +333,9 @@ def run(scene_spec: str | None = None, device_spec: str | None = None, budget: s
     scene, name = load_named_scene(scene_spec)
     if engine is None or engine.is_local:
         device = Device(device_spec)
-        candidates = measure(scene, device, knob_grid, frames=frames)
+        candidates = measure(scene, device, knob_grid, frames=frames, show_progress=show_progress)
     else:
-        device, candidates = measure_on(engine, scene, knob_grid, frames=frames)
+        device, candidates = measure_on(engine, scene, knob_grid, frames=frames, show_progress=show_progress)
     best = min(candidates, key=lambda c: c.median_ms)
     choice = fpga_model.choose(candidates, limits)
     path = store(device, scene, best, name)

@@ -1,6 +1,6 @@
 """`quality = "auto"`: choose each reflector's method, cube size and tessellation from the scene.
 
-"Model no more than a scene needs" (DESIGN §7): given an error budget `max_error` (mean
+"Model no more than a scene needs" (docs/design.md, "Accuracy"): given an error budget `max_error` (mean
 absolute linear-RGB error over the mirror's pixels, as `clreflect.reference.accuracy.mirror_error`
 measures it against the ray-traced truth), pick the cheapest set-up that meets it.
 
@@ -277,7 +277,7 @@ def _trial(renderer, shared, choices) -> tuple:
 
 
 def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: int = 3,
-              reach: float = 2.0, optimism: float = 4.0, engine=None) -> tuple:
+              reach: float = 2.0, optimism: float = 4.0, show_progress: bool = False, engine=None) -> tuple:
     """`quality = "auto"` by measurement: the cheapest set-up whose measured error meets the budget.
 
     The model ranks every candidate by predicted cost; candidates are then rendered in that
@@ -298,6 +298,7 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
     reach : how much dearer (predicted) than the first fit a finalist may be.
     optimism : candidates the model predicts worse than `optimism` times the budget are not
         tried (the model is an upper envelope, so it errs high, not low).
+    show_progress : count the trial renders on stderr (tqdm), the reflector in the postfix.
     engine : a `clreflect.distributed.Engine`: its workers measure as many candidates at once
         as it has workers, in the same order, and the same candidates are kept as in one
         process (the measured times differ between runs either way). None: `renderer` alone.
@@ -306,16 +307,21 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
     -------
     (Scene, list of AutoChoice with measured_error and measured_ms).
     """
+    from tqdm import tqdm
+
     from ..distributed import in_process, parallel_width
     from .truth import render_truth
 
     max_error = check_float(max_error, "max_error", lo=0.0, lo_open=True)
+    bar = tqdm(desc='quality = "auto"', unit="render", disable=not show_progress)
+    bar.set_postfix_str("ray-traced truth")
     truth = truth if truth is not None else render_truth(scene)
     engine = engine if engine is not None else in_process(renderer)
     width = parallel_width(engine)
     choices = []
     # Measurement judges tessellation too: every segment count is a candidate.
     for (index, screen, off), candidates in ranked_candidates(scene, silhouette_px=None):
+        bar.set_postfix_str(scene.objects[index].name)
         tried = [AutoChoice(index, method, size, seg, screen, off, err, cost, False)
                  for cost, err, method, size, seg in candidates if err <= optimism * max_error]
         shared = (scene, truth, max_error, frames)
@@ -324,10 +330,11 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
         while start < len(tried) and not (first_cost is not None and tried[start].predicted_cost > reach * first_cost):
             batch = tried[start:start + width]
             results = engine.map(_trial, [choices + [choice] for choice in batch], shared=shared)
-            for choice, (mae, ms) in zip(batch, results):
+            for choice, (mae, ms) in zip(batch, results, strict=True):
                 if first_cost is not None and choice.predicted_cost > reach * first_cost:
                     break
                 start += 1
+                bar.update()
                 if best_effort is None or mae < best_effort[0]:
                     best_effort = (mae, choice)
                 if mae <= max_error:
@@ -340,4 +347,5 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
             mae, choice = best_effort
             choice = dataclasses.replace(choice, measured_error=mae)
         choices.append(choice)
+    bar.close()
     return with_choices(scene, choices), choices

@@ -413,7 +413,7 @@ def reflection_point(sweep: Sweep, value, renderer, width: int = 160, height: in
 
 
 def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int = 120,
-                         methods: Sequence[str] = REFLECTION_METHODS) -> List[dict]:
+                         methods: Sequence[str] = REFLECTION_METHODS, progress=None) -> List[dict]:
     """Mirror error of every method at every point of a reflection sweep.
 
     Returns
@@ -421,9 +421,15 @@ def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int =
     list of dict rows: sweep, parameter, value, method, error (MAE; NaN where
     the mirror has no measurable pixel at this size), psnr, pixels, nonfinite,
     fallbacks (sphere + box misses + depth escapes), within_bound (error not
-    above `REFLECTION_BOUND` and no non-finite pixel).
+    above `REFLECTION_BOUND` and no non-finite pixel). `progress`, a tqdm bar (or None), is
+    advanced once per sweep value.
     """
-    return [row for value in sweep.values for row in reflection_point(sweep, value, renderer, width, height, methods)]
+    rows = []
+    for value in sweep.values:
+        rows += reflection_point(sweep, value, renderer, width, height, methods)
+        if progress is not None:
+            progress.update()
+    return rows
 
 
 def raster_point(sweep: Sweep, value, renderer, width: int = 64, height: int = 48) -> dict:
@@ -437,7 +443,7 @@ def raster_point(sweep: Sweep, value, renderer, width: int = 64, height: int = 4
                 within_bound=bool(error <= RASTER_BOUND and check["nonfinite"] == 0))
 
 
-def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48) -> List[dict]:
+def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48, progress=None) -> List[dict]:
     """`raster_check` at every point of a rasterizer sweep.
 
     Returns
@@ -445,8 +451,14 @@ def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48) 
     list of dict rows: sweep, parameter, value, method ("raster"), error
     (wrong + holes + doubles pixels), the `raster_check` fields, refused (a
     Scene refuses this geometry unless built with `limits_lifted`) and within_bound.
+    `progress`, a tqdm bar (or None), is advanced once per sweep value.
     """
-    return [raster_point(sweep, value, renderer, width, height) for value in sweep.values]
+    rows = []
+    for value in sweep.values:
+        rows.append(raster_point(sweep, value, renderer, width, height))
+        if progress is not None:
+            progress.update()
+    return rows
 
 
 def _point_task(renderer, shared, item) -> List[dict]:
@@ -458,12 +470,15 @@ def _point_task(renderer, shared, item) -> List[dict]:
 
 
 def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Sweep] = SWEEPS,
-        engine=None) -> List[dict]:
+        show_progress: bool = False, engine=None) -> List[dict]:
     """Every sweep's rows: reflection sweeps at `width` x `height`, rasterizer sweeps at 64 x 48.
+    `show_progress` draws a progress bar on stderr, one step per sweep value.
 
     engine : a `clreflect.distributed.Engine` whose workers measure the sweep values as tasks
         (the rows are the same as in one process); None: `renderer` (default: a new one) here.
     """
+    from tqdm import tqdm
+
     from ..distributed import in_process
     from ..render import Renderer
 
@@ -471,7 +486,13 @@ def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Swe
         engine = in_process(renderer if renderer is not None else Renderer())
     items = [(sweep, value, width, height) if sweep.kind == "reflection" else (sweep, value, 64, 48)
              for sweep in sweeps for value in sweep.values]
-    return [row for rows in engine.map(_point_task, items) for row in rows]
+    results = [None] * len(items)
+    with tqdm(total=len(items), desc="stability", unit="point", disable=not show_progress) as bar:
+        for i, rows in engine.map_unordered(_point_task, items):
+            results[i] = rows
+            bar.set_postfix_str(items[i][0].name)
+            bar.update()
+    return [row for rows in results for row in rows]
 
 
 def breakpoints(rows: List[dict]) -> List[dict]:
