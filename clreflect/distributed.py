@@ -81,29 +81,6 @@ def pocl_threads_env(threads: int) -> dict:
     return {name: str(threads) for name in POCL_THREAD_VARS}
 
 
-class PoclThreads:
-    """A Dask worker plugin that gives PoCL a worker's share of its machine's cores, before
-    the worker creates an OpenCL context (PoCL reads the variable once, at start-up).
-
-    `threads_by_host` maps a worker's host to its threads; a worker on another host takes
-    that host's cores divided by `workers_per_host`. A variable already set (by the
-    `dask worker` command's environment, or a LocalCluster) is left as it is.
-    """
-
-    name = "clreflect-pocl-threads"
-
-    def __init__(self, threads_by_host: dict, workers_per_host: int = 1):
-        self.threads_by_host = dict(threads_by_host)
-        self.workers_per_host = workers_per_host
-
-    def setup(self, worker):
-        threads = self.threads_by_host.get(worker.address.rsplit(":", 1)[0].split("://")[-1])
-        if threads is None:
-            threads = max(1, available_cores() // self.workers_per_host)
-        for name, value in pocl_threads_env(threads).items():
-            os.environ.setdefault(name, value)
-
-
 def _run_task(task, shared, item, device, settings):
     return task(worker_renderer(device, settings), shared, item)
 
@@ -128,7 +105,7 @@ class Engine:
     renderer : for the in-process engine, a Renderer to use instead of building one.
     """
 
-    def __init__(self, workers: int | None = 1, scheduler: str | None = None, *, device=None, settings=None,
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, *, device=None, settings=None,
                  renderer=None):
         if workers is not None and scheduler is not None:
             raise SceneError("give a number of workers or a scheduler address, not both")
@@ -163,7 +140,8 @@ class Engine:
         # Workers log only what is fatal: a task's own error reaches the caller as an
         # exception, and the heartbeats cut short by closing the cluster are not news.
         self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                    dashboard_address=None, env=pocl_threads_env(self.pocl_threads),
+                                    dashboard_address=":0",  # any free port: several clusters may run at once
+                                    env=pocl_threads_env(self.pocl_threads),
                                     silence_logs=logging.CRITICAL)
         self.client = Client(self.cluster)
         self.workers = workers
@@ -187,6 +165,8 @@ class Engine:
         for host, cores, _ in facts.values():
             per_host.setdefault(host, []).append(cores)
         threads = {host: max(1, cores[0] // len(cores)) for host, cores in per_host.items()}
+        from .dask_workers import PoclThreads
+
         self.client.register_plugin(PoclThreads(threads, max(len(c) for c in per_host.values())))
         self.workers = len(facts)
 

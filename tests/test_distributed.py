@@ -117,6 +117,20 @@ def test_calibration_candidates_measured_on_the_workers(cluster, serial):
     assert choice.measured_error == here <= 0.2
 
 
+def test_a_running_cluster_through_its_scheduler(serial_frames):
+    """Workers started without clreflect's environment get their PoCL share from the plugin."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0", silence_logs=50) as running:
+        with Engine(scheduler=running.scheduler_address, settings=SETTINGS) as engine:
+            assert engine.workers == 2 and engine.describe().startswith("2 Dask workers at tcp://")
+            values = engine.client.run(lambda: os.environ.get(POCL_THREAD_VARS[0]))
+            assert set(values.values()) == {str(max(1, available_cores() // 2))}
+            frames = list(animate(room(ANIMATION), frames=[0, 7], engine=engine))
+    np.testing.assert_array_equal(frames[0].rgb, serial_frames[0].rgb)
+    np.testing.assert_array_equal(frames[1].rgb, serial_frames[7].rgb)
+
+
 def test_in_process_engine_runs_the_same_tasks(serial):
     engine = in_process(serial)
     assert engine.is_local and engine.describe() == "in-process (1 worker)"
