@@ -78,11 +78,32 @@ def resolve_quality(scene: Scene, first_frame: int = 0, engine: Engine | None = 
     return with_choices(fixed, choices)
 
 
+def _run_task(renderer, scene: Scene, frames: tuple) -> list:
+    return [_frame_task(renderer, scene, frame) for frame in frames]
+
+
+# A Dask task renders a run of consecutive frames: dispatching a task cost ~9 ms on a loaded
+# 2-core machine, a quarter of a 320 x 240 frame, and a run's camera-only frames share the
+# worker's cube faces. Runs stay short enough that every worker gets several.
+MAX_FRAMES_PER_TASK = 8
+TASKS_PER_WORKER = 4
+
+
+def frame_runs(numbers: list, workers: int) -> list:
+    """`numbers` cut into runs of consecutive items, one task each: single frames in this
+    process, else about TASKS_PER_WORKER runs per worker of at most MAX_FRAMES_PER_TASK."""
+    if workers <= 1:
+        return [(f,) for f in numbers]
+    size = max(1, min(MAX_FRAMES_PER_TASK, len(numbers) // (workers * TASKS_PER_WORKER)))
+    return [tuple(numbers[i:i + size]) for i in range(0, len(numbers), size)]
+
+
 def _frames_unordered(scene: Scene, numbers: list, engine: Engine) -> Iterator[tuple]:
-    """(frame number, Image) as each frame finishes."""
+    """(frame number, Image) as each run of frames finishes."""
     scene = resolve_quality(scene, numbers[0] if numbers else 0, engine)
-    for i, image in engine.map_unordered(_frame_task, numbers, shared=scene):
-        yield numbers[i], image
+    runs = frame_runs(numbers, engine.workers)
+    for i, images in engine.map_unordered(_run_task, runs, shared=scene):
+        yield from zip(runs[i], images, strict=True)
 
 
 def animate(scene: Scene, frames: Iterable[int] | None = None, *, engine: Engine | None = None, renderer=None,

@@ -242,3 +242,15 @@ def test_cli_unreachable_scheduler_one_line_nothing_written(tmp_path, capsys, mo
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
     assert main(["animate", str(scene), "-o", str(tmp_path / "x"), "--scheduler", "tcp://a:1", "--workers", "2"]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+def test_frame_runs_cover_every_frame_once_in_order():
+    from clreflect.animate import MAX_FRAMES_PER_TASK, frame_runs
+
+    assert frame_runs([4, 5, 6], 1) == [(4,), (5,), (6,)]
+    for count, workers in ((300, 2), (12, 2), (5, 8), (1000, 4)):
+        numbers = list(range(count))
+        runs = frame_runs(numbers, workers)
+        assert [f for run in runs for f in run] == numbers
+        assert max(map(len, runs)) <= MAX_FRAMES_PER_TASK
+        assert len(runs) >= min(count, 4 * workers)

@@ -4,8 +4,8 @@ Each worker count renders the same frames of an orbit around a scene: 1 worker i
 process with PoCL's default threads, N workers as an embedded Dask LocalCluster whose
 workers each give PoCL cores / N threads. Every worker builds its Renderer and renders a
 frame before the clock starts (compiling is not scaling); then the frames are rendered as
-tasks `rounds` times per count, the counts in turn, and the median wall time is kept. Frames per second count the whole
-run as a user sees it: task dispatch and sending the images back included.
+`clreflect.animate` renders them (runs of frames as tasks, the images sent back) `rounds`
+times per count, the counts in turn, and the median wall time is kept.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import platform
 import statistics
 import time
 
+from ..animate import _frames_unordered
 from ..distributed import Engine, available_cores, worker_renderer
 from ..scene.animation import Animation, Orbit, scene_at
 
@@ -56,11 +57,6 @@ def _warm(device, settings, scene):
     worker_renderer(device, settings).render(scene_at(scene, scene.animation, 0))
 
 
-def _frame(renderer, scene, frame):
-    # Only the frame's size travels back: the run measures rendering, not image transfer.
-    return renderer.render(scene_at(scene, scene.animation, frame)).srgb.shape
-
-
 def measure(scene, worker_counts=(1, 2), *, rounds: int = 3, device=None, settings=None) -> list:
     """Rows {workers, pocl_threads, frames, seconds, fps} per worker count: the median of
     `rounds`, the counts' runs taken in turn within each round so that a change in the
@@ -79,7 +75,8 @@ def measure(scene, worker_counts=(1, 2), *, rounds: int = 3, device=None, settin
         for _ in range(rounds):
             for engine, runs in zip(engines, times, strict=True):
                 start = time.perf_counter()
-                engine.map(_frame, frames, shared=scene)
+                for _ in _frames_unordered(scene, frames, engine):
+                    pass
                 runs.append(time.perf_counter() - start)
         rows = []
         for count, engine, runs in zip(worker_counts, engines, times, strict=True):
