@@ -21,12 +21,14 @@ The model, per stage s (vertex, setup, bin, raster, shade, output):
   reflection method (depth march).
 * On-chip memory: ``bram_s = wg_s * private_bytes_s``, assuming one work-group in flight
   per pipeline, every work-item holding its private arrays (raster: the tile's depth and
-  id rows, 8 * T^2 + 8 * T bytes for T = CLR_TILE; bin: the per-tile counters,
-  4 * CLR_BIN_TILES^2; setup: two 8-vertex clip polygons and the edge arrays, 352; the
+  id rows, 8 * T^2 + 8 * T bytes for T = CLR_TILE; bin: the per-tile counters of
+  count_bins and of write_bins, 2 * 4 * CLR_BIN_TILES^2; setup: two 8-vertex clip polygons and the edge arrays, 352; the
   other stages: none). ``bram_kib = sum(bram_s) / 1024``.
-* Global traffic per frame: the bytes each stage reads and writes, from the buffer element
-  sizes in `clreflect.host.pipeline` and the frame's counts (see `frame_bytes`);
-  ``bandwidth_gbs = bytes_per_frame * fps / 1e9`` at the budget's frame rate (default 60).
+* Global traffic per frame: the compulsory bytes each stage's kernels read and write, from
+  the one traffic model that the benchmark reports too (`clreflect.host.contract.frame_traffic`,
+  buffer element sizes from the contract) and the frame's counts; an FPGA without caches
+  moves at least this. ``bandwidth_gbs = bytes_per_frame * fps / 1e9`` at the budget's frame
+  rate (default 60).
 
 A setting fits a budget when each given limit holds (``dsp <= dsp``, ``bram_kib <= bram_kib``,
 ``bandwidth_gbs <= bandwidth_gbs``); among the fitting settings the one with the lowest
@@ -38,11 +40,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..host.contract import STAGES, Sizes, frame_traffic
 from ..io.tables import option_items
 from ..scene.model import SceneError
 from ..settings import RenderSettings
-
-STAGES = ("vertex", "setup", "bin", "raster", "shade", "output")
 
 # Intel Arria 10 / Stratix 10 / Agilex DSP blocks have a hard fp32 multiply-add; AMD's
 # DSP48 needs about three per fp32 multiply-add, so scale DSP numbers by ~3 for AMD parts.
@@ -67,23 +68,39 @@ class Ops:
                 + self.imul32 * DSP_PER_IMUL32 + self.imul64 * DSP_PER_IMUL64)
 
 
-# stage -> (ops per vector lane, ops once per work-item), read off the kernel sources.
+# stage -> (ops per vector lane, ops once per work-item), read off the kernel sources (a
+# multiply followed by a dependent add counts as one fma; multiplies by powers of two are
+# shifts, so logic).
 STAGE_OPS = {
-    # two affine points, the 4x4 clip product, the normal's 3x3 product and normalize
-    "vertex": (Ops(fma=40, special=1, imul32=2), Ops()),
-    # perspective divide, snap, 1/w plane, one clip-loop body; 64-bit edge constants
-    "setup": (Ops(fma=32, special=3, imul32=4, imul64=6), Ops()),
-    # bounding-box tests and shifts are logic; tile index and record base multiply
-    "bin": (Ops(imul32=2), Ops()),
-    # per lane: the depth start value and step, the lane offsets of three edges;
-    # per tile and triangle: the 64-bit edge start values
-    "raster": (Ops(fma=2, imul32=3), Ops(imul64=6)),
-    # pixel ray, barycentrics, interpolation, two textures, one light, reflection
-    # vector, one march step, a bilinear cube-map sample, the mix
-    "shade": (Ops(fma=309, special=22, imul32=20), Ops()),
-    # per channel: the log2 (6) and exp2 (5) polynomials, the scale by 1 / 2.4, the
-    # exponent's conversion and the final multiply-add (the rest is logic)
-    "output": (Ops(fma=14), Ops()),
+    # vertex.cl: the affine position (12) and normal (9) products, normalize3 (6 + rsqrt),
+    # one body of the views loop (the 4x4 clip product, 16); object row and view offsets
+    "vertex": (Ops(fma=43, special=1, imul32=2), Ops()),
+    # setup.cl: the facing determinant (9), the 1/w plane (three cross products, their sum and
+    # the scale by 1/det: 27; to pixels: 6), the pixel and guard-band scales (2 + 4 divides),
+    # one clip-plane body with one polygon-clip body (14 + a divide), one projection body
+    # (6 + a reciprocal), the snap (6); the area and one edge constant in 64 bits (4);
+    # slot, appended-slot and clip-position offsets
+    "setup": (Ops(fma=70, special=7, imul32=3, imul64=4), Ops()),
+    # bin.cl's four kernels, each its own pipeline: box tests, shifts and the prefix sum are
+    # logic; record and chunk offsets in bound_chunks (3), record, chunk and tile offsets in
+    # count_bins and in write_bins (4 each)
+    "bin": (Ops(imul32=11), Ops()),
+    # raster.cl per lane: the 1/w start value and step (3), the lane offsets of three edges;
+    # per tile and triangle: the 64-bit edge start values, the 1/w row start, the row base
+    "raster": (Ops(fma=3, imul32=3), Ops(fma=1, imul32=1, imul64=6)),
+    # shade.cl per lane, one body of each loop: the pixel column (2), barycentrics (3) and
+    # the interpolated position, normal, uv and sum (26) with their reciprocal, two bilinear
+    # textures (47), position, normal, eye vector and distance (25, 2 rsqrt), one light of
+    # lit_color (39, an rsqrt and pow's exp2/log2), the depth march's reflection vector, box
+    # exit, start, step and refinement (56, 10 divides/square roots), a bilinear cube-map
+    # sample (24 and a divide) and the mix (6); texel and tap addresses. Per work-item: a
+    # round's cross products and row terms (23), the row's NDC (2 divides) and one background
+    # pixel's ray and environment sample (36, 3 specials); row, view, clip and object offsets
+    "shade": (Ops(fma=230, special=17, imul32=11), Ops(fma=59, special=5, imul32=4)),
+    # output.cl per channel: the mantissa's offset (1), the log2 (6) and exp2 (5) polynomials,
+    # the exponent sum and scale by 1 / 2.4 (2), the fraction (1), the linear and power
+    # branches' scales (2) and the rounding offset (1) (the rest is logic)
+    "output": (Ops(fma=18), Ops()),
 }
 
 SETUP_PRIVATE_BYTES = 2 * 8 * 16 + 96
@@ -97,66 +114,12 @@ def vector_width(settings: RenderSettings, stage: str) -> int:
 def private_bytes(settings: RenderSettings, stage: str) -> int:
     """Bytes of private arrays one work-item of `stage` holds on chip."""
     t = settings.tile
-    return {"raster": 8 * t * t + 8 * t, "bin": 4 * settings.bin_tiles ** 2,
+    return {"raster": 8 * t * t + 8 * t, "bin": 2 * 4 * settings.bin_tiles ** 2,
             "setup": SETUP_PRIVATE_BYTES}.get(stage, 0)
 
 
-@dataclass(frozen=True)
-class FrameCounts:
-    """The counts of one frame that the traffic estimate needs.
-
-    Attributes
-    ----------
-    num_verts, num_tris : scene vertices and triangles.
-    num_views : main camera + 6 per cube map.
-    pixels : pixels of all views; main_pixels : those of the main camera.
-    num_tiles, num_bins : raster tiles and binning work-items over all views.
-    tile_entries : tile-list entries the bin stage wrote (measured: `stats['tile_entries']`).
-    clipped_pieces : extra records from clipping (measured: `stats['clipped_pieces']`).
-    """
-
-    num_verts: int
-    num_tris: int
-    num_views: int
-    pixels: int
-    main_pixels: int
-    num_tiles: int
-    num_bins: int
-    tile_entries: int
-    clipped_pieces: int
-
-
-RECORD_BYTES = 16 + 16 + 32 + 16 + 16   # rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox, rec_depth
-SHADE_PIXEL_READ = 4 + 16 + 3 * (16 + 16 + 16 + 8) + 4 * 16   # vis_id, tri, 3 vertices, 4 texel taps
-
-
-def frame_bytes(c: FrameCounts) -> dict:
-    """Global bytes read + written per frame, per stage.
-
-    vertex: reads positions, normals (16 B) and object ids (4 B) per vertex, writes world
-      position and normal (32 B) per vertex and a clip position (16 B) per vertex and view.
-    setup: reads a triangle (16 B) and three clip positions (48 B) per triangle and view,
-      writes a 96 B record per triangle and view and per clipped piece.
-    bin: every bin reads the bounding box (16 B) of each of its view's records twice (count,
-      then write) and the view tag (16 B) of every clipped piece twice, writes 4 B per
-      tile-list entry and offset + count (8 B) per tile.
-    raster: reads tile info, offset, count (24 B) per tile and per entry the index (4 B)
-      and the record (96 B), writes the id (4 B) per pixel.
-    shade: per pixel reads the id, triangle, three vertices (clip, world, normal, uv) and
-      four texel taps (SHADE_PIXEL_READ bytes; every pixel counted as covered, an upper
-      bound), writes 16 B.
-    output: reads packed linear rgb (12 B) and writes sRGB (3 B) per main-view pixel.
-    """
-    bins_per_view = c.num_bins / max(c.num_views, 1)
-    return {
-        "vertex": c.num_verts * (16 + 16 + 4 + 32) + c.num_views * c.num_verts * 16,
-        "setup": c.num_views * c.num_tris * (16 + 48) + (c.num_views * c.num_tris + c.clipped_pieces) * RECORD_BYTES,
-        "bin": int(2 * bins_per_view * (c.num_views * c.num_tris * 16 + c.clipped_pieces * 32))
-        + c.tile_entries * 4 + c.num_tiles * 8,
-        "raster": c.num_tiles * 24 + c.tile_entries * (4 + RECORD_BYTES) + c.pixels * 4,
-        "shade": c.pixels * (SHADE_PIXEL_READ + 16),
-        "output": c.main_pixels * (12 + 3),
-    }
+# The counts of one frame that the traffic estimate needs: the contract's named sizes.
+FrameCounts = Sizes
 
 
 @dataclass(frozen=True)
@@ -193,7 +156,7 @@ class Estimate:
 
 def estimate(settings: RenderSettings, counts: FrameCounts) -> Estimate:
     """The estimated DSP blocks, on-chip bytes and global traffic of `settings` per stage."""
-    traffic = frame_bytes(counts)
+    traffic = frame_traffic(counts)
     stages = {}
     for stage in STAGES:
         width = vector_width(settings, stage)
