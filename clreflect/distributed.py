@@ -39,7 +39,7 @@ SCHEDULER_ENV = "CLREFLECT_SCHEDULER"
 POCL_THREAD_VARS = ("POCL_MAX_PTHREAD_COUNT", "POCL_CPU_MAX_CU_COUNT")
 MAX_DEFAULT_WORKERS = 8
 # The embedded cluster's default keeps at least this many cores per worker: on 2 cores two
-# 1-thread workers ran 0.53-0.77x the frames per second of one process (docs/distributed.md),
+# 1-thread workers ran 0.55-0.73x the frames per second of one process (docs/distributed.md),
 # Dask's dispatch costing ~9 ms a task there.
 MIN_DEFAULT_CORES_PER_WORKER = 4
 CONNECT_TIMEOUT_S = 10
@@ -86,10 +86,10 @@ def _run_task(task, shared, item, device, settings):
 
 
 def _worker_facts() -> tuple:
-    """(host name, cores, PoCL threads variable) of the worker process running this."""
+    """(host name, cores) of the worker process running this."""
     import socket
 
-    return socket.gethostname(), available_cores(), os.environ.get(POCL_THREAD_VARS[0])
+    return socket.gethostname(), available_cores()
 
 
 class Engine:
@@ -162,7 +162,7 @@ class Engine:
             self.client.close()
             raise SchedulerError(f"scheduler {address}: no workers connected")
         per_host = {}
-        for host, cores, _ in facts.values():
+        for host, cores in facts.values():
             per_host.setdefault(host, []).append(cores)
         threads = {host: max(1, cores[0] // len(cores)) for host, cores in per_host.items()}
         from .dask_workers import PoclThreads

@@ -117,20 +117,6 @@ def test_calibration_candidates_measured_on_the_workers(cluster, serial):
     assert choice.measured_error == here <= 0.2
 
 
-def test_a_running_cluster_through_its_scheduler(serial_frames):
-    """Workers started without clreflect's environment get their PoCL share from the plugin."""
-    from distributed import LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0", silence_logs=50) as running:
-        with Engine(scheduler=running.scheduler_address, settings=SETTINGS) as engine:
-            assert engine.workers == 2 and engine.describe().startswith("2 Dask workers at tcp://")
-            values = engine.client.run(lambda: os.environ.get(POCL_THREAD_VARS[0]))
-            assert set(values.values()) == {str(max(1, available_cores() // 2))}
-            frames = list(animate(room(ANIMATION), frames=[0, 7], engine=engine))
-    np.testing.assert_array_equal(frames[0].rgb, serial_frames[0].rgb)
-    np.testing.assert_array_equal(frames[1].rgb, serial_frames[7].rgb)
-
-
 def test_in_process_engine_runs_the_same_tasks(serial):
     engine = in_process(serial)
     assert engine.is_local and engine.describe() == "in-process (1 worker)"
@@ -139,7 +125,7 @@ def test_in_process_engine_runs_the_same_tasks(serial):
 
 
 def test_a_worker_killed_mid_run_costs_no_frame(cluster, serial_frames):
-    """Last in this module: the killed worker's nanny starts a new one."""
+    """After the tests of the `cluster` fixture: the killed worker's nanny starts a new one."""
     pids = list(cluster.client.run(os.getpid).values())
     results = {}
     from clreflect.animate import _frame_task
@@ -152,3 +138,18 @@ def test_a_worker_killed_mid_run_costs_no_frame(cluster, serial_frames):
     assert pids[0] not in cluster.client.run(os.getpid).values()
     for f in range(FRAMES):
         np.testing.assert_array_equal(results[f].rgb, serial_frames[f].rgb, err_msg=f"frame {f}")
+
+
+def test_a_running_cluster_through_its_scheduler(serial_frames):
+    """Workers started without clreflect's environment get their PoCL share from the plugin.
+    Last in this module: its own cluster's event loop stays out of the others' way."""
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0", silence_logs=50) as running:
+        with Engine(scheduler=running.scheduler_address, settings=SETTINGS) as engine:
+            assert engine.workers == 2 and engine.describe().startswith("2 Dask workers at tcp://")
+            values = engine.client.run(lambda: os.environ.get(POCL_THREAD_VARS[0]))
+            assert set(values.values()) == {str(max(1, available_cores() // 2))}
+            frames = list(animate(room(ANIMATION), frames=[0, 7], engine=engine))
+    np.testing.assert_array_equal(frames[0].rgb, serial_frames[0].rgb)
+    np.testing.assert_array_equal(frames[1].rgb, serial_frames[7].rgb)
