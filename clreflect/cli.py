@@ -342,8 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scene", help="scene .toml file with an [animation] table")
     p.add_argument("-o", "--output", required=True,
                    help="a folder of numbered frames, or OUT.mp4 / OUT.gif (its frames kept in OUT.mp4.frames/)")
-    p.add_argument("--format", default="png", help="frame format in a folder: png (8-bit sRGB), jpg, exr (linear half) or npy "
-                                            "(linear float32) (default: %(default)s)")
+    p.add_argument("--format", default="png",
+                   help="frame format in a folder: png (8-bit sRGB), jpg, exr (linear half) or npy (linear float32) "
+                        "(default: %(default)s)")
     p.set_defaults(run=_animate)
 
     p = _command(sub, "figure", "reproduce a figure of paper 1",
