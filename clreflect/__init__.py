@@ -5,6 +5,7 @@ Importing clreflect never touches OpenCL; a device is created on first render.
 
 from importlib import metadata as _metadata
 
+from .animate import animate
 from .errors import DeviceError
 from .image import Image
 from .io.scenefile import load_scene
@@ -27,7 +28,7 @@ from .settings import RenderSettings
 __version__ = _metadata.version("clreflect")
 
 __all__ = [
-    "render", "Renderer", "Image", "Scene", "Camera", "Light", "Material", "Mesh", "Object",
+    "render", "animate", "Renderer", "Image", "Scene", "Camera", "Light", "Material", "Mesh", "Object",
     "Reflection", "Texture", "Environment", "RenderSettings", "SceneError", "DeviceError", "load_scene",
     "primitives", "__version__",
 ]

@@ -1,5 +1,5 @@
-"""The `clreflect` command line: render scenes, reproduce the paper's figures, benchmark, tune
-and export the kernels. `clreflect COMMAND -h` describes each command; docs/cli.md lists them."""
+"""The `clreflect` command line: render scenes and animations, reproduce the paper's figures,
+benchmark, tune and export the kernels. `clreflect COMMAND -h` describes each command; docs/cli.md lists them."""
 
 from __future__ import annotations
 
@@ -51,6 +51,21 @@ def _write_json(path: Path, data) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def _engine(args, purpose: str):
+    """The Engine (clreflect.distributed) that --workers / --scheduler or $CLREFLECT_SCHEDULER
+    ask for; without either, an embedded cluster sized to the machine (`default_workers`),
+    or this process when that is one worker or Dask is not installed."""
+    from .distributed import SCHEDULER_ENV, Engine, default_workers
+    from .extras import missing_modules
+
+    workers, scheduler = args.workers, args.scheduler
+    if workers is None and scheduler is None and not os.environ.get(SCHEDULER_ENV) and default_workers() > 1 \
+            and missing_modules("dask"):
+        _note(args, f"{purpose} runs in this process; pip install 'clreflect[dask]' to use every core")
+        workers = 1
+    return Engine(workers, scheduler, device=args.device, settings=getattr(args, "render_settings", None))
 
 
 def _scene_path(spec) -> Path:
@@ -108,10 +123,40 @@ def _figure(args) -> int:
     return 0
 
 
+def _animate(args) -> int:
+    import hashlib
+
+    from .animate import plan_output, write_animation
+    from .io.scenefile import load_scene
+    from .settings import RenderSettings
+
+    scene_path = Path(args.scene)
+    scene = load_scene(scene_path)
+    if scene.animation is None:
+        raise SceneError(f"{scene_path}: no [animation] table (docs/animation.md)")
+    output = plan_output(args.output, scene.animation.frames, args.format)
+    if scene.quality == "auto":
+        require("reference", f'{scene_path.name}: quality = "auto"')
+    # Camera-only frames keep their cube faces (the images are identical).
+    args.render_settings = RenderSettings(reuse_cube_maps=True)
+    with _engine(args, "animate") as engine:
+        fingerprint = {"scene_sha256": hashlib.sha256(scene_path.read_bytes()).hexdigest()}
+        result = write_animation(scene, args.output, engine=engine, fingerprint=fingerprint,
+                                 progress=not args.quiet, output=output)
+        where = engine.describe()
+    _say(args, f"{scene_path.name}: {result['rendered']} frames rendered ({where}), {result['skipped']} already "
+               f"in {result['folder']}")
+    if result["video"] is not None:
+        _say(args, f"wrote {result['video']}")
+    return 0
+
+
 def _tune(args) -> int:
     from .fpga.tune import run
 
-    _say(args, run(args.scene, args.device, args.budget, args.grid, args.frames, show_progress=not args.quiet))
+    with _engine(args, "tune") as engine:
+        _say(args, run(args.scene, args.device, args.budget, args.grid, args.frames, show_progress=not args.quiet,
+                       engine=engine))
     return 0
 
 
@@ -124,8 +169,6 @@ def _export_kernels(args) -> int:
 
 
 def _bench_stability(args) -> int:
-    from .render import Renderer
-
     suffix = Path(args.output).suffix
     if suffix.lower() != ".png":
         raise SceneError(f"{args.output}: the chart is written as .png, got {suffix or 'no suffix'!r}")
@@ -138,8 +181,8 @@ def _bench_stability(args) -> int:
     require("bench", "clreflect bench stability (its chart and the ray-traced truth)")
     from .studies import stability
 
-    rows = stability.run(Renderer(device=args.device), width=args.width, height=args.height,
-                         show_progress=not args.quiet)
+    with _engine(args, "bench stability") as engine:
+        rows = stability.run(width=args.width, height=args.height, show_progress=not args.quiet, engine=engine)
     stability.plot(rows, chart)
     stability.write_table(rows, table)
     for b in stability.breakpoints(rows):
@@ -209,8 +252,9 @@ def _bench_sweep(args) -> int:
     require("bench", "clreflect bench sweep (its chart and the ray-traced truth)")
     from .bench.sweep import SWEEP_SCENES, run_sweep
 
-    result = run_sweep(args.scenes or SWEEP_SCENES, args.out_dir, device=args.device, max_error=args.max_error,
-                       min_time=args.min_time, show_progress=not args.quiet)
+    with _engine(args, "bench sweep") as engine:
+        result = run_sweep(args.scenes or SWEEP_SCENES, args.out_dir, device=args.device, max_error=args.max_error,
+                           min_time=args.min_time, show_progress=not args.quiet, engine=engine)
     for row in result["rows"]:
         if row["auto"]:
             gap = "n/a" if row["gap"] is None else f"{100 * row['gap']:+.1f}%"
@@ -219,6 +263,29 @@ def _bench_sweep(args) -> int:
                        f"{'met' if row['meets_budget'] else 'MISSED'}), vs Pareto front at budget {gap}")
     for path in result["paths"].values():
         _say(args, f"wrote {path}")
+    return 0
+
+
+def _bench_scaling(args) -> int:
+    import dataclasses
+
+    from .bench.scaling import cpu_description, format_rows, measure, orbit_of
+    from .fpga.tune import load_named_scene
+    from .scene.model import check_int
+
+    counts = []
+    for item in args.workers_list.split(","):
+        try:
+            counts.append(check_int(int(item), "--workers-list", lo=1, hi=1024))
+        except ValueError:
+            raise SceneError(f"--workers-list: {item!r} is not an integer") from None
+    check_int(args.frames, "--frames", lo=1, hi=100000)
+    check_int(args.rounds, "--rounds", lo=1, hi=1000)
+    scene, _ = load_named_scene(args.scene)
+    camera = dataclasses.replace(scene.camera, width=args.width, height=args.height)
+    scene = orbit_of(dataclasses.replace(scene, camera=camera), args.frames)
+    rows = measure(scene, counts, rounds=args.rounds, device=args.device)
+    _say(args, format_rows(rows, scene, cpu_description()))
     return 0
 
 
@@ -241,6 +308,17 @@ def _device_option() -> argparse.ArgumentParser:
     return device
 
 
+def _engine_options() -> argparse.ArgumentParser:
+    """--workers and --scheduler: where the independent renders of a command run."""
+    engine = argparse.ArgumentParser(add_help=False)
+    engine.add_argument("--workers", type=int,
+                        help="Dask workers of an embedded LocalCluster; 1: this process (default: "
+                             "$CLREFLECT_SCHEDULER, else one per 4 cores, at most 8; below 8 cores this process)")
+    engine.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:8786) whose workers "
+                                            "do the work (default: $CLREFLECT_SCHEDULER); docs/distributed.md")
+    return engine
+
+
 def _command(sub, name: str, summary: str, details: str = "", parents=()) -> argparse.ArgumentParser:
     """A subcommand whose one-line `summary` is its entry in the command list and the first
     line of its own -h, followed by `details`."""
@@ -254,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     common, device = _common_options(), _device_option()
     with_device = (common, device)
+    with_engine = (common, device, _engine_options())
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = _command(sub, "render", "render a scene file to an image, with per-stage device times",
@@ -267,6 +346,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="also write the stats, notes and stage times as JSON to this file")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
     p.set_defaults(run=_render)
+
+    p = _command(sub, "animate", "render a scene file's [animation] to numbered frames, an .mp4 or a .gif",
+                 "Resumable: frames are written whole or not at all, a re-run renders only the missing "
+                 "ones, and a video is assembled once every frame exists. The frames run as Dask tasks "
+                 "(--workers, --scheduler; docs/distributed.md). .mp4 needs the [video] extra; "
+                 "docs/animation.md describes the [animation] table.", with_engine)
+    p.add_argument("scene", help="scene .toml file with an [animation] table")
+    p.add_argument("-o", "--output", required=True,
+                   help="a folder of numbered frames, or OUT.mp4 / OUT.gif (its frames kept in OUT.mp4.frames/)")
+    p.add_argument("--format", default="png",
+                   help="frame format in a folder: png (8-bit sRGB), jpg, exr (linear half) or npy (linear float32) "
+                        "(default: %(default)s)")
+    p.set_defaults(run=_animate)
 
     p = _command(sub, "figure", "reproduce a figure of paper 1",
                  "6: a flat mirror, uncorrected against corrected lookups; 7: increasing reflection "
@@ -304,7 +396,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench_sub = p.add_subparsers(dest="bench_command", metavar="STUDY")
     q = _command(bench_sub, "sweep", "method x cube size x resolution x tessellation: error against time",
                  "Writes sweep.png (chart), sweep.csv and sweep.json to the output folder. Needs the "
-                 "[bench] extra.", with_device)
+                 "[bench] extra.", with_engine)
     q.add_argument("scenes", nargs="*", help="scene names or files (default: the three mirror scenes and standard)")
     q.add_argument("-o", "--out-dir", default=".",
                    help="folder for sweep.png, sweep.csv, sweep.json, created if needed (default: %(default)s)")
@@ -314,15 +406,26 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(run=_bench_sweep)
     q = _command(bench_sub, "stability", "error against the truth as each method is swept into its failure region",
                  "Writes the chart (PNG) and the table (CSV or JSON, beside the chart unless --table "
-                 "says otherwise). Needs the [bench] extra.", with_device)
+                 "says otherwise). Needs the [bench] extra.", with_engine)
     q.add_argument("-o", "--output", default="stability.png", help="chart .png (default: %(default)s)")
     q.add_argument("--table", help="table .csv or .json (default: the chart's path with .csv)")
     q.add_argument("--width", type=int, default=160, help="reflection sweeps' image width (default: %(default)s)")
     q.add_argument("--height", type=int, default=120, help="reflection sweeps' image height (default: %(default)s)")
     q.set_defaults(run=_bench_stability)
+    q = _command(bench_sub, "scaling", "animation frames per second for 1, 2, ... Dask workers on this machine",
+                 "Each worker gives PoCL cores / N threads; every worker is warm before the clock starts; "
+                 "the counts are timed in turn, the median of the rounds kept. docs/distributed.md.",
+                 with_device)
+    q.add_argument("--scene", default="default", help="built-in scene name or file (default: %(default)s)")
+    q.add_argument("--frames", type=int, default=24, help="orbit frames per round (default: %(default)s)")
+    q.add_argument("--width", type=int, default=320, help="frame width (default: %(default)s)")
+    q.add_argument("--height", type=int, default=240, help="frame height (default: %(default)s)")
+    q.add_argument("--workers-list", default="1,2", help="worker counts to measure (default: %(default)s)")
+    q.add_argument("--rounds", type=int, default=3, help="timed rounds per count (default: %(default)s)")
+    q.set_defaults(run=_bench_scaling)
 
     p = _command(sub, "tune", "measure knob settings on this device, store the fastest, fit an FPGA budget",
-                 "The FPGA resources are estimates (clreflect.fpga.model), not synthesis results.", with_device)
+                 "The FPGA resources are estimates (clreflect.fpga.model), not synthesis results.", with_engine)
     p.add_argument("--scene", help="built-in scene name or scene file (default: the default scene)")
     p.add_argument("--budget", help="FPGA limits, e.g. dsp=1500,bram_kib=4096,bandwidth_gbs=19.2[,fps=60]")
     p.add_argument("--grid", help="knob values to try, e.g. tile_log2=3/4,wg_shade=16/64 (default: a small grid)")

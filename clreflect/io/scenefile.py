@@ -27,6 +27,11 @@ A scene file looks like::
     [environment]
     cross = "sky.png"
 
+    [animation]           # optional: frames for `clreflect animate` (io/animation.py)
+    frames = 120
+    fps = 30
+    camera = { orbit = { target = [0, 1, 0], radius = 4, height = 0.6 } }
+
 A scene file may also `include` a glTF 2.0 file (.gltf, .glb: its meshes, materials, lights
 and camera, see `clreflect.io.gltf`) and change what it brings::
 
@@ -46,14 +51,14 @@ the field and value, e.g. ``room.toml: objects[2].color: expected 3 numbers, got
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 import tomllib
 from contextlib import contextmanager
 from pathlib import Path
 
-import dataclasses
-
+from .animation import ANIMATION_KEYS, read_animation
 from .gltf import GLTF_SUFFIXES, framing_camera, headlight, load_gltf, read_gltf
 from .tables import Table, file_problem
 from .loaders import load_environment, load_mesh, load_texture
@@ -62,7 +67,7 @@ from ..scene.model import (CULL_MODES, MAX_TEXTURE_TEXELS, REFLECTION_METHODS, S
                            Material, Object, Reflection, Scene, SceneError, check_int)
 
 TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error", "include",
-            "overrides", "max_texture_texels")
+            "overrides", "max_texture_texels", "animation")
 INCLUDE_KEYS = ("path", "camera", "width", "height")
 CAMERA_KEYS = ("position", "target", "up", "fov_y", "width", "height", "near", "far")
 LIGHT_KEYS = ("position", "color")
@@ -143,10 +148,13 @@ class _Reader:
             environment = load_environment(top.raw("environment"), self.base_dir, self.max_texels)
         quality = top.string("quality", "fixed")
         max_error = top.number("max_error", 0.04)
+        animation = None
+        if "animation" in top:
+            animation = read_animation(top.table("animation", ANIMATION_KEYS))
         with _located("", name):
             return Scene(camera=camera, objects=objects, lights=lights, ambient=ambient,
                          environment=environment, name=name, quality=quality, max_error=max_error,
-                         max_texture_texels=self.max_texels)
+                         max_texture_texels=self.max_texels, animation=animation)
 
     def include(self, top: Table):
         """The `include`d glTF file's content (`clreflect.io.gltf.GltfContent`)."""

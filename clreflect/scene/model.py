@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional, Tuple
+from typing import TYPE_CHECKING, Optional, Tuple
 
 import numpy as np
+
+if TYPE_CHECKING:  # scene.animation imports this module
+    from .animation import Animation
 
 Vec3 = Tuple[float, float, float]
 
@@ -558,6 +561,8 @@ class Scene:
     max_texture_texels : most texels the scene's distinct textures and environment faces may
         hold together (default `MAX_TEXTURE_TEXELS`, 2^26); the scene-file loader also refuses
         a single image beyond it before decoding it.
+    animation : a `clreflect.scene.animation.Animation` (frames, camera path, keyframed
+        objects) or None; `render` draws the scene as it is, `clreflect.animate` its frames.
     """
 
     camera: Camera
@@ -569,6 +574,7 @@ class Scene:
     quality: str = "fixed"
     max_error: float = 0.04
     max_texture_texels: int = MAX_TEXTURE_TEXELS
+    animation: Optional[Animation] = None
 
     def __post_init__(self):
         check_choice(self.quality, "quality", QUALITY_MODES)
@@ -602,6 +608,12 @@ class Scene:
                              f"eye, more than {MAX_NEAR_CLIP_RANGE:g} x near = "
                              f"{MAX_NEAR_CLIP_RANGE * self.camera.near:.6g}; raise near to at least "
                              f"{reach / MAX_NEAR_CLIP_RANGE:.6g} or split those triangles")
+        if self.animation is not None:
+            from .animation import Animation
+
+            if not isinstance(self.animation, Animation):
+                raise SceneError(f"{self.name}.animation: expected an Animation, got {type(self.animation).__name__}")
+            self.animation.check(self)
 
         reach, name = clip_coordinate_reach(self)
         if reach > MAX_CLIP_COORDINATE:

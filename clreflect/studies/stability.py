@@ -391,6 +391,27 @@ def raster_check(renderer, scene: Scene) -> dict:
 
 # ---- running ------------------------------------------------------------------------------
 
+def reflection_point(sweep: Sweep, value, renderer, width: int = 160, height: int = 120,
+                     methods: Sequence[str] = REFLECTION_METHODS) -> List[dict]:
+    """The rows of every method at one `value` of a reflection sweep (see `run_reflection_sweep`)."""
+    from ..reference.truth import render_truth
+
+    rows = []
+    truth = render_truth(sweep.build(value, methods[0], width, height))
+    for method in methods:
+        image = renderer.render(sweep.build(value, method, width, height))
+        try:
+            err = mirror_error(image.rgb, truth)
+        except ValueError:  # the mirror is too small at this image size to measure
+            err = dict(mae=math.nan, psnr=math.nan, pixels=0)
+        nonfinite = int((~np.isfinite(image.rgb)).sum())
+        rows.append(dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value,
+                         method=method, error=err["mae"], psnr=err["psnr"], pixels=err["pixels"],
+                         nonfinite=nonfinite, fallbacks=sum(image.stats[k] for k in FALLBACK_STATS),
+                         within_bound=bool(not err["mae"] > REFLECTION_BOUND and nonfinite == 0)))
+    return rows
+
+
 def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int = 120,
                          methods: Sequence[str] = REFLECTION_METHODS, progress=None) -> List[dict]:
     """Mirror error of every method at every point of a reflection sweep.
@@ -403,25 +424,23 @@ def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int =
     above `REFLECTION_BOUND` and no non-finite pixel). `progress`, a tqdm bar (or None), is
     advanced once per sweep value.
     """
-    from ..reference.truth import render_truth
-
     rows = []
     for value in sweep.values:
-        truth = render_truth(sweep.build(value, methods[0], width, height))
-        for method in methods:
-            image = renderer.render(sweep.build(value, method, width, height))
-            try:
-                err = mirror_error(image.rgb, truth)
-            except ValueError:  # the mirror is too small at this image size to measure
-                err = dict(mae=math.nan, psnr=math.nan, pixels=0)
-            nonfinite = int((~np.isfinite(image.rgb)).sum())
-            rows.append(dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value,
-                             method=method, error=err["mae"], psnr=err["psnr"], pixels=err["pixels"],
-                             nonfinite=nonfinite, fallbacks=sum(image.stats[k] for k in FALLBACK_STATS),
-                             within_bound=bool(not err["mae"] > REFLECTION_BOUND and nonfinite == 0)))
+        rows += reflection_point(sweep, value, renderer, width, height, methods)
         if progress is not None:
             progress.update()
     return rows
+
+
+def raster_point(sweep: Sweep, value, renderer, width: int = 64, height: int = 48) -> dict:
+    """The row of one `value` of a rasterizer sweep (see `run_raster_sweep`)."""
+    scene = sweep.build(value, width, height)
+    check = raster_check(renderer, scene)
+    error = check["wrong"] + check["holes"] + check["doubles"]
+    refused = scene_mod.near_clip_reach(scene) > scene_mod.MAX_NEAR_CLIP_RANGE * scene.camera.near
+    return dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value, method="raster",
+                error=error, **check, refused=bool(refused),
+                within_bound=bool(error <= RASTER_BOUND and check["nonfinite"] == 0))
 
 
 def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48, progress=None) -> List[dict]:
@@ -436,37 +455,44 @@ def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48, 
     """
     rows = []
     for value in sweep.values:
-        scene = sweep.build(value, width, height)
-        check = raster_check(renderer, scene)
-        error = check["wrong"] + check["holes"] + check["doubles"]
-        refused = scene_mod.near_clip_reach(scene) > scene_mod.MAX_NEAR_CLIP_RANGE * scene.camera.near
-        rows.append(dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value, method="raster",
-                         error=error, **check, refused=bool(refused),
-                         within_bound=bool(error <= RASTER_BOUND and check["nonfinite"] == 0)))
+        rows.append(raster_point(sweep, value, renderer, width, height))
         if progress is not None:
             progress.update()
     return rows
 
 
+def _point_task(renderer, shared, item) -> List[dict]:
+    """The rows of one sweep value: item is (sweep, value, width, height)."""
+    sweep, value, width, height = item
+    if sweep.kind == "reflection":
+        return reflection_point(sweep, value, renderer, width, height)
+    return [raster_point(sweep, value, renderer, width, height)]
+
+
 def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Sweep] = SWEEPS,
-        show_progress: bool = False) -> List[dict]:
+        show_progress: bool = False, engine=None) -> List[dict]:
     """Every sweep's rows: reflection sweeps at `width` x `height`, rasterizer sweeps at 64 x 48.
-    `show_progress` draws a progress bar on stderr, one step per sweep value."""
+    `show_progress` draws a progress bar on stderr, one step per sweep value.
+
+    engine : a `clreflect.distributed.Engine` whose workers measure the sweep values as tasks
+        (the rows are the same as in one process); None: `renderer` (default: a new one) here.
+    """
     from tqdm import tqdm
 
+    from ..distributed import in_process
     from ..render import Renderer
 
-    renderer = renderer if renderer is not None else Renderer()
-    rows = []
-    with tqdm(total=sum(len(s.values) for s in sweeps), desc="stability", unit="point",
-              disable=not show_progress) as bar:
-        for sweep in sweeps:
-            bar.set_postfix_str(sweep.name)
-            if sweep.kind == "reflection":
-                rows += run_reflection_sweep(sweep, renderer, width, height, progress=bar)
-            else:
-                rows += run_raster_sweep(sweep, renderer, progress=bar)
-    return rows
+    if engine is None:
+        engine = in_process(renderer if renderer is not None else Renderer())
+    items = [(sweep, value, width, height) if sweep.kind == "reflection" else (sweep, value, 64, 48)
+             for sweep in sweeps for value in sweep.values]
+    results = [None] * len(items)
+    with tqdm(total=len(items), desc="stability", unit="point", disable=not show_progress) as bar:
+        for i, rows in engine.map_unordered(_point_task, items):
+            results[i] = rows
+            bar.set_postfix_str(items[i][0].name)
+            bar.update()
+    return [row for rows in results for row in rows]
 
 
 def breakpoints(rows: List[dict]) -> List[dict]:
