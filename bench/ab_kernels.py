@@ -7,10 +7,10 @@ tree before the device profile passed on PoCL's CPU device: -DCLR_PREFETCH_AHEAD
 = host/fitted.target_options) and knob overrides. Prints per-variant medians of the device
 frame, of shade and of output, and the largest image difference against the first variant.
 """
+
 import dataclasses
 import statistics
 import sys
-import time
 
 import numpy as np
 
@@ -32,13 +32,16 @@ def variant(device, spec):
         else:
             knobs[key] = int(value)
     settings = dataclasses.replace(fitted.fitted_settings(device.profile), **knobs)
-    options = {"old": ("-DCLR_PREFETCH_AHEAD=8", f"-DCLR_AB_TREE={abs(hash(folder)) % 997}"),
-               "fitted": fitted.target_options(device.profile) + (f"-DCLR_AB_TREE={abs(hash(folder)) % 997}",),
-               "none": (f"-DCLR_AB_TREE={abs(hash(folder)) % 997}",)}[opts]
+    options = {
+        "old": ("-DCLR_PREFETCH_AHEAD=8", f"-DCLR_AB_TREE={abs(hash(folder)) % 997}"),
+        "fitted": fitted.target_options(device.profile) + (f"-DCLR_AB_TREE={abs(hash(folder)) % 997}",),
+        "none": (f"-DCLR_AB_TREE={abs(hash(folder)) % 997}",),
+    }[opts]
     saved = program.kernels_dir, program.device_options
     try:
         if folder:
             from pathlib import Path
+
             program.kernels_dir = lambda: Path(folder)
         program.device_options = lambda d: options
         pipe = Pipeline(device, settings)
@@ -71,8 +74,10 @@ def main():
     ref = variants[0][0]
     for n, _ in variants:
         diff = float(np.abs(images[n] - images[ref]).max())
-        print(f"{n:>12}: device {statistics.median(times[n]):7.2f} ms  shade {statistics.median(shade[n]):7.2f} ms  "
-              f"(min {min(shade[n]):.2f})  output {statistics.median(output[n]):6.2f} ms  max |rgb - {ref}| {diff:.3g}")
+        print(
+            f"{n:>12}: device {statistics.median(times[n]):7.2f} ms  shade {statistics.median(shade[n]):7.2f} ms  "
+            f"(min {min(shade[n]):.2f})  output {statistics.median(output[n]):6.2f} ms  max |rgb - {ref}| {diff:.3g}"
+        )
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ import statistics
 import sys
 import time
 
-from clreflect import RenderSettings, Renderer
+from clreflect import Renderer, RenderSettings
 from clreflect.bench.scenes import load_bench_scene
 
 
@@ -49,8 +49,10 @@ def main(argv) -> None:
             reused[key] += image.stats["cube_maps_reused"]
     print(f"scene: {name}, {frames} frames of an orbiting camera")
     for key in renderers:
-        print(f"cube faces {key:>11}: wall {statistics.median(wall[key]):6.1f} ms, "
-              f"device {statistics.median(device[key]):6.1f} ms, {reused[key]} frames reused them")
+        print(
+            f"cube faces {key:>11}: wall {statistics.median(wall[key]):6.1f} ms, "
+            f"device {statistics.median(device[key]):6.1f} ms, {reused[key]} frames reused them"
+        )
 
 
 if __name__ == "__main__":

@@ -25,15 +25,17 @@ print(time.perf_counter() - start)
 
 
 def first_frame_seconds(scene: Path) -> float:
-    done = subprocess.run([sys.executable, "-c", FIRST_FRAME, str(scene)], capture_output=True, text=True,
-                          check=True)
+    done = subprocess.run([sys.executable, "-c", FIRST_FRAME, str(scene)], capture_output=True, text=True, check=True)
     return float(done.stdout.strip().splitlines()[-1])
 
 
 def peak_rss_mib(scene: Path, out: Path) -> float:
     """Peak RSS of one `clreflect render` process, from its own rusage (wait4)."""
-    child = subprocess.Popen([sys.executable, "-m", "clreflect", "render", str(scene), "-o", str(out)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "clreflect", "render", str(scene), "-o", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     _, status, usage = os.wait4(child.pid, 0)
     child.returncode = os.waitstatus_to_exitcode(status)
     if child.returncode != 0:
@@ -47,8 +49,10 @@ def main(argv) -> int:
         first_frame_seconds(scene)  # fills the kernel cache
         times = [first_frame_seconds(scene) for _ in range(3)]
         rss = peak_rss_mib(scene, Path("/tmp") / f"{scene.stem}_startup.png")
-        print(f"{scene.name}: first frame of a warm process {statistics.median(times):.2f} s "
-              f"(median of 3); clreflect render peak RSS {rss:.0f} MiB")
+        print(
+            f"{scene.name}: first frame of a warm process {statistics.median(times):.2f} s "
+            f"(median of 3); clreflect render peak RSS {rss:.0f} MiB"
+        )
     return 0
 
 

@@ -13,19 +13,23 @@ import json
 
 from clreflect.bench import run_bench
 
-HEADER = ("| CPU class | device | date (UTC) | scene | clreflect ms | peer atlas ms | peer native ms | "
-          "ratio (vs faster) | PSNR vs faster |\n|---|---|---|---|---|---|---|---|---|")
+HEADER = (
+    "| CPU class | device | date (UTC) | scene | clreflect ms | peer atlas ms | peer native ms | "
+    "ratio (vs faster) | PSNR vs faster |\n|---|---|---|---|---|---|---|---|---|"
+)
 
 
 def row(report: dict) -> str:
     prof, peer = report["profile"], report["peer"]
     modes = peer["modes"]
     cpu = f"{prof['isa'] or 'device'} x{prof['native_float_width']}, {prof['compute_units']} CU"
-    return (f"| {cpu} | {report['device']['device']} ({report['device']['platform_version'].split('  ')[0]}) | "
-            f"{report['date'][:16].replace('T', ' ')} | `{report['scene']['name']}` | "
-            f"{report['wall_ms']['median']:.1f} | {modes['atlas']['wall_ms']['median']:.1f} | "
-            f"{modes['native']['wall_ms']['median']:.1f} | {peer['ratio']:.2f} ({peer['mode']}) | "
-            f"{peer['psnr_db']:.1f} dB |")
+    return (
+        f"| {cpu} | {report['device']['device']} ({report['device']['platform_version'].split('  ')[0]}) | "
+        f"{report['date'][:16].replace('T', ' ')} | `{report['scene']['name']}` | "
+        f"{report['wall_ms']['median']:.1f} | {modes['atlas']['wall_ms']['median']:.1f} | "
+        f"{modes['native']['wall_ms']['median']:.1f} | {peer['ratio']:.2f} ({peer['mode']}) | "
+        f"{peer['psnr_db']:.1f} dB |"
+    )
 
 
 def main() -> None:

@@ -28,7 +28,23 @@ from .settings import RenderSettings
 __version__ = _metadata.version("clreflect")
 
 __all__ = [
-    "render", "animate", "Renderer", "Image", "Scene", "Camera", "Light", "Material", "Mesh", "Object",
-    "Reflection", "Texture", "Environment", "RenderSettings", "SceneError", "DeviceError", "load_scene",
-    "primitives", "__version__",
+    "render",
+    "animate",
+    "Renderer",
+    "Image",
+    "Scene",
+    "Camera",
+    "Light",
+    "Material",
+    "Mesh",
+    "Object",
+    "Reflection",
+    "Texture",
+    "Environment",
+    "RenderSettings",
+    "SceneError",
+    "DeviceError",
+    "load_scene",
+    "primitives",
+    "__version__",
 ]

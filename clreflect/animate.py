@@ -73,8 +73,9 @@ def resolve_quality(scene: Scene, first_frame: int = 0, engine: Engine | None = 
     from .reference.quality import calibrate, with_choices
 
     fixed = dataclasses.replace(scene, quality="fixed")
-    _, choices = calibrate(scene_at(fixed, fixed.animation, first_frame), scene.max_error, None,
-                           engine=engine or Engine(1))
+    _, choices = calibrate(
+        scene_at(fixed, fixed.animation, first_frame), scene.max_error, None, engine=engine or Engine(1)
+    )
     return with_choices(fixed, choices)
 
 
@@ -95,7 +96,7 @@ def frame_runs(numbers: list, workers: int) -> list:
     if workers <= 1:
         return [(f,) for f in numbers]
     size = max(1, min(MAX_FRAMES_PER_TASK, len(numbers) // (workers * TASKS_PER_WORKER)))
-    return [tuple(numbers[i:i + size]) for i in range(0, len(numbers), size)]
+    return [tuple(numbers[i : i + size]) for i in range(0, len(numbers), size)]
 
 
 def _frames_unordered(scene: Scene, numbers: list, engine: Engine) -> Iterator[tuple]:
@@ -106,8 +107,17 @@ def _frames_unordered(scene: Scene, numbers: list, engine: Engine) -> Iterator[t
         yield from zip(runs[i], images, strict=True)
 
 
-def animate(scene: Scene, frames: Iterable[int] | None = None, *, engine: Engine | None = None, renderer=None,
-            settings=None, device=None, workers: int | None = 1, scheduler: str | None = None) -> Iterator[Image]:
+def animate(
+    scene: Scene,
+    frames: Iterable[int] | None = None,
+    *,
+    engine: Engine | None = None,
+    renderer=None,
+    settings=None,
+    device=None,
+    workers: int | None = 1,
+    scheduler: str | None = None,
+) -> Iterator[Image]:
     """Yields the Images of `scene.animation`'s frames, in frame order.
 
     Parameters
@@ -139,6 +149,7 @@ def animate(scene: Scene, frames: Iterable[int] | None = None, *, engine: Engine
 
 # ---- writing ------------------------------------------------------------------------------
 
+
 @dataclasses.dataclass(frozen=True)
 class Output:
     """Where `write_animation` puts a run: `folder` of frames frame_NNNNN`suffix` (`digits`
@@ -163,15 +174,18 @@ def plan_output(out, frames: int, frame_format: str = "png") -> Output:
     digits = max(5, len(str(frames - 1)))
     suffix = "." + frame_format.lower().lstrip(".")
     if suffix not in OUTPUT_SUFFIXES:
-        raise SceneError(f"--format: frames are written as {', '.join(s[1:] for s in OUTPUT_SUFFIXES)}, "
-                         f"got {frame_format!r}")
+        raise SceneError(
+            f"--format: frames are written as {', '.join(s[1:] for s in OUTPUT_SUFFIXES)}, got {frame_format!r}"
+        )
     if out.suffix.lower() in VIDEO_SUFFIXES:
         if suffix != ".png":
             raise SceneError(f"{out}: a video is assembled from PNG frames, not {suffix[1:]}")
         folder, video = out.with_name(out.name + ".frames"), out
     elif out.suffix and not out.is_dir():
-        raise SceneError(f"{out}: output must be a folder (of numbered frames) or end in "
-                         f"{' or '.join(VIDEO_SUFFIXES)}, got {out.suffix!r}")
+        raise SceneError(
+            f"{out}: output must be a folder (of numbered frames) or end in "
+            f"{' or '.join(VIDEO_SUFFIXES)}, got {out.suffix!r}"
+        )
     else:
         folder, video = out, None
     parent = (video if video is not None else folder).parent
@@ -191,8 +205,9 @@ def _check_manifest(output: Output, fingerprint: dict) -> None:
     path = output.folder / MANIFEST
     if not path.exists():
         if any(output.folder.glob(f"frame_*{output.suffix}")):
-            raise SceneError(f"{output.folder}: holds frames that no {MANIFEST} describes; "
-                             f"remove them or choose another folder")
+            raise SceneError(
+                f"{output.folder}: holds frames that no {MANIFEST} describes; remove them or choose another folder"
+            )
         return
     try:
         old = json.loads(path.read_text())
@@ -200,8 +215,10 @@ def _check_manifest(output: Output, fingerprint: dict) -> None:
         raise SceneError(f"{path}: unreadable ({exc}); remove it or choose another folder") from None
     if old != fingerprint:
         changed = sorted(k for k in set(old) | set(fingerprint) if old.get(k) != fingerprint.get(k))
-        raise SceneError(f"{output.folder}: holds frames of another scene or animation ({', '.join(changed)} "
-                         f"differ); remove them or choose another folder")
+        raise SceneError(
+            f"{output.folder}: holds frames of another scene or animation ({', '.join(changed)} "
+            f"differ); remove them or choose another folder"
+        )
 
 
 def _write_atomically(path: Path, write) -> None:
@@ -231,8 +248,16 @@ def missing_frames(output: Output, numbers: list) -> list:
     return [f for f in numbers if not output.frame_path(f).exists()]
 
 
-def write_animation(scene: Scene, out, *, engine: Engine | None = None, frame_format: str = "png",
-                    fingerprint: dict | None = None, progress: bool = True, output: Output | None = None) -> dict:
+def write_animation(
+    scene: Scene,
+    out,
+    *,
+    engine: Engine | None = None,
+    frame_format: str = "png",
+    fingerprint: dict | None = None,
+    progress: bool = True,
+    output: Output | None = None,
+) -> dict:
     """Renders the frames of `scene.animation` that `out` lacks, then the video if asked.
 
     Parameters
@@ -253,8 +278,14 @@ def write_animation(scene: Scene, out, *, engine: Engine | None = None, frame_fo
 
     animation = _animation_of(scene)
     output = output or plan_output(out, animation.frames, frame_format)
-    fingerprint = {**(fingerprint or {}), "scene": scene.name, "frames": animation.frames,
-                   "width": scene.camera.width, "height": scene.camera.height, "format": output.suffix[1:]}
+    fingerprint = {
+        **(fingerprint or {}),
+        "scene": scene.name,
+        "frames": animation.frames,
+        "width": scene.camera.width,
+        "height": scene.camera.height,
+        "format": output.suffix[1:],
+    }
     if output.folder.is_dir():
         _check_manifest(output, fingerprint)
     numbers = list(range(animation.frames))
@@ -269,15 +300,15 @@ def write_animation(scene: Scene, out, *, engine: Engine | None = None, frame_fo
     if not manifest.exists():
         _write_atomically(manifest, lambda tmp: Path(tmp).write_text(json.dumps(fingerprint, indent=1)))
     if todo:
-        with tqdm(total=len(todo), desc=scene.name, unit="frame", file=sys.stderr,
-                  disable=None if progress else True) as bar:
+        with tqdm(
+            total=len(todo), desc=scene.name, unit="frame", file=sys.stderr, disable=None if progress else True
+        ) as bar:
             for frame, image in _frames_unordered(scene, todo, engine):
                 image.save(output.frame_path(frame))
                 bar.update()
     if output.video is not None:
         _assemble(output, numbers, animation.fps)
-    return {"folder": output.folder, "video": output.video, "rendered": len(todo),
-            "skipped": len(numbers) - len(todo)}
+    return {"folder": output.folder, "video": output.video, "rendered": len(todo), "skipped": len(numbers) - len(todo)}
 
 
 def _assemble(output: Output, numbers: list, fps: float) -> None:
@@ -291,6 +322,7 @@ def _assemble(output: Output, numbers: list, fps: float) -> None:
     paths = [output.frame_path(f) for f in numbers]
     video = output.video
     if video.suffix.lower() == ".gif":
+
         def write(tmp):
             first, *rest = (PILImage.open(p).convert("RGB") for p in paths)
             # GIF delays are in whole centiseconds; Pillow rounds the millisecond duration.
@@ -301,8 +333,10 @@ def _assemble(output: Output, numbers: list, fps: float) -> None:
 
         def write(tmp):
             # macro_block_size 2: H.264 in yuv420p needs even sizes; odd ones are padded by one.
-            with imageio.get_writer(tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8,
-                                    macro_block_size=2, ffmpeg_log_level="error") as writer:
+            with imageio.get_writer(
+                tmp, format="FFMPEG", fps=fps, codec="libx264", quality=8, macro_block_size=2, ffmpeg_log_level="error"
+            ) as writer:
                 for p in paths:
                     writer.append_data(np.asarray(PILImage.open(p).convert("RGB")))
+
     _write_atomically(video, write)

@@ -14,11 +14,14 @@ from .extras import require
 from .image import FORMAT_HELP, check_output_path, output_bits
 from .scene.model import SceneError
 
-DEVICE_HELP = ("OpenCL device: a substring of 'platform version | device name' as `clreflect devices` "
-               "lists them, '#N' for the N-th match (default: CLREFLECT_DEVICE, else pip's PoCL CPU device)")
+DEVICE_HELP = (
+    "OpenCL device: a substring of 'platform version | device name' as `clreflect devices` "
+    "lists them, '#N' for the N-th match (default: CLREFLECT_DEVICE, else pip's PoCL CPU device)"
+)
 
 
 # ---- shared by the commands ------------------------------------------------------------------
+
 
 def _say(args, text: str) -> None:
     """Normal output (stdout), silenced by -q."""
@@ -61,8 +64,13 @@ def _engine(args, purpose: str):
     from .extras import missing_modules
 
     workers, scheduler = args.workers, args.scheduler
-    if workers is None and scheduler is None and not os.environ.get(SCHEDULER_ENV) and default_workers() > 1 \
-            and missing_modules("dask"):
+    if (
+        workers is None
+        and scheduler is None
+        and not os.environ.get(SCHEDULER_ENV)
+        and default_workers() > 1
+        and missing_modules("dask")
+    ):
         _note(args, f"{purpose} runs in this process; pip install 'clreflect[dask]' to use every core")
         workers = 1
     return Engine(workers, scheduler, device=args.device, settings=getattr(args, "render_settings", None))
@@ -76,6 +84,7 @@ def _scene_path(spec) -> Path:
 
 # ---- the commands ----------------------------------------------------------------------------
 
+
 def _render(args) -> int:
     from .io.scenefile import load_scene
     from .render import Renderer
@@ -87,22 +96,35 @@ def _render(args) -> int:
     scene = load_scene(scene_path)
     if scene.quality == "auto":
         require("reference", f'{scene_path.name}: quality = "auto"')
-    renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None,
-                        show_progress=not args.quiet)
+    renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None, show_progress=not args.quiet)
     image = renderer.render(scene)
     image.save(out, bits=bits)
     cam = scene.camera
     probes = len(renderer.pipeline.packed.probes)
-    _say(args, f"{scene_path.name}: {cam.width}x{cam.height}, {scene.num_tris} triangles, "
-               f"{probes} cube map{'' if probes == 1 else 's'} on {renderer.device}")
+    _say(
+        args,
+        f"{scene_path.name}: {cam.width}x{cam.height}, {scene.num_tris} triangles, "
+        f"{probes} cube map{'' if probes == 1 else 's'} on {renderer.device}",
+    )
     _say(args, image.timing_table())
     for line in image.notes():
         _say(args, line)
     if json_out:
-        _write_json(json_out, {"scene": str(scene_path), "output": str(out), "bits": bits,
-                               "device": renderer.device.describe(), "width": cam.width, "height": cam.height,
-                               "num_tris": scene.num_tris, "stage_times": image.stage_times,
-                               "stats": image.stats, "notes": image.notes()})
+        _write_json(
+            json_out,
+            {
+                "scene": str(scene_path),
+                "output": str(out),
+                "bits": bits,
+                "device": renderer.device.describe(),
+                "width": cam.width,
+                "height": cam.height,
+                "num_tris": scene.num_tris,
+                "stage_times": image.stage_times,
+                "stats": image.stats,
+                "notes": image.notes(),
+            },
+        )
     _say(args, f"wrote {out}" + (f" and {json_out}" if json_out else ""))
     return 0
 
@@ -141,11 +163,15 @@ def _animate(args) -> int:
     args.render_settings = RenderSettings(reuse_cube_maps=True)
     with _engine(args, "animate") as engine:
         fingerprint = {"scene_sha256": hashlib.sha256(scene_path.read_bytes()).hexdigest()}
-        result = write_animation(scene, args.output, engine=engine, fingerprint=fingerprint,
-                                 progress=not args.quiet, output=output)
+        result = write_animation(
+            scene, args.output, engine=engine, fingerprint=fingerprint, progress=not args.quiet, output=output
+        )
         where = engine.describe()
-    _say(args, f"{scene_path.name}: {result['rendered']} frames rendered ({where}), {result['skipped']} already "
-               f"in {result['folder']}")
+    _say(
+        args,
+        f"{scene_path.name}: {result['rendered']} frames rendered ({where}), {result['skipped']} already "
+        f"in {result['folder']}",
+    )
     if result["video"] is not None:
         _say(args, f"wrote {result['video']}")
     return 0
@@ -155,8 +181,18 @@ def _tune(args) -> int:
     from .fpga.tune import run
 
     with _engine(args, "tune") as engine:
-        _say(args, run(args.scene, args.device, args.budget, args.grid, args.frames, show_progress=not args.quiet,
-                       engine=engine))
+        _say(
+            args,
+            run(
+                args.scene,
+                args.device,
+                args.budget,
+                args.grid,
+                args.frames,
+                show_progress=not args.quiet,
+                engine=engine,
+            ),
+        )
     return 0
 
 
@@ -186,10 +222,17 @@ def _bench_stability(args) -> int:
     stability.plot(rows, chart)
     stability.write_table(rows, table)
     for b in stability.breakpoints(rows):
-        state = ("out of bound throughout" if not b["holds_at_start"] else
-                 f"leaves the bound at {b['breaks_at']:g}" if b["breaks_at"] is not None else "within the bound")
-        _say(args, f"{b['sweep']:<17} {b['method']:<8} {state:<28} first {b['first_error']:.4g}  "
-                   f"worst {b['worst_error']:.4g}")
+        state = (
+            "out of bound throughout"
+            if not b["holds_at_start"]
+            else f"leaves the bound at {b['breaks_at']:g}"
+            if b["breaks_at"] is not None
+            else "within the bound"
+        )
+        _say(
+            args,
+            f"{b['sweep']:<17} {b['method']:<8} {state:<28} first {b['first_error']:.4g}  worst {b['worst_error']:.4g}",
+        )
     _say(args, f"wrote {chart} and {table}")
     return 0
 
@@ -239,8 +282,14 @@ def _bench(args) -> int:
         if reason:
             _note(args, f"llvmpipe peer skipped: {reason}")
             peer = False
-    report = run_bench(args.scene, device=args.device, settings="tuned" if args.tuned else None,
-                       min_time=args.min_time, roofline=not args.no_roofline, peer=peer)
+    report = run_bench(
+        args.scene,
+        device=args.device,
+        settings="tuned" if args.tuned else None,
+        min_time=args.min_time,
+        roofline=not args.no_roofline,
+        peer=peer,
+    )
     _say(args, format_report(report))
     if json_out:
         _write_json(json_out, report)
@@ -253,14 +302,24 @@ def _bench_sweep(args) -> int:
     from .bench.sweep import SWEEP_SCENES, run_sweep
 
     with _engine(args, "bench sweep") as engine:
-        result = run_sweep(args.scenes or SWEEP_SCENES, args.out_dir, device=args.device, max_error=args.max_error,
-                           min_time=args.min_time, show_progress=not args.quiet, engine=engine)
+        result = run_sweep(
+            args.scenes or SWEEP_SCENES,
+            args.out_dir,
+            device=args.device,
+            max_error=args.max_error,
+            min_time=args.min_time,
+            show_progress=not args.quiet,
+            engine=engine,
+        )
     for row in result["rows"]:
         if row["auto"]:
             gap = "n/a" if row["gap"] is None else f"{100 * row['gap']:+.1f}%"
-            _say(args, f"{row['scene']}: auto -> {row['auto_method']} {row['cube_size']}, {row['ms']:.1f} ms, "
-                       f"MAE {row['mae']:.4f} (budget {row['max_error']}, "
-                       f"{'met' if row['meets_budget'] else 'MISSED'}), vs Pareto front at budget {gap}")
+            _say(
+                args,
+                f"{row['scene']}: auto -> {row['auto_method']} {row['cube_size']}, {row['ms']:.1f} ms, "
+                f"MAE {row['mae']:.4f} (budget {row['max_error']}, "
+                f"{'met' if row['meets_budget'] else 'MISSED'}), vs Pareto front at budget {gap}",
+            )
     for path in result["paths"].values():
         _say(args, f"wrote {path}")
     return 0
@@ -291,14 +350,20 @@ def _bench_scaling(args) -> int:
 
 # ---- the parser ------------------------------------------------------------------------------
 
+
 def _common_options() -> argparse.ArgumentParser:
     """-q and -v, which every command takes."""
     common = argparse.ArgumentParser(add_help=False)
     group = common.add_mutually_exclusive_group()
-    group.add_argument("-q", "--quiet", action="store_true",
-                       help="print nothing but errors (no progress bars, no decisions, no tables)")
-    group.add_argument("-v", "--verbose", action="store_true",
-                       help="also show the OpenCL compiler's output of each kernel build")
+    group.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="print nothing but errors (no progress bars, no decisions, no tables)",
+    )
+    group.add_argument(
+        "-v", "--verbose", action="store_true", help="also show the OpenCL compiler's output of each kernel build"
+    )
     return common
 
 
@@ -311,111 +376,186 @@ def _device_option() -> argparse.ArgumentParser:
 def _engine_options() -> argparse.ArgumentParser:
     """--workers and --scheduler: where the independent renders of a command run."""
     engine = argparse.ArgumentParser(add_help=False)
-    engine.add_argument("--workers", type=int,
-                        help="Dask workers of an embedded LocalCluster; 1: this process (default: "
-                             "$CLREFLECT_SCHEDULER, else one per 4 cores, at most 8; below 8 cores this process)")
-    engine.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:8786) whose workers "
-                                            "do the work (default: $CLREFLECT_SCHEDULER); docs/distributed.md")
+    engine.add_argument(
+        "--workers",
+        type=int,
+        help="Dask workers of an embedded LocalCluster; 1: this process (default: "
+        "$CLREFLECT_SCHEDULER, else one per 4 cores, at most 8; below 8 cores this process)",
+    )
+    engine.add_argument(
+        "--scheduler",
+        help="address of a running Dask scheduler (tcp://host:8786) whose workers "
+        "do the work (default: $CLREFLECT_SCHEDULER); docs/distributed.md",
+    )
     return engine
 
 
 def _command(sub, name: str, summary: str, details: str = "", parents=()) -> argparse.ArgumentParser:
     """A subcommand whose one-line `summary` is its entry in the command list and the first
     line of its own -h, followed by `details`."""
-    return sub.add_parser(name, help=summary, description=f"{summary}\n\n{details}".strip(), parents=list(parents),
-                          formatter_class=argparse.RawDescriptionHelpFormatter)
+    return sub.add_parser(
+        name,
+        help=summary,
+        description=f"{summary}\n\n{details}".strip(),
+        parents=list(parents),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="clreflect", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="clreflect", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     common, device = _common_options(), _device_option()
     with_device = (common, device)
     with_engine = (common, device, _engine_options())
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = _command(sub, "render", "render a scene file to an image, with per-stage device times",
-                 "Prints the image size, the per-stage device times, one line per non-zero fallback "
-                 "counter and what quality = \"auto\" chose.\nOutput formats: " + FORMAT_HELP + ".",
-                 with_device)
+    p = _command(
+        sub,
+        "render",
+        "render a scene file to an image, with per-stage device times",
+        "Prints the image size, the per-stage device times, one line per non-zero fallback "
+        'counter and what quality = "auto" chose.\nOutput formats: ' + FORMAT_HELP + ".",
+        with_device,
+    )
     p.add_argument("scene", nargs="?", help="scene .toml, .gltf or .glb file (default: the built-in default scene)")
     p.add_argument("-o", "--output", default="clreflect.png", help="output image (default: %(default)s)")
-    p.add_argument("--bits", type=int, choices=(8, 16, 32),
-                   help="bits per channel: .png 8 or 16, .exr 16 (half) or 32 (float) (default: 8, exr 16)")
+    p.add_argument(
+        "--bits",
+        type=int,
+        choices=(8, 16, 32),
+        help="bits per channel: .png 8 or 16, .exr 16 (half) or 32 (float) (default: 8, exr 16)",
+    )
     p.add_argument("--json", help="also write the stats, notes and stage times as JSON to this file")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
     p.set_defaults(run=_render)
 
-    p = _command(sub, "animate", "render a scene file's [animation] to numbered frames, an .mp4 or a .gif",
-                 "Resumable: frames are written whole or not at all, a re-run renders only the missing "
-                 "ones, and a video is assembled once every frame exists. The frames run as Dask tasks "
-                 "(--workers, --scheduler; docs/distributed.md). .mp4 needs the [video] extra; "
-                 "docs/animation.md describes the [animation] table.", with_engine)
+    p = _command(
+        sub,
+        "animate",
+        "render a scene file's [animation] to numbered frames, an .mp4 or a .gif",
+        "Resumable: frames are written whole or not at all, a re-run renders only the missing "
+        "ones, and a video is assembled once every frame exists. The frames run as Dask tasks "
+        "(--workers, --scheduler; docs/distributed.md). .mp4 needs the [video] extra; "
+        "docs/animation.md describes the [animation] table.",
+        with_engine,
+    )
     p.add_argument("scene", help="scene .toml file with an [animation] table")
-    p.add_argument("-o", "--output", required=True,
-                   help="a folder of numbered frames, or OUT.mp4 / OUT.gif (its frames kept in OUT.mp4.frames/)")
-    p.add_argument("--format", default="png",
-                   help="frame format in a folder: png (8-bit sRGB), jpg, exr (linear half) or npy (linear float32) "
-                        "(default: %(default)s)")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="a folder of numbered frames, or OUT.mp4 / OUT.gif (its frames kept in OUT.mp4.frames/)",
+    )
+    p.add_argument(
+        "--format",
+        default="png",
+        help="frame format in a folder: png (8-bit sRGB), jpg, exr (linear half) or npy (linear float32) "
+        "(default: %(default)s)",
+    )
     p.set_defaults(run=_animate)
 
-    p = _command(sub, "figure", "reproduce a figure of paper 1",
-                 "6: a flat mirror, uncorrected against corrected lookups; 7: increasing reflection "
-                 "intensity. Needs the [reference] extra (the ray-traced truth).", with_device)
+    p = _command(
+        sub,
+        "figure",
+        "reproduce a figure of paper 1",
+        "6: a flat mirror, uncorrected against corrected lookups; 7: increasing reflection "
+        "intensity. Needs the [reference] extra (the ray-traced truth).",
+        with_device,
+    )
     p.add_argument("number", choices=("6", "7"))
     p.add_argument("-o", "--output", help="output .png (default: figureN.png)")
     p.set_defaults(run=_figure)
 
-    p = _command(sub, "devices", "list the OpenCL devices, the default marked with *, each with its profile and fitted knobs",
-                 "The default is what --device falls back to: CLREFLECT_DEVICE's match, else pip's PoCL "
-                 "CPU device. Under each device: what it reports (vector widths, compute units, for PoCL's "
-                 "CPU device the ISA and L1 data cache) and the knobs fitted to it (clreflect.host.fitted).", (common,))
+    p = _command(
+        sub,
+        "devices",
+        "list the OpenCL devices, the default marked with *, each with its profile and fitted knobs",
+        "The default is what --device falls back to: CLREFLECT_DEVICE's match, else pip's PoCL "
+        "CPU device. Under each device: what it reports (vector widths, compute units, for PoCL's "
+        "CPU device the ISA and L1 data cache) and the knobs fitted to it (clreflect.host.fitted).",
+        (common,),
+    )
     p.set_defaults(run=_devices)
 
-    p = _command(sub, "setup-icd", "register the OpenCL runtimes installed in this environment (clreflect[intel])",
-                 "Rewrites the ICD files that Intel's wheels put in <environment>/etc/OpenCL/vendors to name "
-                 "the environment's lib/libintelocl.so and lib/libintelocl_emu.so; clreflect then loads them "
-                 "beside the system's and pip's PoCL (docs/fpga.md).", (common,))
+    p = _command(
+        sub,
+        "setup-icd",
+        "register the OpenCL runtimes installed in this environment (clreflect[intel])",
+        "Rewrites the ICD files that Intel's wheels put in <environment>/etc/OpenCL/vendors to name "
+        "the environment's lib/libintelocl.so and lib/libintelocl_emu.so; clreflect then loads them "
+        "beside the system's and pip's PoCL (docs/fpga.md).",
+        (common,),
+    )
     p.set_defaults(run=_setup_icd)
 
-    p = _command(sub, "bench", "per-stage device times, throughput, roofline and the llvmpipe peer on one scene",
-                 "'bench sweep' maps speed against accuracy; 'bench stability' sweeps each method into its "
-                 "failure region.", with_device)
-    p.add_argument("--scene", default="standard",
-                   help="standard | heavy | default | mirror_sphere | flat_mirror | mirror_cube | FILE "
-                        "(default: %(default)s)")
+    p = _command(
+        sub,
+        "bench",
+        "per-stage device times, throughput, roofline and the llvmpipe peer on one scene",
+        "'bench sweep' maps speed against accuracy; 'bench stability' sweeps each method into its failure region.",
+        with_device,
+    )
+    p.add_argument(
+        "--scene",
+        default="standard",
+        help="standard | heavy | default | mirror_sphere | flat_mirror | mirror_cube | FILE (default: %(default)s)",
+    )
     p.add_argument("--json", help="also write the report as JSON to this file")
     p.add_argument("--min-time", type=float, default=0.2, help="timed seconds per renderer (default: %(default)s)")
     p.add_argument("--no-roofline", action="store_true", help="skip measuring the device ceilings")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
-    p.add_argument("--peer", choices=("auto", "on", "off"), default="auto",
-                   help="the llvmpipe OpenGL peer: auto runs it if it can run here (the [peer] extra, a "
-                        "headless GL context and a scene it supports), on requires it (default: %(default)s)")
+    p.add_argument(
+        "--peer",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help="the llvmpipe OpenGL peer: auto runs it if it can run here (the [peer] extra, a "
+        "headless GL context and a scene it supports), on requires it (default: %(default)s)",
+    )
     p.set_defaults(run=_bench)
     bench_sub = p.add_subparsers(dest="bench_command", metavar="STUDY")
-    q = _command(bench_sub, "sweep", "method x cube size x resolution x tessellation: error against time",
-                 "Writes sweep.png (chart), sweep.csv and sweep.json to the output folder. Needs the "
-                 "[bench] extra.", with_engine)
+    q = _command(
+        bench_sub,
+        "sweep",
+        "method x cube size x resolution x tessellation: error against time",
+        "Writes sweep.png (chart), sweep.csv and sweep.json to the output folder. Needs the [bench] extra.",
+        with_engine,
+    )
     q.add_argument("scenes", nargs="*", help="scene names or files (default: the three mirror scenes and standard)")
-    q.add_argument("-o", "--out-dir", default=".",
-                   help="folder for sweep.png, sweep.csv, sweep.json, created if needed (default: %(default)s)")
-    q.add_argument("--max-error", type=float, default=0.04,
-                   help="auto quality's mirror MAE budget (default: %(default)s)")
+    q.add_argument(
+        "-o",
+        "--out-dir",
+        default=".",
+        help="folder for sweep.png, sweep.csv, sweep.json, created if needed (default: %(default)s)",
+    )
+    q.add_argument(
+        "--max-error", type=float, default=0.04, help="auto quality's mirror MAE budget (default: %(default)s)"
+    )
     q.add_argument("--min-time", type=float, default=0.2, help="timed seconds per set-up (default: %(default)s)")
     q.set_defaults(run=_bench_sweep)
-    q = _command(bench_sub, "stability", "error against the truth as each method is swept into its failure region",
-                 "Writes the chart (PNG) and the table (CSV or JSON, beside the chart unless --table "
-                 "says otherwise). Needs the [bench] extra.", with_engine)
+    q = _command(
+        bench_sub,
+        "stability",
+        "error against the truth as each method is swept into its failure region",
+        "Writes the chart (PNG) and the table (CSV or JSON, beside the chart unless --table "
+        "says otherwise). Needs the [bench] extra.",
+        with_engine,
+    )
     q.add_argument("-o", "--output", default="stability.png", help="chart .png (default: %(default)s)")
     q.add_argument("--table", help="table .csv or .json (default: the chart's path with .csv)")
     q.add_argument("--width", type=int, default=160, help="reflection sweeps' image width (default: %(default)s)")
     q.add_argument("--height", type=int, default=120, help="reflection sweeps' image height (default: %(default)s)")
     q.set_defaults(run=_bench_stability)
-    q = _command(bench_sub, "scaling", "animation frames per second for 1, 2, ... Dask workers on this machine",
-                 "Each worker gives PoCL cores / N threads; every worker is warm before the clock starts; "
-                 "the counts are timed in turn, the median of the rounds kept. docs/distributed.md.",
-                 with_device)
+    q = _command(
+        bench_sub,
+        "scaling",
+        "animation frames per second for 1, 2, ... Dask workers on this machine",
+        "Each worker gives PoCL cores / N threads; every worker is warm before the clock starts; "
+        "the counts are timed in turn, the median of the rounds kept. docs/distributed.md.",
+        with_device,
+    )
     q.add_argument("--scene", default="default", help="built-in scene name or file (default: %(default)s)")
     q.add_argument("--frames", type=int, default=24, help="orbit frames per round (default: %(default)s)")
     q.add_argument("--width", type=int, default=320, help="frame width (default: %(default)s)")
@@ -424,16 +564,25 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--rounds", type=int, default=3, help="timed rounds per count (default: %(default)s)")
     q.set_defaults(run=_bench_scaling)
 
-    p = _command(sub, "tune", "measure knob settings on this device, store the fastest, fit an FPGA budget",
-                 "The FPGA resources are estimates (clreflect.fpga.model), not synthesis results.", with_engine)
+    p = _command(
+        sub,
+        "tune",
+        "measure knob settings on this device, store the fastest, fit an FPGA budget",
+        "The FPGA resources are estimates (clreflect.fpga.model), not synthesis results.",
+        with_engine,
+    )
     p.add_argument("--scene", help="built-in scene name or scene file (default: the default scene)")
     p.add_argument("--budget", help="FPGA limits, e.g. dsp=1500,bram_kib=4096,bandwidth_gbs=19.2[,fps=60]")
     p.add_argument("--grid", help="knob values to try, e.g. tile_log2=3/4,wg_shade=16/64 (default: a small grid)")
     p.add_argument("--frames", type=int, default=5, help="measured frames per setting (default: %(default)s)")
     p.set_defaults(run=_tune)
 
-    p = _command(sub, "export-kernels", "write the kernels, a config header and a README for offline compilers",
-                 parents=(common,))
+    p = _command(
+        sub,
+        "export-kernels",
+        "write the kernels, a config header and a README for offline compilers",
+        parents=(common,),
+    )
     p.add_argument("dir", help="output folder (created if needed)")
     p.add_argument("--settings", default="", help="knob values, e.g. tile_log2=3,wg_raster=4 (default: defaults)")
     p.set_defaults(run=_export_kernels)

@@ -105,8 +105,9 @@ class Engine:
     renderer : for the in-process engine, a Renderer to use instead of building one.
     """
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None, *, device=None, settings=None,
-                 renderer=None):
+    def __init__(
+        self, workers: int | None = None, scheduler: str | None = None, *, device=None, settings=None, renderer=None
+    ):
         if workers is not None and scheduler is not None:
             raise SceneError("give a number of workers or a scheduler address, not both")
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
@@ -139,10 +140,14 @@ class Engine:
         # restarted worker gets them too); the in-process PoCL of this client is unaffected.
         # Workers log only what is fatal: a task's own error reaches the caller as an
         # exception, and the heartbeats cut short by closing the cluster are not news.
-        self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                    dashboard_address=":0",  # any free port: several clusters may run at once
-                                    env=pocl_threads_env(self.pocl_threads),
-                                    silence_logs=logging.CRITICAL)
+        self.cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",  # any free port: several clusters may run at once
+            env=pocl_threads_env(self.pocl_threads),
+            silence_logs=logging.CRITICAL,
+        )
         self.client = Client(self.cluster)
         self.workers = workers
         self.address = self.cluster.scheduler_address
@@ -154,8 +159,9 @@ class Engine:
             self.client = Client(address, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise SchedulerError(f"scheduler {address}: cannot connect within {CONNECT_TIMEOUT_S} s ({reason})") \
-                from None
+            raise SchedulerError(
+                f"scheduler {address}: cannot connect within {CONNECT_TIMEOUT_S} s ({reason})"
+            ) from None
         self.address = address
         facts = self.client.run(_worker_facts)
         if not facts:
@@ -196,9 +202,15 @@ class Engine:
         # A key of its own (hash=False): releasing an earlier map's copy of equal data must
         # not cancel this map's tasks.
         shared_future = self.client.scatter(shared, broadcast=True, hash=False) if shared is not None else None
-        futures = self.client.map(_run_task, [task] * len(items), [shared_future] * len(items), items,
-                                  [self.device] * len(items), [self.settings] * len(items),
-                                  pure=False)
+        futures = self.client.map(
+            _run_task,
+            [task] * len(items),
+            [shared_future] * len(items),
+            items,
+            [self.device] * len(items),
+            [self.settings] * len(items),
+            pure=False,
+        )
         index = {f.key: i for i, f in enumerate(futures)}
         try:
             for future in as_completed(futures):

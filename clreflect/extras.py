@@ -7,12 +7,12 @@ import importlib.util
 
 # Extra -> the modules it provides, as imported.
 EXTRAS = {
-    "reference": ("scipy", "rtree"),   # the float64 truth's ray queries, accuracy's image filters
+    "reference": ("scipy", "rtree"),  # the float64 truth's ray queries, accuracy's image filters
     "bench": ("matplotlib", "scipy", "rtree"),  # the studies' charts, and [reference] for their truth
-    "peer": ("moderngl",),             # the OpenGL (llvmpipe) peer
+    "peer": ("moderngl",),  # the OpenGL (llvmpipe) peer
     "video": ("imageio", "imageio_ffmpeg"),  # `clreflect animate`'s .mp4 and .gif output
-    "dask": ("dask", "distributed"),   # renders as Dask tasks (clreflect.distributed)
-    "exr": ("OpenEXR",),               # .exr output (linear half or float)
+    "dask": ("dask", "distributed"),  # renders as Dask tasks (clreflect.distributed)
+    "exr": ("OpenEXR",),  # .exr output (linear half or float)
 }
 
 

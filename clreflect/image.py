@@ -21,8 +21,9 @@ from .scene.model import SceneError
 # values (JPEG 8-bit only); EXR holds linear light as half (16) or float (32); NPY linear float32.
 OUTPUT_BITS = {".png": (8, 16), ".jpg": (8,), ".jpeg": (8,), ".exr": (16, 32), ".npy": (32,)}
 OUTPUT_SUFFIXES = tuple(OUTPUT_BITS)
-FORMAT_HELP = ".png (sRGB, 8 or 16 bits), .jpg (sRGB, 8 bits), .exr (linear, 16 = half or 32 = float) " \
-              "or .npy (linear float32)"
+FORMAT_HELP = (
+    ".png (sRGB, 8 or 16 bits), .jpg (sRGB, 8 bits), .exr (linear, 16 = half or 32 = float) or .npy (linear float32)"
+)
 
 
 def check_output_path(path) -> Path:
@@ -107,8 +108,9 @@ def output_bits(path, bits: int | None) -> int:
     if bits is None:
         return allowed[0]
     if bits not in allowed:
-        raise SceneError(f"{path}: {Path(path).suffix} is written with {' or '.join(map(str, allowed))} bits, "
-                         f"got {bits!r}")
+        raise SceneError(
+            f"{path}: {Path(path).suffix} is written with {' or '.join(map(str, allowed))} bits, got {bits!r}"
+        )
     return bits
 
 
@@ -116,7 +118,7 @@ def output_bits(path, bits: int | None) -> int:
 FALLBACK_NOTES = {
     "sphere_misses": "pixels whose reflection ray missed the sphere proxy: looked up by direction alone",
     "box_misses": "pixels whose reflection ray missed the box proxy (the point lies outside it): "
-                  "looked up by direction alone",
+    "looked up by direction alone",
     "depth_escapes": "pixels whose depth march found no surface: looked up where the ray leaves the box proxy",
     "retries": "times a buffer overflowed and the frame was rendered again with larger buffers",
 }
@@ -128,8 +130,10 @@ def _auto_note(choice: dict) -> str:
     measured = "" if choice["measured_error"] is None else f"measured MAE {choice['measured_error']:.4f}, "
     verdict = "met" if choice["meets_budget"] else "MISSED"
     timing = "" if choice["measured_ms"] is None else f", {choice['measured_ms']:.2f} ms"
-    line = (f'quality = "auto": {choice["object"]!r} rendered with {choice["method"]} at cube size '
-            f'{choice["cube_size"]}{segments} ({measured}budget {choice["max_error"]:g} {verdict}{timing})')
+    line = (
+        f'quality = "auto": {choice["object"]!r} rendered with {choice["method"]} at cube size '
+        f"{choice['cube_size']}{segments} ({measured}budget {choice['max_error']:g} {verdict}{timing})"
+    )
     if choice["scene_method"] != choice["method"]:
         line += f"; replaces the scene's method {choice['scene_method']!r}"
     return line
@@ -201,12 +205,12 @@ class Image:
         try:
             fd, tmp = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=path.suffix, dir=path.parent)
             with os.fdopen(fd, "wb") as f:
-                fcntl.flock(f, fcntl.LOCK_EX)      # marks the temporary as a live save's
+                fcntl.flock(f, fcntl.LOCK_EX)  # marks the temporary as a live save's
                 if suffix == ".exr":
                     self._write_exr(tmp, bits)
                 else:
                     self._write(f, suffix, bits)
-                f.flush()                           # all bytes written (or ENOSPC raised) before the rename
+                f.flush()  # all bytes written (or ENOSPC raised) before the rename
                 # mkstemp makes the file owner-only; give it the mode a plain open() would have.
                 os.chmod(tmp, _new_file_mode())
                 os.replace(tmp, path)
@@ -249,8 +253,9 @@ class Image:
     def notes(self) -> list:
         """The frame's visible decisions in words: one line per non-zero fallback counter
         (`FALLBACK_NOTES`) and one per reflector that quality = "auto" chose for."""
-        lines = [f"{name} = {self.stats[name]}: {text}" for name, text in FALLBACK_NOTES.items()
-                 if self.stats.get(name)]
+        lines = [
+            f"{name} = {self.stats[name]}: {text}" for name, text in FALLBACK_NOTES.items() if self.stats.get(name)
+        ]
         return lines + [_auto_note(choice) for choice in self.stats.get("auto", ())]
 
     def timing_table(self) -> str:
@@ -258,7 +263,8 @@ class Image:
         total = sum(row["total_ms"] for row in self.stage_times.values()) or 1.0
         lines = [f"{'stage':<8} {'launches':>8} {'ms':>9} {'share':>6}"]
         for name, row in self.stage_times.items():
-            lines.append(f"{name:<8} {row['launches']:>8} {row['total_ms']:>9.3f} "
-                         f"{100 * row['total_ms'] / total:>5.1f}%")
+            lines.append(
+                f"{name:<8} {row['launches']:>8} {row['total_ms']:>9.3f} {100 * row['total_ms'] / total:>5.1f}%"
+            )
         lines.append(f"{'total':<8} {'':>8} {total:>9.3f}")
         return "\n".join(lines)

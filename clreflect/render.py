@@ -32,13 +32,14 @@ class Renderer:
     For frames in parallel, give each thread its own Renderer.
     """
 
-    def __init__(self, device=None, settings: RenderSettings | str | None = None, binaries=None,
-                 show_progress: bool = False):
+    def __init__(
+        self, device=None, settings: RenderSettings | str | None = None, binaries=None, show_progress: bool = False
+    ):
         from .host.device import Device
         from .host.pipeline import Pipeline
 
         if settings is not None and not isinstance(settings, RenderSettings) and settings != "tuned":
-            raise SceneError(f"settings: expected RenderSettings or \"tuned\", got {settings!r}")
+            raise SceneError(f'settings: expected RenderSettings or "tuned", got {settings!r}')
         if device is None or isinstance(device, str):
             device = Device(device)
         elif not isinstance(device, Device):
@@ -75,15 +76,26 @@ class Renderer:
                     fixed = dataclasses.replace(scene, quality="fixed")
                     resolved, choices = calibrate(fixed, scene.max_error, self, show_progress=self.show_progress)
                     # What each reflector's own `reflection` asked for, which the choice replaces.
-                    given = [{"object": scene.objects[c.object_index].name,
-                              "scene_method": scene.objects[c.object_index].reflection.method,
-                              "scene_cube_size": scene.objects[c.object_index].reflection.cube_size,
-                              "max_error": scene.max_error} for c in choices]
+                    given = [
+                        {
+                            "object": scene.objects[c.object_index].name,
+                            "scene_method": scene.objects[c.object_index].reflection.method,
+                            "scene_cube_size": scene.objects[c.object_index].reflection.cube_size,
+                            "max_error": scene.max_error,
+                        }
+                        for c in choices
+                    ]
                     self._auto = (scene, resolved, [{**dataclasses.asdict(c), **g} for c, g in zip(choices, given)])
                 scene, stats = self._auto[1], {"auto": self._auto[2]}
             frame = self.pipeline.render(scene)
-            return Image(rgb=frame.rgb, srgb=frame.srgb, stage_times=frame.stage_times,
-                         stats={**frame.stats, **stats}, tri_id=frame.tri_id, distance=frame.distance)
+            return Image(
+                rgb=frame.rgb,
+                srgb=frame.srgb,
+                stage_times=frame.stage_times,
+                stats={**frame.stats, **stats},
+                tri_id=frame.tri_id,
+                distance=frame.distance,
+            )
 
 
 def render(scene: Scene, *, settings: RenderSettings | None = None, device=None) -> Image:

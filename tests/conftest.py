@@ -11,14 +11,15 @@ import pytest
 import trimesh
 from hypothesis import HealthCheck, settings
 
-_QUIET = dict(deadline=None, database=None,
-              suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+from clreflect import Renderer
+from clreflect.scene.model import Mesh
+
+_QUIET = dict(
+    deadline=None, database=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 settings.register_profile("ci", max_examples=20, derandomize=True, **_QUIET)
 settings.register_profile("fuzz", max_examples=int(os.environ.get("CLREFLECT_FUZZ_EXAMPLES", "3400")), **_QUIET)
 settings.load_profile(os.environ.get("CLREFLECT_HYPOTHESIS_PROFILE", "ci"))
-
-from clreflect import Renderer
-from clreflect.scene.model import Mesh
 
 
 @pytest.fixture(scope="session", autouse=True)

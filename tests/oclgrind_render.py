@@ -32,8 +32,13 @@ def to_mesh(tm: trimesh.Trimesh, name: str) -> Mesh:
     normals = np.asarray(tm.vertex_normals, np.float32)
     lo, hi = positions.min(axis=0), positions.max(axis=0)
     uvs = (positions[:, :2] - lo[:2]) / np.maximum(hi[:2] - lo[:2], 1e-6) * 2.0  # wraps once
-    return Mesh(positions=positions, normals=normals, uvs=uvs.astype(np.float32),
-                faces=np.asarray(tm.faces, np.int32), name=name)
+    return Mesh(
+        positions=positions,
+        normals=normals,
+        uvs=uvs.astype(np.float32),
+        faces=np.asarray(tm.faces, np.int32),
+        name=name,
+    )
 
 
 def checker(n: int = 4) -> np.ndarray:
@@ -49,29 +54,48 @@ def environment(size: int = 4) -> Environment:
     return Environment(faces=faces)
 
 
-def tiny_scene(width=32, height=24, method=None, textured=False, env=False, blinn=False,
-               two_sided=False) -> Scene:
+def tiny_scene(width=32, height=24, method=None, textured=False, env=False, blinn=False, two_sided=False) -> Scene:
     """An icosphere (subdivision 1) in front of a plane; reflective when `method` is given."""
     sphere = to_mesh(trimesh.creation.icosphere(subdivisions=1, radius=1.0), "icosphere")
     plane = to_mesh(trimesh.creation.box(extents=(6.0, 4.0, 0.1)), "plane")
-    sphere_material = Material(color=(0.8, 0.3, 0.2), specular=(0.5, 0.5, 0.5), shininess=24.0,
-                               specular_model="blinn" if blinn else "phong",
-                               reflectivity=0.5 if method else 0.0)
-    plane_material = Material(color=(0.3, 0.6, 0.9), cull="none" if two_sided else "back",
-                              color_texture=Texture(checker(), filter="nearest" if blinn else "bilinear",
-                                                    wrap="clamp" if blinn else "repeat") if textured else None)
-    objects = (
-        Object(sphere, material=sphere_material, position=(0.2, 0.0, 0.0),
-               reflection=Reflection(method=method or "box", cube_size=8), name="sphere"),
-        Object(plane, material=plane_material, position=(0.0, 0.0, -2.0), rotation=(0.0, 10.0, 0.0),
-               name="plane"),
+    sphere_material = Material(
+        color=(0.8, 0.3, 0.2),
+        specular=(0.5, 0.5, 0.5),
+        shininess=24.0,
+        specular_model="blinn" if blinn else "phong",
+        reflectivity=0.5 if method else 0.0,
     )
-    camera = Camera(position=(0.0, 0.5, 4.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0),
-                    fov_y=50.0, width=width, height=height)
-    lights = (Light(position=(3.0, 4.0, 5.0), color=(1.0, 1.0, 1.0)),
-              Light(position=(-4.0, 1.0, 2.0), color=(0.3, 0.3, 0.5)))
-    return Scene(camera=camera, objects=objects, lights=lights, ambient=(0.1, 0.1, 0.1),
-                 environment=environment() if env else None)
+    plane_material = Material(
+        color=(0.3, 0.6, 0.9),
+        cull="none" if two_sided else "back",
+        color_texture=Texture(checker(), filter="nearest" if blinn else "bilinear", wrap="clamp" if blinn else "repeat")
+        if textured
+        else None,
+    )
+    objects = (
+        Object(
+            sphere,
+            material=sphere_material,
+            position=(0.2, 0.0, 0.0),
+            reflection=Reflection(method=method or "box", cube_size=8),
+            name="sphere",
+        ),
+        Object(plane, material=plane_material, position=(0.0, 0.0, -2.0), rotation=(0.0, 10.0, 0.0), name="plane"),
+    )
+    camera = Camera(
+        position=(0.0, 0.5, 4.0), target=(0.0, 0.0, 0.0), up=(0.0, 1.0, 0.0), fov_y=50.0, width=width, height=height
+    )
+    lights = (
+        Light(position=(3.0, 4.0, 5.0), color=(1.0, 1.0, 1.0)),
+        Light(position=(-4.0, 1.0, 2.0), color=(0.3, 0.3, 0.5)),
+    )
+    return Scene(
+        camera=camera,
+        objects=objects,
+        lights=lights,
+        ambient=(0.1, 0.1, 0.1),
+        environment=environment() if env else None,
+    )
 
 
 CASES = {
@@ -80,16 +104,21 @@ CASES = {
     # box-corrected reflections, textured plane, environment map, partial 16-pixel tiles
     "box": (dict(width=30, height=20, method="box", textured=True, env=True), RenderSettings()),
     # distance-marched reflections, nearest cube filter, 8-pixel tiles, several bins, Blinn, clamp
-    "depth": (dict(method="depth", textured=True, blinn=True, two_sided=True),
-              RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8)),
+    "depth": (
+        dict(method="depth", textured=True, blinn=True, two_sided=True),
+        RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8),
+    ),
     "sphere": (dict(width=24, height=16, method="sphere", env=True), RenderSettings()),
     "classic": (dict(width=24, height=16, method="classic"), RenderSettings(tile_log2=3)),
     "paper": (dict(width=24, height=16, method="paper", env=True), RenderSettings()),
     # "depth" again with a tile-list pool and a clipped-piece capacity too small: the first
     # pass overflows both (bins that do not fit write nothing), the retry must match "depth"
-    "overflow": (dict(method="depth", textured=True, blinn=True, two_sided=True),
-                 RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8,
-                                initial_pool=16, initial_extra=1)),
+    "overflow": (
+        dict(method="depth", textured=True, blinn=True, two_sided=True),
+        RenderSettings(
+            tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8, initial_pool=16, initial_extra=1
+        ),
+    ),
 }
 
 

@@ -20,19 +20,39 @@ FRAMES = 4
 
 def room(animation) -> Scene:
     mirror = Material(color=(0.2, 0.2, 0.2), reflectivity=0.7)
-    ball = Object(primitives.sphere(0.5, 16, 8), mirror, position=(0, 0.5, 0),
-                  reflection=Reflection(method="box", cube_size=16), name="ball")
+    ball = Object(
+        primitives.sphere(0.5, 16, 8),
+        mirror,
+        position=(0, 0.5, 0),
+        reflection=Reflection(method="box", cube_size=16),
+        name="ball",
+    )
     crate = Object(primitives.box(0.4), Material(color=(0.9, 0.2, 0.1)), position=(1.0, 0.2, 0.3), name="crate")
     floor = Object(primitives.plane((6, 6)), Material(color=(0.3, 0.5, 0.3)), name="floor")
-    return Scene(camera=Camera(position=(0, 1, 4), target=(0, 0.5, 0), width=32, height=24),
-                 objects=(floor, ball, crate), lights=(Light((0, 3, 2)),), ambient=(0.1, 0.1, 0.1),
-                 name="room", animation=animation)
+    return Scene(
+        camera=Camera(position=(0, 1, 4), target=(0, 0.5, 0), width=32, height=24),
+        objects=(floor, ball, crate),
+        lights=(Light((0, 3, 2)),),
+        ambient=(0.1, 0.1, 0.1),
+        name="room",
+        animation=animation,
+    )
 
 
 ORBIT = Animation(frames=FRAMES, fps=8, camera=Orbit(target=(0, 0.5, 0), radius=3, height=0.8))
-MOVING_CRATE = Animation(frames=FRAMES, fps=8, objects={"crate": Keyframes(
-    (Key(0, position=(1.0, 0.2, 0.3), rotation=(0, 0, 0)), Key(FRAMES - 1, position=(-1.0, 0.2, 0.6),
-                                                                 rotation=(0, 90, 0))), "catmull-rom")})
+MOVING_CRATE = Animation(
+    frames=FRAMES,
+    fps=8,
+    objects={
+        "crate": Keyframes(
+            (
+                Key(0, position=(1.0, 0.2, 0.3), rotation=(0, 0, 0)),
+                Key(FRAMES - 1, position=(-1.0, 0.2, 0.6), rotation=(0, 90, 0)),
+            ),
+            "catmull-rom",
+        )
+    },
+)
 
 
 def single_renders(scene, reference):
@@ -204,17 +224,25 @@ def test_cli_writes_frames_and_resumes(tmp_path, capsys):
     assert len(list(out.glob("frame_*.png"))) == 3
 
 
-@pytest.mark.parametrize("edit, output, message", [
-    (lambda s: s.replace("fps = 6", "fsp = 6"), "out", "animation.fsp: unknown key (did you mean 'fps'?)"),
-    (lambda s: s.replace("fps = 6", "fps = 0"), "out", "animation.fps: must be in (0.0, 1000.0], got 0"),
-    (lambda s: s.split("[animation]")[0], "out", "no [animation] table"),
-    (lambda s: s.replace("camera = { orbit = { target = [0, 0, 0], radius = 3, height = 0.5 } }",
-                         "camera = { keys = [{ frame = 0, fov_y = 40 }] }"), "out",
-     "animation.camera.keys: a path needs at least two keyframes, got 1"),
-    (lambda s: s, "clip.avi", "output must be a folder (of numbered frames) or end in .mp4 or .gif"),
-    (lambda s: s, "missing/clip.gif", "does not exist"),
-    (lambda s: s, "clip.mp4 --format npy", "a video is assembled from PNG frames"),
-])
+@pytest.mark.parametrize(
+    "edit, output, message",
+    [
+        (lambda s: s.replace("fps = 6", "fsp = 6"), "out", "animation.fsp: unknown key (did you mean 'fps'?)"),
+        (lambda s: s.replace("fps = 6", "fps = 0"), "out", "animation.fps: must be in (0.0, 1000.0], got 0"),
+        (lambda s: s.split("[animation]")[0], "out", "no [animation] table"),
+        (
+            lambda s: s.replace(
+                "camera = { orbit = { target = [0, 0, 0], radius = 3, height = 0.5 } }",
+                "camera = { keys = [{ frame = 0, fov_y = 40 }] }",
+            ),
+            "out",
+            "animation.camera.keys: a path needs at least two keyframes, got 1",
+        ),
+        (lambda s: s, "clip.avi", "output must be a folder (of numbered frames) or end in .mp4 or .gif"),
+        (lambda s: s, "missing/clip.gif", "does not exist"),
+        (lambda s: s, "clip.mp4 --format npy", "a video is assembled from PNG frames"),
+    ],
+)
 def test_cli_bad_input_one_line_nothing_written(tmp_path, capsys, edit, output, message):
     scene = tmp_path / "s.toml"
     scene.write_text(edit(SCENE_FILE))

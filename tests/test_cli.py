@@ -43,14 +43,17 @@ def test01_cli_and_api_agree(tmp_path, capsys):
     assert np.array_equal(np.asarray(PILImage.open(tmp_path / "ball.png")), api.srgb)
 
 
-@pytest.mark.parametrize("text, message", [
-    (SCENE.replace("fov_y = 50", "fov_y = 180"), "camera.fov_y"),
-    (SCENE.replace("width = 48", "width = 0"), "camera.width"),
-    (SCENE.replace("radius = 1.0", "radius = 1.0\nshiny = 3"), "shiny"),
-    (SCENE.replace("color = [0.8, 0.2, 0.2]", "color = [0.8, nan, 0.2]"), "color"),
-    (SCENE.replace("color = [0.8, 0.2, 0.2]", "color = [0.8, 0.2]"), "color"),
-    (SCENE.replace('primitive = "sphere"\nradius = 1.0', 'mesh = "missing.obj"'), "missing.obj"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (SCENE.replace("fov_y = 50", "fov_y = 180"), "camera.fov_y"),
+        (SCENE.replace("width = 48", "width = 0"), "camera.width"),
+        (SCENE.replace("radius = 1.0", "radius = 1.0\nshiny = 3"), "shiny"),
+        (SCENE.replace("color = [0.8, 0.2, 0.2]", "color = [0.8, nan, 0.2]"), "color"),
+        (SCENE.replace("color = [0.8, 0.2, 0.2]", "color = [0.8, 0.2]"), "color"),
+        (SCENE.replace('primitive = "sphere"\nradius = 1.0', 'mesh = "missing.obj"'), "missing.obj"),
+    ],
+)
 def test02_bad_scene_names_the_problem_and_writes_nothing(tmp_path, capsys, text, message):
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -72,8 +75,9 @@ def test03_bad_output_path_is_refused_before_rendering(tmp_path, capsys):
 
 def test04_default_scene_from_a_fresh_process(tmp_path):
     out = tmp_path / "default.png"
-    done = subprocess.run([sys.executable, "-m", "clreflect", "render", "-o", str(out)],
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, "-m", "clreflect", "render", "-o", str(out)], capture_output=True, text=True, timeout=300
+    )
     assert done.returncode == 0, done.stderr
     assert PILImage.open(out).size == (640, 480)
     for stage in ("vertex", "setup", "bin", "raster", "shade", "output"):
@@ -99,8 +103,17 @@ def test05_version_and_a_description_for_every_command(capsys):
         main(["--version"])
     assert done.value.code == 0 and capsys.readouterr().out.strip() == f"clreflect {__version__}"
     commands = dict(_subcommands(build_parser()))
-    assert {("render",), ("figure",), ("devices",), ("bench",), ("bench", "sweep"), ("bench", "stability"),
-            ("tune",), ("export-kernels",), ("setup-icd",)} <= set(commands)
+    assert {
+        ("render",),
+        ("figure",),
+        ("devices",),
+        ("bench",),
+        ("bench", "sweep"),
+        ("bench", "stability"),
+        ("tune",),
+        ("export-kernels",),
+        ("setup-icd",),
+    } <= set(commands)
     for name, sub in commands.items():
         assert sub.description and len(sub.description) > 20, name
         options = {o for a in sub._actions for o in a.option_strings}
@@ -109,14 +122,16 @@ def test05_version_and_a_description_for_every_command(capsys):
             assert "--device" in options, name
 
 
-MIRROR = 'reflectivity = 0.5\nreflection = { method = "box", box_min = [-0.1, -0.1, -0.1], ' \
-         'box_max = [0.1, 0.1, 0.1], cube_size = 16 }\n'
+MIRROR = (
+    'reflectivity = 0.5\nreflection = { method = "box", box_min = [-0.1, -0.1, -0.1], '
+    "box_max = [0.1, 0.1, 0.1], cube_size = 16 }\n"
+)
 
 
 def test06_render_shows_fallbacks_writes_json_and_q_silences(tmp_path, capsys):
     path = tmp_path / "ball.toml"
     # A box proxy far inside the ball: reflection rays from its surface miss it.
-    path.write_text(SCENE.replace('specular = [0.5, 0.5, 0.5]\n', 'specular = [0.5, 0.5, 0.5]\n' + MIRROR))
+    path.write_text(SCENE.replace("specular = [0.5, 0.5, 0.5]\n", "specular = [0.5, 0.5, 0.5]\n" + MIRROR))
     assert main(["render", str(path), "-o", str(tmp_path / "a.png"), "--json", str(tmp_path / "a.json")]) == 0
     out = capsys.readouterr().out
     report = json.loads((tmp_path / "a.json").read_text())
@@ -154,12 +169,15 @@ def _run_without(names, argv, cwd):
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=cwd)
 
 
-@pytest.mark.parametrize("names, argv, extra", [
-    (("matplotlib",), ["bench", "sweep", "-o", "sweep_out"], "clreflect[bench]"),
-    (("matplotlib",), ["bench", "stability", "-o", "s.png"], "clreflect[bench]"),
-    (("OpenEXR",), ["render", "-o", "a.exr"], "clreflect[exr]"),
-    (("scipy", "rtree"), ["figure", "7"], "clreflect[reference]"),
-])
+@pytest.mark.parametrize(
+    "names, argv, extra",
+    [
+        (("matplotlib",), ["bench", "sweep", "-o", "sweep_out"], "clreflect[bench]"),
+        (("matplotlib",), ["bench", "stability", "-o", "s.png"], "clreflect[bench]"),
+        (("OpenEXR",), ["render", "-o", "a.exr"], "clreflect[exr]"),
+        (("scipy", "rtree"), ["figure", "7"], "clreflect[reference]"),
+    ],
+)
 def test08_a_missing_extra_is_one_line_before_any_work(tmp_path, names, argv, extra):
     done = _run_without(names, argv, tmp_path)
     assert done.returncode == 3, done.stderr
@@ -181,9 +199,11 @@ def test09_peer_auto_skips_a_peer_that_cannot_run(tmp_path):
 def test10_auto_quality_says_what_it_chose_and_what_it_replaced(tmp_path, capsys):
     path = tmp_path / "auto.toml"
     mirror = 'reflectivity = 0.8\nreflection = { method = "classic", cube_size = 32 }\n'
-    path.write_text('quality = "auto"\nmax_error = 0.2\n'
-                    + SCENE.replace('specular = [0.5, 0.5, 0.5]\n', 'specular = [0.5, 0.5, 0.5]\n' + mirror)
-                    + '[[objects]]\nprimitive = "box"\nsize = [6, 0.2, 6]\nposition = [0, -1.5, 0]\n')
+    path.write_text(
+        'quality = "auto"\nmax_error = 0.2\n'
+        + SCENE.replace("specular = [0.5, 0.5, 0.5]\n", "specular = [0.5, 0.5, 0.5]\n" + mirror)
+        + '[[objects]]\nprimitive = "box"\nsize = [6, 0.2, 6]\nposition = [0, -1.5, 0]\n'
+    )
     assert main(["render", str(path), "-o", str(tmp_path / "a.png"), "--json", str(tmp_path / "a.json")]) == 0
     captured = capsys.readouterr()
     (choice,) = json.loads((tmp_path / "a.json").read_text())["stats"]["auto"]

@@ -20,9 +20,16 @@ from .test_animate import room  # noqa: E402
 
 FRAMES = 12
 SETTINGS = RenderSettings(reuse_cube_maps=True)
-ANIMATION = Animation(frames=FRAMES, fps=12, camera=Orbit(target=(0, 0.5, 0), radius=3, height=0.8),
-                      objects={"crate": Keyframes((Key(0, rotation=(0, 0, 0)), Key(5, rotation=(0, 0, 0)),
-                                                   Key(FRAMES - 1, rotation=(0, 120, 0))))})
+ANIMATION = Animation(
+    frames=FRAMES,
+    fps=12,
+    camera=Orbit(target=(0, 0.5, 0), radius=3, height=0.8),
+    objects={
+        "crate": Keyframes(
+            (Key(0, rotation=(0, 0, 0)), Key(5, rotation=(0, 0, 0)), Key(FRAMES - 1, rotation=(0, 120, 0)))
+        )
+    },
+)
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +72,14 @@ TIMES = ("ms", "front_ms", "gap")
 def test_sweep_equals_the_serial_run_row_for_row(cluster, serial):
     from clreflect.bench.sweep import sweep_scene
 
-    axes = dict(methods=("box", "depth"), cube_sizes=(16, 32), resolutions=((40, 30),), segments=(12, 24),
-                max_error=0.5, min_time=0.0)
+    axes = dict(
+        methods=("box", "depth"),
+        cube_sizes=(16, 32),
+        resolutions=((40, 30),),
+        segments=(12, 24),
+        max_error=0.5,
+        min_time=0.0,
+    )
     here = sweep_scene("mirror_sphere", serial, **axes)
     there = sweep_scene("mirror_sphere", engine=cluster, **axes)
     assert len(here) == len(there) == 2 * 2 * 2 + 1
@@ -82,8 +95,10 @@ def test_sweep_equals_the_serial_run_row_for_row(cluster, serial):
 def test_stability_points_equal_the_serial_run(cluster, serial):
     from clreflect.studies import stability
 
-    sweeps = (dataclasses.replace(stability.REFLECTION_SWEEPS[0], values=(1.0, 0.1)),
-              dataclasses.replace(stability.RASTER_SWEEPS[0], values=(5.0, 500.0)))
+    sweeps = (
+        dataclasses.replace(stability.REFLECTION_SWEEPS[0], values=(1.0, 0.1)),
+        dataclasses.replace(stability.RASTER_SWEEPS[0], values=(5.0, 500.0)),
+    )
     here = stability.run(serial, width=40, height=30, sweeps=sweeps)
     there = stability.run(width=40, height=30, sweeps=sweeps, engine=cluster)
     assert len(here) == 2 * len(stability.REFLECTION_METHODS) + 2
@@ -120,8 +135,10 @@ def test_calibration_candidates_measured_on_the_workers(cluster, serial):
 def test_in_process_engine_runs_the_same_tasks(serial):
     engine = in_process(serial)
     assert engine.is_local and engine.describe() == "in-process (1 worker)"
-    assert engine.map(lambda renderer, shared, item: (renderer is serial, shared, item), [1, 2], shared="s") == \
-        [(True, "s", 1), (True, "s", 2)]
+    assert engine.map(lambda renderer, shared, item: (renderer is serial, shared, item), [1, 2], shared="s") == [
+        (True, "s", 1),
+        (True, "s", 2),
+    ]
 
 
 def test_a_worker_killed_mid_run_costs_no_frame(cluster, serial_frames):

@@ -64,18 +64,32 @@ def test04_notes_name_each_non_zero_fallback(image):
     notes = image.notes()
     assert len(notes) == 2
     assert notes[0].startswith("box_misses = 3:") and notes[1].startswith("retries = 1:")
-    auto = {"object": "ball", "method": "depth", "cube_size": 128, "segments": 48, "measured_error": 0.0123,
-            "meets_budget": True, "measured_ms": 4.5, "max_error": 0.04, "scene_method": "box"}
+    auto = {
+        "object": "ball",
+        "method": "depth",
+        "cube_size": 128,
+        "segments": 48,
+        "measured_error": 0.0123,
+        "meets_budget": True,
+        "measured_ms": 4.5,
+        "max_error": 0.04,
+        "scene_method": "box",
+    }
     (line,) = Image(rgb=image.rgb, srgb=image.srgb, stats={"auto": [auto]}).notes()
     assert "'ball'" in line and "depth" in line and "128" in line and "48 sphere segments" in line
     assert "0.0123" in line and "met" in line and "replaces the scene's method 'box'" in line
 
 
-@pytest.mark.parametrize("name, bits, message", [
-    ("a.tif", None, "must end in"), ("a.jpg", 16, ".jpg is written with 8 bits"),
-    ("a.png", 32, ".png is written with 8 or 16 bits"), ("a.exr", 8, ".exr is written with 16 or 32 bits"),
-    ("missing/a.png", None, "does not exist"),
-])
+@pytest.mark.parametrize(
+    "name, bits, message",
+    [
+        ("a.tif", None, "must end in"),
+        ("a.jpg", 16, ".jpg is written with 8 bits"),
+        ("a.png", 32, ".png is written with 8 or 16 bits"),
+        ("a.exr", 8, ".exr is written with 16 or 32 bits"),
+        ("missing/a.png", None, "does not exist"),
+    ],
+)
 def test05_bad_output_is_refused_before_writing(tmp_path, image, name, bits, message):
     with pytest.raises(SceneError, match=message):
         image.save(tmp_path / name, bits=bits)

@@ -64,7 +64,9 @@ def test_only_host_imports_pyopencl():
     for path in PACKAGE.rglob("*.py"):
         tree = ast.parse(path.read_text())
         mods = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-        mods |= {(n.module or "").split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and not n.level}
+        mods |= {
+            (n.module or "").split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and not n.level
+        }
         if "pyopencl" in mods:
             assert role_of(path) == "host", path
 
@@ -86,7 +88,9 @@ for name in ("scipy", "rtree", "embreex"):
 def test_rendering_needs_no_reference_extra():
     """The core install (no scipy, rtree, embreex) renders the default scene, and
     quality = "auto" says in one line which extra it needs."""
-    code = BLOCK_REFERENCE + """
+    code = (
+        BLOCK_REFERENCE
+        + """
 import dataclasses
 import clreflect
 from clreflect.io.scenefile import load_scene
@@ -103,6 +107,7 @@ try:
 except MissingExtra as exc:
     print("MISSING", exc)
 """
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert "MISSING" in out.stdout and "clreflect[reference]" in out.stdout, out.stdout

@@ -36,20 +36,35 @@ OCLGRIND = shutil.which("oclgrind")
 TOLERANCE = 1e-3  # max abs difference on linear RGB
 TIMEOUT_S = 240
 
-pytestmark = pytest.mark.skipif(OCLGRIND is None,
-                                reason="oclgrind not installed (CI installs it with .ci/install-system)")
+pytestmark = pytest.mark.skipif(
+    OCLGRIND is None, reason="oclgrind not installed (CI installs it with .ci/install-system)"
+)
 
 # pyopencl probes vendor-specific device queries (CL_DEVICE_COMPUTE_CAPABILITY_MAJOR_NV,
 # 0x4000) when it creates a kernel; Oclgrind's --check-api reports each as an API error.
 # They come from pyopencl, not from clreflect, and are the only messages tolerated.
-BENIGN = [("Oclgrind - OpenCL runtime error detected",
-           ("Function: clGetDeviceInfo", "Error:    CL_INVALID_VALUE", "For argument 'param_name'"))]
+BENIGN = [
+    (
+        "Oclgrind - OpenCL runtime error detected",
+        ("Function: clGetDeviceInfo", "Error:    CL_INVALID_VALUE", "For argument 'param_name'"),
+    )
+]
 
 
 def oclgrind_command(out: Path) -> list:
-    return [OCLGRIND, "--check-api", "--data-races", "--uninitialized",
-            "--build-options", "-cl-opt-disable",
-            sys.executable, str(SCRIPT), str(out), "--device", "Oclgrind"]
+    return [
+        OCLGRIND,
+        "--check-api",
+        "--data-races",
+        "--uninitialized",
+        "--build-options",
+        "-cl-opt-disable",
+        sys.executable,
+        str(SCRIPT),
+        str(out),
+        "--device",
+        "Oclgrind",
+    ]
 
 
 def _environment() -> dict:
@@ -97,36 +112,48 @@ def summarize(messages) -> str:
 @pytest.fixture(scope="module")
 def oclgrind_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("oclgrind") / "oclgrind.npz"
-    result = subprocess.run(oclgrind_command(out), capture_output=True, text=True,
-                            timeout=TIMEOUT_S, env=_environment(), cwd=HERE.parent)
+    result = subprocess.run(
+        oclgrind_command(out), capture_output=True, text=True, timeout=TIMEOUT_S, env=_environment(), cwd=HERE.parent
+    )
     return result, out
 
 
 @pytest.fixture(scope="module")
 def reference_images(tmp_path_factory):
     out = tmp_path_factory.mktemp("pocl") / "pocl.npz"
-    result = subprocess.run([sys.executable, str(SCRIPT), str(out)], capture_output=True, text=True,
-                            timeout=TIMEOUT_S, env=_environment(), cwd=HERE.parent)
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+        env=_environment(),
+        cwd=HERE.parent,
+    )
     assert result.returncode == 0, f"reference render failed:\n{result.stdout}\n{result.stderr[-4000:]}"
     return dict(np.load(out))
 
 
 def test_message_parser():
-    stderr = ("\nOclgrind - OpenCL runtime error detected\n\tFunction: clGetDeviceInfo\n"
-              "\tError:    CL_INVALID_VALUE\n\tFor argument 'param_name'\n\n"
-              "Invalid read of size 4 at global memory address 0x1000000000010\n\tKernel: k\n"
-              "\tEntity: Global(3,0,0) Local(0,0,0) Group(3,0,0)\n\tAt line 3 (column 10) of input.cl:\n"
-              "\t  b[0] = a[i + 1];\n\t\nTraceback (most recent call last):\n  File \"x.py\"\n")
+    stderr = (
+        "\nOclgrind - OpenCL runtime error detected\n\tFunction: clGetDeviceInfo\n"
+        "\tError:    CL_INVALID_VALUE\n\tFor argument 'param_name'\n\n"
+        "Invalid read of size 4 at global memory address 0x1000000000010\n\tKernel: k\n"
+        "\tEntity: Global(3,0,0) Local(0,0,0) Group(3,0,0)\n\tAt line 3 (column 10) of input.cl:\n"
+        '\t  b[0] = a[i + 1];\n\t\nTraceback (most recent call last):\n  File "x.py"\n'
+    )
     messages = oclgrind_messages(stderr)
     assert len(messages) == 2 and _is_benign(messages[0]) and not _is_benign(messages[1])
     assert "Kernel: k | At line 3 (column 10) of input.cl: b[0] = a[i + 1];" in summarize(messages[1:])
 
 
 def test_oclgrind_finds_the_oclgrind_device():
-    probe = ("import pyopencl as cl; from clreflect.host.device import Device; "
-             "print([p.name for p in cl.get_platforms()]); print(Device('Oclgrind'))")
-    result = subprocess.run([OCLGRIND, sys.executable, "-c", probe], capture_output=True, text=True,
-                            timeout=60, env=_environment())
+    probe = (
+        "import pyopencl as cl; from clreflect.host.device import Device; "
+        "print([p.name for p in cl.get_platforms()]); print(Device('Oclgrind'))"
+    )
+    result = subprocess.run(
+        [OCLGRIND, sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, env=_environment()
+    )
     assert result.returncode == 0, result.stderr[-4000:]
     assert "['Oclgrind']" in result.stdout and "Oclgrind Simulator" in result.stdout
 
@@ -163,7 +190,8 @@ def test_oclgrind_image_matches_pocl(case, oclgrind_run, reference_images):
     worst = np.unravel_index(np.argmax(diff), diff.shape)
     assert diff.max() <= TOLERANCE, (
         f"{case}: oclgrind differs from PoCL by {diff.max():.3g} at pixel {worst[:2]} "
-        f"({(diff.max(axis=2) > TOLERANCE).sum()} pixels over {TOLERANCE})")
+        f"({(diff.max(axis=2) > TOLERANCE).sum()} pixels over {TOLERANCE})"
+    )
 
 
 def test_overflow_retry_under_oclgrind_matches_a_big_enough_pool(oclgrind_run):

@@ -7,18 +7,24 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from clreflect import Camera, Material, Object, Scene
 from clreflect.scene import model as scene_mod
-from clreflect.studies import stability
 from clreflect.scene.model import MAX_NEAR_CLIP_RANGE, MAX_VIEWPORT, Mesh, SceneError
+from clreflect.studies import stability
 from tests.kernels.test_raster import coverage_reference
 
 SUBPIXELS = 16
 GUARD = 8192
-PROFILE = settings(derandomize=True, max_examples=40, deadline=None, database=None,
-                   suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+PROFILE = settings(
+    derandomize=True,
+    max_examples=40,
+    deadline=None,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
 
 def triangle_scene(camera, view_points, cull="none"):
@@ -51,16 +57,27 @@ def cameras(draw):
     pos = draw(st.tuples(*[st.floats(-100, 100)] * 3))
     direction = draw(st.tuples(*[st.floats(-1, 1)] * 3))
     assume(np.linalg.norm(direction) > 0.1 and np.linalg.norm(np.cross(direction, (0, 1, 0))) > 0.05)
-    return Camera(pos, tuple(np.add(pos, direction)), width=draw(st.integers(1, 48)),
-                  height=draw(st.integers(1, 40)), fov_y=draw(st.floats(20, 120)), near=0.05, far=1e4)
+    return Camera(
+        pos,
+        tuple(np.add(pos, direction)),
+        width=draw(st.integers(1, 48)),
+        height=draw(st.integers(1, 40)),
+        fov_y=draw(st.floats(20, 120)),
+        near=0.05,
+        far=1e4,
+    )
 
 
 @PROFILE
 @given(data=st.data())
 def test01_random_triangles_within_the_guard_band_match_exact_int64_coverage(renderer, data):
     cam = data.draw(cameras())
-    pts = [view_point(cam, data.draw(coordinate(cam.width)), data.draw(coordinate(cam.height)),
-                      data.draw(st.floats(0.5, 500))) for _ in range(3)]
+    pts = [
+        view_point(
+            cam, data.draw(coordinate(cam.width)), data.draw(coordinate(cam.height)), data.draw(st.floats(0.5, 500))
+        )
+        for _ in range(3)
+    ]
     scene = triangle_scene(cam, np.array(pts))
     got = renderer.render(scene).tri_id >= 0
     clip = np.c_[scene.objects[0].world_positions(), np.ones(3)] @ cam.clip_from_world.T
@@ -73,9 +90,12 @@ def test01_random_triangles_within_the_guard_band_match_exact_int64_coverage(ren
 def test02_random_triangles_crossing_the_near_plane_and_the_guard_band_match_float64_rays(renderer, data):
     cam = data.draw(cameras())
     # View-space vertices up to 1e4 x near away, some behind the eye, some far off-screen.
-    pts = np.array([[data.draw(st.floats(-1, 1)) * r, data.draw(st.floats(-1, 1)) * r,
-                     data.draw(st.floats(-1, 0.3)) * r]
-                    for r in (data.draw(st.floats(0.02, 500)) for _ in range(3))])
+    pts = np.array(
+        [
+            [data.draw(st.floats(-1, 1)) * r, data.draw(st.floats(-1, 1)) * r, data.draw(st.floats(-1, 0.3)) * r]
+            for r in (data.draw(st.floats(0.02, 500)) for _ in range(3))
+        ]
+    )
     assume(np.linalg.norm(np.cross(pts[1] - pts[0], pts[2] - pts[0])) > 1e-6)
     scene = triangle_scene(cam, pts)
     check = stability.raster_check(renderer, scene)
@@ -87,8 +107,13 @@ def test03_largest_viewport_a_full_width_sliver_is_exact(renderer):
         Camera(width=MAX_VIEWPORT + 1, height=4)
     cam = Camera((0, 0, 5), (0, 0, 0), width=MAX_VIEWPORT, height=3, fov_y=10)
     # A sliver from the left edge to the right edge, under a pixel high.
-    pts = np.array([view_point(cam, -40, 8, 2.0), view_point(cam, MAX_VIEWPORT * SUBPIXELS + 40, 20, 3.0),
-                    view_point(cam, MAX_VIEWPORT * SUBPIXELS + 37, 31, 1.0)])
+    pts = np.array(
+        [
+            view_point(cam, -40, 8, 2.0),
+            view_point(cam, MAX_VIEWPORT * SUBPIXELS + 40, 20, 3.0),
+            view_point(cam, MAX_VIEWPORT * SUBPIXELS + 37, 31, 1.0),
+        ]
+    )
     scene = triangle_scene(cam, pts)
     got = renderer.render(scene).tri_id >= 0
     clip = np.c_[scene.objects[0].world_positions(), np.ones(3)] @ cam.clip_from_world.T
@@ -98,7 +123,7 @@ def test03_largest_viewport_a_full_width_sliver_is_exact(renderer):
 
 def test04_a_quad_far_beyond_the_guard_band_covers_every_pixel_exactly_once(renderer):
     cam = Camera((0, 0, 0), (0, 0, -1), width=40, height=30, fov_y=60)
-    d = 1e6 * 2 * math.tan(math.radians(30)) / 30       # 1e6 pixels at distance 1
+    d = 1e6 * 2 * math.tan(math.radians(30)) / 30  # 1e6 pixels at distance 1
     count = np.zeros((30, 40), int)
     corners = np.array([(-d, -1.3 * d, -1), (1.1 * d, -d, -1), (d, 0.9 * d, -1), (-0.8 * d, d, -1)])
     for face in ([0, 1, 2], [0, 2, 3]):
@@ -124,11 +149,19 @@ def test06_geometry_beyond_the_near_clip_range_is_refused_with_the_fix(renderer)
     assert stability.raster_check(renderer, ok)["wrong"] == 0
     cam = ok.camera
     e = 2 * MAX_NEAR_CLIP_RANGE * cam.near
-    floor = Mesh([(-e, 0, -e), (e, 0, -e), (e, 0, e), (-e, 0, e)], np.tile((0, 1.0, 0), (4, 1)),
-                 np.zeros((4, 2)), [[0, 3, 2], [0, 2, 1]], "floor")
-    with pytest.raises(SceneError, match=r"^camera\.near: triangles crossing the near plane reach [0-9.e+]+ "
-                                         r"units from the eye, more than 100000 x near = 5000; raise near to "
-                                         r"at least [0-9.]+ or split those triangles$"):
+    floor = Mesh(
+        [(-e, 0, -e), (e, 0, -e), (e, 0, e), (-e, 0, e)],
+        np.tile((0, 1.0, 0), (4, 1)),
+        np.zeros((4, 2)),
+        [[0, 3, 2], [0, 2, 1]],
+        "floor",
+    )
+    with pytest.raises(
+        SceneError,
+        match=r"^camera\.near: triangles crossing the near plane reach [0-9.e+]+ "
+        r"units from the eye, more than 100000 x near = 5000; raise near to "
+        r"at least [0-9.]+ or split those triangles$",
+    ):
         Scene(cam, (Object(floor),))
     # The same floor split into small tiles is accepted: only near-crossing triangles count.
     assert scene_mod.near_clip_reach(Scene(cam, (Object(floor, position=(0, 0, -3 * e)),))) == 0.0

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from clreflect import Camera, Material, Object, Scene
-from clreflect.scene import primitives
 from clreflect.host import program
 from clreflect.host.program import BuildError
 from clreflect.render import Renderer
+from clreflect.scene import primitives
 
 
 def rss_bytes() -> int:
@@ -26,7 +26,7 @@ def tiny_scene(k: int) -> Scene:
 
 def test01_a_thousand_frames_do_not_grow_memory(renderer):
     scenes = [tiny_scene(k) for k in range(3)]
-    for k in range(100):                       # warm up: programs, buffers, allocator pools
+    for k in range(100):  # warm up: programs, buffers, allocator pools
         renderer.render(scenes[k % 3])
     before = rss_bytes()
     for k in range(1000):
@@ -44,7 +44,7 @@ def test02_a_broken_kernel_raises_build_error_with_the_compiler_log(tmp_path, mo
     raster.write_text(raster.read_text().replace("int t = get_global_id(0);", "int t = get_global_id(0)  oops;"))
     monkeypatch.setattr(program, "kernels_dir", lambda: broken)
     with pytest.raises(BuildError) as info:
-        Renderer()                              # a fresh device: nothing cached
+        Renderer()  # a fresh device: nothing cached
     message = str(info.value)
     assert message.startswith(f"{raster}: build failed")
-    assert "expected ';'" in message        # the compiler's own diagnostic
+    assert "expected ';'" in message  # the compiler's own diagnostic

@@ -33,21 +33,21 @@ from ..host import contract, layout
 
 # Ops per work unit, from the formulas each stage evaluates (float4 dot = 7, 3x4 affine = 21).
 OPS = {
-    "vertex_world": 45,      # per vertex: affine position (21), normal 3x3 (15), normalize (9)
-    "vertex_clip": 28,       # per vertex and view: a 4x4 clip transform
-    "setup": 90,             # per triangle-view: outcodes, divide and snap, 3 edges, bbox, 1/w plane
-    "bin_record": 12,        # per record: bbox to tile range (shifts, clamps, compares)
-    "bin_entry": 2,          # per tile-list entry: count, then append
-    "raster_entry": 30,      # per tile-list entry: edge start values at the tile origin
-    "raster_pixel": 12,      # per entry and tile pixel: 3 edge steps + signs, 1/w plane, depth test
-    "shade_ray": 20,         # per pixel: centre to world-space ray
-    "shade_surface": 130,    # per covered pixel: barycentrics, interpolation, normalizations
-    "shade_light": 50,       # per covered pixel and light: L, N.L, reflection, pow, accumulate
+    "vertex_world": 45,  # per vertex: affine position (21), normal 3x3 (15), normalize (9)
+    "vertex_clip": 28,  # per vertex and view: a 4x4 clip transform
+    "setup": 90,  # per triangle-view: outcodes, divide and snap, 3 edges, bbox, 1/w plane
+    "bin_record": 12,  # per record: bbox to tile range (shifts, clamps, compares)
+    "bin_entry": 2,  # per tile-list entry: count, then append
+    "raster_entry": 30,  # per tile-list entry: edge start values at the tile origin
+    "raster_pixel": 12,  # per entry and tile pixel: 3 edge steps + signs, 1/w plane, depth test
+    "shade_ray": 20,  # per pixel: centre to world-space ray
+    "shade_surface": 130,  # per covered pixel: barycentrics, interpolation, normalizations
+    "shade_light": 50,  # per covered pixel and light: L, N.L, reflection, pow, accumulate
     "texture_bilinear": 45,  # per bilinear 2D texture sample (addresses, wrap, 3 lerps)
     "texture_nearest": 10,
-    "cube_bilinear": 80,     # face selection, cross-face taps, 3 lerps
+    "cube_bilinear": 80,  # face selection, cross-face taps, 3 lerps
     "cube_nearest": 25,
-    "reflect_mix": 20,       # R = reflect(-V, N) and the (1 - k) C_lit + k C_refl mix
+    "reflect_mix": 20,  # R = reflect(-V, N) and the (1 - k) C_lit + k C_refl mix
     # per pixel, 3 channels of output.cl's srgb_levels: clamp (3), exponent and mantissa
     # bits (6), the log2 polynomial (12) and scale (3), floor (5), the exp2 polynomial (10)
     # and power (4), the final select and multiply-add (5), rounding (2): 50 per channel
@@ -77,7 +77,7 @@ def view_coverage(scene, packed, plan, vis_id: np.ndarray) -> list:
     covered, empty = [], []
     tri_object = packed.tris[:, 3]
     for v, view in enumerate(packed.views):
-        ids = vis_id[plan.pixel_base[v]:plan.pixel_base[v] + view.width * view.height]
+        ids = vis_id[plan.pixel_base[v] : plan.pixel_base[v] + view.width * view.height]
         hit = ids >= 0
         covered.append(np.bincount(tri_object[ids[hit]], minlength=len(scene.objects)))
         empty.append(int(np.count_nonzero(~hit)))
@@ -105,29 +105,40 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     # Setup writes a whole record only for a piece that covers pixels; an empty slot (culled,
     # clipped away or outside the view) gets its bounding box and view tag (setup.cl).
     live = layout.live_records(pipeline.read_record_boxes(records))
-    traffic = contract.frame_traffic(layout.frame_sizes(p, plan, s, tile_entries=entries, clipped_pieces=pieces,
-                                                        live_records=live))
+    traffic = contract.frame_traffic(
+        layout.frame_sizes(p, plan, s, tile_entries=entries, clipped_pieces=pieces, live_records=live)
+    )
     tiles = len(plan.tile_info)
     tile_px = s.tile * s.tile
     slots = len(contract.COUNTERS) + len(contract.STATS)
     cam = p.views[0]
     out = {
         "clear": {"unit": "counters", "units": slots, "bytes": 4 * slots, "ops": 0},
-        "vertex": {"unit": "vertices", "units": nv * nviews,
-                   "ops": nv * OPS["vertex_world"] + nv * nviews * OPS["vertex_clip"]},
+        "vertex": {
+            "unit": "vertices",
+            "units": nv * nviews,
+            "ops": nv * OPS["vertex_world"] + nv * nviews * OPS["vertex_clip"],
+        },
         "setup": {"unit": "triangles", "units": nt * nviews, "ops": (nt * nviews + pieces) * OPS["setup"]},
-        "bin": {"unit": "triangles", "units": records,
-                "ops": records * OPS["bin_record"] + entries * OPS["bin_entry"]},
-        "raster": {"unit": "tiles", "units": tiles,
-                   "ops": entries * (OPS["raster_entry"] + tile_px * OPS["raster_pixel"])},
+        "bin": {"unit": "triangles", "units": records, "ops": records * OPS["bin_record"] + entries * OPS["bin_entry"]},
+        "raster": {
+            "unit": "tiles",
+            "units": tiles,
+            "ops": entries * (OPS["raster_entry"] + tile_px * OPS["raster_pixel"]),
+        },
         "shade": _shade_counts(scene, pipeline, vis_id),
-        "output": {"unit": "pixels", "units": cam.width * cam.height,
-                   "ops": cam.width * cam.height * OPS["output_pixel"]},
+        "output": {
+            "unit": "pixels",
+            "units": cam.width * cam.height,
+            "ops": cam.width * cam.height * OPS["output_pixel"],
+        },
     }
     for stage in contract.STAGES:
         out[stage]["bytes"] = traffic[stage]
-    return {name: {key: row[key] for key in ("unit", "units", "bytes", "ops", "texel_lookups") if key in row}
-            for name, row in out.items()}
+    return {
+        name: {key: row[key] for key in ("unit", "units", "bytes", "ops", "texel_lookups") if key in row}
+        for name, row in out.items()
+    }
 
 
 def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
@@ -136,12 +147,23 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
     p, plan, s = pipeline.packed, pipeline.plan, pipeline.settings
     covered, empty = view_coverage(scene, p, plan, vis_id)
     num_lights = len(scene.lights)
-    tex_taps = np.array([(_taps(o.material.color_texture.filter) if o.material.color_texture else 0)
-                         + (_taps(o.material.emissive_texture.filter) if o.material.emissive_texture else 0)
-                         for o in scene.objects])
-    tex_ops = np.array([sum(OPS["texture_nearest" if t.filter == "nearest" else "texture_bilinear"]
-                            for t in (o.material.color_texture, o.material.emissive_texture) if t)
-                        for o in scene.objects])
+    tex_taps = np.array(
+        [
+            (_taps(o.material.color_texture.filter) if o.material.color_texture else 0)
+            + (_taps(o.material.emissive_texture.filter) if o.material.emissive_texture else 0)
+            for o in scene.objects
+        ]
+    )
+    tex_ops = np.array(
+        [
+            sum(
+                OPS["texture_nearest" if t.filter == "nearest" else "texture_bilinear"]
+                for t in (o.material.color_texture, o.material.emissive_texture)
+                if t
+            )
+            for o in scene.objects
+        ]
+    )
     env_taps = 4 if p.env_size else 0
     cube_taps = 1 if s.cube_filter == "nearest" else 4
     cube_ops = OPS["cube_nearest" if s.cube_filter == "nearest" else "cube_bilinear"]
@@ -168,6 +190,7 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
                 n_refl = int(n_cov[index])
                 march = s.march_steps + 1 + s.march_refine if probe.method == "depth" else 0
                 lookups += n_refl * (cube_taps + march)
-                ops += n_refl * (OPS["reflect_mix"] + LOOKUP_OPS[probe.method] + cube_ops
-                                 + march * (OPS["cube_nearest"] + 8))
+                ops += n_refl * (
+                    OPS["reflect_mix"] + LOOKUP_OPS[probe.method] + cube_ops + march * (OPS["cube_nearest"] + 8)
+                )
     return {"unit": "pixels", "units": pixels, "ops": ops, "texel_lookups": lookups}

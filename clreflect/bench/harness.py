@@ -38,21 +38,21 @@ REPORT_FIELDS = {
     "settings": "every RenderSettings field",
     "build_options": "the OpenCL compiler options of the render programs",
     "scene": "name, source, width, height, num_verts, num_tris, num_views, probes, lights, tiles, bins, "
-             "pixels (all views)",
+    "pixels (all views)",
     "frames": "warmup, timed, min_time_s, settle (untimed frames, one after each ceiling round)",
     "wall_ms": "median, min, max end-to-end frame time (render + read-back), per timed frame in 'all'",
     "device_ms": "median over frames of the summed stage device times",
     "stages": "list in pipeline order of {name, launches, total_ms, mean_ms, min_ms, max_ms, share, unit, "
-              "units, per_s, texel_lookups, texel_lookups_per_s, bytes, ops, gbs, gops, ops_per_byte, "
-              "bound, fraction (median stage time against the median ceilings), fraction_best (the "
-              "stage's fastest frame against the fastest ceiling round)}",
+    "units, per_s, texel_lookups, texel_lookups_per_s, bytes, ops, gbs, gops, ops_per_byte, "
+    "bound, fraction (median stage time against the median ceilings), fraction_best (the "
+    "stage's fastest frame against the fastest ceiling round)}",
     "ceilings": "bandwidth_gbs, gflops: medians of rounds sampled between the timed frames (statistic, samples; "
-                "best: the fastest round), ... (clreflect.host.ceilings.CeilingProbe), or null with --no-roofline",
+    "best: the fastest round), ... (clreflect.host.ceilings.CeilingProbe), or null with --no-roofline",
     "stats": "the last frame's image.stats (retries, fallbacks, clipped_pieces, tile_entries)",
     "profile": "the device profile the default knobs were fitted to (clreflect.host.fitted.DeviceProfile) "
-               "and the knobs it implies ('fitted_knobs'), whether or not the run used them",
+    "and the knobs it implies ('fitted_knobs'), whether or not the run used them",
     "peer": "the llvmpipe peer, judged by its faster mode: renderer, gl_version, mode, wall_ms, ratio "
-            "(clreflect / peer), psnr_db; 'modes': the same per mode ('atlas', 'native'); or null",
+    "(clreflect / peer), psnr_db; 'modes': the same per mode ('atlas', 'native'); or null",
 }
 
 
@@ -100,18 +100,26 @@ def _stage_rows(per_frame: list, work: dict, ceilings) -> list:
         w = work.get(name, {"unit": "", "units": 0, "bytes": 0, "ops": 0})
         seconds = total * 1e-3
         row = {
-            "name": name, "launches": launches, "total_ms": total, "mean_ms": total / launches,
+            "name": name,
+            "launches": launches,
+            "total_ms": total,
+            "mean_ms": total / launches,
             "min_ms": min(f[name]["min_ms"] for f in per_frame if name in f),
             "max_ms": max(f[name]["max_ms"] for f in per_frame if name in f),
-            "share": total / frame_total, "unit": w["unit"], "units": w["units"],
+            "share": total / frame_total,
+            "unit": w["unit"],
+            "units": w["units"],
             "per_s": w["units"] / seconds if seconds > 0 else None,
             "texel_lookups": w.get("texel_lookups"),
             "texel_lookups_per_s": w["texel_lookups"] / seconds if "texel_lookups" in w and seconds > 0 else None,
-            "bytes": w["bytes"], "ops": w["ops"],
+            "bytes": w["bytes"],
+            "ops": w["ops"],
             "gbs": w["bytes"] / seconds * 1e-9 if seconds > 0 else None,
             "gops": w["ops"] / seconds * 1e-9 if seconds > 0 else None,
             "ops_per_byte": w["ops"] / w["bytes"] if w["bytes"] else None,
-            "bound": None, "fraction": None, "fraction_best": None,
+            "bound": None,
+            "fraction": None,
+            "fraction_best": None,
         }
         if ceilings and seconds > 0 and w["bytes"]:
             ridge = ceilings["gflops"] / ceilings["bandwidth_gbs"]
@@ -126,8 +134,17 @@ def _stage_rows(per_frame: list, work: dict, ceilings) -> list:
     return rows
 
 
-def run_bench(scene="standard", *, device=None, settings=None, min_time: float = 0.2, warmup: int = 3,
-              min_frames: int = 3, roofline=True, peer: bool = False) -> dict:
+def run_bench(
+    scene="standard",
+    *,
+    device=None,
+    settings=None,
+    min_time: float = 0.2,
+    warmup: int = 3,
+    min_frames: int = 3,
+    roofline=True,
+    peer: bool = False,
+) -> dict:
     """Benchmarks one scene on one device; the report dict (schema in `REPORT_FIELDS`).
 
     Parameters
@@ -150,17 +167,19 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
     -------
     dict, see `REPORT_FIELDS`.
     """
+    from ..host.ceilings import CeilingProbe
     from ..host.fitted import fitted_knobs
     from ..host.program import build_options, device_options
     from ..render import Renderer
-    from ..host.ceilings import CeilingProbe
 
     check_float(min_time, "min_time", lo=0.0)
     check_int(warmup, "warmup", lo=0)
     check_int(min_frames, "min_frames", lo=1)
     if getattr(settings, "reuse_cube_maps", False):
-        raise SceneError("settings.reuse_cube_maps: the benchmark re-renders every cube face each frame; "
-                         "run it with reuse_cube_maps=False")
+        raise SceneError(
+            "settings.reuse_cube_maps: the benchmark re-renders every cube face each frame; "
+            "run it with reuse_cube_maps=False"
+        )
     name, source, scene = load_bench_scene(scene)
     renderer = Renderer(device=device, settings=settings)
     pipeline = renderer.pipeline
@@ -206,17 +225,32 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
         "schema_version": SCHEMA_VERSION,
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "clreflect_version": _version(),
-        "host": {"python": platform.python_version(), "machine": platform.machine(),
-                 "processor": platform.processor() or platform.machine(), "cpu_count": os.cpu_count() or 0},
+        "host": {
+            "python": platform.python_version(),
+            "machine": platform.machine(),
+            "processor": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count() or 0,
+        },
         "device": pipeline.device.describe(),
         "settings": dataclasses.asdict(pipeline.settings),
         "build_options": list(build_options(pipeline.settings) + device_options(pipeline.device)),
-        "scene": {"name": name, "source": source, "width": cam.width, "height": cam.height,
-                  "num_verts": p.num_verts, "num_tris": p.num_tris, "num_views": len(p.views),
-                  "probes": [{"object": scene.objects[q.object_index].name, "method": q.method,
-                              "cube_size": q.cube_size} for q in p.probes],
-                  "lights": len(scene.lights), "tiles": len(plan.tile_info), "bins": len(plan.bin_info),
-                  "pixels": plan.num_pixels},
+        "scene": {
+            "name": name,
+            "source": source,
+            "width": cam.width,
+            "height": cam.height,
+            "num_verts": p.num_verts,
+            "num_tris": p.num_tris,
+            "num_views": len(p.views),
+            "probes": [
+                {"object": scene.objects[q.object_index].name, "method": q.method, "cube_size": q.cube_size}
+                for q in p.probes
+            ],
+            "lights": len(scene.lights),
+            "tiles": len(plan.tile_info),
+            "bins": len(plan.bin_info),
+            "pixels": plan.num_pixels,
+        },
         "frames": {"warmup": warmup, "timed": len(wall), "min_time_s": min_time, "settle": len(settle)},
         "wall_ms": {"median": statistics.median(wall), "min": min(wall), "max": max(wall), "all": wall},
         "device_ms": {"median": statistics.median(sum(r["total_ms"] for r in f.values()) for f in timed)},
@@ -231,8 +265,12 @@ def run_bench(scene="standard", *, device=None, settings=None, min_time: float =
         peer_wall = [t * 1e3 for t in peer_times]
         modes[gl.mode] = {
             **gl.describe(),
-            "wall_ms": {"median": statistics.median(peer_wall), "min": min(peer_wall), "max": max(peer_wall),
-                        "all": peer_wall},
+            "wall_ms": {
+                "median": statistics.median(peer_wall),
+                "min": min(peer_wall),
+                "max": max(peer_wall),
+                "all": peer_wall,
+            },
             "ratio": report["wall_ms"]["median"] / statistics.median(peer_wall),
             "psnr_db": psnr(image.srgb, gl.last_srgb),
         }
@@ -247,7 +285,7 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     if a.shape != b.shape:
         raise ValueError(f"psnr: image shapes differ, {a.shape} vs {b.shape}")
     mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
-    return float("inf") if mse == 0.0 else 10.0 * np.log10(255.0 ** 2 / mse)
+    return float("inf") if mse == 0.0 else 10.0 * np.log10(255.0**2 / mse)
 
 
 UNIT_LABELS = {"vertices": "vert/s", "triangles": "tri/s", "tiles": "tile/s", "pixels": "pix/s"}
@@ -266,6 +304,7 @@ def format_report(report: dict) -> str:
     """The report as readable text: header, per-stage table, roofline table, peer line."""
     d, sc = report["device"], report["scene"]
     probes = ", ".join(f"{q['object']}: {q['method']} {q['cube_size']}" for q in sc["probes"]) or "none"
+    settle = ", each after an untimed one" if report["frames"]["settle"] else ""
     lines = [
         f"clreflect {report['clreflect_version']} bench, {report['date']}",
         f"device: {d['device']} | {d['platform']} {d['platform_version']} | driver {d['driver_version']} | "
@@ -274,7 +313,7 @@ def format_report(report: dict) -> str:
         f"{sc['num_verts']} vertices, {sc['num_views']} views, cube maps: {probes}",
         "settings: " + " ".join(f"{k}={v}" for k, v in report["settings"].items()),
         f"frames: {report['frames']['warmup']} warm-up, {report['frames']['timed']} timed "
-        f"(>= {report['frames']['min_time_s']} s{', each after an untimed one' if report['frames']['settle'] else ''}); wall {report['wall_ms']['median']:.2f} ms/frame median "
+        f"(>= {report['frames']['min_time_s']} s{settle}); wall {report['wall_ms']['median']:.2f} ms/frame median "
         f"(min {report['wall_ms']['min']:.2f}, max {report['wall_ms']['max']:.2f}); "
         f"device {report['device_ms']['median']:.2f} ms",
         "",
@@ -282,36 +321,49 @@ def format_report(report: dict) -> str:
         f"{'throughput':>17}  {'texel lookups':>16}",
     ]
     for r in report["stages"]:
-        lines.append(f"{r['name']:<7} {r['launches']:>6} {r['total_ms']:>9.3f} {r['mean_ms']:>8.3f} "
-                     f"{r['min_ms']:>8.3f} {r['max_ms']:>8.3f} {100 * r['share']:>5.1f}%  "
-                     f"{_si(r['per_s'], UNIT_LABELS[r['unit']]) if r['unit'] in UNIT_LABELS else '-':>17}  {_si(r['texel_lookups_per_s'], 'tex/s'):>16}")
+        lines.append(
+            f"{r['name']:<7} {r['launches']:>6} {r['total_ms']:>9.3f} {r['mean_ms']:>8.3f} "
+            f"{r['min_ms']:>8.3f} {r['max_ms']:>8.3f} {100 * r['share']:>5.1f}%  "
+            f"{_si(r['per_s'], UNIT_LABELS[r['unit']]) if r['unit'] in UNIT_LABELS else '-':>17}  "
+            f"{_si(r['texel_lookups_per_s'], 'tex/s'):>16}"
+        )
     c = report["ceilings"]
     if c:
         best = c.get("best", c)
-        lines += ["", f"roofline ({c.get('statistic', 'best')} of {c.get('samples', 1)} rounds between the frames; "
-                      f"best round {max(best['copy_kernel_gbs'], best['copy_buffer_gbs']):.1f} GB/s, "
-                      f"{best['gflops']:.1f} GFLOP/s): bandwidth {c['bandwidth_gbs']:.1f} GB/s "
-                      f"(copy kernel {c['copy_kernel_gbs']:.1f}, copy buffer {c['copy_buffer_gbs']:.1f}), "
-                      f"arithmetic {c['gflops']:.1f} GFLOP/s (float16 a*b+c), "
-                      f"ridge {c['gflops'] / c['bandwidth_gbs']:.2f} ops/byte",
-                  f"{'stage':<7} {'MB':>9} {'Mops':>9} {'ops/B':>7} {'GB/s':>7} {'Gops/s':>7} {'bound':>9} "
-                  f"{'of ceiling':>10} {'best/best':>9}"]
+        lines += [
+            "",
+            f"roofline ({c.get('statistic', 'best')} of {c.get('samples', 1)} rounds between the frames; "
+            f"best round {max(best['copy_kernel_gbs'], best['copy_buffer_gbs']):.1f} GB/s, "
+            f"{best['gflops']:.1f} GFLOP/s): bandwidth {c['bandwidth_gbs']:.1f} GB/s "
+            f"(copy kernel {c['copy_kernel_gbs']:.1f}, copy buffer {c['copy_buffer_gbs']:.1f}), "
+            f"arithmetic {c['gflops']:.1f} GFLOP/s (float16 a*b+c), "
+            f"ridge {c['gflops'] / c['bandwidth_gbs']:.2f} ops/byte",
+            f"{'stage':<7} {'MB':>9} {'Mops':>9} {'ops/B':>7} {'GB/s':>7} {'Gops/s':>7} {'bound':>9} "
+            f"{'of ceiling':>10} {'best/best':>9}",
+        ]
         for r in report["stages"]:
             if r["name"] == "clear" or r["gbs"] is None:
                 continue
-            lines.append(f"{r['name']:<7} {r['bytes'] / 1e6:>9.2f} {r['ops'] / 1e6:>9.2f} {r['ops_per_byte']:>7.2f} "
-                         f"{r['gbs']:>7.2f} {r['gops']:>7.2f} {r['bound']:>9} {100 * r['fraction']:>9.1f}% "
-                         f"{100 * r['fraction_best']:>8.1f}%")
+            lines.append(
+                f"{r['name']:<7} {r['bytes'] / 1e6:>9.2f} {r['ops'] / 1e6:>9.2f} {r['ops_per_byte']:>7.2f} "
+                f"{r['gbs']:>7.2f} {r['gops']:>7.2f} {r['bound']:>9} {100 * r['fraction']:>9.1f}% "
+                f"{100 * r['fraction_best']:>8.1f}%"
+            )
     prof = report.get("profile")
     if prof:
         knobs = " ".join(f"{k}={v}" for k, v in prof["fitted_knobs"].items())
-        lines.insert(3, f"profile: {prof['isa'] or 'not a PoCL CPU'}, native float x{prof['native_float_width']}, "
-                        f"{prof['compute_units']} compute units; fitted knobs: {knobs}")
+        lines.insert(
+            3,
+            f"profile: {prof['isa'] or 'not a PoCL CPU'}, native float x{prof['native_float_width']}, "
+            f"{prof['compute_units']} compute units; fitted knobs: {knobs}",
+        )
     peer = report["peer"]
     if peer:
         lines += ["", f"llvmpipe peer ({peer['renderer']}, {peer['gl_version']}):"]
         for mode, m in peer["modes"].items():
-            lines.append(f"  {mode:<6} {m['wall_ms']['median']:8.2f} ms/frame median; clreflect / peer = "
-                         f"{m['ratio']:.2f}; images agree to {m['psnr_db']:.1f} dB PSNR (8-bit sRGB)")
+            lines.append(
+                f"  {mode:<6} {m['wall_ms']['median']:8.2f} ms/frame median; clreflect / peer = "
+                f"{m['ratio']:.2f}; images agree to {m['psnr_db']:.1f} dB PSNR (8-bit sRGB)"
+            )
         lines.append(f"  judged against the faster ({peer['mode']}): clreflect / peer = {peer['ratio']:.2f}")
     return "\n".join(lines)

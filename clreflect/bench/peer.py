@@ -33,8 +33,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..host.layout import METHOD, cube_face_views
-from ..scene.probes import plan_probes
 from ..scene.model import Scene, SceneError
+from ..scene.probes import plan_probes
 
 MAX_LIGHTS = 16
 PEER_MODES = ("atlas", "native")
@@ -57,8 +57,10 @@ def create_context():
     try:
         return moderngl.create_standalone_context(require=330, backend="egl")
     except Exception as exc:  # glcontext raises plain Exceptions naming the missing library
-        raise PeerUnavailable(f"no headless OpenGL 3.3 context through EGL (install Mesa's EGL: Debian "
-                              f"libegl1 libegl-mesa0 libgl1-mesa-dri): {exc}") from None
+        raise PeerUnavailable(
+            f"no headless OpenGL 3.3 context through EGL (install Mesa's EGL: Debian "
+            f"libegl1 libegl-mesa0 libgl1-mesa-dri): {exc}"
+        ) from None
 
 
 def unavailable(scene: Scene) -> str | None:
@@ -312,8 +314,15 @@ class GLPeer:
         map rendered into face by face, seamless hardware filtering; the module docstring).
     """
 
-    def __init__(self, scene: Scene, cube_filter: str = "bilinear", march_steps: int = 32,
-                 march_refine: int = 4, ctx=None, mode: str = "atlas"):
+    def __init__(
+        self,
+        scene: Scene,
+        cube_filter: str = "bilinear",
+        march_steps: int = 32,
+        march_refine: int = 4,
+        ctx=None,
+        mode: str = "atlas",
+    ):
         if mode not in PEER_MODES:
             raise SceneError(f"peer: mode must be one of {', '.join(PEER_MODES)}, got {mode!r}")
         if scene.environment is not None:
@@ -326,20 +335,29 @@ class GLPeer:
         self.mode = mode
         sample = "cube_nearest" if cube_filter == "nearest" else "cube_bilinear"
         cube_functions = NATIVE_CUBE_FUNCTIONS if mode == "native" else ATLAS_CUBE_FUNCTIONS
-        source = FRAGMENT_SHADER.replace("CUBE_FUNCTIONS", cube_functions).replace(
-            "MAX_LIGHTS", str(MAX_LIGHTS)).replace("CUBE_SAMPLE", sample)
+        source = (
+            FRAGMENT_SHADER.replace("CUBE_FUNCTIONS", cube_functions)
+            .replace("MAX_LIGHTS", str(MAX_LIGHTS))
+            .replace("CUBE_SAMPLE", sample)
+        )
         if mode == "native":
             # A program per kind of material, as a GL user compiles them: lit only (every
             # non-reflective object, and every object in the cube faces), and per reflection
             # method one with that method's lookup as a constant (no runtime branch on it).
             keys = [-1] + sorted({METHOD[q.method] for q in plan_probes(scene)})
-            self.programs = {key: self.ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=source.replace(
-                "uniform int method;", f"const int method = {key};")) for key in keys}
+            self.programs = {
+                key: self.ctx.program(
+                    vertex_shader=VERTEX_SHADER,
+                    fragment_shader=source.replace("uniform int method;", f"const int method = {key};"),
+                )
+                for key in keys
+            }
         else:
             self.programs = {None: self.ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=source)}
         # Uniforms of the frame (eye, cameras, encoding), applied to each program before it draws.
         self._frame_uniforms = {}
-        for self.prog in self.programs.values():
+        for program in self.programs.values():
+            self.prog = program
             self._init_uniforms(scene, march_steps, march_refine)
         self._setup_scene(scene, cube_filter)
 
@@ -369,16 +387,20 @@ class GLPeer:
         if self.mode == "native":
             import ctypes
 
-            self._attach_face = _gl_function("glFramebufferTexture2D", ctypes.c_uint, ctypes.c_uint, ctypes.c_uint,
-                                             ctypes.c_uint, ctypes.c_int)
+            self._attach_face = _gl_function(
+                "glFramebufferTexture2D", ctypes.c_uint, ctypes.c_uint, ctypes.c_uint, ctypes.c_uint, ctypes.c_int
+            )
             self.ctx.enable_direct(GL_TEXTURE_CUBE_MAP_SEAMLESS)
         for probe in self.probes:
             s = probe.cube_size
             if self.mode == "native":
                 # The stored distance only where the depth method marches through it.
                 color = self.ctx.texture_cube((s, s), 4, dtype="f2" if probe.method == "depth" else "f1")
-                color.filter = (moderngl.NEAREST, moderngl.NEAREST) if cube_filter == "nearest" else \
-                    (moderngl.LINEAR, moderngl.LINEAR)
+                color.filter = (
+                    (moderngl.NEAREST, moderngl.NEAREST)
+                    if cube_filter == "nearest"
+                    else (moderngl.LINEAR, moderngl.LINEAR)
+                )
                 # The framebuffer's own colour texture is replaced by each face before drawing it.
                 face = self.ctx.texture((s, s), 4, dtype="f1")
                 fbo = self.ctx.framebuffer([face], self.ctx.depth_renderbuffer((s, s)))
@@ -388,8 +410,10 @@ class GLPeer:
                 fbo = self.ctx.framebuffer([color], self.ctx.depth_renderbuffer((6 * s, s)))
             self.atlases.append((probe, color, fbo, cube_face_views(probe, probe.object_index)))
         cam = scene.camera
-        self.main_fbo = self.ctx.framebuffer([self.ctx.renderbuffer((cam.width, cam.height), 4, dtype="f1")],
-                                             self.ctx.depth_renderbuffer((cam.width, cam.height)))
+        self.main_fbo = self.ctx.framebuffer(
+            [self.ctx.renderbuffer((cam.width, cam.height), 4, dtype="f1")],
+            self.ctx.depth_renderbuffer((cam.width, cam.height)),
+        )
         self.last_srgb = None
 
     def _set(self, name, value):
@@ -427,8 +451,9 @@ class GLPeer:
                 gl_tex = self.ctx.texture((w, h), 3, levels.tobytes(), dtype="f1", alignment=1)
             else:
                 gl_tex = self.ctx.texture((w, h), 3, texels.tobytes(), dtype="f4")
-            gl_tex.filter = (moderngl.NEAREST, moderngl.NEAREST) if tex.filter == "nearest" else \
-                (moderngl.LINEAR, moderngl.LINEAR)
+            gl_tex.filter = (
+                (moderngl.NEAREST, moderngl.NEAREST) if tex.filter == "nearest" else (moderngl.LINEAR, moderngl.LINEAR)
+            )
             gl_tex.repeat_x = gl_tex.repeat_y = tex.wrap == "repeat"
             self.textures[id(tex)] = gl_tex
         return self.textures[id(tex)]
@@ -438,8 +463,10 @@ class GLPeer:
         data = np.concatenate([m.positions, m.normals, m.uvs], axis=1).astype(np.float32)
         vbo = self.ctx.buffer(data.tobytes())
         ibo = self.ctx.buffer(np.ascontiguousarray(obj.world_faces(), np.uint32).tobytes())
-        vaos = {key: self.ctx.vertex_array(prog, [(vbo, "3f 3f 2f", "in_pos", "in_nrm", "in_uv")], ibo)
-                for key, prog in self.programs.items()}
+        vaos = {
+            key: self.ctx.vertex_array(prog, [(vbo, "3f 3f 2f", "in_pos", "in_nrm", "in_uv")], ibo)
+            for key, prog in self.programs.items()
+        }
         world = obj.world_from_model
         mat = obj.material
         return {
@@ -481,8 +508,10 @@ class GLPeer:
             atlas.use(3 if self.mode == "native" else 2)
             self._set("k", float(mat.reflectivity))
             self._set("cube_size", probe.cube_size)
-            self._set("probe", (*map(float, probe.center),
-                                float(probe.radius if probe.method == "sphere" else probe.distance)))
+            self._set(
+                "probe",
+                (*map(float, probe.center), float(probe.radius if probe.method == "sphere" else probe.distance)),
+            )
             self._set("box_min", tuple(map(float, probe.box_min)))
             self._set("box_max", tuple(map(float, probe.box_max)))
         self._set("method", method)
@@ -516,8 +545,9 @@ class GLPeer:
             s = probe.cube_size
             for face, view in enumerate(views):
                 if native:
-                    self._attach_face(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_CUBE_MAP_POSITIVE_X + face,
-                                      color.glo, 0)
+                    self._attach_face(
+                        GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_TEXTURE_CUBE_MAP_POSITIVE_X + face, color.glo, 0
+                    )
                     fbo.viewport = (0, 0, s, s)
                     fbo.clear(0.0, 0.0, 0.0, float(probe.far), depth=1.0)
                 else:
@@ -544,5 +574,9 @@ class GLPeer:
     def describe(self) -> dict:
         """The GL implementation's names, for benchmark reports."""
         info = self.ctx.info
-        return {"renderer": info["GL_RENDERER"], "gl_version": info["GL_VERSION"], "vendor": info["GL_VENDOR"],
-                "mode": self.mode}
+        return {
+            "renderer": info["GL_RENDERER"],
+            "gl_version": info["GL_VERSION"],
+            "vendor": info["GL_VENDOR"],
+            "mode": self.mode,
+        }

@@ -28,8 +28,9 @@ def orbit_of(scene, frames: int):
         return scene
     cam = scene.camera
     dx, dy, dz = (p - t for p, t in zip(cam.position, cam.target, strict=True))
-    orbit = Orbit(target=cam.target, radius=math.hypot(dx, dz) or 1.0, height=dy,
-                  start_angle=math.degrees(math.atan2(dx, dz)))
+    orbit = Orbit(
+        target=cam.target, radius=math.hypot(dx, dz) or 1.0, height=dy, start_angle=math.degrees(math.atan2(dx, dz))
+    )
     return dataclasses.replace(scene, animation=Animation(frames=frames, camera=orbit))
 
 
@@ -47,8 +48,9 @@ def cpu_description() -> dict:
                     break
     except OSError:
         pass
-    isa = next((name for name, flag in (("AVX-512", "avx512f"), ("AVX2", "avx2"), ("AVX", "avx"))
-                if flag in flags), "unknown")
+    isa = next(
+        (name for name, flag in (("AVX-512", "avx512f"), ("AVX2", "avx2"), ("AVX", "avx")) if flag in flags), "unknown"
+    )
     return {"model": model, "isa": isa, "cores": available_cores()}
 
 
@@ -81,18 +83,28 @@ def measure(scene, worker_counts=(1, 2), *, rounds: int = 3, device=None, settin
         rows = []
         for count, engine, runs in zip(worker_counts, engines, times, strict=True):
             seconds = statistics.median(runs)
-            rows.append({"workers": count, "pocl_threads": engine.pocl_threads or available_cores(),
-                         "frames": len(frames), "seconds": seconds, "fps": len(frames) / seconds})
+            rows.append(
+                {
+                    "workers": count,
+                    "pocl_threads": engine.pocl_threads or available_cores(),
+                    "frames": len(frames),
+                    "seconds": seconds,
+                    "fps": len(frames) / seconds,
+                }
+            )
     return rows
 
 
 def format_rows(rows: list, scene, cpu: dict) -> str:
     cam = scene.camera
-    lines = [f"{scene.name}: {scene.animation.frames} frames of {cam.width}x{cam.height}, "
-             f"{scene.num_tris} triangles on {cpu['model']} ({cpu['isa']}, {cpu['cores']} cores)",
-             f"{'workers':>7} {'PoCL threads each':>17} {'s':>7} {'frames/s':>8} {'speed-up':>8}"]
+    lines = [
+        f"{scene.name}: {scene.animation.frames} frames of {cam.width}x{cam.height}, "
+        f"{scene.num_tris} triangles on {cpu['model']} ({cpu['isa']}, {cpu['cores']} cores)",
+        f"{'workers':>7} {'PoCL threads each':>17} {'s':>7} {'frames/s':>8} {'speed-up':>8}",
+    ]
     base = rows[0]["fps"] if rows else 1.0
     for r in rows:
-        lines.append(f"{r['workers']:>7} {r['pocl_threads']:>17} {r['seconds']:>7.2f} {r['fps']:>8.2f} "
-                     f"{r['fps'] / base:>7.2f}x")
+        lines.append(
+            f"{r['workers']:>7} {r['pocl_threads']:>17} {r['seconds']:>7.2f} {r['fps']:>8.2f} {r['fps'] / base:>7.2f}x"
+        )
     return "\n".join(lines)

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..scenes import mirror as mirror_scenes
 from ..scene.model import Scene, SceneError
+from ..scenes import mirror as mirror_scenes
 
 SCENE_FILES = ("standard", "heavy", "default")
 MIRROR_SIZE = (1024, 768)

@@ -21,12 +21,12 @@ import json
 import statistics
 from pathlib import Path
 
-from ..scene import primitives
 from ..reference.accuracy import FALLBACK_STATS, mirror_error
-from ..scenes.mirror import with_reflection
 from ..reference.quality import METHODS, calibrate, sphere_radius
-from ..render import Renderer
 from ..reference.truth import render_truth
+from ..render import Renderer
+from ..scene import primitives
+from ..scenes.mirror import with_reflection
 from .harness import _timed_loop
 from .scenes import load_bench_scene
 
@@ -34,8 +34,21 @@ SWEEP_SCENES = ("mirror_sphere", "flat_mirror", "mirror_cube", "standard")
 CUBE_SIZES = (64, 128, 256, 512)
 RESOLUTIONS = ((160, 120), (320, 240))
 SEGMENTS = (24, 48, 96)
-FIELDS = ("scene", "method", "cube_size", "width", "height", "segments", "tris", "ms", "mae", "psnr",
-          "fallbacks", "auto", "pareto")
+FIELDS = (
+    "scene",
+    "method",
+    "cube_size",
+    "width",
+    "height",
+    "segments",
+    "tris",
+    "ms",
+    "mae",
+    "psnr",
+    "fallbacks",
+    "auto",
+    "pareto",
+)
 
 
 def _resized(scene, width: int, height: int):
@@ -46,8 +59,12 @@ def _tessellated(scene, segments):
     """`scene` with every sphere-shaped reflector rebuilt with `segments` (rings = half)."""
     if segments is None:
         return scene
-    objects = tuple(dataclasses.replace(o, mesh=primitives.sphere(sphere_radius(o.mesh), segments, segments // 2))
-                    if o.is_reflective and sphere_radius(o.mesh) is not None else o for o in scene.objects)
+    objects = tuple(
+        dataclasses.replace(o, mesh=primitives.sphere(sphere_radius(o.mesh), segments, segments // 2))
+        if o.is_reflective and sphere_radius(o.mesh) is not None
+        else o
+        for o in scene.objects
+    )
     return dataclasses.replace(scene, objects=objects)
 
 
@@ -70,8 +87,13 @@ def _measure(renderer, scene, truth, min_time: float) -> dict:
     times = _timed_loop([lambda: images.append(renderer.render(scene))], 1, min_time, 3)[0]
     image = images[-1]
     err = mirror_error(image.rgb, truth)
-    return {"ms": 1e3 * statistics.median(times), "mae": err["mae"], "psnr": err["psnr"],
-            "fallbacks": sum(image.stats[k] for k in FALLBACK_STATS), "tris": scene.num_tris}
+    return {
+        "ms": 1e3 * statistics.median(times),
+        "mae": err["mae"],
+        "psnr": err["psnr"],
+        "fallbacks": sum(image.stats[k] for k in FALLBACK_STATS),
+        "tris": scene.num_tris,
+    }
 
 
 def _paired_ratio(renderer, scene_a, scene_b, min_time: float, rounds: int = 7) -> float:
@@ -102,9 +124,19 @@ def _auto_task(renderer, shared, item) -> dict:
     return row
 
 
-def sweep_scene(name, renderer=None, *, methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS,
-                segments=SEGMENTS, max_error: float = 0.04, min_time: float = 0.2, progress=None,
-                engine=None) -> list:
+def sweep_scene(
+    name,
+    renderer=None,
+    *,
+    methods=METHODS,
+    cube_sizes=CUBE_SIZES,
+    resolutions=RESOLUTIONS,
+    segments=SEGMENTS,
+    max_error: float = 0.04,
+    min_time: float = 0.2,
+    progress=None,
+    engine=None,
+) -> list:
     """Rows (dicts with `FIELDS`) of one scene's grid plus its auto row.
 
     Parameters
@@ -142,8 +174,18 @@ def sweep_scene(name, renderer=None, *, methods=METHODS, cube_sizes=CUBE_SIZES, 
             if progress is not None:
                 progress.update()
         for (seg, method, size), row in zip(grid, measured, strict=True):
-            rows.append({"scene": scene_name, "method": method, "cube_size": size, "width": width,
-                         "height": height, "segments": seg, "auto": False, **row})
+            rows.append(
+                {
+                    "scene": scene_name,
+                    "method": method,
+                    "cube_size": size,
+                    "width": width,
+                    "height": height,
+                    "segments": seg,
+                    "auto": False,
+                    **row,
+                }
+            )
         if (width, height) == tuple(resolutions[-1]):
             auto_scene, choices = calibrate(sized, max_error, renderer, truth=truth, engine=engine)
             c = choices[0]
@@ -155,15 +197,26 @@ def sweep_scene(name, renderer=None, *, methods=METHODS, cube_sizes=CUBE_SIZES, 
         # The grid's times were taken minutes apart on a shared machine; auto against the
         # front is timed again side by side, alternating, as a median ratio.
         front = min(meeting, key=lambda r: r["ms"])
-        front_scene = with_reflection(_tessellated(auto_sized, front["segments"]), method=front["method"],
-                                      cube_size=front["cube_size"])
+        front_scene = with_reflection(
+            _tessellated(auto_sized, front["segments"]), method=front["method"], cube_size=front["cube_size"]
+        )
     measured = engine.map(_auto_task, [front_scene], shared=(auto_scene, auto_truth, min_time))[0]
     if progress is not None:
         progress.update()
     ratio = measured.pop("ratio", None)
-    auto = {"scene": scene_name, "method": "auto", "cube_size": c.cube_size, "width": auto_sized.camera.width,
-            "height": auto_sized.camera.height, "segments": c.segments, "auto": True, "auto_method": c.method,
-            "max_error": max_error, "predicted_error": c.predicted_error, **measured}
+    auto = {
+        "scene": scene_name,
+        "method": "auto",
+        "cube_size": c.cube_size,
+        "width": auto_sized.camera.width,
+        "height": auto_sized.camera.height,
+        "segments": c.segments,
+        "auto": True,
+        "auto_method": c.method,
+        "max_error": max_error,
+        "predicted_error": c.predicted_error,
+        **measured,
+    }
     auto["front_ms"] = min(r["ms"] for r in meeting) if meeting else None
     auto["gap"] = None if ratio is None else ratio - 1.0
     auto["meets_budget"] = auto["mae"] <= max_error
@@ -211,24 +264,42 @@ def plot(rows: list, path) -> None:
             for res, marker in markers.items():
                 pts = [r for r in grid if r["method"] == method and (r["width"], r["height"]) == res]
                 if pts:
-                    ax.scatter([r["ms"] for r in pts], [r["mae"] for r in pts], s=14, marker=marker,
-                               color=colors[method], alpha=0.75,
-                               label=method if res == min(markers) else None)
+                    ax.scatter(
+                        [r["ms"] for r in pts],
+                        [r["mae"] for r in pts],
+                        s=14,
+                        marker=marker,
+                        color=colors[method],
+                        alpha=0.75,
+                        label=method if res == min(markers) else None,
+                    )
         # One front per resolution: auto is compared with the front of its own resolution.
         for res, style in zip(sorted(markers, reverse=True), ("k-", "k:", "k-.")):
             front = pareto([r for r in grid if (r["width"], r["height"]) == res])
-            ax.plot([r["ms"] for r in front], [r["mae"] for r in front], style, lw=1,
-                    label=f"Pareto front {res[0]}x{res[1]}")
+            ax.plot(
+                [r["ms"] for r in front],
+                [r["mae"] for r in front],
+                style,
+                lw=1,
+                label=f"Pareto front {res[0]}x{res[1]}",
+            )
         for auto in (r for r in rows if r["scene"] == scene and r["auto"]):
-            ax.scatter([auto["ms"]], [auto["mae"]], marker="*", s=160, color="red", zorder=5,
-                       label=f"auto ({auto['auto_method']} {auto['cube_size']}, budget {auto['max_error']})")
+            ax.scatter(
+                [auto["ms"]],
+                [auto["mae"]],
+                marker="*",
+                s=160,
+                color="red",
+                zorder=5,
+                label=f"auto ({auto['auto_method']} {auto['cube_size']}, budget {auto['max_error']})",
+            )
             ax.axhline(auto["max_error"], color="red", lw=0.6, ls="--")
         ax.set_yscale("log")
         ax.set_title(scene, fontsize=10)
         ax.set_xlabel("ms / frame")
         ax.set_ylabel("mirror MAE vs truth")
         ax.legend(fontsize=6, loc="upper right")
-    for ax in list(axes.flat)[len(scenes):]:
+    for ax in list(axes.flat)[len(scenes) :]:
         ax.axis("off")
     marker_note = ", ".join(f"{m} {w}x{h}" for (w, h), m in markers.items())
     fig.suptitle(f"speed vs accuracy (markers: {marker_note})", fontsize=10)
@@ -237,9 +308,20 @@ def plot(rows: list, path) -> None:
     plt.close(fig)
 
 
-def run_sweep(names=SWEEP_SCENES, out_dir=".", *, device=None, max_error: float = 0.04, min_time: float = 0.2,
-              methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS, segments=SEGMENTS,
-              show_progress: bool = True, engine=None) -> dict:
+def run_sweep(
+    names=SWEEP_SCENES,
+    out_dir=".",
+    *,
+    device=None,
+    max_error: float = 0.04,
+    min_time: float = 0.2,
+    methods=METHODS,
+    cube_sizes=CUBE_SIZES,
+    resolutions=RESOLUTIONS,
+    segments=SEGMENTS,
+    show_progress: bool = True,
+    engine=None,
+) -> dict:
     """Runs the sweep on `names` and writes sweep.csv, sweep.json and sweep.png to `out_dir`;
     `engine` (a `clreflect.distributed.Engine`) runs the grid points as tasks, None in this
     process on `device`.
@@ -260,8 +342,9 @@ def run_sweep(names=SWEEP_SCENES, out_dir=".", *, device=None, max_error: float 
     with tqdm(total=grid_size(names, **axes), desc="sweep", unit="set-up", disable=not show_progress) as bar:
         for name in names:
             bar.set_postfix_str(str(name))
-            rows += sweep_scene(name, renderer, max_error=max_error, min_time=min_time, progress=bar,
-                                engine=engine, **axes)
+            rows += sweep_scene(
+                name, renderer, max_error=max_error, min_time=min_time, progress=bar, engine=engine, **axes
+            )
     paths = {"csv": out_dir / "sweep.csv", "json": out_dir / "sweep.json", "png": out_dir / "sweep.png"}
     write_tables(rows, paths["csv"], paths["json"])
     plot(rows, paths["png"])

@@ -14,8 +14,8 @@ import re
 import shutil
 from pathlib import Path
 
-from ..io.tables import option_items
 from ..host.program import STAGE_FILES, build_options, kernels_dir
+from ..io.tables import option_items
 from ..scene.model import SceneError
 from ..settings import RenderSettings
 
@@ -27,10 +27,10 @@ HOST_FIELDS = ("initial_pool", "initial_extra", "reuse_cube_maps")
 # What each macro that `build_options` sets means, for the header and the README.
 MACRO_DOC = {
     "CLR_TILE_LOG2": "raster tile edge 2^n pixels (3 or 4); also the raster row vector width "
-                     "(bin.cl, raster.cl; the host's tile plan must use the same value)",
+    "(bin.cl, raster.cl; the host's tile plan must use the same value)",
     "CLR_BIN_TILES_LOG2": "a binning work-item owns 2^n x 2^n tiles (bin.cl; the host's bin plan must match)",
     "CLR_BIN_CHUNK_LOG2": "binning skips runs of 2^n records by their joint bounding box (bin.cl; the host "
-                          "sizes chunk_bbox from it)",
+    "sizes chunk_bbox from it)",
     "CLR_SUBPIXEL_BITS": "fixed-point snapping precision, 2..4 bits (common/fixed.h: setup.cl, raster.cl)",
     "CLR_WG_VERTEX": "required work-group size of transform_vertices (vertex.cl)",
     "CLR_WG_SETUP": "required work-group size of setup_triangles (setup.cl)",
@@ -114,15 +114,17 @@ def config_macros(settings: RenderSettings) -> tuple:
 def config_header(settings: RenderSettings) -> str:
     """The text of clreflect_config.h for `settings`."""
     macros, flags = config_macros(settings)
-    lines = ["/* clreflect_config.h: the knob values these kernels were exported with.",
-             " *",
-             " * Included first by every exported .cl file. Each macro is defined only if the",
-             " * command line has not defined it. Compiler options to pass as well:",
-             f" *   {' '.join(flags)} -I <this folder>",
-             " */",
-             "#ifndef CLREFLECT_CONFIG_H",
-             "#define CLREFLECT_CONFIG_H",
-             ""]
+    lines = [
+        "/* clreflect_config.h: the knob values these kernels were exported with.",
+        " *",
+        " * Included first by every exported .cl file. Each macro is defined only if the",
+        " * command line has not defined it. Compiler options to pass as well:",
+        f" *   {' '.join(flags)} -I <this folder>",
+        " */",
+        "#ifndef CLREFLECT_CONFIG_H",
+        "#define CLREFLECT_CONFIG_H",
+        "",
+    ]
     for name, doc in MACRO_DOC.items():
         if name not in macros:
             lines.append(f"/* {name} not defined: {doc} */")
@@ -169,40 +171,59 @@ def file_defaults(folder: Path) -> dict:
 def readme(settings: RenderSettings, folder: Path) -> str:
     """The README.md of an export in `folder` (the sources must already be there)."""
     macros, flags = config_macros(settings)
-    out = ["# clreflect kernels for offline OpenCL C compilers", "",
-           "Exported by `clreflect export-kernels`. Every `.cl` file is one pipeline stage and",
-           "compiles on its own; `common/*.h` are shared headers they include;",
-           f"`{CONFIG_HEADER}` fixes the knob values (each `.cl` file includes it first).", "",
-           "Compile each file separately with:", "",
-           "```",
-           f"{' '.join(flags)} -I <this folder>",
-           "```", "",
-           "for example `aoc -I . -cl-std=CL1.2 raster.cl` or, with clang's front end,",
-           "`clang -x cl -cl-std=CL1.2 -target spir -Xclang -finclude-default-header -fsyntax-only -I . raster.cl`.",
-           "",
-           "The host runs the stages in this order each frame: "
-           + " -> ".join(STAGE_FILES) + " (vertex, setup, bin and raster once over all views: the",
-           "main camera and six faces per cube map; shade once per cube map and once for the main view).",
-           "Buffer row layouts are in `common/layout.h`. A host must plan tiles and bins with the same",
-           "`CLR_TILE_LOG2` and `CLR_BIN_TILES_LOG2` as these kernels (clreflect's host: "
-           "`clreflect/host/layout.py`, `plan_frame`).", "",
-           "## Macros in the config header", "",
-           "| macro | value | meaning |", "|---|---|---|"]
+    out = [
+        "# clreflect kernels for offline OpenCL C compilers",
+        "",
+        "Exported by `clreflect export-kernels`. Every `.cl` file is one pipeline stage and",
+        "compiles on its own; `common/*.h` are shared headers they include;",
+        f"`{CONFIG_HEADER}` fixes the knob values (each `.cl` file includes it first).",
+        "",
+        "Compile each file separately with:",
+        "",
+        "```",
+        f"{' '.join(flags)} -I <this folder>",
+        "```",
+        "",
+        "for example `aoc -I . -cl-std=CL1.2 raster.cl` or, with clang's front end,",
+        "`clang -x cl -cl-std=CL1.2 -target spir -Xclang -finclude-default-header -fsyntax-only -I . raster.cl`.",
+        "",
+        "The host runs the stages in this order each frame: "
+        + " -> ".join(STAGE_FILES)
+        + " (vertex, setup, bin and raster once over all views: the",
+        "main camera and six faces per cube map; shade once per cube map and once for the main view).",
+        "Buffer row layouts are in `common/layout.h`. A host must plan tiles and bins with the same",
+        "`CLR_TILE_LOG2` and `CLR_BIN_TILES_LOG2` as these kernels (clreflect's host: "
+        "`clreflect/host/layout.py`, `plan_frame`).",
+        "",
+        "## Macros in the config header",
+        "",
+        "| macro | value | meaning |",
+        "|---|---|---|",
+    ]
     for name, doc in MACRO_DOC.items():
         value = macros.get(name, "(undefined)")
         out.append(f"| `{name}` | {value if value is not None else '(defined)'} | {doc} |")
     others = {k: v for k, v in file_defaults(folder).items() if k not in MACRO_DOC}
     if others:
-        out += ["", "Other macros keep the defaults written in the files (override with `-D` if needed):", "",
-                "| macro | default | files |", "|---|---|---|"]
+        out += [
+            "",
+            "Other macros keep the defaults written in the files (override with `-D` if needed):",
+            "",
+            "| macro | default | files |",
+            "|---|---|---|",
+        ]
         out += [f"| `{name}` | {value} | {', '.join(files)} |" for name, (value, files) in sorted(others.items())]
-    out += ["", "## What each kernel consumes and produces", "",
-            "From each file's header comment (element type x count, coordinate space, knobs).", ""]
+    out += [
+        "",
+        "## What each kernel consumes and produces",
+        "",
+        "From each file's header comment (element type x count, coordinate space, knobs).",
+        "",
+    ]
     for stage, filename in STAGE_FILES.items():
         source = (folder / filename).read_text()
         entries = ", ".join(f"`{k}` (work-group size `{wg}`)" for k, wg in kernel_entries(source))
-        out += [f"### {stage}: `{filename}`", "", f"Kernels: {entries}.", "", "```",
-                header_comment(source), "```", ""]
+        out += [f"### {stage}: `{filename}`", "", f"Kernels: {entries}.", "", "```", header_comment(source), "```", ""]
     out.append(TOOLCHAINS)
     return "\n".join(out)
 

@@ -1,4 +1,4 @@
-"""kernel_lint: checks the FPGA-portable OpenCL C subset (docs/design.md, "The FPGA-portable subset") that clang does not.
+"""kernel_lint: the rules of the FPGA-portable OpenCL C subset (docs/design.md) that clang does not check.
 
 Pure Python and textual (no pyopencl, no compiler): comments and string contents are
 blanked first, keeping every line number, then each rule scans the code. The strict
@@ -50,6 +50,7 @@ class Finding:
 
 
 # --------------------------------------------------------------------------- text
+
 
 def strip_comments(text: str, blank_strings: bool = True) -> str:
     """`text` with comments (and, by default, string/char literal contents) replaced by
@@ -184,6 +185,7 @@ def _match_open(code: str, close_at: int, opener: str, closer: str) -> int:
 
 # --------------------------------------------------------------------------- functions
 
+
 @dataclass
 class _Param:
     text: str
@@ -199,10 +201,10 @@ class _Param:
 class _Function:
     name: str
     name_offset: int
-    header: str        # from the end of the previous top-level item to the body's `{`
+    header: str  # from the end of the previous top-level item to the body's `{`
     params: list
-    body_start: int    # offset of `{`
-    body_end: int      # offset of `}`
+    body_start: int  # offset of `{`
+    body_end: int  # offset of `}`
     is_kernel: bool
 
 
@@ -257,11 +259,17 @@ def _functions(code: str) -> list:
                     m = re.search(r"([A-Za-z_]\w*)\s*$", code[item_start:par_open]) if par_open >= 0 else None
                 if m and m.group(1) not in _KEYWORDS:
                     header = code[item_start:j]
-                    funcs.append(_Function(
-                        name=m.group(1), name_offset=item_start + m.start(1), header=header,
-                        params=_split_params(code, par_open + 1, par_close),
-                        body_start=j, body_end=close,
-                        is_kernel=re.search(r"\b(__kernel|kernel)\b", header) is not None))
+                    funcs.append(
+                        _Function(
+                            name=m.group(1),
+                            name_offset=item_start + m.start(1),
+                            header=header,
+                            params=_split_params(code, par_open + 1, par_close),
+                            body_start=j,
+                            body_end=close,
+                            is_kernel=re.search(r"\b(__kernel|kernel)\b", header) is not None,
+                        )
+                    )
             j = close + 1
             item_start = j
             continue
@@ -275,11 +283,13 @@ def _functions(code: str) -> list:
 
 _IMAGE = re.compile(
     r"\b(image[123]d(?:_array|_buffer)?(?:_depth|_msaa|_msaa_depth)?_t|sampler_t"
-    r"|(?:read|write)_image[a-z]*|get_image_[a-z_]+|CLK_(?:NORMALIZED_COORDS|ADDRESS|FILTER)_\w+)\b")
+    r"|(?:read|write)_image[a-z]*|get_image_[a-z_]+|CLK_(?:NORMALIZED_COORDS|ADDRESS|FILTER)_\w+)\b"
+)
 _DOUBLE = re.compile(r"\b(double(?:2|3|4|8|16)?|cl_khr_fp64)\b")
 _VEC3 = re.compile(
     r"\b((?:unsigned\s+)?(?:char|uchar|short|ushort|int|uint|long|ulong|float|double|half|bool)3"
-    r"|vload3|vstore3|vload_half3|vstore_half3\w*|vloada_half3|vstorea_half3\w*)\b")
+    r"|vload3|vstore3|vload_half3|vstore_half3\w*|vloada_half3|vstorea_half3\w*)\b"
+)
 # Compiler builtins belong to one header, behind macros the host sets from the device profile.
 _BUILTIN = re.compile(r"\b(__builtin_\w+)")
 TARGET_HEADER = "target.h"
@@ -293,10 +303,35 @@ _PP_NUMBER = re.compile(r"(?<![\w.])\.?\d(?:[eEpP][+-]|[\w.])*")
 _SIZE_T = re.compile(r"\b(size_t|ptrdiff_t|intptr_t|uintptr_t)\b")
 _GLOBAL = re.compile(r"\b(__global|global)\b")
 _RESTRICT = re.compile(r"\b(restrict|__restrict)\b")
-_BUILTIN_SCALARS = {"char", "uchar", "short", "ushort", "int", "uint", "long", "ulong", "float",
-                    "half", "bool", "unsigned", "signed"}
-_QUALIFIERS = {"const", "volatile", "__private", "private", "__constant", "constant", "__local",
-               "local", "__global", "global", "restrict", "__restrict"}
+_BUILTIN_SCALARS = {
+    "char",
+    "uchar",
+    "short",
+    "ushort",
+    "int",
+    "uint",
+    "long",
+    "ulong",
+    "float",
+    "half",
+    "bool",
+    "unsigned",
+    "signed",
+}
+_QUALIFIERS = {
+    "const",
+    "volatile",
+    "__private",
+    "private",
+    "__constant",
+    "constant",
+    "__local",
+    "local",
+    "__global",
+    "global",
+    "restrict",
+    "__restrict",
+}
 _BUILTIN_TYPE = re.compile(r"^(?:u?(?:char|short|int|long)|float|half)(?:2|4|8|16)?$")
 
 
@@ -316,8 +351,11 @@ def _literal_findings(code: str, name: str, directive: list) -> list:
         if directive[line - 1] not in (None, "define") or not _is_float_literal(token):
             continue
         if not token.lower().endswith("f"):
-            found.append(Finding(name, line, "double-literal",
-                                 f"floating literal '{token}' is a double constant; write '{token}f'"))
+            found.append(
+                Finding(
+                    name, line, "double-literal", f"floating literal '{token}' is a double constant; write '{token}f'"
+                )
+            )
     return found
 
 
@@ -331,20 +369,21 @@ def _writes(body: str, pname: str) -> bool:
     (passed to a function, offset, copied), except into a `const` pointer declaration."""
     word = re.compile(rf"\b{re.escape(pname)}\b")
     for m in word.finditer(body):
-        after = body[m.end():].lstrip()
-        before = body[:m.start()].rstrip()
+        after = body[m.end() :].lstrip()
+        before = body[: m.start()].rstrip()
         if after.startswith("["):
             close = _match_close(body, body.index("[", m.end()), "[", "]")
-            rest = body[close + 1:].lstrip() if close >= 0 else ""
+            rest = body[close + 1 :].lstrip() if close >= 0 else ""
             if re.match(r"(?:\.\w+\s*)?(?:=(?!=)|[-+*/%&|^]=|<<=|>>=|\+\+|--)", rest):
                 return True
             if before.endswith(("++", "--")):
                 return True
             continue
         # a bare use: dereference, arithmetic, or passing it on
-        stmt_start = max(body.rfind(";", 0, m.start()), body.rfind("{", 0, m.start()),
-                         body.rfind("}", 0, m.start())) + 1
-        stmt = body[stmt_start:m.start()]
+        stmt_start = (
+            max(body.rfind(";", 0, m.start()), body.rfind("{", 0, m.start()), body.rfind("}", 0, m.start())) + 1
+        )
+        stmt = body[stmt_start : m.start()]
         if re.search(r"\bconst\b[^;=()]*\*[^;=()]*=[^;=()]*$", stmt):
             continue  # `__global const T *restrict q = pname + k;`
         return True
@@ -357,37 +396,64 @@ def _function_findings(code: str, name: str) -> list:
     by_name = {f.name: f for f in funcs}
     calls = {}
     for f in funcs:
-        body = code[f.body_start:f.body_end + 1]
+        body = code[f.body_start : f.body_end + 1]
         calls[f.name] = {g for g in by_name if re.search(rf"\b{re.escape(g)}\s*\(", body)}
         for p in f.params:
             is_pointer = "*" in p.text or "[" in p.text
             where = f"parameter '{p.name}' of {'kernel' if f.is_kernel else 'function'} {f.name}"
             if is_pointer and _GLOBAL.search(p.text):
-                star_tail = p.text[p.text.index("*"):] if "*" in p.text else ""
+                star_tail = p.text[p.text.index("*") :] if "*" in p.text else ""
                 if not _RESTRICT.search(star_tail):
-                    found.append(Finding(name, _line_of(code, p.offset), "restrict",
-                                         f"__global pointer {where} is not 'restrict'"))
+                    found.append(
+                        Finding(
+                            name, _line_of(code, p.offset), "restrict", f"__global pointer {where} is not 'restrict'"
+                        )
+                    )
                 pointee = p.text.split("*")[0]
                 if not re.search(r"\bconst\b", pointee) and not _writes(body, p.name):
-                    found.append(Finding(name, _line_of(code, p.offset), "const-input",
-                                         f"{where} is never written; declare it '__global const'"))
+                    found.append(
+                        Finding(
+                            name,
+                            _line_of(code, p.offset),
+                            "const-input",
+                            f"{where} is never written; declare it '__global const'",
+                        )
+                    )
             if not f.is_kernel:
                 continue
             m = _SIZE_T.search(p.text)
             if m:
-                found.append(Finding(name, _line_of(code, p.offset), "size_t-arg",
-                                     f"{where} has type {m.group(1)} (device-dependent width); use int/uint"))
+                found.append(
+                    Finding(
+                        name,
+                        _line_of(code, p.offset),
+                        "size_t-arg",
+                        f"{where} has type {m.group(1)} (device-dependent width); use int/uint",
+                    )
+                )
                 continue
             if not is_pointer and not _IMAGE.search(p.text):  # images: reported as image-type
                 words = [w for w in _param_type_words(p) if w not in _QUALIFIERS][:-1]  # drop the name
                 if any(w in ("struct", "union") for w in words) or any(
-                        w not in _BUILTIN_SCALARS and not _BUILTIN_TYPE.match(w) for w in words):
-                    found.append(Finding(name, _line_of(code, p.offset), "struct-arg",
-                                         f"{where} passes '{' '.join(words)}' by value; "
-                                         "pass scalars (int/uint/float) or a buffer"))
+                    w not in _BUILTIN_SCALARS and not _BUILTIN_TYPE.match(w) for w in words
+                ):
+                    found.append(
+                        Finding(
+                            name,
+                            _line_of(code, p.offset),
+                            "struct-arg",
+                            f"{where} passes '{' '.join(words)}' by value; pass scalars (int/uint/float) or a buffer",
+                        )
+                    )
         if f.is_kernel and "reqd_work_group_size" not in f.header:
-            found.append(Finding(name, _line_of(code, f.name_offset), "work-group-size",
-                                 f"kernel {f.name} has no __attribute__((reqd_work_group_size(...)))"))
+            found.append(
+                Finding(
+                    name,
+                    _line_of(code, f.name_offset),
+                    "work-group-size",
+                    f"kernel {f.name} has no __attribute__((reqd_work_group_size(...)))",
+                )
+            )
 
     # recursion: cycles in the call graph of this file's functions
     def cycle_from(start):
@@ -415,28 +481,46 @@ def _loop_findings(code: str, name: str) -> list:
     for m in _WHILE.finditer(code):
         if m.group(1) == "while":
             # the `while` of a do-while is reported with its `do`
-            before = code[:m.start()].rstrip()
+            before = code[: m.start()].rstrip()
             if before.endswith("}"):
                 open_at = _match_open(code, len(before) - 1, "{", "}")
                 if open_at >= 0 and re.search(r"\bdo\s*$", code[:open_at]):
                     continue
-        found.append(Finding(name, _line_of(code, m.start()), "unbounded-loop",
-                             f"'{m.group(1)}' loop; use a for loop bounded by a macro, constant or variable"))
+        found.append(
+            Finding(
+                name,
+                _line_of(code, m.start()),
+                "unbounded-loop",
+                f"'{m.group(1)}' loop; use a for loop bounded by a macro, constant or variable",
+            )
+        )
     for m in _FOR.finditer(code):
         open_at = m.end() - 1
         close = _match_close(code, open_at, "(", ")")
         if close < 0:
             continue
-        parts = _split_top(code[open_at + 1:close], ";")
+        parts = _split_top(code[open_at + 1 : close], ";")
         if len(parts) != 3:
             continue
         cond = parts[1].strip()
         if not cond:
-            found.append(Finding(name, _line_of(code, m.start()), "unbounded-loop",
-                                 "for loop without a condition (for(;;)); bound it by a macro or variable"))
+            found.append(
+                Finding(
+                    name,
+                    _line_of(code, m.start()),
+                    "unbounded-loop",
+                    "for loop without a condition (for(;;)); bound it by a macro or variable",
+                )
+            )
         elif not re.search(r"<|>|!=", cond):
-            found.append(Finding(name, _line_of(code, m.start()), "unbounded-loop",
-                                 f"for loop condition '{cond}' is not a comparison against a bound"))
+            found.append(
+                Finding(
+                    name,
+                    _line_of(code, m.start()),
+                    "unbounded-loop",
+                    f"for loop condition '{cond}' is not a comparison against a bound",
+                )
+            )
     return found
 
 
@@ -475,13 +559,21 @@ def lint_source(text: str, name: str = "<source>") -> list:
     for m in _PRINTF.finditer(code):
         line = _line_of(code, m.start())
         if not debug[line - 1]:
-            found.append(Finding(name, line, "printf", f"printf outside '#ifdef {_DEBUG_MACRO}' (portable subset rule 9)"))
+            found.append(
+                Finding(name, line, "printf", f"printf outside '#ifdef {_DEBUG_MACRO}' (portable subset rule 9)")
+            )
     found += _literal_findings(code, name, directive)
     if Path(name).name != TARGET_HEADER:
         for m in _BUILTIN.finditer(code):
-            found.append(Finding(name, _line_of(code, m.start()), "builtin",
-                                 f"'{m.group(1)}' outside common/{TARGET_HEADER}: target-only instructions go "
-                                 "there, behind the macros the host sets"))
+            found.append(
+                Finding(
+                    name,
+                    _line_of(code, m.start()),
+                    "builtin",
+                    f"'{m.group(1)}' outside common/{TARGET_HEADER}: target-only instructions go "
+                    "there, behind the macros the host sets",
+                )
+            )
 
     structural = _blank_directives(code)
     found += _loop_findings(structural, name)

@@ -48,9 +48,9 @@ from ..settings import RenderSettings
 # Intel Arria 10 / Stratix 10 / Agilex DSP blocks have a hard fp32 multiply-add; AMD's
 # DSP48 needs about three per fp32 multiply-add, so scale DSP numbers by ~3 for AMD parts.
 DSP_PER_FMA = 1
-DSP_PER_SPECIAL = 8   # a pipelined fp32 divide, sqrt, rsqrt, exp2 or log2 core (rough)
-DSP_PER_IMUL32 = 2    # 32 x 32 -> low 32 bits on 27 x 27 multipliers
-DSP_PER_IMUL64 = 4    # 32 x 32 -> 64-bit product (the raster/setup edge functions)
+DSP_PER_SPECIAL = 8  # a pipelined fp32 divide, sqrt, rsqrt, exp2 or log2 core (rough)
+DSP_PER_IMUL32 = 2  # 32 x 32 -> low 32 bits on 27 x 27 multipliers
+DSP_PER_IMUL64 = 4  # 32 x 32 -> 64-bit product (the raster/setup edge functions)
 DEFAULT_FPS = 60.0
 
 
@@ -64,8 +64,12 @@ class Ops:
     imul64: int = 0
 
     def dsp(self) -> int:
-        return (self.fma * DSP_PER_FMA + self.special * DSP_PER_SPECIAL
-                + self.imul32 * DSP_PER_IMUL32 + self.imul64 * DSP_PER_IMUL64)
+        return (
+            self.fma * DSP_PER_FMA
+            + self.special * DSP_PER_SPECIAL
+            + self.imul32 * DSP_PER_IMUL32
+            + self.imul64 * DSP_PER_IMUL64
+        )
 
 
 # stage -> (ops per vector lane, ops once per work-item), read off the kernel sources (a
@@ -114,8 +118,9 @@ def vector_width(settings: RenderSettings, stage: str) -> int:
 def private_bytes(settings: RenderSettings, stage: str) -> int:
     """Bytes of private arrays one work-item of `stage` holds on chip."""
     t = settings.tile
-    return {"raster": 8 * t * t + 8 * t, "bin": 2 * 4 * settings.bin_tiles ** 2,
-            "setup": SETUP_PRIVATE_BYTES}.get(stage, 0)
+    return {"raster": 8 * t * t + 8 * t, "bin": 2 * 4 * settings.bin_tiles**2, "setup": SETUP_PRIVATE_BYTES}.get(
+        stage, 0
+    )
 
 
 # The counts of one frame that the traffic estimate needs: the contract's named sizes.
@@ -136,7 +141,7 @@ class StageEstimate:
 class Estimate:
     """A knob setting's estimated FPGA needs (see the module docstring for the formulas)."""
 
-    stages: dict   # stage -> StageEstimate
+    stages: dict  # stage -> StageEstimate
 
     @property
     def dsp(self) -> int:
@@ -180,9 +185,11 @@ class Budget:
     fps: float = DEFAULT_FPS
 
     def fits(self, est: Estimate) -> bool:
-        return ((self.dsp is None or est.dsp <= self.dsp)
-                and (self.bram_kib is None or est.bram_kib <= self.bram_kib)
-                and (self.bandwidth_gbs is None or est.bandwidth_gbs(self.fps) <= self.bandwidth_gbs))
+        return (
+            (self.dsp is None or est.dsp <= self.dsp)
+            and (self.bram_kib is None or est.bram_kib <= self.bram_kib)
+            and (self.bandwidth_gbs is None or est.bandwidth_gbs(self.fps) <= self.bandwidth_gbs)
+        )
 
 
 BUDGET_KEYS = {"dsp": int, "bram_kib": float, "bandwidth_gbs": float, "fps": float}

@@ -39,8 +39,18 @@ DEFAULT_GRID = {
     "wg_raster": (4, 16),
     "shade_lanes": (4, 8, 16),
 }
-TUNABLE = ("tile_log2", "bin_tiles_log2", "shade_lanes", "wg_vertex", "wg_setup", "wg_bound", "wg_bin", "wg_raster",
-           "wg_shade", "wg_output")
+TUNABLE = (
+    "tile_log2",
+    "bin_tiles_log2",
+    "shade_lanes",
+    "wg_vertex",
+    "wg_setup",
+    "wg_bound",
+    "wg_bin",
+    "wg_raster",
+    "wg_shade",
+    "wg_output",
+)
 STORE_VERSION = 1
 
 
@@ -83,8 +93,9 @@ def parse_grid(text: str) -> dict:
     Raises SceneError naming the bad item; the values are checked by RenderSettings.
     """
     grid = {}
-    for key, raw in option_items(text, "--grid", TUNABLE, form="knob=value/value/...",
-                                 unknown="{key!r} is not a tunable knob", noun="knobs"):
+    for key, raw in option_items(
+        text, "--grid", TUNABLE, form="knob=value/value/...", unknown="{key!r} is not a tunable knob", noun="knobs"
+    ):
         try:
             values = tuple(int(v) for v in raw.split("/"))
         except ValueError:
@@ -111,12 +122,19 @@ def frame_counts(pipeline, stats: dict) -> fpga_model.FrameCounts:
     its records that cover pixels (the others are written as empty slots)."""
     p, plan = pipeline.packed, pipeline.plan
     live = layout.live_records(pipeline.read_record_boxes(len(p.views) * p.num_tris + stats["clipped_pieces"]))
-    return layout.frame_sizes(p, plan, pipeline.settings, tile_entries=stats["tile_entries"],
-                              clipped_pieces=stats["clipped_pieces"], live_records=live)
+    return layout.frame_sizes(
+        p,
+        plan,
+        pipeline.settings,
+        tile_entries=stats["tile_entries"],
+        clipped_pieces=stats["clipped_pieces"],
+        live_records=live,
+    )
 
 
-def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, warmup: int = 2,
-            show_progress: bool = False) -> list:
+def measure(
+    scene: Scene, device, grid: dict | None = None, frames: int = 5, warmup: int = 2, show_progress: bool = False
+) -> list:
     """Renders `scene` under every grid setting on `device`; one `fpga_model.Candidate` each.
 
     The measured frames go round-robin over the settings, so that a change in the machine's
@@ -139,8 +157,9 @@ def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, war
     check_int(warmup, "warmup", lo=0)
     settings_grid = grid_settings(grid or DEFAULT_GRID)
     runs = []
-    with tqdm(total=len(settings_grid) * (warmup + frames), desc="tune", unit="frame",
-              disable=not show_progress) as bar:
+    with tqdm(
+        total=len(settings_grid) * (warmup + frames), desc="tune", unit="frame", disable=not show_progress
+    ) as bar:
         bar.set_postfix_str("warm-up (builds the programs)")
         for knobs, settings in settings_grid:
             pipeline = Pipeline(device, settings)
@@ -153,8 +172,9 @@ def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, war
             for _, _, pipeline, times, stats in runs:
                 frame = pipeline.render(scene)
                 # Kernel stages only: the counter clears are host writes, not a stage.
-                times.append({name: row["total_ms"] for name, row in frame.stage_times.items()
-                              if name in fpga_model.STAGES})
+                times.append(
+                    {name: row["total_ms"] for name, row in frame.stage_times.items() if name in fpga_model.STAGES}
+                )
                 stats.update(frame.stats)
                 bar.update()
     return [_candidate(*run) for run in runs]
@@ -163,9 +183,12 @@ def measure(scene: Scene, device, grid: dict | None = None, frames: int = 5, war
 def _candidate(knobs, settings, pipeline, times, stats) -> fpga_model.Candidate:
     """A setting's Candidate from its frames' kernel stage times and the last frame's stats."""
     return fpga_model.Candidate(
-        settings=settings, knobs=knobs, median_ms=statistics.median(sum(t.values()) for t in times),
+        settings=settings,
+        knobs=knobs,
+        median_ms=statistics.median(sum(t.values()) for t in times),
         stage_ms={name: statistics.median(t[name] for t in times) for name in times[0]},
-        estimate=fpga_model.estimate(settings, frame_counts(pipeline, stats)))
+        estimate=fpga_model.estimate(settings, frame_counts(pipeline, stats)),
+    )
 
 
 def _setting_task(renderer, shared, item) -> tuple:
@@ -186,8 +209,9 @@ def _setting_task(renderer, shared, item) -> tuple:
     return device_key(renderer.device), _candidate(knobs, settings, pipeline, times, stats)
 
 
-def measure_on(engine, scene: Scene, grid: dict | None = None, frames: int = 5, warmup: int = 2,
-               show_progress: bool = False) -> tuple:
+def measure_on(
+    engine, scene: Scene, grid: dict | None = None, frames: int = 5, warmup: int = 2, show_progress: bool = False
+) -> tuple:
     """(device key, Candidates): every grid setting measured as a task on `engine`'s workers,
     each setting's frames back to back on one worker (not round-robin as `measure` does);
     `show_progress` counts the settings on stderr.
@@ -279,8 +303,10 @@ def format_table(candidates: list, best, choice, budget: fpga_model.Budget) -> s
     """The tune table in Markdown: knobs, measured ms, estimated DSP / BRAM / bandwidth, fit."""
     knob_names = list(candidates[0].knobs)
     head = knob_names + ["measured ms", "est. DSP", "est. BRAM KiB", f"est. GB/s @{budget.fps:g} fps", "fits", ""]
-    lines = ["| " + " | ".join(head) + " |",
-             "|" + "|".join("---:" if i < len(head) - 1 else "---" for i in range(len(head))) + "|"]
+    lines = [
+        "| " + " | ".join(head) + " |",
+        "|" + "|".join("---:" if i < len(head) - 1 else "---" for i in range(len(head))) + "|",
+    ]
     for c in candidates:
         marks = []
         if c is best:
@@ -289,14 +315,21 @@ def format_table(candidates: list, best, choice, budget: fpga_model.Budget) -> s
             marks.append("**budget choice**")
         est = c.estimate
         cells = [str(c.knobs[k]) for k in knob_names] + [
-            f"{c.median_ms:.2f}", str(est.dsp), f"{est.bram_kib:.1f}", f"{est.bandwidth_gbs(budget.fps):.2f}",
-            "yes" if c.fits else "no", ", ".join(marks)]
+            f"{c.median_ms:.2f}",
+            str(est.dsp),
+            f"{est.bram_kib:.1f}",
+            f"{est.bandwidth_gbs(budget.fps):.2f}",
+            "yes" if c.fits else "no",
+            ", ".join(marks),
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def budget_text(budget: fpga_model.Budget) -> str:
-    limits = [f"{k}={getattr(budget, k)}" for k in ("dsp", "bram_kib", "bandwidth_gbs") if getattr(budget, k) is not None]
+    limits = [
+        f"{k}={getattr(budget, k)}" for k in ("dsp", "bram_kib", "bandwidth_gbs") if getattr(budget, k) is not None
+    ]
     return ", ".join(limits) or "none"
 
 
@@ -327,8 +360,15 @@ def load_named_scene(spec: str | None) -> tuple:
     raise SceneError(f"--scene: {spec!r} is neither a built-in scene ({', '.join(scenes)}) nor a file")
 
 
-def run(scene_spec: str | None = None, device_spec: str | None = None, budget: str | None = None,
-        grid: str | None = None, frames: int = 5, show_progress: bool = False, engine=None) -> str:
+def run(
+    scene_spec: str | None = None,
+    device_spec: str | None = None,
+    budget: str | None = None,
+    grid: str | None = None,
+    frames: int = 5,
+    show_progress: bool = False,
+    engine=None,
+) -> str:
     """`clreflect tune`: measures, stores the fastest, and reports the table and the choice
     (`show_progress`: a progress bar on stderr while measuring); with a Dask `engine`
     (clreflect.distributed), the settings are measured as its tasks."""
@@ -347,11 +387,15 @@ def run(scene_spec: str | None = None, device_spec: str | None = None, budget: s
     choice = fpga_model.choose(candidates, limits)
     path = store(device, scene, best, name)
     cam = scene.camera
-    lines = [f"{name}: {cam.width}x{cam.height}, {scene.num_tris} triangles ({size_class(scene)}) on {device}",
-             f"median of {frames} frames after warm-up, device-event stage times summed; "
-             f"DSP / BRAM / bandwidth are estimates (clreflect.fpga.model), not synthesis results",
-             "", format_table(candidates, best, choice, limits), "",
-             f"stored the fastest here in {path}"]
+    lines = [
+        f"{name}: {cam.width}x{cam.height}, {scene.num_tris} triangles ({size_class(scene)}) on {device}",
+        f"median of {frames} frames after warm-up, device-event stage times summed; "
+        f"DSP / BRAM / bandwidth are estimates (clreflect.fpga.model), not synthesis results",
+        "",
+        format_table(candidates, best, choice, limits),
+        "",
+        f"stored the fastest here in {path}",
+    ]
     if budget:
         if choice is None:
             lines.append(f"budget {budget_text(limits)}: no measured setting fits")

@@ -25,16 +25,17 @@ from .program import kernels_dir
 
 WG = 64
 MADD_ITERS = 256
-MADD_CHAINS = 8                                      # fixed in the kernel
-FLOPS_PER_ITEM = 2 * 16 * MADD_ITERS * MADD_CHAINS   # a multiply and an add per lane per update
+MADD_CHAINS = 8  # fixed in the kernel
+FLOPS_PER_ITEM = 2 * 16 * MADD_ITERS * MADD_CHAINS  # a multiply and an add per lane per update
 
 
 def _seconds(event) -> float:
     return (event.profile.end - event.profile.start) * 1e-9
 
 
-def check_madd(queue, ctx, madd_kernel, iters: int = MADD_ITERS, a: float = 0.5, b: float = 0.999,
-               c: float = 0.001) -> None:
+def check_madd(
+    queue, ctx, madd_kernel, iters: int = MADD_ITERS, a: float = 0.5, b: float = 0.999, c: float = 0.001
+) -> None:
     """Raises RuntimeError unless one work-group of the arithmetic kernel returns the float64
     recurrence's values after `iters` rounds, i.e. did every update it is credited with."""
     host = np.full(WG * 16, a, np.float32)
@@ -47,8 +48,10 @@ def check_madd(queue, ctx, madd_kernel, iters: int = MADD_ITERS, a: float = 0.5,
         x = x * b64 + c64
     expected = x.sum()
     if not np.allclose(host, expected, rtol=1e-4):
-        raise RuntimeError(f"madd_float16 returned {host[:4]}, expected {expected:.6g}: the arithmetic "
-                           f"ceiling kernel did not do the {MADD_CHAINS} x {iters} updates it is timed for")
+        raise RuntimeError(
+            f"madd_float16 returned {host[:4]}, expected {expected:.6g}: the arithmetic "
+            f"ceiling kernel did not do the {MADD_CHAINS} x {iters} updates it is timed for"
+        )
 
 
 class CeilingProbe:
@@ -82,10 +85,13 @@ class CeilingProbe:
         cl.enqueue_fill_buffer(self.queue, self.dst, np.float32(0.0), 0, self.nbytes)
         self.madd_groups = madd_groups
         self.n_madd = madd_groups * WG
-        self.data = cl.Buffer(ctx, cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR,
-                              hostbuf=np.full(self.n_madd * 16, 0.5, np.float32))
+        self.data = cl.Buffer(
+            ctx,
+            cl.mem_flags.READ_WRITE | cl.mem_flags.COPY_HOST_PTR,
+            hostbuf=np.full(self.n_madd * 16, 0.5, np.float32),
+        )
         self.queue.finish()
-        self.sample()   # warm-up: page mapping, the kernels' first launch
+        self.sample()  # warm-up: page mapping, the kernels' first launch
 
     def sample(self) -> dict:
         """One timed round: {copy_kernel_gbs, copy_buffer_gbs, gflops}."""
@@ -94,9 +100,12 @@ class CeilingProbe:
         e2 = cl.enqueue_copy(q, self.dst, self.src)
         e3 = self.madd_kernel(q, (self.n_madd,), (WG,), self.data, 0.999, 0.001)
         e3.wait()
-        moved = 2 * self.nbytes   # each byte read once and written once
-        return {"copy_kernel_gbs": moved / _seconds(e1) * 1e-9, "copy_buffer_gbs": moved / _seconds(e2) * 1e-9,
-                "gflops": FLOPS_PER_ITEM * self.n_madd / _seconds(e3) * 1e-9}
+        moved = 2 * self.nbytes  # each byte read once and written once
+        return {
+            "copy_kernel_gbs": moved / _seconds(e1) * 1e-9,
+            "copy_buffer_gbs": moved / _seconds(e2) * 1e-9,
+            "gflops": FLOPS_PER_ITEM * self.n_madd / _seconds(e3) * 1e-9,
+        }
 
     def summary(self, samples: list, statistic: str = "median") -> dict:
         """The ceilings from `samples` (dicts of `sample`): per measure their median (the
@@ -105,8 +114,14 @@ class CeilingProbe:
         out = {key: pick([x[key] for x in samples]) for key in ("copy_kernel_gbs", "copy_buffer_gbs", "gflops")}
         out["bandwidth_gbs"] = max(out["copy_kernel_gbs"], out["copy_buffer_gbs"])
         out["best"] = {key: max(x[key] for x in samples) for key in ("copy_kernel_gbs", "copy_buffer_gbs", "gflops")}
-        out.update(statistic=statistic, samples=len(samples), copy_bytes=2 * self.nbytes,
-                   madd_flops=FLOPS_PER_ITEM * self.n_madd, madd_work_groups=self.madd_groups, local_size=WG)
+        out.update(
+            statistic=statistic,
+            samples=len(samples),
+            copy_bytes=2 * self.nbytes,
+            madd_flops=FLOPS_PER_ITEM * self.n_madd,
+            madd_work_groups=self.madd_groups,
+            local_size=WG,
+        )
         return out
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 # wants), and some indices run a little past a count before a bound stops them (the four
 # record lanes and a chunk's end in bin.cl, look-ahead prefetches): every element count and
 # every counter stays below this, 2^16 short of 2^31, so no int index can wrap.
-INDEX_LIMIT = 2 ** 31 - 2 ** 16
+INDEX_LIMIT = 2**31 - 2**16
 
 # setup.cl clips a triangle to at most CLR_MAX_POLY = 8 vertices and fans it into at most 6
 # pieces: the first keeps its slot, the other 5 are counted in counters[0] (a 32-bit atomic).
@@ -46,8 +46,10 @@ class SizeLimitError(ValueError):
 
     def __init__(self, name: str, count: int, itemsize: int):
         self.name, self.count, self.itemsize = name, int(count), int(itemsize)
-        super().__init__(f"buffer {name!r} needs {self.count} elements ({self.count * self.itemsize} bytes), "
-                         f"past the {INDEX_LIMIT} that the kernels' 32-bit indices address")
+        super().__init__(
+            f"buffer {name!r} needs {self.count} elements ({self.count * self.itemsize} bytes), "
+            f"past the {INDEX_LIMIT} that the kernels' 32-bit indices address"
+        )
 
 
 def check_count(name: str, count: int, itemsize: int) -> int:
@@ -65,6 +67,7 @@ def grown_capacity(needed: int, headroom: float, spare: int, limit: int = INDEX_
 
 
 # ----------------------------------------------------------------------------- tables
+
 
 @dataclass(frozen=True)
 class Row:
@@ -91,30 +94,50 @@ class Table:
 
 
 TABLES = (
-    Table("objects", "OBJ", "object", (
-        Row("WORLD_FROM_MODEL", 0, "rows 0..2: world_from_model (row-major 3x4 affine, world space)", 3),
-        Row("NORMAL_FROM_MODEL", 3, "rows 3..5: inverse-transpose of the 3x3 part", 3),
-        Row("COLOR", 6, "rgb = C_d = C_a, w = shininess n"),
-        Row("EMISSIVE", 7, "rgb = C_emissive, w = reflectivity k"),
-        Row("SPECULAR", 8, "rgb = C_s, w unused"),
-        Row("PROBE", 9, "xyz = capture centre B' (world), w = h or sphere radius"),
-        Row("BOX_MIN", 10, "xyz = box proxy minimum (world)"),
-        Row("BOX_MAX", 11, "xyz = box proxy maximum (world)"),
-    )),
-    Table("object_flags", "OFL", "object", (
-        Row("SHADING", 0, "x = specular model, y = cull mode, z = color texture, w = emissive texture (-1: none)"),
-        Row("CUBE", 1, "x = cube-map index (-1: not reflective), y = method, z = face size, w = first texel"),
-    )),
-    Table("views", "VIEW", "view", (
-        Row("CLIP_FROM_WORLD", 0, "rows 0..3", 4),
-        Row("VIEW_FROM_WORLD", 4, "rows 4..6: rigid 3x4, for the paper's view-space lookup", 3),
-        Row("EYE", 7, "xyz = eye (world), w = 1/far"),
-        Row("PROJ", 8, "x = clip_from_view[0][0], y = [1][1] (for pixel rays)"),
-    )),
-    Table("view_info", "VINFO", "view", (
-        Row("SIZE", 0, "x = width, y = height, z = excluded object (-1 none), w = first pixel"),
-        Row("TILES", 1, "x = tiles across, y = tiles down, z = first tile, w = 0 (unused)"),
-    )),
+    Table(
+        "objects",
+        "OBJ",
+        "object",
+        (
+            Row("WORLD_FROM_MODEL", 0, "rows 0..2: world_from_model (row-major 3x4 affine, world space)", 3),
+            Row("NORMAL_FROM_MODEL", 3, "rows 3..5: inverse-transpose of the 3x3 part", 3),
+            Row("COLOR", 6, "rgb = C_d = C_a, w = shininess n"),
+            Row("EMISSIVE", 7, "rgb = C_emissive, w = reflectivity k"),
+            Row("SPECULAR", 8, "rgb = C_s, w unused"),
+            Row("PROBE", 9, "xyz = capture centre B' (world), w = h or sphere radius"),
+            Row("BOX_MIN", 10, "xyz = box proxy minimum (world)"),
+            Row("BOX_MAX", 11, "xyz = box proxy maximum (world)"),
+        ),
+    ),
+    Table(
+        "object_flags",
+        "OFL",
+        "object",
+        (
+            Row("SHADING", 0, "x = specular model, y = cull mode, z = color texture, w = emissive texture (-1: none)"),
+            Row("CUBE", 1, "x = cube-map index (-1: not reflective), y = method, z = face size, w = first texel"),
+        ),
+    ),
+    Table(
+        "views",
+        "VIEW",
+        "view",
+        (
+            Row("CLIP_FROM_WORLD", 0, "rows 0..3", 4),
+            Row("VIEW_FROM_WORLD", 4, "rows 4..6: rigid 3x4, for the paper's view-space lookup", 3),
+            Row("EYE", 7, "xyz = eye (world), w = 1/far"),
+            Row("PROJ", 8, "x = clip_from_view[0][0], y = [1][1] (for pixel rays)"),
+        ),
+    ),
+    Table(
+        "view_info",
+        "VINFO",
+        "view",
+        (
+            Row("SIZE", 0, "x = width, y = height, z = excluded object (-1 none), w = first pixel"),
+            Row("TILES", 1, "x = tiles across, y = tiles down, z = first tile, w = 0 (unused)"),
+        ),
+    ),
 )
 TABLE = {t.buffer: t for t in TABLES}
 
@@ -130,8 +153,10 @@ def rows(buffer: str, *names: str) -> tuple:
 CONSTANTS = (
     ("object_flags SHADING.x", (("SPECULAR_PHONG", 0), ("SPECULAR_BLINN", 1))),
     ("object_flags SHADING.y", (("CULL_BACK", 0), ("CULL_NONE", 1))),
-    ("object_flags CUBE.y", (("METHOD_CLASSIC", 0), ("METHOD_PAPER", 1), ("METHOD_SPHERE", 2),
-                              ("METHOD_BOX", 3), ("METHOD_DEPTH", 4))),
+    (
+        "object_flags CUBE.y",
+        (("METHOD_CLASSIC", 0), ("METHOD_PAPER", 1), ("METHOD_SPHERE", 2), ("METHOD_BOX", 3), ("METHOD_DEPTH", 4)),
+    ),
     ("tex_table w: flag bits", (("TEX_NEAREST", 1), ("TEX_CLAMP", 2))),
 )
 CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}
@@ -152,15 +177,25 @@ class Slot:
 
 
 COUNTERS = (
-    Slot("appended_pieces", 0, "COUNTER_APPENDED", "setup",
-         "clipped pieces appended after the num_views * num_tris slots, counted also past max_extra "
-         "(at most MAX_APPENDED_PER_TRIANGLE per triangle and view); the host grows max_extra from it"),
+    Slot(
+        "appended_pieces",
+        0,
+        "COUNTER_APPENDED",
+        "setup",
+        "clipped pieces appended after the num_views * num_tris slots, counted also past max_extra "
+        "(at most MAX_APPENDED_PER_TRIANGLE per triangle and view); the host grows max_extra from it",
+    ),
 )
 STATS = (
     Slot("sphere_misses", 0, "STAT_SPHERE_MISS", "shade", "sphere-proxy lookups whose ray missed the sphere"),
     Slot("box_misses", 1, "STAT_BOX_MISS", "shade", "box-proxy lookups whose ray missed the box"),
-    Slot("depth_escapes", 2, "STAT_DEPTH_ESCAPE", "shade",
-         "depth marches that found no crossing (the box proxy's lookup is used)"),
+    Slot(
+        "depth_escapes",
+        2,
+        "STAT_DEPTH_ESCAPE",
+        "shade",
+        "depth marches that found no crossing (the box proxy's lookup is used)",
+    ),
 )
 STAT_NAMES = tuple(s.name for s in STATS)
 
@@ -168,8 +203,7 @@ STAT_NAMES = tuple(s.name for s in STATS)
 # ----------------------------------------------------------------------------- buffers
 
 # Bytes of each element type a buffer may hold (OpenCL C names, as in the kernels).
-ITEMSIZE = {"float4": 16, "int4": 16, "long4": 32, "float2": 8, "float": 4, "int": 4, "uchar": 1,
-            "ulong": 8, "long": 8}
+ITEMSIZE = {"float4": 16, "int4": 16, "long4": 32, "float2": 8, "float": 4, "int": 4, "uchar": 1, "ulong": 8, "long": 8}
 
 
 @dataclass(frozen=True)
@@ -205,62 +239,166 @@ BUFFERS = (
     Buffer("tris", "int4", "num_tris", "host", ("setup", "shade"), "(i0, i1, i2, object), counter-clockwise front"),
     Buffer("objects", "float4", "num_objects * OBJ_ROWS", "host", ("vertex", "shade"), "table `objects`"),
     Buffer("object_flags", "int4", "num_objects * OFL_ROWS", "host", ("setup", "shade"), "table `object_flags`"),
-    Buffer("lights", "float4", "1 + 2 * num_lights", "host", ("shade",),
-           "row 0: ambient rgb; then per light (position, w = 1) and (colour, w unused)"),
-    Buffer("tex_table", "int4", "max(num_textures, 1)", "host", ("shade",),
-           "per texture (first texel, width, height, TEX_* flags)"),
-    Buffer("texels", "float4", "num_texels + TEXEL_RUN_SPARE", "host", ("shade",),
-           "every texture's linear rgb texels, rows from the top, then TEXEL_RUN_SPARE zero texels"),
-    Buffer("env_texels", "float4", "max(env_texels, 1)", "host", ("shade",),
-           "the static environment cube map, 6 faces of env_size^2, bottom row first"),
+    Buffer(
+        "lights",
+        "float4",
+        "1 + 2 * num_lights",
+        "host",
+        ("shade",),
+        "row 0: ambient rgb; then per light (position, w = 1) and (colour, w unused)",
+    ),
+    Buffer(
+        "tex_table",
+        "int4",
+        "max(num_textures, 1)",
+        "host",
+        ("shade",),
+        "per texture (first texel, width, height, TEX_* flags)",
+    ),
+    Buffer(
+        "texels",
+        "float4",
+        "num_texels + TEXEL_RUN_SPARE",
+        "host",
+        ("shade",),
+        "every texture's linear rgb texels, rows from the top, then TEXEL_RUN_SPARE zero texels",
+    ),
+    Buffer(
+        "env_texels",
+        "float4",
+        "max(env_texels, 1)",
+        "host",
+        ("shade",),
+        "the static environment cube map, 6 faces of env_size^2, bottom row first",
+    ),
     # Frame plan, uploaded by the host once per scene size (views also on a camera move).
     Buffer("views", "float4", "num_views * VIEW_ROWS", "host", ("vertex", "raster", "shade"), "table `views`"),
-    Buffer("view_info", "int4", "num_views * VINFO_ROWS", "host", ("setup", "bin", "raster", "shade"),
-           "table `view_info`"),
-    Buffer("tile_info", "int4", "num_tiles", "host", ("raster",),
-           "per tile (view, first pixel column, first pixel row, 0)"),
-    Buffer("bin_info", "int4", "num_bins", "host", ("bin",),
-           "per bin of BIN_TILES x BIN_TILES tiles of one view (view, first tile column, first tile row, 0)"),
+    Buffer(
+        "view_info", "int4", "num_views * VINFO_ROWS", "host", ("setup", "bin", "raster", "shade"), "table `view_info`"
+    ),
+    Buffer(
+        "tile_info", "int4", "num_tiles", "host", ("raster",), "per tile (view, first pixel column, first pixel row, 0)"
+    ),
+    Buffer(
+        "bin_info",
+        "int4",
+        "num_bins",
+        "host",
+        ("bin",),
+        "per bin of BIN_TILES x BIN_TILES tiles of one view (view, first tile column, first tile row, 0)",
+    ),
     # Per-frame buffers, written by the stages.
     Buffer("pos_world", "float4", "num_verts", "vertex", ("shade",), "world-space positions, w = 1"),
     Buffer("nrm_world", "float4", "num_verts", "vertex", ("shade",), "world-space unit normals, w = 0"),
-    Buffer("pos_clip", "float4", "num_views * num_verts", "vertex", ("setup", "shade"),
-           "clip-space positions, view-major"),
-    Buffer("rec_edge_a", "int4", "num_records", "setup", ("raster",),
-           "(A0, A1, A2, tri_id): edge functions' x coefficients, fixed point"),
-    Buffer("rec_edge_b", "int4", "num_records", "setup", ("bin", "raster"),
-           "(B0, B1, B2, view): edge functions' y coefficients"),
-    Buffer("rec_edge_c", "long4", "num_records", "setup", ("raster",),
-           "(C0, C1, C2, 0): values at pixel (0, 0)'s centre, fill-rule bias folded in"),
-    Buffer("rec_bbox", "int4", "num_records", "setup", ("bin", "raster"),
-           "(x0, y0, x1, y1) covered pixels, inclusive, clipped to the viewport; x0 > x1: an empty slot"),
-    Buffer("rec_depth", "float4", "num_records", "setup", ("raster",),
-           "(a, b, c, 0): 1/w at pixel (i, j)'s centre = a*i + b*j + c"),
+    Buffer(
+        "pos_clip", "float4", "num_views * num_verts", "vertex", ("setup", "shade"), "clip-space positions, view-major"
+    ),
+    Buffer(
+        "rec_edge_a",
+        "int4",
+        "num_records",
+        "setup",
+        ("raster",),
+        "(A0, A1, A2, tri_id): edge functions' x coefficients, fixed point",
+    ),
+    Buffer(
+        "rec_edge_b",
+        "int4",
+        "num_records",
+        "setup",
+        ("bin", "raster"),
+        "(B0, B1, B2, view): edge functions' y coefficients",
+    ),
+    Buffer(
+        "rec_edge_c",
+        "long4",
+        "num_records",
+        "setup",
+        ("raster",),
+        "(C0, C1, C2, 0): values at pixel (0, 0)'s centre, fill-rule bias folded in",
+    ),
+    Buffer(
+        "rec_bbox",
+        "int4",
+        "num_records",
+        "setup",
+        ("bin", "raster"),
+        "(x0, y0, x1, y1) covered pixels, inclusive, clipped to the viewport; x0 > x1: an empty slot",
+    ),
+    Buffer(
+        "rec_depth",
+        "float4",
+        "num_records",
+        "setup",
+        ("raster",),
+        "(a, b, c, 0): 1/w at pixel (i, j)'s centre = a*i + b*j + c",
+    ),
     Buffer("counters", "int", "len(COUNTERS)", "setup", ("bin", "host"), "the COUNTER_* slots"),
-    Buffer("chunk_bbox", "int4", "num_views * num_chunks", "bin", ("bin",),
-           "joint bounding box of each run of BIN_CHUNK records of a view"),
+    Buffer(
+        "chunk_bbox",
+        "int4",
+        "num_views * num_chunks",
+        "bin",
+        ("bin",),
+        "joint bounding box of each run of BIN_CHUNK records of a view",
+    ),
     Buffer("bin_entries", "ulong", "num_bins", "bin", ("bin",), "tile-list entries each bin needs"),
-    Buffer("bin_first", "long", "num_bins + 1", "bin", ("bin", "host"),
-           "each bin's first entry (prefix sum of bin_entries); [num_bins] = the entries the frame needs"),
+    Buffer(
+        "bin_first",
+        "long",
+        "num_bins + 1",
+        "bin",
+        ("bin", "host"),
+        "each bin's first entry (prefix sum of bin_entries); [num_bins] = the entries the frame needs",
+    ),
     Buffer("tile_offset", "int", "num_tiles", "bin", ("raster",), "each tile's first entry in tile_tris"),
     Buffer("tile_count", "int", "num_tiles", "bin", ("raster",), "each tile's entries (0 where its bin did not fit)"),
     Buffer("tile_tris", "int", "pool_capacity", "bin", ("raster",), "record indices, the tiles' lists in bin order"),
-    Buffer("vis_id", "int", "num_pixels", "raster", ("shade", "host"),
-           "per pixel of every view, row-major from the view's first pixel: nearest triangle, -1 empty"),
+    Buffer(
+        "vis_id",
+        "int",
+        "num_pixels",
+        "raster",
+        ("shade", "host"),
+        "per pixel of every view, row-major from the view's first pixel: nearest triangle, -1 empty",
+    ),
     Buffer("stats", "int", "len(STATS)", "shade", ("host",), "the STAT_* slots"),
-    Buffer("cube_texels", "float4", "num_cube_texels", "shade", ("shade", "host"),
-           "the reflectors' cube maps: rgb linear, w = distance from the capture centre"),
+    Buffer(
+        "cube_texels",
+        "float4",
+        "num_cube_texels",
+        "shade",
+        ("shade", "host"),
+        "the reflectors' cube maps: rgb linear, w = distance from the capture centre",
+    ),
     Buffer("unused_out", "float4", "1", "host", ("shade",), "the main view's stand-in for shade's float4 `out`"),
-    Buffer("rgb", "float", "3 * round_up(main_pixels, 16)", "shade", ("output", "host"),
-           "main view linear rgb, packed (padding zeroed once by the host)"),
+    Buffer(
+        "rgb",
+        "float",
+        "3 * round_up(main_pixels, 16)",
+        "shade",
+        ("output", "host"),
+        "main view linear rgb, packed (padding zeroed once by the host)",
+    ),
     Buffer("distance", "float", "round_up(main_pixels, 4)", "shade", ("host",), "main view eye-to-surface distance"),
     Buffer("srgb", "uchar", "3 * round_up(main_pixels, 16)", "output", ("host",), "main view 8-bit sRGB, packed"),
 )
 BUFFER = {b.name: b for b in BUFFERS}
 RECORD_BYTES = sum(BUFFER[n].itemsize for n in RECORD_FIELDS)
 EMPTY_RECORD_BYTES = sum(BUFFER[n].itemsize for n in EMPTY_RECORD_FIELDS)
-SCENE_BUFFERS = ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags", "lights",
-                 "tex_table", "texels", "env_texels")
+SCENE_BUFFERS = (
+    "pos_model",
+    "nrm_model",
+    "uvs",
+    "vert_object",
+    "tris",
+    "objects",
+    "object_flags",
+    "lights",
+    "tex_table",
+    "texels",
+    "env_texels",
+)
 PLAN_BUFFERS = ("views", "view_info", "tile_info", "bin_info")
 FRAME_BUFFERS = tuple(b.name for b in BUFFERS if b.name not in SCENE_BUFFERS + PLAN_BUFFERS)
 
@@ -323,11 +461,19 @@ class Sizes:
 
     def formula_names(self) -> dict:
         names = {f.name: getattr(self, f.name) for f in fields(self)}
-        names.update(num_records=self.num_records, num_chunks=self.num_chunks, num_pixels=self.pixels,
-                     num_cube_texels=self.num_cube_texels,
-                     pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
-                     TEXEL_RUN_SPARE=TEXEL_RUN_SPARE, COUNTERS=COUNTERS, STATS=STATS, round_up=round_up,
-                     max=max, len=len)
+        names.update(
+            num_records=self.num_records,
+            num_chunks=self.num_chunks,
+            num_pixels=self.pixels,
+            num_cube_texels=self.num_cube_texels,
+            pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
+            TEXEL_RUN_SPARE=TEXEL_RUN_SPARE,
+            COUNTERS=COUNTERS,
+            STATS=STATS,
+            round_up=round_up,
+            max=max,
+            len=len,
+        )
         names.update({f"{t.prefix}_ROWS": t.num_rows for t in TABLES})
         return names
 
@@ -346,6 +492,7 @@ def frame_buffers(sizes: Sizes) -> dict:
 
 
 # ----------------------------------------------------------------------------- kernels
+
 
 @dataclass(frozen=True)
 class Arg:
@@ -397,34 +544,96 @@ class Kernel:
 
 
 KERNELS = (
-    Kernel("transform_vertices", "vertex", "CLR_WG_VERTEX",
-           _inputs("pos_model", "nrm_model", "vert_object", "objects", "views")
-           + _outputs("pos_world", "nrm_world", "pos_clip") + _ints("num_verts", "num_views")),
-    Kernel("setup_triangles", "setup", "CLR_WG_SETUP",
-           _inputs("tris", "pos_clip", "object_flags", "view_info")
-           + _outputs("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth", "counters")
-           + _ints("num_tris", "num_verts", "max_extra")),
-    Kernel("bound_chunks", "bin", "CLR_WG_BOUND",
-           _inputs("rec_bbox") + _outputs("chunk_bbox") + _ints("num_tris", "num_chunks")),
-    Kernel("count_bins", "bin", "CLR_WG_BIN",
-           _inputs("rec_bbox", "rec_edge_b", "chunk_bbox", "bin_info", "view_info", "counters")
-           + _outputs("tile_count", "bin_entries") + _ints("num_bins", "num_tris", "num_views", "max_extra")),
+    Kernel(
+        "transform_vertices",
+        "vertex",
+        "CLR_WG_VERTEX",
+        _inputs("pos_model", "nrm_model", "vert_object", "objects", "views")
+        + _outputs("pos_world", "nrm_world", "pos_clip")
+        + _ints("num_verts", "num_views"),
+    ),
+    Kernel(
+        "setup_triangles",
+        "setup",
+        "CLR_WG_SETUP",
+        _inputs("tris", "pos_clip", "object_flags", "view_info")
+        + _outputs("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth", "counters")
+        + _ints("num_tris", "num_verts", "max_extra"),
+    ),
+    Kernel(
+        "bound_chunks",
+        "bin",
+        "CLR_WG_BOUND",
+        _inputs("rec_bbox") + _outputs("chunk_bbox") + _ints("num_tris", "num_chunks"),
+    ),
+    Kernel(
+        "count_bins",
+        "bin",
+        "CLR_WG_BIN",
+        _inputs("rec_bbox", "rec_edge_b", "chunk_bbox", "bin_info", "view_info", "counters")
+        + _outputs("tile_count", "bin_entries")
+        + _ints("num_bins", "num_tris", "num_views", "max_extra"),
+    ),
     Kernel("scan_bins", "bin", "1", _inputs("bin_entries") + _outputs("bin_first") + _ints("num_bins")),
-    Kernel("write_bins", "bin", "CLR_WG_BIN",
-           _inputs("rec_bbox", "rec_edge_b", "chunk_bbox", "bin_info", "view_info", "counters", "bin_first")
-           + _outputs("tile_offset", "tile_count", "tile_tris")
-           + _ints("num_bins", "num_tris", "num_views", "max_extra", "pool_capacity")),
-    Kernel("raster_tiles", "raster", "CLR_WG_RASTER",
-           _inputs("tile_info", "tile_offset", "tile_count", "tile_tris", "rec_edge_a", "rec_edge_b", "rec_edge_c",
-                   "rec_bbox", "rec_depth", "view_info", "views")
-           + _outputs("vis_id") + _ints("num_tiles")),
-    Kernel("shade_pixels", "shade", "CLR_WG_SHADE",
-           _inputs("vis_id", "tris", "pos_clip", "pos_world", "nrm_world", "uvs", "objects", "object_flags", "views",
-                   "view_info", "lights", "tex_table", "texels", "env_texels", "cube_texels")
-           + (Arg("out", "float4"),) + _outputs("rgb", "distance", "stats")
-           + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect")),
-    Kernel("encode_output", "output", "CLR_WG_OUTPUT",
-           (Arg("rgb", "float16", const=True), Arg("srgb", "uchar16")) + _ints("num_chunks")),
+    Kernel(
+        "write_bins",
+        "bin",
+        "CLR_WG_BIN",
+        _inputs("rec_bbox", "rec_edge_b", "chunk_bbox", "bin_info", "view_info", "counters", "bin_first")
+        + _outputs("tile_offset", "tile_count", "tile_tris")
+        + _ints("num_bins", "num_tris", "num_views", "max_extra", "pool_capacity"),
+    ),
+    Kernel(
+        "raster_tiles",
+        "raster",
+        "CLR_WG_RASTER",
+        _inputs(
+            "tile_info",
+            "tile_offset",
+            "tile_count",
+            "tile_tris",
+            "rec_edge_a",
+            "rec_edge_b",
+            "rec_edge_c",
+            "rec_bbox",
+            "rec_depth",
+            "view_info",
+            "views",
+        )
+        + _outputs("vis_id")
+        + _ints("num_tiles"),
+    ),
+    Kernel(
+        "shade_pixels",
+        "shade",
+        "CLR_WG_SHADE",
+        _inputs(
+            "vis_id",
+            "tris",
+            "pos_clip",
+            "pos_world",
+            "nrm_world",
+            "uvs",
+            "objects",
+            "object_flags",
+            "views",
+            "view_info",
+            "lights",
+            "tex_table",
+            "texels",
+            "env_texels",
+            "cube_texels",
+        )
+        + (Arg("out", "float4"),)
+        + _outputs("rgb", "distance", "stats")
+        + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect"),
+    ),
+    Kernel(
+        "encode_output",
+        "output",
+        "CLR_WG_OUTPUT",
+        (Arg("rgb", "float16", const=True), Arg("srgb", "uchar16")) + _ints("num_chunks"),
+    ),
     # Not a stage: host/ceilings.py's measurements of the device's bandwidth and arithmetic.
     Kernel("copy_float16", "ceilings", "CLR_WG_CEIL", (Arg("src", "float16", const=True), Arg("dst", "float16"))),
     Kernel("madd_float16", "ceilings", "CLR_WG_CEIL", (Arg("data", "float16"),) + _floats("b", "c")),
@@ -445,6 +654,7 @@ def kernel_args(kernel: str, bindings: dict) -> list:
 
 
 # ----------------------------------------------------------------------------- knobs
+
 
 @dataclass(frozen=True)
 class Knob:
@@ -478,10 +688,18 @@ KNOBS = (
     Knob("CLR_MARCH_STEPS", "32", ("shade.cl",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("shade.cl",), "march_refine"),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
-    Knob("CLR_PREFETCH_AHEAD", "0", ("bin.cl", "common/target.h"),
-         host="fitted.target_options: PREFETCH_AHEAD on PoCL's CPU device"),
-    Knob("CLR_ESTIMATES", "0", ("common/target.h",),
-         host="fitted.target_options: 2 AVX-512, 1 AVX, else 0, on PoCL's CPU device"),
+    Knob(
+        "CLR_PREFETCH_AHEAD",
+        "0",
+        ("bin.cl", "common/target.h"),
+        host="fitted.target_options: PREFETCH_AHEAD on PoCL's CPU device",
+    ),
+    Knob(
+        "CLR_ESTIMATES",
+        "0",
+        ("common/target.h",),
+        host="fitted.target_options: 2 AVX-512, 1 AVX, else 0, on PoCL's CPU device",
+    ),
     Knob("CLR_VECTOR_WIDTH", "16", ("output.cl",), host="fitted.target_options: the native float width"),
     Knob("CLR_WG_CEIL", "64", ("ceilings.cl",), host="host/ceilings.py: WG"),
     Knob("CLR_MADD_ITERS", "256", ("ceilings.cl",), host="host/ceilings.py: MADD_ITERS"),
@@ -525,30 +743,53 @@ def frame_traffic(s: Sizes) -> dict:
     # Every record's box and each appended piece's view tag, with the shared tables.
     record_scan = records * box + s.clipped_pieces * b["rec_edge_b"] + s.num_bins * b["bin_info"] + views + 4
     out = {
-        "vertex": s.num_verts * (b["pos_model"] + b["nrm_model"] + b["vert_object"] + b["pos_world"]
-                                 + b["nrm_world"]) + s.num_views * s.num_verts * b["pos_clip"] + objects + views,
-        "setup": s.num_tris * b["tris"] + s.num_views * s.num_verts * b["pos_clip"] + objects + views
-        + live * RECORD_BYTES + (records - live) * EMPTY_RECORD_BYTES + 4,
-        "bin": slots * box + s.num_views * s.num_chunks * b["chunk_bbox"]                  # bound_chunks
-        + record_scan + s.num_views * s.num_chunks * b["chunk_bbox"]
-        + s.num_tiles * b["tile_count"] + s.num_bins * b["bin_entries"]                    # count_bins
-        + s.num_bins * b["bin_entries"] + (s.num_bins + 1) * b["bin_first"]                # scan_bins
-        + record_scan + s.num_views * s.num_chunks * b["chunk_bbox"] + (s.num_bins + 1) * b["bin_first"]
+        "vertex": s.num_verts * (b["pos_model"] + b["nrm_model"] + b["vert_object"] + b["pos_world"] + b["nrm_world"])
+        + s.num_views * s.num_verts * b["pos_clip"]
+        + objects
+        + views,
+        "setup": s.num_tris * b["tris"]
+        + s.num_views * s.num_verts * b["pos_clip"]
+        + objects
+        + views
+        + live * RECORD_BYTES
+        + (records - live) * EMPTY_RECORD_BYTES
+        + 4,
+        "bin": slots * box
+        + s.num_views * s.num_chunks * b["chunk_bbox"]  # bound_chunks
+        + record_scan
+        + s.num_views * s.num_chunks * b["chunk_bbox"]
+        + s.num_tiles * b["tile_count"]
+        + s.num_bins * b["bin_entries"]  # count_bins
+        + s.num_bins * b["bin_entries"]
+        + (s.num_bins + 1) * b["bin_first"]  # scan_bins
+        + record_scan
+        + s.num_views * s.num_chunks * b["chunk_bbox"]
+        + (s.num_bins + 1) * b["bin_first"]
         + s.num_tiles * (b["tile_count"] + b["tile_offset"] + b["tile_count"])
-        + s.tile_entries * b["tile_tris"],                                                 # write_bins
+        + s.tile_entries * b["tile_tris"],  # write_bins
         "raster": s.num_tiles * (b["tile_info"] + b["tile_offset"] + b["tile_count"])
-        + s.tile_entries * b["tile_tris"] + min(s.tile_entries, records) * RECORD_BYTES
-        + s.pixels * b["vis_id"] + views,
+        + s.tile_entries * b["tile_tris"]
+        + min(s.tile_entries, records) * RECORD_BYTES
+        + s.pixels * b["vis_id"]
+        + views,
         "output": s.main_pixels * 3 * (b["rgb"] + b["srgb"]),
     }
-    tables = s.num_tris * b["tris"] + s.num_verts * (b["pos_world"] + b["nrm_world"] + b["uvs"]) \
-        + (1 + 2 * s.num_lights) * b["lights"] + objects + views + max(s.num_textures, 1) * b["tex_table"] \
-        + s.num_texels * b["texels"] + max(s.env_texels, 1) * b["env_texels"]
+    tables = (
+        s.num_tris * b["tris"]
+        + s.num_verts * (b["pos_world"] + b["nrm_world"] + b["uvs"])
+        + (1 + 2 * s.num_lights) * b["lights"]
+        + objects
+        + views
+        + max(s.num_textures, 1) * b["tex_table"]
+        + s.num_texels * b["texels"]
+        + max(s.env_texels, 1) * b["env_texels"]
+    )
     shade = 0
     for n_views, n_pixels, reflect in _shade_launches(s):
         # vis_id in; a float4 out per pixel (cube faces) or packed rgb + distance (as many bytes).
-        shade += n_pixels * (b["vis_id"] + F4) + n_views * s.num_verts * b["pos_clip"] + tables \
-            + len(STATS) * b["stats"]
+        shade += (
+            n_pixels * (b["vis_id"] + F4) + n_views * s.num_verts * b["pos_clip"] + tables + len(STATS) * b["stats"]
+        )
         if reflect:
             shade += s.num_cube_texels * b["cube_texels"]
     out["shade"] = shade
@@ -567,14 +808,17 @@ def _define(name: str, value, comment: str = "", width: int = 34) -> str:
 
 def header_text() -> str:
     """kernels/common/layout.h, generated from this module."""
-    out = ["/* layout.h: the records that cross stage and host/device boundaries.",
-           " *",
-           " * GENERATED from clreflect/host/contract.py (python -m clreflect.host.contract --write-header);",
-           " * edit the contract, not this file. Every table is an array of float4 / int4 rows (never",
-           " * structs, never 3-vectors); docs/contract.md describes every buffer.",
-           " */",
-           "#ifndef CLR_LAYOUT_H",
-           "#define CLR_LAYOUT_H", ""]
+    out = [
+        "/* layout.h: the records that cross stage and host/device boundaries.",
+        " *",
+        " * GENERATED from clreflect/host/contract.py (python -m clreflect.host.contract --write-header);",
+        " * edit the contract, not this file. Every table is an array of float4 / int4 rows (never",
+        " * structs, never 3-vectors); docs/contract.md describes every buffer.",
+        " */",
+        "#ifndef CLR_LAYOUT_H",
+        "#define CLR_LAYOUT_H",
+        "",
+    ]
     for table in TABLES:
         kind = BUFFER[table.buffer].dtype
         out.append(f"/* Per {table.per}, {kind} rows of `{table.buffer}`. */")
@@ -596,22 +840,39 @@ def header_text() -> str:
 
 
 DOCS_PATH = Path(__file__).resolve().parents[2] / "docs" / "contract.md"
-DOCS_BEGIN, DOCS_END = "<!-- generated from clreflect/host/contract.py: begin -->", \
-    "<!-- generated from clreflect/host/contract.py: end -->"
+DOCS_BEGIN, DOCS_END = (
+    "<!-- generated from clreflect/host/contract.py: begin -->",
+    "<!-- generated from clreflect/host/contract.py: end -->",
+)
 
 
 def docs_tables() -> str:
     """The buffer, kernel and knob tables of docs/contract.md (Markdown)."""
-    out = [DOCS_BEGIN, "", "### Buffers", "",
-           "| buffer | element | count | producer | consumers | holds |", "|---|---|---|---|---|---|"]
-    out += [f"| `{b.name}` | {b.dtype} | `{b.count}` | {b.producer} | {', '.join(b.consumers)} | {b.meaning} |"
-            for b in BUFFERS]
+    out = [
+        DOCS_BEGIN,
+        "",
+        "### Buffers",
+        "",
+        "| buffer | element | count | producer | consumers | holds |",
+        "|---|---|---|---|---|---|",
+    ]
+    out += [
+        f"| `{b.name}` | {b.dtype} | `{b.count}` | {b.producer} | {', '.join(b.consumers)} | {b.meaning} |"
+        for b in BUFFERS
+    ]
     out += ["", "### Kernels", "", "| kernel | file | work-group | arguments, in order |", "|---|---|---|---|"]
-    out += [f"| `{k.name}` | {k.stage}.cl | `{k.work_group}` | "
-            + ", ".join(f"{a.name} ({a.ctype})" if a.scalar else a.name for a in k.args) + " |" for k in KERNELS]
+    out += [
+        f"| `{k.name}` | {k.stage}.cl | `{k.work_group}` | "
+        + ", ".join(f"{a.name} ({a.ctype})" if a.scalar else a.name for a in k.args)
+        + " |"
+        for k in KERNELS
+    ]
     out += ["", "### Knobs", "", "| knob | default | read in | set by |", "|---|---|---|---|"]
-    out += [f"| `{k.name}` | `{k.default}` | {', '.join(k.files)} | "
-            f"{'RenderSettings.' + k.setting if k.setting else k.host} |" for k in KNOBS]
+    out += [
+        f"| `{k.name}` | `{k.default}` | {', '.join(k.files)} | "
+        f"{'RenderSettings.' + k.setting if k.setting else k.host} |"
+        for k in KNOBS
+    ]
     out += ["", DOCS_END]
     return "\n".join(out)
 
@@ -624,11 +885,13 @@ def docs_text(current: str) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m clreflect.host.contract",
-                                     description="Write or check kernels/common/layout.h and the tables of "
-                                                 "docs/contract.md from the contract.")
-    parser.add_argument("--write-header", action="store_true",
-                        help="write kernels/common/layout.h and docs/contract.md's tables")
+    parser = argparse.ArgumentParser(
+        prog="python -m clreflect.host.contract",
+        description="Write or check kernels/common/layout.h and the tables of docs/contract.md from the contract.",
+    )
+    parser.add_argument(
+        "--write-header", action="store_true", help="write kernels/common/layout.h and docs/contract.md's tables"
+    )
     parser.add_argument("--check", action="store_true", help="exit 1 if either is stale")
     args = parser.parse_args(argv)
     header = header_text()
@@ -641,8 +904,11 @@ def main(argv=None) -> int:
             print(f"wrote {DOCS_PATH}")
         return 0
     if args.check:
-        stale = [str(path) for path, text in ((HEADER_PATH, header), (DOCS_PATH, docs))
-                 if text is not None and path.read_text() != text]
+        stale = [
+            str(path)
+            for path, text in ((HEADER_PATH, header), (DOCS_PATH, docs))
+            if text is not None and path.read_text() != text
+        ]
         print(f"stale, run --write-header: {', '.join(stale)}" if stale else "up to date")
         return 1 if stale else 0
     sys.stdout.write(header)

@@ -83,9 +83,15 @@ def _default() -> cl.Device:
         platforms = cl.get_platforms()
     except cl.Error as exc:
         raise DeviceError(f"no OpenCL platform found ({exc}); install 'pyopencl[pocl]'") from None
-    pocl = sorted(((p.version, d.name, d) for p in platforms
-                   if "portable computing language" in p.name.lower() or "pocl" in p.version.lower()
-                   for d in p.get_devices(device_type=cl.device_type.CPU)), key=lambda row: row[:2])
+    pocl = sorted(
+        (
+            (p.version, d.name, d)
+            for p in platforms
+            if "portable computing language" in p.name.lower() or "pocl" in p.version.lower()
+            for d in p.get_devices(device_type=cl.device_type.CPU)
+        ),
+        key=lambda row: row[:2],
+    )
     bundled = _bundled_pocl_version()
     if bundled:
         pattern = re.compile(rf"PoCL {re.escape(bundled)}(?![\d.])")
@@ -139,7 +145,8 @@ class Device:
     def is_pocl_cpu(self) -> bool:
         """Whether this is a CPU device of PoCL (kernels compiled by clang for the host CPU)."""
         return bool(self.device.type & cl.device_type.CPU) and (
-            "portable computing language" in self.platform.name.lower() or "pocl" in self.platform.version.lower())
+            "portable computing language" in self.platform.name.lower() or "pocl" in self.platform.version.lower()
+        )
 
     def describe(self) -> dict:
         """Platform, device and driver versions, for benchmark reports."""

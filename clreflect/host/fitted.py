@@ -78,8 +78,7 @@ class DeviceProfile:
         return dataclasses.asdict(self) | {"cpu_flags": list(self.cpu_flags)}
 
 
-VECTOR_FLAGS = ("sse2", "sse4_1", "sse4_2", "avx", "avx2", "fma", "f16c", "avx512f", "avx512vl", "avx512bw",
-                "avx512dq")
+VECTOR_FLAGS = ("sse2", "sse4_1", "sse4_2", "avx", "avx2", "fma", "f16c", "avx512f", "avx512vl", "avx512bw", "avx512dq")
 
 
 def _cpu_flags() -> tuple:
@@ -128,12 +127,21 @@ def device_profile(device) -> DeviceProfile:
     pocl_cpu = device.is_pocl_cpu
     flags = _cpu_flags() if pocl_cpu else ()
     return DeviceProfile(
-        name=d.name, platform=f"{d.platform.name} {d.platform.version}", is_cpu=is_cpu, is_pocl_cpu=pocl_cpu,
-        native_float_width=int(d.native_vector_width_float), preferred_float_width=int(d.preferred_vector_width_float),
-        native_int_width=int(d.native_vector_width_int), compute_units=int(d.max_compute_units),
-        local_mem_bytes=int(d.local_mem_size), global_cache_bytes=int(d.global_mem_cache_size),
-        max_work_group_size=int(d.max_work_group_size), isa=isa_of(flags, int(d.native_vector_width_float)) if pocl_cpu else "",
-        cpu_flags=flags, l1d_bytes=_l1d_bytes() if is_cpu else 0)
+        name=d.name,
+        platform=f"{d.platform.name} {d.platform.version}",
+        is_cpu=is_cpu,
+        is_pocl_cpu=pocl_cpu,
+        native_float_width=int(d.native_vector_width_float),
+        preferred_float_width=int(d.preferred_vector_width_float),
+        native_int_width=int(d.native_vector_width_int),
+        compute_units=int(d.max_compute_units),
+        local_mem_bytes=int(d.local_mem_size),
+        global_cache_bytes=int(d.global_mem_cache_size),
+        max_work_group_size=int(d.max_work_group_size),
+        isa=isa_of(flags, int(d.native_vector_width_float)) if pocl_cpu else "",
+        cpu_flags=flags,
+        l1d_bytes=_l1d_bytes() if is_cpu else 0,
+    )
 
 
 def _lanes(width: int) -> int:
@@ -150,14 +158,28 @@ def fitted_knobs(profile: DeviceProfile) -> dict:
         wg_shade = 1
         while wg_shade < 8 and 2 * wg_shade * per_item <= l1d // 2:
             wg_shade *= 2
-        groups = {"wg_vertex": 64, "wg_setup": 64, "wg_bound": 16, "wg_bin": 1, "wg_raster": 8,
-                  "wg_shade": wg_shade, "wg_output": 64}
+        groups = {
+            "wg_vertex": 64,
+            "wg_setup": 64,
+            "wg_bound": 16,
+            "wg_bin": 1,
+            "wg_raster": 8,
+            "wg_shade": wg_shade,
+            "wg_output": 64,
+        }
     else:
         # A GPU's warp or wavefront is 32 or 64 work-items; 64 fills either (OpenCL reports the
         # multiple per kernel only), within the device's largest group.
         group = 1 << (min(64, profile.max_work_group_size).bit_length() - 1)
-        groups = {"wg_vertex": group, "wg_setup": group, "wg_bound": group, "wg_bin": 1, "wg_raster": group,
-                  "wg_shade": group, "wg_output": group}
+        groups = {
+            "wg_vertex": group,
+            "wg_setup": group,
+            "wg_bound": group,
+            "wg_bin": 1,
+            "wg_raster": group,
+            "wg_shade": group,
+            "wg_output": group,
+        }
     return {"shade_lanes": lanes, "tile_log2": 4 if profile.native_int_width >= 8 else 3, **groups}
 
 
@@ -182,7 +204,9 @@ def format_profile(profile: DeviceProfile) -> str:
     isa = f", ISA {profile.isa} ({' '.join(profile.cpu_flags) or 'flags unread'})" if profile.isa else ""
     l1 = f", L1d {profile.l1d_bytes // 1024} KiB" if profile.l1d_bytes else ""
     knobs = " ".join(f"{k}={v}" for k, v in fitted_knobs(profile).items())
-    return (f"  profile: native float x{profile.native_float_width} (preferred x{profile.preferred_float_width}), "
-            f"int x{profile.native_int_width}, {profile.compute_units} compute units{isa}{l1}, "
-            f"local {profile.local_mem_bytes // 1024} KiB, cache {profile.global_cache_bytes // 1024} KiB\n"
-            f"  fitted: {knobs} | {' '.join(target_options(profile))}")
+    return (
+        f"  profile: native float x{profile.native_float_width} (preferred x{profile.preferred_float_width}), "
+        f"int x{profile.native_int_width}, {profile.compute_units} compute units{isa}{l1}, "
+        f"local {profile.local_mem_bytes // 1024} KiB, cache {profile.global_cache_bytes // 1024} KiB\n"
+        f"  fitted: {knobs} | {' '.join(target_options(profile))}"
+    )

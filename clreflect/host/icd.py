@@ -24,7 +24,7 @@ from pathlib import Path
 
 # ICD file name (as Intel's wheels name it) -> the library it registers, under <prefix>/lib.
 INTEL_ICDS = {
-    "intel-cpu.icd": "libintelocl.so",        # intel-opencl-rt: Intel's CPU runtime
+    "intel-cpu.icd": "libintelocl.so",  # intel-opencl-rt: Intel's CPU runtime
     "intel-fpga_emu.icd": "libintelocl_emu.so",  # intel-opencl-fpga-emu-rt: the FPGA emulator
 }
 
@@ -42,11 +42,12 @@ def write_environment_icds(prefix: str | os.PathLike | None = None) -> list:
     """Writes one ICD file per Intel runtime library present in `<prefix>/lib`, naming it by
     its absolute path; returns the written paths. Raises IcdError when none is installed."""
     root = Path(prefix if prefix is not None else sys.prefix).resolve()
-    present = {icd: root / "lib" / library for icd, library in INTEL_ICDS.items()
-               if (root / "lib" / library).is_file()}
+    present = {icd: root / "lib" / library for icd, library in INTEL_ICDS.items() if (root / "lib" / library).is_file()}
     if not present:
-        raise IcdError(f"no Intel OpenCL runtime in {root / 'lib'} ({', '.join(INTEL_ICDS.values())} missing); "
-                       "install them with: pip install 'clreflect[intel]' (x86_64 Linux only)")
+        raise IcdError(
+            f"no Intel OpenCL runtime in {root / 'lib'} ({', '.join(INTEL_ICDS.values())} missing); "
+            "install them with: pip install 'clreflect[intel]' (x86_64 Linux only)"
+        )
     folder = vendors_dir(root)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
@@ -66,8 +67,11 @@ def read_icds(folder: Path) -> list:
 
 def stale_icds(prefix: str | os.PathLike | None = None) -> list:
     """One line per ICD file of the environment whose library does not exist."""
-    return [f"{icd}: names {library}, which does not exist; run 'clreflect setup-icd'"
-            for icd, library in read_icds(vendors_dir(prefix)) if not library.is_file()]
+    return [
+        f"{icd}: names {library}, which does not exist; run 'clreflect setup-icd'"
+        for icd, library in read_icds(vendors_dir(prefix))
+        if not library.is_file()
+    ]
 
 
 def icd_filenames(environ: dict, folder: Path) -> str | None:
@@ -78,8 +82,7 @@ def icd_filenames(environ: dict, folder: Path) -> str | None:
     if vendors and Path(vendors).resolve() == folder.resolve():
         return None
     listed = [name for name in environ.get("OCL_ICD_FILENAMES", "").split(":") if name]
-    extra = [str(library) for _, library in read_icds(folder)
-             if library.is_file() and str(library) not in listed]
+    extra = [str(library) for _, library in read_icds(folder) if library.is_file() and str(library) not in listed]
     return ":".join(listed + extra) if extra else None
 
 

@@ -17,12 +17,32 @@ from ..scene.probes import Probe, cube_face_view_matrices, plan_probes
 from ..settings import RenderSettings
 from . import contract
 
-(OBJ_WORLD_FROM_MODEL, OBJ_NORMAL_FROM_MODEL, OBJ_COLOR, OBJ_EMISSIVE, OBJ_SPECULAR, OBJ_PROBE, OBJ_BOX_MIN,
- OBJ_BOX_MAX, OBJ_ROWS) = contract.rows("objects", "WORLD_FROM_MODEL", "NORMAL_FROM_MODEL", "COLOR", "EMISSIVE",
-                                        "SPECULAR", "PROBE", "BOX_MIN", "BOX_MAX", "ROWS")
+(
+    OBJ_WORLD_FROM_MODEL,
+    OBJ_NORMAL_FROM_MODEL,
+    OBJ_COLOR,
+    OBJ_EMISSIVE,
+    OBJ_SPECULAR,
+    OBJ_PROBE,
+    OBJ_BOX_MIN,
+    OBJ_BOX_MAX,
+    OBJ_ROWS,
+) = contract.rows(
+    "objects",
+    "WORLD_FROM_MODEL",
+    "NORMAL_FROM_MODEL",
+    "COLOR",
+    "EMISSIVE",
+    "SPECULAR",
+    "PROBE",
+    "BOX_MIN",
+    "BOX_MAX",
+    "ROWS",
+)
 OFL_SHADING, OFL_CUBE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "ROWS")
 VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = contract.rows(
-    "views", "CLIP_FROM_WORLD", "VIEW_FROM_WORLD", "EYE", "PROJ", "ROWS")
+    "views", "CLIP_FROM_WORLD", "VIEW_FROM_WORLD", "EYE", "PROJ", "ROWS"
+)
 VINFO_SIZE, VINFO_TILES, VINFO_ROWS = contract.rows("view_info", "SIZE", "TILES", "ROWS")
 TEX_NEAREST, TEX_CLAMP = contract.CONSTANT["TEX_NEAREST"], contract.CONSTANT["TEX_CLAMP"]
 SPECULAR_MODEL, CULL_MODE, METHOD = contract.SPECULAR_MODEL, contract.CULL_MODE, contract.METHOD
@@ -38,24 +58,24 @@ class View:
     width: int
     height: int
     far: float
-    excluded_object: int         # -1: none
+    excluded_object: int  # -1: none
 
 
 @dataclass(frozen=True, eq=False)
 class PackedScene:
     """The device tables of one scene (shapes in comments; counts from `scene`)."""
 
-    pos_model: np.ndarray     # (num_verts, 4) float32
-    nrm_model: np.ndarray     # (num_verts, 4) float32
-    uvs: np.ndarray           # (num_verts, 2) float32
-    vert_object: np.ndarray   # (num_verts,) int32
-    tris: np.ndarray          # (num_tris, 4) int32: i0, i1, i2, object
-    objects: np.ndarray       # (num_objects * OBJ_ROWS, 4) float32
+    pos_model: np.ndarray  # (num_verts, 4) float32
+    nrm_model: np.ndarray  # (num_verts, 4) float32
+    uvs: np.ndarray  # (num_verts, 2) float32
+    vert_object: np.ndarray  # (num_verts,) int32
+    tris: np.ndarray  # (num_tris, 4) int32: i0, i1, i2, object
+    objects: np.ndarray  # (num_objects * OBJ_ROWS, 4) float32
     object_flags: np.ndarray  # (num_objects * OFL_ROWS, 4) int32
-    lights: np.ndarray        # (1 + 2 * num_lights, 4) float32
-    tex_table: np.ndarray     # (num_textures, 4) int32 (at least one row)
+    lights: np.ndarray  # (1 + 2 * num_lights, 4) float32
+    tex_table: np.ndarray  # (num_textures, 4) int32 (at least one row)
     textures: Tuple[Texture, ...]  # in tex_table order; their texels go up as `texel_blocks` rows
-    env_texels: np.ndarray    # (6 * env_size^2, 4) float32, stored as rendered (bottom row first)
+    env_texels: np.ndarray  # (6 * env_size^2, 4) float32, stored as rendered (bottom row first)
     env_size: int
     views: Tuple[View, ...]
     probes: Tuple[Probe, ...]
@@ -84,9 +104,11 @@ class PackedScene:
         on the host (the scene's Texture and Environment arrays, float32 RGB)."""
         env = len(self.env_texels) if self.env_size else 0
         host = sum(t.texels.nbytes for t in self.textures) + 12 * env
-        return {"texture_texels": self.num_texels + env,
-                "texture_device_bytes": 16 * (self.num_texels + TEXEL_RUN_SPARE) + 16 * env,
-                "texture_host_bytes": host}
+        return {
+            "texture_texels": self.num_texels + env,
+            "texture_device_bytes": 16 * (self.num_texels + TEXEL_RUN_SPARE) + 16 * env,
+            "texture_host_bytes": host,
+        }
 
 
 def main_view(cam) -> View:
@@ -103,23 +125,40 @@ def same_cube_faces(a: PackedScene, b: PackedScene) -> bool:
     if a.env_size != b.env_size or len(a.views) != len(b.views):
         return False
     for va, vb in zip(a.views[1:], b.views[1:]):
-        if (va.width, va.height, va.far, va.excluded_object) != (vb.width, vb.height, vb.far, vb.excluded_object) \
-                or not np.array_equal(va.clip_from_world, vb.clip_from_world) \
-                or not np.array_equal(va.view_from_world, vb.view_from_world):
+        if (
+            (va.width, va.height, va.far, va.excluded_object) != (vb.width, vb.height, vb.far, vb.excluded_object)
+            or not np.array_equal(va.clip_from_world, vb.clip_from_world)
+            or not np.array_equal(va.view_from_world, vb.view_from_world)
+        ):
             return False
     if len(a.textures) != len(b.textures) or not all(
-            ta is tb or np.array_equal(ta.texels, tb.texels) for ta, tb in zip(a.textures, b.textures)):
+        ta is tb or np.array_equal(ta.texels, tb.texels) for ta, tb in zip(a.textures, b.textures)
+    ):
         return False
-    return all(getattr(a, name) is getattr(b, name) or np.array_equal(getattr(a, name), getattr(b, name))
-               for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
-                            "lights", "tex_table", "env_texels"))
+    return all(
+        getattr(a, name) is getattr(b, name) or np.array_equal(getattr(a, name), getattr(b, name))
+        for name in (
+            "pos_model",
+            "nrm_model",
+            "uvs",
+            "vert_object",
+            "tris",
+            "objects",
+            "object_flags",
+            "lights",
+            "tex_table",
+            "env_texels",
+        )
+    )
 
 
 def cube_face_views(probe: Probe, object_index: int) -> Tuple[View, ...]:
     """The six 90-degree GL cube-face cameras of a probe, the reflector left out."""
     clip_from_view = perspective(90.0, 1.0, probe.near, probe.far)
-    return tuple(View(clip_from_view @ m, m, probe.cube_size, probe.cube_size, probe.far, object_index)
-                 for m in cube_face_view_matrices(probe.center))
+    return tuple(
+        View(clip_from_view @ m, m, probe.cube_size, probe.cube_size, probe.far, object_index)
+        for m in cube_face_view_matrices(probe.center)
+    )
 
 
 def cube_to_device(faces: np.ndarray) -> np.ndarray:
@@ -156,7 +195,7 @@ def texel_blocks(packed: PackedScene, max_rows: int = 1 << 20):
     for tex in packed.textures:
         flat = tex.texels.reshape(-1, 3)
         for start in range(0, len(flat), max_rows):
-            part = flat[start:start + max_rows]
+            part = flat[start : start + max_rows]
             block = np.zeros((len(part), 4), np.float32)
             block[:, :3] = part
             yield row + start, block
@@ -197,13 +236,17 @@ def pack_scene(scene: Scene) -> PackedScene:
     for i, obj in enumerate(scene.objects):
         mat = obj.material
         world_from_model = obj.world_from_model
-        objects[i, OBJ_WORLD_FROM_MODEL:OBJ_WORLD_FROM_MODEL + 3] = world_from_model[:3]
-        objects[i, OBJ_NORMAL_FROM_MODEL:OBJ_NORMAL_FROM_MODEL + 3, :3] = obj.normal_from_model
+        objects[i, OBJ_WORLD_FROM_MODEL : OBJ_WORLD_FROM_MODEL + 3] = world_from_model[:3]
+        objects[i, OBJ_NORMAL_FROM_MODEL : OBJ_NORMAL_FROM_MODEL + 3, :3] = obj.normal_from_model
         objects[i, OBJ_COLOR] = (*mat.color, mat.shininess)
         objects[i, OBJ_EMISSIVE] = (*mat.emissive, mat.reflectivity)
         objects[i, OBJ_SPECULAR, :3] = mat.specular
-        flags[i, OFL_SHADING] = (SPECULAR_MODEL[mat.specular_model], CULL_MODE[mat.cull],
-                                 texture_slot(mat.color_texture), texture_slot(mat.emissive_texture))
+        flags[i, OFL_SHADING] = (
+            SPECULAR_MODEL[mat.specular_model],
+            CULL_MODE[mat.cull],
+            texture_slot(mat.color_texture),
+            texture_slot(mat.emissive_texture),
+        )
         flags[i, OFL_CUBE] = (-1, 0, 0, 0)
         if i in probe_of:
             p = probes[probe_of[i]]
@@ -212,7 +255,7 @@ def pack_scene(scene: Scene) -> PackedScene:
             objects[i, OBJ_BOX_MIN, :3] = p.box_min
             objects[i, OBJ_BOX_MAX, :3] = p.box_max
             flags[i, OFL_CUBE] = (probe_of[i], METHOD[p.method], p.cube_size, cube_texel)
-            cube_texel += 6 * p.cube_size ** 2
+            cube_texel += 6 * p.cube_size**2
     # OFL_CUBE holds first texels as int32, shade indexes cube_texels with ints.
     contract.check_count("cube_texels", cube_texel, 16)
 
@@ -254,10 +297,10 @@ def pack_scene(scene: Scene) -> PackedScene:
 class FramePlan:
     """Where each view's pixels, tiles and bins live in the shared buffers."""
 
-    views: np.ndarray      # (num_views * VIEW_ROWS, 4) float32
+    views: np.ndarray  # (num_views * VIEW_ROWS, 4) float32
     view_info: np.ndarray  # (num_views * VINFO_ROWS, 4) int32
     tile_info: np.ndarray  # (num_tiles, 4) int32: view, first column, first row, 0
-    bin_info: np.ndarray   # (num_bins, 4) int32: view, first tile column, first tile row, 0
+    bin_info: np.ndarray  # (num_bins, 4) int32: view, first tile column, first tile row, 0
     pixel_base: Tuple[int, ...]
     num_pixels: int
 
@@ -268,29 +311,50 @@ def live_records(boxes: np.ndarray) -> int:
     return int(np.count_nonzero((boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])))
 
 
-def frame_sizes(packed: PackedScene, plan: FramePlan, settings: RenderSettings, *, tile_entries: int = 0,
-                clipped_pieces: int = 0, live_records: int | None = None, max_extra: int | None = None,
-                pool_capacity: int | None = None) -> contract.Sizes:
+def frame_sizes(
+    packed: PackedScene,
+    plan: FramePlan,
+    settings: RenderSettings,
+    *,
+    tile_entries: int = 0,
+    clipped_pieces: int = 0,
+    live_records: int | None = None,
+    max_extra: int | None = None,
+    pool_capacity: int | None = None,
+) -> contract.Sizes:
     """The named sizes of a frame of `packed` under `plan` (contract.Sizes): what the buffer
     counts and the traffic model are written in. The measured ones (tile entries, clipped
     pieces, live records) and the capacities come from the caller."""
     cam = packed.views[0]
     num_texels = packed.num_texels
     return contract.Sizes(
-        num_verts=packed.num_verts, num_tris=packed.num_tris, num_views=len(packed.views), pixels=plan.num_pixels,
-        main_pixels=cam.width * cam.height, num_tiles=len(plan.tile_info), num_bins=len(plan.bin_info),
-        tile_entries=tile_entries, clipped_pieces=clipped_pieces, live_records=live_records,
-        num_objects=len(packed.objects) // OBJ_ROWS, num_lights=(len(packed.lights) - 1) // 2,
-        num_textures=len(packed.tex_table) if num_texels else 0, num_texels=num_texels,
-        env_texels=6 * packed.env_size ** 2, cube_sizes=tuple(p.cube_size for p in packed.probes),
-        max_extra=max_extra, pool_capacity=pool_capacity, chunk_log2=settings.bin_chunk_log2)
+        num_verts=packed.num_verts,
+        num_tris=packed.num_tris,
+        num_views=len(packed.views),
+        pixels=plan.num_pixels,
+        main_pixels=cam.width * cam.height,
+        num_tiles=len(plan.tile_info),
+        num_bins=len(plan.bin_info),
+        tile_entries=tile_entries,
+        clipped_pieces=clipped_pieces,
+        live_records=live_records,
+        num_objects=len(packed.objects) // OBJ_ROWS,
+        num_lights=(len(packed.lights) - 1) // 2,
+        num_textures=len(packed.tex_table) if num_texels else 0,
+        num_texels=num_texels,
+        env_texels=6 * packed.env_size**2,
+        cube_sizes=tuple(p.cube_size for p in packed.probes),
+        max_extra=max_extra,
+        pool_capacity=pool_capacity,
+        chunk_log2=settings.bin_chunk_log2,
+    )
 
 
 def _view_rows(view: View) -> np.ndarray:
     """A view's VIEW_ROWS float4 rows of the views table."""
     rows = np.zeros((VIEW_ROWS, 4), np.float32)
-    rows[VIEW_CLIP_FROM_WORLD:VIEW_CLIP_FROM_WORLD + 4] = view.clip_from_world
-    rows[VIEW_VIEW_FROM_WORLD:VIEW_VIEW_FROM_WORLD + 3] = view.view_from_world[:3]
+    rows[VIEW_CLIP_FROM_WORLD : VIEW_CLIP_FROM_WORLD + 4] = view.clip_from_world
+    rows[VIEW_VIEW_FROM_WORLD : VIEW_VIEW_FROM_WORLD + 3] = view.view_from_world[:3]
     eye = np.linalg.inv(view.view_from_world)[:3, 3]
     rows[VIEW_EYE] = (*eye, 1.0 / view.far)
     proj = view.clip_from_world @ np.linalg.inv(view.view_from_world)
@@ -306,8 +370,7 @@ def with_main_view(packed: PackedScene, plan: FramePlan, view: View) -> Tuple[Pa
         raise ValueError("with_main_view: the new main view must keep the old one's size")
     rows = plan.views.copy()
     rows[:VIEW_ROWS] = _view_rows(view)
-    return (dataclasses.replace(packed, views=(view,) + packed.views[1:]),
-            dataclasses.replace(plan, views=rows))
+    return (dataclasses.replace(packed, views=(view,) + packed.views[1:]), dataclasses.replace(plan, views=rows))
 
 
 def plan_frame(views: Tuple[View, ...], settings: RenderSettings) -> FramePlan:
@@ -333,5 +396,11 @@ def plan_frame(views: Tuple[View, ...], settings: RenderSettings) -> FramePlan:
                 bins.append((v, bx, by, 0))
         pixel_base.append(pixel)
         pixel += view.width * view.height
-    return FramePlan(view_rows.reshape(-1, 4), info.reshape(-1, 4), np.asarray(tiles, np.int32),
-                     np.asarray(bins, np.int32), tuple(pixel_base), pixel)
+    return FramePlan(
+        view_rows.reshape(-1, 4),
+        info.reshape(-1, 4),
+        np.asarray(tiles, np.int32),
+        np.asarray(bins, np.int32),
+        tuple(pixel_base),
+        pixel,
+    )

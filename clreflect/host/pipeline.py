@@ -34,11 +34,11 @@ STAT_NAMES = contract.STAT_NAMES
 class FrameResult:
     """What one frame leaves on the host."""
 
-    rgb: np.ndarray            # (H, W, 3) float32 linear
-    srgb: np.ndarray           # (H, W, 3) uint8
-    distance: np.ndarray       # (H, W) float32, eye to surface (world units; far where empty)
-    tri_id: np.ndarray         # (H, W) int32, -1 where empty
-    stage_times: dict          # stage -> {launches, total_ms, min_ms, max_ms}
+    rgb: np.ndarray  # (H, W, 3) float32 linear
+    srgb: np.ndarray  # (H, W, 3) uint8
+    distance: np.ndarray  # (H, W) float32, eye to surface (world units; far where empty)
+    tri_id: np.ndarray  # (H, W) int32, -1 where empty
+    stage_times: dict  # stage -> {launches, total_ms, min_ms, max_ms}
     stats: dict = field(default_factory=dict)
 
 
@@ -54,8 +54,7 @@ class Pipeline:
         instead of compiling the sources; None compiles.
     """
 
-    def __init__(self, device: Device | None = None, settings: RenderSettings | None = None,
-                 binaries=None):
+    def __init__(self, device: Device | None = None, settings: RenderSettings | None = None, binaries=None):
         self.device = device if device is not None else Device()
         if settings is None:
             settings = RenderSettings() if binaries is not None else fitted_settings(self.device.profile)
@@ -99,8 +98,10 @@ class Pipeline:
         if buf is None or buf.size < nbytes:
             limit = self.device.device.max_mem_alloc_size
             if nbytes > limit:
-                raise DeviceError(f"out of device memory: buffer {name!r} needs {nbytes} bytes, "
-                                  f"{self.device.device.name} allocates at most {limit} bytes at once")
+                raise DeviceError(
+                    f"out of device memory: buffer {name!r} needs {nbytes} bytes, "
+                    f"{self.device.device.name} allocates at most {limit} bytes at once"
+                )
             if name in self.buffers:
                 self.buffers.pop(name).release()
             try:
@@ -139,16 +140,32 @@ class Pipeline:
             plan = layout.plan_frame(packed.views, self.settings)
         except contract.SizeLimitError as exc:
             raise DeviceError(f"out of device memory: {exc}") from None
-        for name in ("pos_model", "nrm_model", "uvs", "vert_object", "tris", "objects", "object_flags",
-                     "lights", "tex_table", "env_texels"):
+        for name in (
+            "pos_model",
+            "nrm_model",
+            "uvs",
+            "vert_object",
+            "tris",
+            "objects",
+            "object_flags",
+            "lights",
+            "tex_table",
+            "env_texels",
+        ):
             self._upload(name, getattr(packed, name))
         texels = self._buffer("texels", 16, packed.num_texels + layout.TEXEL_RUN_SPARE)
         # Written block by block through a map: the table never exists whole on the host (a
         # buffer written by offset copies instead reads as uninitialized on Oclgrind 21.10).
-        mapped, _ = cl.enqueue_map_buffer(self.device.queue, texels, cl.map_flags.WRITE_INVALIDATE_REGION, 0,
-                                          (packed.num_texels + layout.TEXEL_RUN_SPARE, 4), np.float32)
+        mapped, _ = cl.enqueue_map_buffer(
+            self.device.queue,
+            texels,
+            cl.map_flags.WRITE_INVALIDATE_REGION,
+            0,
+            (packed.num_texels + layout.TEXEL_RUN_SPARE, 4),
+            np.float32,
+        )
         for first_row, rows in layout.texel_blocks(packed):
-            mapped[first_row:first_row + len(rows)] = rows
+            mapped[first_row : first_row + len(rows)] = rows
         mapped.base.release()
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
@@ -169,10 +186,13 @@ class Pipeline:
         cube faces stay where they were (a reflector of automatic cube size may change size
         with the camera's distance)."""
         old = self._scene
-        if old is None or not (scene.objects is old.objects and scene.lights is old.lights
-                               and scene.environment is old.environment
-                               and tuple(scene.ambient) == tuple(old.ambient)
-                               and (scene.camera.width, scene.camera.height) == (old.camera.width, old.camera.height)):
+        if old is None or not (
+            scene.objects is old.objects
+            and scene.lights is old.lights
+            and scene.environment is old.environment
+            and tuple(scene.ambient) == tuple(old.ambient)
+            and (scene.camera.width, scene.camera.height) == (old.camera.width, old.camera.height)
+        ):
             return False
         if all(not o.is_reflective or o.reflection.cube_size for o in scene.objects):
             return True
@@ -181,8 +201,9 @@ class Pipeline:
     def _frame_buffers(self) -> None:
         """The per-frame buffers, as the contract declares them (bytes per element x count),
         every count checked before any is allocated."""
-        sizes = layout.frame_sizes(self.packed, self.plan, self.settings, max_extra=self.max_extra,
-                                   pool_capacity=self.pool_capacity)
+        sizes = layout.frame_sizes(
+            self.packed, self.plan, self.settings, max_extra=self.max_extra, pool_capacity=self.pool_capacity
+        )
         try:
             table = contract.frame_buffers(sizes)
         except contract.SizeLimitError as exc:
@@ -200,8 +221,13 @@ class Pipeline:
     def _reuses_cube_faces(self) -> bool:
         """Whether cube_texels already holds this frame's cube faces (reuse_cube_maps)."""
         last = self._cube_faces_of
-        return (self.settings.reuse_cube_maps and bool(self.packed.probes) and last is not None
-                and last[1] is self.buffers.get("cube_texels") and layout.same_cube_faces(last[0], self.packed))
+        return (
+            self.settings.reuse_cube_maps
+            and bool(self.packed.probes)
+            and last is not None
+            and last[1] is self.buffers.get("cube_texels")
+            and layout.same_cube_faces(last[0], self.packed)
+        )
 
     def _enqueue_geometry(self, num_views: int) -> list:
         """Enqueues the stages up to binning for views 0..num_views-1 (all, or the main view
@@ -209,14 +235,20 @@ class Pipeline:
         q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
         num_bins = len(plan.bin_info) if num_views == len(p.views) else self._main_bins
         zero = np.zeros(4, np.int32)
-        events = [("clear", cl.enqueue_copy(q, b["counters"], zero[:len(contract.COUNTERS)])),
-                  ("clear", cl.enqueue_copy(q, b["stats"], zero[:len(contract.STATS)]))]
+        events = [
+            ("clear", cl.enqueue_copy(q, b["counters"], zero[: len(contract.COUNTERS)])),
+            ("clear", cl.enqueue_copy(q, b["stats"], zero[: len(contract.STATS)])),
+        ]
         ev = self.vertex.enqueue(q, b, p.num_verts, num_views, wait_for=[e for _, e in events])
         events.append((self.vertex.name, ev))
         ev = self.setup.enqueue(q, b, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
         events.append((self.setup.name, ev))
-        events += [(self.bin.name, e) for e in self.bin.enqueue(q, b, num_bins, p.num_tris, num_views, self.max_extra,
-                                                                self.pool_capacity, wait_for=[ev])]
+        events += [
+            (self.bin.name, e)
+            for e in self.bin.enqueue(
+                q, b, num_bins, p.num_tris, num_views, self.max_extra, self.pool_capacity, wait_for=[ev]
+            )
+        ]
         self._bins_launched = num_bins
         return events
 
@@ -231,8 +263,18 @@ class Pipeline:
         view = 1
         for probe in p.probes if cube_faces else ():
             # The six faces of one probe share a size: one launch over the view index.
-            ev = self.shade.enqueue(q, b, probe.cube_size, probe.cube_size, view, 6, cam.width * cam.height, False,
-                                    wait_for=[ev], **shade_args)
+            ev = self.shade.enqueue(
+                q,
+                b,
+                probe.cube_size,
+                probe.cube_size,
+                view,
+                6,
+                cam.width * cam.height,
+                False,
+                wait_for=[ev],
+                **shade_args,
+            )
             events.append((self.shade.name, ev))
             view += 6
         ev = self.shade.enqueue(q, b, cam.width, cam.height, 0, 1, 0, True, wait_for=[ev], **shade_args)
@@ -306,8 +348,7 @@ class Pipeline:
         distance = np.empty((h, w), np.float32)
         tri_id = np.empty((h, w), np.int32)
         stats = np.empty(len(STAT_NAMES), np.int32)
-        for host, name in ((rgb, "rgb"), (srgb, "srgb"), (distance, "distance"), (tri_id, "vis_id"),
-                           (stats, "stats")):
+        for host, name in ((rgb, "rgb"), (srgb, "srgb"), (distance, "distance"), (tri_id, "vis_id"), (stats, "stats")):
             cl.enqueue_copy(q, host, b[name])
         q.finish()
         self.times.clear()
@@ -319,9 +360,14 @@ class Pipeline:
             distance=distance,
             tri_id=tri_id,
             stage_times=self.times.summary(),
-            stats={**dict(zip(STAT_NAMES, map(int, stats))), "retries": retries,
-                   "clipped_pieces": extra, "tile_entries": pool_used, "cube_maps_reused": reused,
-                   **self.packed.texture_memory()},
+            stats={
+                **dict(zip(STAT_NAMES, map(int, stats))),
+                "retries": retries,
+                "clipped_pieces": extra,
+                "tile_entries": pool_used,
+                "cube_maps_reused": reused,
+                **self.packed.texture_memory(),
+            },
         )
 
     def _read(self, name: str, shape, dtype, first_byte: int = 0) -> np.ndarray:
@@ -345,7 +391,7 @@ class Pipeline:
         """The rendered cube map of probe `probe_index` as (6, s, s, 4) float32
         [face, row = t * s, col]: rgb linear, w = distance from the capture centre."""
         probes = self.packed.probes
-        first = sum(6 * p.cube_size ** 2 for p in probes[:probe_index])
+        first = sum(6 * p.cube_size**2 for p in probes[:probe_index])
         size = probes[probe_index].cube_size
         texels = self._read("cube_texels", (6 * size * size, 4), np.float32, first * 16)
         return layout.cube_from_device(texels, size)

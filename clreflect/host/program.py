@@ -6,8 +6,8 @@ a program can also come from a prebuilt binary, as an FPGA flow requires.
 
 from __future__ import annotations
 
-from importlib import resources
 import warnings
+from importlib import resources
 from pathlib import Path
 
 import pyopencl as cl

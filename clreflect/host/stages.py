@@ -23,14 +23,16 @@ class Launcher:
     def __init__(self, program: cl.Program, kernel_name: str):
         self.name = kernel_name
         self.kernel = cl.Kernel(program, kernel_name)
-        self.kernel.set_scalar_arg_dtypes([SCALAR_DTYPES[a.ctype] if a.scalar else None
-                                           for a in contract.KERNEL[kernel_name].args])
+        self.kernel.set_scalar_arg_dtypes(
+            [SCALAR_DTYPES[a.ctype] if a.scalar else None for a in contract.KERNEL[kernel_name].args]
+        )
 
     def __call__(self, queue, global_size, local_size, bindings: dict, wait_for=()):
         """Enqueues over `global_size` (its first dimension rounded up to `local_size`'s)."""
         global_size = (contract.round_up(global_size[0], local_size[0]),) + tuple(global_size[1:])
-        return self.kernel(queue, global_size, local_size, *contract.kernel_args(self.name, bindings),
-                           wait_for=list(wait_for))
+        return self.kernel(
+            queue, global_size, local_size, *contract.kernel_args(self.name, bindings), wait_for=list(wait_for)
+        )
 
 
 class Stage:
@@ -65,8 +67,9 @@ class SetupStage(Stage):
     name, kernel_name = "setup", "setup_triangles"
 
     def enqueue(self, queue, b, num_tris, num_verts, num_views, max_extra, wait_for=()):
-        return self._enqueue(queue, (num_tris, num_views),
-                             dict(b, num_tris=num_tris, num_verts=num_verts, max_extra=max_extra), wait_for)
+        return self._enqueue(
+            queue, (num_tris, num_views), dict(b, num_tris=num_tris, num_verts=num_verts, max_extra=max_extra), wait_for
+        )
 
 
 class BinStage(Stage):
@@ -93,8 +96,15 @@ class BinStage(Stage):
     def enqueue(self, queue, b, num_bins, num_tris, num_views, max_extra, pool_capacity, wait_for=()):
         """Four launches, chained; returns their events in order."""
         num_chunks = self.num_chunks(num_tris)
-        args = dict(b, num_bins=num_bins, num_tris=num_tris, num_views=num_views, max_extra=max_extra,
-                    pool_capacity=pool_capacity, num_chunks=num_chunks)
+        args = dict(
+            b,
+            num_bins=num_bins,
+            num_tris=num_tris,
+            num_views=num_views,
+            max_extra=max_extra,
+            pool_capacity=pool_capacity,
+            num_chunks=num_chunks,
+        )
         bound = self.bound(queue, (num_chunks, num_views), (self.bound_local_size, 1), args, wait_for)
         count = self.count(queue, (num_bins,), (self.local_size,), args, [bound])
         scan = self.scan(queue, (1,), (1,), args, [count])
@@ -126,13 +136,35 @@ class ShadeStage(Stage):
         super().__init__(program, local_size)
         self.lanes = lanes
 
-    def enqueue(self, queue, b, width, height, view_first, num_views, out_offset, reflect,
-                num_verts, num_lights, env_size, wait_for=()):
+    def enqueue(
+        self,
+        queue,
+        b,
+        width,
+        height,
+        view_first,
+        num_views,
+        out_offset,
+        reflect,
+        num_verts,
+        num_lights,
+        env_size,
+        wait_for=(),
+    ):
         # Neither launch reads what it writes: the cube faces read env_texels in place of the
         # cube maps, and the main view's float4 output (not written) is a one-element stand-in.
         cube_in, out = (b["cube_texels"], b["unused_out"]) if reflect else (b["env_texels"], b["cube_texels"])
-        args = dict(b, cube_texels=cube_in, out=out, num_verts=num_verts, num_lights=num_lights, env_size=env_size,
-                    view_first=view_first, out_offset=out_offset, reflect=int(reflect))
+        args = dict(
+            b,
+            cube_texels=cube_in,
+            out=out,
+            num_verts=num_verts,
+            num_lights=num_lights,
+            env_size=env_size,
+            view_first=view_first,
+            out_offset=out_offset,
+            reflect=int(reflect),
+        )
         return self._enqueue(queue, (-(-width // self.lanes), height, num_views), args, wait_for)
 
 

@@ -62,9 +62,15 @@ class GltfContent:
     camera: Camera | None
 
 
-def phong_material(base_rgb, metallic: float, roughness: float, emissive_rgb=(0.0, 0.0, 0.0),
-                   color_texture: Texture | None = None, emissive_texture: Texture | None = None,
-                   double_sided: bool = False) -> Material:
+def phong_material(
+    base_rgb,
+    metallic: float,
+    roughness: float,
+    emissive_rgb=(0.0, 0.0, 0.0),
+    color_texture: Texture | None = None,
+    emissive_texture: Texture | None = None,
+    double_sided: bool = False,
+) -> Material:
     """The Phong material for glTF metallic-roughness values (the rule in the module docstring).
 
     Parameters
@@ -83,11 +89,17 @@ def phong_material(base_rgb, metallic: float, roughness: float, emissive_rgb=(0.
     f0 = 0.04 * (1.0 - m) + base * m
     shininess = min(max(2.0 / max(r, 1e-3) ** 4 - 2.0, 1.0), 1e4)
     reflectivity = m * smooth * smooth
-    return Material(color=tuple(base * (1.0 - m * smooth)), color_texture=color_texture,
-                    emissive=(0.0, 0.0, 0.0) if emissive_texture is not None else tuple(emissive_rgb),
-                    emissive_texture=emissive_texture, specular=tuple(f0 * smooth), shininess=shininess,
-                    specular_model="blinn", reflectivity=reflectivity if reflectivity >= MIN_REFLECTIVITY else 0.0,
-                    cull="none" if double_sided else "back")
+    return Material(
+        color=tuple(base * (1.0 - m * smooth)),
+        color_texture=color_texture,
+        emissive=(0.0, 0.0, 0.0) if emissive_texture is not None else tuple(emissive_rgb),
+        emissive_texture=emissive_texture,
+        specular=tuple(f0 * smooth),
+        shininess=shininess,
+        specular_model="blinn",
+        reflectivity=reflectivity if reflectivity >= MIN_REFLECTIVITY else 0.0,
+        cull="none" if double_sided else "back",
+    )
 
 
 def read_json(path: Path) -> dict:
@@ -102,7 +114,7 @@ def read_json(path: Path) -> dict:
         length, kind = struct.unpack_from("<II", data, 12)
         if kind != _GLB_JSON or 20 + length > len(data):
             raise SceneError(f"{path}: binary glTF without a JSON chunk first")
-        data = data[20:20 + length]
+        data = data[20 : 20 + length]
     try:
         header = json.loads(data)
     except (UnicodeDecodeError, ValueError) as e:
@@ -146,8 +158,9 @@ def _unit(v) -> np.ndarray:
     return v / max(np.linalg.norm(v), 1e-30)
 
 
-def _camera(path: Path, header: dict, placed: list, name: str | None, width: int | None,
-            height: int | None, bounds) -> Camera | None:
+def _camera(
+    path: Path, header: dict, placed: list, name: str | None, width: int | None, height: int | None, bounds
+) -> Camera | None:
     nodes, cameras = header.get("nodes", []), header.get("cameras", [])
     found = []
     for index, world in placed:
@@ -161,8 +174,9 @@ def _camera(path: Path, header: dict, placed: list, name: str | None, width: int
             raise SceneError(f"{path}: camera {name!r}: no camera or camera node of that name (names: {names})")
         found = named
         if found[0][2].get("type") != "perspective":
-            raise SceneError(f"{path}: camera {name!r} is {found[0][2].get('type')!r}; only perspective cameras "
-                             "are supported")
+            raise SceneError(
+                f"{path}: camera {name!r} is {found[0][2].get('type')!r}; only perspective cameras are supported"
+            )
     found = [f for f in found if f[2].get("type") == "perspective"]
     if not found:
         return None
@@ -173,9 +187,16 @@ def _camera(path: Path, header: dict, placed: list, name: str | None, width: int
     height = height or (max(1, round(width / aspect)) if aspect else DEFAULT_HEIGHT)
     position = world[:3, 3]
     far = p.get("zfar") or max(1000.0, 4.0 * float(np.linalg.norm(np.subtract(bounds, position), axis=1).max()))
-    return Camera(position=tuple(position), target=tuple(position - _unit(world[:3, 2])),
-                  up=tuple(_unit(world[:3, 1])), fov_y=math.degrees(p.get("yfov", math.radians(DEFAULT_FOV_Y))),
-                  width=width, height=height, near=p.get("znear", 0.05), far=far)
+    return Camera(
+        position=tuple(position),
+        target=tuple(position - _unit(world[:3, 2])),
+        up=tuple(_unit(world[:3, 1])),
+        fov_y=math.degrees(p.get("yfov", math.radians(DEFAULT_FOV_Y))),
+        width=width,
+        height=height,
+        near=p.get("znear", 0.05),
+        far=far,
+    )
 
 
 def framing_camera(objects, width: int | None = None, height: int | None = None) -> Camera:
@@ -184,9 +205,15 @@ def framing_camera(objects, width: int | None = None, height: int | None = None)
     lo, hi = pts.min(0), pts.max(0)
     centre, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 1e-6)
     distance = radius / math.sin(math.radians(DEFAULT_FOV_Y) / 2)
-    return Camera(position=tuple(centre + (0.0, 0.0, distance)), target=tuple(centre), fov_y=DEFAULT_FOV_Y,
-                  width=width or DEFAULT_WIDTH, height=height or DEFAULT_HEIGHT, near=0.01 * distance,
-                  far=4.0 * (distance + radius))
+    return Camera(
+        position=tuple(centre + (0.0, 0.0, distance)),
+        target=tuple(centre),
+        fov_y=DEFAULT_FOV_Y,
+        width=width or DEFAULT_WIDTH,
+        height=height or DEFAULT_HEIGHT,
+        near=0.01 * distance,
+        far=4.0 * (distance + radius),
+    )
 
 
 def _lights(header: dict, placed: list, centre, radius: float) -> tuple:
@@ -229,9 +256,15 @@ def _material(geom, where: str, cache: dict) -> Material:
         color_texture = _texture(pbr.baseColorTexture, f"{where}.baseColorTexture", cache)
     if pbr.emissiveTexture is not None and has_uv:
         emissive_texture = _texture(pbr.emissiveTexture, f"{where}.emissiveTexture", cache, emissive)
-    return phong_material(base, 1.0 if pbr.metallicFactor is None else pbr.metallicFactor,
-                          1.0 if pbr.roughnessFactor is None else pbr.roughnessFactor, emissive,
-                          color_texture, emissive_texture, bool(pbr.doubleSided))
+    return phong_material(
+        base,
+        1.0 if pbr.metallicFactor is None else pbr.metallicFactor,
+        1.0 if pbr.roughnessFactor is None else pbr.roughnessFactor,
+        emissive,
+        color_texture,
+        emissive_texture,
+        bool(pbr.doubleSided),
+    )
 
 
 def read_gltf(path, camera: str | None = None, width: int | None = None, height: int | None = None) -> GltfContent:

@@ -10,10 +10,18 @@ import numpy as np
 import trimesh
 from PIL import Image
 
-from .tables import Table, file_problem
 from ..scene.colors import srgb_to_linear
-from ..scene.model import (MAX_TEXTURE_TEXELS, TEXTURE_FILTERS, TEXTURE_WRAPS, Environment, Mesh, SceneError,
-                           Texture, check_floats)
+from ..scene.model import (
+    MAX_TEXTURE_TEXELS,
+    TEXTURE_FILTERS,
+    TEXTURE_WRAPS,
+    Environment,
+    Mesh,
+    SceneError,
+    Texture,
+    check_floats,
+)
+from .tables import Table, file_problem
 
 COLOR_SPACES = ("srgb", "linear")
 TEXTURE_KEYS = ("path", "color_space", "filter", "wrap")
@@ -69,7 +77,7 @@ def mesh_part(geom: trimesh.Trimesh, transform: np.ndarray, name: str = "mesh"):
     float32 are refused by value (SceneError naming `name`) before any arithmetic on them."""
     linear, offset = transform[:3, :3], transform[:3, 3]
     check_floats(geom.vertices, f"{name}.positions")
-    with np.errstate(over="ignore", invalid="ignore"):   # overflow is refused just below, by value
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused just below, by value
         positions = np.asarray(geom.vertices, dtype=np.float64) @ linear.T + offset
     check_floats(positions, f"{name}.positions")
     faces = np.asarray(geom.faces, dtype=np.int64)
@@ -110,8 +118,10 @@ def read_scene_graph(path: Path, what: str = "mesh"):
     except ImportError:
         # trimesh guesses the encoding of text that is not UTF-8 with an optional module: for
         # the formats read here such bytes are garbage, not another encoding.
-        raise SceneError(f"{path}: cannot read {what}: not a valid {path.suffix or 'mesh'} file "
-                         f"(neither UTF-8 text nor a binary layout trimesh reads)") from None
+        raise SceneError(
+            f"{path}: cannot read {what}: not a valid {path.suffix or 'mesh'} file "
+            f"(neither UTF-8 text nor a binary layout trimesh reads)"
+        ) from None
     # trimesh's parsers raise whatever their input provokes (ValueError, KeyError,
     # IndexError, struct.error, NotImplementedError for unknown formats, ...).
     except Exception as e:
@@ -158,8 +168,9 @@ def load_mesh(path) -> Mesh:
         uvs.append(uv)
         faces.append(f + first)
         first += len(p)
-    return Mesh(np.concatenate(positions), np.concatenate(normals), np.concatenate(uvs),
-                np.concatenate(faces), name=str(path))
+    return Mesh(
+        np.concatenate(positions), np.concatenate(normals), np.concatenate(uvs), np.concatenate(faces), name=str(path)
+    )
 
 
 # Decoded values of every 8-bit and 16-bit code (float64 math, stored float32), so that an
@@ -191,8 +202,9 @@ def _read_image(path: Path, where: str, color_space: str, max_texels: int = MAX_
             with Image.open(path) as img:
                 w, h = img.size
                 if w * h > max_texels:
-                    raise SceneError(f"{where}: {path} is {w}x{h} = {w * h} texels, more than "
-                                     f"max_texture_texels = {max_texels}")
+                    raise SceneError(
+                        f"{where}: {path} is {w}x{h} = {w * h} texels, more than max_texture_texels = {max_texels}"
+                    )
                 img.load()
                 if img.mode == "F":
                     grey = _decode_floats(np.asarray(img), color_space)
@@ -220,12 +232,11 @@ def _decode_floats(values: np.ndarray, color_space: str, scale: float = 1.0) -> 
     out = np.empty(values.shape, np.float32)
     rows = max(1, (1 << 20) // max(1, values.shape[1]))
     for r in range(0, values.shape[0], rows):
-        out[r:r + rows] = _decode(values[r:r + rows].astype(np.float64) / scale, color_space)
+        out[r : r + rows] = _decode(values[r : r + rows].astype(np.float64) / scale, color_space)
     return out
 
 
-def load_texture(spec, base_dir, name: str, cache: dict | None = None,
-                 max_texels: int = MAX_TEXTURE_TEXELS) -> Texture:
+def load_texture(spec, base_dir, name: str, cache: dict | None = None, max_texels: int = MAX_TEXTURE_TEXELS) -> Texture:
     """Read a texture described by a scene file.
 
     Parameters
@@ -294,9 +305,11 @@ def load_environment(spec, base_dir, max_texels: int = MAX_TEXTURE_TEXELS) -> En
         h, w = cross.shape[:2]
         s = w // 4
         if w != 4 * s or h != 3 * s or s == 0:
-            raise SceneError(f"environment.cross: {path} is {w}x{h}, expected a 4:3 horizontal "
-                             "cross of square faces (width divisible by 4)")
-        faces = np.stack([cross[r * s:(r + 1) * s, c * s:(c + 1) * s] for r, c in CROSS_CELLS])
+            raise SceneError(
+                f"environment.cross: {path} is {w}x{h}, expected a 4:3 horizontal "
+                "cross of square faces (width divisible by 4)"
+            )
+        faces = np.stack([cross[r * s : (r + 1) * s, c * s : (c + 1) * s] for r, c in CROSS_CELLS])
         return Environment(faces, name=str(path))
 
     names = table.raw("faces")
@@ -309,6 +322,8 @@ def load_environment(spec, base_dir, max_texels: int = MAX_TEXTURE_TEXELS) -> En
         if h != w:
             raise SceneError(f"environment.faces[{i}]: {p} is {w}x{h}, faces must be square")
         if img.shape != images[0].shape:
-            raise SceneError(f"environment.faces[{i}]: {p} is {w}x{h}, but faces[0] is "
-                             f"{images[0].shape[1]}x{images[0].shape[0]}; all faces must be the same size")
+            raise SceneError(
+                f"environment.faces[{i}]: {p} is {w}x{h}, but faces[0] is "
+                f"{images[0].shape[1]}x{images[0].shape[0]}; all faces must be the same size"
+            )
     return Environment(np.stack(images), name=", ".join(map(str, paths)))

@@ -58,22 +58,55 @@ import tomllib
 from contextlib import contextmanager
 from pathlib import Path
 
+from ..scene.model import (
+    CULL_MODES,
+    MAX_TEXTURE_TEXELS,
+    REFLECTION_METHODS,
+    SPECULAR_MODELS,
+    Camera,
+    Light,
+    Material,
+    Object,
+    Reflection,
+    Scene,
+    SceneError,
+    check_int,
+)
+from ..scene.primitives import PRIMITIVES
 from .animation import ANIMATION_KEYS, read_animation
 from .gltf import GLTF_SUFFIXES, framing_camera, headlight, load_gltf, read_gltf
-from .tables import Table, file_problem
 from .loaders import load_environment, load_mesh, load_texture
-from ..scene.primitives import PRIMITIVES
-from ..scene.model import (CULL_MODES, MAX_TEXTURE_TEXELS, REFLECTION_METHODS, SPECULAR_MODELS, Camera, Light,
-                           Material, Object, Reflection, Scene, SceneError, check_int)
+from .tables import Table, file_problem
 
-TOP_KEYS = ("name", "ambient", "camera", "lights", "objects", "environment", "quality", "max_error", "include",
-            "overrides", "max_texture_texels", "animation")
+TOP_KEYS = (
+    "name",
+    "ambient",
+    "camera",
+    "lights",
+    "objects",
+    "environment",
+    "quality",
+    "max_error",
+    "include",
+    "overrides",
+    "max_texture_texels",
+    "animation",
+)
 INCLUDE_KEYS = ("path", "camera", "width", "height")
 CAMERA_KEYS = ("position", "target", "up", "fov_y", "width", "height", "near", "far")
 LIGHT_KEYS = ("position", "color")
 REFLECTION_KEYS = ("method", "cube_size", "radius", "box_min", "box_max", "distance")
-MATERIAL_KEYS = ("color", "color_texture", "emissive", "emissive_texture", "specular",
-                 "shininess", "specular_model", "reflectivity", "cull")
+MATERIAL_KEYS = (
+    "color",
+    "color_texture",
+    "emissive",
+    "emissive_texture",
+    "specular",
+    "shininess",
+    "specular_model",
+    "reflectivity",
+    "cull",
+)
 OBJECT_KEYS = ("name", "mesh", "primitive", "position", "rotation", "scale", "reflection") + MATERIAL_KEYS
 OVERRIDE_KEYS = MATERIAL_KEYS + ("reflection",)
 
@@ -83,8 +116,7 @@ PRIMITIVE_FIELDS = {
     "sphere": {"radius": "number", "segments": "integer", "rings": "integer"},
     "box": {"size": 3},
     "plane": {"size": 2, "subdivisions": "integer"},
-    "torus": {"major_radius": "number", "minor_radius": "number",
-              "segments": "integer", "sides": "integer"},
+    "torus": {"major_radius": "number", "minor_radius": "number", "segments": "integer", "sides": "integer"},
 }
 
 ALL_PRIMITIVE_FIELDS = tuple(dict.fromkeys(k for f in PRIMITIVE_FIELDS.values() for k in f))
@@ -105,8 +137,8 @@ def _located(where: str, own: str = ""):
         yield
     except SceneError as e:
         message = str(e)
-        if own and message.startswith(own) and message[len(own):len(own) + 1] in (".", ":"):
-            rest = message[len(own):]
+        if own and message.startswith(own) and message[len(own) : len(own) + 1] in (".", ":"):
+            rest = message[len(own) :]
         else:
             rest = "." + message
         raise SceneError(where + rest if where else rest.lstrip(".:").lstrip()) from None
@@ -126,8 +158,9 @@ class _Reader:
         name = top.string("name", default_name)
         # Read first: every image is checked against it before it is decoded.
         with _located(""):
-            self.max_texels = check_int(top.integer("max_texture_texels", MAX_TEXTURE_TEXELS),
-                                        "max_texture_texels", lo=1, hi=1 << 40)
+            self.max_texels = check_int(
+                top.integer("max_texture_texels", MAX_TEXTURE_TEXELS), "max_texture_texels", lo=1, hi=1 << 40
+            )
         ambient = top.numbers("ambient", 3, (0.0, 0.0, 0.0))
         included = self.include(top) if "include" in top else None
         if "overrides" in top and included is None:
@@ -152,9 +185,18 @@ class _Reader:
         if "animation" in top:
             animation = read_animation(top.table("animation", ANIMATION_KEYS))
         with _located("", name):
-            return Scene(camera=camera, objects=objects, lights=lights, ambient=ambient,
-                         environment=environment, name=name, quality=quality, max_error=max_error,
-                         max_texture_texels=self.max_texels, animation=animation)
+            return Scene(
+                camera=camera,
+                objects=objects,
+                lights=lights,
+                ambient=ambient,
+                environment=environment,
+                name=name,
+                quality=quality,
+                max_error=max_error,
+                max_texture_texels=self.max_texels,
+                animation=animation,
+            )
 
     def include(self, top: Table):
         """The `include`d glTF file's content (`clreflect.io.gltf.GltfContent`)."""
@@ -213,8 +255,9 @@ class _Reader:
     def object(self, t: Table) -> Object:
         t.check_keys(OBJECT_KEYS + ALL_PRIMITIVE_FIELDS)
         if ("mesh" in t) == ("primitive" in t):
-            raise SceneError(f"{t.where}: give exactly one of 'mesh' (a file) or 'primitive' "
-                             f"({', '.join(map(repr, PRIMITIVES))})")
+            raise SceneError(
+                f"{t.where}: give exactly one of 'mesh' (a file) or 'primitive' ({', '.join(map(repr, PRIMITIVES))})"
+            )
         if "mesh" in t:
             kind, fields = None, ()
         else:
@@ -351,8 +394,10 @@ def load_scene(path) -> Scene:
         raise SceneError(f"{path}: invalid TOML: {e}") from None
     except RecursionError:
         # tomllib parses nested arrays and inline tables recursively.
-        raise SceneError(f"{path}: invalid TOML: arrays or inline tables nested too deeply for the "
-                         f"parser (Python's recursion limit, {sys.getrecursionlimit()})") from None
+        raise SceneError(
+            f"{path}: invalid TOML: arrays or inline tables nested too deeply for the "
+            f"parser (Python's recursion limit, {sys.getrecursionlimit()})"
+        ) from None
     try:
         return _Reader(path.parent).scene(data, path.stem)
     except SceneError as e:

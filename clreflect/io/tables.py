@@ -26,8 +26,16 @@ def suggestion(word: str, candidates: Iterable[str]) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
-def option_items(text: str, option: str, keys: Iterable[str], *, form: str = "key=value",
-                 unknown: str = "unknown key {key!r}", noun: str = "keys", skip_empty: bool = False):
+def option_items(
+    text: str,
+    option: str,
+    keys: Iterable[str],
+    *,
+    form: str = "key=value",
+    unknown: str = "unknown key {key!r}",
+    noun: str = "keys",
+    skip_empty: bool = False,
+):
     """The (key, raw value) pairs of a 'key=value,key=value' option, in order.
 
     Checks what every such option shares, each failure one SceneError naming `option`
@@ -112,8 +120,9 @@ class Table:
             return self.raw(key, default)
         value = self.string(key)
         if value not in choices:
-            raise self.error(key, f"must be one of {', '.join(map(repr, choices))}, "
-                                 f"got {value!r}{suggestion(value, choices)}")
+            raise self.error(
+                key, f"must be one of {', '.join(map(repr, choices))}, got {value!r}{suggestion(value, choices)}"
+            )
         return value
 
     def number(self, key: str, default=REQUIRED):
@@ -173,8 +182,13 @@ class Table:
         return Path(base_dir) / value
 
 
-FILE_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"),
-              (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"))
+FILE_KINDS = (
+    (stat.S_ISDIR, "a directory"),
+    (stat.S_ISFIFO, "a FIFO"),
+    (stat.S_ISSOCK, "a socket"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+)
 
 
 def file_problem(path: Path) -> str | None:

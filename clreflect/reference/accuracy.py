@@ -16,9 +16,10 @@ from typing import Callable, Iterable, List
 import numpy as np
 from scipy import ndimage
 
-from . import cubemap as cubemap_ref, truth as truth_mod
-from ..scene.probes import Probe
 from ..scene.model import Scene
+from ..scene.probes import Probe
+from . import cubemap as cubemap_ref
+from . import truth as truth_mod
 
 FALLBACK_STATS = ("sphere_misses", "box_misses", "depth_escapes")
 """The fallback counters of ``Image.stats`` (a lookup that fell back to R̂)."""
@@ -54,7 +55,7 @@ def mirror_mask(truth: truth_mod.TruthImage, erode: int = 1) -> np.ndarray:
     cos = np.ones((h, w))
     for dy in range(3):
         for dx in range(3):
-            other = padded[dy:dy + h, dx:dx + w]
+            other = padded[dy : dy + h, dx : dx + w]
             on = np.any(other != 0.0, axis=-1)
             cos = np.where(on, np.minimum(cos, np.einsum("ijk,ijk->ij", n, other)), cos)
     crease = mask & (cos < np.cos(np.radians(CREASE_DEGREES)))
@@ -68,7 +69,7 @@ def _scores(diff: np.ndarray) -> dict:
     """MAE, PSNR (peak 1) and count of per-pixel RGB differences (n, 3)."""
     if len(diff) == 0:
         raise ValueError("no mirror pixels to measure (is a reflector in view?)")
-    mse = float(np.mean(diff ** 2))
+    mse = float(np.mean(diff**2))
     psnr = float("inf") if mse == 0.0 else float(10.0 * np.log10(1.0 / mse))
     return dict(mae=float(np.mean(np.abs(diff))), psnr=psnr, pixels=len(diff))
 
@@ -123,8 +124,9 @@ def exact_lookup_directions(scene: Scene, truth: truth_mod.TruthImage, probe: Pr
     return out
 
 
-def filtering_error(scene: Scene, truth: truth_mod.TruthImage, cube_map, probe: Probe,
-                    filter: str = "bilinear", erode: int = 1) -> dict:
+def filtering_error(
+    scene: Scene, truth: truth_mod.TruthImage, cube_map, probe: Probe, filter: str = "bilinear", erode: int = 1
+) -> dict:
     """Error left with an exact lookup: the floor that no lookup method can beat.
 
     Samples the renderer's own cube map (`Pipeline.read_cube_map`) along the exact
@@ -151,8 +153,14 @@ def filtering_error(scene: Scene, truth: truth_mod.TruthImage, cube_map, probe: 
     return _scores(ideal - truth.rgb[mask])
 
 
-def error_table(scene_fn: Callable[..., Scene], methods: Iterable[str], cube_sizes: Iterable[int],
-                renderer, width: int = 160, height: int = 120) -> List[dict]:
+def error_table(
+    scene_fn: Callable[..., Scene],
+    methods: Iterable[str],
+    cube_sizes: Iterable[int],
+    renderer,
+    width: int = 160,
+    height: int = 120,
+) -> List[dict]:
     """Mirror error of every method at every cube size on one scene.
 
     The truth does not depend on the method or the cube size, so it is traced once.
@@ -178,9 +186,15 @@ def error_table(scene_fn: Callable[..., Scene], methods: Iterable[str], cube_siz
         for size in cube_sizes:
             scene = scene_fn(size, method, width=width, height=height)
             image = renderer.render(scene)
-            rows.append(dict(scene=scene.name, method=method, cube_size=size,
-                             **mirror_error(image.rgb, truth),
-                             fallbacks=sum(image.stats[k] for k in FALLBACK_STATS)))
+            rows.append(
+                dict(
+                    scene=scene.name,
+                    method=method,
+                    cube_size=size,
+                    **mirror_error(image.rgb, truth),
+                    fallbacks=sum(image.stats[k] for k in FALLBACK_STATS),
+                )
+            )
     return rows
 
 
@@ -190,4 +204,3 @@ def lookup_error(rows: List[dict], method: str, cube_size: int, key: str = "mae"
         if row["method"] == method and row["cube_size"] == cube_size:
             return row[key]
     raise KeyError(f"no row for method {method!r} at cube size {cube_size}")
-

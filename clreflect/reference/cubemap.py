@@ -75,8 +75,11 @@ def face_directions(size: int) -> np.ndarray:
     """
     c = 2.0 * (np.arange(size) + 0.5) / size - 1.0
     tc, sc = np.meshgrid(c, c, indexing="ij")
-    d = (_AXIS[:, None, None, :] + sc[None, :, :, None] * _SC[:, None, None, :]
-         + tc[None, :, :, None] * _TC[:, None, None, :])
+    d = (
+        _AXIS[:, None, None, :]
+        + sc[None, :, :, None] * _SC[:, None, None, :]
+        + tc[None, :, :, None] * _TC[:, None, None, :]
+    )
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 

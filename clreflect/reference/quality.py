@@ -49,8 +49,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..scene import primitives
-from ..scene.probes import plan_probes
 from ..scene.model import Scene, SceneError, check_float
+from ..scene.probes import plan_probes
 
 METHODS = ("classic", "paper", "sphere", "box", "depth")
 CUBE_SIZES = (64, 128, 256, 512)
@@ -62,7 +62,7 @@ TESS, TESS_EXPONENT, TESS_REF = 0.05, 2.64, 24
 SEGMENT_STEPS = (12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384)
 # Relative extra cost per mirror pixel of a lookup (the depth march's taps, in pixel units).
 LOOKUP_COST = {"classic": 0.0, "paper": 0.0, "sphere": 0.0, "box": 0.0, "depth": 1.5}
-TRIANGLE_COST = 0.05     # per triangle and view, in shaded-pixel units
+TRIANGLE_COST = 0.05  # per triangle and view, in shaded-pixel units
 MIN_SEGMENTS = 12
 SILHOUETTE_PX = 0.5
 _RAYS = 2048
@@ -137,14 +137,20 @@ def off_proxy_fraction(scene: Scene, object_index: int, center, box_min, box_max
     normals = normals[:: max(1, len(normals) // 256)]
     dirs = dirs[(dirs @ normals.T).max(1) > 0.0]
     hits = trace(scene, np.broadcast_to(np.asarray(center, float), dirs.shape), dirs, exclude_object=object_index)
-    on_proxy = np.array([_flat_on_wall(*(lambda p: (p.min(0), p.max(0)))(o.world_positions()), box_min, box_max, tol)
-                         for o in scene.objects] + [True])
+    on_proxy = np.array(
+        [
+            _flat_on_wall(*(lambda p: (p.min(0), p.max(0)))(o.world_positions()), box_min, box_max, tol)
+            for o in scene.objects
+        ]
+        + [True]
+    )
     # A ray that escapes the scene (object_id -1, indexing the last entry) needs no proxy either.
     return float(np.mean(~on_proxy[hits.object_id])) if len(dirs) else 0.0
 
 
-def predict_error(method: str, cube_size: int, screen: float, off_proxy: float, k: float = 1.0,
-                  segments: int | None = None) -> float:
+def predict_error(
+    method: str, cube_size: int, screen: float, off_proxy: float, k: float = 1.0, segments: int | None = None
+) -> float:
     """The model's mirror MAE (see the module docstring); segments None: not a tessellated sphere."""
     tess = 0.0 if segments is None else TESS * (TESS_REF / segments) ** TESS_EXPONENT
     return k * (FLOOR[method] + OFF[method] * off_proxy + RES[method] * screen / cube_size + tess)
@@ -154,8 +160,7 @@ def predict_cost(scene: Scene, method: str, cube_size: int, screen: float, num_t
     """Relative frame cost: shaded pixels + cube texels + march taps + triangle work."""
     cam = scene.camera
     mirror_px = math.pi / 4.0 * min(screen, max(cam.width, cam.height)) ** 2
-    return (cam.width * cam.height + 6 * cube_size ** 2 + LOOKUP_COST[method] * mirror_px
-            + TRIANGLE_COST * num_tris * 7)
+    return cam.width * cam.height + 6 * cube_size**2 + LOOKUP_COST[method] * mirror_px + TRIANGLE_COST * num_tris * 7
 
 
 def sphere_radius(mesh) -> float | None:
@@ -205,15 +210,23 @@ def ranked_candidates(scene: Scene, silhouette_px: float | None = SILHOUETTE_PX)
         screen = screen_size(scene, probe.center, radius)
         off = off_proxy_fraction(scene, probe.object_index, probe.center, probe.box_min, probe.box_max)
         k = obj.material.reflectivity
-        levels = (sphere_segments(screen, _mesh_segments(obj.mesh), silhouette_px) if sphere_radius(obj.mesh)
-                  else (None,))
+        levels = (
+            sphere_segments(screen, _mesh_segments(obj.mesh), silhouette_px) if sphere_radius(obj.mesh) else (None,)
+        )
         candidates = []
         for seg in levels:
             tris = scene.num_tris if seg is None else scene.num_tris - obj.mesh.num_tris + seg * seg - 2 * seg
             for m in METHODS:
                 for size in CUBE_SIZES:
-                    candidates.append((predict_cost(scene, m, size, screen, tris),
-                                       predict_error(m, size, screen, off, k, seg), m, size, seg))
+                    candidates.append(
+                        (
+                            predict_cost(scene, m, size, screen, tris),
+                            predict_error(m, size, screen, off, k, seg),
+                            m,
+                            size,
+                            seg,
+                        )
+                    )
         out.append(((probe.object_index, screen, off), sorted(candidates, key=lambda c: (c[0], c[1]))))
     return out
 
@@ -276,8 +289,18 @@ def _trial(renderer, shared, choices) -> tuple:
     return mae, (_device_ms(renderer, trial, frames)[1] if mae <= max_error else None)
 
 
-def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: int = 3,
-              reach: float = 2.0, optimism: float = 4.0, show_progress: bool = False, engine=None) -> tuple:
+def calibrate(
+    scene: Scene,
+    max_error: float,
+    renderer,
+    *,
+    truth=None,
+    frames: int = 3,
+    reach: float = 2.0,
+    optimism: float = 4.0,
+    show_progress: bool = False,
+    engine=None,
+) -> tuple:
     """`quality = "auto"` by measurement: the cheapest set-up whose measured error meets the budget.
 
     The model ranks every candidate by predicted cost; candidates are then rendered in that
@@ -327,15 +350,17 @@ def calibrate(scene: Scene, max_error: float, renderer, *, truth=None, frames: i
         # With a budget below what the model thinks any candidate can do, the one it predicts
         # most accurate is still measured, so that there is a best effort to render.
         most_accurate = min(candidates, key=lambda c: c[1])
-        tried = [AutoChoice(index, method, size, seg, screen, off, err, cost, False)
-                 for candidate in candidates
-                 for cost, err, method, size, seg in [candidate]
-                 if err <= optimism * max_error or candidate is most_accurate]
+        tried = [
+            AutoChoice(index, method, size, seg, screen, off, err, cost, False)
+            for candidate in candidates
+            for cost, err, method, size, seg in [candidate]
+            if err <= optimism * max_error or candidate is most_accurate
+        ]
         shared = (scene, truth, max_error, frames)
         finalists, best_effort = [], None
         first_cost, start = None, 0
         while start < len(tried) and not (first_cost is not None and tried[start].predicted_cost > reach * first_cost):
-            batch = tried[start:start + width]
+            batch = tried[start : start + width]
             results = engine.map(_trial, [choices + [choice] for choice in batch], shared=shared)
             for choice, (mae, ms) in zip(batch, results, strict=True):
                 if first_cost is not None and choice.predicted_cost > reach * first_cost:

@@ -209,8 +209,9 @@ def cube_distance(cube_map) -> Callable[[np.ndarray], np.ndarray]:
     return lambda d: cubemap_ref.sample_cube(w, d, "nearest")[:, 0]
 
 
-def depth_lookup(b, r, center, box_min, box_max, distance: Callable[[np.ndarray], np.ndarray],
-                 steps: int = 32, refine: int = 4) -> Tuple[np.ndarray, np.ndarray]:
+def depth_lookup(
+    b, r, center, box_min, box_max, distance: Callable[[np.ndarray], np.ndarray], steps: int = 32, refine: int = 4
+) -> Tuple[np.ndarray, np.ndarray]:
     """Depth march through the stored distances to past the box exit, secant-refined.
 
     Parameters

@@ -33,8 +33,8 @@ import numpy as np
 import trimesh
 from trimesh.ray import ray_triangle
 
-from . import cubemap as cubemap_ref
 from ..scene.model import Light, Material, Object, Scene, Texture
+from . import cubemap as cubemap_ref
 
 try:
     from trimesh.ray import ray_pyembree
@@ -219,7 +219,7 @@ def _trace_chunk(geom: _Geometry, o: np.ndarray, d: np.ndarray, exclude: np.ndar
     tri_out = np.full(n, -1, np.int64)
     t_out = np.full(n, np.inf)
     bary_out = np.full((n, 3), np.nan)
-    start = np.zeros(n)          # restart distance along each ray
+    start = np.zeros(n)  # restart distance along each ray
     last = np.full(n, -1, np.int64)
     step = np.full(n, _STEP * geom.scale)
     live = np.arange(n)
@@ -350,12 +350,15 @@ def sample_texture(tex: Texture, uv) -> np.ndarray:
     fx, fy = (x - x0)[:, None], (y - y0)[:, None]
     c0, c1 = wrap(x0, w), wrap(x0 + 1, w)
     r0, r1 = wrap(y0, h), wrap(y0 + 1, h)
-    return ((1 - fx) * (1 - fy) * texels[r0, c0] + fx * (1 - fy) * texels[r0, c1]
-            + (1 - fx) * fy * texels[r1, c0] + fx * fy * texels[r1, c1])
+    return (
+        (1 - fx) * (1 - fy) * texels[r0, c0]
+        + fx * (1 - fy) * texels[r0, c1]
+        + (1 - fx) * fy * texels[r1, c0]
+        + fx * fy * texels[r1, c1]
+    )
 
 
-def shade_points(points, normals, uvs, material: Material, lights: Sequence[Light],
-                 ambient, eye) -> np.ndarray:
+def shade_points(points, normals, uvs, material: Material, lights: Sequence[Light], ambient, eye) -> np.ndarray:
     """Paper eq. 2-7: C_lit = max(emissive, base * ambient + sum over lights of (diffuse + specular)).
 
     base = material.color * color_texture(uv) (or material.color);
@@ -424,8 +427,15 @@ def shade_hits(scene: Scene, hits: Hits, dirs, eye) -> np.ndarray:
     out = np.zeros_like(normals)
     for oid in np.unique(hits.object_id[hits.hit]):
         rows = hits.object_id == oid
-        out[rows] = shade_points(hits.points[rows], normals[rows], uvs[rows],
-                                 scene.objects[oid].material, scene.lights, scene.ambient, eye[rows])
+        out[rows] = shade_points(
+            hits.points[rows],
+            normals[rows],
+            uvs[rows],
+            scene.objects[oid].material,
+            scene.lights,
+            scene.ambient,
+            eye[rows],
+        )
     return out
 
 

@@ -3,8 +3,21 @@ reflection probes and colour transfer functions. Plain NumPy; imported by every 
 imports none of them."""
 
 from .animation import Animation, Key, Keyframes, Orbit
-from .model import (Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene, SceneError,
-                    Texture)
+from .model import Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene, SceneError, Texture
 
-__all__ = ["Animation", "Key", "Keyframes", "Orbit", "Camera", "Environment", "Light", "Material", "Mesh", "Object", "Reflection", "Scene",
-           "SceneError", "Texture"]
+__all__ = [
+    "Animation",
+    "Key",
+    "Keyframes",
+    "Orbit",
+    "Camera",
+    "Environment",
+    "Light",
+    "Material",
+    "Mesh",
+    "Object",
+    "Reflection",
+    "Scene",
+    "SceneError",
+    "Texture",
+]

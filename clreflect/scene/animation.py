@@ -65,8 +65,9 @@ class Key:
                 scale = (scale, scale, scale)
             object.__setattr__(self, "scale", check_vec3(scale, "scale"))
         if self.fov_y is not None:
-            object.__setattr__(self, "fov_y", check_float(self.fov_y, "fov_y", lo=0.0, hi=180.0,
-                                                          lo_open=True, hi_open=True))
+            object.__setattr__(
+                self, "fov_y", check_float(self.fov_y, "fov_y", lo=0.0, hi=180.0, lo_open=True, hi_open=True)
+            )
 
     @property
     def fields(self) -> tuple:
@@ -92,15 +93,18 @@ class Keyframes:
                 raise SceneError(f"keys[{i}]: expected a Key, got {type(key).__name__}")
         for i in range(1, len(keys)):
             if keys[i].frame <= keys[i - 1].frame:
-                raise SceneError(f"keys[{i}].frame: frames must increase, got {keys[i].frame} after "
-                                 f"{keys[i - 1].frame}")
+                raise SceneError(
+                    f"keys[{i}].frame: frames must increase, got {keys[i].frame} after {keys[i - 1].frame}"
+                )
         fields = keys[0].fields
         if not fields:
             raise SceneError("keys[0]: a key must give at least one value")
         for i, key in enumerate(keys):
             if key.fields != fields:
-                raise SceneError(f"keys[{i}]: gives {', '.join(key.fields) or 'nothing'}, but keys[0] gives "
-                                 f"{', '.join(fields)}: every key of a path gives the same fields")
+                raise SceneError(
+                    f"keys[{i}]: gives {', '.join(key.fields) or 'nothing'}, but keys[0] gives "
+                    f"{', '.join(fields)}: every key of a path gives the same fields"
+                )
         object.__setattr__(self, "keys", keys)
 
     @property
@@ -144,8 +148,7 @@ def _interpolate(times: np.ndarray, values: np.ndarray, t: float, interpolation:
 
     m0, m1 = tangent(i) * span, tangent(i + 1) * span
     s2, s3 = s * s, s * s * s
-    return ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0
-            + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1)
+    return (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1
 
 
 @dataclass(frozen=True)
@@ -169,8 +172,10 @@ class Orbit:
         """{"position", "target"} at `frame` of an animation of `frames` frames."""
         angle = math.radians(self.start_angle + 360.0 * self.turns * frame / frames)
         x, y, z = self.target
-        return {"position": (x + self.radius * math.sin(angle), y + self.height, z + self.radius * math.cos(angle)),
-                "target": self.target}
+        return {
+            "position": (x + self.radius * math.sin(angle), y + self.height, z + self.radius * math.cos(angle)),
+            "target": self.target,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -192,16 +197,16 @@ class Animation:
         if isinstance(self.camera, Keyframes):
             for name in self.camera.fields:
                 if name not in CAMERA_FIELDS:
-                    raise SceneError(f"animation.camera: a camera key gives {', '.join(CAMERA_FIELDS)}, "
-                                     f"not {name!r}")
+                    raise SceneError(f"animation.camera: a camera key gives {', '.join(CAMERA_FIELDS)}, not {name!r}")
         objects = dict(self.objects)
         for name, path in objects.items():
             if not isinstance(path, Keyframes):
                 raise SceneError(f"animation.objects[{name!r}]: expected Keyframes, got {type(path).__name__}")
             for f in path.fields:
                 if f not in OBJECT_FIELDS:
-                    raise SceneError(f"animation.objects[{name!r}]: an object key gives "
-                                     f"{', '.join(OBJECT_FIELDS)}, not {f!r}")
+                    raise SceneError(
+                        f"animation.objects[{name!r}]: an object key gives {', '.join(OBJECT_FIELDS)}, not {f!r}"
+                    )
         object.__setattr__(self, "objects", objects)
 
     @property
@@ -215,15 +220,13 @@ class Animation:
             count = names.count(name)
             if count != 1:
                 what = "no object" if count == 0 else f"{count} objects"
-                raise SceneError(f"animation.objects: {what} named {name!r} in the scene "
-                                 f"(objects: {', '.join(names)})")
+                raise SceneError(f"animation.objects: {what} named {name!r} in the scene (objects: {', '.join(names)})")
 
     def camera_at(self, camera: Camera, frame: int) -> Camera:
         """`camera` moved along the path at `frame` (the same object when there is no path)."""
         if self.camera is None:
             return camera
-        values = (self.camera.at(frame, self.frames) if isinstance(self.camera, Orbit)
-                  else self.camera.at(frame))
+        values = self.camera.at(frame, self.frames) if isinstance(self.camera, Orbit) else self.camera.at(frame)
         return dataclasses.replace(camera, **values)
 
 
@@ -234,8 +237,9 @@ def scene_at(scene: Scene, animation: Animation, frame: int) -> Scene:
     camera = animation.camera_at(scene.camera, frame)
     if not animation.objects:
         return dataclasses.replace(scene, camera=camera) if camera is not scene.camera else scene
-    objects = tuple(_moved(o, animation.objects[o.name], frame) if o.name in animation.objects else o
-                    for o in scene.objects)
+    objects = tuple(
+        _moved(o, animation.objects[o.name], frame) if o.name in animation.objects else o for o in scene.objects
+    )
     return dataclasses.replace(scene, camera=camera, objects=objects)
 
 

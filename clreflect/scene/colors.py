@@ -22,8 +22,7 @@ def srgb_to_linear(encoded) -> np.ndarray:
     """
     c = np.asarray(encoded, dtype=np.float64)
     # np.maximum keeps the unused branch of np.where free of NaN for negative input.
-    return np.where(c <= _ENCODED_KNEE, c / 12.92,
-                    ((np.maximum(c, _ENCODED_KNEE) + 0.055) / 1.055) ** 2.4)
+    return np.where(c <= _ENCODED_KNEE, c / 12.92, ((np.maximum(c, _ENCODED_KNEE) + 0.055) / 1.055) ** 2.4)
 
 
 def linear_to_srgb(linear) -> np.ndarray:
@@ -37,6 +36,5 @@ def linear_to_srgb(linear) -> np.ndarray:
     -------
     np.ndarray, same shape, float64.
     """
-    l = np.asarray(linear, dtype=np.float64)
-    return np.where(l <= _LINEAR_KNEE, l * 12.92,
-                    1.055 * np.maximum(l, _LINEAR_KNEE) ** (1.0 / 2.4) - 0.055)
+    lin = np.asarray(linear, dtype=np.float64)
+    return np.where(lin <= _LINEAR_KNEE, lin * 12.92, 1.055 * np.maximum(lin, _LINEAR_KNEE) ** (1.0 / 2.4) - 0.055)

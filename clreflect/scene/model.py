@@ -49,8 +49,9 @@ def check_vec3(value, name: str, *, finite: bool = True, nonneg: bool = False) -
     return (items[0], items[1], items[2])
 
 
-def check_float(value, name: str, *, lo: float = -math.inf, hi: float = math.inf,
-                lo_open: bool = False, hi_open: bool = False) -> float:
+def check_float(
+    value, name: str, *, lo: float = -math.inf, hi: float = math.inf, lo_open: bool = False, hi_open: bool = False
+) -> float:
     """Return `value` as a finite float inside the given interval, or raise SceneError."""
     if isinstance(value, bool):
         raise SceneError(f"{_where(name)}expected a number, got {value!r}")
@@ -188,8 +189,9 @@ class Mesh:
         nrm = _frozen_floats(self.normals, (3,), f"{self.name}.normals")
         uvs = _frozen_floats(self.uvs, (2,), f"{self.name}.uvs")
         if not (len(nrm) == len(uvs) == len(pos)):
-            raise SceneError(f"{self.name}: positions, normals and uvs differ in length "
-                             f"({len(pos)}, {len(nrm)}, {len(uvs)})")
+            raise SceneError(
+                f"{self.name}: positions, normals and uvs differ in length ({len(pos)}, {len(nrm)}, {len(uvs)})"
+            )
         faces = _frozen_indices(self.faces, len(pos), f"{self.name}.faces")
         if len(faces) == 0:
             raise SceneError(f"{self.name}: mesh has no faces")
@@ -270,8 +272,7 @@ class Material:
         object.__setattr__(self, "emissive", check_vec3(self.emissive, "emissive", nonneg=True))
         object.__setattr__(self, "specular", check_vec3(self.specular, "specular", nonneg=True))
         object.__setattr__(self, "shininess", check_float(self.shininess, "shininess", lo=0.0, hi=1e4))
-        object.__setattr__(self, "reflectivity",
-                           check_float(self.reflectivity, "reflectivity", lo=0.0, hi=1.0))
+        object.__setattr__(self, "reflectivity", check_float(self.reflectivity, "reflectivity", lo=0.0, hi=1.0))
         check_choice(self.specular_model, "specular_model", SPECULAR_MODELS)
         check_choice(self.cull, "cull", CULL_MODES)
 
@@ -300,14 +301,13 @@ class Reflection:
     def __post_init__(self):
         check_choice(self.method, "reflection.method", REFLECTION_METHODS)
         if self.cube_size is not None:
-            object.__setattr__(self, "cube_size",
-                               check_int(self.cube_size, "reflection.cube_size", lo=1, hi=4096))
+            object.__setattr__(self, "cube_size", check_int(self.cube_size, "reflection.cube_size", lo=1, hi=4096))
         if self.radius is not None:
-            object.__setattr__(self, "radius", check_float(self.radius, "reflection.radius",
-                                                           lo=0.0, lo_open=True))
+            object.__setattr__(self, "radius", check_float(self.radius, "reflection.radius", lo=0.0, lo_open=True))
         if self.distance is not None:
-            object.__setattr__(self, "distance", check_float(self.distance, "reflection.distance",
-                                                             lo=0.0, lo_open=True))
+            object.__setattr__(
+                self, "distance", check_float(self.distance, "reflection.distance", lo=0.0, lo_open=True)
+            )
         if (self.box_min is None) != (self.box_max is None):
             raise SceneError("reflection: give both box_min and box_max, or neither")
         if self.box_min is not None:
@@ -364,13 +364,17 @@ class Object:
         world = self.mesh.positions.astype(np.float64) @ self.world_from_model[:3, :3].T + np.asarray(self.position)
         reach = float(np.abs(world).max())
         if reach > MAX_WORLD_COORDINATE:
-            raise SceneError(f"{self.name}.scale: vertices reach {reach:.6g} world units from the origin, more "
-                             f"than the float32 limit of {MAX_WORLD_COORDINATE:g}; scale the object down")
+            raise SceneError(
+                f"{self.name}.scale: vertices reach {reach:.6g} world units from the origin, more "
+                f"than the float32 limit of {MAX_WORLD_COORDINATE:g}; scale the object down"
+            )
         ratio = min(map(abs, scale)) / max(map(abs, scale))
         if ratio < MIN_AXIS_SCALE_RATIO:
-            raise SceneError(f"{self.name}.scale: axis scales {scale} differ by a factor of {1 / ratio:.6g}, more "
-                             f"than {1 / MIN_AXIS_SCALE_RATIO:g}: float32 normals would lose their length "
-                             f"(the normal matrix scales by 1 / scale); flatten the mesh itself instead")
+            raise SceneError(
+                f"{self.name}.scale: axis scales {scale} differ by a factor of {1 / ratio:.6g}, more "
+                f"than {1 / MIN_AXIS_SCALE_RATIO:g}: float32 normals would lose their length "
+                f"(the normal matrix scales by 1 / scale); flatten the mesh itself instead"
+            )
 
     @property
     def world_from_model(self) -> np.ndarray:
@@ -447,8 +451,9 @@ class Camera:
         object.__setattr__(self, "position", pos)
         object.__setattr__(self, "target", tgt)
         object.__setattr__(self, "up", up)
-        object.__setattr__(self, "fov_y", check_float(self.fov_y, "camera.fov_y", lo=0.0, hi=180.0,
-                                                      lo_open=True, hi_open=True))
+        object.__setattr__(
+            self, "fov_y", check_float(self.fov_y, "camera.fov_y", lo=0.0, hi=180.0, lo_open=True, hi_open=True)
+        )
         object.__setattr__(self, "width", check_int(self.width, "camera.width", lo=1, hi=MAX_VIEWPORT))
         object.__setattr__(self, "height", check_int(self.height, "camera.height", lo=1, hi=MAX_VIEWPORT))
         near = check_float(self.near, "camera.near", lo=0.0, lo_open=True)
@@ -578,10 +583,10 @@ class Scene:
 
     def __post_init__(self):
         check_choice(self.quality, "quality", QUALITY_MODES)
-        object.__setattr__(self, "max_texture_texels",
-                           check_int(self.max_texture_texels, "max_texture_texels", lo=1, hi=1 << 40))
-        object.__setattr__(self, "max_error", check_float(self.max_error, "max_error", lo=0.0, hi=1.0,
-                                                          lo_open=True))
+        object.__setattr__(
+            self, "max_texture_texels", check_int(self.max_texture_texels, "max_texture_texels", lo=1, hi=1 << 40)
+        )
+        object.__setattr__(self, "max_error", check_float(self.max_error, "max_error", lo=0.0, hi=1.0, lo_open=True))
         if not isinstance(self.camera, Camera):
             raise SceneError(f"{self.name}.camera: expected a Camera")
         objects = tuple(self.objects)
@@ -598,16 +603,20 @@ class Scene:
         object.__setattr__(self, "ambient", check_vec3(self.ambient, "ambient", nonneg=True))
         reflectors = sum(o.is_reflective for o in objects)
         if reflectors > MAX_REFLECTORS:
-            raise SceneError(f"{self.name}.objects: at most {MAX_REFLECTORS} objects with reflectivity > 0 "
-                             f"(each renders a cube map), got {reflectors}")
+            raise SceneError(
+                f"{self.name}.objects: at most {MAX_REFLECTORS} objects with reflectivity > 0 "
+                f"(each renders a cube map), got {reflectors}"
+            )
         if self.num_tris > MAX_TRIS:
             raise SceneError(f"{self.name}: {self.num_tris} triangles, more than the limit of {MAX_TRIS}")
         reach = near_clip_reach(self)
         if reach > MAX_NEAR_CLIP_RANGE * self.camera.near:
-            raise SceneError(f"camera.near: triangles crossing the near plane reach {reach:.6g} units from the "
-                             f"eye, more than {MAX_NEAR_CLIP_RANGE:g} x near = "
-                             f"{MAX_NEAR_CLIP_RANGE * self.camera.near:.6g}; raise near to at least "
-                             f"{reach / MAX_NEAR_CLIP_RANGE:.6g} or split those triangles")
+            raise SceneError(
+                f"camera.near: triangles crossing the near plane reach {reach:.6g} units from the "
+                f"eye, more than {MAX_NEAR_CLIP_RANGE:g} x near = "
+                f"{MAX_NEAR_CLIP_RANGE * self.camera.near:.6g}; raise near to at least "
+                f"{reach / MAX_NEAR_CLIP_RANGE:.6g} or split those triangles"
+            )
         if self.animation is not None:
             from .animation import Animation
 
@@ -617,13 +626,17 @@ class Scene:
 
         reach, name = clip_coordinate_reach(self)
         if reach > MAX_CLIP_COORDINATE:
-            raise SceneError(f"{name}: vertices reach {reach:.6g} units in the camera's clip space, more than the "
-                             f"float32 limit of {MAX_CLIP_COORDINATE:g} (setup multiplies three clip coordinates); "
-                             f"scale the scene down or bring the camera closer to it")
+            raise SceneError(
+                f"{name}: vertices reach {reach:.6g} units in the camera's clip space, more than the "
+                f"float32 limit of {MAX_CLIP_COORDINATE:g} (setup multiplies three clip coordinates); "
+                f"scale the scene down or bring the camera closer to it"
+            )
         texels = texture_texels(self)
         if texels > self.max_texture_texels:
-            raise SceneError(f"{self.name}: textures and environment hold {texels} texels, more than "
-                             f"max_texture_texels = {self.max_texture_texels}")
+            raise SceneError(
+                f"{self.name}: textures and environment hold {texels} texels, more than "
+                f"max_texture_texels = {self.max_texture_texels}"
+            )
 
     @property
     def num_tris(self) -> int:
@@ -642,7 +655,7 @@ def clip_coordinate_reach(scene: Scene) -> Tuple[float, str]:
     clip_from_world = scene.camera.clip_from_world
     reach, name = 0.0, scene.name
     for o in scene.objects:
-        rows = clip_from_world[[0, 1, 3]]                            # x, y and w
+        rows = clip_from_world[[0, 1, 3]]  # x, y and w
         clip = o.world_positions() @ rows[:, :3].T + rows[:, 3]
         r = float(np.abs(clip).max())
         if r > reach:
@@ -676,7 +689,7 @@ def near_clip_reach(scene: Scene) -> float:
     reach = 0.0
     for o in scene.objects:
         view = o.world_positions() @ view_from_world[:3, :3].T + view_from_world[:3, 3]
-        depth = -view[o.mesh.faces, 2]                                # (m, 3) along the view axis
+        depth = -view[o.mesh.faces, 2]  # (m, 3) along the view axis
         crossing = (depth.min(axis=1) < cam.near) & (depth.max(axis=1) >= cam.near)
         if crossing.any():
             reach = max(reach, float(np.linalg.norm(view[o.mesh.faces[crossing]], axis=-1).max()))

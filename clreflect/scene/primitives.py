@@ -87,26 +87,29 @@ def sphere(radius: float = 1.0, segments: int = 64, rings: int = 32) -> Mesh:
     v = np.arange(1, rings) / rings
     u = np.arange(segments + 1) / segments
     lat = np.pi * v - np.pi / 2
-    ring_dirs = (np.cos(lat)[:, None, None] * _around(u)[None, :, :]
-                 + np.sin(lat)[:, None, None] * np.array([0.0, 1.0, 0.0]))
+    ring_dirs = np.cos(lat)[:, None, None] * _around(u)[None, :, :] + np.sin(lat)[:, None, None] * np.array(
+        [0.0, 1.0, 0.0]
+    )
     ring_uvs = np.stack(np.broadcast_arrays(u[None, :], v[:, None]), -1)
 
     pole_u = (np.arange(segments) + 0.5) / segments
     south, north = len(v) * (segments + 1), len(v) * (segments + 1) + segments
-    dirs = np.concatenate([ring_dirs.reshape(-1, 3),
-                           np.tile([0.0, -1.0, 0.0], (segments, 1)),
-                           np.tile([0.0, 1.0, 0.0], (segments, 1))])
-    uvs = np.concatenate([ring_uvs.reshape(-1, 2),
-                          np.stack([pole_u, np.zeros(segments)], -1),
-                          np.stack([pole_u, np.ones(segments)], -1)])
+    dirs = np.concatenate(
+        [ring_dirs.reshape(-1, 3), np.tile([0.0, -1.0, 0.0], (segments, 1)), np.tile([0.0, 1.0, 0.0], (segments, 1))]
+    )
+    uvs = np.concatenate(
+        [ring_uvs.reshape(-1, 2), np.stack([pole_u, np.zeros(segments)], -1), np.stack([pole_u, np.ones(segments)], -1)]
+    )
 
     j = np.arange(segments)
     top_row = (rings - 2) * (segments + 1)
-    faces = np.concatenate([
-        np.stack([south + j, j + 1, j], -1),
-        _grid_faces(rings - 2, segments),
-        np.stack([top_row + j, top_row + j + 1, north + j], -1),
-    ])
+    faces = np.concatenate(
+        [
+            np.stack([south + j, j + 1, j], -1),
+            _grid_faces(rings - 2, segments),
+            np.stack([top_row + j, top_row + j + 1, north + j], -1),
+        ]
+    )
     return Mesh(dirs * radius, dirs, uvs, faces, name="sphere")
 
 
@@ -165,8 +168,7 @@ def plane(size=(1.0, 1.0), subdivisions: int = 1) -> Mesh:
     return Mesh(positions, normals, uvs, _grid_faces(n, n), name="plane")
 
 
-def torus(major_radius: float = 1.0, minor_radius: float = 0.25,
-          segments: int = 64, sides: int = 32) -> Mesh:
+def torus(major_radius: float = 1.0, minor_radius: float = 0.25, segments: int = 64, sides: int = 32) -> Mesh:
     """A ring torus around the Y axis with smooth normals.
 
     u goes once around Y (seam at -Z), v once around the tube starting at the
@@ -191,15 +193,15 @@ def torus(major_radius: float = 1.0, minor_radius: float = 0.25,
     segments = check_int(segments, "segments", lo=3, hi=_MAX_SEGMENTS)
     sides = check_int(sides, "sides", lo=3, hi=_MAX_SEGMENTS)
 
-    v, u = np.meshgrid(np.arange(sides + 1) / sides, np.arange(segments + 1) / segments,
-                       indexing="ij")
+    v, u = np.meshgrid(np.arange(sides + 1) / sides, np.arange(segments + 1) / segments, indexing="ij")
     out = _around(u)
     b = 2.0 * np.pi * v
     normals = np.cos(b)[..., None] * out + np.sin(b)[..., None] * np.array([0.0, 1.0, 0.0])
     positions = major * out + minor * normals
     uvs = np.stack([u, v], -1)
-    return Mesh(positions.reshape(-1, 3), normals.reshape(-1, 3), uvs.reshape(-1, 2),
-                _grid_faces(sides, segments), name="torus")
+    return Mesh(
+        positions.reshape(-1, 3), normals.reshape(-1, 3), uvs.reshape(-1, 2), _grid_faces(sides, segments), name="torus"
+    )
 
 
 PRIMITIVES = {"sphere": sphere, "box": box, "plane": plane, "torus": torus}

@@ -98,18 +98,20 @@ def plan_probes(scene: Scene) -> Tuple[Probe, ...]:
         else:
             box_min, box_max = environment_bounds(scene, i)
         fitted = mean_box_distance(center, box_min, box_max)
-        probes.append(Probe(
-            object_index=i,
-            center=center,
-            cube_size=refl.cube_size or auto_cube_size(scene, center, extent),
-            method=refl.method,
-            box_min=box_min,
-            box_max=box_max,
-            radius=refl.radius or fitted,
-            distance=refl.distance or fitted,
-            near=1e-3 * diag,
-            far=4.0 * diag,
-        ))
+        probes.append(
+            Probe(
+                object_index=i,
+                center=center,
+                cube_size=refl.cube_size or auto_cube_size(scene, center, extent),
+                method=refl.method,
+                box_min=box_min,
+                box_max=box_max,
+                radius=refl.radius or fitted,
+                distance=refl.distance or fitted,
+                near=1e-3 * diag,
+                far=4.0 * diag,
+            )
+        )
     return tuple(probes)
 
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from ..scene.model import Scene
 from ..io.scenefile import load_scene
+from ..scene.model import Scene
 
 
 def default_scene_path() -> Path:

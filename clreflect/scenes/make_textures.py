@@ -78,8 +78,7 @@ def panel(rng: np.random.Generator) -> np.ndarray:
     return img
 
 
-TEXTURES = {"brick.png": brick, "checker.png": checker, "tiles.png": tiles,
-            "crate.png": crate, "panel.png": panel}
+TEXTURES = {"brick.png": brick, "checker.png": checker, "tiles.png": tiles, "crate.png": crate, "panel.png": panel}
 
 
 def main() -> None:

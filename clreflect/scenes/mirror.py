@@ -34,18 +34,12 @@ _TEXELS_PER_UNIT = 32
 # `primitives.plane` faces +Y; the rotations turn each plane inwards with its
 # texture upright (v up) for a viewer inside the room.
 _WALLS = (
-    ("floor", (8.0, 8.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-     (0.90, 0.88, 0.82), (0.70, 0.12, 0.08), "checker"),
-    ("ceiling", (8.0, 8.0), (0.0, 4.0, 0.0), (180.0, 0.0, 0.0),
-     (0.95, 0.85, 0.20), (0.10, 0.20, 0.75), "checker"),
-    ("wall_back", (8.0, 4.0), (0.0, 2.0, -4.0), (90.0, 0.0, 0.0),
-     (0.15, 0.75, 0.20), (0.05, 0.20, 0.08), "vstripes"),
-    ("wall_front", (8.0, 4.0), (0.0, 2.0, 4.0), (90.0, 180.0, 0.0),
-     (0.85, 0.20, 0.75), (0.95, 0.90, 0.95), "hstripes"),
-    ("wall_left", (8.0, 4.0), (-4.0, 2.0, 0.0), (90.0, 90.0, 0.0),
-     (0.10, 0.75, 0.85), (0.95, 0.50, 0.10), "diagonal"),
-    ("wall_right", (8.0, 4.0), (4.0, 2.0, 0.0), (90.0, -90.0, 0.0),
-     (0.55, 0.25, 0.85), (0.90, 0.90, 0.60), "grid"),
+    ("floor", (8.0, 8.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.90, 0.88, 0.82), (0.70, 0.12, 0.08), "checker"),
+    ("ceiling", (8.0, 8.0), (0.0, 4.0, 0.0), (180.0, 0.0, 0.0), (0.95, 0.85, 0.20), (0.10, 0.20, 0.75), "checker"),
+    ("wall_back", (8.0, 4.0), (0.0, 2.0, -4.0), (90.0, 0.0, 0.0), (0.15, 0.75, 0.20), (0.05, 0.20, 0.08), "vstripes"),
+    ("wall_front", (8.0, 4.0), (0.0, 2.0, 4.0), (90.0, 180.0, 0.0), (0.85, 0.20, 0.75), (0.95, 0.90, 0.95), "hstripes"),
+    ("wall_left", (8.0, 4.0), (-4.0, 2.0, 0.0), (90.0, 90.0, 0.0), (0.10, 0.75, 0.85), (0.95, 0.50, 0.10), "diagonal"),
+    ("wall_right", (8.0, 4.0), (4.0, 2.0, 0.0), (90.0, -90.0, 0.0), (0.55, 0.25, 0.85), (0.90, 0.90, 0.60), "grid"),
 )
 
 
@@ -128,10 +122,12 @@ def room(*, lit: bool = False) -> tuple:
     walls = []
     for name, size, position, rotation, first, second, pattern in _WALLS:
         tex = wall_texture(size, first, second, pattern, f"{name}_texture")
-        material = (Material(color=(1.0, 1.0, 1.0), color_texture=tex) if lit
-                    else Material(color=(0.0, 0.0, 0.0), emissive_texture=tex))
-        walls.append(Object(primitives.plane(size), material, position=position,
-                            rotation=rotation, name=name))
+        material = (
+            Material(color=(1.0, 1.0, 1.0), color_texture=tex)
+            if lit
+            else Material(color=(0.0, 0.0, 0.0), emissive_texture=tex)
+        )
+        walls.append(Object(primitives.plane(size), material, position=position, rotation=rotation, name=name))
     return tuple(walls)
 
 
@@ -157,8 +153,7 @@ def _mirror_material(cull: str = "back") -> Material:
 
 
 def _camera(position, target, width: int, height: int) -> Camera:
-    return Camera(position=position, target=target, fov_y=60.0, width=width, height=height,
-                  near=0.05, far=50.0)
+    return Camera(position=position, target=target, fov_y=60.0, width=width, height=height, near=0.05, far=50.0)
 
 
 def mirror_sphere(cube_size: int = 128, method: str = "box", width: int = 160, height: int = 120) -> Scene:
@@ -174,10 +169,18 @@ def mirror_sphere(cube_size: int = 128, method: str = "box", width: int = 160, h
     -------
     Scene named "mirror_sphere".
     """
-    ball = Object(primitives.sphere(1.0, 96, 48), _mirror_material(), position=(0.6, 1.4, -0.4),
-                  reflection=Reflection(method=method, cube_size=cube_size), name="mirror")
-    return Scene(camera=_camera((-0.6, 2.0, 3.2), (0.5, 1.3, -0.4), width, height),
-                 objects=room() + (floor_box((-1.3, 0.7, 0.3)), ball), name="mirror_sphere")
+    ball = Object(
+        primitives.sphere(1.0, 96, 48),
+        _mirror_material(),
+        position=(0.6, 1.4, -0.4),
+        reflection=Reflection(method=method, cube_size=cube_size),
+        name="mirror",
+    )
+    return Scene(
+        camera=_camera((-0.6, 2.0, 3.2), (0.5, 1.3, -0.4), width, height),
+        objects=room() + (floor_box((-1.3, 0.7, 0.3)), ball),
+        name="mirror_sphere",
+    )
 
 
 def flat_mirror(cube_size: int = 128, method: str = "box", width: int = 160, height: int = 120) -> Scene:
@@ -198,17 +201,29 @@ def flat_mirror(cube_size: int = 128, method: str = "box", width: int = 160, hei
     Scene named "flat_mirror".
     """
     position, rotation = (0.0, 1.6, -1.5), (90.0, 30.0, 0.0)
-    mirror = Object(primitives.plane((2.4, 2.4)), _mirror_material(cull="none"),
-                    position=position, rotation=rotation,
-                    reflection=Reflection(method=method, cube_size=cube_size), name="mirror")
+    mirror = Object(
+        primitives.plane((2.4, 2.4)),
+        _mirror_material(cull="none"),
+        position=position,
+        rotation=rotation,
+        reflection=Reflection(method=method, cube_size=cube_size),
+        name="mirror",
+    )
     # A dark frame just behind the glass outlines the mirror; it lies behind the
     # mirror's plane, so no reflected ray can reach it.
     normal = np.array([np.sin(np.radians(30.0)), 0.0, np.cos(np.radians(30.0))])
-    frame = Object(primitives.box((2.7, 0.05, 2.7)), Material(color=(0.0, 0.0, 0.0),
-                                                               emissive=(0.08, 0.07, 0.06)),
-                   position=tuple(np.add(position, -0.04 * normal)), rotation=rotation, name="frame")
-    return Scene(camera=_camera((-1.6, 1.8, 2.6), (0.2, 1.4, -1.5), width, height),
-                 objects=room() + (floor_box((2.4, 0.6, -0.2), size=1.2), frame, mirror), name="flat_mirror")
+    frame = Object(
+        primitives.box((2.7, 0.05, 2.7)),
+        Material(color=(0.0, 0.0, 0.0), emissive=(0.08, 0.07, 0.06)),
+        position=tuple(np.add(position, -0.04 * normal)),
+        rotation=rotation,
+        name="frame",
+    )
+    return Scene(
+        camera=_camera((-1.6, 1.8, 2.6), (0.2, 1.4, -1.5), width, height),
+        objects=room() + (floor_box((2.4, 0.6, -0.2), size=1.2), frame, mirror),
+        name="flat_mirror",
+    )
 
 
 def mirror_cube(cube_size: int = 128, method: str = "box", width: int = 160, height: int = 120) -> Scene:
@@ -227,15 +242,22 @@ def mirror_cube(cube_size: int = 128, method: str = "box", width: int = 160, hei
     -------
     Scene named "mirror_cube".
     """
-    cube = Object(primitives.box(1.6), _mirror_material(), position=(0.4, 1.6, -0.6),
-                  rotation=(0.0, 35.0, 0.0),
-                  reflection=Reflection(method=method, cube_size=cube_size), name="mirror")
-    return Scene(camera=_camera((-0.4, 2.6, 3.2), (0.3, 1.5, -0.6), width, height),
-                 objects=room() + (floor_box((-2.1, 0.7, 0.3)), cube), name="mirror_cube")
+    cube = Object(
+        primitives.box(1.6),
+        _mirror_material(),
+        position=(0.4, 1.6, -0.6),
+        rotation=(0.0, 35.0, 0.0),
+        reflection=Reflection(method=method, cube_size=cube_size),
+        name="mirror",
+    )
+    return Scene(
+        camera=_camera((-0.4, 2.6, 3.2), (0.3, 1.5, -0.6), width, height),
+        objects=room() + (floor_box((-2.1, 0.7, 0.3)), cube),
+        name="mirror_cube",
+    )
 
 
-def empty_box_room_cube(cube_size: int = 128, method: str = "box", width: int = 160,
-                        height: int = 120) -> Scene:
+def empty_box_room_cube(cube_size: int = 128, method: str = "box", width: int = 160, height: int = 120) -> Scene:
     """The mirror cube at the room's centre with nothing else in the room.
 
     The whole environment lies on the box proxy (the room's walls), so the box
@@ -251,19 +273,26 @@ def empty_box_room_cube(cube_size: int = 128, method: str = "box", width: int = 
     -------
     Scene named "empty_box_room_cube".
     """
-    cube = Object(primitives.box(1.6), _mirror_material(), position=(0.0, 2.0, 0.0),
-                  rotation=(0.0, 35.0, 0.0),
-                  reflection=Reflection(method=method, cube_size=cube_size), name="mirror")
-    return Scene(camera=_camera((-0.5, 2.9, 3.4), (0.0, 1.9, 0.0), width, height),
-                 objects=room() + (cube,), name="empty_box_room_cube")
+    cube = Object(
+        primitives.box(1.6),
+        _mirror_material(),
+        position=(0.0, 2.0, 0.0),
+        rotation=(0.0, 35.0, 0.0),
+        reflection=Reflection(method=method, cube_size=cube_size),
+        name="mirror",
+    )
+    return Scene(
+        camera=_camera((-0.5, 2.9, 3.4), (0.0, 1.9, 0.0), width, height),
+        objects=room() + (cube,),
+        name="empty_box_room_cube",
+    )
 
 
 MIRROR_SCENES = {"mirror_sphere": mirror_sphere, "flat_mirror": flat_mirror, "mirror_cube": mirror_cube}
 """The three scenes of the error table, by name."""
 
 
-def reflectivity_spheres(cube_size: int = 128, method: str = "box", width: int = 800,
-                         height: int = 400) -> Scene:
+def reflectivity_spheres(cube_size: int = 128, method: str = "box", width: int = 800, height: int = 400) -> Scene:
     """Paper 1 figure 7: five spheres with reflectivity 0, 0.25, 0.5, 0.75 and 1 in a lit room.
 
     The walls carry the room's patterns as colour textures lit by one point light
@@ -282,21 +311,32 @@ def reflectivity_spheres(cube_size: int = 128, method: str = "box", width: int =
     """
     spheres = []
     for i, k in enumerate((0.0, 0.25, 0.5, 0.75, 1.0)):
-        material = Material(color=(0.75, 0.15, 0.12), specular=(0.6, 0.6, 0.6), shininess=48.0,
-                            reflectivity=k)
-        spheres.append(Object(primitives.sphere(0.5, 64, 32), material,
-                              position=(-2.5 + 1.25 * i, 0.8, -1.4),
-                              reflection=Reflection(method=method, cube_size=cube_size),
-                              name=f"sphere_k{k:.2f}"))
-    camera = Camera(position=(0.0, 1.5, 3.6), target=(0.0, 0.85, -1.4), fov_y=37.0,
-                    width=width, height=height, near=0.05, far=50.0)
-    return Scene(camera=camera, objects=room(lit=True) + tuple(spheres),
-                 lights=(Light((1.5, 3.6, 2.0), (0.85, 0.85, 0.8)),), ambient=(0.25, 0.25, 0.25),
-                 name="reflectivity_spheres")
+        material = Material(color=(0.75, 0.15, 0.12), specular=(0.6, 0.6, 0.6), shininess=48.0, reflectivity=k)
+        spheres.append(
+            Object(
+                primitives.sphere(0.5, 64, 32),
+                material,
+                position=(-2.5 + 1.25 * i, 0.8, -1.4),
+                reflection=Reflection(method=method, cube_size=cube_size),
+                name=f"sphere_k{k:.2f}",
+            )
+        )
+    camera = Camera(
+        position=(0.0, 1.5, 3.6), target=(0.0, 0.85, -1.4), fov_y=37.0, width=width, height=height, near=0.05, far=50.0
+    )
+    return Scene(
+        camera=camera,
+        objects=room(lit=True) + tuple(spheres),
+        lights=(Light((1.5, 3.6, 2.0), (0.85, 0.85, 0.8)),),
+        ambient=(0.25, 0.25, 0.25),
+        name="reflectivity_spheres",
+    )
 
 
 def with_reflection(scene: Scene, **fields) -> Scene:
     """`scene` with `fields` (of `Reflection`) replaced on every reflective object."""
-    objects = tuple(dataclasses.replace(o, reflection=dataclasses.replace(o.reflection, **fields))
-                    if o.is_reflective else o for o in scene.objects)
+    objects = tuple(
+        dataclasses.replace(o, reflection=dataclasses.replace(o.reflection, **fields)) if o.is_reflective else o
+        for o in scene.objects
+    )
     return dataclasses.replace(scene, objects=objects)

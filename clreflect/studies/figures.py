@@ -15,16 +15,18 @@ from PIL import Image as PILImage
 from PIL import ImageDraw, ImageFont
 
 from ..reference import accuracy
-from ..scenes import mirror as mirror_scenes
-from ..scene.model import SceneError
 from ..reference.truth import render_truth
+from ..scene.model import SceneError
+from ..scenes import mirror as mirror_scenes
 
 METHODS = ("classic", "paper", "sphere", "box", "depth")
 CUBE_SIZES = (64, 128, 256, 512)
 
-_FIGURE6_PANELS = (("classic", "uncorrected: classic (eq. 8-9)"),
-                   ("paper", "corrected: paper (eq. 10)"),
-                   ("box", "corrected: box proxy"))
+_FIGURE6_PANELS = (
+    ("classic", "uncorrected: classic (eq. 8-9)"),
+    ("paper", "corrected: paper (eq. 10)"),
+    ("box", "corrected: box proxy"),
+)
 _LABEL_HEIGHT = 22
 _GAP = 4
 _BACKGROUND = (255, 255, 255)
@@ -78,8 +80,9 @@ def figure6(path, *, cube_size: int = 256, renderer=None) -> Path:
         canvas.paste(PILImage.fromarray(image.srgb), (x, _LABEL_HEIGHT))
         draw.text((x + 4, 3), label, fill=_INK, font=_font())
         error = accuracy.mirror_error(image.rgb, truth)["mae"]
-        draw.text((x + 4, _LABEL_HEIGHT + h + 3), f"mirror MAE {error:.3f} (cube {cube_size})",
-                  fill=_INK, font=_font(12))
+        draw.text(
+            (x + 4, _LABEL_HEIGHT + h + 3), f"mirror MAE {error:.3f} (cube {cube_size})", fill=_INK, font=_font(12)
+        )
     canvas.save(path)
     return path
 
@@ -122,8 +125,9 @@ def figure7(path, *, cube_size: int = 128, renderer=None) -> Path:
     return path
 
 
-def error_table_markdown(*, renderer=None, methods=METHODS, cube_sizes=CUBE_SIZES, width: int = 160,
-                         height: int = 120) -> str:
+def error_table_markdown(
+    *, renderer=None, methods=METHODS, cube_sizes=CUBE_SIZES, width: int = 160, height: int = 120
+) -> str:
     """The measured mirror error of every method and cube size on the three mirror scenes.
 
     Parameters
@@ -139,17 +143,21 @@ def error_table_markdown(*, renderer=None, methods=METHODS, cube_sizes=CUBE_SIZE
     per scene and method and "MAE / PSNR" cells, one column per cube size.
     """
     renderer = _renderer(renderer)
-    lines = [f"Mirror error against the ray-traced truth at {width} x {height}: mean absolute "
-             "difference (linear RGB) / PSNR (dB, peak 1) over the mirror's pixels, less one pixel "
-             "along silhouettes and creases (`clreflect.reference.accuracy`). Each scene has a crate standing "
-             "off the box proxy (the room).",
-             "",
-             "| scene | method | " + " | ".join(f"cube {s}" for s in cube_sizes) + " |",
-             "|---|---|" + "---:|" * len(cube_sizes)]
+    lines = [
+        f"Mirror error against the ray-traced truth at {width} x {height}: mean absolute "
+        "difference (linear RGB) / PSNR (dB, peak 1) over the mirror's pixels, less one pixel "
+        "along silhouettes and creases (`clreflect.reference.accuracy`). Each scene has a crate standing "
+        "off the box proxy (the room).",
+        "",
+        "| scene | method | " + " | ".join(f"cube {s}" for s in cube_sizes) + " |",
+        "|---|---|" + "---:|" * len(cube_sizes),
+    ]
     for name, fn in mirror_scenes.MIRROR_SCENES.items():
         rows = accuracy.error_table(fn, methods, cube_sizes, renderer, width, height)
         for method in methods:
-            cells = [f"{accuracy.lookup_error(rows, method, s):.4f} / "
-                     f"{accuracy.lookup_error(rows, method, s, 'psnr'):.1f}" for s in cube_sizes]
+            cells = [
+                f"{accuracy.lookup_error(rows, method, s):.4f} / {accuracy.lookup_error(rows, method, s, 'psnr'):.1f}"
+                for s in cube_sizes
+            ]
             lines.append(f"| {name} | {method} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -31,11 +31,11 @@ from typing import Callable, List, Sequence
 import numpy as np
 import trimesh
 
-from ..scene import primitives
-from ..scene import model as scene_mod
 from ..reference.accuracy import FALLBACK_STATS, mirror_error
-from ..scenes.mirror import floor_box, mirror_sphere, room, with_reflection
+from ..scene import model as scene_mod
+from ..scene import primitives
 from ..scene.model import Camera, Material, Mesh, Object, Reflection, Scene
+from ..scenes.mirror import floor_box, mirror_sphere, room, with_reflection
 
 REFLECTION_METHODS = ("classic", "paper", "sphere", "box", "depth")
 
@@ -79,15 +79,14 @@ class Sweep:
 
 # ---- reflection scenes --------------------------------------------------------------------
 
+
 def _mirror(mesh: Mesh, method: str, cube_size: int = CUBE_SIZE, cull: str = "back", **placement) -> Object:
     material = Material(color=(0.0, 0.0, 0.0), reflectivity=1.0, cull=cull)
-    return Object(mesh, material, reflection=Reflection(method=method, cube_size=cube_size),
-                  name="mirror", **placement)
+    return Object(mesh, material, reflection=Reflection(method=method, cube_size=cube_size), name="mirror", **placement)
 
 
 def _camera(position, target, width: int, height: int) -> Camera:
-    return Camera(position=position, target=target, fov_y=60.0, width=width, height=height,
-                  near=0.05, far=50.0)
+    return Camera(position=position, target=target, fov_y=60.0, width=width, height=height, near=0.05, far=50.0)
 
 
 def _room_scene(name: str, camera: Camera, *objects: Object) -> Scene:
@@ -97,10 +96,12 @@ def _room_scene(name: str, camera: Camera, *objects: Object) -> Scene:
 def flatness_scene(thickness: float, method: str, width: int, height: int) -> Scene:
     """A mirror ellipsoid squashed along its facing axis to `thickness` of its width."""
     mesh = primitives.sphere(1.0, 96, 48)
-    mirror = _mirror(mesh, method, position=(0.3, 1.6, -0.8), rotation=(0.0, 25.0, 0.0),
-                     scale=(1.2, 1.2, 1.2 * thickness))
-    return _room_scene("flatness", _camera((-0.6, 2.0, 3.2), (0.3, 1.5, -0.8), width, height),
-                       floor_box((-1.3, 0.7, 0.3)), mirror)
+    mirror = _mirror(
+        mesh, method, position=(0.3, 1.6, -0.8), rotation=(0.0, 25.0, 0.0), scale=(1.2, 1.2, 1.2 * thickness)
+    )
+    return _room_scene(
+        "flatness", _camera((-0.6, 2.0, 3.2), (0.3, 1.5, -0.8), width, height), floor_box((-1.3, 0.7, 0.3)), mirror
+    )
 
 
 def gap_scene(gap: float, method: str, width: int, height: int) -> Scene:
@@ -125,8 +126,9 @@ def proxy_scene(scale: float, method: str, width: int, height: int) -> Scene:
     mirror = _mirror(primitives.sphere(0.8, 64, 32), method, position=(0.5, 1.8, -0.5))
     scene = _room_scene("proxy_scale", _camera((-0.6, 2.2, 3.2), (0.5, 1.8, -0.5), width, height), mirror)
     centre, half = np.array([0.0, 2.0, 0.0]), scale * np.array([4.0, 2.0, 4.0])
-    return with_reflection(scene, box_min=tuple(centre - half), box_max=tuple(centre + half),
-                           radius=3.0 * scale, distance=3.0 * scale)
+    return with_reflection(
+        scene, box_min=tuple(centre - half), box_max=tuple(centre + half), radius=3.0 * scale, distance=3.0 * scale
+    )
 
 
 def grazing_scene(n_dot_v: float, method: str, width: int, height: int) -> Scene:
@@ -134,10 +136,12 @@ def grazing_scene(n_dot_v: float, method: str, width: int, height: int) -> Scene
     angle = math.acos(n_dot_v)
     centre = np.array([0.0, 2.0, -1.5])
     eye = centre + 3.0 * np.array([math.sin(angle), 0.05, math.cos(angle)])
-    mirror = _mirror(primitives.plane((2.4, 2.4)), method, cull="none", position=tuple(centre),
-                     rotation=(90.0, 0.0, 0.0))
-    return _room_scene("grazing", _camera(tuple(eye), tuple(centre), width, height),
-                       floor_box((2.2, 0.6, -0.4), size=1.2), mirror)
+    mirror = _mirror(
+        primitives.plane((2.4, 2.4)), method, cull="none", position=tuple(centre), rotation=(90.0, 0.0, 0.0)
+    )
+    return _room_scene(
+        "grazing", _camera(tuple(eye), tuple(centre), width, height), floor_box((2.2, 0.6, -0.4), size=1.2), mirror
+    )
 
 
 def off_proxy_scene(distance: float, method: str, width: int, height: int) -> Scene:
@@ -154,10 +158,10 @@ def cube_scene(size: int, method: str, width: int, height: int) -> Scene:
 
 # ---- rasterizer scenes --------------------------------------------------------------------
 
+
 def _mesh(positions, faces, name: str) -> Mesh:
     positions = np.asarray(positions, np.float64)
-    return Mesh(positions, np.tile((0.0, 0.0, 1.0), (len(positions), 1)), np.zeros((len(positions), 2)),
-                faces, name)
+    return Mesh(positions, np.tile((0.0, 0.0, 1.0), (len(positions), 1)), np.zeros((len(positions), 2)), faces, name)
 
 
 def _box_mesh(inward: bool = False) -> Mesh:
@@ -167,8 +171,18 @@ def _box_mesh(inward: bool = False) -> Mesh:
 
 
 def _raster_camera(width: int, height: int, **kwargs) -> Camera:
-    return Camera(**{"position": (0.0, 0.0, 0.0), "target": (0.0, 0.0, -1.0), "fov_y": 60.0,
-                     "width": width, "height": height, "near": 0.05, "far": 1e4, **kwargs})
+    return Camera(
+        **{
+            "position": (0.0, 0.0, 0.0),
+            "target": (0.0, 0.0, -1.0),
+            "fov_y": 60.0,
+            "width": width,
+            "height": height,
+            "near": 0.05,
+            "far": 1e4,
+            **kwargs,
+        }
+    )
 
 
 def triangle_size_scene(pixels: float, width: int, height: int) -> Scene:
@@ -181,18 +195,27 @@ def triangle_size_scene(pixels: float, width: int, height: int) -> Scene:
     cam = _raster_camera(width, height, far=1e9)
     # A unit of width at distance 1 spans height / (2 tan 30 deg) pixels.
     size = pixels * 2.0 * math.tan(math.radians(30.0)) / height
-    box = Object(_box_mesh(), position=(0.02 * size, 0.03 * size, -1.0 - 0.5 * size), rotation=(0.0, 0.0, 17.0),
-                 scale=size, name="box")
+    box = Object(
+        _box_mesh(),
+        position=(0.02 * size, 0.03 * size, -1.0 - 0.5 * size),
+        rotation=(0.0, 0.0, 17.0),
+        scale=size,
+        name="box",
+    )
     return Scene(camera=cam, objects=(box,), name="triangle_size")
 
 
 def guard_band_scene(pixels: float, width: int, height: int) -> Scene:
     """A quad with one corner in view and three `pixels` outside it; the shared diagonal crosses the view."""
     cam = _raster_camera(width, height)
-    unit = 2.0 * math.tan(math.radians(30.0)) / height   # world units per pixel at distance 1
+    unit = 2.0 * math.tan(math.radians(30.0)) / height  # world units per pixel at distance 1
     d = pixels * unit
-    corners = [(-0.2 * width * unit, -0.1 * height * unit, -1.0), (d, -0.7 * d, -1.0), (1.3 * d, 0.9 * d, -1.0),
-               (-0.6 * d, 1.1 * d, -1.0)]
+    corners = [
+        (-0.2 * width * unit, -0.1 * height * unit, -1.0),
+        (d, -0.7 * d, -1.0),
+        (1.3 * d, 0.9 * d, -1.0),
+        (-0.6 * d, 1.1 * d, -1.0),
+    ]
     quad = Object(_mesh(corners, [[0, 1, 2], [0, 2, 3]], "quad"), name="quad")
     return Scene(camera=cam, objects=(quad,), name="guard_band")
 
@@ -200,8 +223,7 @@ def guard_band_scene(pixels: float, width: int, height: int) -> Scene:
 def near_plane_scene(past_wall: float, width: int, height: int) -> Scene:
     """An inward-facing 2-unit room; the camera at `past_wall` units inside its +Z wall
     (negative: outside), so that wall crosses the near plane and lies behind the eye."""
-    cam = _raster_camera(width, height, position=(0.13, 0.21, 1.0 - past_wall),
-                         target=(0.1, 0.15, -past_wall))
+    cam = _raster_camera(width, height, position=(0.13, 0.21, 1.0 - past_wall), target=(0.1, 0.15, -past_wall))
     walls = Object(_box_mesh(inward=True), scale=2.0, rotation=(0.0, 3.0, 0.0), name="room")
     return Scene(camera=cam, objects=(walls,), name="near_plane")
 
@@ -224,8 +246,9 @@ def coordinate_range_scene(ratio: float, width: int, height: int) -> Scene:
     builds it with `limits_lifted` to show what the rasterizer would do.
     """
     near = 0.05
-    cam = _raster_camera(width, height, position=(0.3, 1.0, 0.2), target=(0.3, 0.6, -2.0), near=near,
-                         far=10.0 * ratio * near)
+    cam = _raster_camera(
+        width, height, position=(0.3, 1.0, 0.2), target=(0.3, 0.6, -2.0), near=near, far=10.0 * ratio * near
+    )
     e = ratio * near / math.sqrt(2.0)
     floor = _mesh([(-e, 0, -e), (e, 0, -e), (e, 0, e), (-e, 0, e)], [[0, 3, 2], [0, 2, 1]], "floor")
     with limits_lifted():
@@ -233,29 +256,66 @@ def coordinate_range_scene(ratio: float, width: int, height: int) -> Scene:
 
 
 REFLECTION_SWEEPS = (
-    Sweep("flatness", "thickness / width (sphere -> slab)", (1.0, 0.5, 0.25, 0.1, 0.03), flatness_scene,
-          "reflection", log_x=True),
-    Sweep("environment_gap", "gap to the walls (units)", (1.75, 1.5, 1.0, 0.5, 0.2, 0.05), gap_scene,
-          "reflection", log_x=True),
+    Sweep(
+        "flatness",
+        "thickness / width (sphere -> slab)",
+        (1.0, 0.5, 0.25, 0.1, 0.03),
+        flatness_scene,
+        "reflection",
+        log_x=True,
+    ),
+    Sweep(
+        "environment_gap",
+        "gap to the walls (units)",
+        (1.75, 1.5, 1.0, 0.5, 0.2, 0.05),
+        gap_scene,
+        "reflection",
+        log_x=True,
+    ),
     Sweep("off_centre", "offset from the room centre", (0.0, 1.0, 2.0, 2.8, 3.3), offcentre_scene, "reflection"),
-    Sweep("proxy_scale", "proxy size / room size", (1.0, 0.7, 0.5, 0.35, 0.2, 0.1), proxy_scene, "reflection",
-          log_x=True),
-    Sweep("grazing", "N.V at the mirror centre", (1.0, 0.7, 0.4, 0.2, 0.1, 0.05), grazing_scene, "reflection",
-          log_x=True),
+    Sweep(
+        "proxy_scale", "proxy size / room size", (1.0, 0.7, 0.5, 0.35, 0.2, 0.1), proxy_scene, "reflection", log_x=True
+    ),
+    Sweep(
+        "grazing", "N.V at the mirror centre", (1.0, 0.7, 0.4, 0.2, 0.1, 0.05), grazing_scene, "reflection", log_x=True
+    ),
     Sweep("off_proxy", "crate distance from the wall", (0.0, 0.8, 1.6, 2.4, 2.7), off_proxy_scene, "reflection"),
     Sweep("cube_size", "cube face size (texels)", (256, 128, 64, 32, 16), cube_scene, "reflection", log_x=True),
 )
 """The reflection sweeps, each run for every method in `REFLECTION_METHODS`."""
 
 RASTER_SWEEPS = (
-    Sweep("triangle_size", "box face width (pixels)", (0.05, 0.5, 5.0, 50.0, 500.0, 5e3, 5e4, 5e5),
-          triangle_size_scene, "raster", log_x=True),
-    Sweep("guard_band", "vertices off screen (pixels)", (10.0, 1e3, 8e3, 3e4, 1e5, 1e6, 1e7),
-          guard_band_scene, "raster", log_x=True),
-    Sweep("near_plane", "eye past the wall (units)", (-3.0, -0.5, -0.06, -0.04, 0.0, 0.04, 0.06, 0.5, 1.0),
-          near_plane_scene, "raster"),
-    Sweep("coordinate_range", "near-clipped vertex distance / near", (1e2, 1e3, 1e4, 9e4, 1e6, 4e7, 2e8),
-          coordinate_range_scene, "raster", log_x=True),
+    Sweep(
+        "triangle_size",
+        "box face width (pixels)",
+        (0.05, 0.5, 5.0, 50.0, 500.0, 5e3, 5e4, 5e5),
+        triangle_size_scene,
+        "raster",
+        log_x=True,
+    ),
+    Sweep(
+        "guard_band",
+        "vertices off screen (pixels)",
+        (10.0, 1e3, 8e3, 3e4, 1e5, 1e6, 1e7),
+        guard_band_scene,
+        "raster",
+        log_x=True,
+    ),
+    Sweep(
+        "near_plane",
+        "eye past the wall (units)",
+        (-3.0, -0.5, -0.06, -0.04, 0.0, 0.04, 0.06, 0.5, 1.0),
+        near_plane_scene,
+        "raster",
+    ),
+    Sweep(
+        "coordinate_range",
+        "near-clipped vertex distance / near",
+        (1e2, 1e3, 1e4, 9e4, 1e6, 4e7, 2e8),
+        coordinate_range_scene,
+        "raster",
+        log_x=True,
+    ),
 )
 """The rasterizer sweeps."""
 
@@ -263,6 +323,7 @@ SWEEPS = REFLECTION_SWEEPS + RASTER_SWEEPS
 
 
 # ---- exact rasterizer reference ----------------------------------------------------------
+
 
 def _scene_triangles(scene: Scene):
     """World-space (n, 3, 3) float64 triangles, their cull modes (n,) and global ids (n,)."""
@@ -300,12 +361,12 @@ def reference_visibility(scene: Scene) -> dict:
     tris, cull, ids = _scene_triangles(scene)
     e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
     normal = np.cross(e1, e2)
-    pvec = np.cross(dirs[:, None, :], e2[None])                       # (P, T, 3)
+    pvec = np.cross(dirs[:, None, :], e2[None])  # (P, T, 3)
     det = np.einsum("ptk,tk->pt", pvec, e1)
     safe = np.where(det == 0.0, 1.0, det)
-    tvec = eye - tris[:, 0]                                            # (T, 3)
+    tvec = eye - tris[:, 0]  # (T, 3)
     u = np.einsum("ptk,tk->pt", pvec, tvec) / safe
-    qvec = np.cross(tvec, e1)                                          # (T, 3)
+    qvec = np.cross(tvec, e1)  # (T, 3)
     v = np.einsum("pk,tk->pt", dirs, qvec) / safe
     t = np.einsum("tk,tk->t", qvec, e2)[None] / safe
     depth = t * (dirs @ forward)[:, None]
@@ -320,7 +381,7 @@ def reference_visibility(scene: Scene) -> dict:
     # Edge lines in screen space from homogeneous clip coordinates: exact also for
     # vertices behind the eye. Distance in pixels from each centre to each line.
     clip = np.concatenate([tris, np.ones(tris.shape[:2] + (1,))], -1) @ cam.clip_from_world.T
-    hom = clip[..., [0, 1, 3]]                                         # (T, 3, 3)
+    hom = clip[..., [0, 1, 3]]  # (T, 3, 3)
     front = np.linalg.det(hom) > 0.0
     jj, ii = np.divmod(np.arange(w * h), w)
     q = np.stack([2 * (ii + 0.5) / w - 1, 1 - 2 * (jj + 0.5) / h, np.ones(w * h)], -1)
@@ -340,8 +401,11 @@ def reference_visibility(scene: Scene) -> dict:
         shared_front = len(uses) == 2 and all(front[kk] or cull[kk] == "none" for kk, _ in uses)
         if not shared_front:
             near_silhouette |= close
-    return dict(tri_id=tri_id.reshape(h, w), ambiguous=(near_edge | near_band).reshape(h, w),
-                silhouette=(near_silhouette | near_band).reshape(h, w))
+    return dict(
+        tri_id=tri_id.reshape(h, w),
+        ambiguous=(near_edge | near_band).reshape(h, w),
+        silhouette=(near_silhouette | near_band).reshape(h, w),
+    )
 
 
 def single_triangle_scene(scene: Scene, tri: int) -> Scene:
@@ -382,17 +446,22 @@ def raster_check(renderer, scene: Scene) -> dict:
         count += alone.tri_id >= 0
     clear = ~ref["ambiguous"]
     ids = np.where(image.tri_id >= 0, image.tri_id, -1)
-    return dict(wrong=int(((ids != ref["tri_id"]) & clear).sum()),
-                holes=int(((count == 0) & (ref["tri_id"] >= 0) & ~ref["silhouette"]).sum()),
-                doubles=int((count >= 2).sum()),
-                nonfinite=int((~np.isfinite(image.rgb)).sum() + (~np.isfinite(image.distance)).sum()),
-                pixels=int(clear.sum()), clipped_pieces=image.stats["clipped_pieces"])
+    return dict(
+        wrong=int(((ids != ref["tri_id"]) & clear).sum()),
+        holes=int(((count == 0) & (ref["tri_id"] >= 0) & ~ref["silhouette"]).sum()),
+        doubles=int((count >= 2).sum()),
+        nonfinite=int((~np.isfinite(image.rgb)).sum() + (~np.isfinite(image.distance)).sum()),
+        pixels=int(clear.sum()),
+        clipped_pieces=image.stats["clipped_pieces"],
+    )
 
 
 # ---- running ------------------------------------------------------------------------------
 
-def reflection_point(sweep: Sweep, value, renderer, width: int = 160, height: int = 120,
-                     methods: Sequence[str] = REFLECTION_METHODS) -> List[dict]:
+
+def reflection_point(
+    sweep: Sweep, value, renderer, width: int = 160, height: int = 120, methods: Sequence[str] = REFLECTION_METHODS
+) -> List[dict]:
     """The rows of every method at one `value` of a reflection sweep (see `run_reflection_sweep`)."""
     from ..reference.truth import render_truth
 
@@ -405,15 +474,32 @@ def reflection_point(sweep: Sweep, value, renderer, width: int = 160, height: in
         except ValueError:  # the mirror is too small at this image size to measure
             err = dict(mae=math.nan, psnr=math.nan, pixels=0)
         nonfinite = int((~np.isfinite(image.rgb)).sum())
-        rows.append(dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value,
-                         method=method, error=err["mae"], psnr=err["psnr"], pixels=err["pixels"],
-                         nonfinite=nonfinite, fallbacks=sum(image.stats[k] for k in FALLBACK_STATS),
-                         within_bound=bool(not err["mae"] > REFLECTION_BOUND and nonfinite == 0)))
+        rows.append(
+            dict(
+                sweep=sweep.name,
+                kind=sweep.kind,
+                parameter=sweep.label,
+                value=value,
+                method=method,
+                error=err["mae"],
+                psnr=err["psnr"],
+                pixels=err["pixels"],
+                nonfinite=nonfinite,
+                fallbacks=sum(image.stats[k] for k in FALLBACK_STATS),
+                within_bound=bool(not err["mae"] > REFLECTION_BOUND and nonfinite == 0),
+            )
+        )
     return rows
 
 
-def run_reflection_sweep(sweep: Sweep, renderer, width: int = 160, height: int = 120,
-                         methods: Sequence[str] = REFLECTION_METHODS, progress=None) -> List[dict]:
+def run_reflection_sweep(
+    sweep: Sweep,
+    renderer,
+    width: int = 160,
+    height: int = 120,
+    methods: Sequence[str] = REFLECTION_METHODS,
+    progress=None,
+) -> List[dict]:
     """Mirror error of every method at every point of a reflection sweep.
 
     Returns
@@ -438,9 +524,17 @@ def raster_point(sweep: Sweep, value, renderer, width: int = 64, height: int = 4
     check = raster_check(renderer, scene)
     error = check["wrong"] + check["holes"] + check["doubles"]
     refused = scene_mod.near_clip_reach(scene) > scene_mod.MAX_NEAR_CLIP_RANGE * scene.camera.near
-    return dict(sweep=sweep.name, kind=sweep.kind, parameter=sweep.label, value=value, method="raster",
-                error=error, **check, refused=bool(refused),
-                within_bound=bool(error <= RASTER_BOUND and check["nonfinite"] == 0))
+    return dict(
+        sweep=sweep.name,
+        kind=sweep.kind,
+        parameter=sweep.label,
+        value=value,
+        method="raster",
+        error=error,
+        **check,
+        refused=bool(refused),
+        within_bound=bool(error <= RASTER_BOUND and check["nonfinite"] == 0),
+    )
 
 
 def run_raster_sweep(sweep: Sweep, renderer, width: int = 64, height: int = 48, progress=None) -> List[dict]:
@@ -469,8 +563,14 @@ def _point_task(renderer, shared, item) -> List[dict]:
     return [raster_point(sweep, value, renderer, width, height)]
 
 
-def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Sweep] = SWEEPS,
-        show_progress: bool = False, engine=None) -> List[dict]:
+def run(
+    renderer=None,
+    width: int = 160,
+    height: int = 120,
+    sweeps: Sequence[Sweep] = SWEEPS,
+    show_progress: bool = False,
+    engine=None,
+) -> List[dict]:
     """Every sweep's rows: reflection sweeps at `width` x `height`, rasterizer sweeps at 64 x 48.
     `show_progress` draws a progress bar on stderr, one step per sweep value.
 
@@ -484,8 +584,11 @@ def run(renderer=None, width: int = 160, height: int = 120, sweeps: Sequence[Swe
 
     if engine is None:
         engine = in_process(renderer if renderer is not None else Renderer())
-    items = [(sweep, value, width, height) if sweep.kind == "reflection" else (sweep, value, 64, 48)
-             for sweep in sweeps for value in sweep.values]
+    items = [
+        (sweep, value, width, height) if sweep.kind == "reflection" else (sweep, value, 64, 48)
+        for sweep in sweeps
+        for value in sweep.values
+    ]
     results = [None] * len(items)
     with tqdm(total=len(items), desc="stability", unit="point", disable=not show_progress) as bar:
         for i, rows in engine.map_unordered(_point_task, items):
@@ -507,9 +610,17 @@ def breakpoints(rows: List[dict]) -> List[dict]:
     out = {}
     for row in rows:
         key = (row["sweep"], row["method"])
-        entry = out.setdefault(key, dict(sweep=row["sweep"], method=row["method"],
-                                         holds_at_start=row["within_bound"], breaks_at=None,
-                                         first_error=row["error"], worst_error=row["error"]))
+        entry = out.setdefault(
+            key,
+            dict(
+                sweep=row["sweep"],
+                method=row["method"],
+                holds_at_start=row["within_bound"],
+                breaks_at=None,
+                first_error=row["error"],
+                worst_error=row["error"],
+            ),
+        )
         entry["worst_error"] = max(entry["worst_error"], row["error"])
         if not row["within_bound"] and entry["breaks_at"] is None:
             entry["breaks_at"] = row["value"]
@@ -549,8 +660,9 @@ def plot(rows: List[dict], path, dpi: int = 50) -> Path:
     names = list(dict.fromkeys(row["sweep"] for row in rows))
     sweeps = {s.name: s for s in SWEEPS}
     cols = 4
-    fig, axes = plt.subplots(math.ceil(len(names) / cols), cols, figsize=(16, 3.2 * math.ceil(len(names) / cols)),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        math.ceil(len(names) / cols), cols, figsize=(16, 3.2 * math.ceil(len(names) / cols)), squeeze=False
+    )
     for ax, name in zip(axes.ravel(), names):
         sweep = sweeps[name]
         mine = [r for r in rows if r["sweep"] == name]
@@ -562,8 +674,7 @@ def plot(rows: List[dict], path, dpi: int = 50) -> Path:
             ax.plot(x, y, marker="o", ms=4, label=method)
             refused = [(xi, yi) for xi, yi, r in zip(x, y, pts) if r.get("refused")]
             if refused:
-                ax.scatter(*zip(*refused), s=120, marker="s", color="0.85", zorder=1,
-                           label="refused by Scene (limit)")
+                ax.scatter(*zip(*refused), s=120, marker="s", color="0.85", zorder=1, label="refused by Scene (limit)")
             bad = [(xi, yi) for xi, yi, r in zip(x, y, pts) if not r["within_bound"]]
             if bad:
                 ax.scatter(*zip(*bad), s=70, facecolors="none", edgecolors="red", linewidths=1.5, zorder=3)
@@ -578,7 +689,7 @@ def plot(rows: List[dict], path, dpi: int = 50) -> Path:
         ax.set_xlabel(sweep.label, fontsize=8)
         ax.set_ylabel("1 + wrong pixels" if raster else "mirror MAE", fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in axes.ravel()[len(names):]:
+    for ax in axes.ravel()[len(names) :]:
         ax.axis("off")
     legend = {}
     for ax in axes.ravel():

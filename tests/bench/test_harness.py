@@ -5,18 +5,37 @@ import json
 import numpy as np
 import pytest
 
-from clreflect.scenes import mirror as mirror_scenes
 from clreflect.bench import REPORT_FIELDS, SCHEMA_VERSION, format_report, run_bench
-from clreflect.host.ceilings import measure_ceilings
 from clreflect.bench.counts import frame_counts, view_coverage
 from clreflect.bench.harness import psnr
 from clreflect.bench.scenes import BENCH_SCENES, load_bench_scene
 from clreflect.cli import main
+from clreflect.host.ceilings import measure_ceilings
 from clreflect.scene.model import SceneError
+from clreflect.scenes import mirror as mirror_scenes
 
-STAGE_KEYS = {"name", "launches", "total_ms", "mean_ms", "min_ms", "max_ms", "share", "unit", "units", "per_s",
-              "texel_lookups", "texel_lookups_per_s", "bytes", "ops", "gbs", "gops", "ops_per_byte", "bound",
-              "fraction", "fraction_best"}
+STAGE_KEYS = {
+    "name",
+    "launches",
+    "total_ms",
+    "mean_ms",
+    "min_ms",
+    "max_ms",
+    "share",
+    "unit",
+    "units",
+    "per_s",
+    "texel_lookups",
+    "texel_lookups_per_s",
+    "bytes",
+    "ops",
+    "gbs",
+    "gops",
+    "ops_per_byte",
+    "bound",
+    "fraction",
+    "fraction_best",
+}
 SMALL_CEILINGS = dict(copy_mib=4, madd_groups=16, repeats=1)
 
 
@@ -85,8 +104,7 @@ def test02_coverage_and_texel_lookups(renderer):
 
 
 def test03_report_schema_is_stable(renderer, ceilings):
-    report = run_bench(small_scene(), device=renderer.device, min_time=0.0, warmup=1, min_frames=2,
-                       roofline=ceilings)
+    report = run_bench(small_scene(), device=renderer.device, min_time=0.0, warmup=1, min_frames=2, roofline=ceilings)
     assert report["schema_version"] == SCHEMA_VERSION == 3
     assert set(report) == set(REPORT_FIELDS)
     assert [r["name"] for r in report["stages"]] == ["clear", "vertex", "setup", "bin", "raster", "shade", "output"]
@@ -99,7 +117,7 @@ def test03_report_schema_is_stable(renderer, ceilings):
     assert abs(sum(r["share"] for r in report["stages"]) - 1.0) < 0.05
     assert set(report["settings"]) >= {"tile_log2", "wg_shade", "fast_math"}
     assert report["device"]["device"] and report["peer"] is None
-    json.dumps(report)   # serializable as is
+    json.dumps(report)  # serializable as is
     text = format_report(report)
     assert "roofline" in text and "shade" in text and report["device"]["device"] in text
 
@@ -198,8 +216,10 @@ def test07_cli_bench_json(tmp_path, capsys):
     path = tmp_path / "small.toml"
     path.write_text(SCENE)
     out = tmp_path / "report.json"
-    assert main(["bench", "--scene", str(path), "--min-time", "0", "--no-roofline", "--peer", "off",
-                 "--json", str(out)]) == 0
+    assert (
+        main(["bench", "--scene", str(path), "--min-time", "0", "--no-roofline", "--peer", "off", "--json", str(out)])
+        == 0
+    )
     text = capsys.readouterr().out
     assert "shade" in text and "wrote" in text
     report = json.loads(out.read_text())

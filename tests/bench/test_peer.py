@@ -2,10 +2,10 @@
 
 import pytest
 
-from clreflect.scenes import mirror as mirror_scenes
 from clreflect.bench.harness import psnr
 from clreflect.bench.peer import GLPeer, PeerUnavailable, create_context
 from clreflect.scene.model import SceneError
+from clreflect.scenes import mirror as mirror_scenes
 
 # Measured at 96 x 72: 40-45 dB; what differs are silhouette pixels (GL's and our tie rules).
 MIN_PSNR_DB = 35.0
@@ -74,8 +74,7 @@ def test07_bench_runs_both_modes_and_judges_against_the_faster(renderer, gl_cont
     from clreflect.bench import format_report, run_bench
 
     scene = mirror_scenes.mirror_sphere(16, "box", width=64, height=48)
-    report = run_bench(scene, device=renderer.device, min_time=0.0, warmup=1, min_frames=2, roofline=False,
-                       peer=True)
+    report = run_bench(scene, device=renderer.device, min_time=0.0, warmup=1, min_frames=2, roofline=False, peer=True)
     peer = report["peer"]
     assert set(peer["modes"]) == {"atlas", "native"}
     fastest = min(m["wall_ms"]["median"] for m in peer["modes"].values())

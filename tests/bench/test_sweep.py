@@ -12,8 +12,16 @@ def test01_pareto_front():
 
 
 def test02_tiny_sweep_writes_tables_and_chart(renderer, tmp_path):
-    rows = sweep_scene("mirror_sphere", renderer, methods=("box", "depth"), cube_sizes=(16, 32),
-                       resolutions=((48, 36),), segments=(12, 24), max_error=0.5, min_time=0.0)
+    rows = sweep_scene(
+        "mirror_sphere",
+        renderer,
+        methods=("box", "depth"),
+        cube_sizes=(16, 32),
+        resolutions=((48, 36),),
+        segments=(12, 24),
+        max_error=0.5,
+        min_time=0.0,
+    )
     grid = [r for r in rows if not r["auto"]]
     assert len(grid) == 2 * 2 * 2
     assert {r["segments"] for r in grid} == {12, 24}

@@ -11,21 +11,29 @@ import pyopencl as cl
 import pytest
 
 from clreflect import Renderer
-from clreflect.fpga import export
 from clreflect.cli import main
+from clreflect.fpga import export
 from clreflect.host.device import Device
 from clreflect.host.pipeline import Pipeline
 from clreflect.host.program import STAGE_FILES, build_options, device_options, kernels_dir
-from clreflect.scenes.mirror import mirror_sphere
 from clreflect.scene.model import SceneError
+from clreflect.scenes.mirror import mirror_sphere
 from clreflect.settings import RenderSettings
 from tests.fpga.test_portability import CLANG, CLANG_BASE, CLANG_MODES, needs_clang
 from tests.test_implementations import IMPLEMENTATIONS
 from tests.test_implementations import LABELS as IMPLEMENTATION_LABELS
 
 KNOBS = "tile_log2=3,bin_tiles_log2=1,shade_lanes=16,wg_raster=4,wg_shade=32,wg_bin=2,cube_filter=nearest,march_steps=8"
-SETTINGS = RenderSettings(tile_log2=3, bin_tiles_log2=1, shade_lanes=16, wg_raster=4, wg_shade=32, wg_bin=2,
-                          cube_filter="nearest", march_steps=8)
+SETTINGS = RenderSettings(
+    tile_log2=3,
+    bin_tiles_log2=1,
+    shade_lanes=16,
+    wg_raster=4,
+    wg_shade=32,
+    wg_bin=2,
+    cube_filter="nearest",
+    march_steps=8,
+)
 
 
 @pytest.fixture(scope="module")
@@ -71,8 +79,9 @@ def test03_exported_files_build_on_pocl_with_the_chosen_work_group_sizes(exporte
         entries = export.kernel_entries((exported / filename).read_text())
         assert entries, filename
         for name, macro in entries:  # CLR_WG_RASTER -> settings.wg_raster; a literal (scan_bins: 1) as is
-            wg = cl.Kernel(program, name).get_work_group_info(cl.kernel_work_group_info.COMPILE_WORK_GROUP_SIZE,
-                                                              device.device)
+            wg = cl.Kernel(program, name).get_work_group_info(
+                cl.kernel_work_group_info.COMPILE_WORK_GROUP_SIZE, device.device
+            )
             size = int(macro) if macro.isdigit() else getattr(SETTINGS, macro.removeprefix("CLR_").lower())
             assert list(wg) == [size, 1, 1], name
 
@@ -98,8 +107,9 @@ def test05_exported_programs_render_the_same_image(exported, where):
     reference = Renderer(Device(), settings=SETTINGS).render(scene)
     fresh = Device(IMPLEMENTATION_LABELS.get(where))
     for stage, filename in STAGE_FILES.items():
-        fresh.programs[(stage, build_options(SETTINGS) + device_options(fresh))] = \
-            build_exported(fresh, exported, filename)
+        fresh.programs[(stage, build_options(SETTINGS) + device_options(fresh))] = build_exported(
+            fresh, exported, filename
+        )
     exported_keys = set(fresh.programs)
     frame = Pipeline(fresh, SETTINGS).render(scene)
     assert set(fresh.programs) == exported_keys  # the pipeline built nothing from the package's files
@@ -135,25 +145,45 @@ def test08_macro_docs_and_host_fields_match_build_options():
     macros = set(export.config_macros(RenderSettings())[0]) | set(export.config_macros(alt)[0])
     assert macros == set(export.MACRO_DOC)
     base = RenderSettings()
-    changed = {"tile_log2": 3, "bin_tiles_log2": 1, "bin_chunk_log2": 3, "subpixel_bits": 2, "shade_lanes": 4, "wg_vertex": 8, "wg_setup": 8,
-               "wg_bound": 4, "wg_bin": 8, "wg_raster": 4, "wg_shade": 4, "wg_output": 4, "march_steps": 2,
-               "march_refine": 1, "cube_filter": "nearest", "fast_math": True,
-               "initial_pool": 7, "initial_extra": 7, "reuse_cube_maps": True}
+    changed = {
+        "tile_log2": 3,
+        "bin_tiles_log2": 1,
+        "bin_chunk_log2": 3,
+        "subpixel_bits": 2,
+        "shade_lanes": 4,
+        "wg_vertex": 8,
+        "wg_setup": 8,
+        "wg_bound": 4,
+        "wg_bin": 8,
+        "wg_raster": 4,
+        "wg_shade": 4,
+        "wg_output": 4,
+        "march_steps": 2,
+        "march_refine": 1,
+        "cube_filter": "nearest",
+        "fast_math": True,
+        "initial_pool": 7,
+        "initial_extra": 7,
+        "reuse_cube_maps": True,
+    }
     assert set(changed) == {f.name for f in dataclasses.fields(RenderSettings)}
     for name, value in changed.items():
         same = build_options(dataclasses.replace(base, **{name: value})) == build_options(base)
         assert same == (name in export.HOST_FIELDS), name
 
 
-@pytest.mark.parametrize("text, message", [
-    ("tile_log2=9", "settings.tile_log2"),
-    ("tile=3", "unknown key 'tile'"),
-    ("initial_pool=5", "host setting"),
-    ("wg_raster=four", "wg_raster='four' is not an integer"),
-    ("fast_math=maybe", "fast_math='maybe' is not true or false"),
-    ("tile_log2=3,tile_log2=4", "given twice"),
-    ("tile_log2", "'tile_log2' is not key=value"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("tile_log2=9", "settings.tile_log2"),
+        ("tile=3", "unknown key 'tile'"),
+        ("initial_pool=5", "host setting"),
+        ("wg_raster=four", "wg_raster='four' is not an integer"),
+        ("fast_math=maybe", "fast_math='maybe' is not true or false"),
+        ("tile_log2=3,tile_log2=4", "given twice"),
+        ("tile_log2", "'tile_log2' is not key=value"),
+    ],
+)
 def test09_bad_settings_are_one_clear_error(text, message):
     with pytest.raises(SceneError, match=re.escape(message)):
         export.parse_settings(text)

@@ -37,10 +37,24 @@ BROKEN_FILES = sorted(BROKEN.glob("*.cl"))
 CLANG = os.environ.get("CLREFLECT_CLANG") or shutil.which("clang")
 needs_clang = pytest.mark.skipif(CLANG is None, reason="clang not installed (CI installs it with .ci/install-system)")
 
-CLANG_BASE = ["-x", "cl", "-cl-std=CL1.2", "-target", "spir", "-Xclang", "-finclude-default-header",
-              "-Wall", "-Werror", "-fsyntax-only"]
-FPGA_EXTENSIONS = ["cl_khr_global_int32_base_atomics", "cl_khr_global_int32_extended_atomics",
-                   "cl_khr_local_int32_base_atomics", "cl_khr_local_int32_extended_atomics"]
+CLANG_BASE = [
+    "-x",
+    "cl",
+    "-cl-std=CL1.2",
+    "-target",
+    "spir",
+    "-Xclang",
+    "-finclude-default-header",
+    "-Wall",
+    "-Werror",
+    "-fsyntax-only",
+]
+FPGA_EXTENSIONS = [
+    "cl_khr_global_int32_base_atomics",
+    "cl_khr_global_int32_extended_atomics",
+    "cl_khr_local_int32_base_atomics",
+    "cl_khr_local_int32_extended_atomics",
+]
 CLANG_MODES = {
     "default": [],
     "fpga": ["-Xclang", "-cl-ext=-all," + ",".join("+" + e for e in FPGA_EXTENSIONS)],
@@ -76,8 +90,17 @@ def _macro_variants() -> dict:
 
 
 # the other side of every compile-time switch, and extreme sizes
-ALT_SETTINGS = dict(tile_log2=3, bin_tiles_log2=0, subpixel_bits=2, wg_raster=1, wg_shade=64,
-                    march_steps=1, march_refine=0, cube_filter="nearest", fast_math=True)
+ALT_SETTINGS = dict(
+    tile_log2=3,
+    bin_tiles_log2=0,
+    subpixel_bits=2,
+    wg_raster=1,
+    wg_shade=64,
+    march_steps=1,
+    march_refine=0,
+    cube_filter="nearest",
+    fast_math=True,
+)
 
 
 def run_clang(path: Path, mode: str, extra=()) -> subprocess.CompletedProcess:
@@ -100,6 +123,7 @@ def markers(path: Path) -> dict:
 
 # --------------------------------------------------------------------------- our kernels
 
+
 @pytest.mark.parametrize("path", KERNEL_FILES + HEADER_FILES, ids=lambda p: p.relative_to(KERNELS).as_posix())
 def test_kernel_file_passes_lint(path):
     findings = kernel_lint.lint_file(path)
@@ -118,10 +142,12 @@ def test_kernel_file_compiles_strictly(path, mode):
     for variant, options in _macro_variants().items():
         result = run_clang(path, mode, options)
         assert result.returncode == 0, (
-            f"clang ({mode} mode, {variant} macros {' '.join(options)}) rejects {path.name}:\n{result.stderr}")
+            f"clang ({mode} mode, {variant} macros {' '.join(options)}) rejects {path.name}:\n{result.stderr}"
+        )
 
 
 # --------------------------------------------------------------------------- the checks can fail
+
 
 def test_fixtures_exist():
     names = {p.name for p in BROKEN_FILES}
@@ -138,7 +164,8 @@ def test_broken_fixture_fails_lint_at_marked_lines(path):
     for line, rules in expected.items():
         for rule in rules:
             assert any(f.line == line and f.rule == rule for f in findings), (
-                f"expected {path.name}:{line}: {rule}, got:\n" + "\n".join(map(str, findings)))
+                f"expected {path.name}:{line}: {rule}, got:\n" + "\n".join(map(str, findings))
+            )
     for f in findings:
         assert str(f).startswith(f"{path}:{f.line}: {f.rule}: ")
 
@@ -161,10 +188,14 @@ def test_broken_fixture_clang(path, mode):
 
 @needs_clang
 def test_fpga_mode_keeps_64_bit_integers_and_32_bit_atomics_only(tmp_path):
-    source = ("__kernel void k(__global long *restrict out, __global int *restrict c)\n"
-              "{ long x = (long)c[0] << 40; out[0] = x; atomic_add(c, 1); }\n")
-    atomics64 = ("#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable\n"
-                 "__kernel void k(__global long *restrict out) { atom_add(out, 1L); }\n")
+    source = (
+        "__kernel void k(__global long *restrict out, __global int *restrict c)\n"
+        "{ long x = (long)c[0] << 40; out[0] = x; atomic_add(c, 1); }\n"
+    )
+    atomics64 = (
+        "#pragma OPENCL EXTENSION cl_khr_int64_base_atomics : enable\n"
+        "__kernel void k(__global long *restrict out) { atom_add(out, 1L); }\n"
+    )
     results = {}
     for name, text in (("long", source), ("atomics64", atomics64)):
         path = tmp_path / f"{name}.cl"
@@ -178,21 +209,21 @@ def test_fpga_mode_keeps_64_bit_integers_and_32_bit_atomics_only(tmp_path):
 
 SNIPPETS = {
     "double-literal": "__kernel __attribute__((reqd_work_group_size(1,1,1))) void k(__global float *restrict o)"
-                      " { o[0] = o[1] * 0.5; }",
+    " { o[0] = o[1] * 0.5; }",
     "fma": "__kernel __attribute__((reqd_work_group_size(1,1,1))) void k(__global float *restrict o)"
-           " { o[0] = fma(o[1], 2.0f, 1.0f) + mad(o[1], 1.0f, 0.0f); }",
+    " { o[0] = fma(o[1], 2.0f, 1.0f) + mad(o[1], 1.0f, 0.0f); }",
     "recursion": "static int f(int n) { return n ? f(n - 1) : 0; }",
     "function-pointer": "static void g(void) { void (*fp)(int) = 0; }",
     "goto": "static void g(void) { goto out; out: ; }",
-    "printf": "static void g(void) { printf(\"x\"); }",
+    "printf": 'static void g(void) { printf("x"); }',
     "work-group-size": "__kernel void k(__global float *restrict o) { o[0] = 1.0f; }",
     "unbounded-loop": "static void g(int n) { while (n) n--; for (;;) { break; } }",
     "size_t-arg": "__kernel __attribute__((reqd_work_group_size(1,1,1))) void k(__global float *restrict o,"
-                  " size_t n) { o[0] = (float)n; }",
+    " size_t n) { o[0] = (float)n; }",
     "struct-arg": "typedef struct { float a; } P;\n__kernel __attribute__((reqd_work_group_size(1,1,1)))"
-                  " void k(__global float *restrict o, P p) { o[0] = p.a; }",
+    " void k(__global float *restrict o, P p) { o[0] = p.a; }",
     "const-input": "__kernel __attribute__((reqd_work_group_size(1,1,1))) void k(__global float *restrict i,"
-                   " __global float *restrict o) { o[0] = i[0]; }",
+    " __global float *restrict o) { o[0] = i[0]; }",
     "vec3": "static float g(float4 a) { int3 b = (int3)(0); return a.x; }",
     "builtin": "static void g(__global float *restrict o) { __builtin_prefetch(o, 1); }",
 }
@@ -210,15 +241,17 @@ def test_lint_rule_fires(rule):
 
 
 def test_lint_ignores_comments_strings_and_debug_printf_and_keeps_lines():
-    text = ("/* double float3 goto while\n"
-            "   image2d_t */ // fma( printf(\n"
-            "#define MSG \"double float3\"\n"
-            "#ifdef CLR_DEBUG\n"
-            "static void dbg(int x) { printf(\"%d\", x); }\n"
-            "#endif\n"
-            "static float h(float a) { return a * 0.5f + 1e-3f; }\n"
-            "static int u(int a) { return a + 0x1F; }\n"
-            "static void bad(void) { double d; }\n")
+    text = (
+        "/* double float3 goto while\n"
+        "   image2d_t */ // fma( printf(\n"
+        '#define MSG "double float3"\n'
+        "#ifdef CLR_DEBUG\n"
+        'static void dbg(int x) { printf("%d", x); }\n'
+        "#endif\n"
+        "static float h(float a) { return a * 0.5f + 1e-3f; }\n"
+        "static int u(int a) { return a + 0x1F; }\n"
+        "static void bad(void) { double d; }\n"
+    )
     findings = lint_source(text, "x.cl")
     assert [(f.line, f.rule) for f in findings] == [(9, "double")]
 

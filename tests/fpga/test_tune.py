@@ -80,10 +80,28 @@ def test03_choice_is_the_fastest_setting_that_fits(candidates):
 
 
 def test04_model_numbers_follow_the_formulas():
-    s = RenderSettings(tile_log2=3, bin_tiles_log2=2, shade_lanes=4, wg_raster=4, wg_shade=32, wg_bin=2,
-                       wg_setup=64, wg_vertex=8, wg_output=1)
-    counts = fpga_model.FrameCounts(num_verts=100, num_tris=50, num_views=7, pixels=10000, main_pixels=4000,
-                                    num_tiles=170, num_bins=14, tile_entries=900, clipped_pieces=5)
+    s = RenderSettings(
+        tile_log2=3,
+        bin_tiles_log2=2,
+        shade_lanes=4,
+        wg_raster=4,
+        wg_shade=32,
+        wg_bin=2,
+        wg_setup=64,
+        wg_vertex=8,
+        wg_output=1,
+    )
+    counts = fpga_model.FrameCounts(
+        num_verts=100,
+        num_tris=50,
+        num_views=7,
+        pixels=10000,
+        main_pixels=4000,
+        num_tiles=170,
+        num_bins=14,
+        tile_entries=900,
+        clipped_pieces=5,
+    )
     est = fpga_model.estimate(s, counts)
     st = est.stages
     # raster: 8 lanes x (3 fma x 1 + 3 imul32 x 2) + (1 fma + 1 imul32 x 2 + 6 imul64 x 4) per tile row
@@ -111,8 +129,9 @@ def test04_model_numbers_follow_the_formulas():
     # bin: bound_chunks (the view slots' boxes, one chunk per view), then count_bins and
     # write_bins each read every record's box, the pieces' view tags, the bins and views.
     scan = records * 16 + 5 * 16 + 14 * 16 + views + 4
-    assert st["bin"].bytes_per_frame == (350 * 16 + 7 * 16) + (scan + 7 * 16 + 170 * 4 + 14 * 8) \
-        + (14 * 8 + 15 * 8) + (scan + 7 * 16 + 15 * 8 + 170 * 12 + 900 * 4)
+    assert st["bin"].bytes_per_frame == (350 * 16 + 7 * 16) + (scan + 7 * 16 + 170 * 4 + 14 * 8) + (14 * 8 + 15 * 8) + (
+        scan + 7 * 16 + 15 * 8 + 170 * 12 + 900 * 4
+    )
     assert st["output"].bytes_per_frame == 4000 * 15
     assert est.bandwidth_gbs(30) == pytest.approx(est.bytes_per_frame * 30 / 1e9)
 
@@ -126,16 +145,19 @@ def test05_lanes_scale_dsp_and_work_groups_scale_on_chip_memory():
     assert raster[1].bram_bytes == 2 * raster[0].bram_bytes and raster[1].dsp == raster[0].dsp
 
 
-@pytest.mark.parametrize("text, message", [
-    ("dsp=100,dps=3", "unknown key 'dps'"),
-    ("dsp=abc", "dsp='abc' is not a positive integer"),
-    ("dsp=1.5", "dsp='1.5' is not a positive integer"),
-    ("bram_kib=-1", "bram_kib='-1' is not a positive number"),
-    ("bandwidth_gbs=nan", "bandwidth_gbs='nan'"),
-    ("dsp", "'dsp' is not key=value"),
-    ("dsp=1,dsp=2", "'dsp' given twice"),
-    ("", "'' is not key=value"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("dsp=100,dps=3", "unknown key 'dps'"),
+        ("dsp=abc", "dsp='abc' is not a positive integer"),
+        ("dsp=1.5", "dsp='1.5' is not a positive integer"),
+        ("bram_kib=-1", "bram_kib='-1' is not a positive number"),
+        ("bandwidth_gbs=nan", "bandwidth_gbs='nan'"),
+        ("dsp", "'dsp' is not key=value"),
+        ("dsp=1,dsp=2", "'dsp' given twice"),
+        ("", "'' is not key=value"),
+    ],
+)
 def test06_malformed_budget_names_the_bad_item(text, message):
     with pytest.raises(SceneError, match=re.escape(message)):
         fpga_model.parse_budget(text)
@@ -146,20 +168,37 @@ def test07_budget_parses_all_keys():
     assert b == fpga_model.Budget(dsp=1500, bram_kib=4096.0, bandwidth_gbs=19.2, fps=30.0)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("tile_log2=3/5", "settings.tile_log2"),
-    ("wg_shade=3", "power of two"),
-    ("march_steps=4", "not a tunable knob"),
-    ("tile_log2=a", "not integers"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("tile_log2=3/5", "settings.tile_log2"),
+        ("wg_shade=3", "power of two"),
+        ("march_steps=4", "not a tunable knob"),
+        ("tile_log2=a", "not integers"),
+    ],
+)
 def test08_malformed_grid_names_the_bad_item(text, message):
     with pytest.raises(SceneError, match=re.escape(message)):
         tune.parse_grid(text)
 
 
 def test09_cli_tune_stores_the_fastest_and_reports_the_choice(tmp_path, capsys, store_file, device, scene):
-    assert main(["tune", "--scene", "mirror_sphere", "--grid", "wg_raster=4/16", "--frames", "1",
-                 "--budget", "dsp=1000000,bram_kib=1000000"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                "--scene",
+                "mirror_sphere",
+                "--grid",
+                "wg_raster=4/16",
+                "--frames",
+                "1",
+                "--budget",
+                "dsp=1000000,bram_kib=1000000",
+            ]
+        )
+        == 0
+    )
     captured = capsys.readouterr()
     out = captured.out
     assert "estimates" in out and "budget dsp=1000000, bram_kib=1000000.0: choice wg_raster=" in out
@@ -171,7 +210,7 @@ def test09_cli_tune_stores_the_fastest_and_reports_the_choice(tmp_path, capsys, 
     stored = RenderSettings(**entry["settings"])
     assert tune.tuned_settings(device) == stored
     assert tune.tuned_settings(device, mirror_sphere()) == stored  # same size class as the CLI's scene
-    assert tune.tuned_settings(device, scene) is None              # a smaller scene: another class
+    assert tune.tuned_settings(device, scene) is None  # a smaller scene: another class
 
 
 def test10_bad_cli_input_is_one_line_and_exit_2(capsys):
@@ -188,8 +227,14 @@ def test11_unusable_store_warns_and_falls_back(store_file, device, scene, candid
         assert tune.tuned_settings(device) is None
     with pytest.raises(SceneError, match="not a clreflect tune store"):
         tune.store(device, scene, candidates[0], "x")  # never overwrites what it cannot read
-    store_file.write_text(json.dumps({"version": 1, "devices": {tune.device_key(device): {
-        "c": {"settings": {"tile_log2": 7}, "measured_at": "1"}}}}))
+    store_file.write_text(
+        json.dumps(
+            {
+                "version": 1,
+                "devices": {tune.device_key(device): {"c": {"settings": {"tile_log2": 7}, "measured_at": "1"}}},
+            }
+        )
+    )
     with pytest.warns(UserWarning, match="tile_log2"):
         assert tune.tuned_settings(device) is None
 

@@ -26,10 +26,10 @@ def test_counts_up_to_the_limit_pass_and_past_it_fail():
     assert contract.check_count("tile_tris", contract.INDEX_LIMIT, 4) == contract.INDEX_LIMIT
     # 2^31 entries wrapped the old signed pool counter negative; 2^31 - 1 is INT_MAX itself,
     # past which the kernels' look-ahead indices (r + 3, a chunk's end) would wrap.
-    for count in (contract.INDEX_LIMIT + 1, 2 ** 31 - 1, 2 ** 31, 2 ** 32 + 5, -1):
+    for count in (contract.INDEX_LIMIT + 1, 2**31 - 1, 2**31, 2**32 + 5, -1):
         with pytest.raises(contract.SizeLimitError, match=f"'tile_tris' needs {count} elements"):
             contract.check_count("tile_tris", count, 4)
-    assert contract.INDEX_LIMIT + 2 ** 16 == 2 ** 31
+    assert contract.INDEX_LIMIT + 2**16 == 2**31
 
 
 def test_grown_capacity_stays_within_the_limit():
@@ -43,9 +43,12 @@ def test_a_pool_need_past_2_31_is_a_clean_error_not_a_launch():
     """The 4100-triangle, 8192 x 8192 case needed more than 2^31 entries: the host refuses
     to size a pool the kernels' int indices cannot address."""
     pipeline = Pipeline(settings=RenderSettings())
-    with pytest.raises(DeviceError, match=r"out of device memory: buffer 'tile_tris' needs 2147483648 elements "
-                                          r"\(8589934592 bytes\)"):
-        pipeline._grow(0, 2 ** 31)
+    with pytest.raises(
+        DeviceError,
+        match=r"out of device memory: buffer 'tile_tris' needs 2147483648 elements "
+        r"\(8589934592 bytes\)",
+    ):
+        pipeline._grow(0, 2**31)
     assert pipeline.pool_capacity == RenderSettings().initial_pool
     assert pipeline._grow(0, contract.INDEX_LIMIT - 5)
     assert pipeline.pool_capacity == contract.INDEX_LIMIT
@@ -54,8 +57,15 @@ def test_a_pool_need_past_2_31_is_a_clean_error_not_a_launch():
 def test_scene_tables_past_the_limit_fail_before_any_upload():
     """22 reflectors with 4096-texel cube faces: 2.2 G cube texels, past int indices."""
     ball = mesh_from_trimesh(trimesh.creation.icosphere(1), "ball")
-    objs = tuple(Object(ball, Material(reflectivity=0.5), position=(3.0 * k, 0, -5),
-                        reflection=Reflection(method="box", cube_size=4096)) for k in range(22))
+    objs = tuple(
+        Object(
+            ball,
+            Material(reflectivity=0.5),
+            position=(3.0 * k, 0, -5),
+            reflection=Reflection(method="box", cube_size=4096),
+        )
+        for k in range(22)
+    )
     scene = Scene(Camera((0, 0, 3), (0, 0, -1), width=32, height=24), objs)
     renderer = Renderer()
     with pytest.raises(DeviceError, match="out of device memory: buffer 'cube_texels' needs 2214592512 elements"):
@@ -66,8 +76,8 @@ def test_scene_tables_past_the_limit_fail_before_any_upload():
 def test_setup_counter_bound_is_checked():
     """counters[0] may reach 5 pieces per triangle and view: checked like a buffer."""
     with pytest.raises(contract.SizeLimitError, match="'counters' needs"):
-        contract.check_count("counters", contract.MAX_APPENDED_PER_TRIANGLE * (2 ** 29), 4)
-    assert np.int64(contract.MAX_APPENDED_PER_TRIANGLE) * (2 ** 28) < contract.INDEX_LIMIT
+        contract.check_count("counters", contract.MAX_APPENDED_PER_TRIANGLE * (2**29), 4)
+    assert np.int64(contract.MAX_APPENDED_PER_TRIANGLE) * (2**28) < contract.INDEX_LIMIT
 
 
 # --------------------------------------------------------------------------- declared once
@@ -76,7 +86,8 @@ def test_setup_counter_bound_is_checked():
 def test_checked_in_layout_header_is_generated_from_the_contract():
     assert contract.HEADER_PATH == KERNELS / "common" / "layout.h"
     assert contract.HEADER_PATH.read_text() == contract.header_text(), (
-        "kernels/common/layout.h is stale: run python -m clreflect.host.contract --write-header")
+        "kernels/common/layout.h is stale: run python -m clreflect.host.contract --write-header"
+    )
     assert contract.main(["--check"]) == 0
 
 
@@ -91,18 +102,23 @@ def test_header_check_fails_when_stale(tmp_path, monkeypatch):
 def test_layout_header_compiles_alone(tmp_path):
     """Plain C: the header alone, and a kernel that only includes it, pass strict clang."""
     source = tmp_path / "only_layout.cl"
-    source.write_text('#include "common/layout.h"\n'
-                      "__kernel __attribute__((reqd_work_group_size(1, 1, 1)))\n"
-                      "void rows(__global int *restrict out) { out[0] = CLR_OBJ_ROWS + CLR_STAT_DEPTH_ESCAPE; }\n")
-    result = subprocess.run([CLANG, *CLANG_BASE, "-Werror", "-I", str(KERNELS), str(source)],
-                            capture_output=True, text=True)
+    source.write_text(
+        '#include "common/layout.h"\n'
+        "__kernel __attribute__((reqd_work_group_size(1, 1, 1)))\n"
+        "void rows(__global int *restrict out) { out[0] = CLR_OBJ_ROWS + CLR_STAT_DEPTH_ESCAPE; }\n"
+    )
+    result = subprocess.run(
+        [CLANG, *CLANG_BASE, "-Werror", "-I", str(KERNELS), str(source)], capture_output=True, text=True
+    )
     assert result.returncode == 0, result.stderr
 
 
 def kernel_signatures() -> dict:
     """name -> (file stem, work-group size text, [parameter declarations]) of every __kernel."""
-    pattern = re.compile(r"__kernel\s+__attribute__\(\(reqd_work_group_size\(\s*(\w+)\s*,[^)]*\)\)\)\s*"
-                         r"void\s+(\w+)\s*\(([^)]*)\)")
+    pattern = re.compile(
+        r"__kernel\s+__attribute__\(\(reqd_work_group_size\(\s*(\w+)\s*,[^)]*\)\)\)\s*"
+        r"void\s+(\w+)\s*\(([^)]*)\)"
+    )
     found = {}
     for path in sorted(KERNELS.glob("*.cl")):
         text = strip_comments(path.read_text())
@@ -173,8 +189,10 @@ def test_uploaded_tables_have_the_declared_counts():
     plan = layout.plan_frame(packed.views, RenderSettings())
     sizes = layout.frame_sizes(packed, plan, RenderSettings())
     assert sizes.num_textures == 1 and sizes.env_texels > 0 and sizes.cube_sizes == (8,)
-    tables = {**{name: getattr(packed, name) for name in contract.SCENE_BUFFERS},
-              **{name: getattr(plan, name) for name in contract.PLAN_BUFFERS}}
+    tables = {
+        **{name: getattr(packed, name) for name in contract.SCENE_BUFFERS},
+        **{name: getattr(plan, name) for name in contract.PLAN_BUFFERS},
+    }
     for name, array in tables.items():
         buf = contract.BUFFER[name]
         assert len(array) == buf.elements(sizes), name
@@ -212,8 +230,9 @@ def test_bench_and_fpga_model_use_one_traffic_model(renderer):
     pipe = renderer.pipeline
     work = frame_counts(scene, pipe, image.stats, pipe.read_visibility())
     est = fpga_model.estimate(pipe.settings, tune.frame_counts(pipe, image.stats))
-    assert {stage: work[stage]["bytes"] for stage in contract.STAGES} == \
-        {stage: est.stages[stage].bytes_per_frame for stage in contract.STAGES}
+    assert {stage: work[stage]["bytes"] for stage in contract.STAGES} == {
+        stage: est.stages[stage].bytes_per_frame for stage in contract.STAGES
+    }
     # Empty record slots cost their box and view tag, not a whole record.
     sizes = tune.frame_counts(pipe, image.stats)
     assert sizes.live_records < sizes.num_records

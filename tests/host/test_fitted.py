@@ -2,18 +2,28 @@
 
 import dataclasses
 
-import pytest
-
-from clreflect import RenderSettings, Renderer
+from clreflect import Renderer, RenderSettings
 from clreflect.host import fitted
 from clreflect.host.fitted import DeviceProfile, fitted_knobs, fitted_settings, isa_of, target_options
 
 
 def cpu(width, flags, l1d=32 * 1024, pocl=True):
-    return DeviceProfile(name="cpu", platform="PoCL", is_cpu=True, is_pocl_cpu=pocl, native_float_width=width,
-                         preferred_float_width=width, native_int_width=width, compute_units=2,
-                         local_mem_bytes=1 << 19, global_cache_bytes=1 << 23, max_work_group_size=4096,
-                         isa=isa_of(flags, width) if pocl else "", cpu_flags=flags, l1d_bytes=l1d)
+    return DeviceProfile(
+        name="cpu",
+        platform="PoCL",
+        is_cpu=True,
+        is_pocl_cpu=pocl,
+        native_float_width=width,
+        preferred_float_width=width,
+        native_int_width=width,
+        compute_units=2,
+        local_mem_bytes=1 << 19,
+        global_cache_bytes=1 << 23,
+        max_work_group_size=4096,
+        isa=isa_of(flags, width) if pocl else "",
+        cpu_flags=flags,
+        l1d_bytes=l1d,
+    )
 
 
 AVX512 = cpu(16, ("sse2", "sse4_1", "avx", "avx2", "fma", "avx512f", "avx512vl"), l1d=48 * 1024)
@@ -42,8 +52,18 @@ def test03_isa_without_flags_comes_from_the_width():
 
 
 def test04_other_devices_get_no_cpu_instructions_and_warp_sized_groups():
-    gpu = dataclasses.replace(AVX2, name="gpu", is_cpu=False, is_pocl_cpu=False, native_float_width=1,
-                              native_int_width=1, max_work_group_size=1024, isa="", cpu_flags=(), l1d_bytes=0)
+    gpu = dataclasses.replace(
+        AVX2,
+        name="gpu",
+        is_cpu=False,
+        is_pocl_cpu=False,
+        native_float_width=1,
+        native_int_width=1,
+        max_work_group_size=1024,
+        isa="",
+        cpu_flags=(),
+        l1d_bytes=0,
+    )
     assert target_options(gpu) == ("-DCLR_VECTOR_WIDTH=4",)
     knobs = fitted_knobs(gpu)
     assert knobs["shade_lanes"] == 4 and knobs["wg_shade"] == 64 and knobs["tile_log2"] == 3

@@ -34,8 +34,10 @@ def test_writes_one_icd_per_library_present(tmp_path):
     assert written == [icd.vendors_dir(prefix) / "intel-fpga_emu.icd"]
     assert written[0].read_text() == f"{prefix.resolve() / 'lib' / 'libintelocl_emu.so'}\n"
     # The CPU runtime's library is absent, so its wheel's file still names the placeholder.
-    assert icd.stale_icds(prefix) == [f"{icd.vendors_dir(prefix) / 'intel-cpu.icd'}: names "
-                                      f"{PLACEHOLDER}/libintelocl.so, which does not exist; run 'clreflect setup-icd'"]
+    assert icd.stale_icds(prefix) == [
+        f"{icd.vendors_dir(prefix) / 'intel-cpu.icd'}: names "
+        f"{PLACEHOLDER}/libintelocl.so, which does not exist; run 'clreflect setup-icd'"
+    ]
 
 
 def test_no_runtime_is_one_clear_error(tmp_path):
@@ -75,14 +77,18 @@ def test_cli_setup_icd(tmp_path, monkeypatch, capsys):
 REGISTERED = [library for _, library in icd.read_icds(icd.vendors_dir()) if library.is_file()]
 
 
-@pytest.mark.skipif(not REGISTERED, reason="no registered runtime in this environment "
-                                           "(pip install 'clreflect[intel]' && clreflect setup-icd)")
+@pytest.mark.skipif(
+    not REGISTERED,
+    reason="no registered runtime in this environment (pip install 'clreflect[intel]' && clreflect setup-icd)",
+)
 def test_registered_runtimes_appear_beside_pip_pocl():
     """In a fresh process (the loader reads its environment once), importing clreflect.host
     before the first OpenCL call makes the environment's runtimes appear, and pip's PoCL
     (found through pyopencl's own ICD folder) stays."""
-    probe = ("import clreflect.host, pyopencl as cl; "
-             "print('\\n'.join(p.name + ' | ' + p.version for p in cl.get_platforms()))")
+    probe = (
+        "import clreflect.host, pyopencl as cl; "
+        "print('\\n'.join(p.name + ' | ' + p.version for p in cl.get_platforms()))"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("OCL_ICD_FILENAMES", "OCL_ICD_VENDORS")}
     result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=env)
     assert result.returncode == 0, result.stderr[-2000:]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from clreflect import Camera, Light, Material, Object, RenderSettings, Renderer, Scene
+from clreflect import Camera, Light, Material, Object, Renderer, RenderSettings, Scene
 from clreflect.host.device import Device, DeviceError
 from tests.conftest import mesh_from_trimesh
 
@@ -15,8 +15,10 @@ def dense_scene():
     """Thousands of small triangles piled into a few tiles (an icosphere far away)."""
     ico = mesh_from_trimesh(trimesh.creation.icosphere(4), "ico")
     near = mesh_from_trimesh(trimesh.creation.icosphere(3), "ico")
-    objs = (Object(ico, Material(color=(0.9, 0.4, 0.1)), position=(0, 0, -6), scale=0.6),
-            Object(near, position=(1.2, 0.4, 0), scale=0.8))
+    objs = (
+        Object(ico, Material(color=(0.9, 0.4, 0.1)), position=(0, 0, -6), scale=0.6),
+        Object(near, position=(1.2, 0.4, 0), scale=0.8),
+    )
     return Scene(Camera((0, 0, 3), (0, 0, -1), width=64, height=48, fov_y=50), objs, (Light((2, 3, 4)),))
 
 
@@ -63,8 +65,11 @@ def test01b_first_frame_overflow_repeats_only_the_geometry(monkeypatch):
 def test02_clipped_piece_overflow_retries():
     """A wall crossing the near plane and the guard band makes extra clipped pieces."""
     wall = mesh_from_trimesh(trimesh.creation.box((400.0, 400.0, 0.1)), "wall")
-    scene = Scene(Camera((0, 0, 0.06), (0, 0, -1), width=40, height=30, near=0.05),
-                  (Object(wall, Material(cull="none"), rotation=(0, 80, 0)),), (Light((0, 0, 1)),))
+    scene = Scene(
+        Camera((0, 0, 0.06), (0, 0, -1), width=40, height=30, near=0.05),
+        (Object(wall, Material(cull="none"), rotation=(0, 80, 0)),),
+        (Light((0, 0, 1)),),
+    )
     a = Renderer(settings=RenderSettings(initial_extra=1)).render(scene)
     b = Renderer(settings=RenderSettings(initial_extra=4096)).render(scene)
     assert a.stats["clipped_pieces"] > 1 and a.stats["retries"] >= 1
@@ -117,10 +122,17 @@ def mirror_room(camera_x=0.0, light=(0.0, 3.0, 1.0)):
     box = dataclasses.replace(box, faces=box.faces[:, ::-1].copy())  # seen from inside
     ball = mesh_from_trimesh(trimesh.creation.icosphere(3), "ball")
     crate = mesh_from_trimesh(trimesh.creation.box((0.6, 0.6, 0.6)), "crate")
-    objs = (Object(box, Material(color=(0.7, 0.6, 0.5)), position=(0, 1.5, 0)),
-            Object(crate, Material(color=(0.2, 0.5, 0.9)), position=(1.4, 0.3, -0.8)),
-            Object(ball, Material(color=(0.9, 0.9, 0.9), reflectivity=0.7), position=(0, 0.6, 0), scale=0.6,
-                   reflection=Reflection(method="box", cube_size=32)))
+    objs = (
+        Object(box, Material(color=(0.7, 0.6, 0.5)), position=(0, 1.5, 0)),
+        Object(crate, Material(color=(0.2, 0.5, 0.9)), position=(1.4, 0.3, -0.8)),
+        Object(
+            ball,
+            Material(color=(0.9, 0.9, 0.9), reflectivity=0.7),
+            position=(0, 0.6, 0),
+            scale=0.6,
+            reflection=Reflection(method="box", cube_size=32),
+        ),
+    )
     cam = Camera((camera_x, 1.2, 2.6), (0, 0.6, 0), width=80, height=60, fov_y=60)
     return Scene(cam, objs, (Light(light),), ambient=(0.1, 0.1, 0.1))
 
@@ -189,8 +201,12 @@ def test09_a_camera_move_uploads_only_the_views(monkeypatch):
 
     ball = relit.objects[2]
     big = dataclasses.replace(relit.camera, width=320, height=240)
-    auto = dataclasses.replace(relit, camera=big, objects=relit.objects[:2] + (
-        dataclasses.replace(ball, reflection=dataclasses.replace(ball.reflection, cube_size=None)),))
+    auto = dataclasses.replace(
+        relit,
+        camera=big,
+        objects=relit.objects[:2]
+        + (dataclasses.replace(ball, reflection=dataclasses.replace(ball.reflection, cube_size=None)),),
+    )
     renderer.render(auto)
     near = dataclasses.replace(auto, camera=dataclasses.replace(big, position=(0.0, 0.9, 1.3)))
     packs.clear()

@@ -8,11 +8,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clreflect import RenderSettings, Renderer
-from clreflect.host.device import Device
+from clreflect import Renderer, RenderSettings
 from clreflect.host import fitted
-from clreflect.host.program import (STAGE_FILES, BuildError, build_logs, build_options, device_options,
-                                     kernels_dir, save_binaries)
+from clreflect.host.device import Device
+from clreflect.host.program import (
+    STAGE_FILES,
+    BuildError,
+    build_logs,
+    build_options,
+    device_options,
+    kernels_dir,
+    save_binaries,
+)
 from clreflect.scenes import load_default_scene
 
 RENDER_FROM_BINARIES = """
@@ -45,11 +52,15 @@ def test02_programs_are_cached_per_device_and_options(renderer):
 
 def test03_render_from_prebuilt_binaries_in_a_fresh_process(renderer, tmp_path):
     paths = save_binaries(renderer.device, RenderSettings(), tmp_path / "bin")
-    assert {p.name for p in paths} == {"vertex.bin", "setup.bin", "bin.bin", "raster.bin", "shade.bin",
-                                       "output.bin"}
+    assert {p.name for p in paths} == {"vertex.bin", "setup.bin", "bin.bin", "raster.bin", "shade.bin", "output.bin"}
     out = tmp_path / "from_binary.npy"
-    done = subprocess.run([sys.executable, "-c", RENDER_FROM_BINARIES, str(tmp_path / "bin"), str(out)],
-                          capture_output=True, text=True, timeout=300, cwd=Path(__file__).parents[2])
+    done = subprocess.run(
+        [sys.executable, "-c", RENDER_FROM_BINARIES, str(tmp_path / "bin"), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=Path(__file__).parents[2],
+    )
     assert done.returncode == 0, done.stderr
     assert np.array_equal(np.load(out), renderer.render(small_default_scene()).rgb)
 
@@ -68,7 +79,7 @@ def test05_target_options_on_pocl_cpu_only_and_prefetches_change_no_pixel(render
     profile = renderer.device.profile
     options = device_options(renderer.device)
     assert f"-DCLR_PREFETCH_AHEAD={fitted.PREFETCH_AHEAD}" in options
-    assert f"-DCLR_ESTIMATES={ {'avx512': 2, 'avx2': 1, 'avx': 1}.get(profile.isa, 0)}" in options
+    assert f"-DCLR_ESTIMATES={ {'avx512': 2, 'avx2': 1, 'avx': 1}.get(profile.isa, 0) }" in options
     scene = small_default_scene()
     settings = fitted.fitted_settings(profile)
     with_prefetches = Renderer(settings=settings).render(scene).rgb
@@ -88,4 +99,3 @@ def test06_fitted_builds_are_silent_and_logs_kept(renderer):
         key = str(kernels_dir() / name)
         assert key in build_logs, stage
         assert "warning" not in build_logs[key], (stage, build_logs[key][:400])
-

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from clreflect import RenderSettings, Renderer
+from clreflect import Renderer, RenderSettings
 from clreflect.scenes import load_default_scene
 
 
@@ -20,19 +20,23 @@ def reference(scene):
     return Renderer(settings=RenderSettings()).render(scene)
 
 
-@pytest.mark.parametrize("knobs", [
-    dict(tile_log2=3),
-    dict(bin_tiles_log2=1),
-    dict(bin_chunk_log2=0),
-    dict(bin_chunk_log2=1),
-    dict(bin_chunk_log2=10),
-    dict(bin_tiles_log2=4, tile_log2=3),
-    dict(wg_vertex=16, wg_setup=128, wg_bin=1, wg_raster=32, wg_shade=64, wg_output=16),
-    dict(shade_lanes=4),
-    dict(shade_lanes=8, wg_shade=4),
-    dict(shade_lanes=16, wg_shade=4),
-    dict(initial_pool=16, initial_extra=1),
-], ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()))
+@pytest.mark.parametrize(
+    "knobs",
+    [
+        dict(tile_log2=3),
+        dict(bin_tiles_log2=1),
+        dict(bin_chunk_log2=0),
+        dict(bin_chunk_log2=1),
+        dict(bin_chunk_log2=10),
+        dict(bin_tiles_log2=4, tile_log2=3),
+        dict(wg_vertex=16, wg_setup=128, wg_bin=1, wg_raster=32, wg_shade=64, wg_output=16),
+        dict(shade_lanes=4),
+        dict(shade_lanes=8, wg_shade=4),
+        dict(shade_lanes=16, wg_shade=4),
+        dict(initial_pool=16, initial_extra=1),
+    ],
+    ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()),
+)
 def test01_knobs_leave_the_image_bit_identical(scene, reference, knobs):
     """Arithmetic order does not depend on these knobs, so the images are bit-identical."""
     image = Renderer(settings=RenderSettings(**knobs)).render(scene)

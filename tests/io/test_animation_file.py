@@ -38,7 +38,10 @@ def write(tmp_path, animation: str):
 
 
 def test_orbit_and_object_keys_are_read(tmp_path):
-    scene = load_scene(write(tmp_path, """
+    scene = load_scene(
+        write(
+            tmp_path,
+            """
         [animation]
         frames = 24
         fps = 12
@@ -47,7 +50,9 @@ def test_orbit_and_object_keys_are_read(tmp_path):
         name = "ball"
         interpolation = "catmull-rom"
         keys = [{ frame = 0, position = [0, 0.5, 0], scale = 1 }, { frame = 23, position = [0, 1.5, 0], scale = 2 }]
-    """))
+    """,
+        )
+    )
     a = scene.animation
     assert (a.frames, a.fps) == (24, 12.0)
     assert a.camera == Orbit(target=(0, 0.5, 0), radius=3, height=0.5, turns=2)
@@ -56,7 +61,10 @@ def test_orbit_and_object_keys_are_read(tmp_path):
 
 
 def test_camera_keys_as_an_array_of_tables(tmp_path):
-    scene = load_scene(write(tmp_path, """
+    scene = load_scene(
+        write(
+            tmp_path,
+            """
         [animation]
         frames = 10
         [animation.camera]
@@ -68,38 +76,57 @@ def test_camera_keys_as_an_array_of_tables(tmp_path):
         frame = 9
         position = [4, 1, 0]
         fov_y = 40
-    """))
+    """,
+        )
+    )
     cam = scene.animation.camera
     assert isinstance(cam, Keyframes) and cam.interpolation == "linear"
     assert [k.frame for k in cam.keys] == [0, 9] and cam.fields == ("position", "fov_y")
 
 
-@pytest.mark.parametrize("animation, message", [
-    ("[animation]\nframes = 10\nfsp = 3\n", "animation.fsp: unknown key (did you mean 'fps'?)"),
-    ("[animation]\nframes = 10\nfps = 0\n", "animation.fps: must be in (0.0, 1000.0], got 0"),
-    ("[animation]\nframes = 10\nfps = -1\n", "animation.fps: must be in"),
-    ("[animation]\nfps = 10\n", "missing required key 'frames'"),
-    ("[animation]\nframes = 2.5\n", "animation.frames: expected an integer"),
-    ("[animation]\nframes = 10\ncamera = { keys = [{ frame = 0, position = [0, 1, 4] }] }\n",
-     "animation.camera.keys: a path needs at least two keyframes, got 1"),
-    ("[animation]\nframes = 10\ncamera = { keys = [{ frame = 0, positon = [0, 1, 4] }, { frame = 3 }] }\n",
-     "animation.camera.keys[0].positon: unknown key (did you mean 'position'?)"),
-    ("[animation]\nframes = 10\ncamera = { orbit = { radius = 3 }, keys = [] }\n", "exactly one of 'orbit'"),
-    ("[animation]\nframes = 10\ncamera = { orbit = { radius = -3 } }\n", "animation.camera.orbit.radius: must be"),
-    ("[animation]\nframes = 10\ncamera = { orbit = { radius = 3, turn = 2 } }\n",
-     "animation.camera.orbit.turn: unknown key (did you mean 'turns'?)"),
-    ("[animation]\nframes = 10\n[[animation.objects]]\nname = \"bal\"\n"
-     "keys = [{ frame = 0, position = [0, 0, 0] }, { frame = 1, position = [1, 0, 0] }]\n",
-     "animation.objects: no object named 'bal'"),
-    ("[animation]\nframes = 10\n[[animation.objects]]\nname = \"ball\"\n"
-     "keys = [{ frame = 0, target = [0, 0, 0] }, { frame = 1, target = [1, 0, 0] }]\n",
-     "animation.objects[0].keys[0].target: unknown key"),
-    ("[animation]\nframes = 10\n[[animation.objects]]\nname = \"ball\"\ninterpolation = \"spline\"\n"
-     "keys = [{ frame = 0, position = [0, 0, 0] }, { frame = 1, position = [1, 0, 0] }]\n",
-     "animation.objects[0].interpolation: must be one of 'linear', 'catmull-rom'"),
-    ("[animation]\nframes = 10\ncamera = { keys = [{ frame = 4, fov_y = 50 }, { frame = 2, fov_y = 40 }] }\n",
-     "animation.camera.keys[1].frame: frames must increase"),
-])
+@pytest.mark.parametrize(
+    "animation, message",
+    [
+        ("[animation]\nframes = 10\nfsp = 3\n", "animation.fsp: unknown key (did you mean 'fps'?)"),
+        ("[animation]\nframes = 10\nfps = 0\n", "animation.fps: must be in (0.0, 1000.0], got 0"),
+        ("[animation]\nframes = 10\nfps = -1\n", "animation.fps: must be in"),
+        ("[animation]\nfps = 10\n", "missing required key 'frames'"),
+        ("[animation]\nframes = 2.5\n", "animation.frames: expected an integer"),
+        (
+            "[animation]\nframes = 10\ncamera = { keys = [{ frame = 0, position = [0, 1, 4] }] }\n",
+            "animation.camera.keys: a path needs at least two keyframes, got 1",
+        ),
+        (
+            "[animation]\nframes = 10\ncamera = { keys = [{ frame = 0, positon = [0, 1, 4] }, { frame = 3 }] }\n",
+            "animation.camera.keys[0].positon: unknown key (did you mean 'position'?)",
+        ),
+        ("[animation]\nframes = 10\ncamera = { orbit = { radius = 3 }, keys = [] }\n", "exactly one of 'orbit'"),
+        ("[animation]\nframes = 10\ncamera = { orbit = { radius = -3 } }\n", "animation.camera.orbit.radius: must be"),
+        (
+            "[animation]\nframes = 10\ncamera = { orbit = { radius = 3, turn = 2 } }\n",
+            "animation.camera.orbit.turn: unknown key (did you mean 'turns'?)",
+        ),
+        (
+            '[animation]\nframes = 10\n[[animation.objects]]\nname = "bal"\n'
+            "keys = [{ frame = 0, position = [0, 0, 0] }, { frame = 1, position = [1, 0, 0] }]\n",
+            "animation.objects: no object named 'bal'",
+        ),
+        (
+            '[animation]\nframes = 10\n[[animation.objects]]\nname = "ball"\n'
+            "keys = [{ frame = 0, target = [0, 0, 0] }, { frame = 1, target = [1, 0, 0] }]\n",
+            "animation.objects[0].keys[0].target: unknown key",
+        ),
+        (
+            '[animation]\nframes = 10\n[[animation.objects]]\nname = "ball"\ninterpolation = "spline"\n'
+            "keys = [{ frame = 0, position = [0, 0, 0] }, { frame = 1, position = [1, 0, 0] }]\n",
+            "animation.objects[0].interpolation: must be one of 'linear', 'catmull-rom'",
+        ),
+        (
+            "[animation]\nframes = 10\ncamera = { keys = [{ frame = 4, fov_y = 50 }, { frame = 2, fov_y = 40 }] }\n",
+            "animation.camera.keys[1].frame: frames must increase",
+        ),
+    ],
+)
 def test_bad_animation_tables_name_the_field(tmp_path, animation, message):
     path = write(tmp_path, animation)
     with pytest.raises(SceneError) as info:

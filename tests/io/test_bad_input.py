@@ -15,9 +15,9 @@ from clreflect import image as image_mod
 from clreflect.host.device import DeviceError
 from clreflect.image import Image
 from clreflect.io.loaders import load_mesh, load_texture
+from clreflect.io.scenefile import load_scene
 from clreflect.render import Renderer
 from clreflect.scene.model import Mesh, SceneError
-from clreflect.io.scenefile import load_scene
 
 QUAD = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
 CAMERA = Camera((0.5, 0.5, 3), (0.5, 0.5, 0), width=32, height=24, fov_y=40)
@@ -48,12 +48,17 @@ def test02_non_manifold_and_unreferenced_vertices_render(renderer, tmp_path):
     # Three triangles share the edge 1-3 (a fin), and vertices 6 and 7 are used by no face.
     text = QUAD + "v 0.5 0.5 -1\nv 9 9 9\nv -9 -9 -9\nf 1 2 3\nf 1 3 4\nf 1 3 5\n"
     mesh = load_mesh(obj(tmp_path, text))
-    assert len(mesh.positions) == 5 and np.isfinite(mesh.normals).all()   # trimesh drops unused ones
+    assert len(mesh.positions) == 5 and np.isfinite(mesh.normals).all()  # trimesh drops unused ones
     image = renderer.render(Scene(CAMERA, (Object(mesh),)))
     assert np.isfinite(image.rgb).all() and (image.tri_id >= 0).sum() > 50
     # Built in code, unreferenced vertices stay and change nothing.
-    extra = Mesh(np.r_[mesh.positions, [[9, 9, 9], [-9, -9, -9]]], np.r_[mesh.normals, [[0, 0, 1]] * 2],
-                 np.zeros((7, 2)), mesh.faces, "extra")
+    extra = Mesh(
+        np.r_[mesh.positions, [[9, 9, 9], [-9, -9, -9]]],
+        np.r_[mesh.normals, [[0, 0, 1]] * 2],
+        np.zeros((7, 2)),
+        mesh.faces,
+        "extra",
+    )
     again = renderer.render(Scene(CAMERA, (Object(extra),)))
     assert (again.tri_id == image.tri_id).all()
 
@@ -148,37 +153,57 @@ primitive = "plane"
 size = [6, 6]
 color = [0.5, 0.6, 0.7]
 """
-TOKENS = ["nan", "inf", "-inf", "-1", "0", "1e309", "1.5", "4097", '"x"', "true", "[]", "[1, 2]", "{}",
-          '"tri.obj"', '"tex.png"', '"nothere.png"', '"depth"', '"sphere"', "[0, 0, 0]", "-0.0"]
+TOKENS = [
+    "nan",
+    "inf",
+    "-inf",
+    "-1",
+    "0",
+    "1e309",
+    "1.5",
+    "4097",
+    '"x"',
+    "true",
+    "[]",
+    "[1, 2]",
+    "{}",
+    '"tri.obj"',
+    '"tex.png"',
+    '"nothere.png"',
+    '"depth"',
+    '"sphere"',
+    "[0, 0, 0]",
+    "-0.0",
+]
 
 
 def mutate(text: str, rng: random.Random) -> str:
     lines = text.splitlines()
     kind = rng.randrange(7)
-    if kind == 0:                       # replace a value
+    if kind == 0:  # replace a value
         i = rng.randrange(len(lines))
         if "=" in lines[i]:
             lines[i] = lines[i].split("=")[0] + "= " + rng.choice(TOKENS)
-    elif kind == 1:                     # replace one number
+    elif kind == 1:  # replace one number
         numbers = list(re.finditer(r"-?\d+(\.\d+)?", text))
         if numbers:
             m = rng.choice(numbers)
-            return text[:m.start()] + rng.choice(TOKENS) + text[m.end():]
-    elif kind == 2:                     # misspell a key
+            return text[: m.start()] + rng.choice(TOKENS) + text[m.end() :]
+    elif kind == 2:  # misspell a key
         i = rng.randrange(len(lines))
         key = lines[i].split("=")[0].strip()
         if key and "=" in lines[i] and len(key) > 2:
             j = rng.randrange(len(key))
-            lines[i] = key[:j] + key[j + 1:] + " =" + lines[i].split("=", 1)[1]
-    elif kind == 3:                     # drop or duplicate a line
+            lines[i] = key[:j] + key[j + 1 :] + " =" + lines[i].split("=", 1)[1]
+    elif kind == 3:  # drop or duplicate a line
         i = rng.randrange(len(lines))
-        lines[i:i + 1] = [] if rng.random() < 0.5 else [lines[i], lines[i]]
-    elif kind == 4:                     # random bytes somewhere
+        lines[i : i + 1] = [] if rng.random() < 0.5 else [lines[i], lines[i]]
+    elif kind == 4:  # random bytes somewhere
         i = rng.randrange(len(text))
         return text[:i] + "".join(chr(rng.randrange(32, 127)) for _ in range(rng.randrange(1, 5))) + text[i:]
-    elif kind == 5:                     # truncate
-        return text[:rng.randrange(len(text))]
-    else:                               # swap two lines
+    elif kind == 5:  # truncate
+        return text[: rng.randrange(len(text))]
+    else:  # swap two lines
         i, j = rng.randrange(len(lines)), rng.randrange(len(lines))
         lines[i], lines[j] = lines[j], lines[i]
     return "\n".join(lines) + "\n"
@@ -205,7 +230,7 @@ def test07_fuzzed_scene_files_give_a_clear_error_or_a_correct_render(renderer, t
             outcomes["error"] += 1
             continue
         cam = scene.camera
-        if cam.width * cam.height > 64 * 64:       # a fuzzed size; the render itself is what we test
+        if cam.width * cam.height > 64 * 64:  # a fuzzed size; the render itself is what we test
             scene = dataclasses.replace(scene, camera=dataclasses.replace(cam, width=24, height=16))
         image = renderer.render(scene)
         assert np.isfinite(image.rgb).all() and image.rgb.min() >= 0
@@ -219,7 +244,9 @@ def test_too_many_reflectors_is_a_clear_error():
     from clreflect.scene.model import MAX_REFLECTORS
 
     ball = primitives.sphere(0.1, 8, 4)
-    mirrors = tuple(clreflect.Object(ball, clreflect.Material(reflectivity=0.5), position=(i, 0, 0))
-                    for i in range(MAX_REFLECTORS + 1))
+    mirrors = tuple(
+        clreflect.Object(ball, clreflect.Material(reflectivity=0.5), position=(i, 0, 0))
+        for i in range(MAX_REFLECTORS + 1)
+    )
     with pytest.raises(clreflect.SceneError, match=f"at most {MAX_REFLECTORS} objects with reflectivity"):
         clreflect.Scene(clreflect.Camera(), mirrors)

@@ -9,7 +9,8 @@ import io
 import os
 
 import numpy as np
-from hypothesis import assume, event, given, strategies as st
+from hypothesis import assume, event, given
+from hypothesis import strategies as st
 from PIL import Image as PILImage
 
 from clreflect.image import Image
@@ -18,8 +19,7 @@ from clreflect.scene.colors import srgb_to_linear
 from clreflect.scene.model import SceneError
 
 MODES = ("1", "L", "LA", "P", "RGB", "RGBA", "I;16", "I", "F", "CMYK")
-FORMATS = {"PNG": ".png", "TIFF": ".tif", "BMP": ".bmp", "JPEG": ".jpg", "GIF": ".gif", "WEBP": ".webp",
-           "PPM": ".ppm"}
+FORMATS = {"PNG": ".png", "TIFF": ".tif", "BMP": ".bmp", "JPEG": ".jpg", "GIF": ".gif", "WEBP": ".webp", "PPM": ".ppm"}
 
 
 def reference_texels(path, color_space):
@@ -41,7 +41,7 @@ def reference_texels(path, color_space):
 def images(draw):
     mode = draw(st.sampled_from(MODES))
     w, h = draw(st.integers(1, 40)), draw(st.integers(1, 40))
-    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     if mode == "F":
         data = rng.uniform(-0.5, 2.0, (h, w)).astype(np.float32)
         img = PILImage.fromarray(data, "F")
@@ -53,19 +53,23 @@ def images(draw):
     return img
 
 
-@given(img=images(), fmt=st.sampled_from(sorted(FORMATS)), color_space=st.sampled_from(["srgb", "linear"]),
-       damage=st.sampled_from(["none", "none", "truncate", "flip"]), cut=st.floats(0.0, 1.0),
-       flips=st.lists(st.tuples(st.floats(0, 1), st.integers(0, 255)), min_size=1, max_size=8))
-def test01_texture_files_load_exactly_or_fail_in_one_line(tmp_path_factory, img, fmt, color_space, damage, cut,
-                                                           flips):
+@given(
+    img=images(),
+    fmt=st.sampled_from(sorted(FORMATS)),
+    color_space=st.sampled_from(["srgb", "linear"]),
+    damage=st.sampled_from(["none", "none", "truncate", "flip"]),
+    cut=st.floats(0.0, 1.0),
+    flips=st.lists(st.tuples(st.floats(0, 1), st.integers(0, 255)), min_size=1, max_size=8),
+)
+def test01_texture_files_load_exactly_or_fail_in_one_line(tmp_path_factory, img, fmt, color_space, damage, cut, flips):
     buf = io.BytesIO()
     try:
         img.save(buf, format=fmt)
     except (OSError, ValueError, KeyError):
-        assume(False)                           # Pillow cannot write this mode in this format
+        assume(False)  # Pillow cannot write this mode in this format
     data = bytearray(buf.getvalue())
     if damage == "truncate":
-        data = data[:int(cut * len(data))]
+        data = data[: int(cut * len(data))]
     elif damage == "flip":
         for where, value in flips:
             data[min(int(where * len(data)), len(data) - 1)] = value
@@ -85,11 +89,24 @@ def test01_texture_files_load_exactly_or_fail_in_one_line(tmp_path_factory, img,
     assert np.array_equal(texture.texels, want)
 
 
-KINDS = ("new", "existing", "folder", "missing_parent", "bad_suffix", "no_suffix", "symlink", "dangling_symlink",
-         "symlink_loop", "fifo", "nul", "unicode", "stale_temporary")
+KINDS = (
+    "new",
+    "existing",
+    "folder",
+    "missing_parent",
+    "bad_suffix",
+    "no_suffix",
+    "symlink",
+    "dangling_symlink",
+    "symlink_loop",
+    "fifo",
+    "nul",
+    "unicode",
+    "stale_temporary",
+)
 
 
-@given(kind=st.sampled_from(KINDS), suffix=st.sampled_from([".png", ".npy", ".PNG"]), seed=st.integers(0, 2 ** 16))
+@given(kind=st.sampled_from(KINDS), suffix=st.sampled_from([".png", ".npy", ".PNG"]), seed=st.integers(0, 2**16))
 def test02_output_targets_get_the_image_or_one_line_and_no_debris(tmp_path_factory, kind, suffix, seed):
     rng = np.random.default_rng(seed)
     rgb = rng.uniform(0, 1, (5, 7, 3)).astype(np.float32)
@@ -143,4 +160,4 @@ def test02_output_targets_get_the_image_or_one_line_and_no_debris(tmp_path_facto
         assert np.array_equal(np.load(target), rgb)
     assert not [p for p in folder.iterdir() if p.name.startswith(".")], "temporaries left behind"
     if kind == "symlink":
-        assert (folder / "real.bin").read_bytes() == b"keep"     # the link is replaced, not its target
+        assert (folder / "real.bin").read_bytes() == b"keep"  # the link is replaced, not its target

@@ -78,10 +78,21 @@ def export_gltf(scene, path, light_intensity=1.0):
         texture = None
         if m.color_texture is not None:
             texture = PILImage.fromarray(TEXTURE)
-        pbr = PBRMaterial(name=obj.name, baseColorFactor=list(m.color) + [1.0], metallicFactor=0.0,
-                          roughnessFactor=1.0, emissiveFactor=list(m.emissive), baseColorTexture=texture)
-        mesh = trimesh.Trimesh(obj.mesh.positions, obj.mesh.faces, vertex_normals=obj.mesh.normals,
-                               visual=TextureVisuals(uv=obj.mesh.uvs, material=pbr), process=False)
+        pbr = PBRMaterial(
+            name=obj.name,
+            baseColorFactor=list(m.color) + [1.0],
+            metallicFactor=0.0,
+            roughnessFactor=1.0,
+            emissiveFactor=list(m.emissive),
+            baseColorTexture=texture,
+        )
+        mesh = trimesh.Trimesh(
+            obj.mesh.positions,
+            obj.mesh.faces,
+            vertex_normals=obj.mesh.normals,
+            visual=TextureVisuals(uv=obj.mesh.uvs, material=pbr),
+            process=False,
+        )
         graph.add_geometry(mesh, node_name=obj.name, geom_name=f"{obj.name}_mesh", transform=obj.world_from_model)
     graph.export(str(path), include_normals=True)
     edit_json(path, lambda header: _add_camera_and_lights(header, scene, light_intensity))
@@ -97,28 +108,49 @@ def edit_json(path, edit):
         return
     data = path.read_bytes()
     length = int.from_bytes(data[12:16], "little")
-    header = json.loads(data[20:20 + length])
+    header = json.loads(data[20 : 20 + length])
     edit(header)
     text = json.dumps(header).encode()
     text += b" " * (-len(text) % 4)  # chunks are 4-byte aligned
-    rest = data[20 + length:]
-    path.write_bytes(data[:8] + (20 + len(text) + len(rest)).to_bytes(4, "little")
-                     + len(text).to_bytes(4, "little") + data[16:20] + text + rest)
+    rest = data[20 + length :]
+    path.write_bytes(
+        data[:8]
+        + (20 + len(text) + len(rest)).to_bytes(4, "little")
+        + len(text).to_bytes(4, "little")
+        + data[16:20]
+        + text
+        + rest
+    )
 
 
 def _add_camera_and_lights(header, scene, light_intensity):
     cam = scene.camera
-    header["cameras"] = [{"type": "perspective", "name": "main", "perspective": {
-        "yfov": math.radians(cam.fov_y), "aspectRatio": cam.width / cam.height, "znear": cam.near, "zfar": cam.far}}]
+    header["cameras"] = [
+        {
+            "type": "perspective",
+            "name": "main",
+            "perspective": {
+                "yfov": math.radians(cam.fov_y),
+                "aspectRatio": cam.width / cam.height,
+                "znear": cam.near,
+                "zfar": cam.far,
+            },
+        }
+    ]
     nodes = header["nodes"]
-    nodes.append({"name": "camera_node", "camera": 0,
-                  "matrix": list(np.asarray(cam.world_from_view).T.reshape(-1))})
+    nodes.append({"name": "camera_node", "camera": 0, "matrix": list(np.asarray(cam.world_from_view).T.reshape(-1))})
     lights = []
     for i, light in enumerate(scene.lights):
-        lights.append({"type": "point", "color": [c / light_intensity for c in light.color],
-                       "intensity": light_intensity})
-        nodes.append({"name": f"light{i}", "translation": list(light.position),
-                      "extensions": {"KHR_lights_punctual": {"light": i}}})
+        lights.append(
+            {"type": "point", "color": [c / light_intensity for c in light.color], "intensity": light_intensity}
+        )
+        nodes.append(
+            {
+                "name": f"light{i}",
+                "translation": list(light.position),
+                "extensions": {"KHR_lights_punctual": {"light": i}},
+            }
+        )
     header["extensions"] = {"KHR_lights_punctual": {"lights": lights}}
     header["extensionsUsed"] = ["KHR_lights_punctual"]
     header["scenes"][0]["nodes"] += list(range(len(nodes) - 1 - len(lights), len(nodes)))
@@ -133,7 +165,8 @@ def renderer():
 def toml_scene(tmp_path):
     PILImage.fromarray(TEXTURE).save(tmp_path / "tex.png")
     text = SCENE.replace("color = [0.2, 0.4, 0.6]", f"color = {_k255([0.2, 0.4, 0.6])}").replace(
-        "color = [0.6, 0.6, 0.6]", f"color = {_k255([0.6, 0.6, 0.6])}")
+        "color = [0.6, 0.6, 0.6]", f"color = {_k255([0.6, 0.6, 0.6])}"
+    )
     (tmp_path / "scene.toml").write_text(text)
     return load_scene(tmp_path / "scene.toml")
 
@@ -160,8 +193,9 @@ def test01_exported_scene_renders_the_same_image(tmp_path, toml_scene, renderer)
         assert np.allclose(mine.material.color, theirs.material.color)
         assert np.allclose(mine.material.emissive, theirs.material.emissive)
         assert mine.material.specular == (0.0, 0.0, 0.0) and mine.material.shininess == 1.0
-    assert np.array_equal(scene.objects[0].material.color_texture.texels,
-                          toml_scene.objects[0].material.color_texture.texels)
+    assert np.array_equal(
+        scene.objects[0].material.color_texture.texels, toml_scene.objects[0].material.color_texture.texels
+    )
     _same_image(renderer.render(dataclasses.replace(scene, ambient=toml_scene.ambient)), renderer.render(toml_scene))
 
 
@@ -183,10 +217,15 @@ def test03_include_with_overrides_renders_the_toml_scene(tmp_path, toml_scene, r
     mirror = 'reflectivity = 0.7\nreflection = { method = "sphere", cube_size = 32 }\n'
     extra_light = "[[lights]]\nposition = [0, 5, 0]\ncolor = [0.2, 0.2, 0.2]\n"
     (tmp_path / "mirror.toml").write_text(
-        (tmp_path / "scene.toml").read_text().replace('name = "ball"\n', 'name = "ball"\n' + mirror) + extra_light)
+        (tmp_path / "scene.toml").read_text().replace('name = "ball"\n', 'name = "ball"\n' + mirror) + extra_light
+    )
     (tmp_path / "include.toml").write_text(
-        'include = { path = "scene.gltf", width = 64 }\nambient = [0.05, 0.05, 0.05]\n' + extra_light
-        + "[overrides.ball]\n" + mirror + "[overrides.floor]\ncull = \"none\"\nemissive = [0.1, 0.0, 0.05]\n")
+        'include = { path = "scene.gltf", width = 64 }\nambient = [0.05, 0.05, 0.05]\n'
+        + extra_light
+        + "[overrides.ball]\n"
+        + mirror
+        + '[overrides.floor]\ncull = "none"\nemissive = [0.1, 0.0, 0.05]\n'
+    )
     included = load_scene(tmp_path / "include.toml")
     reference = load_scene(tmp_path / "mirror.toml")
     assert len(included.lights) == 3 and included.objects[1].material.reflectivity == 0.7
@@ -195,8 +234,13 @@ def test03_include_with_overrides_renders_the_toml_scene(tmp_path, toml_scene, r
 
 
 def _write_pbr(tmp_path, base, metallic, roughness, emissive=(0, 0, 0), double_sided=False, extra=None):
-    pbr = PBRMaterial(baseColorFactor=list(base) + [1.0], metallicFactor=metallic, roughnessFactor=roughness,
-                      emissiveFactor=list(emissive), doubleSided=double_sided)
+    pbr = PBRMaterial(
+        baseColorFactor=list(base) + [1.0],
+        metallicFactor=metallic,
+        roughnessFactor=roughness,
+        emissiveFactor=list(emissive),
+        doubleSided=double_sided,
+    )
     box = trimesh.creation.box()
     box.visual = TextureVisuals(uv=np.zeros((len(box.vertices), 2)), material=pbr)
     graph = trimesh.Scene()
@@ -208,8 +252,10 @@ def _write_pbr(tmp_path, base, metallic, roughness, emissive=(0, 0, 0), double_s
     return path
 
 
-@pytest.mark.parametrize("base, metallic, roughness", [
-    ((1.0, 0.2, 0.2), 0.0, 0.5), ((0.8, 0.6, 0.2), 1.0, 0.1), ((0.4, 0.4, 0.4), 0.5, 0.0), ((1, 1, 1), 1.0, 1.0)])
+@pytest.mark.parametrize(
+    "base, metallic, roughness",
+    [((1.0, 0.2, 0.2), 0.0, 0.5), ((0.8, 0.6, 0.2), 1.0, 0.1), ((0.4, 0.4, 0.4), 0.5, 0.0), ((1, 1, 1), 1.0, 1.0)],
+)
 def test04_pbr_to_phong_rule(tmp_path, base, metallic, roughness):
     """The documented rule, computed here from the formulas, on factors read back from a file."""
     base = np.array(_k255(base))
@@ -219,7 +265,7 @@ def test04_pbr_to_phong_rule(tmp_path, base, metallic, roughness):
     assert np.allclose(material.color, base * (1 - metallic * smooth))
     assert np.allclose(material.specular, f0 * smooth)
     assert material.shininess == pytest.approx(min(max(2 / max(roughness, 1e-3) ** 4 - 2, 1), 1e4))
-    expected_k = metallic * smooth ** 2
+    expected_k = metallic * smooth**2
     assert material.reflectivity == pytest.approx(expected_k if expected_k >= MIN_REFLECTIVITY else 0.0)
     assert material.emissive == pytest.approx((0.1, 0.2, 0.3)) and material.cull == "none"
     assert material.specular_model == "blinn"
@@ -233,13 +279,21 @@ def test05_node_hierarchy_and_light_kinds(tmp_path):
 
     def add(header):
         header["cameras"] = [{"type": "perspective", "perspective": {"yfov": 1.0, "znear": 0.1}}]
-        header["extensions"] = {"KHR_lights_punctual": {"lights": [
-            {"type": "spot", "color": [1, 0.5, 0.25], "intensity": 2.0},
-            {"type": "directional"}]}}
+        header["extensions"] = {
+            "KHR_lights_punctual": {
+                "lights": [{"type": "spot", "color": [1, 0.5, 0.25], "intensity": 2.0}, {"type": "directional"}]
+            }
+        }
         nodes = header["nodes"]
         # parent: moved to x = 10, turned 90 degrees about +Y (its -Z now points along -X)
-        nodes.append({"name": "rig", "translation": [10, 0, 0], "rotation": [0, half, 0, half],
-                      "children": [len(nodes) + 1, len(nodes) + 2, len(nodes) + 3]})
+        nodes.append(
+            {
+                "name": "rig",
+                "translation": [10, 0, 0],
+                "rotation": [0, half, 0, half],
+                "children": [len(nodes) + 1, len(nodes) + 2, len(nodes) + 3],
+            }
+        )
         nodes.append({"name": "eye", "camera": 0, "translation": [0, 1, 2]})
         nodes.append({"name": "spot", "translation": [0, 0, 1], "extensions": {"KHR_lights_punctual": {"light": 0}}})
         nodes.append({"name": "sun", "extensions": {"KHR_lights_punctual": {"light": 1}}})
@@ -259,10 +313,13 @@ def test05_node_hierarchy_and_light_kinds(tmp_path):
     assert np.allclose(plain.lights[0].position, plain.camera.position)
 
 
-@pytest.mark.parametrize("content, message", [
-    (None, "missing.glb: scene file not found"),
-    (b"not a glb at all", "bad.glb: cannot read glTF file"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (None, "missing.glb: scene file not found"),
+        (b"not a glb at all", "bad.glb: cannot read glTF file"),
+    ],
+)
 def test06_unreadable_files_are_one_line(tmp_path, content, message):
     path = tmp_path / ("missing.glb" if content is None else "bad.glb")
     if content is not None:
@@ -280,8 +337,10 @@ def test07_bad_include_and_overrides_name_file_field_and_value(tmp_path):
         ('include = "pbr.gltf"\n[overrides.thing]\nreflectivity = 2\n', "overrides.thing.reflectivity"),
         ('include = "pbr.gltf"\n[overrides.thing]\nshiny = 2\n', "overrides.thing.shiny: unknown key"),
         ('include = "scene.toml"\n', "include.path: expected a .gltf or .glb file"),
-        ('[overrides.thing]\nreflectivity = 0.5\n[camera]\nposition=[0,0,1]\ntarget=[0,0,0]\n',
-         "overrides: changes included objects"),
+        (
+            "[overrides.thing]\nreflectivity = 0.5\n[camera]\nposition=[0,0,1]\ntarget=[0,0,0]\n",
+            "overrides: changes included objects",
+        ),
     ]
     for text, message in cases:
         scene_file = tmp_path / "bad.toml"

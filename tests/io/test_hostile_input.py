@@ -53,6 +53,7 @@ def one_error_line(capsys) -> str:
 
 # ---- output targets ---------------------------------------------------------------------
 
+
 def test01_output_naming_a_folder_is_refused_before_rendering(tmp_path, capsys, monkeypatch):
     (tmp_path / "out.png").mkdir()
     monkeypatch.setattr(Renderer, "render", lambda *a: pytest.fail("rendered before checking the output"))
@@ -109,14 +110,14 @@ def test05_interrupted_save_removes_its_temporary(tmp_path, monkeypatch):
 
 def test06_the_next_save_removes_stale_temporaries_of_a_killed_save(tmp_path):
     image = Image(rgb=np.zeros((4, 4, 3), np.float32), srgb=np.zeros((4, 4, 3), np.uint8))
-    stale = tmp_path / ".out.png.k3j_x9ab.png"           # what a SIGKILLed save leaves
+    stale = tmp_path / ".out.png.k3j_x9ab.png"  # what a SIGKILLed save leaves
     stale.write_bytes(b"\x89PNG partial")
     old = time.time() - 60
     os.utime(stale, (old, old))
-    other = tmp_path / ".other.png.k3j_x9ab.png"         # another target's: not ours to remove
+    other = tmp_path / ".other.png.k3j_x9ab.png"  # another target's: not ours to remove
     other.write_bytes(b"x")
     os.utime(other, (old, old))
-    fresh = tmp_path / ".out.png.zz12ab34.png"           # could be a save in progress right now
+    fresh = tmp_path / ".out.png.zz12ab34.png"  # could be a save in progress right now
     fresh.write_bytes(b"x")
     image.save(tmp_path / "out.png")
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([other.name, fresh.name, "out.png"])
@@ -136,10 +137,14 @@ def test07_a_save_in_progress_keeps_its_temporary(tmp_path):
 
 # ---- scene files and the files they name --------------------------------------------------
 
+
 def test08_nul_byte_in_a_texture_path_names_the_field(tmp_path):
     path = write_scene(tmp_path, 'color_texture = "a\\u0000b.png"')
-    with pytest.raises(SceneError, match=r"^.*s\.toml: objects\[0\]\.color_texture\.path: file name 'a\\x00b\.png' "
-                                         r"contains a NUL character$"):
+    with pytest.raises(
+        SceneError,
+        match=r"^.*s\.toml: objects\[0\]\.color_texture\.path: file name 'a\\x00b\.png' "
+        r"contains a NUL character$",
+    ):
         load_scene(path)
 
 
@@ -147,13 +152,16 @@ def test09_fifo_and_symlink_loop_are_named_and_never_read(tmp_path):
     fifo = tmp_path / "pipe.toml"
     os.mkfifo(fifo)
     with pytest.raises(SceneError, match=r"pipe\.toml: scene file is a FIFO, not a regular file$"):
-        load_scene(fifo)   # opening it for reading would block forever
+        load_scene(fifo)  # opening it for reading would block forever
     os.symlink(tmp_path / "b.obj", tmp_path / "a.obj")
     os.symlink(tmp_path / "a.obj", tmp_path / "b.obj")
     path = write_scene(tmp_path, "").read_text().replace('primitive = "sphere"', 'mesh = "a.obj"')
     (tmp_path / "loop.toml").write_text(path)
-    with pytest.raises(SceneError, match=r"loop\.toml: objects\[0\]\.mesh: .*a\.obj: mesh file is a symbolic link "
-                                         r"loop$"):
+    with pytest.raises(
+        SceneError,
+        match=r"loop\.toml: objects\[0\]\.mesh: .*a\.obj: mesh file is a symbolic link "
+        r"loop$",
+    ):
         load_scene(tmp_path / "loop.toml")
     os.mkfifo(tmp_path / "tex.png")
     with pytest.raises(SceneError, match=r"objects\[0\]\.color_texture: image file is a FIFO, not a regular file"):
@@ -164,8 +172,9 @@ def test10_deeply_nested_toml_names_the_file(tmp_path, capsys):
     path = tmp_path / "deep.toml"
     path.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
     assert cli.main(["render", str(path), "-o", str(tmp_path / "o.png")]) == 2
-    assert one_error_line(capsys).startswith(f"clreflect: error: {path}: invalid TOML: arrays or inline tables "
-                                             "nested too deeply")
+    assert one_error_line(capsys).startswith(
+        f"clreflect: error: {path}: invalid TOML: arrays or inline tables nested too deeply"
+    )
 
 
 @pytest.mark.parametrize("suffix", [".obj", ".stl"])
@@ -179,9 +188,14 @@ def test11_garbage_meshes_are_one_clear_line(tmp_path, suffix):
     assert "charset_normalizer" not in message and "ModuleNotFoundError" not in message
 
 
-@pytest.mark.parametrize("value, message", [("inf", "contains NaN or Inf"),
-                                            ("1e39", "value 1e+39 exceeds the float32 range (largest 3.40282e+38)"),
-                                            ("-1e39", "value -1e+39 exceeds the float32 range (largest 3.40282e+38)")])
+@pytest.mark.parametrize(
+    "value, message",
+    [
+        ("inf", "contains NaN or Inf"),
+        ("1e39", "value 1e+39 exceeds the float32 range (largest 3.40282e+38)"),
+        ("-1e39", "value -1e+39 exceeds the float32 range (largest 3.40282e+38)"),
+    ],
+)
 def test12_non_float32_vertices_without_numpy_warnings(tmp_path, value, message):
     path = tmp_path / "v.obj"
     path.write_text(f"v 0 0 0\nv {value} 0 0\nv 0 1 0\nf 1 2 3\n")
@@ -192,6 +206,7 @@ def test12_non_float32_vertices_without_numpy_warnings(tmp_path, value, message)
 
 
 # ---- textures: memory, limit, stats --------------------------------------------------------
+
 
 def test13_texture_memory_is_proportional_to_the_texels(tmp_path):
     """A greyscale PNG compresses to almost nothing; decoding must cost about the 12 bytes per
@@ -217,8 +232,11 @@ def test14_max_texture_texels_refuses_before_decoding(tmp_path, monkeypatch):
     monkeypatch.setattr(PILImage.Image, "load", lambda self: pytest.fail("decoded an image over the limit"))
     path = write_scene(tmp_path, 'color_texture = "t.png"').read_text()
     (tmp_path / "small.toml").write_text("max_texture_texels = 500\n" + path)
-    with pytest.raises(SceneError, match=r"small\.toml: objects\[0\]\.color_texture: .*t\.png is 30x20 = 600 texels, "
-                                         r"more than max_texture_texels = 500$"):
+    with pytest.raises(
+        SceneError,
+        match=r"small\.toml: objects\[0\]\.color_texture: .*t\.png is 30x20 = 600 texels, "
+        r"more than max_texture_texels = 500$",
+    ):
         load_scene(tmp_path / "small.toml")
 
 
@@ -230,11 +248,14 @@ def test15_texture_memory_is_reported_and_the_scene_limit_applies(renderer, tmp_
     assert stats["texture_host_bytes"] == 128 * 12 and stats["texture_device_bytes"] == (128 + 16) * 16
     import dataclasses
 
-    with pytest.raises(SceneError, match=r"textures and environment hold 128 texels, more than max_texture_texels = 100"):
+    with pytest.raises(
+        SceneError, match=r"textures and environment hold 128 texels, more than max_texture_texels = 100"
+    ):
         dataclasses.replace(scene, max_texture_texels=100)
 
 
 # ---- quality = "auto" ----------------------------------------------------------------------
+
 
 def test16_unreachable_auto_budget_renders_the_best_candidate_and_says_so(renderer, tmp_path, capsys):
     import dataclasses
@@ -243,7 +264,7 @@ def test16_unreachable_auto_budget_renders_the_best_candidate_and_says_so(render
 
     fixed = mirror_scenes.flat_mirror(16, "classic", 48, 36)
     scene = dataclasses.replace(fixed, quality="auto", max_error=1e-6)
-    image = renderer.render(scene)           # once a TypeError: nothing was measured
+    image = renderer.render(scene)  # once a TypeError: nothing was measured
     (choice,) = image.stats["auto"]
     assert not choice["meets_budget"] and choice["measured_error"] > 1e-6
     assert np.isfinite(image.rgb).all()
@@ -253,13 +274,18 @@ def test16_unreachable_auto_budget_renders_the_best_candidate_and_says_so(render
 
 # ---- threads -------------------------------------------------------------------------------
 
+
 def test17_one_renderer_shared_by_two_threads_gives_each_its_own_frame():
     renderer = Renderer()
     cam = Camera((0, 0, 4), (0, 0, 0), width=40, height=30)
-    scenes = [Scene(cam, (Object(primitives.sphere(1.0, 24, 12), Material(color=(0.9, 0.2, 0.1))),),
-                    (Light((2, 3, 4)),)),
-              Scene(cam, (Object(primitives.box(1.4), Material(color=(0.1, 0.3, 0.9)), rotation=(20, 30, 0)),),
-                    (Light((-2, 3, 4)),))]
+    scenes = [
+        Scene(cam, (Object(primitives.sphere(1.0, 24, 12), Material(color=(0.9, 0.2, 0.1))),), (Light((2, 3, 4)),)),
+        Scene(
+            cam,
+            (Object(primitives.box(1.4), Material(color=(0.1, 0.3, 0.9)), rotation=(20, 30, 0)),),
+            (Light((-2, 3, 4)),),
+        ),
+    ]
     expected = [renderer.render(s).rgb for s in scenes]
     wrong, errors = [], []
 

@@ -7,10 +7,10 @@ import pytest
 import trimesh
 from PIL import Image
 
-from clreflect.scene.colors import linear_to_srgb, srgb_to_linear
 from clreflect.io.loaders import load_environment, load_mesh, load_texture, smooth_normals
-from clreflect.scene.primitives import box
+from clreflect.scene.colors import linear_to_srgb, srgb_to_linear
 from clreflect.scene.model import SceneError
+from clreflect.scene.primitives import box
 
 # A 2x2x2 cube as 12 triangles, CCW from outside. With `vn` every corner is
 # written once per face, so its edges are hard.
@@ -25,8 +25,12 @@ v 1 1 1
 v -1 1 1
 """
 CUBE_QUADS = [  # (corners, normal index)
-    ((5, 6, 7, 8), 1), ((2, 1, 4, 3), 2), ((6, 2, 3, 7), 3),
-    ((1, 5, 8, 4), 4), ((8, 7, 3, 4), 5), ((1, 2, 6, 5), 6),
+    ((5, 6, 7, 8), 1),
+    ((2, 1, 4, 3), 2),
+    ((6, 2, 3, 7), 3),
+    ((1, 5, 8, 4), 4),
+    ((8, 7, 3, 4), 5),
+    ((1, 2, 6, 5), 6),
 ]
 CUBE_VN = "vn 0 0 1\nvn 0 0 -1\nvn 1 0 0\nvn -1 0 0\nvn 0 1 0\nvn 0 -1 0\n"
 CUBE_VT = "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
@@ -39,8 +43,7 @@ def cube_obj(normals: bool, uvs: bool) -> str:
             refs = []
             for k in tri:
                 t = f"{k + 1}" if uvs else ""
-                refs.append(f"{corners[k]}/{t}/{n}" if normals else
-                            f"{corners[k]}/{t}" if uvs else f"{corners[k]}")
+                refs.append(f"{corners[k]}/{t}/{n}" if normals else f"{corners[k]}/{t}" if uvs else f"{corners[k]}")
             lines.append("f " + " ".join(refs) + "\n")
     return "".join(lines)
 
@@ -58,6 +61,7 @@ def save_png(path, pixels, mode="RGB"):
 
 
 # ---- colours -------------------------------------------------------------------
+
 
 def test_srgb_decode_matches_the_piecewise_formula():
     c = np.linspace(0.0, 1.0, 1001)
@@ -83,6 +87,7 @@ def test_srgb_keeps_shape_and_handles_negatives_without_nan():
 
 
 # ---- meshes ---------------------------------------------------------------------
+
 
 def test_obj_with_vn_keeps_hard_edges(tmp_path):
     path = tmp_path / "cube.obj"
@@ -156,8 +161,9 @@ def test_smooth_normals_fall_back_for_cancelling_and_unused_vertices():
 
 def test_glb_node_transforms_are_applied_and_mirroring_keeps_ccw(tmp_path):
     b = box()
-    geom = trimesh.Trimesh(b.positions, b.faces, vertex_normals=b.normals, process=False,
-                           visual=trimesh.visual.TextureVisuals(uv=b.uvs))
+    geom = trimesh.Trimesh(
+        b.positions, b.faces, vertex_normals=b.normals, process=False, visual=trimesh.visual.TextureVisuals(uv=b.uvs)
+    )
     scene = trimesh.Scene()
     shift = np.eye(4)
     shift[:3, 3] = [10, 0, 0]
@@ -174,7 +180,8 @@ def test_glb_node_transforms_are_applied_and_mirroring_keeps_ccw(tmp_path):
     # File normals survive (hard box edges) and agree with the faces' winding.
     np.testing.assert_allclose(mesh.normals[mesh.faces], np.repeat(face_n[:, None], 3, 1), atol=1e-5)
     centre = mesh.positions[mesh.faces].mean(axis=1) - np.where(
-        mesh.positions[mesh.faces[:, 0], :1] > 0, [10, 0, 0], [-10, 0, 0])
+        mesh.positions[mesh.faces[:, 0], :1] > 0, [10, 0, 0], [-10, 0, 0]
+    )
     assert (np.einsum("fj,fj->f", face_n, centre) > 0).all()  # outward
     assert np.ptp(mesh.uvs) == pytest.approx(1.0)
 
@@ -201,6 +208,7 @@ def test_mesh_errors_name_the_file(tmp_path):
 
 # ---- textures ---------------------------------------------------------------------
 
+
 def test_texture_row_zero_is_the_top_row_and_srgb_is_decoded(tmp_path):
     pixels = np.zeros((3, 2, 3), np.uint8)
     pixels[0] = [[255, 0, 0], [0, 255, 0]]  # top row: red, green
@@ -215,8 +223,9 @@ def test_texture_row_zero_is_the_top_row_and_srgb_is_decoded(tmp_path):
 
 def test_texture_table_options(tmp_path):
     save_png(tmp_path / "t.png", np.full((4, 4, 3), 128))
-    tex = load_texture({"path": "t.png", "color_space": "linear", "filter": "nearest", "wrap": "clamp"},
-                       tmp_path, "tex")
+    tex = load_texture(
+        {"path": "t.png", "color_space": "linear", "filter": "nearest", "wrap": "clamp"}, tmp_path, "tex"
+    )
     np.testing.assert_allclose(tex.texels, 128 / 255, rtol=1e-6)
     assert (tex.filter, tex.wrap) == ("nearest", "clamp")
 
@@ -240,19 +249,23 @@ def test_texture_cache_shares_one_texture(tmp_path):
     assert a is b and a is not c
 
 
-@pytest.mark.parametrize("spec, pattern", [
-    ("nothere.png", r"^tex: image file not found: .*nothere\.png$"),
-    ({"path": "t.png", "filtr": "nearest"}, r"^tex\.filtr: unknown key \(did you mean 'filter'\?\)$"),
-    ({"path": "t.png", "filter": "linear"},
-     r"^tex\.filter: must be one of 'bilinear', 'nearest', got 'linear'"),
-    ({"path": "t.png", "wrap": "mirror"}, r"^tex\.wrap: must be one of 'repeat', 'clamp', got 'mirror'$"),
-    ({"path": "t.png", "color_space": "srbg"},
-     r"^tex\.color_space: must be one of .*got 'srbg' \(did you mean 'srgb'\?\)$"),
-    ({"filter": "nearest"}, r"^tex: missing required key 'path'$"),
-    ({"path": 3}, r"^tex\.path: expected a string, got 3$"),
-    (3, r"^tex: expected a file name or a table, got 3$"),
-    ("bad.png", r"^tex: cannot read image .*bad\.png"),
-])
+@pytest.mark.parametrize(
+    "spec, pattern",
+    [
+        ("nothere.png", r"^tex: image file not found: .*nothere\.png$"),
+        ({"path": "t.png", "filtr": "nearest"}, r"^tex\.filtr: unknown key \(did you mean 'filter'\?\)$"),
+        ({"path": "t.png", "filter": "linear"}, r"^tex\.filter: must be one of 'bilinear', 'nearest', got 'linear'"),
+        ({"path": "t.png", "wrap": "mirror"}, r"^tex\.wrap: must be one of 'repeat', 'clamp', got 'mirror'$"),
+        (
+            {"path": "t.png", "color_space": "srbg"},
+            r"^tex\.color_space: must be one of .*got 'srbg' \(did you mean 'srgb'\?\)$",
+        ),
+        ({"filter": "nearest"}, r"^tex: missing required key 'path'$"),
+        ({"path": 3}, r"^tex\.path: expected a string, got 3$"),
+        (3, r"^tex: expected a file name or a table, got 3$"),
+        ("bad.png", r"^tex: cannot read image .*bad\.png"),
+    ],
+)
 def test_texture_errors_name_field_and_value(tmp_path, spec, pattern):
     save_png(tmp_path / "t.png", np.zeros((2, 2, 3)))
     (tmp_path / "bad.png").write_bytes(b"\x89PNG not really")
@@ -262,8 +275,7 @@ def test_texture_errors_name_field_and_value(tmp_path, spec, pattern):
 
 # ---- environments -------------------------------------------------------------------
 
-FACE_COLOURS = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255],
-                         [255, 255, 0], [0, 255, 255], [255, 0, 255]], np.uint8)
+FACE_COLOURS = np.array([[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 0], [0, 255, 255], [255, 0, 255]], np.uint8)
 
 
 def test_environment_faces_in_gl_order(tmp_path):
@@ -278,10 +290,17 @@ def test_environment_faces_in_gl_order(tmp_path):
 def _gl_direction(face: int, sc, tc):
     """Direction of cube-map coordinates (sc, tc) in [-1, 1] on a GL face (OpenGL spec table)."""
     one = np.ones_like(sc)
-    return np.stack([
-        (one, -tc, -sc), (-one, -tc, sc), (sc, one, tc),
-        (sc, -one, -tc), (sc, -tc, one), (-sc, -tc, -one),
-    ][face], -1)
+    return np.stack(
+        [
+            (one, -tc, -sc),
+            (-one, -tc, sc),
+            (sc, one, tc),
+            (sc, -one, -tc),
+            (sc, -tc, one),
+            (-sc, -tc, -one),
+        ][face],
+        -1,
+    )
 
 
 def _gl_lookup(d, s):
@@ -291,7 +310,10 @@ def _gl_lookup(d, s):
     m = abs(d[axis])
     x, y, z = d / m
     sc, tc = [(-z, -y), (z, -y), (x, z), (x, -z), (x, -y), (-x, -y)][face]
-    to_index = lambda c: min(int((c + 1) / 2 * s), s - 1)
+
+    def to_index(c):
+        return min(int((c + 1) / 2 * s), s - 1)
+
     return face, to_index(tc), to_index(sc)
 
 
@@ -299,7 +321,7 @@ def test_environment_cross_cuts_gl_oriented_faces(tmp_path):
     s = 8
     # Paint the cross with its own pixel coordinates, so that continuity across a
     # fold shows up as neighbouring texels having neighbouring colours.
-    y, x = np.mgrid[0:3 * s, 0:4 * s]
+    y, x = np.mgrid[0 : 3 * s, 0 : 4 * s]
     cross = np.stack([x * 7, y * 10, np.zeros_like(x)], -1)
     save_png(tmp_path / "cross.png", cross)
     env = load_environment({"cross": "cross.png", "color_space": "linear"}, tmp_path)
@@ -311,7 +333,11 @@ def test_environment_cross_cuts_gl_oriented_faces(tmp_path):
     centre = (np.arange(s) + 0.5) / s * 2 - 1
     beyond = 1 + 1 / s
     edges = [  # face, coordinate pushed beyond its edge
-        (4, "sc", beyond), (4, "sc", -beyond), (4, "tc", beyond), (4, "tc", -beyond), (0, "sc", beyond),
+        (4, "sc", beyond),
+        (4, "sc", -beyond),
+        (4, "tc", beyond),
+        (4, "tc", -beyond),
+        (0, "sc", beyond),
     ]
     for face, which, value in edges:
         for k, c in enumerate(centre):
@@ -330,21 +356,33 @@ def test_environment_srgb_default(tmp_path):
     np.testing.assert_allclose(env.faces, srgb_to_linear(128 / 255), rtol=1e-6)
 
 
-@pytest.mark.parametrize("spec, pattern", [
-    ({}, r"^environment: give exactly one of 'faces' \(six files\) or 'cross' \(one file\)$"),
-    ({"cross": "cross.png", "faces": ["a.png"] * 6}, r"^environment: give exactly one of"),
-    ({"faces": ["sq.png"] * 5}, r"^environment\.faces: expected 6 file names .*got \['sq\.png'"),
-    ({"faces": ["sq.png"] * 5 + ["wide.png"]},
-     r"^environment\.faces\[5\]: .*wide\.png is 8x4, faces must be square$"),
-    ({"faces": ["sq.png"] * 5 + ["big.png"]},
-     r"^environment\.faces\[5\]: .*big\.png is 8x8, but faces\[0\] is 4x4; all faces must be the same size$"),
-    ({"faces": ["sq.png"] * 5 + ["gone.png"]}, r"^environment\.faces\[5\]: image file not found: .*gone\.png$"),
-    ({"cross": "wide.png"}, r"^environment\.cross: .*wide\.png is 8x4, expected a 4:3 horizontal cross"),
-    ({"cross": "cross.png", "colour_space": "srgb"},
-     r"^environment\.colour_space: unknown key \(did you mean 'color_space'\?\)$"),
-    ({"cross": "cross.png", "color_space": "rgb"}, r"^environment\.color_space: must be one of 'srgb', 'linear', got 'rgb'"),
-    ("sky.png", r"^environment: expected a table, got 'sky\.png'$"),
-])
+@pytest.mark.parametrize(
+    "spec, pattern",
+    [
+        ({}, r"^environment: give exactly one of 'faces' \(six files\) or 'cross' \(one file\)$"),
+        ({"cross": "cross.png", "faces": ["a.png"] * 6}, r"^environment: give exactly one of"),
+        ({"faces": ["sq.png"] * 5}, r"^environment\.faces: expected 6 file names .*got \['sq\.png'"),
+        (
+            {"faces": ["sq.png"] * 5 + ["wide.png"]},
+            r"^environment\.faces\[5\]: .*wide\.png is 8x4, faces must be square$",
+        ),
+        (
+            {"faces": ["sq.png"] * 5 + ["big.png"]},
+            r"^environment\.faces\[5\]: .*big\.png is 8x8, but faces\[0\] is 4x4; all faces must be the same size$",
+        ),
+        ({"faces": ["sq.png"] * 5 + ["gone.png"]}, r"^environment\.faces\[5\]: image file not found: .*gone\.png$"),
+        ({"cross": "wide.png"}, r"^environment\.cross: .*wide\.png is 8x4, expected a 4:3 horizontal cross"),
+        (
+            {"cross": "cross.png", "colour_space": "srgb"},
+            r"^environment\.colour_space: unknown key \(did you mean 'color_space'\?\)$",
+        ),
+        (
+            {"cross": "cross.png", "color_space": "rgb"},
+            r"^environment\.color_space: must be one of 'srgb', 'linear', got 'rgb'",
+        ),
+        ("sky.png", r"^environment: expected a table, got 'sky\.png'$"),
+    ],
+)
 def test_environment_errors_name_field_and_value(tmp_path, spec, pattern):
     save_png(tmp_path / "sq.png", np.zeros((4, 4, 3)))
     save_png(tmp_path / "big.png", np.zeros((8, 8, 3)))

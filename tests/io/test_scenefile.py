@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from clreflect.scene.model import MAX_LIGHTS, Reflection, SceneError
 from clreflect.io.scenefile import load_scene
+from clreflect.scene.model import MAX_LIGHTS, Reflection, SceneError
 from clreflect.scenes import default_scene_path, load_default_scene
 
 CAMERA = """\
@@ -34,8 +34,7 @@ f 2 3 4
 
 def scene_text(top="", camera="", light="", obj='primitive = "sphere"', tail=""):
     """A small valid scene with extra lines in each section."""
-    return (f"{top}\n{CAMERA}{camera}\n\n{LIGHT}{light}\n\n"
-            f"[[objects]]\n{obj}\n\n{tail}\n")
+    return f"{top}\n{CAMERA}{camera}\n\n{LIGHT}{light}\n\n[[objects]]\n{obj}\n\n{tail}\n"
 
 
 @pytest.fixture
@@ -62,6 +61,7 @@ def expect_error(path, pattern):
 
 
 # ---- good scenes -------------------------------------------------------------------
+
 
 def test_minimal_scene(folder):
     scene = load_scene(write(folder, scene_text()))
@@ -98,7 +98,8 @@ specular_model = "blinn"
 reflectivity = 0.25
 cull = "none"
 reflection = { method = "depth", cube_size = 128, radius = 3, box_min = [-1, -1, -1], box_max = [1, 1, 1], distance = 2.5 }
-""")
+""",
+    )
     scene = load_scene(write(folder, text))
     cam = scene.camera
     assert scene.name == "full" and scene.ambient == (0.1, 0.2, 0.3)
@@ -115,14 +116,17 @@ reflection = { method = "depth", cube_size = 128, radius = 3, box_min = [-1, -1,
     assert obj.reflection == Reflection("depth", 128, 3.0, (-1, -1, -1), (1, 1, 1), 2.5)
 
 
-@pytest.mark.parametrize("obj, tris", [
-    ('primitive = "sphere"\nradius = 2\nsegments = 8\nrings = 4', 2 * 8 * 3),
-    ('primitive = "box"\nsize = 2', 12),
-    ('primitive = "box"\nsize = [1, 2, 3]', 12),
-    ('primitive = "plane"\nsize = [1, 2]\nsubdivisions = 3', 18),
-    ('primitive = "plane"\nsize = 4', 2),
-    ('mesh = "tetra.obj"\nscale = 2', 4),
-])
+@pytest.mark.parametrize(
+    "obj, tris",
+    [
+        ('primitive = "sphere"\nradius = 2\nsegments = 8\nrings = 4', 2 * 8 * 3),
+        ('primitive = "box"\nsize = 2', 12),
+        ('primitive = "box"\nsize = [1, 2, 3]', 12),
+        ('primitive = "plane"\nsize = [1, 2]\nsubdivisions = 3', 18),
+        ('primitive = "plane"\nsize = 4', 2),
+        ('mesh = "tetra.obj"\nscale = 2', 4),
+    ],
+)
 def test_primitives_and_meshes(folder, obj, tris):
     scene = load_scene(write(folder, scene_text(obj=obj)))
     assert scene.objects[0].mesh.num_tris == tris
@@ -131,8 +135,9 @@ def test_primitives_and_meshes(folder, obj, tris):
 def test_color_texture_defaults_color_to_white(folder):
     textured = load_scene(write(folder, scene_text(obj='primitive = "box"\ncolor_texture = "wood.png"')))
     assert textured.objects[0].material.color == (1, 1, 1)
-    tinted = load_scene(write(folder, scene_text(
-        obj='primitive = "box"\ncolor_texture = "wood.png"\ncolor = [1, 0, 0]')))
+    tinted = load_scene(
+        write(folder, scene_text(obj='primitive = "box"\ncolor_texture = "wood.png"\ncolor = [1, 0, 0]'))
+    )
     assert tinted.objects[0].material.color == (1, 0, 0)
     plain = load_scene(write(folder, scene_text(obj='primitive = "box"')))
     assert plain.objects[0].material.color == (0.8, 0.8, 0.8)
@@ -149,8 +154,9 @@ def test_relative_paths_resolve_against_the_scene_folder(folder, monkeypatch):
     (scenes / "assets" / "tetra.obj").write_text(CUBE_OBJ)
     Image.fromarray(np.zeros((2, 2, 3), np.uint8)).save(scenes / "assets" / "t.png")
     Image.fromarray(np.zeros((6, 8, 3), np.uint8)).save(scenes / "sky.png")
-    text = scene_text(obj='mesh = "assets/tetra.obj"\ncolor_texture = "assets/t.png"',
-                      tail='[environment]\ncross = "sky.png"')
+    text = scene_text(
+        obj='mesh = "assets/tetra.obj"\ncolor_texture = "assets/t.png"', tail='[environment]\ncross = "sky.png"'
+    )
     write(scenes, text)
     elsewhere = folder / "elsewhere"
     elsewhere.mkdir()
@@ -189,29 +195,49 @@ ERRORS = [
     (dict(top="cmaera = 1"), r"cmaera: unknown key \(did you mean 'camera'\?\)$"),
     (dict(camera="fovy = 40"), r"camera\.fovy: unknown key \(did you mean 'fov_y'\?\)$"),
     (dict(light="colour = [1, 1, 1]"), r"lights\[0\]\.colour: unknown key \(did you mean 'color'\?\)$"),
-    (dict(obj='primitive = "sphere"\ncolr = [1, 1, 1]'), r"objects\[0\]\.colr: unknown key \(did you mean 'color'\?\)$"),
-    (dict(obj='primitive = "sphere"\nreflection = { methd = "box" }'),
-     r"objects\[0\]\.reflection\.methd: unknown key \(did you mean 'method'\?\)$"),
-    (dict(obj='primitive = "sphere"\ncolor_texture = { path = "wood.png", warp = "clamp" }'),
-     r"objects\[0\]\.color_texture\.warp: unknown key \(did you mean 'wrap'\?\)$"),
+    (
+        dict(obj='primitive = "sphere"\ncolr = [1, 1, 1]'),
+        r"objects\[0\]\.colr: unknown key \(did you mean 'color'\?\)$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { methd = "box" }'),
+        r"objects\[0\]\.reflection\.methd: unknown key \(did you mean 'method'\?\)$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\ncolor_texture = { path = "wood.png", warp = "clamp" }'),
+        r"objects\[0\]\.color_texture\.warp: unknown key \(did you mean 'wrap'\?\)$",
+    ),
     (dict(tail='[environment]\ncros = "sky.png"'), r"environment\.cros: unknown key \(did you mean 'cross'\?\)$"),
-    (dict(obj='primitive = "sphere"\nsize = 1'),
-     r"objects\[0\]\.size: not a field of primitive 'sphere' \(its fields: radius, segments, rings\)$"),
+    (
+        dict(obj='primitive = "sphere"\nsize = 1'),
+        r"objects\[0\]\.size: not a field of primitive 'sphere' \(its fields: radius, segments, rings\)$",
+    ),
     (dict(obj='mesh = "tetra.obj"\nradius = 1'), r"objects\[0\]\.radius: not a field of a mesh file$"),
     # wrong types and shapes
     (dict(obj='primitive = "sphere"\ncolor = [1, 2]'), r"objects\[0\]\.color: expected 3 numbers, got \[1, 2\]$"),
     (dict(obj='primitive = "sphere"\ncolor = "red"'), r"objects\[0\]\.color: expected 3 numbers, got 'red'$"),
-    (dict(obj='primitive = "sphere"\nposition = [0, "1", 0]'),
-     r"objects\[0\]\.position: expected 3 numbers, got \[0, '1', 0\]$"),
-    (dict(obj='primitive = "sphere"\nscale = [1, 2]'), r"objects\[0\]\.scale: expected a number or 3 numbers, got \[1, 2\]$"),
+    (
+        dict(obj='primitive = "sphere"\nposition = [0, "1", 0]'),
+        r"objects\[0\]\.position: expected 3 numbers, got \[0, '1', 0\]$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nscale = [1, 2]'),
+        r"objects\[0\]\.scale: expected a number or 3 numbers, got \[1, 2\]$",
+    ),
     (dict(obj='primitive = "sphere"\nradius = "big"'), r"objects\[0\]\.radius: expected a number, got 'big'$"),
     (dict(obj='primitive = "sphere"\nshininess = true'), r"objects\[0\]\.shininess: expected a number, got True$"),
     (dict(obj='primitive = "sphere"\nsegments = 8.5'), r"objects\[0\]\.segments: expected an integer, got 8\.5$"),
     (dict(obj='primitive = "sphere"\nname = 3'), r"objects\[0\]\.name: expected a string, got 3$"),
     (dict(camera="width = 640.0"), r"camera\.width: expected an integer, got 640\.0$"),
-    (dict(obj='primitive = "sphere"\ncolor_texture = 3'), r"objects\[0\]\.color_texture: expected a file name or a table, got 3$"),
+    (
+        dict(obj='primitive = "sphere"\ncolor_texture = 3'),
+        r"objects\[0\]\.color_texture: expected a file name or a table, got 3$",
+    ),
     # NaN and Inf
-    (dict(obj='primitive = "sphere"\nposition = [nan, 0, 0]'), r"objects\[0\]\.position: values must be finite, got \[nan, 0, 0\]$"),
+    (
+        dict(obj='primitive = "sphere"\nposition = [nan, 0, 0]'),
+        r"objects\[0\]\.position: values must be finite, got \[nan, 0, 0\]$",
+    ),
     (dict(camera="fov_y = inf"), r"camera\.fov_y: must be finite, got inf$"),
     (dict(obj='primitive = "sphere"\nradius = -inf'), r"objects\[0\]\.radius: must be finite, got -inf$"),
     (dict(top="ambient = [0, nan, 0]"), r"ambient: values must be finite, got \[0, nan, 0\]$"),
@@ -229,55 +255,103 @@ ERRORS = [
     (dict(obj='primitive = "box"\nsize = [1, 0, 1]'), r"objects\[0\]\.size: must be in \(0\.0, inf\], got 0$"),
     (dict(obj='primitive = "plane"\nsize = -2'), r"objects\[0\]\.size: must be in \(0\.0, inf\], got -2$"),
     (dict(obj='primitive = "plane"\nsubdivisions = 0'), r"objects\[0\]\.subdivisions: must be in \[1, 4096\], got 0$"),
-    (dict(obj='primitive = "torus"\nmajor_radius = 1\nminor_radius = 2'),
-     r"objects\[0\]\.minor_radius: must be less than major_radius 1\.0, got 2$"),
-    (dict(obj='primitive = "sphere"\nscale = 0'), r"objects\[0\]\.scale: must be non-zero on every axis, got \(0\.0, 0\.0, 0\.0\)$"),
-    (dict(obj='primitive = "sphere"\nreflectivity = 1.5'), r"objects\[0\]\.reflectivity: must be in \[0\.0, 1\.0\], got 1\.5$"),
-    (dict(obj='primitive = "sphere"\nreflectivity = -0.1'), r"objects\[0\]\.reflectivity: must be in \[0\.0, 1\.0\], got -0\.1$"),
-    (dict(obj='primitive = "sphere"\nshininess = -1'), r"objects\[0\]\.shininess: must be in \[0\.0, 10000\.0\], got -1$"),
-    (dict(obj='primitive = "sphere"\ncolor = [1, -1, 0]'), r"objects\[0\]\.color: values must be >= 0, got \[1, -1, 0\]$"),
+    (
+        dict(obj='primitive = "torus"\nmajor_radius = 1\nminor_radius = 2'),
+        r"objects\[0\]\.minor_radius: must be less than major_radius 1\.0, got 2$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nscale = 0'),
+        r"objects\[0\]\.scale: must be non-zero on every axis, got \(0\.0, 0\.0, 0\.0\)$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflectivity = 1.5'),
+        r"objects\[0\]\.reflectivity: must be in \[0\.0, 1\.0\], got 1\.5$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflectivity = -0.1'),
+        r"objects\[0\]\.reflectivity: must be in \[0\.0, 1\.0\], got -0\.1$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nshininess = -1'),
+        r"objects\[0\]\.shininess: must be in \[0\.0, 10000\.0\], got -1$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\ncolor = [1, -1, 0]'),
+        r"objects\[0\]\.color: values must be >= 0, got \[1, -1, 0\]$",
+    ),
     (dict(light="color = [-1, 0, 0]"), r"lights\[0\]\.color: values must be >= 0, got \[-1, 0, 0\]$"),
     (dict(top="ambient = [-0.1, 0, 0]"), r"ambient: values must be >= 0, got \[-0\.1, 0, 0\]$"),
     # choices
-    (dict(obj='primitive = "sphre"'),
-     r"objects\[0\]\.primitive: must be one of 'sphere', 'box', 'plane', 'torus', got 'sphre' \(did you mean 'sphere'\?\)$"),
-    (dict(obj='primitive = "sphere"\nspecular_model = "blin"'),
-     r"objects\[0\]\.specular_model: must be one of 'phong', 'blinn', got 'blin' \(did you mean 'blinn'\?\)$"),
-    (dict(obj='primitive = "sphere"\ncull = "front"'), r"objects\[0\]\.cull: must be one of 'back', 'none', got 'front'$"),
-    (dict(obj='primitive = "sphere"\nreflection = { method = "bx" }'),
-     r"objects\[0\]\.reflection\.method: must be one of .*got 'bx' \(did you mean 'box'\?\)$"),
+    (
+        dict(obj='primitive = "sphre"'),
+        r"objects\[0\]\.primitive: must be one of 'sphere', 'box', 'plane', 'torus', got 'sphre' \(did you mean 'sphere'\?\)$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nspecular_model = "blin"'),
+        r"objects\[0\]\.specular_model: must be one of 'phong', 'blinn', got 'blin' \(did you mean 'blinn'\?\)$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\ncull = "front"'),
+        r"objects\[0\]\.cull: must be one of 'back', 'none', got 'front'$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { method = "bx" }'),
+        r"objects\[0\]\.reflection\.method: must be one of .*got 'bx' \(did you mean 'box'\?\)$",
+    ),
     # reflection
-    (dict(obj='primitive = "sphere"\nreflection = { cube_size = 0 }'),
-     r"objects\[0\]\.reflection\.cube_size: must be in \[1, 4096\], got 0$"),
-    (dict(obj='primitive = "sphere"\nreflection = { cube_size = 64.5 }'),
-     r"objects\[0\]\.reflection\.cube_size: expected an integer, got 64\.5$"),
-    (dict(obj='primitive = "sphere"\nreflection = { cube_size = "big" }'),
-     r"objects\[0\]\.reflection\.cube_size: expected an integer, got 'big'$"),
-    (dict(obj='primitive = "sphere"\nreflection = { radius = 0 }'),
-     r"objects\[0\]\.reflection\.radius: must be in \(0\.0, inf\], got 0$"),
-    (dict(obj='primitive = "sphere"\nreflection = { distance = nan }'),
-     r"objects\[0\]\.reflection\.distance: must be finite, got nan$"),
-    (dict(obj='primitive = "sphere"\nreflection = { box_min = [0, 0, 0] }'),
-     r"objects\[0\]\.reflection: give both box_min and box_max, or neither$"),
-    (dict(obj='primitive = "sphere"\nreflection = { box_min = [0, 0, 0], box_max = [1, 0, 1] }'),
-     r"objects\[0\]\.reflection: box_min \(0\.0, 0\.0, 0\.0\) must be below box_max \(1\.0, 0\.0, 1\.0\) on every axis$"),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { cube_size = 0 }'),
+        r"objects\[0\]\.reflection\.cube_size: must be in \[1, 4096\], got 0$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { cube_size = 64.5 }'),
+        r"objects\[0\]\.reflection\.cube_size: expected an integer, got 64\.5$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { cube_size = "big" }'),
+        r"objects\[0\]\.reflection\.cube_size: expected an integer, got 'big'$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { radius = 0 }'),
+        r"objects\[0\]\.reflection\.radius: must be in \(0\.0, inf\], got 0$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { distance = nan }'),
+        r"objects\[0\]\.reflection\.distance: must be finite, got nan$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { box_min = [0, 0, 0] }'),
+        r"objects\[0\]\.reflection: give both box_min and box_max, or neither$",
+    ),
+    (
+        dict(obj='primitive = "sphere"\nreflection = { box_min = [0, 0, 0], box_max = [1, 0, 1] }'),
+        r"objects\[0\]\.reflection: box_min \(0\.0, 0\.0, 0\.0\) must be below box_max \(1\.0, 0\.0, 1\.0\) on every axis$",
+    ),
     (dict(obj='primitive = "sphere"\nreflection = "box"'), r"objects\[0\]\.reflection: expected a table, got 'box'$"),
     # structure
-    (dict(obj='primitive = "sphere"\nmesh = "tetra.obj"'),
-     r"objects\[0\]: give exactly one of 'mesh' \(a file\) or 'primitive' \('sphere', 'box', 'plane', 'torus'\)$"),
+    (
+        dict(obj='primitive = "sphere"\nmesh = "tetra.obj"'),
+        r"objects\[0\]: give exactly one of 'mesh' \(a file\) or 'primitive' \('sphere', 'box', 'plane', 'torus'\)$",
+    ),
     (dict(obj='name = "nothing"'), r"objects\[0\]: give exactly one of 'mesh'"),
-    (dict(obj='primitive = "plane"\nemissive = [1, 1, 1]\nemissive_texture = "wood.png"'),
-     r"objects\[0\]: give 'emissive' or 'emissive_texture', not both$"),
+    (
+        dict(obj='primitive = "plane"\nemissive = [1, 1, 1]\nemissive_texture = "wood.png"'),
+        r"objects\[0\]: give 'emissive' or 'emissive_texture', not both$",
+    ),
     (dict(tail='[environment]\ncross = "wide.png"'), r"environment\.cross: .*wide\.png is 8x4, expected a 4:3"),
     # files
     (dict(obj='mesh = "nothere.obj"'), r"objects\[0\]\.mesh: .*nothere\.obj: mesh file not found$"),
     (dict(obj='mesh = "empty.obj"'), r"objects\[0\]\.mesh: .*empty\.obj: mesh has no faces$"),
     (dict(obj='mesh = "wood.png"'), r"objects\[0\]\.mesh: .*wood\.png: cannot read mesh: "),
     (dict(obj='mesh = ""'), r"objects\[0\]\.mesh: expected a file name, got ''$"),
-    (dict(obj='primitive = "box"\ncolor_texture = "nothere.png"'),
-     r"objects\[0\]\.color_texture: image file not found: .*nothere\.png$"),
-    (dict(obj='primitive = "box"\nemissive_texture = { path = "tetra.obj" }'),
-     r"objects\[0\]\.emissive_texture: cannot read image .*tetra\.obj"),
+    (
+        dict(obj='primitive = "box"\ncolor_texture = "nothere.png"'),
+        r"objects\[0\]\.color_texture: image file not found: .*nothere\.png$",
+    ),
+    (
+        dict(obj='primitive = "box"\nemissive_texture = { path = "tetra.obj" }'),
+        r"objects\[0\]\.emissive_texture: cannot read image .*tetra\.obj",
+    ),
 ]
 
 
@@ -300,19 +374,27 @@ def test_malformed_toml_reports_the_line(folder):
 
 
 def test_missing_sections_and_keys(folder):
-    expect_error(write(folder, f"{LIGHT}\n[[objects]]\nprimitive = 'box'\n"), r"top level: missing required key 'camera'$")
-    expect_error(write(folder, "[camera]\ntarget = [0, 0, 0]\n[[objects]]\nprimitive = 'box'\n"),
-                 r"camera: missing required key 'position'$")
+    expect_error(
+        write(folder, f"{LIGHT}\n[[objects]]\nprimitive = 'box'\n"), r"top level: missing required key 'camera'$"
+    )
+    expect_error(
+        write(folder, "[camera]\ntarget = [0, 0, 0]\n[[objects]]\nprimitive = 'box'\n"),
+        r"camera: missing required key 'position'$",
+    )
     expect_error(write(folder, f"{CAMERA}\n{LIGHT}"), r"scene has no objects$")
     expect_error(write(folder, f"objects = [1]\n{CAMERA}"), r"objects\[0\]: expected a table, got 1$")
-    expect_error(write(folder, scene_text(light="").replace("[[lights]]", "[lights]")),
-                 r"lights: expected an array of tables \(\[\[lights\]\]\), got a single table$")
+    expect_error(
+        write(folder, scene_text(light="").replace("[[lights]]", "[lights]")),
+        r"lights: expected an array of tables \(\[\[lights\]\]\), got a single table$",
+    )
 
 
 def test_too_many_lights(folder):
     lights = "".join(LIGHT for _ in range(MAX_LIGHTS + 1))
-    expect_error(write(folder, f"{CAMERA}\n{lights}\n[[objects]]\nprimitive = 'box'\n"),
-                 rf"lights: at most {MAX_LIGHTS} lights, got {MAX_LIGHTS + 1}$")
+    expect_error(
+        write(folder, f"{CAMERA}\n{lights}\n[[objects]]\nprimitive = 'box'\n"),
+        rf"lights: at most {MAX_LIGHTS} lights, got {MAX_LIGHTS + 1}$",
+    )
 
 
 def test_scene_file_itself_missing_or_unreadable(folder):
@@ -323,6 +405,7 @@ def test_scene_file_itself_missing_or_unreadable(folder):
 
 
 # ---- the default scene ----------------------------------------------------------
+
 
 def test_default_scene_loads_as_described():
     scene = load_default_scene()

@@ -27,11 +27,20 @@ def test01_recip_and_rsqrt_within_float_precision(renderer, lanes):
     with warnings.catch_warnings():  # 16 lanes on a CPU without AVX-512 warn of the ABI
         warnings.simplefilter("ignore", cl.CompilerWarning)
         program = cl.Program(device.context, PROBE).build(
-            options=["-cl-std=CL1.2", f"-I{kernels_dir()}", f"-DCLR_SHADE_LANES={lanes}", *device_options(device)])
+            options=["-cl-std=CL1.2", f"-I{kernels_dir()}", f"-DCLR_SHADE_LANES={lanes}", *device_options(device)]
+        )
     # Normal floats over 24 decades, and the values at the ends of the estimates' tables.
     x = (10.0 ** np.random.default_rng(1).uniform(-12, 12, 1 << 18)).astype(np.float32)
-    x[:8] = [1.0, np.nextafter(np.float32(1), np.float32(2)), np.nextafter(np.float32(2), np.float32(1)),
-             2.0, 0.5, 3.0, 1e-30, 1e30]
+    x[:8] = [
+        1.0,
+        np.nextafter(np.float32(1), np.float32(2)),
+        np.nextafter(np.float32(2), np.float32(1)),
+        2.0,
+        0.5,
+        3.0,
+        1e-30,
+        1e30,
+    ]
     flags = cl.mem_flags
     x_buf = cl.Buffer(device.context, flags.READ_ONLY | flags.COPY_HOST_PTR, hostbuf=x)
     recip_buf = cl.Buffer(device.context, flags.WRITE_ONLY, x.nbytes)

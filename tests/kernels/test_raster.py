@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from clreflect import Camera, Light, Material, Object, RenderSettings, Renderer, Scene
+from clreflect import Camera, Light, Material, Object, Renderer, RenderSettings, Scene
+from clreflect.reference.truth import render_truth
 from clreflect.scene import primitives
 from clreflect.scene.model import Mesh
-from clreflect.reference.truth import render_truth
 from tests.conftest import mesh_from_trimesh, quad_mesh
 
 SUBPIXELS = 16  # RenderSettings().subpixel_bits = 4
@@ -24,8 +24,14 @@ def room(size=4.0):
     """Six inward-facing walls (cull back): a room to be seen from inside."""
     walls = []
     plane = primitives.plane((2 * size, 2 * size), subdivisions=3)
-    for rot, pos in (((0, 0, 0), (0, -size, 0)), ((180, 0, 0), (0, size, 0)), ((90, 0, 0), (0, 0, -size)),
-                     ((-90, 0, 0), (0, 0, size)), ((0, 0, -90), (-size, 0, 0)), ((0, 0, 90), (size, 0, 0))):
+    for rot, pos in (
+        ((0, 0, 0), (0, -size, 0)),
+        ((180, 0, 0), (0, size, 0)),
+        ((90, 0, 0), (0, 0, -size)),
+        ((-90, 0, 0), (0, 0, size)),
+        ((0, 0, -90), (-size, 0, 0)),
+        ((0, 0, 90), (size, 0, 0)),
+    ):
         walls.append(Object(plane, Material(color=(0.6, 0.6, 0.6)), position=pos, rotation=rot, name="wall"))
     return walls
 
@@ -55,9 +61,11 @@ def scene_near_plane(w=160, h=120):
 def scene_back_faces(w=160, h=120):
     """Back faces: an open box of two-sided quads next to a culled one seen from behind."""
     q = quad_mesh([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0)])
-    objs = (Object(q, Material(cull="none"), position=(-1.1, 0, 0), rotation=(0, 160, 0)),
-            Object(q, Material(cull="back"), position=(1.1, 0, 0), rotation=(0, 160, 0)),
-            Object(q, Material(cull="back"), position=(0, 0, -2)))
+    objs = (
+        Object(q, Material(cull="none"), position=(-1.1, 0, 0), rotation=(0, 160, 0)),
+        Object(q, Material(cull="back"), position=(1.1, 0, 0), rotation=(0, 160, 0)),
+        Object(q, Material(cull="back"), position=(0, 0, -2)),
+    )
     return Scene(Camera((0, 0, 4), (0, 0, 0), width=w, height=h, fov_y=60), objs, (Light((0, 0, 5)),))
 
 
@@ -72,26 +80,25 @@ def edge_distance_px(scene, truth):
     tri = truth.tri_id.ravel()
     hit = tri >= 0
     out = np.full(tri.shape, np.inf)
-    c = clip[faces[tri[hit]]]                                     # (n, 3, 4)
+    c = clip[faces[tri[hit]]]  # (n, 3, 4)
     w, h = cam.width, cam.height
     jj, ii = np.divmod(np.arange(w * h)[hit], w)
     p = np.stack([ii + 0.5, jj + 0.5], -1)
     # Edge lines in screen space from the homogeneous edge functions (exact for w < 0 too).
-    hom = np.stack([c[..., 0], c[..., 1], c[..., 3]], -1)          # (n, 3, 3) rows (x, y, w)
+    hom = np.stack([c[..., 0], c[..., 1], c[..., 3]], -1)  # (n, 3, 3) rows (x, y, w)
     nx = 2 * p[:, 0] / w - 1
     ny = 1 - 2 * p[:, 1] / h
     q = np.stack([nx, ny, np.ones_like(nx)], -1)
     best = np.full(len(q), np.inf)
     for k in range(3):
-        e = np.cross(hom[:, (k + 1) % 3], hom[:, (k + 2) % 3])   # e . (nx, ny, 1) = 0 on the edge
+        e = np.cross(hom[:, (k + 1) % 3], hom[:, (k + 2) % 3])  # e . (nx, ny, 1) = 0 on the edge
         grad = np.hypot(e[:, 0] * 2 / w, e[:, 1] * 2 / h)
         best = np.minimum(best, np.abs(np.einsum("ij,ij->i", e, q)) / np.maximum(grad, 1e-300))
     out[hit] = best
     return out.reshape(h, w)
 
 
-@pytest.mark.parametrize("make_scene", [scene_closed_meshes, scene_room_inside, scene_near_plane,
-                                        scene_back_faces])
+@pytest.mark.parametrize("make_scene", [scene_closed_meshes, scene_room_inside, scene_near_plane, scene_back_faces])
 def test01_visible_triangle_matches_ray_queries(renderer, make_scene):
     scene = make_scene()
     image = renderer.render(scene)
@@ -210,8 +217,7 @@ def test05_random_triangles_match_exact_fixed_point_coverage(renderer):
     for _ in range(25):
         tri = np.c_[rng.uniform(-1.6, 1.6, (3, 2)), rng.uniform(-1, 1, 3)]
         n = np.cross(tri[1] - tri[0], tri[2] - tri[0])
-        mesh = Mesh(tri, np.tile(n / np.linalg.norm(n), (3, 1)),
-                                                 np.zeros((3, 2)), [[0, 1, 2]], "tri")
+        mesh = Mesh(tri, np.tile(n / np.linalg.norm(n), (3, 1)), np.zeros((3, 2)), [[0, 1, 2]], "tri")
         got = renderer.render(Scene(cam, (Object(mesh, Material(cull="none")),))).tri_id >= 0
         clip = np.c_[tri, np.ones(3)] @ cam.clip_from_world.T
         want = coverage_reference(clip.astype(np.float32).astype(np.float64), cam.width, cam.height)
@@ -230,11 +236,22 @@ def test07_near_clipped_shared_edge_is_covered_once(renderer):
     """Regression: two triangles clipped by the near plane along their shared edge once
     computed the clipped point from opposite ends and double-covered a pixel."""
     e = 53.762336658475235
-    floor = Mesh([(-e, 0, -e), (e, 0, -e), (e, 0, e), (-e, 0, e)], np.tile((0, 1.0, 0), (4, 1)),
-                 np.zeros((4, 2)), [[0, 3, 2], [0, 2, 1]], "floor")
-    cam = Camera((0.0032965716292974036, 0.07418018637500093, -0.0031105954707821093),
-                 (0.0855786782377148, -0.40293389297808724, 0.5540501407850421),
-                 width=64, height=48, fov_y=60, near=0.005376233665847523, far=537.6)
+    floor = Mesh(
+        [(-e, 0, -e), (e, 0, -e), (e, 0, e), (-e, 0, e)],
+        np.tile((0, 1.0, 0), (4, 1)),
+        np.zeros((4, 2)),
+        [[0, 3, 2], [0, 2, 1]],
+        "floor",
+    )
+    cam = Camera(
+        (0.0032965716292974036, 0.07418018637500093, -0.0031105954707821093),
+        (0.0855786782377148, -0.40293389297808724, 0.5540501407850421),
+        width=64,
+        height=48,
+        fov_y=60,
+        near=0.005376233665847523,
+        far=537.6,
+    )
     count = render_each_triangle(renderer, floor, cam, cull="back")
     assert count.max() == 1
     assert (count == (renderer.render(Scene(cam, (Object(floor),))).tri_id >= 0)).all()

@@ -45,9 +45,9 @@ def closed_slab(camera, depth=3.0):
     behind = eye + (on_plane - eye) * (1.0 + depth / eye[2])
     n = len(screen)
     tl, tr, br, bl, a, b = range(6)
-    back_fan = ((a, bl, br), (a, br, b), (a, b, tr), (a, tr, tl))     # as the front would wind them
+    back_fan = ((a, bl, br), (a, br, b), (a, b, tr), (a, tr, tl))  # as the front would wind them
     faces = [tuple(f) for f in front] + [(f[0] + n, f[2] + n, f[1] + n) for f in back_fan]
-    for i, j in ((0, 4), (4, 3), (3, 2), (2, 5), (5, 1), (1, 0)):   # the boundary, walked as the front faces do
+    for i, j in ((0, 4), (4, 3), (3, 2), (2, 5), (5, 1), (1, 0)):  # the boundary, walked as the front faces do
         faces += [(j, i, i + n), (j, i + n, j + n)]
     positions = np.r_[on_plane, behind]
     normals = np.tile((0, 0, 1.0), (2 * n, 1))
@@ -87,7 +87,7 @@ def front_coverage(camera, mesh, facing):
     count = np.zeros((H, W), np.int64)
     for f in mesh.faces:
         area = twice_area(v[f]) if facing == "snapped" else twice_area(s[f])
-        if area < 0 and twice_area(v[f]) != 0:      # y down: counter-clockwise from the front is < 0
+        if area < 0 and twice_area(v[f]) != 0:  # y down: counter-clockwise from the front is < 0
             count += covered(v[f])
     return count
 
@@ -104,7 +104,7 @@ def test01_the_constructed_sliver_flips_on_snapping_and_owns_a_pixel_centre():
     assert len(edges) == 3 * mesh.num_tris and all((b, a) in edges for a, b in edges), "not closed"
     v, s = snapped(camera, mesh.positions.astype(np.float64))
     sliver = mesh.faces[5]
-    assert twice_area(s[sliver]) > 0 > twice_area(v[sliver])       # back in float, front snapped
+    assert twice_area(s[sliver]) > 0 > twice_area(v[sliver])  # back in float, front snapped
     assert covered(v[sliver])[6, 12]
     # The float rule leaves that pixel to no front face: the hole (to the background) this test
     # guards against.

@@ -8,8 +8,8 @@ import pytest
 import trimesh
 
 from clreflect import Camera, Light, Material, Object, Scene, Texture
-from clreflect.scene.model import Mesh
 from clreflect.reference.truth import shade_points
+from clreflect.scene.model import Mesh
 from tests.conftest import mesh_from_trimesh, quad_mesh
 
 
@@ -55,14 +55,33 @@ def lit_scene(model, texture=None):
         uvs = 1.5 * n[:, :2] + 0.5
         ico = Mesh(ico.positions, ico.normals, uvs, ico.faces, "ico")
     box = mesh_from_trimesh(trimesh.creation.box((1.0, 1.0, 1.0)), "box")
-    objs = (Object(ico, Material(color=(0.8, 0.3, 0.2), specular=(0.9, 0.9, 0.9), shininess=40,
-                                 specular_model=model, color_texture=texture), position=(-0.7, 0, 0)),
-            Object(box, Material(color=(0.2, 0.5, 0.9), specular=(0.5, 0.5, 0.5), shininess=8,
-                                 specular_model=model, emissive=(0.35, 0.0, 0.05)),
-                   position=(0.9, 0, -0.3), rotation=(25, 40, 0)))
+    objs = (
+        Object(
+            ico,
+            Material(
+                color=(0.8, 0.3, 0.2),
+                specular=(0.9, 0.9, 0.9),
+                shininess=40,
+                specular_model=model,
+                color_texture=texture,
+            ),
+            position=(-0.7, 0, 0),
+        ),
+        Object(
+            box,
+            Material(
+                color=(0.2, 0.5, 0.9),
+                specular=(0.5, 0.5, 0.5),
+                shininess=8,
+                specular_model=model,
+                emissive=(0.35, 0.0, 0.05),
+            ),
+            position=(0.9, 0, -0.3),
+            rotation=(25, 40, 0),
+        ),
+    )
     lights = (Light((3, 4, 5), (0.9, 0.9, 0.8)), Light((-4, 1, 2), (0.2, 0.3, 0.5)))
-    return Scene(Camera((0, 0.5, 4), (0, 0, 0), width=96, height=72, fov_y=50), objs, lights,
-                 ambient=(0.1, 0.1, 0.12))
+    return Scene(Camera((0, 0.5, 4), (0, 0, 0), width=96, height=72, fov_y=50), objs, lights, ambient=(0.1, 0.1, 0.12))
 
 
 def smooth_texture(wrap):
@@ -72,8 +91,7 @@ def smooth_texture(wrap):
     return Texture(texels, filter="bilinear", wrap=wrap, name=f"smooth {wrap}")
 
 
-@pytest.mark.parametrize("model, wrap", [("phong", None), ("blinn", None), ("phong", "repeat"),
-                                         ("blinn", "clamp")])
+@pytest.mark.parametrize("model, wrap", [("phong", None), ("blinn", None), ("phong", "repeat"), ("blinn", "clamp")])
 def test01_shading_matches_float64_equations(renderer, model, wrap):
     scene = lit_scene(model, smooth_texture(wrap) if wrap else None)
     image = renderer.render(scene)
@@ -81,8 +99,15 @@ def test01_shading_matches_float64_equations(renderer, model, wrap):
     want = np.zeros((hit.sum(), 3))
     for i, o in enumerate(scene.objects):
         sel = owner == i
-        want[sel] = shade_points(points[sel], normals[sel], uvs[sel], o.material, scene.lights,
-                                 scene.ambient, np.asarray(scene.camera.position))
+        want[sel] = shade_points(
+            points[sel],
+            normals[sel],
+            uvs[sel],
+            o.material,
+            scene.lights,
+            scene.ambient,
+            np.asarray(scene.camera.position),
+        )
     got = image.rgb.reshape(-1, 3)[hit]
     # Snapping lets a grazing silhouette pixel's centre fall just outside its triangle, where
     # extrapolated uvs differ: shading is compared where the centre is inside the triangle.
@@ -169,8 +194,9 @@ def bilinear_reference(texels, uv, wrap):
         iy = iy % h if wrap == "repeat" else np.clip(iy, 0, h - 1)
         return texels[iy, ix].astype(np.float64)
 
-    return ((1 - fy) * ((1 - fx) * tap(x0, y0) + fx * tap(x0 + 1, y0))
-            + fy * ((1 - fx) * tap(x0, y0 + 1) + fx * tap(x0 + 1, y0 + 1)))
+    return (1 - fy) * ((1 - fx) * tap(x0, y0) + fx * tap(x0 + 1, y0)) + fy * (
+        (1 - fx) * tap(x0, y0 + 1) + fx * tap(x0 + 1, y0 + 1)
+    )
 
 
 @pytest.mark.parametrize("wrap, size", [("repeat", (6, 8)), ("clamp", (6, 8)), ("repeat", (8, 16))])
@@ -209,8 +235,9 @@ def nearest_reference(texels, uv, wrap):
     return texels[iy, ix].astype(np.float64)
 
 
-@pytest.mark.parametrize("filter, wrap", [("bilinear", "repeat"), ("bilinear", "clamp"), ("nearest", "repeat"),
-                                          ("nearest", "clamp")])
+@pytest.mark.parametrize(
+    "filter, wrap", [("bilinear", "repeat"), ("bilinear", "clamp"), ("nearest", "repeat"), ("nearest", "clamp")]
+)
 def test07_texel_runs_match_float64(renderer, filter, wrap):
     """Every pixel of an upright quad against float64 filtering: each 16-pixel run follows
     texel rows, so most runs take the texel-run lookups (common/texture.h) and the rest the
@@ -248,8 +275,9 @@ def test08_two_sided_back_faces_are_lit_with_the_flipped_normal(renderer, model)
     # Only the far half of the sphere: the eye sees its inside, the back faces.
     keep = tm.triangles_center[:, 2] < -0.1
     bowl = mesh_from_trimesh(trimesh.Trimesh(tm.vertices, tm.faces[keep], process=False), "bowl")
-    material = Material(color=(0.7, 0.5, 0.3), specular=(0.6, 0.6, 0.6), shininess=20, specular_model=model,
-                        cull="none")
+    material = Material(
+        color=(0.7, 0.5, 0.3), specular=(0.6, 0.6, 0.6), shininess=20, specular_model=model, cull="none"
+    )
     lights = (Light((0.3, 0.5, 2.5), (0.9, 0.9, 0.8)),)
     camera = Camera((0, 0, 2.5), (0, 0, 0), width=80, height=64, fov_y=45)
     scene = Scene(camera, (Object(bowl, material),), lights, ambient=(0.1, 0.1, 0.1))

@@ -12,8 +12,9 @@ from clreflect.scene.probes import cube_face_view_matrices
 def smooth(d):
     """A smooth RGB function of direction with gradients along every axis."""
     d = d / np.linalg.norm(d, axis=-1, keepdims=True)
-    return np.stack([np.sin(2 * d[..., 0] + d[..., 1]), np.cos(d[..., 1] - 3 * d[..., 2]),
-                     d[..., 0] * d[..., 2] + d[..., 1]], -1)
+    return np.stack(
+        [np.sin(2 * d[..., 0] + d[..., 1]), np.cos(d[..., 1] - 3 * d[..., 2]), d[..., 0] * d[..., 2] + d[..., 1]], -1
+    )
 
 
 def test_face_coords_axes():
@@ -24,17 +25,20 @@ def test_face_coords_axes():
     np.testing.assert_allclose(t, 0.5)
 
 
-@pytest.mark.parametrize("d, face, s, t", [
-    ((1, 0.5, -0.5), 0, 0.75, 0.25),      # +X: sc = -z, tc = -y
-    ((-2, 0.5, -1), 1, 0.25, 0.375),      # -X: sc = +z, tc = -y
-    ((0.5, 1, -0.5), 2, 0.75, 0.25),      # +Y: sc = +x, tc = +z
-    ((0.2, -1, 0.6), 3, 0.6, 0.2),        # -Y: sc = +x, tc = -z
-    ((0.5, 0.5, 1), 4, 0.75, 0.25),       # +Z: sc = +x, tc = -y
-    ((-0.3, 0.4, -2), 5, 0.575, 0.4),     # -Z: sc = -x, tc = -y
-    ((1, 1, 0), 0, 0.5, 0.0),             # ties prefer X ...
-    ((1, -1, 1), 0, 0.0, 1.0),
-    ((0, -1, -1), 3, 0.5, 1.0),           # ... then Y over Z
-])
+@pytest.mark.parametrize(
+    "d, face, s, t",
+    [
+        ((1, 0.5, -0.5), 0, 0.75, 0.25),  # +X: sc = -z, tc = -y
+        ((-2, 0.5, -1), 1, 0.25, 0.375),  # -X: sc = +z, tc = -y
+        ((0.5, 1, -0.5), 2, 0.75, 0.25),  # +Y: sc = +x, tc = +z
+        ((0.2, -1, 0.6), 3, 0.6, 0.2),  # -Y: sc = +x, tc = -z
+        ((0.5, 0.5, 1), 4, 0.75, 0.25),  # +Z: sc = +x, tc = -y
+        ((-0.3, 0.4, -2), 5, 0.575, 0.4),  # -Z: sc = -x, tc = -y
+        ((1, 1, 0), 0, 0.5, 0.0),  # ties prefer X ...
+        ((1, -1, 1), 0, 0.0, 1.0),
+        ((0, -1, -1), 3, 0.5, 1.0),  # ... then Y over Z
+    ],
+)
 def test_face_coords_hand_cases(d, face, s, t):
     f, ss, tt = cr.face_coords(np.array([d], float))
     assert f[0] == face
@@ -149,9 +153,9 @@ def test_view_matrices_match_face_directions():
         np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
         assert np.linalg.det(rot) == pytest.approx(1.0)
         np.testing.assert_allclose(views[f] @ np.append(center, 1), [0, 0, 0, 1], atol=1e-12)
-        np.testing.assert_allclose(rot.T @ [0, 0, -1], axes[f], atol=1e-12)   # looks along the axis
-        np.testing.assert_allclose(rot.T @ [0, 1, 0], ups[f], atol=1e-12)     # with the GL up vector
-        world = ray_view @ rot                                                # = rot.T @ ray per pixel
+        np.testing.assert_allclose(rot.T @ [0, 0, -1], axes[f], atol=1e-12)  # looks along the axis
+        np.testing.assert_allclose(rot.T @ [0, 1, 0], ups[f], atol=1e-12)  # with the GL up vector
+        world = ray_view @ rot  # = rot.T @ ray per pixel
         world /= np.linalg.norm(world, axis=-1, keepdims=True)
         # Pixel (i, j) of a row-0-at-top image is texel [size - 1 - j, i].
         np.testing.assert_allclose(world, texel_dirs[f, ::-1], atol=1e-12)

@@ -2,17 +2,25 @@
 
 import pytest
 
-from clreflect.scenes import mirror as mirror_scenes
+from clreflect.reference.quality import (
+    CUBE_SIZES,
+    METHODS,
+    apply_auto_quality,
+    choose,
+    off_proxy_fraction,
+    predict_error,
+    sphere_radius,
+    sphere_segments,
+)
 from clreflect.scene import primitives
-from clreflect.reference.quality import (CUBE_SIZES, METHODS, apply_auto_quality, choose, off_proxy_fraction,
-                               predict_error, sphere_radius, sphere_segments)
-from clreflect.scene.probes import plan_probes
 from clreflect.scene.model import SceneError
+from clreflect.scene.probes import plan_probes
+from clreflect.scenes import mirror as mirror_scenes
 
 
 def test01_sphere_detection():
     assert sphere_radius(primitives.sphere(0.75, 24, 12)) == pytest.approx(0.75)
-    assert sphere_radius(primitives.box(1.6)) is None      # corners equidistant, normals not radial
+    assert sphere_radius(primitives.box(1.6)) is None  # corners equidistant, normals not radial
     assert sphere_radius(primitives.plane((2.0, 2.0))) is None
 
 

@@ -13,11 +13,13 @@ import itertools
 import numpy as np
 import pytest
 
-from clreflect import Camera, Environment, Material, Mesh, Object, Reflection, RenderSettings, Renderer, Scene
-from clreflect.reference import accuracy, cubemap as cubemap_ref, reflect as reflect_ref
+from clreflect import Camera, Environment, Material, Mesh, Object, Reflection, Renderer, RenderSettings, Scene
+from clreflect.reference import accuracy
+from clreflect.reference import cubemap as cubemap_ref
+from clreflect.reference import reflect as reflect_ref
+from clreflect.reference.truth import render_truth
 from clreflect.scene import primitives
 from clreflect.scenes import mirror as mirror_scenes
-from clreflect.reference.truth import render_truth
 
 METHODS = ("classic", "paper", "sphere", "box", "depth")
 CUBE_SIZES = (64, 128, 256, 512)
@@ -27,8 +29,10 @@ OFF_PROXY_SCENES = tuple(mirror_scenes.MIRROR_SCENES)
 @pytest.fixture(scope="module")
 def tables(renderer):
     """Scene name -> `accuracy.error_table` rows, every method at every cube size."""
-    return {name: accuracy.error_table(fn, METHODS, CUBE_SIZES, renderer)
-            for name, fn in mirror_scenes.MIRROR_SCENES.items()}
+    return {
+        name: accuracy.error_table(fn, METHODS, CUBE_SIZES, renderer)
+        for name, fn in mirror_scenes.MIRROR_SCENES.items()
+    }
 
 
 def mae(rows, method, size):
@@ -90,9 +94,9 @@ def test04_classic_lookup_is_the_world_mirror_direction():
     classic = reflect_ref.classic_lookup(b, n, cam.view_from_world)
     np.testing.assert_allclose(classic, reflect_ref.mirror_direction(b, n, cam.position), atol=1e-12)
     # By hand: looking down -Z at a surface facing +Z, the reflection comes straight back.
-    np.testing.assert_allclose(reflect_ref.classic_lookup([[0, 0, -1]], [[0, 0, 1]], np.eye(4)),
-                               [[0, 0, 1]], atol=1e-15)
-
+    np.testing.assert_allclose(
+        reflect_ref.classic_lookup([[0, 0, -1]], [[0, 0, 1]], np.eye(4)), [[0, 0, 1]], atol=1e-15
+    )
 
 
 def spherical_march(box_half):
@@ -143,8 +147,7 @@ def direction_colors(dirs):
 
 
 def direction_environment(size=64):
-    return Environment(direction_colors(cubemap_ref.face_directions(size)).astype(np.float32),
-                       name="directions")
+    return Environment(direction_colors(cubemap_ref.face_directions(size)).astype(np.float32), name="directions")
 
 
 def vector_scene(method, **reflection):
@@ -159,13 +162,14 @@ def vector_scene(method, **reflection):
     u = np.array([1.0, -1.0, 0.0]) / np.sqrt(2.0)
     v = np.cross(n, u)
     corners = B_PRIME + 1.5 * np.array([-u - v, u - v, u + v, -u + v])
-    mesh = Mesh(corners, np.tile(n, (4, 1)), [[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 1, 2], [0, 2, 3]],
-                name="vector_mirror")
-    fields = dict(method=method, cube_size=64, box_min=(-1, -1, -1), box_max=(1, 1, 1), radius=2.0,
-                  distance=2.0)
+    mesh = Mesh(
+        corners, np.tile(n, (4, 1)), [[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 1, 2], [0, 2, 3]], name="vector_mirror"
+    )
+    fields = dict(method=method, cube_size=64, box_min=(-1, -1, -1), box_max=(1, 1, 1), radius=2.0, distance=2.0)
     fields.update(reflection)
-    mirror = Object(mesh, Material(color=(0, 0, 0), reflectivity=1.0, cull="none"),
-                    reflection=Reflection(**fields), name="mirror")
+    mirror = Object(
+        mesh, Material(color=(0, 0, 0), reflectivity=1.0, cull="none"), reflection=Reflection(**fields), name="mirror"
+    )
     d = np.array([1.0, 1.0, 5.0]) / np.sqrt(27.0)
     camera = Camera(position=tuple(-2.5 * d), target=(0, 0, 0), fov_y=40.0, width=33, height=33)
     return Scene(camera, (mirror,), environment=direction_environment(), name="vector")
@@ -182,8 +186,9 @@ def reference_lookup(method, b, n, eye, view_from_world, probe, cube_map):
         return reflect_ref.sphere_lookup(b, r, probe.center, probe.radius)[0]
     if method == "box":
         return reflect_ref.box_lookup(b, r, probe.center, probe.box_min, probe.box_max)[0]
-    return reflect_ref.depth_lookup(b, r, probe.center, probe.box_min, probe.box_max,
-                                    reflect_ref.cube_distance(cube_map))[0]
+    return reflect_ref.depth_lookup(
+        b, r, probe.center, probe.box_min, probe.box_max, reflect_ref.cube_distance(cube_map)
+    )[0]
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -200,9 +205,15 @@ def test06_kernel_centre_pixel_hand_checked_vector(renderer, method):
     np.testing.assert_allclose(probe.center, B_PRIME, atol=1e-6)
     env = scene.environment.faces
     got = image.rgb[16, 16]
-    expected = reference_lookup(method, np.zeros((1, 3)), [[1 / np.sqrt(3), 1 / np.sqrt(3), -1 / np.sqrt(3)]],
-                                scene.camera.position, scene.camera.view_from_world, probe,
-                                renderer.pipeline.read_cube_map(0))
+    expected = reference_lookup(
+        method,
+        np.zeros((1, 3)),
+        [[1 / np.sqrt(3), 1 / np.sqrt(3), -1 / np.sqrt(3)]],
+        scene.camera.position,
+        scene.camera.view_from_world,
+        probe,
+        renderer.pipeline.read_cube_map(0),
+    )
     np.testing.assert_allclose(got, cubemap_ref.sample_cube(env, expected)[0], atol=1e-3)
     if method in ("box", "depth"):
         # B' is the float32 mesh's bounding-box centre: equal to the vector's to 1e-7.
@@ -230,8 +241,15 @@ def test07_kernel_lookup_matches_reference_on_every_mirror_pixel(renderer, metho
     probe = renderer.pipeline.packed.probes[0]
     cube_map = renderer.pipeline.read_cube_map(0)
     mask = accuracy.mirror_mask(truth)
-    lookup = reference_lookup(method, truth.points[mask], truth.normals[mask], scene.camera.position,
-                              scene.camera.view_from_world, probe, cube_map)
+    lookup = reference_lookup(
+        method,
+        truth.points[mask],
+        truth.normals[mask],
+        scene.camera.position,
+        scene.camera.view_from_world,
+        probe,
+        cube_map,
+    )
     diff = np.abs(image.rgb[mask] - cubemap_ref.sample_cube(cube_map[..., :3], lookup)).max(axis=1)
     if method == "depth":
         assert np.mean(diff > 2e-3) < 0.01, f"{np.mean(diff > 2e-3):.1%} of pixels off"
@@ -258,13 +276,18 @@ def test08_seamless_cube_map_across_all_12_edges(renderer):
     """
     size = 32
     env = direction_environment(size)
-    ball = Object(primitives.sphere(1.0, 128, 64), Material(color=(0, 0, 0), reflectivity=1.0),
-                  reflection=Reflection(method="classic", cube_size=size), name="ball")
+    ball = Object(
+        primitives.sphere(1.0, 128, 64),
+        Material(color=(0, 0, 0), reflectivity=1.0),
+        reflection=Reflection(method="classic", cube_size=size),
+        name="ball",
+    )
     dirs = []
     for side in (1.0, -1.0):
         eye = tuple(side * 3.2 * SEAM_AXIS)
-        scene = Scene(Camera(position=eye, target=(0, 0, 0), fov_y=42.0, width=128, height=128), (ball,),
-                      environment=env)
+        scene = Scene(
+            Camera(position=eye, target=(0, 0, 0), fov_y=42.0, width=128, height=128), (ball,), environment=env
+        )
         image = renderer.render(scene)
         np.testing.assert_allclose(renderer.pipeline.read_cube_map(0)[..., :3], env.faces, atol=1e-5)
         truth = render_truth(scene)
@@ -328,8 +351,9 @@ def empty_room(renderer):
     scene = mirror_scenes.empty_box_room_cube(512, "box")
     truth = render_truth(scene)
     image = renderer.render(scene)
-    floor = accuracy.filtering_error(scene, truth, renderer.pipeline.read_cube_map(0),
-                                     renderer.pipeline.packed.probes[0])
+    floor = accuracy.filtering_error(
+        scene, truth, renderer.pipeline.read_cube_map(0), renderer.pipeline.packed.probes[0]
+    )
     return scene, truth, image, floor
 
 
@@ -353,8 +377,7 @@ def test14_depth_matches_box_when_the_environment_is_the_proxy(renderer):
     scene = mirror_scenes.empty_box_room_cube(256, "depth")
     truth = render_truth(scene)
     depth = accuracy.mirror_error(renderer.render(scene).rgb, truth)["mae"]
-    box = accuracy.mirror_error(renderer.render(mirror_scenes.with_reflection(scene, method="box")).rgb,
-                                truth)["mae"]
+    box = accuracy.mirror_error(renderer.render(mirror_scenes.with_reflection(scene, method="box")).rgb, truth)["mae"]
     assert depth <= box + 5e-4, (depth, box)
 
 
@@ -398,10 +421,13 @@ def test16_one_shade_launch_per_reflective_object(renderer):
     assert shades == [1, 2, 3]
 
 
-@pytest.mark.parametrize("method, fields, stat", [
-    ("sphere", dict(radius=0.1), "sphere_misses"),
-    ("box", dict(box_min=(-3, -3, -3), box_max=(-2, -2, -2)), "box_misses"),
-])
+@pytest.mark.parametrize(
+    "method, fields, stat",
+    [
+        ("sphere", dict(radius=0.1), "sphere_misses"),
+        ("box", dict(box_min=(-3, -3, -3), box_max=(-2, -2, -2)), "box_misses"),
+    ],
+)
 def test17_fallbacks_are_counted(renderer, method, fields, stat):
     """A sphere proxy of radius 0.1 around B' (|B - B'| up to 2) is missed by almost every
     reflected ray; a box proxy behind the mirror (every ray's exit plane behind B) by all."""

@@ -38,8 +38,9 @@ def pixel_tangents(cam: Camera):
 
 
 def shade_one(material, lights, eye, ambient=(0, 0, 0), normal=(0, 1, 0)):
-    return truth.shade_points(np.zeros((1, 3)), np.array([normal], float), np.zeros((1, 2)),
-                              material, lights, ambient, np.asarray(eye, float))[0]
+    return truth.shade_points(
+        np.zeros((1, 3)), np.array([normal], float), np.zeros((1, 2)), material, lights, ambient, np.asarray(eye, float)
+    )[0]
 
 
 # ---------------------------------------------------------------- lighting
@@ -49,19 +50,22 @@ def test_point_under_light():
     m = Material(color=(0.5, 0.5, 1.0), specular=(0.2, 0.2, 0.2), shininess=8)
     light = Light((0, 4, 0), (1.0, 0.5, 0.25))
     got = shade_one(m, [light], eye=(0, 10, 0), ambient=(0.1, 0.1, 0.1))
-    diffuse = np.array([0.5, 0.25, 0.25])       # color * light, N.L = 1
-    specular = np.array([0.2, 0.1, 0.05])       # R = N = L
-    ambient = np.array([0.05, 0.05, 0.1])       # color * ambient
+    diffuse = np.array([0.5, 0.25, 0.25])  # color * light, N.L = 1
+    specular = np.array([0.2, 0.1, 0.05])  # R = N = L
+    ambient = np.array([0.05, 0.05, 0.1])  # color * ambient
     np.testing.assert_allclose(got, diffuse + specular + ambient)
 
 
-@pytest.mark.parametrize("model, expect", [
-    ("phong", 0.8 ** 10),                         # R = (-0.6, 0.8, 0), R.L = 0.8
-    ("blinn", (1.8 / math.sqrt(3.6)) ** 10),      # H ~ (0.6, 1.8, 0), N.H = 1.8 / |(0.6, 1.8)|
-])
+@pytest.mark.parametrize(
+    "model, expect",
+    [
+        ("phong", 0.8**10),  # R = (-0.6, 0.8, 0), R.L = 0.8
+        ("blinn", (1.8 / math.sqrt(3.6)) ** 10),  # H ~ (0.6, 1.8, 0), N.H = 1.8 / |(0.6, 1.8)|
+    ],
+)
 def test_specular_models_off_axis(model, expect):
     m = Material(color=(0, 0, 0), specular=(1, 1, 1), shininess=10, specular_model=model)
-    got = shade_one(m, [Light((0, 4, 0))], eye=(3, 4, 0))   # V = (0.6, 0.8, 0)
+    got = shade_one(m, [Light((0, 4, 0))], eye=(3, 4, 0))  # V = (0.6, 0.8, 0)
     np.testing.assert_allclose(got, expect)
 
 
@@ -110,7 +114,7 @@ def test_texel_centres_reproduce_texels(texels, filter):
 
 def test_bilinear_halfway_is_average(texels):
     tex = Texture(texels, filter="bilinear")
-    uv = np.array([[2.0 / 4, 1.0 - 1.5 / 3]])       # between row 1's columns 1 and 2
+    uv = np.array([[2.0 / 4, 1.0 - 1.5 / 3]])  # between row 1's columns 1 and 2
     np.testing.assert_allclose(truth.sample_texture(tex, uv)[0], (texels[1, 1] + texels[1, 2]) / 2, atol=1e-6)
 
 
@@ -157,7 +161,7 @@ def test_sphere_silhouette_depth_and_shading():
     img = truth.render_truth(scene)
     tx, ty = pixel_tangents(cam)
     r = np.hypot(tx, ty)
-    edge = 1 / math.sqrt(24)                     # tan of the silhouette angle, asin(1 / 5)
+    edge = 1 / math.sqrt(24)  # tan of the silhouette angle, asin(1 / 5)
     assert (img.object_id[r < 0.99 * edge] == 0).all()
     assert (img.object_id[r > 1.01 * edge] == -1).all()
     hit = img.object_id == 0
@@ -232,10 +236,15 @@ def test_mirror_shows_box_behind_camera():
 
 
 def test_reflection_blends_with_the_reflected_hits_own_shading():
-    scene = Scene(Camera(position=(0, 0, 5), fov_y=30, width=80, height=60),
-                  (Object(quad(3.0), Material(reflectivity=0.6, color=(0.2, 0.4, 0.6))),
-                   Object(sphere(), Material(specular=(1, 1, 1), shininess=5), position=(0.5, 0, 7))),
-                  lights=(Light((2, 3, 4)),), ambient=(0.1, 0.1, 0.1))
+    scene = Scene(
+        Camera(position=(0, 0, 5), fov_y=30, width=80, height=60),
+        (
+            Object(quad(3.0), Material(reflectivity=0.6, color=(0.2, 0.4, 0.6))),
+            Object(sphere(), Material(specular=(1, 1, 1), shininess=5), position=(0.5, 0, 7)),
+        ),
+        lights=(Light((2, 3, 4)),),
+        ambient=(0.1, 0.1, 0.1),
+    )
     img = truth.render_truth(scene)
     j, i = 30, 45
     p, n = img.points[j, i], img.normals[j, i]
@@ -243,12 +252,19 @@ def test_reflection_blends_with_the_reflected_hits_own_shading():
     d /= np.linalg.norm(d)
     r = d - 2 * n * (d @ n)
     lo, hi = scene.bounds()
-    offset = 1e-4 * np.linalg.norm(hi - lo)        # the documented reflection-ray offset
+    offset = 1e-4 * np.linalg.norm(hi - lo)  # the documented reflection-ray offset
     sub = truth.trace(scene, (p + offset * n)[None], r[None], exclude_object=0)
     assert sub.object_id[0] == 1
     reflected = truth.shade_hits(scene, sub, r[None], eye=p)[0]
-    own = truth.shade_points(p[None], n[None], [[0, 0]], scene.objects[0].material, scene.lights,
-                             scene.ambient, np.asarray(scene.camera.position))[0]
+    own = truth.shade_points(
+        p[None],
+        n[None],
+        [[0, 0]],
+        scene.objects[0].material,
+        scene.lights,
+        scene.ambient,
+        np.asarray(scene.camera.position),
+    )[0]
     np.testing.assert_allclose(img.rgb[j, i], 0.4 * own + 0.6 * reflected, atol=1e-9)
     # Without bounces the mirror is just lit.
     np.testing.assert_allclose(truth.render_truth(scene, max_bounces=0).rgb[j, i], own, atol=1e-9)
@@ -262,7 +278,7 @@ def test_environment_in_background_and_reflections():
     img = truth.render_truth(scene)
     mirror = img.object_id == 0
     assert mirror.any() and (~mirror).any()
-    np.testing.assert_allclose(img.rgb[mirror], np.tile(colors[4], (mirror.sum(), 1)), atol=1e-6)   # +Z
+    np.testing.assert_allclose(img.rgb[mirror], np.tile(colors[4], (mirror.sum(), 1)), atol=1e-6)  # +Z
     np.testing.assert_allclose(img.rgb[~mirror], np.tile(colors[5], ((~mirror).sum(), 1)), atol=1e-6)  # -Z
 
 
@@ -282,9 +298,15 @@ def test_trace_excludes_objects_per_ray():
 @pytest.mark.skipif("embreex" not in truth._INTERSECTORS, reason="embreex not installed")
 def test_backends_agree(monkeypatch):
     cam = Camera(position=(0.3, 1.0, 5), fov_y=40, width=40, height=30)
-    scene = Scene(cam, (Object(sphere(3), Material(reflectivity=0.5, specular=(1, 1, 1))),
-                        Object(box(), Material(color=(0.2, 0.8, 0.2)), position=(1.5, 0.2, -1), rotation=(10, 30, 0))),
-                  lights=(Light((4, 5, 6)),), ambient=(0.05, 0.05, 0.05))
+    scene = Scene(
+        cam,
+        (
+            Object(sphere(3), Material(reflectivity=0.5, specular=(1, 1, 1))),
+            Object(box(), Material(color=(0.2, 0.8, 0.2)), position=(1.5, 0.2, -1), rotation=(10, 30, 0)),
+        ),
+        lights=(Light((4, 5, 6)),),
+        ambient=(0.05, 0.05, 0.05),
+    )
     fast = truth.render_truth(scene)
     monkeypatch.setattr(truth, "RAY_BACKEND", "ray_triangle")
     slow = truth.render_truth(scene)

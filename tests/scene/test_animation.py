@@ -17,8 +17,12 @@ def small_scene(**kwargs) -> Scene:
     ball = Object(primitives.sphere(0.5, 16, 8), Material(reflectivity=0.5), position=(0, 0.5, 0), name="ball")
     crate = Object(primitives.box(0.4), Material(color=(0.8, 0.2, 0.2)), position=(1.2, 0.2, 0), name="crate")
     floor = Object(primitives.plane((6, 6)), name="floor")
-    return Scene(camera=Camera(position=(0, 1, 4), target=(0, 0.5, 0), width=32, height=24),
-                 objects=(floor, ball, crate), lights=(Light((0, 3, 2)),), **kwargs)
+    return Scene(
+        camera=Camera(position=(0, 1, 4), target=(0, 0.5, 0), width=32, height=24),
+        objects=(floor, ball, crate),
+        lights=(Light((0, 3, 2)),),
+        **kwargs,
+    )
 
 
 def test_orbit_positions_match_the_closed_form():
@@ -47,23 +51,28 @@ def test_orbit_camera_looks_at_its_target():
 
 
 def test_linear_keys_match_np_interp():
-    keys = (Key(0, position=(0, 1, 4), fov_y=60), Key(5, position=(2, 1, 3), fov_y=40),
-            Key(12, position=(2, 3, -1), fov_y=50))
+    keys = (
+        Key(0, position=(0, 1, 4), fov_y=60),
+        Key(5, position=(2, 1, 3), fov_y=40),
+        Key(12, position=(2, 3, -1), fov_y=50),
+    )
     path = Keyframes(keys)
     frames = [k.frame for k in keys]
     for f in np.linspace(-2, 14, 33):
         got = path.at(f)
         for axis in range(3):
-            assert got["position"][axis] == pytest.approx(np.interp(f, frames, [k.position[axis] for k in keys]),
-                                                          abs=1e-12)
+            assert got["position"][axis] == pytest.approx(
+                np.interp(f, frames, [k.position[axis] for k in keys]), abs=1e-12
+            )
         assert got["fov_y"] == pytest.approx(np.interp(f, frames, [k.fov_y for k in keys]), abs=1e-12)
 
 
 def catmull_rom(p0, p1, p2, p3, s):
     """The uniform Catmull-Rom segment from p1 to p2 (matrix form, tension 1/2)."""
     p0, p1, p2, p3 = map(np.asarray, (p0, p1, p2, p3))
-    return 0.5 * (2 * p1 + (-p0 + p2) * s + (2 * p0 - 5 * p1 + 4 * p2 - p3) * s ** 2
-                  + (-p0 + 3 * p1 - 3 * p2 + p3) * s ** 3)
+    return 0.5 * (
+        2 * p1 + (-p0 + p2) * s + (2 * p0 - 5 * p1 + 4 * p2 - p3) * s**2 + (-p0 + 3 * p1 - 3 * p2 + p3) * s**3
+    )
 
 
 def test_catmull_rom_matches_the_uniform_spline_and_passes_through_keys():
@@ -74,7 +83,7 @@ def test_catmull_rom_matches_the_uniform_spline_and_passes_through_keys():
         np.testing.assert_allclose(path.at(k.frame)["position"], k.position, atol=1e-12)
     for seg in (1, 2):  # the inner segments, where all four control points exist
         for s in np.linspace(0, 1, 9):
-            expected = catmull_rom(*points[seg - 1:seg + 3], s)
+            expected = catmull_rom(*points[seg - 1 : seg + 3], s)
             np.testing.assert_allclose(path.at(4 * seg + 4 * s)["position"], expected, atol=1e-12)
 
 
@@ -93,8 +102,9 @@ def test_camera_only_frames_keep_objects_lights_and_environment():
 
 
 def test_keyed_object_moves_and_the_others_stay():
-    path = Keyframes((Key(0, position=(0, 0.5, 0), rotation=(0, 0, 0)), Key(4, position=(0, 1.5, 0),
-                                                                        rotation=(0, 90, 0))))
+    path = Keyframes(
+        (Key(0, position=(0, 0.5, 0), rotation=(0, 0, 0)), Key(4, position=(0, 1.5, 0), rotation=(0, 90, 0)))
+    )
     scene = small_scene(animation=Animation(frames=5, objects={"ball": path}))
     frame = scene_at(scene, scene.animation, 2)
     ball = frame.objects[1]
@@ -104,20 +114,25 @@ def test_keyed_object_moves_and_the_others_stay():
     assert frame.camera is scene.camera
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: Keyframes((Key(0, position=(0, 0, 1)),)), "at least two keyframes, got 1"),
-    (lambda: Keyframes((Key(3, position=(0, 0, 1)), Key(3, position=(1, 0, 1)))), "frames must increase"),
-    (lambda: Keyframes((Key(0, position=(0, 0, 1)), Key(3, target=(1, 0, 1)))), "same fields"),
-    (lambda: Keyframes((Key(0), Key(3))), "at least one value"),
-    (lambda: Keyframes((Key(0, fov_y=50), Key(3, fov_y=40)), "cubic"), "interpolation"),
-    (lambda: Animation(frames=10, fps=0), "animation.fps"),
-    (lambda: Animation(frames=10, fps=-5), "animation.fps"),
-    (lambda: Animation(frames=0), "animation.frames"),
-    (lambda: Animation(frames=3, camera=Keyframes((Key(0, rotation=(0, 0, 0)), Key(2, rotation=(0, 9, 0))))),
-     "not 'rotation'"),
-    (lambda: Orbit(radius=0), "orbit.radius"),
-    (lambda: Key(0, fov_y=180), "fov_y"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: Keyframes((Key(0, position=(0, 0, 1)),)), "at least two keyframes, got 1"),
+        (lambda: Keyframes((Key(3, position=(0, 0, 1)), Key(3, position=(1, 0, 1)))), "frames must increase"),
+        (lambda: Keyframes((Key(0, position=(0, 0, 1)), Key(3, target=(1, 0, 1)))), "same fields"),
+        (lambda: Keyframes((Key(0), Key(3))), "at least one value"),
+        (lambda: Keyframes((Key(0, fov_y=50), Key(3, fov_y=40)), "cubic"), "interpolation"),
+        (lambda: Animation(frames=10, fps=0), "animation.fps"),
+        (lambda: Animation(frames=10, fps=-5), "animation.fps"),
+        (lambda: Animation(frames=0), "animation.frames"),
+        (
+            lambda: Animation(frames=3, camera=Keyframes((Key(0, rotation=(0, 0, 0)), Key(2, rotation=(0, 9, 0))))),
+            "not 'rotation'",
+        ),
+        (lambda: Orbit(radius=0), "orbit.radius"),
+        (lambda: Key(0, fov_y=180), "fov_y"),
+    ],
+)
 def test_bad_paths_raise_one_clear_error(make, message):
     with pytest.raises(SceneError, match=message):
         make()

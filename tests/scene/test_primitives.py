@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from clreflect.scene.primitives import PRIMITIVES, box, plane, sphere, torus
 from clreflect.scene.model import Mesh, SceneError
+from clreflect.scene.primitives import PRIMITIVES, box, plane, sphere, torus
 
 MESHES = {
     "sphere": lambda: sphere(),
@@ -61,8 +61,7 @@ def test_closed_primitives_are_watertight_and_outward(key):
 
 def test_volumes_approach_the_analytic_ones():
     assert merged(sphere(2.0, 128, 64)).volume == pytest.approx(4 / 3 * math.pi * 8, rel=2e-3)
-    assert merged(torus(1.0, 0.25, 128, 64)).volume == pytest.approx(
-        2 * math.pi ** 2 * 1.0 * 0.25 ** 2, rel=5e-3)
+    assert merged(torus(1.0, 0.25, 128, 64)).volume == pytest.approx(2 * math.pi**2 * 1.0 * 0.25**2, rel=5e-3)
     assert merged(box((1.0, 2.0, 3.0))).volume == pytest.approx(6.0)
 
 
@@ -84,7 +83,7 @@ def test_sphere_normals_are_positions_over_radius_and_v_rises_with_y():
 def test_sphere_u_grows_rightwards_seen_from_the_front():
     # Viewed from +Z, right is +X: u must grow with x across the front.
     mesh = sphere(segments=32, rings=16)
-    front = (mesh.positions[:, 2] > 0.9 * np.linalg.norm(mesh.positions[:, [0, 2]], axis=1))
+    front = mesh.positions[:, 2] > 0.9 * np.linalg.norm(mesh.positions[:, [0, 2]], axis=1)
     front &= np.abs(mesh.positions[:, 1]) < 0.3
     x, u = mesh.positions[front, 0], mesh.uvs[front, 0]
     assert np.corrcoef(x, u)[0, 1] > 0.99
@@ -108,14 +107,17 @@ def test_box_has_flat_faces_with_full_uvs():
         assert sorted(map(tuple, mesh.uvs[quad].tolist())) == [(0, 0), (0, 1), (1, 0), (1, 1)]
 
 
-@pytest.mark.parametrize("normal, right, up", [
-    ((0, 0, 1), (1, 0, 0), (0, 1, 0)),
-    ((0, 0, -1), (-1, 0, 0), (0, 1, 0)),
-    ((1, 0, 0), (0, 0, -1), (0, 1, 0)),
-    ((-1, 0, 0), (0, 0, 1), (0, 1, 0)),
-    ((0, 1, 0), (1, 0, 0), (0, 0, -1)),
-    ((0, -1, 0), (1, 0, 0), (0, 0, 1)),
-])
+@pytest.mark.parametrize(
+    "normal, right, up",
+    [
+        ((0, 0, 1), (1, 0, 0), (0, 1, 0)),
+        ((0, 0, -1), (-1, 0, 0), (0, 1, 0)),
+        ((1, 0, 0), (0, 0, -1), (0, 1, 0)),
+        ((-1, 0, 0), (0, 0, 1), (0, 1, 0)),
+        ((0, 1, 0), (1, 0, 0), (0, 0, -1)),
+        ((0, -1, 0), (1, 0, 0), (0, 0, 1)),
+    ],
+)
 def test_box_textures_are_unmirrored_seen_from_outside(normal, right, up):
     mesh = box()
     face = np.flatnonzero((mesh.normals == normal).all(axis=1))
@@ -148,20 +150,23 @@ def test_registry_names_every_primitive():
     assert set(PRIMITIVES) == {"sphere", "box", "plane", "torus"}
 
 
-@pytest.mark.parametrize("make, pattern", [
-    (lambda: sphere(radius=0), r"^radius: must be in \(0\.0, inf\], got 0$"),
-    (lambda: sphere(radius=float("nan")), r"^radius: must be finite, got nan$"),
-    (lambda: sphere(segments=2), r"^segments: must be in \[3, 4096\], got 2$"),
-    (lambda: sphere(rings=1), r"^rings: must be in \[2, 4096\], got 1$"),
-    (lambda: sphere(segments=8.0), r"^segments: expected an integer, got 8\.0$"),
-    (lambda: box((1, -1, 1)), r"^size: must be in \(0\.0, inf\], got -1$"),
-    (lambda: box((1, 1)), r"^size: expected a number or 3 numbers, got \(1, 1\)$"),
-    (lambda: plane(0), r"^size: must be in \(0\.0, inf\], got 0$"),
-    (lambda: plane(subdivisions=0), r"^subdivisions: must be in \[1, 4096\], got 0$"),
-    (lambda: torus(1.0, 1.0), r"^minor_radius: must be less than major_radius 1\.0, got 1\.0$"),
-    (lambda: torus(-1.0), r"^major_radius: must be in \(0\.0, inf\], got -1\.0$"),
-    (lambda: torus(sides=2), r"^sides: must be in \[3, 4096\], got 2$"),
-])
+@pytest.mark.parametrize(
+    "make, pattern",
+    [
+        (lambda: sphere(radius=0), r"^radius: must be in \(0\.0, inf\], got 0$"),
+        (lambda: sphere(radius=float("nan")), r"^radius: must be finite, got nan$"),
+        (lambda: sphere(segments=2), r"^segments: must be in \[3, 4096\], got 2$"),
+        (lambda: sphere(rings=1), r"^rings: must be in \[2, 4096\], got 1$"),
+        (lambda: sphere(segments=8.0), r"^segments: expected an integer, got 8\.0$"),
+        (lambda: box((1, -1, 1)), r"^size: must be in \(0\.0, inf\], got -1$"),
+        (lambda: box((1, 1)), r"^size: expected a number or 3 numbers, got \(1, 1\)$"),
+        (lambda: plane(0), r"^size: must be in \(0\.0, inf\], got 0$"),
+        (lambda: plane(subdivisions=0), r"^subdivisions: must be in \[1, 4096\], got 0$"),
+        (lambda: torus(1.0, 1.0), r"^minor_radius: must be less than major_radius 1\.0, got 1\.0$"),
+        (lambda: torus(-1.0), r"^major_radius: must be in \(0\.0, inf\], got -1\.0$"),
+        (lambda: torus(sides=2), r"^sides: must be in \[3, 4096\], got 2$"),
+    ],
+)
 def test_bad_arguments_raise_scene_error_naming_field_and_value(make, pattern):
     with pytest.raises(SceneError, match=pattern):
         make()

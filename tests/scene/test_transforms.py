@@ -7,12 +7,13 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import event, given, strategies as st
+from hypothesis import event, given
+from hypothesis import strategies as st
 
 from clreflect import Camera, Light, Material, Object, Scene
 from clreflect.reference.truth import render_truth
-from clreflect.scene import primitives
 from clreflect.scene import model as scene_model
+from clreflect.scene import primitives
 from clreflect.scene.model import Mesh, SceneError
 
 SPHERE = primitives.sphere(1.0, 32, 16)
@@ -28,16 +29,25 @@ def lit(obj):
 def test01_mirrored_objects_render_like_the_float64_truth(renderer, scale):
     """A negative determinant turns counter-clockwise faces clockwise: without flipping the
     winding, back-face culling removes the front half and the normals point inwards."""
-    scene = lit(Object(SPHERE, Material(color=(0.8, 0.6, 0.4), specular=(0.3, 0.3, 0.3)), scale=scale,
-                       rotation=(10, 25, 0)))
+    scene = lit(
+        Object(SPHERE, Material(color=(0.8, 0.6, 0.4), specular=(0.3, 0.3, 0.3)), scale=scale, rotation=(10, 25, 0))
+    )
     image = renderer.render(scene)
     truth = render_truth(scene, max_bounces=0)
     hit = truth.tri_id >= 0
     assert ((image.tri_id >= 0) == hit).mean() > 0.99
     assert np.abs(image.rgb[hit] - truth.rgb[hit]).mean() < 0.01
     # The front hemisphere is seen, as for the same ellipsoid without the mirror.
-    plain = renderer.render(lit(Object(SPHERE, Material(color=(0.8, 0.6, 0.4), specular=(0.3, 0.3, 0.3)),
-                                       scale=tuple(abs(s) for s in scale), rotation=(10, 25, 0))))
+    plain = renderer.render(
+        lit(
+            Object(
+                SPHERE,
+                Material(color=(0.8, 0.6, 0.4), specular=(0.3, 0.3, 0.3)),
+                scale=tuple(abs(s) for s in scale),
+                rotation=(10, 25, 0),
+            )
+        )
+    )
     assert abs(image.rgb.mean() - plain.rgb.mean()) < 0.02 * plain.rgb.mean()
 
 
@@ -53,7 +63,7 @@ def test02_mirrored_faces_and_normals_face_outwards():
         f = obj.world_faces()
         cross = np.cross(p[f[:, 1]] - p[f[:, 0]], p[f[:, 2]] - p[f[:, 0]])
         centre = p[f].mean(1)
-        assert (np.einsum("ij,ij->i", cross, centre) > 0).mean() > 0.99   # counter-clockwise from outside
+        assert (np.einsum("ij,ij->i", cross, centre) > 0).mean() > 0.99  # counter-clockwise from outside
     assert not Object(SPHERE, scale=(-1, -1, 1)).mirrors
     assert Object(SPHERE, scale=(-1, -1, -1)).mirrors
 
@@ -65,8 +75,11 @@ def test03_normal_matrix_stays_in_float32_range_for_extreme_uniform_and_moderate
 
 
 def test04_axis_scales_too_far_apart_are_refused():
-    with pytest.raises(SceneError, match=r"^ball\.scale: axis scales \(1e-20, 1\.0, 1\.0\) differ by a factor of "
-                                         r"1e\+20, more than 1e\+18: float32 normals would lose their length"):
+    with pytest.raises(
+        SceneError,
+        match=r"^ball\.scale: axis scales \(1e-20, 1\.0, 1\.0\) differ by a factor of "
+        r"1e\+20, more than 1e\+18: float32 normals would lose their length",
+    ):
         Object(SPHERE, scale=(1e-20, 1, 1), name="ball")
     Object(SPHERE, scale=(scene_model.MIN_AXIS_SCALE_RATIO * 2, 1, 1))
 
@@ -82,7 +95,9 @@ def test05_vertices_past_the_float32_clip_range_are_refused_with_the_reach(rende
     for k in (1e13, 1e15, 1e20):
         with pytest.raises(SceneError, match=r"^ball(\.scale)?: vertices reach [0-9.e+]+ .*units"):
             far_scene(k)
-    with pytest.raises(SceneError, match=re.escape(f"more than the float32 limit of {scene_model.MAX_CLIP_COORDINATE:g}")):
+    with pytest.raises(
+        SceneError, match=re.escape(f"more than the float32 limit of {scene_model.MAX_CLIP_COORDINATE:g}")
+    ):
         far_scene(1e13)
     reach, name = scene_model.clip_coordinate_reach(far_scene(1e10))
     assert name == "ball" and 4e10 < reach < 6e10
@@ -90,11 +105,13 @@ def test05_vertices_past_the_float32_clip_range_are_refused_with_the_reach(rende
 
 def test06_mesh_checks_face_indices_before_the_int32_cast():
     pos, nrm, uvs = np.eye(3), np.tile((0, 0, 1.0), (3, 1)), np.zeros((3, 2))
-    for faces, message in (([[0, 1, 2 ** 32 + 1]], r"index 4294967297 out of range \[0, 3\)"),
-                           ([[0, 1, 1.7]], r"index 1\.7 is not an integer"),
-                           ([[0, 1, -1]], r"index -1 out of range"),
-                           ([[0, 1, float("nan")]], r"index nan is not an integer"),
-                           ([["a", "b", "c"]], r"expected an array of numbers")):
+    for faces, message in (
+        ([[0, 1, 2**32 + 1]], r"index 4294967297 out of range \[0, 3\)"),
+        ([[0, 1, 1.7]], r"index 1\.7 is not an integer"),
+        ([[0, 1, -1]], r"index -1 out of range"),
+        ([[0, 1, float("nan")]], r"index nan is not an integer"),
+        ([["a", "b", "c"]], r"expected an array of numbers"),
+    ):
         with pytest.raises(SceneError, match=f"^tri\\.faces: {message}"):
             Mesh(pos, nrm, uvs, faces, "tri")
     assert Mesh(pos, nrm, uvs, [[0.0, 1.0, 2.0]], "tri").faces.dtype == np.int32
@@ -110,8 +127,9 @@ def test07_coordinates_beyond_float32_are_named_by_value_not_as_nan():
 
 # ---- property test: random transforms, mirrored and extreme ones included ----------------
 
-SCALES = st.one_of(st.floats(0.2, 3.0), st.floats(-3.0, -0.2),
-                   st.sampled_from([1e-30, 1e-20, 1e-9, 1e9, 1e13, 1e20, -1e-20, -1e13]))
+SCALES = st.one_of(
+    st.floats(0.2, 3.0), st.floats(-3.0, -0.2), st.sampled_from([1e-30, 1e-20, 1e-9, 1e9, 1e13, 1e20, -1e-20, -1e13])
+)
 
 
 def centre_in_triangle(scene, tri, i, j, tolerance_px=0.05) -> bool:
@@ -131,17 +149,30 @@ def centre_in_triangle(scene, tri, i, j, tolerance_px=0.05) -> bool:
     return True
 
 
-@given(scale=st.tuples(SCALES, SCALES, SCALES), rotation=st.tuples(*[st.floats(-180, 180)] * 3),
-       position=st.tuples(*[st.floats(-0.5, 0.5)] * 3), box=st.booleans(), cull=st.sampled_from(["back", "none"]))
-def test08_random_transforms_render_like_the_float64_truth_or_fail_in_one_line(renderer, scale, rotation, position,
-                                                                               box, cull):
+@given(
+    scale=st.tuples(SCALES, SCALES, SCALES),
+    rotation=st.tuples(*[st.floats(-180, 180)] * 3),
+    position=st.tuples(*[st.floats(-0.5, 0.5)] * 3),
+    box=st.booleans(),
+    cull=st.sampled_from(["back", "none"]),
+)
+def test08_random_transforms_render_like_the_float64_truth_or_fail_in_one_line(
+    renderer, scale, rotation, position, box, cull
+):
     mesh = primitives.box(1.2) if box else primitives.sphere(0.8, 16, 8)
     try:
-        obj = Object(mesh, Material(color=(0.7, 0.5, 0.3), cull=cull), position=position, rotation=rotation,
-                     scale=scale, name="thing")
+        obj = Object(
+            mesh,
+            Material(color=(0.7, 0.5, 0.3), cull=cull),
+            position=position,
+            rotation=rotation,
+            scale=scale,
+            name="thing",
+        )
         extent = float(np.abs(obj.world_positions()).max())
-        cam = Camera((0.0, 0.0, 3.0 * extent + 2.0), (0, 0, 0), width=32, height=24, fov_y=50,
-                     near=0.5, far=10.0 * extent + 10.0)
+        cam = Camera(
+            (0.0, 0.0, 3.0 * extent + 2.0), (0, 0, 0), width=32, height=24, fov_y=50, near=0.5, far=10.0 * extent + 10.0
+        )
         scene = Scene(cam, (obj,), LIGHTS, ambient=(0.1, 0.1, 0.1))
     except SceneError as exc:
         message = str(exc)
@@ -152,7 +183,7 @@ def test08_random_transforms_render_like_the_float64_truth_or_fail_in_one_line(r
     assert np.isfinite(image.rgb).all()
     if min(map(abs, scale)) < 1e-3 * max(map(abs, scale)):
         event("rendered, thinner than the reference resolves")
-        return   # thinner than the reference's own (float32 embree) ray queries resolve
+        return  # thinner than the reference's own (float32 embree) ray queries resolve
     event("rendered and compared" + (", mirrored" if obj.mirrors else ""))
     truth = render_truth(scene, max_bounces=0)
     # Snapping moves vertices by up to 1/32 pixel, so pixel centres that close to the

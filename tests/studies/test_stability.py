@@ -7,15 +7,14 @@ import numpy as np
 import pytest
 
 from clreflect import cli
-from clreflect.studies import stability
 from clreflect.reference.accuracy import FALLBACK_STATS
 from clreflect.scene.model import MAX_NEAR_CLIP_RANGE
+from clreflect.studies import stability
 
 REFLECTION_POINTS = [(s, v) for s in stability.REFLECTION_SWEEPS for v in s.values]
 
 
-@pytest.mark.parametrize("sweep, value", REFLECTION_POINTS,
-                         ids=[f"{s.name}={v:g}" for s, v in REFLECTION_POINTS])
+@pytest.mark.parametrize("sweep, value", REFLECTION_POINTS, ids=[f"{s.name}={v:g}" for s, v in REFLECTION_POINTS])
 def test01_every_reflection_sweep_point_renders_finite_with_counted_fallbacks(renderer, sweep, value):
     for method in stability.REFLECTION_METHODS:
         image = renderer.render(sweep.build(value, method, 48, 36))
@@ -57,15 +56,17 @@ def test03_rasterizer_is_exact_and_watertight_within_the_stated_limits(renderer,
 def test04_the_reference_itself_sees_the_near_plane_and_backfaces():
     inside = stability.near_plane_scene(0.5, 32, 24)
     ref = stability.reference_visibility(inside)
-    assert (ref["tri_id"] >= 0).all()          # the eye inside a closed room sees walls everywhere
+    assert (ref["tri_id"] >= 0).all()  # the eye inside a closed room sees walls everywhere
     outside = stability.near_plane_scene(-3.0, 32, 24)
     ref = stability.reference_visibility(outside)
     assert 0 < (ref["tri_id"] >= 0).mean() < 1
 
 
 def test05_breakpoints_and_tables(tmp_path):
-    rows = [dict(sweep="s", method="m", value=v, error=e, within_bound=e <= 0.05)
-            for v, e in ((1, 0.01), (2, 0.04), (3, 0.2), (4, 0.01))]
+    rows = [
+        dict(sweep="s", method="m", value=v, error=e, within_bound=e <= 0.05)
+        for v, e in ((1, 0.01), (2, 0.04), (3, 0.2), (4, 0.01))
+    ]
     (b,) = stability.breakpoints(rows)
     assert b["holds_at_start"] and b["breaks_at"] == 3 and b["worst_error"] == 0.2
     stability.write_table(rows, tmp_path / "t.csv")
@@ -77,11 +78,27 @@ def test05_breakpoints_and_tables(tmp_path):
 def test06_cli_writes_chart_and_table(tmp_path, monkeypatch, capsys):
     run = stability.run
     few = (stability.REFLECTION_SWEEPS[1], stability.RASTER_SWEEPS[0])
-    monkeypatch.setattr(stability, "run", lambda width, height, **kw: run(width=width, height=height, sweeps=few,
-                                                                           **kw))
+    monkeypatch.setattr(stability, "run", lambda width, height, **kw: run(width=width, height=height, sweeps=few, **kw))
     out, table = tmp_path / "s.png", tmp_path / "s.json"
-    assert cli.main(["bench", "stability", "-o", str(out), "--table", str(table),
-                     "--width", "64", "--height", "48", "--workers", "1"]) == 0
+    assert (
+        cli.main(
+            [
+                "bench",
+                "stability",
+                "-o",
+                str(out),
+                "--table",
+                str(table),
+                "--width",
+                "64",
+                "--height",
+                "48",
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
     rows = json.loads(table.read_text())
     assert {r["sweep"] for r in rows} == {"environment_gap", "triangle_size"}
     assert out.stat().st_size > 1000
