@@ -137,18 +137,7 @@ def same_cube_faces(a: PackedScene, b: PackedScene) -> bool:
         return False
     return all(
         getattr(a, name) is getattr(b, name) or np.array_equal(getattr(a, name), getattr(b, name))
-        for name in (
-            "pos_model",
-            "nrm_model",
-            "uvs",
-            "vert_object",
-            "tris",
-            "objects",
-            "object_flags",
-            "lights",
-            "tex_table",
-            "env_texels",
-        )
+        for name in contract.WHOLE_SCENE_BUFFERS
     )
 
 

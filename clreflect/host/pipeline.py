@@ -140,18 +140,7 @@ class Pipeline:
             plan = layout.plan_frame(packed.views, self.settings)
         except contract.SizeLimitError as exc:
             raise DeviceError(f"out of device memory: {exc}") from None
-        for name in (
-            "pos_model",
-            "nrm_model",
-            "uvs",
-            "vert_object",
-            "tris",
-            "objects",
-            "object_flags",
-            "lights",
-            "tex_table",
-            "env_texels",
-        ):
+        for name in contract.WHOLE_SCENE_BUFFERS:
             self._upload(name, getattr(packed, name))
         texels = self._buffer("texels", 16, packed.num_texels + layout.TEXEL_RUN_SPARE)
         # Written block by block through a map: the table never exists whole on the host (a
