@@ -21,12 +21,12 @@ import json
 import statistics
 from pathlib import Path
 
-from ..scene import primitives
 from ..reference.accuracy import FALLBACK_STATS, mirror_error
-from ..scenes.mirror import with_reflection
 from ..reference.quality import METHODS, calibrate, sphere_radius
-from ..render import Renderer
 from ..reference.truth import render_truth
+from ..render import Renderer
+from ..scene import primitives
+from ..scenes.mirror import with_reflection
 from .harness import _timed_loop
 from .scenes import load_bench_scene
 
@@ -34,8 +34,21 @@ SWEEP_SCENES = ("mirror_sphere", "flat_mirror", "mirror_cube", "standard")
 CUBE_SIZES = (64, 128, 256, 512)
 RESOLUTIONS = ((160, 120), (320, 240))
 SEGMENTS = (24, 48, 96)
-FIELDS = ("scene", "method", "cube_size", "width", "height", "segments", "tris", "ms", "mae", "psnr",
-          "fallbacks", "auto", "pareto")
+FIELDS = (
+    "scene",
+    "method",
+    "cube_size",
+    "width",
+    "height",
+    "segments",
+    "tris",
+    "ms",
+    "mae",
+    "psnr",
+    "fallbacks",
+    "auto",
+    "pareto",
+)
 
 
 def _resized(scene, width: int, height: int):
@@ -46,8 +59,12 @@ def _tessellated(scene, segments):
     """`scene` with every sphere-shaped reflector rebuilt with `segments` (rings = half)."""
     if segments is None:
         return scene
-    objects = tuple(dataclasses.replace(o, mesh=primitives.sphere(sphere_radius(o.mesh), segments, segments // 2))
-                    if o.is_reflective and sphere_radius(o.mesh) is not None else o for o in scene.objects)
+    objects = tuple(
+        dataclasses.replace(o, mesh=primitives.sphere(sphere_radius(o.mesh), segments, segments // 2))
+        if o.is_reflective and sphere_radius(o.mesh) is not None
+        else o
+        for o in scene.objects
+    )
     return dataclasses.replace(scene, objects=objects)
 
 
@@ -70,8 +87,13 @@ def _measure(renderer, scene, truth, min_time: float) -> dict:
     times = _timed_loop([lambda: images.append(renderer.render(scene))], 1, min_time, 3)[0]
     image = images[-1]
     err = mirror_error(image.rgb, truth)
-    return {"ms": 1e3 * statistics.median(times), "mae": err["mae"], "psnr": err["psnr"],
-            "fallbacks": sum(image.stats[k] for k in FALLBACK_STATS), "tris": scene.num_tris}
+    return {
+        "ms": 1e3 * statistics.median(times),
+        "mae": err["mae"],
+        "psnr": err["psnr"],
+        "fallbacks": sum(image.stats[k] for k in FALLBACK_STATS),
+        "tris": scene.num_tris,
+    }
 
 
 def _paired_ratio(renderer, scene_a, scene_b, min_time: float, rounds: int = 7) -> float:
@@ -85,19 +107,50 @@ def _paired_ratio(renderer, scene_a, scene_b, min_time: float, rounds: int = 7) 
     return statistics.median(a / b for a, b in zip(times[0][:pairs], times[1][:pairs]))
 
 
-def sweep_scene(name, renderer, *, methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS,
-                segments=SEGMENTS, max_error: float = 0.04, min_time: float = 0.2, progress=None) -> list:
+def _point_task(renderer, shared, item) -> dict:
+    """One grid point's measures; `shared` is (scene at the resolution, truth, min_time)."""
+    sized, truth, min_time = shared
+    segments, method, size = item
+    scene = with_reflection(_tessellated(sized, segments), method=method, cube_size=size)
+    return _measure(renderer, scene, truth, min_time)
+
+
+def _auto_task(renderer, shared, item) -> dict:
+    """The auto set-up's measures and, with a front set-up, its paired time ratio to it."""
+    auto_scene, truth, min_time = shared
+    row = _measure(renderer, auto_scene, truth, min_time)
+    if item is not None:
+        row["ratio"] = _paired_ratio(renderer, auto_scene, item, min_time)
+    return row
+
+
+def sweep_scene(
+    name,
+    renderer=None,
+    *,
+    methods=METHODS,
+    cube_sizes=CUBE_SIZES,
+    resolutions=RESOLUTIONS,
+    segments=SEGMENTS,
+    max_error: float = 0.04,
+    min_time: float = 0.2,
+    progress=None,
+    engine=None,
+) -> list:
     """Rows (dicts with `FIELDS`) of one scene's grid plus its auto row.
 
     Parameters
     ----------
     name : a bench scene name or .toml path (`scenes.load_bench_scene`).
-    renderer : a clreflect.Renderer.
+    renderer : a clreflect.Renderer (the in-process run; None with a Dask `engine`).
     methods, cube_sizes, resolutions, segments : the grid axes (resolutions as (w, h) pairs;
         segments apply to sphere-shaped reflectors only).
     max_error : the auto set-up's budget (mirror MAE).
     min_time : timed seconds per grid point.
     progress : a tqdm bar (or None) advanced once per rendered set-up.
+    engine : a `clreflect.distributed.Engine` whose workers measure the grid points (and the
+        auto calibration's candidates) as tasks; None: `renderer` in this process. The rows
+        are the same either way but for the measured times.
 
     Returns
     -------
@@ -105,42 +158,67 @@ def sweep_scene(name, renderer, *, methods=METHODS, cube_sizes=CUBE_SIZES, resol
     the auto row, which also carries `front_ms` (the cheapest grid time meeting the budget)
     and `gap` (auto time / front_ms - 1).
     """
+    from ..distributed import in_process
+
+    engine = engine if engine is not None else in_process(renderer)
     scene_name, _, base = load_bench_scene(name)
     levels = tuple(segments) if _has_sphere(base) else (None,)
     rows = []
     for width, height in resolutions:
         sized = _resized(base, width, height)
         truth = render_truth(_tessellated(sized, max(levels) if levels[0] else None))
-        for seg in levels:
-            tess = _tessellated(sized, seg)
-            for method in methods:
-                for size in cube_sizes:
-                    scene = with_reflection(tess, method=method, cube_size=size)
-                    rows.append({"scene": scene_name, "method": method, "cube_size": size, "width": width,
-                                 "height": height, "segments": seg, "auto": False,
-                                 **_measure(renderer, scene, truth, min_time)})
-                    if progress is not None:
-                        progress.update()
-        if (width, height) == tuple(resolutions[-1]):
-            auto_scene, choices = calibrate(sized, max_error, renderer, truth=truth)
-            c = choices[0]
-            auto = {"scene": scene_name, "method": "auto", "cube_size": c.cube_size, "width": width,
-                    "height": height, "segments": c.segments, "auto": True, "auto_method": c.method,
-                    "max_error": max_error, "predicted_error": c.predicted_error,
-                    **_measure(renderer, auto_scene, truth, min_time)}
+        grid = [(seg, method, size) for seg in levels for method in methods for size in cube_sizes]
+        measured = [None] * len(grid)
+        for i, row in engine.map_unordered(_point_task, grid, shared=(sized, truth, min_time)):
+            measured[i] = row
             if progress is not None:
                 progress.update()
-    same_res = [r for r in rows if (r["width"], r["height"]) == (auto["width"], auto["height"])]
+        for (seg, method, size), row in zip(grid, measured, strict=True):
+            rows.append(
+                {
+                    "scene": scene_name,
+                    "method": method,
+                    "cube_size": size,
+                    "width": width,
+                    "height": height,
+                    "segments": seg,
+                    "auto": False,
+                    **row,
+                }
+            )
+        if (width, height) == tuple(resolutions[-1]):
+            auto_scene, choices = calibrate(sized, max_error, renderer, truth=truth, engine=engine)
+            c = choices[0]
+            auto_sized, auto_truth = sized, truth
+    same_res = [r for r in rows if (r["width"], r["height"]) == tuple(resolutions[-1])]
     meeting = [r for r in same_res if r["mae"] <= max_error]
-    auto["front_ms"] = min(r["ms"] for r in meeting) if meeting else None
-    auto["gap"] = None
+    front_scene = None
     if meeting:
         # The grid's times were taken minutes apart on a shared machine; auto against the
         # front is timed again side by side, alternating, as a median ratio.
         front = min(meeting, key=lambda r: r["ms"])
-        front_scene = with_reflection(_tessellated(sized, front["segments"]), method=front["method"],
-                                      cube_size=front["cube_size"])
-        auto["gap"] = _paired_ratio(renderer, auto_scene, front_scene, min_time) - 1.0
+        front_scene = with_reflection(
+            _tessellated(auto_sized, front["segments"]), method=front["method"], cube_size=front["cube_size"]
+        )
+    measured = engine.map(_auto_task, [front_scene], shared=(auto_scene, auto_truth, min_time))[0]
+    if progress is not None:
+        progress.update()
+    ratio = measured.pop("ratio", None)
+    auto = {
+        "scene": scene_name,
+        "method": "auto",
+        "cube_size": c.cube_size,
+        "width": auto_sized.camera.width,
+        "height": auto_sized.camera.height,
+        "segments": c.segments,
+        "auto": True,
+        "auto_method": c.method,
+        "max_error": max_error,
+        "predicted_error": c.predicted_error,
+        **measured,
+    }
+    auto["front_ms"] = min(r["ms"] for r in meeting) if meeting else None
+    auto["gap"] = None if ratio is None else ratio - 1.0
     auto["meets_budget"] = auto["mae"] <= max_error
     front = {id(r) for r in pareto(rows)}
     for r in rows:
@@ -186,24 +264,42 @@ def plot(rows: list, path) -> None:
             for res, marker in markers.items():
                 pts = [r for r in grid if r["method"] == method and (r["width"], r["height"]) == res]
                 if pts:
-                    ax.scatter([r["ms"] for r in pts], [r["mae"] for r in pts], s=14, marker=marker,
-                               color=colors[method], alpha=0.75,
-                               label=method if res == min(markers) else None)
+                    ax.scatter(
+                        [r["ms"] for r in pts],
+                        [r["mae"] for r in pts],
+                        s=14,
+                        marker=marker,
+                        color=colors[method],
+                        alpha=0.75,
+                        label=method if res == min(markers) else None,
+                    )
         # One front per resolution: auto is compared with the front of its own resolution.
         for res, style in zip(sorted(markers, reverse=True), ("k-", "k:", "k-.")):
             front = pareto([r for r in grid if (r["width"], r["height"]) == res])
-            ax.plot([r["ms"] for r in front], [r["mae"] for r in front], style, lw=1,
-                    label=f"Pareto front {res[0]}x{res[1]}")
+            ax.plot(
+                [r["ms"] for r in front],
+                [r["mae"] for r in front],
+                style,
+                lw=1,
+                label=f"Pareto front {res[0]}x{res[1]}",
+            )
         for auto in (r for r in rows if r["scene"] == scene and r["auto"]):
-            ax.scatter([auto["ms"]], [auto["mae"]], marker="*", s=160, color="red", zorder=5,
-                       label=f"auto ({auto['auto_method']} {auto['cube_size']}, budget {auto['max_error']})")
+            ax.scatter(
+                [auto["ms"]],
+                [auto["mae"]],
+                marker="*",
+                s=160,
+                color="red",
+                zorder=5,
+                label=f"auto ({auto['auto_method']} {auto['cube_size']}, budget {auto['max_error']})",
+            )
             ax.axhline(auto["max_error"], color="red", lw=0.6, ls="--")
         ax.set_yscale("log")
         ax.set_title(scene, fontsize=10)
         ax.set_xlabel("ms / frame")
         ax.set_ylabel("mirror MAE vs truth")
         ax.legend(fontsize=6, loc="upper right")
-    for ax in list(axes.flat)[len(scenes):]:
+    for ax in list(axes.flat)[len(scenes) :]:
         ax.axis("off")
     marker_note = ", ".join(f"{m} {w}x{h}" for (w, h), m in markers.items())
     fig.suptitle(f"speed vs accuracy (markers: {marker_note})", fontsize=10)
@@ -212,10 +308,23 @@ def plot(rows: list, path) -> None:
     plt.close(fig)
 
 
-def run_sweep(names=SWEEP_SCENES, out_dir=".", *, device=None, max_error: float = 0.04, min_time: float = 0.2,
-              methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS, segments=SEGMENTS,
-              show_progress: bool = True) -> dict:
-    """Runs the sweep on `names` and writes sweep.csv, sweep.json and sweep.png to `out_dir`.
+def run_sweep(
+    names=SWEEP_SCENES,
+    out_dir=".",
+    *,
+    device=None,
+    max_error: float = 0.04,
+    min_time: float = 0.2,
+    methods=METHODS,
+    cube_sizes=CUBE_SIZES,
+    resolutions=RESOLUTIONS,
+    segments=SEGMENTS,
+    show_progress: bool = True,
+    engine=None,
+) -> dict:
+    """Runs the sweep on `names` and writes sweep.csv, sweep.json and sweep.png to `out_dir`;
+    `engine` (a `clreflect.distributed.Engine`) runs the grid points as tasks, None in this
+    process on `device`.
 
     Returns
     -------
@@ -227,13 +336,15 @@ def run_sweep(names=SWEEP_SCENES, out_dir=".", *, device=None, max_error: float 
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    renderer = Renderer(device=device)
+    renderer = Renderer(device=device) if engine is None else None
     axes = dict(methods=methods, cube_sizes=cube_sizes, resolutions=resolutions, segments=segments)
     rows = []
     with tqdm(total=grid_size(names, **axes), desc="sweep", unit="set-up", disable=not show_progress) as bar:
         for name in names:
             bar.set_postfix_str(str(name))
-            rows += sweep_scene(name, renderer, max_error=max_error, min_time=min_time, progress=bar, **axes)
+            rows += sweep_scene(
+                name, renderer, max_error=max_error, min_time=min_time, progress=bar, engine=engine, **axes
+            )
     paths = {"csv": out_dir / "sweep.csv", "json": out_dir / "sweep.json", "png": out_dir / "sweep.png"}
     write_tables(rows, paths["csv"], paths["json"])
     plot(rows, paths["png"])

@@ -2,8 +2,22 @@
 reflection probes and colour transfer functions. Plain NumPy; imported by every other part,
 imports none of them."""
 
-from .model import (Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene, SceneError,
-                    Texture)
+from .animation import Animation, Key, Keyframes, Orbit
+from .model import Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene, SceneError, Texture
 
-__all__ = ["Camera", "Environment", "Light", "Material", "Mesh", "Object", "Reflection", "Scene",
-           "SceneError", "Texture"]
+__all__ = [
+    "Animation",
+    "Key",
+    "Keyframes",
+    "Orbit",
+    "Camera",
+    "Environment",
+    "Light",
+    "Material",
+    "Mesh",
+    "Object",
+    "Reflection",
+    "Scene",
+    "SceneError",
+    "Texture",
+]
