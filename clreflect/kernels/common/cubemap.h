@@ -166,21 +166,19 @@ static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restri
     lane_floats w00 = {(1.0f - fx) * (1.0f - fy)}, w10 = {fx * (1.0f - fy)}, w01 = {(1.0f - fx) * fy},
                 w11 = {fx * fy};
     lane_floats dx = {d.x}, dy = {d.y}, dz = {d.z};
-    lane_floats r, g, b;
+    float4 c[CLR_SHADE_LANES];
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        float4 c;
         if (inside.s[l]) {
             /* Addressed from one pointer per lane: the row below is a fixed offset from it. */
             __global const float4 *restrict tap = texels + at.s[l];
-            c = tap[0] * w00.s[l] + tap[1] * w10.s[l] + tap[-size] * w01.s[l] + tap[1 - size] * w11.s[l];
+            c[l] = tap[0] * w00.s[l] + tap[1] * w10.s[l] + tap[-size] * w01.s[l] + tap[1 - size] * w11.s[l];
         } else {
-            c = sample_cube_bilinear(texels, size, (float4)(dx.s[l], dy.s[l], dz.s[l], 0.0f));
+            c[l] = sample_cube_bilinear(texels, size, (float4)(dx.s[l], dy.s[l], dz.s[l], 0.0f));
         }
-        r.s[l] = c.x;
-        g.s[l] = c.y;
-        b.s[l] = c.z;
     }
-    return lv(r.v, g.v, b.v);
+    lane_vec3 blended;
+    lanes_from_float4s(c, &blended.x, &blended.y, &blended.z);
+    return blended;
 }
 
 #endif

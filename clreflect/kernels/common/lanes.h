@@ -123,6 +123,28 @@ static inline void lanes_store_rgbw(__global lane_float *restrict dst, lane_floa
 #endif
 }
 
+/* The x, y and z of CLR_SHADE_LANES float4 values (one per lane) as lane vectors, by constant
+ * shuffles (through a union, each lane's three stores would wait to be reloaded as vectors). */
+static inline void lanes_from_float4s(const float4 *c, lane_float *x, lane_float *y, lane_float *z)
+{
+#if CLR_SHADE_LANES == 16
+    *x = (float16)(c[0].x, c[1].x, c[2].x, c[3].x, c[4].x, c[5].x, c[6].x, c[7].x, c[8].x, c[9].x, c[10].x,
+                   c[11].x, c[12].x, c[13].x, c[14].x, c[15].x);
+    *y = (float16)(c[0].y, c[1].y, c[2].y, c[3].y, c[4].y, c[5].y, c[6].y, c[7].y, c[8].y, c[9].y, c[10].y,
+                   c[11].y, c[12].y, c[13].y, c[14].y, c[15].y);
+    *z = (float16)(c[0].z, c[1].z, c[2].z, c[3].z, c[4].z, c[5].z, c[6].z, c[7].z, c[8].z, c[9].z, c[10].z,
+                   c[11].z, c[12].z, c[13].z, c[14].z, c[15].z);
+#elif CLR_SHADE_LANES == 8
+    *x = (float8)(c[0].x, c[1].x, c[2].x, c[3].x, c[4].x, c[5].x, c[6].x, c[7].x);
+    *y = (float8)(c[0].y, c[1].y, c[2].y, c[3].y, c[4].y, c[5].y, c[6].y, c[7].y);
+    *z = (float8)(c[0].z, c[1].z, c[2].z, c[3].z, c[4].z, c[5].z, c[6].z, c[7].z);
+#else
+    *x = (float4)(c[0].x, c[1].x, c[2].x, c[3].x);
+    *y = (float4)(c[0].y, c[1].y, c[2].y, c[3].y);
+    *z = (float4)(c[0].z, c[1].z, c[2].z, c[3].z);
+#endif
+}
+
 /* Whether any / every lane of a -1 / 0 mask is set (the sign bits of the lanes, or of their
  * complements, or-ed by halves). */
 static inline int lanes_any(lane_int mask) { return lanes_or(mask) < 0; }

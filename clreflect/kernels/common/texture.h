@@ -180,15 +180,13 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
     lane_ints at00 = {row0 + x0}, at10 = {row0 + x1}, at01 = {row1 + x0}, at11 = {row1 + x1};
     lane_floats ws00 = {w00}, ws10 = {w10}, ws01 = {w01}, ws11 = {w11};
     /* Each lane blends its four texels as float4, then the channels become lane vectors. */
-    lane_floats r, g, b;
-    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        float4 c = texels[at00.s[l]] * ws00.s[l] + texels[at10.s[l]] * ws10.s[l] +
-                   texels[at01.s[l]] * ws01.s[l] + texels[at11.s[l]] * ws11.s[l];
-        r.s[l] = c.x;
-        g.s[l] = c.y;
-        b.s[l] = c.z;
-    }
-    return lv(r.v, g.v, b.v);
+    float4 c[CLR_SHADE_LANES];
+    for (int l = 0; l < CLR_SHADE_LANES; ++l)
+        c[l] = texels[at00.s[l]] * ws00.s[l] + texels[at10.s[l]] * ws10.s[l] + texels[at01.s[l]] * ws01.s[l] +
+               texels[at11.s[l]] * ws11.s[l];
+    lane_vec3 blended;
+    lanes_from_float4s(c, &blended.x, &blended.y, &blended.z);
+    return blended;
 }
 
 #endif
