@@ -133,7 +133,7 @@ static inline lane_float march_gap_lanes(__global const float4 *restrict texels,
     return lane_sqrt(lv_dot(d, d)) - sample_cube_nearest_w_lanes(texels, size, d);
 }
 
-/* The depth method's cube-map lookup vector (DESIGN §3) of the lanes in `mine`, all on one
+/* The depth method's cube-map lookup vector (docs/reflections.md) of the lanes in `mine`, all on one
  * object, for reflection direction r at world point b: march b + t r through the stored
  * distances to past the box proxy's exit (geometry on the box itself must be crossed despite
  * texel quantization), then refine each lane's first crossing with the secant method. The
@@ -192,7 +192,7 @@ static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mi
     return lv(mine ? d.x : one, mine ? d.y : zero, mine ? d.z : zero);
 }
 
-/* The cube-map lookup vector (DESIGN §3) of the lanes in `mine`, all on one object whose
+/* The cube-map lookup vector (docs/reflections.md) of the lanes in `mine`, all on one object whose
  * method needs no march (classic, paper, sphere, box), for the view direction v and unit
  * normal n at world point b. Proxy misses fall back to the reflection direction R and are
  * counted; lanes outside `mine` get a fixed direction. */
