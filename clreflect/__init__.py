@@ -8,7 +8,6 @@ from importlib import metadata as _metadata
 from .animate import animate
 from .errors import DeviceError
 from .image import Image
-from .io.scenefile import load_scene
 from .render import Renderer, render
 from .scene import (
     Camera,
@@ -26,6 +25,16 @@ from .scene import (
 from .settings import RenderSettings
 
 __version__ = _metadata.version("clreflect")
+
+
+def __getattr__(name):
+    # The scene-file reader pulls in trimesh (about a second with scipy): only when asked.
+    if name == "load_scene":
+        from .io.scenefile import load_scene
+
+        return load_scene
+    raise AttributeError(f"module 'clreflect' has no attribute {name!r}")
+
 
 __all__ = [
     "render",

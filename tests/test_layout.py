@@ -111,3 +111,12 @@ except MissingExtra as exc:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert "MISSING" in out.stdout and "clreflect[reference]" in out.stdout, out.stdout
+
+
+def test_importing_clreflect_stays_light():
+    """`import clreflect` loads neither OpenCL nor the mesh library (trimesh, with scipy, takes
+    about a second): they come with the first render and the first scene file."""
+    code = "import sys, clreflect; print(sorted({'pyopencl', 'trimesh', 'scipy'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]", out.stdout
