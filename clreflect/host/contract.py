@@ -399,7 +399,7 @@ SCENE_BUFFERS = (
     "texels",
     "env_texels",
 )
-# The scene tables uploaded whole; texels go block by block (host/pipeline.py).
+# The scene tables uploaded whole; texels are written through a map (host/pipeline.py).
 WHOLE_SCENE_BUFFERS = tuple(name for name in SCENE_BUFFERS if name != "texels")
 PLAN_BUFFERS = ("views", "view_info", "tile_info", "bin_info")
 FRAME_BUFFERS = tuple(b.name for b in BUFFERS if b.name not in SCENE_BUFFERS + PLAN_BUFFERS)

@@ -74,7 +74,7 @@ class PackedScene:
     object_flags: np.ndarray  # (num_objects * OFL_ROWS, 4) int32
     lights: np.ndarray  # (1 + 2 * num_lights, 4) float32
     tex_table: np.ndarray  # (num_textures, 4) int32 (at least one row)
-    textures: Tuple[Texture, ...]  # in tex_table order; their texels go up as `texel_blocks` rows
+    textures: Tuple[Texture, ...]  # in tex_table order; their texels go up by `write_texels`
     env_texels: np.ndarray  # (6 * env_size^2, 4) float32, stored as rendered (bottom row first)
     env_size: int
     views: Tuple[View, ...]
@@ -96,8 +96,10 @@ class PackedScene:
     @property
     def texels(self) -> np.ndarray:
         """The whole device texel table, (num_texels + TEXEL_RUN_SPARE, 4) float32, built on
-        demand (for checks; the pipeline uploads `texel_blocks` instead)."""
-        return np.concatenate([rows for _, rows in texel_blocks(self)])
+        demand (for checks; the pipeline writes it into the mapped buffer instead)."""
+        table = np.empty((self.num_texels + TEXEL_RUN_SPARE, 4), np.float32)
+        write_texels(self, table)
+        return table
 
     def texture_memory(self) -> dict:
         """Texture and environment memory: texels, and bytes on the device (float4 rows) and
@@ -176,20 +178,17 @@ def _texture_table(textures) -> np.ndarray:
     return np.asarray(table, np.int32) if table else np.zeros((1, 4), np.int32)
 
 
-def texel_blocks(packed: PackedScene, max_rows: int = 1 << 20):
-    """The device texel table, (num_texels + TEXEL_RUN_SPARE, 4) float32 rgb0 rows in
-    tex_table order, as (first row, rows) blocks of at most `max_rows` rows: the pipeline
-    uploads it block by block, so it never exists whole on the host (16 bytes per texel)."""
+def write_texels(packed: PackedScene, table: np.ndarray) -> None:
+    """Fills `table`, (num_texels + TEXEL_RUN_SPARE, 4) float32 (the mapped device buffer), with
+    the device texel table: rgb0 rows in tex_table order, then the spare zero rows. Written in
+    place, so that the table never exists a second time on the host (16 bytes per texel)."""
     row = 0
     for tex in packed.textures:
         flat = tex.texels.reshape(-1, 3)
-        for start in range(0, len(flat), max_rows):
-            part = flat[start : start + max_rows]
-            block = np.zeros((len(part), 4), np.float32)
-            block[:, :3] = part
-            yield row + start, block
+        table[row : row + len(flat), :3] = flat
+        table[row : row + len(flat), 3] = 0.0
         row += len(flat)
-    yield row, np.zeros((TEXEL_RUN_SPARE, 4), np.float32)
+    table[row:] = 0.0
 
 
 def pack_scene(scene: Scene) -> PackedScene:

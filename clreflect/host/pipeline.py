@@ -143,7 +143,7 @@ class Pipeline:
         for name in contract.WHOLE_SCENE_BUFFERS:
             self._upload(name, getattr(packed, name))
         texels = self._buffer("texels", 16, packed.num_texels + layout.TEXEL_RUN_SPARE)
-        # Written block by block through a map: the table never exists whole on the host (a
+        # Written in place through a map: the table never exists a second time on the host (a
         # buffer written by offset copies instead reads as uninitialized on Oclgrind 21.10).
         mapped, _ = cl.enqueue_map_buffer(
             self.device.queue,
@@ -153,8 +153,7 @@ class Pipeline:
             (packed.num_texels + layout.TEXEL_RUN_SPARE, 4),
             np.float32,
         )
-        for first_row, rows in layout.texel_blocks(packed):
-            mapped[first_row : first_row + len(rows)] = rows
+        layout.write_texels(packed, mapped)
         mapped.base.release()
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
