@@ -14,6 +14,8 @@
  * space), then snaps to fixed point once and culls back faces (object cull mode) by the
  * sign of the snapped area, the same integers the coverage test uses: a sliver that snapping
  * turns around is drawn or culled as it is rasterized, so a closed mesh stays watertight.
+ * Back faces that need no clipping and whose area no snapping can turn around are culled
+ * earlier, in clip space before the divide (clearly_back): the same records, less work.
  * NDRange (num_tris rounded up, num_views).
  * Knobs: CLR_WG_SETUP (64), CLR_SUBPIXEL_BITS (4), CLR_GUARD_BAND (8192),
  *        CLR_PREFETCH_AHEAD (common/target.h; the host sets it on PoCL's CPU device, host/fitted.py).
@@ -92,6 +94,43 @@ static inline void write_empty(__global int4 *restrict rec_bbox, __global int4 *
 {
     rec_bbox[slot] = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1);
     rec_edge_b[slot] = (int4)(0, 0, 0, view);
+}
+
+/* How far a snapped coordinate can lie from the exact screen position, in subpixels: half a
+ * subpixel of rounding plus the float error of the projection (a few ulps of the largest
+ * coordinate inside the guard band). */
+#define CLR_SNAP_SLACK (0.5f + 8.0f * (float)((CLR_GUARD_BAND + CLR_MAX_VIEWPORT) * CLR_SUBPIXELS) / 16777216.0f)
+
+/* An upper bound of |a - b| for two rounded float products a and b. */
+static inline float difference_bound(float a, float b)
+{
+    float d = a - b;
+    return CLR_ABS(d) + 1e-5f * (CLR_ABS(a) + CLR_ABS(b));
+}
+
+/* Whether a triangle that needs no clipping (every corner inside all CLR_CLIP_PLANES, w > 0)
+ * is a back face by a margin that snapping cannot undo, decided in clip space before the
+ * divide. Twice its exact screen area in subpixels is A = -(S/2)^2 W H det / (w0 w1 w2)
+ * (S = CLR_SUBPIXELS, y down); moving each corner by up to CLR_SNAP_SLACK per axis changes it
+ * by at most 2 slack (|e1|_1 + |e2|_1) + 8 slack^2 for the edges e_k = v_k - v_0, whose
+ * screen lengths are (S/2)(W |x_k w_0 - x_0 w_k| + H |y_k w_0 - y_0 w_k|) / (w_0 w_k). Both sides
+ * are multiplied by w0 w1 w2 > 0; the determinant's terms in magnitude bound its rounding.
+ * Where this holds the snapped area is positive, so the exact test (piece_drawn) culls the
+ * triangle too: the early exit changes no record. */
+static inline int clearly_back(float4 c0, float4 c1, float4 c2, float det, float width, float height)
+{
+    float det_abs = CLR_ABS(c0.x) * (CLR_ABS(c1.y * c2.w) + CLR_ABS(c1.w * c2.y)) +
+                    CLR_ABS(c1.x) * (CLR_ABS(c0.y * c2.w) + CLR_ABS(c0.w * c2.y)) +
+                    CLR_ABS(c2.x) * (CLR_ABS(c0.y * c1.w) + CLR_ABS(c0.w * c1.y));
+    float w012 = c0.w * c1.w * c2.w;
+    float edge1 = width * difference_bound(c1.x * c0.w, c0.x * c1.w) +
+                  height * difference_bound(c1.y * c0.w, c0.y * c1.w);
+    float edge2 = width * difference_bound(c2.x * c0.w, c0.x * c2.w) +
+                  height * difference_bound(c2.y * c0.w, c0.y * c2.w);
+    float area = (-det - 1e-5f * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
+    float slack = 1.001f * ((float)CLR_SUBPIXELS * CLR_SNAP_SLACK * (c2.w * edge1 + c1.w * edge2) +
+                            8.0f * CLR_SNAP_SLACK * CLR_SNAP_SLACK * w012);
+    return w012 > 0.0f && area > slack;
 }
 
 /* Screen position snapped to the fixed-point grid. */
@@ -186,23 +225,42 @@ void setup_triangles(__global const int4 *restrict tris,
 #endif
     int4 t = tris[tri];
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
+    /* The view's excluded object (a reflector in its own cube faces) before its corners are
+     * read: most of a mirror ball's slots end here. */
+    if (t.w == size.z) {
+        write_empty(rec_bbox, rec_edge_b, slot, view);
+        return;
+    }
     int cull_back = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK;
     __global const float4 *restrict clip = pos_clip + view * num_verts;
     float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
 
-    /* The homogeneous determinant (valid even when a vertex is behind the eye) is used for the
-     * depth plane only: facing is decided after snapping (write_piece). A triangle whose
-     * plane passes exactly through the eye projects to a line and is skipped. */
+    /* The homogeneous determinant (valid even when a vertex is behind the eye) gives the depth
+     * plane and the early back-face test; otherwise facing is decided after snapping
+     * (write_piece). A triangle whose plane passes exactly through the eye projects to a line
+     * and is skipped. */
     float det = c0.x * (c1.y * c2.w - c1.w * c2.y) - c1.x * (c0.y * c2.w - c0.w * c2.y) +
                 c2.x * (c0.y * c1.w - c0.w * c1.y);
     int out_all = frustum_outcode(c0) & frustum_outcode(c1) & frustum_outcode(c2);
-    if (t.w == size.z || out_all != 0 || det == 0.0f) {
+    if (out_all != 0 || det == 0.0f) {
         write_empty(rec_bbox, rec_edge_b, slot, view);
         return;
     }
 
     float guard_x = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.x;
     float guard_y = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.y;
+    int unclipped = 1;
+    for (int k = 0; k < CLR_CLIP_PLANES; ++k)
+        unclipped &= clip_plane_distance(c0, k, guard_x, guard_y) >= 0.0f &&
+                     clip_plane_distance(c1, k, guard_x, guard_y) >= 0.0f &&
+                     clip_plane_distance(c2, k, guard_x, guard_y) >= 0.0f;
+    /* Most back faces end here, before the divide and the snap. */
+    if (cull_back && unclipped &&
+        clearly_back(c0, c1, c2, det, (float)size.x, (float)size.y)) {
+        write_empty(rec_bbox, rec_edge_b, slot, view);
+        return;
+    }
+
     float4 poly[CLR_MAX_POLY];
     poly[0] = c0;
     poly[1] = c1;

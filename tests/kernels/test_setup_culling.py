@@ -145,3 +145,46 @@ def test03_a_sliver_that_snaps_to_a_back_face_is_culled(renderer):
     assert not (renderer.render(Scene(camera, (Object(reverse),))).tri_id >= 0).any()
     two_sided = renderer.render(Scene(camera, (Object(reverse, Material(cull="none")),))).tri_id >= 0
     assert (two_sided == covered(v[faces[5]])).all() and two_sided.sum() >= 1
+
+
+def away_from_ties(screen):
+    """Screen points moved by 0.1 subpixel where they lie within 0.05 subpixel of a rounding tie,
+    so that the device's float32 projection snaps them as float64 does."""
+    frac = screen * SUBPIXELS - np.floor(screen * SUBPIXELS)
+    return screen + np.where(np.abs(frac - 0.5) < 0.05, 0.1 / SUBPIXELS, 0.0)
+
+
+def test04_the_early_back_face_exit_keeps_every_record_the_snapped_area_keeps(renderer):
+    """Back faces that need no clipping are culled before the divide where their area exceeds
+    what snapping can change (setup.cl, clearly_back); the records must be those of the snapped
+    test alone. Slivers a fraction of a subpixel from degenerate, both windings, among clearly
+    front and back triangles: the record of a triangle is kept exactly where its snapped area
+    is front-facing and its snapped box holds a pixel centre (float64 oracle)."""
+    rng = np.random.default_rng(15)
+    w, h, n = 64, 48, 600
+    camera = pixel_camera(w, h)
+    a = rng.uniform(4, [w - 4, h - 4], (n, 2))
+    direction = rng.normal(size=(n, 2))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    b = a + direction * rng.uniform(2, 20, (n, 1))
+    # The apex off the edge's midpoint: slivers within +-0.2 subpixel for half, up to 3 px for the rest.
+    offset = np.where(rng.random(n) < 0.5, rng.uniform(-0.2, 0.2, n) / SUBPIXELS, rng.uniform(-3, 3, n))
+    c = (a + b) / 2 + offset[:, None] * np.c_[-direction[:, 1], direction[:, 0]]
+    screen = away_from_ties(np.stack([a, b, c], 1).reshape(-1, 2))
+    positions = np.c_[screen[:, 0], -screen[:, 1], np.zeros(len(screen))]
+    faces = np.arange(3 * n).reshape(n, 3)
+    mesh = Mesh(positions, np.tile((0, 0, 1.0), (3 * n, 1)), np.zeros((3 * n, 2)), faces, "slivers")
+    v, _ = snapped(camera, positions)
+    want = []
+    for f in faces:
+        lo, hi = v[f].min(0) - SUBPIXELS // 2, v[f].max(0) - SUBPIXELS // 2
+        x0, y0 = np.maximum(-((-lo) // SUBPIXELS), 0)
+        x1, y1 = np.minimum(hi // SUBPIXELS, (w - 1, h - 1))
+        want.append(twice_area(v[f]) < 0 and x0 <= x1 and y0 <= y1)
+    want = np.array(want)
+    areas = np.array([twice_area(v[f]) for f in faces])
+    assert (areas > 0).sum() > 100 and (np.abs(areas) < 4 * SUBPIXELS).sum() > 100, "too few back faces or slivers"
+    renderer.render(Scene(camera, (Object(mesh),)))
+    boxes = renderer.pipeline.read_record_boxes(n)
+    kept = boxes[:, 0] <= boxes[:, 2]
+    assert np.array_equal(kept, want), np.flatnonzero(kept != want)[:10]
