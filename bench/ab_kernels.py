@@ -5,7 +5,7 @@
 Each variant is a kernels folder (default: this tree's), device options ('old' = what the
 tree before the device profile passed on PoCL's CPU device: -DCLR_PREFETCH_AHEAD=8; 'fitted'
 = host/fitted.target_options) and knob overrides. Prints per-variant medians of the device
-frame, of shade and of output, and the largest image difference against the first variant.
+frame, of shade and of output, of every stage, and the largest image difference against the first variant.
 """
 
 import dataclasses
@@ -58,6 +58,7 @@ def main():
     times = {n: [] for n, _ in variants}
     shade = {n: [] for n, _ in variants}
     output = {n: [] for n, _ in variants}
+    stages = {n: {} for n, _ in variants}
     images = {}
     for n, p in variants:
         for _ in range(3):
@@ -71,6 +72,8 @@ def main():
             times[n].append(sum(r["total_ms"] for r in st.values()))
             shade[n].append(st["shade"]["total_ms"])
             output[n].append(st["output"]["total_ms"])
+            for stage, row in st.items():
+                stages[n].setdefault(stage, []).append(row["total_ms"])
     ref = variants[0][0]
     for n, _ in variants:
         diff = float(np.abs(images[n] - images[ref]).max())
@@ -78,6 +81,7 @@ def main():
             f"{n:>12}: device {statistics.median(times[n]):7.2f} ms  shade {statistics.median(shade[n]):7.2f} ms  "
             f"(min {min(shade[n]):.2f})  output {statistics.median(output[n]):6.2f} ms  max |rgb - {ref}| {diff:.3g}"
         )
+        print(" " * 14 + "  ".join(f"{stage} {statistics.median(v):.2f}" for stage, v in stages[n].items()))
 
 
 if __name__ == "__main__":

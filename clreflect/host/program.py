@@ -1,7 +1,8 @@
 """Program building: settings to -D options in one function, programs cached per device.
 
-Each stage's `.cl` file compiles on its own (`-I` the kernels folder for common/);
-a program can also come from a prebuilt binary, as an FPGA flow requires.
+Each stage's `.cl` file compiles on its own (`-I` the kernels folder for common/); the
+pipeline builds them together as one program (one compiler start instead of six), and a
+program can also come from a prebuilt binary per stage, as an FPGA flow requires.
 """
 
 from __future__ import annotations
@@ -87,14 +88,48 @@ def _checked_build(program: cl.Program, device, options: list, what: str) -> cl.
     return built
 
 
+def _build_file(device, stage: str, options: tuple) -> cl.Program:
+    """`stage`'s `.cl` file built on its own."""
+    path = kernels_dir() / STAGE_FILES[stage]
+    program = cl.Program(device.context, path.read_text())
+    return _checked_build(program, device, list(options) + ["-I", str(kernels_dir())], str(path))
+
+
+def _build_all_stages(device, options: tuple) -> cl.Program:
+    """Every stage's file built as one program, each file included once.
+
+    One build instead of six: a compiler front end such as PoCL's preprocesses every program
+    with OpenCL C's builtin declarations (about 50 ms a program, also when its cache then holds
+    the compiled code), so six programs spent most of a warm start there. The files still
+    compile on their own (their macros and helpers do not collide). A failed build is redone
+    file by file, so that the error names the file at fault. Each file's entry in `build_logs`
+    holds the compiler's output where it names that file."""
+    folder = kernels_dir()
+    paths = [folder / name for name in STAGE_FILES.values()]
+    source = "".join(f'#include "{path.name}"\n' for path in paths)
+    what = f"{folder}/{{{','.join(path.name for path in paths)}}}"
+    try:
+        built = _checked_build(cl.Program(device.context, source), device, list(options) + ["-I", str(folder)], what)
+    except BuildError:
+        for stage in STAGE_FILES:
+            _build_file(device, stage, options)
+        raise
+    log = build_logs.pop(what)
+    for path in paths:
+        build_logs[str(path)] = log if str(path) in log else ""
+    return built
+
+
 def build_stage(device, stage: str, settings: RenderSettings) -> cl.Program:
-    """The built program of `stage` for `settings` on `device`, cached on the device."""
+    """The built program holding `stage`'s kernels for `settings` on `device`, cached on the
+    device under (stage, options); a stage not found there is built with all the others as one
+    program (`_build_all_stages`), which then serves every stage."""
     options = build_options(settings) + device_options(device)
     key = (stage, options)
     if key not in device.programs:
-        path = kernels_dir() / STAGE_FILES[stage]
-        program = cl.Program(device.context, path.read_text())
-        device.programs[key] = _checked_build(program, device, list(options) + ["-I", str(kernels_dir())], str(path))
+        built = _build_all_stages(device, options)
+        for other in STAGE_FILES:
+            device.programs.setdefault((other, options), built)
     return device.programs[key]
 
 
@@ -104,15 +139,17 @@ def binary_path(folder, stage: str) -> Path:
 
 
 def save_binaries(device, settings: RenderSettings, folder) -> list:
-    """Builds every stage for `settings` and writes each device binary to `folder`.
+    """Builds every stage for `settings`, each file as its own program, and writes each device
+    binary to `folder`.
 
     Returns the written paths. The binaries are valid only for this device and settings.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    options = build_options(settings) + device_options(device)
     paths = []
     for stage in STAGE_FILES:
-        (binary,) = build_stage(device, stage, settings).get_info(cl.program_info.BINARIES)
+        (binary,) = _build_file(device, stage, options).get_info(cl.program_info.BINARIES)
         path = binary_path(folder, stage)
         path.write_bytes(bytes(binary))
         paths.append(path)
