@@ -227,8 +227,9 @@ class Buffer:
 
 # One setup record is one piece of one triangle in one view, stored as five parallel arrays.
 RECORD_FIELDS = ("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth")
-# What an empty record slot gets (setup.cl write_empty): its box and its view tag.
-EMPTY_RECORD_FIELDS = ("rec_bbox", "rec_edge_b")
+# What an empty record slot gets (setup.cl write_empty): its box. An empty appended slot (a
+# clipped piece that snaps to nothing, rare) also gets its view tag in rec_edge_b.
+EMPTY_RECORD_FIELDS = ("rec_bbox",)
 
 BUFFERS = (
     # Scene tables, uploaded by the host once per scene.
@@ -727,7 +728,7 @@ def frame_traffic(s: Sizes) -> dict:
     launch touches, counted once per launch (what a perfect cache would move).
 
     Setup writes a whole record (RECORD_BYTES) only for a piece that covers pixels; an empty
-    slot gets EMPTY_RECORD_BYTES (its box and view tag). Bin's kernels each read the records'
+    slot gets EMPTY_RECORD_BYTES (its box). Bin's kernels each read the records'
     boxes (and the appended pieces' view tags) once; raster reads at most every record once
     and every tile-list entry once; shade reads its launch's clip positions and the whole
     vertex, material, light and texture tables once per launch, the cube maps once in the

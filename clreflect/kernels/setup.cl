@@ -4,8 +4,9 @@
  *           pos_clip  float4 x num_views * num_verts (vertex.cl)
  *           object_flags int4 x CLR_OFL_ROWS per object; view_info int4 x CLR_VINFO_ROWS per view
  * Produces: records (common/layout.h) rec_edge_a/b/c, rec_bbox, rec_depth:
- *           slot view * num_tris + tri holds the triangle's first piece (empty: bbox
- *           (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1));
+ *           slot view * num_tris + tri holds the triangle's first piece (empty: only the
+ *           bbox (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1) is written; an empty appended
+ *           slot also rec_edge_b's view tag);
  *           further pieces, from clipping, are appended after num_views * num_tris slots,
  *           counted in counters[CLR_COUNTER_APPENDED] (also past max_extra); at most max_extra
  *           are written (the host retries).
@@ -31,9 +32,8 @@
 #endif
 
 /* CLR_PREFETCH_AHEAD (common/target.h): cache lines ahead (four 16-byte records each) of the
- * record slots that every work-item writes, rec_bbox and rec_edge_b (empty slots write only
- * those), that each work-item prefetches for writing: stores that miss in cache would hold up
- * the store buffer. */
+ * record slot that every work-item writes, rec_bbox (empty slots write only that), that each
+ * work-item prefetches for writing: stores that miss in cache would hold up the store buffer. */
 
 /* Near plane (z >= -w) and four guard-band planes: a triangle has at most 3 + 5 vertices. */
 #define CLR_CLIP_PLANES 5
@@ -86,13 +86,19 @@ static inline int frustum_outcode(float4 p)
            ((p.z < -p.w) << 4) | ((p.z > p.w) << 5);
 }
 
-/* An empty slot: a bbox no bin overlaps, and its view (bin.cl reads it for appended slots).
- * The box is the identity of bin.cl's running min of (x0, y0) and max of (x1, y1), so chunk
- * bounds need no test for empty records. */
-static inline void write_empty(__global int4 *restrict rec_bbox, __global int4 *restrict rec_edge_b,
-                               int slot, int view)
+/* An empty slot: a bbox no bin overlaps. The box is the identity of bin.cl's running min of
+ * (x0, y0) and max of (x1, y1), so chunk bounds need no test for empty records. A triangle's
+ * own slot needs nothing else (its view is its slot's), so most empty slots write 16 bytes. */
+static inline void write_empty(__global int4 *restrict rec_bbox, int slot)
 {
     rec_bbox[slot] = (int4)(CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1);
+}
+
+/* An empty appended slot also carries its view, which bin.cl reads for appended slots. */
+static inline void write_empty_appended(__global int4 *restrict rec_bbox, __global int4 *restrict rec_edge_b,
+                                        int slot, int view)
+{
+    write_empty(rec_bbox, slot);
     rec_edge_b[slot] = (int4)(0, 0, 0, view);
 }
 
@@ -115,7 +121,7 @@ static inline float difference_bound(float a, float b)
  * by at most 2 slack (|e1|_1 + |e2|_1) + 8 slack^2 for the edges e_k = v_k - v_0, whose
  * screen lengths are (S/2)(W |x_k w_0 - x_0 w_k| + H |y_k w_0 - y_0 w_k|) / (w_0 w_k). Both sides
  * are multiplied by w0 w1 w2 > 0; the determinant's terms in magnitude bound its rounding.
- * Where this holds the snapped area is positive, so the exact test (piece_drawn) culls the
+ * Where this holds the snapped area is positive, so the exact test (write_piece) culls the
  * triangle too: the early exit changes no record. */
 static inline int clearly_back(float4 c0, float4 c1, float4 c2, float det, float width, float height)
 {
@@ -221,14 +227,13 @@ void setup_triangles(__global const int4 *restrict tris,
 #if CLR_PREFETCH_AHEAD > 0
     int ahead = view * num_tris + CLR_MIN(tri + 4 * CLR_PREFETCH_AHEAD, num_tris - 1);
     CLR_PREFETCH_WRITE(rec_bbox + ahead);
-    CLR_PREFETCH_WRITE(rec_edge_b + ahead);
 #endif
     int4 t = tris[tri];
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
     /* The view's excluded object (a reflector in its own cube faces) before its corners are
      * read: most of a mirror ball's slots end here. */
     if (t.w == size.z) {
-        write_empty(rec_bbox, rec_edge_b, slot, view);
+        write_empty(rec_bbox, slot);
         return;
     }
     int cull_back = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK;
@@ -243,7 +248,7 @@ void setup_triangles(__global const int4 *restrict tris,
                 c2.x * (c0.y * c1.w - c0.w * c1.y);
     int out_all = frustum_outcode(c0) & frustum_outcode(c1) & frustum_outcode(c2);
     if (out_all != 0 || det == 0.0f) {
-        write_empty(rec_bbox, rec_edge_b, slot, view);
+        write_empty(rec_bbox, slot);
         return;
     }
 
@@ -257,7 +262,7 @@ void setup_triangles(__global const int4 *restrict tris,
     /* Most back faces end here, before the divide and the snap. */
     if (cull_back && unclipped &&
         clearly_back(c0, c1, c2, det, (float)size.x, (float)size.y)) {
-        write_empty(rec_bbox, rec_edge_b, slot, view);
+        write_empty(rec_bbox, slot);
         return;
     }
 
@@ -283,13 +288,6 @@ void setup_triangles(__global const int4 *restrict tris,
         screen[i] = (float2)((poly[i].x * inv_w * 0.5f + 0.5f) * (float)size.x,
                              (0.5f - poly[i].y * inv_w * 0.5f) * (float)size.y);
     }
-    /* An unclipped triangle that snaps to nothing or to a back face ends here, before its
-     * depth plane is computed (the common case for back faces). */
-    if (n == 3 && !piece_drawn(screen[0], screen[1], screen[2], cull_back)) {
-        write_empty(rec_bbox, rec_edge_b, slot, view);
-        return;
-    }
-
     /* 1/w over the whole triangle as a plane in pixel coordinates (Olano-Greer): with
      * columns c_k = (x, y, w)_k, 1/w at NDC (nx, ny) = ((c1xc2)+(c2xc0)+(c0xc1)).(nx, ny, 1)/det. */
     float4 h0 = (float4)(c0.x, c0.y, c0.w, 0.0f), h1 = (float4)(c1.x, c1.y, c1.w, 0.0f),
@@ -315,9 +313,9 @@ void setup_triangles(__global const int4 *restrict tris,
                 !write_piece(screen[0], screen[i], screen[i + 1], size.x, size.y, cull_back, tri, view,
                              depth_plane, extra_base + extra, rec_edge_a, rec_edge_b, rec_edge_c,
                              rec_bbox, rec_depth))
-                write_empty(rec_bbox, rec_edge_b, extra_base + extra, view);
+                write_empty_appended(rec_bbox, rec_edge_b, extra_base + extra, view);
         }
     }
     if (written == 0)
-        write_empty(rec_bbox, rec_edge_b, slot, view);
+        write_empty(rec_bbox, slot);
 }

@@ -63,8 +63,8 @@ def test01_counts_match_the_frame(renderer):
     assert work["shade"]["units"] == 40 * 30 + 6 * 16 * 16 == plan.num_pixels
     assert work["output"]["units"] == 40 * 30
     assert work["output"]["bytes"] == 40 * 30 * (12 + 3)  # packed rgb in, sRGB out
-    # Setup writes a 96-byte record per piece that covers pixels, 32 bytes (box, view tag) per
-    # empty slot: the count of each, independently, from the records' boxes.
+    # Setup writes a 96-byte record per piece that covers pixels, 16 bytes (the box) per empty
+    # slot: the count of each, independently, from the records' boxes.
     boxes = pipe.read_record_boxes(7 * p.num_tris + image.stats["clipped_pieces"])
     covers = (boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])
     live = int(covers.sum())
@@ -73,7 +73,7 @@ def test01_counts_match_the_frame(renderer):
     # (view 0's slots are the triangle indices) has a live record.
     assert covers[np.unique(image.tri_id[image.tri_id >= 0])].all()
     reads = p.num_tris * 16 + p.num_verts * 7 * 16
-    assert work["setup"]["bytes"] - reads >= 96 * live + 32 * (len(boxes) - live)
+    assert work["setup"]["bytes"] - reads >= 96 * live + 16 * (len(boxes) - live)
     assert all(w["bytes"] > 0 and w["ops"] >= 0 for w in work.values())
 
 

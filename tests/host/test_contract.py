@@ -211,7 +211,7 @@ def test_frame_buffers_are_allocated_as_declared(renderer):
 
 def test_record_bytes_and_stats_come_from_the_buffers():
     assert contract.RECORD_BYTES == 16 + 16 + 32 + 16 + 16
-    assert contract.EMPTY_RECORD_BYTES == 32
+    assert contract.EMPTY_RECORD_BYTES == 16  # the box only (setup.cl write_empty)
     assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes")
     shade = Path(KERNELS / "shade.cl").read_text()
     for slot in contract.STATS:
@@ -237,4 +237,4 @@ def test_bench_and_fpga_model_use_one_traffic_model(renderer):
     sizes = tune.frame_counts(pipe, image.stats)
     assert sizes.live_records < sizes.num_records
     full = contract.frame_traffic(dataclasses.replace(sizes, live_records=None))["setup"]
-    assert full - work["setup"]["bytes"] == (sizes.num_records - sizes.live_records) * (96 - 32)
+    assert full - work["setup"]["bytes"] == (sizes.num_records - sizes.live_records) * (96 - 16)

@@ -68,7 +68,7 @@
  *   rec_edge_c  long4  (C0, C1, C2, 0): values at pixel (0, 0)'s centre, fill-rule bias folded in
  *   rec_bbox    int4   (x0, y0, x1, y1) covered pixels, inclusive, clipped to the viewport; x0 > x1: an empty slot
  *   rec_depth   float4 (a, b, c, 0): 1/w at pixel (i, j)'s centre = a*i + b*j + c
- * An empty slot writes only rec_bbox and rec_edge_b.
+ * An empty slot writes only rec_bbox.
  */
 
 #endif
