@@ -19,9 +19,7 @@
  *        CLR_PREFETCH_AHEAD (common/target.h; the host sets it on PoCL's CPU device, host/fitted.py).
  */
 #include "common/layout.h"
-#include "common/fixed.h"
-#include "common/ops.h"
-#include "common/vecmath.h"
+#include "common/setup.h"
 #include "common/target.h"
 
 #ifndef CLR_WG_SETUP
@@ -33,57 +31,6 @@
  * those), that each work-item prefetches for writing: stores that miss in cache would hold up
  * the store buffer. */
 
-/* Near plane (z >= -w) and four guard-band planes: a triangle has at most 3 + 5 vertices. */
-#define CLR_CLIP_PLANES 5
-#define CLR_MAX_POLY 8
-
-/* Signed distance of a clip-space point to plane k; inside where >= 0. */
-static inline float clip_plane_distance(float4 p, int k, float guard_x, float guard_y)
-{
-    switch (k) {
-    case 0: return p.z + p.w;
-    case 1: return guard_x * p.w - p.x;
-    case 2: return guard_x * p.w + p.x;
-    case 3: return guard_y * p.w - p.y;
-    default: return guard_y * p.w + p.y;
-    }
-}
-
-/* Clips poly[0..n) against plane k in place, returns the new vertex count. */
-static inline int clip_polygon(float4 *poly, int n, int k, float guard_x, float guard_y)
-{
-    float4 out[CLR_MAX_POLY];
-    int m = 0;
-    for (int i = 0; i < CLR_MAX_POLY; ++i) {
-        if (i >= n)
-            break;
-        float4 a = poly[i];
-        float4 b = poly[i + 1 < n ? i + 1 : 0];
-        float da = clip_plane_distance(a, k, guard_x, guard_y);
-        float db = clip_plane_distance(b, k, guard_x, guard_y);
-        if (da >= 0.0f && m < CLR_MAX_POLY)
-            out[m++] = a;
-        if ((da >= 0.0f) != (db >= 0.0f) && m < CLR_MAX_POLY) {
-            /* Interpolate from the inside end: the neighbour sharing this edge walks it the
-             * other way and must compute the bit-identical point (watertightness). */
-            float4 inside = da >= 0.0f ? a : b, outside = da >= 0.0f ? b : a;
-            float d_in = da >= 0.0f ? da : db, d_out = da >= 0.0f ? db : da;
-            out[m++] = inside + (outside - inside) * (d_in / (d_in - d_out));
-        }
-    }
-    for (int i = 0; i < CLR_MAX_POLY; ++i)
-        if (i < m)
-            poly[i] = out[i];
-    return m;
-}
-
-/* Outcode bits: outside the view frustum sides, the near plane, the far plane. */
-static inline int frustum_outcode(float4 p)
-{
-    return (p.x > p.w) | ((p.x < -p.w) << 1) | ((p.y > p.w) << 2) | ((p.y < -p.w) << 3) |
-           ((p.z < -p.w) << 4) | ((p.z > p.w) << 5);
-}
-
 /* An empty slot: a bbox no bin overlaps, and its view (bin.cl reads it for appended slots).
  * The box is the identity of bin.cl's running min of (x0, y0) and max of (x1, y1), so chunk
  * bounds need no test for empty records. */
@@ -94,70 +41,22 @@ static inline void write_empty(__global int4 *restrict rec_bbox, __global int4 *
     rec_edge_b[slot] = (int4)(0, 0, 0, view);
 }
 
-/* Screen position snapped to the fixed-point grid. */
-static inline int2 snap(float2 s)
-{
-    return convert_int2_rte(s * (float)CLR_SUBPIXELS);
-}
-
-/* Twice the signed area of a snapped triangle. Screen y points down: a triangle that is
- * counter-clockwise from the front has area < 0. */
-static inline long snapped_area(int2 v0, int2 v1, int2 v2)
-{
-    return (long)(v1.x - v0.x) * (v2.y - v0.y) - (long)(v2.x - v0.x) * (v1.y - v0.y);
-}
-
-/* Whether a piece survives snapping: non-zero area, and front-facing where back faces are culled. */
-static inline int piece_drawn(float2 s0, float2 s1, float2 s2, int cull_back)
-{
-    long area = snapped_area(snap(s0), snap(s1), snap(s2));
-    return area != 0 && !(cull_back && area > 0);
-}
-
 /* Writes one fixed-point triangle piece; returns 0 if it snapped to zero area or, with
- * cull_back, to a back face. */
+ * cull_back, to a back face (make_piece). */
 static inline int write_piece(float2 s0, float2 s1, float2 s2, int width, int height, int cull_back,
                               int tri, int view, float4 depth_plane, int slot,
                               __global int4 *restrict rec_edge_a, __global int4 *restrict rec_edge_b,
                               __global long4 *restrict rec_edge_c, __global int4 *restrict rec_bbox,
                               __global float4 *restrict rec_depth)
 {
-    int2 v0 = snap(s0), v1 = snap(s1), v2 = snap(s2);
-    long area = snapped_area(v0, v1, v2);
-    if (area == 0 || (cull_back && area > 0))
+    piece_record rec;
+    if (!make_piece(s0, s1, s2, width, height, cull_back, tri, view, depth_plane, &rec))
         return 0;
-    if (area < 0) { /* orient so that the inside is E >= 0 on every edge */
-        int2 t = v1;
-        v1 = v2;
-        v2 = t;
-    }
-    /* Edge k runs from vertex k+1 to k+2: E(p) = A px + B py + const, gradient into the inside. */
-    int2 va[3] = {v1, v2, v0};
-    int2 vb[3] = {v2, v0, v1};
-    int a[3], b[3];
-    long c[3];
-    for (int k = 0; k < 3; ++k) {
-        a[k] = va[k].y - vb[k].y;
-        b[k] = vb[k].x - va[k].x;
-        /* Top-left rule: a pixel centre exactly on a right or bottom edge is outside. */
-        int top_left = a[k] > 0 || (a[k] == 0 && b[k] > 0);
-        c[k] = (long)va[k].x * vb[k].y - (long)vb[k].x * va[k].y +
-               (long)CLR_HALF_SUBPIXELS * (a[k] + b[k]) - (top_left ? 0 : 1);
-    }
-    /* Pixels whose centre (i + 1/2) lies inside the snapped bounding box. */
-    int2 lo = CLR_MIN(CLR_MIN(v0, v1), v2) - CLR_HALF_SUBPIXELS;
-    int2 hi = CLR_MAX(CLR_MAX(v0, v1), v2) - CLR_HALF_SUBPIXELS;
-    int x0 = CLR_MAX(-((-lo.x) >> CLR_SUBPIXEL_BITS), 0);
-    int y0 = CLR_MAX(-((-lo.y) >> CLR_SUBPIXEL_BITS), 0);
-    int x1 = CLR_MIN(hi.x >> CLR_SUBPIXEL_BITS, width - 1);
-    int y1 = CLR_MIN(hi.y >> CLR_SUBPIXEL_BITS, height - 1);
-    if (x0 > x1 || y0 > y1)
-        return 0;
-    rec_edge_a[slot] = (int4)(a[0], a[1], a[2], tri);
-    rec_edge_b[slot] = (int4)(b[0], b[1], b[2], view);
-    rec_edge_c[slot] = (long4)(c[0], c[1], c[2], 0);
-    rec_bbox[slot] = (int4)(x0, y0, x1, y1);
-    rec_depth[slot] = depth_plane;
+    rec_edge_a[slot] = rec.edge_a;
+    rec_edge_b[slot] = rec.edge_b;
+    rec_edge_c[slot] = rec.edge_c;
+    rec_bbox[slot] = rec.bbox;
+    rec_depth[slot] = rec.depth;
     return 1;
 }
 
@@ -190,56 +89,14 @@ void setup_triangles(__global const int4 *restrict tris,
     __global const float4 *restrict clip = pos_clip + view * num_verts;
     float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
 
-    /* The homogeneous determinant (valid even when a vertex is behind the eye) is used for the
-     * depth plane only: facing is decided after snapping (write_piece). A triangle whose
-     * plane passes exactly through the eye projects to a line and is skipped. */
-    float det = c0.x * (c1.y * c2.w - c1.w * c2.y) - c1.x * (c0.y * c2.w - c0.w * c2.y) +
-                c2.x * (c0.y * c1.w - c0.w * c1.y);
-    int out_all = frustum_outcode(c0) & frustum_outcode(c1) & frustum_outcode(c2);
-    if (t.w == size.z || out_all != 0 || det == 0.0f) {
-        write_empty(rec_bbox, rec_edge_b, slot, view);
-        return;
-    }
-
-    float guard_x = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.x;
-    float guard_y = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.y;
-    float4 poly[CLR_MAX_POLY];
-    poly[0] = c0;
-    poly[1] = c1;
-    poly[2] = c2;
-    int n = 3;
-    for (int k = 0; k < CLR_CLIP_PLANES; ++k) {
-        float d0 = clip_plane_distance(c0, k, guard_x, guard_y);
-        float d1 = clip_plane_distance(c1, k, guard_x, guard_y);
-        float d2 = clip_plane_distance(c2, k, guard_x, guard_y);
-        if ((d0 < 0.0f || d1 < 0.0f || d2 < 0.0f) && n >= 3)
-            n = clip_polygon(poly, n, k, guard_x, guard_y);
-    }
-
-    /* Project and fan-triangulate; the first piece keeps the slot, the rest append. */
+    /* The first piece keeps the slot, the rest append. */
     float2 screen[CLR_MAX_POLY];
-    for (int i = 0; i < CLR_MAX_POLY; ++i) {
-        if (i >= n)
-            break;
-        float inv_w = 1.0f / poly[i].w;
-        screen[i] = (float2)((poly[i].x * inv_w * 0.5f + 0.5f) * (float)size.x,
-                             (0.5f - poly[i].y * inv_w * 0.5f) * (float)size.y);
-    }
-    /* An unclipped triangle that snaps to nothing or to a back face ends here, before its
-     * depth plane is computed (the common case for back faces). */
-    if (n == 3 && !piece_drawn(screen[0], screen[1], screen[2], cull_back)) {
+    float4 depth_plane;
+    int n = triangle_polygon(c0, c1, c2, t.w, size, cull_back, screen, &depth_plane);
+    if (n == 0) {
         write_empty(rec_bbox, rec_edge_b, slot, view);
         return;
     }
-
-    /* 1/w over the whole triangle as a plane in pixel coordinates (Olano-Greer): with
-     * columns c_k = (x, y, w)_k, 1/w at NDC (nx, ny) = ((c1xc2)+(c2xc0)+(c0xc1)).(nx, ny, 1)/det. */
-    float4 h0 = (float4)(c0.x, c0.y, c0.w, 0.0f), h1 = (float4)(c1.x, c1.y, c1.w, 0.0f),
-           h2 = (float4)(c2.x, c2.y, c2.w, 0.0f);
-    float4 e = (cross3(h1, h2) + cross3(h2, h0) + cross3(h0, h1)) / det;
-    float sx = 2.0f / (float)size.x, sy = 2.0f / (float)size.y;
-    float4 depth_plane = (float4)(e.x * sx, -e.y * sy,
-                                  e.x * (0.5f * sx - 1.0f) + e.y * (1.0f - 0.5f * sy) + e.z, 0.0f);
 
     int written = 0;
     int extra_base = get_global_size(1) * num_tris;

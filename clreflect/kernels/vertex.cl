@@ -21,13 +21,6 @@
 #define CLR_MAX_VIEWS (1 + 6 * 64)
 #endif
 
-/* p_world has w = 1. */
-static inline float4 clip_from_world_point(__global const float4 *restrict clip_rows, float4 p_world)
-{
-    return (float4)(dot3(clip_rows[0], p_world) + clip_rows[0].w, dot3(clip_rows[1], p_world) + clip_rows[1].w,
-                    dot3(clip_rows[2], p_world) + clip_rows[2].w, dot3(clip_rows[3], p_world) + clip_rows[3].w);
-}
-
 __kernel __attribute__((reqd_work_group_size(CLR_WG_VERTEX, 1, 1)))
 void transform_vertices(__global const float4 *restrict pos_model,
                         __global const float4 *restrict nrm_model,

@@ -213,7 +213,7 @@ def test_record_bytes_and_stats_come_from_the_buffers():
     assert contract.RECORD_BYTES == 16 + 16 + 32 + 16 + 16
     assert contract.EMPTY_RECORD_BYTES == 32
     assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes")
-    shade = Path(KERNELS / "shade.cl").read_text()
+    shade = Path(KERNELS / "common" / "shade.h").read_text()
     for slot in contract.STATS:
         assert f"CLR_{slot.macro}" in shade, slot.macro
 

@@ -50,4 +50,11 @@ static inline float4 linear_dir(__global const float4 *restrict rows, float4 d)
     return (float4)(dot3(rows[0], d), dot3(rows[1], d), dot3(rows[2], d), 0.0f);
 }
 
+/* A world-space point (w = 1) to clip space by a view's four clip_from_world rows. */
+static inline float4 clip_from_world_point(__global const float4 *restrict clip_rows, float4 p_world)
+{
+    return (float4)(dot3(clip_rows[0], p_world) + clip_rows[0].w, dot3(clip_rows[1], p_world) + clip_rows[1].w,
+                    dot3(clip_rows[2], p_world) + clip_rows[2].w, dot3(clip_rows[3], p_world) + clip_rows[3].w);
+}
+
 #endif
