@@ -1,4 +1,4 @@
-"""Reflection accuracy: rendered mirror pixels against the exact ray-traced truth.
+"""Image accuracy: rendered frames against the exact ray-traced truth.
 
 The error of a frame is measured over the truth's *reflective* pixels (primary
 hit on an object with reflectivity > 0), less one pixel (3 x 3 erosion) along
@@ -7,6 +7,11 @@ rasterizer and the ray tracer may put a pixel on different surfaces, which is a
 coverage difference, not a reflection error.
 With reflectivity 1 a mirror pixel is the reflected colour only, so the error
 is the lookup's error alone.
+
+Against a box-filtered truth (``render_truth(scene, samples=N)``, the mean of N x N rays
+per pixel) `image_error` grades what a viewer sees: every pixel, the edge pixels (where a
+pixel's rays hit different surfaces: silhouettes and creases, which one sample per pixel
+stair-steps) and the mirror pixels (where a minified reflection aliases).
 """
 
 from __future__ import annotations
@@ -91,6 +96,33 @@ def mirror_error(image_rgb, truth: truth_mod.TruthImage, erode: int = 1) -> dict
     mask = mirror_mask(truth, erode)
     diff = np.asarray(image_rgb, np.float64)[mask] - truth.rgb[mask]
     return _scores(diff)
+
+
+def image_error(image_rgb, truth: truth_mod.TruthImage, erode: int = 1) -> dict:
+    """Error of a rendered frame against the truth (box-filtered: ``render_truth(samples=N)``)
+    over three pixel sets, what a viewer sees rather than pixel centres alone.
+
+    Parameters
+    ----------
+    image_rgb : (H, W, 3) float, linear RGB (``Image.rgb``).
+    truth : the render of the same scene, with samples > 1 for the edge pixels.
+    erode : as in `mirror_error`, for the mirror pixels.
+
+    Returns
+    -------
+    dict of dicts like `mirror_error`'s: ``all`` (every pixel), ``edges`` (the truth's
+    `edges`: pixels whose rays hit different surfaces, where a single sample per pixel
+    stair-steps; absent when the truth has none, as with one ray per pixel) and ``mirror``
+    (`mirror_mask`; absent when no reflector is in view).
+    """
+    diff = np.asarray(image_rgb, np.float64) - truth.rgb
+    out = dict(all=_scores(diff.reshape(-1, 3)))
+    if truth.edges is not None and truth.edges.any():
+        out["edges"] = _scores(diff[truth.edges])
+    mask = mirror_mask(truth, erode)
+    if mask.any():
+        out["mirror"] = _scores(diff[mask])
+    return out
 
 
 def exact_lookup_directions(scene: Scene, truth: truth_mod.TruthImage, probe: Probe) -> np.ndarray:

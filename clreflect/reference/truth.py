@@ -102,6 +102,10 @@ class TruthImage:
     normals : (H, W, 3) float64 world-space unit shading normals (flipped towards
         the viewer on two-sided back faces), NaN for background.
     reflective : (H, W) bool, primary hit on an object with reflectivity > 0.
+    samples : rays per pixel along each axis: ``rgb`` is the mean of samples x samples
+        stratified rays (1: the pixel centre); the other per-pixel fields are the centre ray's.
+    edges : (H, W) bool, pixels whose rays disagree on the surface they hit (`edge_pixels`);
+        all False with one ray per pixel.
     """
 
     rgb: np.ndarray
@@ -112,6 +116,8 @@ class TruthImage:
     bary: np.ndarray
     normals: np.ndarray
     reflective: np.ndarray
+    samples: int = 1
+    edges: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -477,8 +483,74 @@ def _radiance(scene: Scene, dirs: np.ndarray, hits: Hits, eye, bounces: int) -> 
     return color
 
 
-def render_truth(scene: Scene, *, max_bounces: int = 1) -> TruthImage:
-    """Ray-trace the reference image of `scene` through every pixel centre.
+SAMPLE_SEED = 19
+"""Seed of the jitter of `render_truth`'s stratified rays: every frame of a sequence, and every
+run, uses the same sub-pixel positions, so a change between frames is the scene's own."""
+
+EDGE_DEGREES = 30.0
+"""Turn of the geometric normal between two rays of one pixel that `edge_pixels` counts as a crease."""
+
+
+def sample_offsets(width: int, height: int, samples: int) -> np.ndarray:
+    """Sub-pixel positions of `samples` x `samples` stratified rays per pixel.
+
+    Each pixel is cut into samples x samples equal cells and one ray goes through a point
+    drawn uniformly in each cell (jittered stratification: no cell pattern that a regular
+    grid, or an MSAA sample pattern, could share); one ray per pixel is the centre.
+
+    Returns
+    -------
+    (H*W, samples**2, 2) float64 offsets (x right, y down) from the pixel's top-left corner,
+    in pixels, in [0, 1).
+    """
+    if samples == 1:
+        return np.full((width * height, 1, 2), 0.5)
+    k = np.arange(samples * samples)
+    cells = np.stack([k % samples, k // samples], -1)
+    jitter = np.random.default_rng(SAMPLE_SEED).random((width * height, samples * samples, 2))
+    return (cells[None] + jitter) / samples
+
+
+def camera_rays(camera, pixel_xy: np.ndarray) -> np.ndarray:
+    """World-space unit directions from the eye through image positions `pixel_xy` (n, 2):
+    x from the left edge, y from the top edge, in pixels (pixel (i, j)'s centre is
+    (i + 0.5, j + 0.5)), as `Camera.primary_rays` computes them for centres."""
+    w, h = camera.width, camera.height
+    nx = 2.0 * pixel_xy[:, 0] / w - 1.0
+    ny = 1.0 - 2.0 * pixel_xy[:, 1] / h
+    tan_half = np.tan(np.radians(camera.fov_y) / 2.0)
+    d_view = np.stack([nx * tan_half * w / h, ny * tan_half, -np.ones_like(nx)], -1)
+    d_world = d_view @ camera.world_from_view[:3, :3].T
+    return d_world / np.linalg.norm(d_world, axis=1, keepdims=True)
+
+
+def edge_pixels(scene: Scene, tri_ids: np.ndarray) -> np.ndarray:
+    """Pixels whose rays hit different surfaces: different objects (or background and an
+    object), or triangles of one object whose geometric normals differ by more than
+    `EDGE_DEGREES` (a crease). The seams between the smooth facets of one surface are no
+    edge: there the pixel's colour changes smoothly whichever triangle a ray hits.
+
+    Parameters
+    ----------
+    scene : the traced scene.
+    tri_ids : (n, S) int global triangle ids of each pixel's S rays, -1 for a miss.
+
+    Returns
+    -------
+    (n,) bool.
+    """
+    geom = _scene_geometry(scene)
+    hit = tri_ids >= 0
+    objs = np.where(hit, geom.tri_object[np.maximum(tri_ids, 0)], -1)
+    unit_normals = _unit(geom.face_normals)
+    faces = unit_normals[np.maximum(tri_ids, 0)]
+    cos = np.einsum("nsk,nk->ns", faces, faces[:, 0])
+    crease = hit & hit[:, :1] & (cos < np.cos(np.radians(EDGE_DEGREES)))
+    return np.any(objs != objs[:, :1], axis=1) | np.any(crease, axis=1)
+
+
+def render_truth(scene: Scene, *, max_bounces: int = 1, samples: int = 1) -> TruthImage:
+    """Ray-trace the reference image of `scene`, box-filtered over each pixel.
 
     Parameters
     ----------
@@ -488,16 +560,33 @@ def render_truth(scene: Scene, *, max_bounces: int = 1) -> TruthImage:
         ray leaves the hit point P offset by 1e-4 x the scene's bounding-box
         diagonal along the shading normal, on the incoming ray's side, and the
         surface it hits is lit as seen from P.
+    samples : 1 traces the pixel centres; N > 1 averages N x N stratified rays per
+        pixel (`sample_offsets`): the box-filtered image a viewer's display integrates,
+        what an antialiased or filtered frame converges to.
 
     Returns
     -------
     TruthImage of scene.camera's size.
     """
+    samples = int(samples)
+    if samples < 1:
+        raise ValueError(f"render_truth: samples must be at least 1, got {samples}")
     cam = scene.camera
     h, w = cam.height, cam.width
+    eye = np.asarray(cam.position, np.float64)
     origins, dirs = cam.primary_rays()
     hits = trace(scene, origins, dirs)
-    rgb = _radiance(scene, dirs, hits, np.asarray(cam.position, np.float64), max_bounces)
+    if samples == 1:
+        rgb = _radiance(scene, dirs, hits, eye, max_bounces)
+        edges = np.zeros(h * w, bool)
+    else:
+        i, j = np.meshgrid(np.arange(w), np.arange(h))
+        corner = np.stack([i.ravel(), j.ravel()], -1).astype(np.float64)
+        xy = (corner[:, None, :] + sample_offsets(w, h, samples)).reshape(-1, 2)
+        sample_dirs = camera_rays(cam, xy)
+        sample_hits = trace(scene, np.broadcast_to(eye, sample_dirs.shape), sample_dirs)
+        rgb = _radiance(scene, sample_dirs, sample_hits, eye, max_bounces).reshape(h * w, -1, 3).mean(1)
+        edges = edge_pixels(scene, sample_hits.tri_id.reshape(h * w, -1))
     view_z = cam.view_from_world[2]
     depth = np.where(hits.hit, -(np.nan_to_num(hits.points) @ view_z[:3] + view_z[3]), np.inf)
     normals, _ = surface_at(scene, hits, dirs)
@@ -511,4 +600,6 @@ def render_truth(scene: Scene, *, max_bounces: int = 1) -> TruthImage:
         bary=hits.bary.reshape(h, w, 3),
         normals=normals.reshape(h, w, 3),
         reflective=(hits.hit & (k > 0)).reshape(h, w),
+        samples=samples,
+        edges=edges.reshape(h, w),
     )
