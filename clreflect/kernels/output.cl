@@ -25,9 +25,9 @@ void encode_output(__global const float16 *restrict rgb, __global uchar16 *restr
         return;
     __global const channels_float *restrict from = (__global const channels_float *)(rgb + i);
     __global channels_uchar *restrict to = (__global channels_uchar *)(srgb + i);
-    /* Unrolled, so that the parts' polynomial chains interleave: as a loop of two parts at 8
-     * lanes, each part waited on the last (output 14.2 -> 11.1 ms, docs/performance.md row 103). */
-#pragma unroll
-    for (int k = 0; k < CLR_OUT_PARTS; ++k)
-        to[k] = srgb_bytes(from[k]);
+    channels_float linear[CLR_OUT_PARTS];
+    channels_uchar bytes[CLR_OUT_PARTS];
+    CLR_EACH_PART(linear[k] = from[k]);
+    srgb_bytes(linear, bytes);
+    CLR_EACH_PART(to[k] = bytes[k]);
 }

@@ -1,6 +1,6 @@
 /* srgb.h: the sRGB encoding (IEC 61966-2-1) of linear channels as 8-bit levels, shared by the
- * NDRange output stage (output.cl) and the streaming form of the pipeline; CLR_VECTOR_WIDTH
- * channels at a time.
+ * NDRange output stage (output.cl) and the streaming form of the pipeline; 16 channels at a
+ * time, as 16 / CLR_VECTOR_WIDTH vectors.
  * Knobs: CLR_VECTOR_WIDTH (4, 8 or 16; the host sets the device's native float width,
  *        host/fitted.py).
  */
@@ -24,46 +24,61 @@ typedef CLR_OUT_CAT(uchar, CLR_VECTOR_WIDTH) channels_uchar;
 #define convert_channels_uchar CLR_OUT_CAT(convert_uchar, CLR_VECTOR_WIDTH)
 #define CLR_OUT_PARTS (16 / CLR_VECTOR_WIDTH)
 
+/* One statement for each of the CLR_OUT_PARTS vectors of 16 channels, unrolled: the parts'
+ * chains run side by side, as one float16's halves do where the hardware splits it (one
+ * native vector's chain alone leaves the multiply-add units waiting on its latency: output
+ * 11.1 against 8.4 ms at 8 lanes, docs/performance.md row 104). */
+#define CLR_EACH_PART(statement)                                                                              \
+    _Pragma("unroll") for (int k = 0; k < CLR_OUT_PARTS; ++k)                                                 \
+    {                                                                                                         \
+        statement;                                                                                            \
+    }
+
 /* 255 x sRGB(c) for c in [0, 1], in operators only (pow, exp2, log2 and the conversions with
  * rounding modes are out-of-line calls on PoCL 3.0, a table is a gather per channel; on an
  * FPGA this is a short multiply-add pipeline): c^(1/2.4) = 2^(log2(c) / 2.4), with
  * log2(c) = exponent + log2(mantissa) and 2^y = 2^floor(y) * 2^frac(y), each from a
  * polynomial fitted on Chebyshev nodes: at most 1.5e-4 levels off in a float32 emulation over [0, 1];
- * tests/kernels/test_output.py checks the rounded levels. */
-static inline channels_float srgb_levels(channels_float linear)
+ * tests/kernels/test_output.py checks the rounded levels. levels[k] for linear[k], each of the
+ * CLR_OUT_PARTS vectors of 16 channels. */
+static inline void srgb_levels(const channels_float *linear, channels_float *levels)
 {
-    channels_float c = CLR_CLAMP(linear, 0.0f, 1.0f);
-    channels_int bits = as_channels_int(CLR_MAX(c, 0.0031308f));
-    channels_float exponent = convert_channels_float((bits >> 23) - 127);
-    channels_float t = as_channels_float((bits & 0x007fffff) | 0x3f800000) - 1.0f;
+    channels_float c[CLR_OUT_PARTS], exponent[CLR_OUT_PARTS], t[CLR_OUT_PARTS], p[CLR_OUT_PARTS];
+    channels_int bits[CLR_OUT_PARTS], whole[CLR_OUT_PARTS];
+    CLR_EACH_PART(c[k] = CLR_CLAMP(linear[k], 0.0f, 1.0f));
+    CLR_EACH_PART(bits[k] = as_channels_int(CLR_MAX(c[k], 0.0031308f)));
+    CLR_EACH_PART(exponent[k] = convert_channels_float((bits[k] >> 23) - 127));
+    CLR_EACH_PART(t[k] = as_channels_float((bits[k] & 0x007fffff) | 0x3f800000) - 1.0f);
     /* log2(1 + t) / t on [0, 1), degree 6: absolute error of log2 below 1.4e-6. */
-    channels_float p = 2.049034627e-02f * t + -9.606625002e-02f;
-    p = p * t + 2.155885335e-01f;
-    p = p * t + -3.392477737e-01f;
-    p = p * t + 4.777059310e-01f;
-    p = p * t + -7.211627342e-01f;
-    p = p * t + 1.442693257e+00f;
-    channels_float y = (exponent + t * p) * (1.0f / 2.4f);
+    CLR_EACH_PART(p[k] = 2.049034627e-02f * t[k] + -9.606625002e-02f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + 2.155885335e-01f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + -3.392477737e-01f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + 4.777059310e-01f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + -7.211627342e-01f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + 1.442693257e+00f);
     /* y lies in [-3.5, 0]: floor by truncation, one down where that rounded up. */
-    channels_int whole = convert_channels_int(y);
-    whole = convert_channels_float(whole) > y ? whole - 1 : whole;
-    channels_float f = y - convert_channels_float(whole);
-    /* 2^f on [0, 1], degree 5: relative error below 1.8e-7. */
-    channels_float q = 1.895107291e-03f * f + 8.946214666e-03f;
-    q = q * f + 5.586328266e-02f;
-    q = q * f + 2.401407701e-01f;
-    q = q * f + 6.931546200e-01f;
-    q = q * f + 9.999998958e-01f;
-    channels_float power = as_channels_float(as_channels_int(q) + (whole << 23));
-    return c <= 0.0031308f ? (255.0f * 12.92f) * c : (255.0f * 1.055f) * power - 255.0f * 0.055f;
+    CLR_EACH_PART(p[k] = (exponent[k] + t[k] * p[k]) * (1.0f / 2.4f));
+    CLR_EACH_PART(whole[k] = convert_channels_int(p[k]));
+    CLR_EACH_PART(whole[k] = convert_channels_float(whole[k]) > p[k] ? whole[k] - 1 : whole[k]);
+    CLR_EACH_PART(t[k] = p[k] - convert_channels_float(whole[k]));
+    /* 2^f on [0, 1] (f in t), degree 5: relative error below 1.8e-7. */
+    CLR_EACH_PART(p[k] = 1.895107291e-03f * t[k] + 8.946214666e-03f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + 5.586328266e-02f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + 2.401407701e-01f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + 6.931546200e-01f);
+    CLR_EACH_PART(p[k] = p[k] * t[k] + 9.999998958e-01f);
+    CLR_EACH_PART(p[k] = as_channels_float(as_channels_int(p[k]) + (whole[k] << 23)));
+    CLR_EACH_PART(levels[k] = c[k] <= 0.0031308f ? (255.0f * 12.92f) * c[k] : (255.0f * 1.055f) * p[k] - 255.0f * 0.055f);
 }
 
-/* The 8-bit sRGB codes of linear channels. Levels lie in [0, 255.01], so adding one half and
- * truncating rounds to nearest (halves up) without the saturating conversions, which are
- * calls on PoCL 3.0. */
-static inline channels_uchar srgb_bytes(channels_float linear)
+/* The 8-bit sRGB codes of 16 linear channels (CLR_OUT_PARTS vectors). Levels lie in
+ * [0, 255.01], so adding one half and truncating rounds to nearest (halves up) without the
+ * saturating conversions, which are calls on PoCL 3.0. */
+static inline void srgb_bytes(const channels_float *linear, channels_uchar *bytes)
 {
-    return convert_channels_uchar(convert_channels_int(srgb_levels(linear) + 0.5f));
+    channels_float levels[CLR_OUT_PARTS];
+    srgb_levels(linear, levels);
+    CLR_EACH_PART(bytes[k] = convert_channels_uchar(convert_channels_int(levels[k] + 0.5f)));
 }
 
 #endif
