@@ -46,7 +46,12 @@ class Renderer:
             raise SceneError(f"device: expected a device name or Device, got {device!r}")
         if isinstance(settings, str):
             settings = RenderSettings.tuned(device)
-        self.pipeline = Pipeline(device, settings, binaries)
+        if settings is not None and settings.pipeline == "stream":
+            from .host.stream import StreamPipeline
+
+            self.pipeline = StreamPipeline(device, settings, binaries)
+        else:
+            self.pipeline = Pipeline(device, settings, binaries)
         self.show_progress = show_progress
         self._auto = None  # (auto scene, its calibrated fixed scene, the choices)
         # Re-entrant: calibrating quality = "auto" renders trial frames through `render`.

@@ -12,6 +12,9 @@ from dataclasses import dataclass
 from .scene.model import SceneError, check_choice, check_int
 
 
+PIPELINES = ("ndrange", "stream")
+
+
 @dataclass(frozen=True)
 class RenderSettings:
     """Rendering knobs.
@@ -31,6 +34,14 @@ class RenderSettings:
     fast_math : build with -cl-fast-relaxed-math.
     initial_pool : initial tile-list pool capacity in entries (grows on overflow).
     initial_extra : initial capacity for clipped triangle pieces (grows on overflow).
+    pipeline : "ndrange" (the stages as NDRange kernels that hand off through global memory)
+        or "stream" (single-work-item kernels joined by channels, kernels/stream.cl; needs a
+        device with cl_intel_channels, such as Intel's FPGA emulator; docs/fpga.md).
+    stream_setup_units, stream_raster_units, stream_shade_units : the streaming form's copies
+        of setup, raster and shade working side by side (1, 2 or 4 each).
+    stream_depth_tris, stream_depth_pieces, stream_depth_rows, stream_depth_runs : the
+        streaming form's FIFO depths, in messages, of its vertex -> setup, setup -> bin,
+        raster -> shade and shade -> output channels.
     reuse_cube_maps : keep the last frame's cube maps while nothing they show has changed
         (geometry, transforms, materials, textures, lights, environment and the cube-face
         cameras, compared by content): a frame that only moves the main camera then renders
@@ -57,6 +68,14 @@ class RenderSettings:
     initial_pool: int = 1 << 16
     initial_extra: int = 1024
     reuse_cube_maps: bool = False
+    pipeline: str = "ndrange"
+    stream_setup_units: int = 1
+    stream_raster_units: int = 1
+    stream_shade_units: int = 1
+    stream_depth_tris: int = 4
+    stream_depth_pieces: int = 8
+    stream_depth_rows: int = 16
+    stream_depth_runs: int = 8
 
     def __post_init__(self):
         check_int(self.tile_log2, "settings.tile_log2", lo=3, hi=4)
@@ -76,6 +95,17 @@ class RenderSettings:
         check_int(self.initial_extra, "settings.initial_extra", lo=1)
         if not isinstance(self.reuse_cube_maps, bool):
             raise SceneError(f"settings.reuse_cube_maps: must be true or false, got {self.reuse_cube_maps!r}")
+        check_choice(self.pipeline, "settings.pipeline", PIPELINES)
+        for name in ("stream_setup_units", "stream_raster_units", "stream_shade_units"):
+            if getattr(self, name) not in (1, 2, 4) or isinstance(getattr(self, name), bool):
+                raise SceneError(f"settings.{name}: must be 1, 2 or 4, got {getattr(self, name)!r}")
+        for name in ("stream_depth_tris", "stream_depth_pieces", "stream_depth_rows", "stream_depth_runs"):
+            check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1 << 16)
+        if self.pipeline == "stream" and self.shade_lanes > self.tile:
+            raise SceneError(
+                f"settings.shade_lanes: the stream pipeline shades runs within a tile row, so at most "
+                f"the tile's {self.tile} pixels, got {self.shade_lanes}"
+            )
 
     @property
     def tile(self) -> int:

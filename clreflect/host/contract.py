@@ -199,6 +199,37 @@ STATS = (
 )
 STAT_NAMES = tuple(s.name for s in STATS)
 
+# The streaming form (kernels/stream.cl): its replicated stages have at most this many units.
+STREAM_MAX_UNITS = 4
+
+
+def _unit_slots(first: int, name: str, macro: str, producer: str, meaning: str) -> tuple:
+    return tuple(
+        Slot(f"{name}_{u}", first + u, f"{macro}" if u == 0 else f"{macro}_{u}", producer, f"unit {u}: {meaning}")
+        for u in range(STREAM_MAX_UNITS)
+    )
+
+
+# What each kernel of one streaming launch did, counted by the kernel itself: the host checks
+# the bin's capacities with them, the FPGA model's per-kernel work and channel traffic are
+# tested against them (tests/fpga/test_stream_model.py).
+STREAM_COUNTS = (
+    Slot("vertices", 0, "SCOUNT_VERTICES", "stream_vertex", "vertices transformed"),
+    Slot("triangles", 1, "SCOUNT_TRIANGLES", "stream_vertex", "triangles (one per view) sent to setup"),
+    *_unit_slots(2, "setup_triangles", "SCOUNT_SETUP_TRIANGLES", "stream_setup", "triangles received"),
+    *_unit_slots(6, "setup_pieces", "SCOUNT_SETUP_PIECES", "stream_setup", "pieces sent to bin"),
+    Slot("bin_pieces", 10, "SCOUNT_BIN_PIECES", "stream_bin", "pieces received, also past max_records"),
+    Slot("bin_entries", 11, "SCOUNT_BIN_ENTRIES", "stream_bin", "tile-list entries, also past tile_capacity"),
+    Slot("bin_most", 12, "SCOUNT_BIN_MOST", "stream_bin", "the most entries of one tile"),
+    *_unit_slots(13, "raster_tiles", "SCOUNT_RASTER_TILES", "stream_raster", "tiles rasterized"),
+    *_unit_slots(17, "raster_records", "SCOUNT_RASTER_RECORDS", "stream_raster", "records rasterized"),
+    *_unit_slots(21, "raster_rows", "SCOUNT_RASTER_ROWS", "stream_raster", "tile rows sent to shade"),
+    *_unit_slots(25, "shade_rows", "SCOUNT_SHADE_ROWS", "stream_shade", "tile rows received"),
+    *_unit_slots(29, "shade_runs", "SCOUNT_SHADE_RUNS", "stream_shade", "runs of CLR_SHADE_LANES pixels shaded"),
+    Slot("output_runs", 33, "SCOUNT_OUTPUT_RUNS", "stream_output", "runs encoded to sRGB"),
+)
+STREAM_COUNT_NAMES = tuple(s.name for s in STREAM_COUNTS)
+
 
 # ----------------------------------------------------------------------------- buffers
 
@@ -382,6 +413,14 @@ BUFFERS = (
     ),
     Buffer("distance", "float", "round_up(main_pixels, 4)", "shade", ("host",), "main view eye-to-surface distance"),
     Buffer("srgb", "uchar", "3 * round_up(main_pixels, 16)", "output", ("host",), "main view 8-bit sRGB, packed"),
+    Buffer(
+        "stream_counts",
+        "int",
+        "len(STREAM_COUNTS)",
+        "stream",
+        ("host",),
+        "the SCOUNT_* slots: the streaming form's per-kernel item counts",
+    ),
 )
 BUFFER = {b.name: b for b in BUFFERS}
 RECORD_BYTES = sum(BUFFER[n].itemsize for n in RECORD_FIELDS)
@@ -472,6 +511,7 @@ class Sizes:
             TEXEL_RUN_SPARE=TEXEL_RUN_SPARE,
             COUNTERS=COUNTERS,
             STATS=STATS,
+            STREAM_COUNTS=STREAM_COUNTS,
             round_up=round_up,
             max=max,
             len=len,
@@ -533,12 +573,14 @@ def _floats(*names):
 @dataclass(frozen=True)
 class Kernel:
     """A `__kernel` of stage `stage` (file `<stage>.cl`), its work-group-size macro (or a
-    literal) and its arguments in order."""
+    literal) and its arguments in order; with `units`, the copies `<name>_<u>` that one
+    macro of the source generates, one per unit (`unit_kernel`)."""
 
     name: str
     stage: str
     work_group: str
     args: tuple
+    units: str = ""  # a knob: the source defines name_0 .. name_<units - 1> from one macro
 
     @property
     def scalar_names(self) -> tuple:
@@ -636,11 +678,105 @@ KERNELS = (
         "CLR_WG_OUTPUT",
         (Arg("rgb", "float16", const=True), Arg("srgb", "uchar16")) + _ints("num_chunks"),
     ),
+    # The streaming form (stream.cl): single-work-item kernels joined by channels.
+    Kernel(
+        "stream_vertex",
+        "stream",
+        "1",
+        _inputs("pos_model", "nrm_model", "vert_object", "objects", "views", "tris")
+        + _outputs("pos_world", "nrm_world", "pos_clip", "stream_counts")
+        + _ints("num_verts", "num_tris", "view_first", "num_views"),
+    ),
+    Kernel(
+        "stream_setup",
+        "stream",
+        "1",
+        _inputs("object_flags", "view_info") + _outputs("stream_counts") + _ints("num_tris", "num_views"),
+        units="CLR_STREAM_SETUP_UNITS",
+    ),
+    Kernel(
+        "stream_bin",
+        "stream",
+        "1",
+        _inputs("view_info")
+        + _outputs("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth", "tile_count", "tile_tris")
+        + _outputs("stream_counts")
+        + _ints("num_tris", "num_views", "tile_first", "num_tiles", "max_records", "tile_capacity"),
+    ),
+    Kernel(
+        "stream_raster",
+        "stream",
+        "1",
+        _inputs(
+            "tile_info",
+            "tile_count",
+            "tile_tris",
+            "rec_edge_a",
+            "rec_edge_b",
+            "rec_edge_c",
+            "rec_bbox",
+            "rec_depth",
+            "view_info",
+            "views",
+        )
+        + _outputs("vis_id", "stream_counts")
+        + _ints("tile_first", "num_tiles", "tile_capacity"),
+        units="CLR_STREAM_RASTER_UNITS",
+    ),
+    Kernel(
+        "stream_shade",
+        "stream",
+        "1",
+        _inputs(
+            "tile_info",
+            "tris",
+            "pos_clip",
+            "pos_world",
+            "nrm_world",
+            "uvs",
+            "objects",
+            "object_flags",
+            "views",
+            "view_info",
+            "lights",
+            "tex_table",
+            "texels",
+            "env_texels",
+            "cube_texels",
+        )
+        + (Arg("out", "float4"),)
+        + _outputs("rgb", "distance", "stats", "stream_counts")
+        + _ints("num_verts", "num_lights", "env_size", "tile_first", "num_tiles", "out_offset", "reflect"),
+        units="CLR_STREAM_SHADE_UNITS",
+    ),
+    Kernel(
+        "stream_output",
+        "stream",
+        "1",
+        _inputs("tile_info", "view_info") + _outputs("srgb", "stream_counts") + _ints("tile_first", "num_tiles"),
+    ),
     # Not a stage: host/ceilings.py's measurements of the device's bandwidth and arithmetic.
     Kernel("copy_float16", "ceilings", "CLR_WG_CEIL", (Arg("src", "float16", const=True), Arg("dst", "float16"))),
     Kernel("madd_float16", "ceilings", "CLR_WG_CEIL", (Arg("data", "float16"),) + _floats("b", "c")),
 )
 KERNEL = {k.name: k for k in KERNELS}
+
+
+def unit_kernel(name: str, unit: int) -> str:
+    """The name of unit `unit`'s copy of a replicated kernel (`Kernel.units`)."""
+    return f"{name}_{unit}"
+
+
+def contract_kernel(name: str) -> Kernel:
+    """The declared kernel of `name`, a unit's copy (`unit_kernel`) included."""
+    if name in KERNEL:
+        return KERNEL[name]
+    base, _, unit = name.rpartition("_")
+    if base in KERNEL and KERNEL[base].units and unit.isdigit() and int(unit) < STREAM_MAX_UNITS:
+        return KERNEL[base]
+    raise KeyError(name)
+
+
 STAGES = ("vertex", "setup", "bin", "raster", "shade", "output")
 
 
@@ -648,7 +784,7 @@ def kernel_args(kernel: str, bindings: dict) -> list:
     """`kernel`'s arguments in declared order from `bindings` (argument name -> buffer or
     value); KeyError names a missing one."""
     out = []
-    for arg in KERNEL[kernel].args:
+    for arg in contract_kernel(kernel).args:
         if arg.name not in bindings:
             raise KeyError(f"{kernel}: no value bound to argument {arg.name!r}")
         out.append(bindings[arg.name])
@@ -703,6 +839,13 @@ KNOBS = (
         host="fitted.target_options: 2 AVX-512, 1 AVX, else 0, on PoCL's CPU device",
     ),
     Knob("CLR_VECTOR_WIDTH", "16", ("common/srgb.h",), host="fitted.target_options: the native float width"),
+    Knob("CLR_STREAM_SETUP_UNITS", "1", ("stream.cl",), "stream_setup_units"),
+    Knob("CLR_STREAM_RASTER_UNITS", "1", ("stream.cl",), "stream_raster_units"),
+    Knob("CLR_STREAM_SHADE_UNITS", "1", ("stream.cl",), "stream_shade_units"),
+    Knob("CLR_STREAM_DEPTH_TRIS", "4", ("stream.cl",), "stream_depth_tris"),
+    Knob("CLR_STREAM_DEPTH_PIECES", "8", ("stream.cl",), "stream_depth_pieces"),
+    Knob("CLR_STREAM_DEPTH_ROWS", "16", ("stream.cl",), "stream_depth_rows"),
+    Knob("CLR_STREAM_DEPTH_RUNS", "8", ("stream.cl",), "stream_depth_runs"),
     Knob("CLR_WG_CEIL", "64", ("ceilings.cl",), host="host/ceilings.py: WG"),
     Knob("CLR_MADD_ITERS", "256", ("ceilings.cl",), host="host/ceilings.py: MADD_ITERS"),
 )
@@ -831,7 +974,7 @@ def header_text() -> str:
         out.append(f"/* {comment} */")
         out += [_define(name, value) for name, value in group]
         out.append("")
-    for title, slots in (("counters", COUNTERS), ("stats", STATS)):
+    for title, slots in (("counters", COUNTERS), ("stats", STATS), ("stream_counts", STREAM_COUNTS)):
         out.append(f"/* Slots of the int buffer `{title}`. */")
         out += [_define(slot.macro, slot.index, f"{slot.name}, {slot.producer}") for slot in slots]
         out.append("")
@@ -864,7 +1007,7 @@ def docs_tables() -> str:
     ]
     out += ["", "### Kernels", "", "| kernel | file | work-group | arguments, in order |", "|---|---|---|---|"]
     out += [
-        f"| `{k.name}` | {k.stage}.cl | `{k.work_group}` | "
+        f"| `{k.name}{'_<u>' if k.units else ''}` | {k.stage}.cl | `{k.work_group}` | "
         + ", ".join(f"{a.name} ({a.ctype})" if a.scalar else a.name for a in k.args)
         + " |"
         for k in KERNELS

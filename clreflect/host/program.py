@@ -23,6 +23,8 @@ STAGE_FILES = {
     "shade": "shade.cl",
     "output": "output.cl",
 }
+# The streaming form's one program (its kernels share channels, so they build together).
+STREAM_FILE = "stream.cl"
 
 
 # The compiler's output of each program built in this process, by source or binary path (the
@@ -58,6 +60,13 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_WG_OUTPUT={s.wg_output}",
         f"-DCLR_MARCH_STEPS={s.march_steps}",
         f"-DCLR_MARCH_REFINE={s.march_refine}",
+        f"-DCLR_STREAM_SETUP_UNITS={s.stream_setup_units}",
+        f"-DCLR_STREAM_RASTER_UNITS={s.stream_raster_units}",
+        f"-DCLR_STREAM_SHADE_UNITS={s.stream_shade_units}",
+        f"-DCLR_STREAM_DEPTH_TRIS={s.stream_depth_tris}",
+        f"-DCLR_STREAM_DEPTH_PIECES={s.stream_depth_pieces}",
+        f"-DCLR_STREAM_DEPTH_ROWS={s.stream_depth_rows}",
+        f"-DCLR_STREAM_DEPTH_RUNS={s.stream_depth_runs}",
     ]
     if s.cube_filter == "nearest":
         options.append("-DCLR_CUBE_NEAREST")
@@ -93,6 +102,24 @@ def build_stage(device, stage: str, settings: RenderSettings) -> cl.Program:
     key = (stage, options)
     if key not in device.programs:
         path = kernels_dir() / STAGE_FILES[stage]
+        program = cl.Program(device.context, path.read_text())
+        device.programs[key] = _checked_build(program, device, list(options) + ["-I", str(kernels_dir())], str(path))
+    return device.programs[key]
+
+
+def stream_options(device) -> tuple:
+    """-DCLR_CHANNELS where `device` has Intel's channels (stream.cl joins its kernels with
+    them; without, it only type-checks)."""
+    return ("-DCLR_CHANNELS",) if "cl_intel_channels" in device.device.extensions.split() else ()
+
+
+def build_stream(device, settings: RenderSettings) -> cl.Program:
+    """The built program of the streaming form (stream.cl, every kernel of it) for `settings`
+    on `device`, cached on the device."""
+    options = build_options(settings) + device_options(device) + stream_options(device)
+    key = ("stream", options)
+    if key not in device.programs:
+        path = kernels_dir() / STREAM_FILE
         program = cl.Program(device.context, path.read_text())
         device.programs[key] = _checked_build(program, device, list(options) + ["-I", str(kernels_dir())], str(path))
     return device.programs[key]

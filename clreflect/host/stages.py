@@ -24,7 +24,7 @@ class Launcher:
         self.name = kernel_name
         self.kernel = cl.Kernel(program, kernel_name)
         self.kernel.set_scalar_arg_dtypes(
-            [SCALAR_DTYPES[a.ctype] if a.scalar else None for a in contract.KERNEL[kernel_name].args]
+            [SCALAR_DTYPES[a.ctype] if a.scalar else None for a in contract.contract_kernel(kernel_name).args]
         )
 
     def __call__(self, queue, global_size, local_size, bindings: dict, wait_for=()):
@@ -177,3 +177,81 @@ class OutputStage(Stage):
     def enqueue(self, queue, b, num_pixels, wait_for=()):
         num_chunks = 3 * -(-num_pixels // 16)
         return self._enqueue(queue, (num_chunks,), dict(b, num_chunks=num_chunks), wait_for)
+
+
+class StreamStages:
+    """The streaming form's kernels (stream.cl), unit copies included, each launched as one
+    work-item on a queue of its own: the kernels of a launch run at the same time and pass
+    their data through channels, so none may wait for another to finish.
+
+    `enqueue` starts one launch over views [view_first, view_first + num_views) and their
+    tiles [tile_first, tile_first + num_tiles): the cube faces (reflect False: shade writes
+    cube_texels) or the main view (reflect True: shade writes rgb and distance, and output
+    srgb). Returns (kernel name, event) pairs.
+    """
+
+    name = "stream"
+
+    def __init__(self, program: cl.Program, context, device, settings):
+        units = {
+            "stream_setup": settings.stream_setup_units,
+            "stream_raster": settings.stream_raster_units,
+            "stream_shade": settings.stream_shade_units,
+        }
+        self.kernels = {}
+        for kernel in ("stream_vertex", "stream_setup", "stream_bin", "stream_raster", "stream_shade", "stream_output"):
+            names = [contract.unit_kernel(kernel, u) for u in range(units[kernel])] if kernel in units else [kernel]
+            self.kernels[kernel] = [Launcher(program, name) for name in names]
+        profiling = cl.command_queue_properties.PROFILING_ENABLE
+        self.queues = {
+            launcher.name: cl.CommandQueue(context, device, properties=profiling)
+            for launchers in self.kernels.values()
+            for launcher in launchers
+        }
+
+    def enqueue(
+        self,
+        b,
+        *,
+        num_verts,
+        num_tris,
+        view_first,
+        num_views,
+        tile_first,
+        num_tiles,
+        max_records,
+        tile_capacity,
+        num_lights,
+        env_size,
+        out_offset,
+        reflect,
+        wait_for=(),
+    ):
+        cube_in, out = (b["cube_texels"], b["unused_out"]) if reflect else (b["env_texels"], b["cube_texels"])
+        args = dict(
+            b,
+            cube_texels=cube_in,
+            out=out,
+            num_verts=num_verts,
+            num_tris=num_tris,
+            view_first=view_first,
+            num_views=num_views,
+            tile_first=tile_first,
+            num_tiles=num_tiles,
+            max_records=max_records,
+            tile_capacity=tile_capacity,
+            num_lights=num_lights,
+            env_size=env_size,
+            out_offset=out_offset,
+            reflect=int(reflect),
+        )
+        events = []
+        for kernel, launchers in self.kernels.items():
+            if kernel == "stream_output" and not reflect:
+                continue
+            for launcher in launchers:
+                event = launcher(self.queues[launcher.name], (1,), (1,), args, wait_for)
+                events.append((kernel.removeprefix("stream_"), event))
+        for queue in self.queues.values():
+            queue.flush()
+        return events

@@ -62,6 +62,42 @@
 #define CLR_STAT_BOX_MISS 1        /* box_misses, shade */
 #define CLR_STAT_DEPTH_ESCAPE 2    /* depth_escapes, shade */
 
+/* Slots of the int buffer `stream_counts`. */
+#define CLR_SCOUNT_VERTICES 0      /* vertices, stream_vertex */
+#define CLR_SCOUNT_TRIANGLES 1     /* triangles, stream_vertex */
+#define CLR_SCOUNT_SETUP_TRIANGLES 2 /* setup_triangles_0, stream_setup */
+#define CLR_SCOUNT_SETUP_TRIANGLES_1 3 /* setup_triangles_1, stream_setup */
+#define CLR_SCOUNT_SETUP_TRIANGLES_2 4 /* setup_triangles_2, stream_setup */
+#define CLR_SCOUNT_SETUP_TRIANGLES_3 5 /* setup_triangles_3, stream_setup */
+#define CLR_SCOUNT_SETUP_PIECES 6  /* setup_pieces_0, stream_setup */
+#define CLR_SCOUNT_SETUP_PIECES_1 7 /* setup_pieces_1, stream_setup */
+#define CLR_SCOUNT_SETUP_PIECES_2 8 /* setup_pieces_2, stream_setup */
+#define CLR_SCOUNT_SETUP_PIECES_3 9 /* setup_pieces_3, stream_setup */
+#define CLR_SCOUNT_BIN_PIECES 10   /* bin_pieces, stream_bin */
+#define CLR_SCOUNT_BIN_ENTRIES 11  /* bin_entries, stream_bin */
+#define CLR_SCOUNT_BIN_MOST 12     /* bin_most, stream_bin */
+#define CLR_SCOUNT_RASTER_TILES 13 /* raster_tiles_0, stream_raster */
+#define CLR_SCOUNT_RASTER_TILES_1 14 /* raster_tiles_1, stream_raster */
+#define CLR_SCOUNT_RASTER_TILES_2 15 /* raster_tiles_2, stream_raster */
+#define CLR_SCOUNT_RASTER_TILES_3 16 /* raster_tiles_3, stream_raster */
+#define CLR_SCOUNT_RASTER_RECORDS 17 /* raster_records_0, stream_raster */
+#define CLR_SCOUNT_RASTER_RECORDS_1 18 /* raster_records_1, stream_raster */
+#define CLR_SCOUNT_RASTER_RECORDS_2 19 /* raster_records_2, stream_raster */
+#define CLR_SCOUNT_RASTER_RECORDS_3 20 /* raster_records_3, stream_raster */
+#define CLR_SCOUNT_RASTER_ROWS 21  /* raster_rows_0, stream_raster */
+#define CLR_SCOUNT_RASTER_ROWS_1 22 /* raster_rows_1, stream_raster */
+#define CLR_SCOUNT_RASTER_ROWS_2 23 /* raster_rows_2, stream_raster */
+#define CLR_SCOUNT_RASTER_ROWS_3 24 /* raster_rows_3, stream_raster */
+#define CLR_SCOUNT_SHADE_ROWS 25   /* shade_rows_0, stream_shade */
+#define CLR_SCOUNT_SHADE_ROWS_1 26 /* shade_rows_1, stream_shade */
+#define CLR_SCOUNT_SHADE_ROWS_2 27 /* shade_rows_2, stream_shade */
+#define CLR_SCOUNT_SHADE_ROWS_3 28 /* shade_rows_3, stream_shade */
+#define CLR_SCOUNT_SHADE_RUNS 29   /* shade_runs_0, stream_shade */
+#define CLR_SCOUNT_SHADE_RUNS_1 30 /* shade_runs_1, stream_shade */
+#define CLR_SCOUNT_SHADE_RUNS_2 31 /* shade_runs_2, stream_shade */
+#define CLR_SCOUNT_SHADE_RUNS_3 32 /* shade_runs_3, stream_shade */
+#define CLR_SCOUNT_OUTPUT_RUNS 33  /* output_runs, stream_output */
+
 /* Setup records (one triangle piece each), structure of arrays:
  *   rec_edge_a  int4   (A0, A1, A2, tri_id): edge functions' x coefficients, fixed point
  *   rec_edge_b  int4   (B0, B1, B2, view): edge functions' y coefficients
