@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 from .scene.model import SceneError, check_choice, check_int
 
-
 PIPELINES = ("ndrange", "stream")
 
 

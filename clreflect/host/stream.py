@@ -20,8 +20,8 @@ from ..settings import RenderSettings
 from . import contract
 from .device import Device, DeviceError
 from .pipeline import STAT_NAMES, FrameResult, Pipeline
-from .program import build_stream
 from .profile import StageTimes
+from .program import build_stream
 from .stages import StreamStages
 
 CHANNELS = "cl_intel_channels"
