@@ -96,7 +96,18 @@ def _render(args) -> int:
     scene = load_scene(scene_path)
     if scene.quality == "auto":
         require("reference", f'{scene_path.name}: quality = "auto"')
-    renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None, show_progress=not args.quiet)
+    settings, device = ("tuned" if args.tuned else None), args.device
+    if args.pipeline == "stream":
+        import dataclasses
+
+        from .host.device import Device
+        from .host.fitted import fitted_settings
+        from .settings import RenderSettings
+
+        device = Device(args.device)
+        base = RenderSettings.tuned(device) if args.tuned else fitted_settings(device.profile)
+        settings = dataclasses.replace(base, pipeline="stream")
+    renderer = Renderer(device=device, settings=settings, show_progress=not args.quiet)
     image = renderer.render(scene)
     image.save(out, bits=bits)
     cam = scene.camera
@@ -430,6 +441,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", help="also write the stats, notes and stage times as JSON to this file")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
+    p.add_argument(
+        "--pipeline",
+        choices=("ndrange", "stream"),
+        default="ndrange",
+        help="ndrange: NDRange stages through global memory; stream: single-work-item stages joined by "
+        "channels, for a device with cl_intel_channels such as Intel's FPGA emulator (default: %(default)s)",
+    )
     p.set_defaults(run=_render)
 
     p = _command(

@@ -71,10 +71,10 @@ class RenderSettings:
     stream_setup_units: int = 1
     stream_raster_units: int = 1
     stream_shade_units: int = 1
-    stream_depth_tris: int = 4
-    stream_depth_pieces: int = 8
-    stream_depth_rows: int = 16
-    stream_depth_runs: int = 8
+    stream_depth_tris: int = 256
+    stream_depth_pieces: int = 256
+    stream_depth_rows: int = 64
+    stream_depth_runs: int = 64
 
     def __post_init__(self):
         check_int(self.tile_log2, "settings.tile_log2", lo=3, hi=4)

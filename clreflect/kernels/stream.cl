@@ -29,8 +29,10 @@
  * generated from one macro, with its own channels (no compute units: the emulator's compiler
  * does not take them). CLR_SHADE_LANES must not exceed the tile (the host checks).
  * Knobs: CLR_STREAM_SETUP_UNITS (1), CLR_STREAM_RASTER_UNITS (1), CLR_STREAM_SHADE_UNITS (1),
- *        CLR_STREAM_DEPTH_TRIS (4), CLR_STREAM_DEPTH_PIECES (8), CLR_STREAM_DEPTH_ROWS (16),
- *        CLR_STREAM_DEPTH_RUNS (8): FIFO depths of the four channel kinds, in messages;
+ *        CLR_STREAM_DEPTH_TRIS (256), CLR_STREAM_DEPTH_PIECES (256), CLR_STREAM_DEPTH_ROWS (64),
+ *        CLR_STREAM_DEPTH_RUNS (64): FIFO depths of the four channel kinds, in messages (on the
+ *        emulator, shallow FIFOs make the kernels' threads wait on each other: 4 / 8 / 16 / 8
+ *        took 30 times longer);
  *        CLR_CHANNELS (the host defines it where the device has cl_intel_channels); and the
  *        knobs of the shared headers (CLR_TILE_LOG2, CLR_SHADE_LANES, CLR_VECTOR_WIDTH, ...).
  */
@@ -50,16 +52,16 @@
 #define CLR_STREAM_SHADE_UNITS 1
 #endif
 #ifndef CLR_STREAM_DEPTH_TRIS
-#define CLR_STREAM_DEPTH_TRIS 4
+#define CLR_STREAM_DEPTH_TRIS 256
 #endif
 #ifndef CLR_STREAM_DEPTH_PIECES
-#define CLR_STREAM_DEPTH_PIECES 8
+#define CLR_STREAM_DEPTH_PIECES 256
 #endif
 #ifndef CLR_STREAM_DEPTH_ROWS
-#define CLR_STREAM_DEPTH_ROWS 16
+#define CLR_STREAM_DEPTH_ROWS 64
 #endif
 #ifndef CLR_STREAM_DEPTH_RUNS
-#define CLR_STREAM_DEPTH_RUNS 8
+#define CLR_STREAM_DEPTH_RUNS 64
 #endif
 
 #define CLR_UNITS_OK(n) ((n) == 1 || (n) == 2 || (n) == 4)
