@@ -61,10 +61,12 @@ CLANG_MODES = {
 }
 
 
-def _macro_variants() -> dict:
+def _macro_variants(stream: bool = False) -> dict:
     """-D sets to compile with: the files' own defaults, the product's default settings, the
     other side of every compile-time switch (from the one place that makes options), and
-    what PoCL's CPU device adds (`device_options`)."""
+    what PoCL's CPU device adds (`device_options`). For the streaming form (`stream`), whose
+    settings keep the lanes within a tile, the alternative tile comes with 8 lanes, and the
+    replicated stages at their most units."""
     from clreflect.host.fitted import PREFETCH_AHEAD
     from clreflect.host.program import build_options
     from clreflect.scene.model import SceneError
@@ -73,8 +75,9 @@ def _macro_variants() -> dict:
     def options(settings):
         return [o for o in build_options(settings) if o != "-cl-std=CL1.2"]
 
-    alt = RenderSettings()
-    for field, value in ALT_SETTINGS.items():  # one at a time: skip what settings no longer accept
+    alt = RenderSettings(shade_lanes=8) if stream else RenderSettings()
+    # one at a time: skip what settings no longer accept
+    for field, value in {**ALT_SETTINGS, **(STREAM_ALT_SETTINGS if stream else {})}.items():
         try:
             alt = dataclasses.replace(alt, **{field: value})
         except (SceneError, TypeError):
@@ -100,6 +103,12 @@ ALT_SETTINGS = dict(
     march_refine=0,
     cube_filter="nearest",
     fast_math=True,
+)
+
+
+# The streaming form's units at their most, shallow FIFOs.
+STREAM_ALT_SETTINGS = dict(
+    stream_setup_units=4, stream_raster_units=4, stream_shade_units=4, stream_depth_tris=1, stream_depth_rows=1
 )
 
 
@@ -139,7 +148,7 @@ def test_lint_covers_every_kernel_file():
 @pytest.mark.parametrize("mode", sorted(CLANG_MODES))
 @pytest.mark.parametrize("path", KERNEL_FILES, ids=lambda p: p.name)
 def test_kernel_file_compiles_strictly(path, mode):
-    for variant, options in _macro_variants().items():
+    for variant, options in _macro_variants(path.name == "stream.cl").items():
         result = run_clang(path, mode, options)
         assert result.returncode == 0, (
             f"clang ({mode} mode, {variant} macros {' '.join(options)}) rejects {path.name}:\n{result.stderr}"

@@ -114,27 +114,48 @@ def test_layout_header_compiles_alone(tmp_path):
 
 
 def kernel_signatures() -> dict:
-    """name -> (file stem, work-group size text, [parameter declarations]) of every __kernel."""
+    """name -> (file stem, work-group size text, [parameter declarations]) of every __kernel; a
+    kernel that a macro defines once per unit (`void name_##u(...)`, stream.cl) by its name
+    without the unit, and whether it is such a one."""
     pattern = re.compile(
         r"__kernel\s+__attribute__\(\(reqd_work_group_size\(\s*(\w+)\s*,[^)]*\)\)\)\s*"
-        r"void\s+(\w+)\s*\(([^)]*)\)"
+        r"void\s+(\w+?)(_##u)?\s*\(([^)]*)\)"
     )
     found = {}
     for path in sorted(KERNELS.glob("*.cl")):
-        text = strip_comments(path.read_text())
+        # Macro bodies read as code: their line continuations go.
+        text = strip_comments(path.read_text()).replace("\\\n", "\n")
         assert text.count("__kernel") == len(pattern.findall(text)), f"{path.name}: a __kernel the test cannot parse"
-        for wg, name, params in pattern.findall(text):
-            found[name] = (path.stem, wg, [" ".join(p.split()) for p in params.split(",")])
+        for wg, name, per_unit, params in pattern.findall(text):
+            found[name] = (path.stem, wg, [" ".join(p.split()) for p in params.split(",")], bool(per_unit))
     return found
 
 
 def test_every_kernel_signature_matches_the_contract():
     found = kernel_signatures()
     assert set(found) == set(contract.KERNEL), "kernels in the sources and in the contract differ"
-    for name, (stem, wg, params) in found.items():
+    for name, (stem, wg, params, per_unit) in found.items():
         k = contract.KERNEL[name]
         assert (k.stage, k.work_group) == (stem, wg), name
         assert params == [a.signature() for a in k.args], name
+        assert per_unit == bool(k.units), name
+
+
+def test_replicated_kernels_have_a_copy_per_unit():
+    """stream.cl instantiates each unit macro up to STREAM_MAX_UNITS copies, numbered from 0."""
+    text = (KERNELS / "stream.cl").read_text()
+    for k in contract.KERNELS:
+        if k.units:
+            macro = {
+                "stream_setup": "CLR_SETUP_UNIT",
+                "stream_raster": "CLR_RASTER_UNIT",
+                "stream_shade": "CLR_SHADE_UNIT",
+            }[k.name]
+            copies = sorted(int(u) for u in re.findall(rf"^{macro}\((\d)\)$", text, re.M))
+            assert copies == list(range(contract.STREAM_MAX_UNITS)), k.name
+            assert contract.contract_kernel(contract.unit_kernel(k.name, 3)) is k
+    with pytest.raises(KeyError):
+        contract.contract_kernel("stream_setup_4")
 
 
 def test_kernel_arguments_bind_by_name():
