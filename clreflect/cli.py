@@ -189,8 +189,11 @@ def _animate(args) -> int:
 
 
 def _tune(args) -> int:
-    from .fpga.tune import run
+    from .fpga.tune import run, run_stream
 
+    if args.pipeline == "stream":
+        _say(args, run_stream(args.scene, args.device, args.budget))
+        return 0
     with _engine(args, "tune") as engine:
         _say(
             args,
@@ -590,7 +593,18 @@ def build_parser() -> argparse.ArgumentParser:
         with_engine,
     )
     p.add_argument("--scene", help="built-in scene name or scene file (default: the default scene)")
-    p.add_argument("--budget", help="FPGA limits, e.g. dsp=1500,bram_kib=4096,bandwidth_gbs=19.2[,fps=60]")
+    p.add_argument(
+        "--budget",
+        help="FPGA limits, e.g. dsp=1500,bram_kib=4096,bandwidth_gbs=19.2[,fps=60]; with --pipeline stream a "
+        "named FPGA: arria10 or stratix10[,fps=60]",
+    )
+    p.add_argument(
+        "--pipeline",
+        choices=("ndrange", "stream"),
+        default="ndrange",
+        help="stream: choose the streaming form's replication per stage for --budget from the resource model "
+        "(no measuring) (default: %(default)s)",
+    )
     p.add_argument("--grid", help="knob values to try, e.g. tile_log2=3/4,wg_shade=16/64 (default: a small grid)")
     p.add_argument("--frames", type=int, default=5, help="measured frames per setting (default: %(default)s)")
     p.set_defaults(run=_tune)

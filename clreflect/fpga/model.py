@@ -231,3 +231,249 @@ def choose(candidates: list, budget: Budget):
         c.fits = budget.fits(c.estimate)
     fitting = [c for c in candidates if c.fits]
     return min(fitting, key=lambda c: c.median_ms) if fitting else None
+
+
+# ----------------------------------------------------------------------------- the streaming form
+#
+# The streaming form (kernels/stream.cl) as an FPGA would build it: every kernel a pipelined
+# loop that starts one item per cycle (initiation interval II = 1), its replicated stages
+# (setup, raster, shade) `units` copies side by side, the channels FIFOs of M20K blocks.
+# Per stage:
+#
+# * DSPs: units * (lanes * per-lane ops + per-item ops), the NDRange kernels' `STAGE_OPS`
+#   (the formulas are the same functions, common/*.h); vertex adds the triangle loop that
+#   transforms its three corners again (3 * (12 + 16) multiply-adds); output converts
+#   OUTPUT_CHANNELS channels a cycle.
+# * On-chip memory, in M20K blocks (20 Kbit, 512 words of 40 bits): each FIFO of its output
+#   channel, ceil(bits / 40) * ceil(depth / 512) blocks, one FIFO per unit pair; raster's
+#   tile of depths and ids (8 * T^2 bytes) per unit; setup's clip polygons per unit; and the
+#   cube buffers: every reflector's six faces (6 * s^2 float4) kept on chip for the main
+#   view's lookups where the budget holds them (else they stay in global memory and their
+#   reads count as traffic).
+# * Cycles per frame: the items its loop starts (below), divided by its units; the frame takes
+#   the bottleneck stage's cycles, fps = fmax / cycles. Items: vertex, every vertex for every
+#   launched view plus every triangle of every view; setup, every triangle of every view and
+#   every piece it sends; bin, every message it reads (pieces and end marks) and every
+#   tile-list entry; raster, every row of every record it rasterizes (at most the tile; the
+#   model takes the tile, an upper bound) and every tile row it sends; shade, every run of
+#   lanes pixels; output, every channel of the main view in OUTPUT_CHANNELS a cycle.
+#
+# The emulator runs the kernels and counts their items and messages (stream_counts), which
+# tests/fpga/test_stream_model.py compares with `stream_work`; it cannot check the clock,
+# the II, the DSPs or the M20Ks: only an offline compile (aoc) reports those.
+
+STREAM_STAGES = STAGES
+M20K_BITS, M20K_WIDTH, M20K_DEPTH = 20480, 40, 512
+OUTPUT_CHANNELS = 16
+# Channel message payloads in bytes (stream.cl): a triangle (three float4 corners, an int4),
+# a piece (a record and its flag), a tile row of ids, a run's rgb.
+TRIANGLE_BYTES = 3 * 16 + 16
+PIECE_BYTES = 16 + 16 + 32 + 16 + 16 + 4
+# vertex.cl's per-vertex ops plus the triangle loop's three corners (affine 12 + clip 16 each).
+STREAM_VERTEX_OPS = Ops(fma=43 + 3 * 28, special=1, imul32=2 + 3)
+UNITS = (1, 2, 4)
+
+
+def fifo_m20k(message_bytes: int, depth: int) -> int:
+    """M20K blocks of one FIFO of `depth` messages of `message_bytes` (512 x 40-bit words)."""
+    return math.ceil(8 * message_bytes / M20K_WIDTH) * math.ceil(depth / M20K_DEPTH)
+
+
+def stream_units(settings: RenderSettings) -> dict:
+    """Each stage's copies side by side."""
+    return {
+        "vertex": 1,
+        "setup": settings.stream_setup_units,
+        "bin": 1,
+        "raster": settings.stream_raster_units,
+        "shade": settings.stream_shade_units,
+        "output": 1,
+    }
+
+
+def _runs(view_sizes, width: int) -> int:
+    """Rows of `width`-pixel runs over every view (a run never crosses a view's right edge)."""
+    return sum(h * -(-w // width) for w, h in view_sizes)
+
+
+def stream_work(settings: RenderSettings, counts: FrameCounts, view_sizes, cube_launch: bool | None = None) -> dict:
+    """stage -> {item name: count} for one frame of the streaming form: what the kernels'
+    stream_counts report (summed over units and launches). `view_sizes`: (width, height) of
+    each view, the main view first; `counts.live_records` the pieces, `counts.tile_entries`
+    the tile-list entries (the NDRange pipeline's own numbers are the same)."""
+    launches = 2 if (cube_launch if cube_launch is not None else counts.num_views > 1) else 1
+    triangles = counts.num_views * counts.num_tris
+    pieces = counts.live_records if counts.live_records is not None else triangles + (counts.clipped_pieces or 0)
+    rows = _runs(view_sizes, settings.tile)
+    main_runs = _runs(view_sizes[:1], settings.shade_lanes)
+    return {
+        "vertex": {"vertices": launches * counts.num_verts, "triangles": triangles},
+        "setup": {"triangles": triangles, "pieces": pieces},
+        "bin": {"pieces": pieces, "entries": counts.tile_entries},
+        "raster": {"tiles": counts.num_tiles, "records": counts.tile_entries, "rows": rows},
+        "shade": {"rows": rows, "runs": _runs(view_sizes, settings.shade_lanes)},
+        "output": {"runs": main_runs},
+    }
+
+
+def stream_channel_messages(settings: RenderSettings, work: dict) -> dict:
+    """channel -> (messages per frame, payload bytes per message): a triangle per view and
+    triangle, a message per piece plus an end mark per triangle, a row of tile ids per tile
+    row, a run's rgb per main-view run."""
+    return {
+        "vertex->setup": (work["vertex"]["triangles"], TRIANGLE_BYTES),
+        "setup->bin": (work["setup"]["pieces"] + work["setup"]["triangles"], PIECE_BYTES),
+        "raster->shade": (work["raster"]["rows"], 4 * settings.tile),
+        "shade->output": (work["output"]["runs"], 3 * 4 * settings.shade_lanes),
+    }
+
+
+@dataclass(frozen=True)
+class StreamStageEstimate:
+    """One stage of the streaming form on an FPGA."""
+
+    units: int
+    lanes: int
+    fifo_depth: int  # of the channel it writes (0: none)
+    dsp: int
+    m20k: int  # its FIFOs and its per-unit arrays
+    cycles: int  # per frame, per unit, at II = 1
+
+
+@dataclass(frozen=True)
+class StreamEstimate:
+    """The streaming form's estimated FPGA needs for one frame (see the comment above)."""
+
+    stages: dict  # stage -> StreamStageEstimate
+    cube_m20k: int  # the cube buffers, if kept on chip
+    cube_bytes: int
+    bytes_per_frame: int  # global traffic with the cube maps on chip
+    channels: dict  # channel -> (messages, bytes per message)
+
+    @property
+    def dsp(self) -> int:
+        return sum(s.dsp for s in self.stages.values())
+
+    @property
+    def m20k(self) -> int:
+        return sum(s.m20k for s in self.stages.values())
+
+    @property
+    def bottleneck(self) -> str:
+        return max(self.stages, key=lambda s: self.stages[s].cycles)
+
+    @property
+    def cycles(self) -> int:
+        return self.stages[self.bottleneck].cycles
+
+    def fps(self, fmax_mhz: float) -> float:
+        return fmax_mhz * 1e6 / max(self.cycles, 1)
+
+
+def estimate_stream(settings: RenderSettings, counts: FrameCounts, view_sizes) -> StreamEstimate:
+    """The streaming form of `settings` for a frame of `counts` (views `view_sizes`, main first)."""
+    work = stream_work(settings, counts, view_sizes)
+    units = stream_units(settings)
+    t, lanes = settings.tile, settings.shade_lanes
+    channels = stream_channel_messages(settings, work)
+    # stage -> (message bytes, FIFO depth, FIFOs) of the channel it writes
+    fifos = {
+        "vertex": (channels["vertex->setup"][1], settings.stream_depth_tris, units["setup"]),
+        "setup": (channels["setup->bin"][1], settings.stream_depth_pieces, units["setup"]),
+        "raster": (channels["raster->shade"][1], settings.stream_depth_rows, units["raster"] * units["shade"]),
+        "shade": (channels["shade->output"][1], settings.stream_depth_runs, units["shade"]),
+    }
+    arrays = {"setup": SETUP_PRIVATE_BYTES, "raster": 8 * t * t}
+    w = work
+    items = {
+        "vertex": counts.num_verts * counts.num_views + w["vertex"]["triangles"],
+        "setup": w["setup"]["triangles"] + w["setup"]["pieces"],
+        "bin": w["bin"]["pieces"] + w["setup"]["triangles"] + w["bin"]["entries"],
+        "raster": w["raster"]["records"] * t + w["raster"]["rows"],
+        "shade": w["shade"]["runs"],
+        "output": -(-3 * counts.main_pixels // OUTPUT_CHANNELS),
+    }
+    stages = {}
+    for stage in STREAM_STAGES:
+        per_lane, per_item = STAGE_OPS[stage]
+        width = {"raster": t, "shade": lanes, "output": OUTPUT_CHANNELS}.get(stage, 1)
+        dsp = STREAM_VERTEX_OPS.dsp() if stage == "vertex" else width * per_lane.dsp() + per_item.dsp()
+        message, depth, copies = fifos.get(stage, (0, 0, 0))
+        m20k = copies * fifo_m20k(message, depth) + units[stage] * math.ceil(8 * arrays.get(stage, 0) / M20K_BITS)
+        stages[stage] = StreamStageEstimate(
+            units=units[stage],
+            lanes=width,
+            fifo_depth=depth,
+            dsp=units[stage] * dsp,
+            m20k=m20k,
+            cycles=-(-items[stage] // units[stage]),
+        )
+    cube_bytes = 16 * sum(6 * s * s for s in counts.cube_sizes)
+    # Global traffic: the NDRange form's compulsory bytes (an upper bound: the stream passes the
+    # triangles, the tile rows and the main view's rgb on chip instead), less the cube maps'
+    # reads, which `fits_device` adds back where the cube buffers do not fit on chip.
+    traffic = frame_traffic(counts)
+    return StreamEstimate(
+        stages=stages,
+        cube_m20k=math.ceil(8 * cube_bytes / M20K_BITS),
+        cube_bytes=cube_bytes,
+        bytes_per_frame=max(int(sum(traffic.values())) - cube_bytes, 0),
+        channels=channels,
+    )
+
+
+@dataclass(frozen=True)
+class DeviceBudget:
+    """An FPGA's published resources, and the clock its kernels are assumed to reach."""
+
+    name: str
+    alms: int
+    dsp: int
+    m20k: int
+    fmax_mhz: float  # an assumption, not a datasheet figure: aoc reports the real one
+    bandwidth_gbs: float  # a typical board's external memory, not the chip's
+
+
+# Published figures (Intel's device overviews): ALMs, variable-precision DSP blocks (hard
+# fp32 multiply-add), M20K blocks. fmax and board bandwidth are typical values, to be replaced
+# by a compile's report and the board's datasheet.
+DEVICE_BUDGETS = {
+    "arria10": DeviceBudget("Intel Arria 10 GX 1150", 427_200, 1_518, 2_713, 250.0, 34.1),
+    "stratix10": DeviceBudget("Intel Stratix 10 GX 2800", 933_120, 5_760, 11_721, 400.0, 76.8),
+}
+
+
+def fits_device(est: StreamEstimate, budget: DeviceBudget, fps: float = DEFAULT_FPS) -> tuple:
+    """(fits, cube maps on chip): the DSPs and M20Ks hold, with the cube buffers on chip where
+    they fit, and the global traffic (with the cube maps' reads where they do not) at `fps`
+    stays within the board's bandwidth."""
+    if est.dsp > budget.dsp or est.m20k > budget.m20k:
+        return False, False
+    on_chip = est.m20k + est.cube_m20k <= budget.m20k
+    traffic = est.bytes_per_frame + (0 if on_chip else est.cube_bytes)
+    return traffic * fps / 1e9 <= budget.bandwidth_gbs, on_chip
+
+
+def choose_stream_units(base: RenderSettings, counts: FrameCounts, view_sizes, budget: DeviceBudget) -> list:
+    """Every replication of setup, raster and shade (1, 2 or 4 units each) at every shade width
+    (4, 8 or 16 lanes, up to the tile; all image-neutral) with its estimate, fitting ones first,
+    then fastest (fewest bottleneck cycles), then fewest DSPs: [(settings, estimate, fits,
+    cube maps on chip)]; the first that fits is the choice."""
+    import dataclasses
+    import itertools
+
+    rows = []
+    lane_choices = [n for n in (4, 8, 16) if n <= base.tile]
+    for lanes, s_units, r_units, h_units in itertools.product(lane_choices, UNITS, UNITS, UNITS):
+        settings = dataclasses.replace(
+            base,
+            pipeline="stream",
+            shade_lanes=lanes,
+            stream_setup_units=s_units,
+            stream_raster_units=r_units,
+            stream_shade_units=h_units,
+        )
+        est = estimate_stream(settings, counts, view_sizes)
+        rows.append((settings, est, *fits_device(est, budget)))
+    rows.sort(key=lambda r: (not r[2], r[1].cycles, r[1].dsp))
+    return rows

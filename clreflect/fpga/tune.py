@@ -403,3 +403,78 @@ def run(
             knobs = ", ".join(f"{k}={v}" for k, v in choice.knobs.items())
             lines.append(f"budget {budget_text(limits)}: choice {knobs} ({choice.median_ms:.2f} ms here)")
     return "\n".join(lines)
+
+
+def parse_device_budget(text: str) -> tuple:
+    """'arria10' or 'stratix10', optionally ',fps=30', to (DeviceBudget, fps); SceneError names
+    the bad part."""
+    name, _, rest = (text or "").partition(",")
+    if name not in fpga_model.DEVICE_BUDGETS:
+        raise SceneError(
+            f"--budget: {name!r} is not a named FPGA budget for --pipeline stream "
+            f"(one of {', '.join(fpga_model.DEVICE_BUDGETS)}, optionally followed by ,fps=N)"
+        )
+    fps = fpga_model.DEFAULT_FPS
+    if rest:
+        limits = fpga_model.parse_budget(rest)
+        if (limits.dsp, limits.bram_kib, limits.bandwidth_gbs) != (None, None, None):
+            raise SceneError(f"--budget: with a named FPGA only fps=N may follow, got {rest!r}")
+        fps = limits.fps
+    return fpga_model.DEVICE_BUDGETS[name], fps
+
+
+ROWS_SHOWN = 12
+
+
+def run_stream(scene_spec: str | None, device_spec: str | None, budget: str | None) -> str:
+    """`clreflect tune --pipeline stream --budget NAME`: the streaming form's replication per
+    stage for a named FPGA, from the resource model (clreflect.fpga.model), with the frame's
+    counts (pieces, tile-list entries) from one NDRange render of the scene on this device."""
+    from ..host.device import Device
+    from ..host.pipeline import Pipeline
+
+    device_budget, fps = parse_device_budget(budget or "")
+    scene, name = load_named_scene(scene_spec)
+    device = Device(device_spec)
+    base = RenderSettings()
+    pipeline = Pipeline(device, base)
+    frame = pipeline.render(scene)
+    counts = frame_counts(pipeline, frame.stats)
+    views = [(v.width, v.height) for v in pipeline.packed.views]
+    rows = fpga_model.choose_stream_units(base, counts, views, device_budget)
+    b = device_budget
+    lines = [
+        f"{name}: {scene.camera.width}x{scene.camera.height}, {scene.num_tris} triangles, {len(views)} views; "
+        f"budget {b.name}: {b.dsp} DSP, {b.m20k} M20K, {b.bandwidth_gbs:g} GB/s, assumed fmax {b.fmax_mhz:g} MHz, "
+        f"{fps:g} fps",
+        "estimates of the streaming form at II = 1 (clreflect.fpga.model), not synthesis results",
+        "",
+        "| shade lanes | setup | raster | shade | DSP | M20K | cube M20K | bottleneck | Mcycles/frame | fps | fits |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    shown = rows if len(rows) <= ROWS_SHOWN else rows[:ROWS_SHOWN]
+    for settings, est, fits, on_chip in shown:
+        lines.append(
+            f"| {settings.shade_lanes} | {settings.stream_setup_units} | {settings.stream_raster_units} | "
+            f"{settings.stream_shade_units} | "
+            f"{est.dsp} | {est.m20k} | {est.cube_m20k}{' (on chip)' if fits and on_chip else ''} | {est.bottleneck} | "
+            f"{est.cycles / 1e6:.2f} | {est.fps(b.fmax_mhz):.1f} | {'yes' if fits else 'no'} |"
+        )
+    if len(rows) > len(shown):
+        lines.append(f"({len(rows) - len(shown)} slower or non-fitting settings not shown)")
+    chosen = next((r for r in rows if r[2]), None)
+    lines.append("")
+    if chosen is None:
+        least = min(rows, key=lambda r: r[1].dsp)[1]
+        lines.append(
+            f"no replication fits {b.name}: the smallest needs {least.dsp} DSP and {least.m20k} M20K "
+            f"(shade alone {least.stages['shade'].dsp} DSP)"
+        )
+    else:
+        s, est = chosen[0], chosen[1]
+        lines.append(
+            f"choice for {b.name}: shade_lanes={s.shade_lanes}, stream_setup_units={s.stream_setup_units}, "
+            f"stream_raster_units={s.stream_raster_units}, stream_shade_units={s.stream_shade_units} "
+            f"({est.fps(b.fmax_mhz):.1f} fps estimated, bottleneck {est.bottleneck})"
+        )
+    return "\n".join(lines)
