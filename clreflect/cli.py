@@ -213,7 +213,7 @@ def _tune(args) -> int:
 def _export_kernels(args) -> int:
     from .fpga.export import export_kernels, parse_settings
 
-    paths = export_kernels(args.dir, parse_settings(args.settings))
+    paths = export_kernels(args.dir, parse_settings(args.settings), args.pipeline)
     _say(args, f"wrote {len(paths)} files to {args.dir} (see {args.dir}/README.md)")
     return 0
 
@@ -617,6 +617,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("dir", help="output folder (created if needed)")
     p.add_argument("--settings", default="", help="knob values, e.g. tile_log2=3,wg_raster=4 (default: defaults)")
+    p.add_argument(
+        "--pipeline",
+        choices=("ndrange", "stream"),
+        default="ndrange",
+        help="ndrange: one file per stage; stream: the streaming program (stream.cl) for Intel's aoc, "
+        "-march=emulator or a board (default: %(default)s)",
+    )
     p.set_defaults(run=_export_kernels)
     return parser
 

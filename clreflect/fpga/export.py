@@ -14,15 +14,17 @@ import re
 import shutil
 from pathlib import Path
 
-from ..host.program import STAGE_FILES, build_options, kernels_dir
+from ..host.program import STAGE_FILES, STREAM_FILE, build_options, kernels_dir
 from ..io.tables import option_items
 from ..scene.model import SceneError
 from ..settings import RenderSettings
 
 CONFIG_HEADER = "clreflect_config.h"
 
-# Host-side settings (buffer capacities, cube-map reuse), not kernel macros.
-HOST_FIELDS = ("initial_pool", "initial_extra", "reuse_cube_maps")
+# Host-side settings (buffer capacities, cube-map reuse, which form of the pipeline runs),
+# not kernel macros.
+HOST_FIELDS = ("initial_pool", "initial_extra", "reuse_cube_maps", "pipeline")
+PIPELINE_FILES = {"ndrange": tuple(STAGE_FILES.values()), "stream": (STREAM_FILE,)}
 
 # What each macro that `build_options` sets means, for the header and the README.
 MACRO_DOC = {
@@ -43,7 +45,16 @@ MACRO_DOC = {
     "CLR_MARCH_STEPS": "linear steps of the `depth` reflection march (shade.cl)",
     "CLR_MARCH_REFINE": "secant refinements of the `depth` march (shade.cl)",
     "CLR_CUBE_NEAREST": "defined: nearest-texel reflection lookups; undefined: bilinear (shade.cl)",
+    "CLR_STREAM_SETUP_UNITS": "setup units side by side, 1, 2 or 4 (stream.cl)",
+    "CLR_STREAM_RASTER_UNITS": "raster units side by side, 1, 2 or 4 (stream.cl)",
+    "CLR_STREAM_SHADE_UNITS": "shade units side by side, 1, 2 or 4 (stream.cl)",
+    "CLR_STREAM_DEPTH_TRIS": "FIFO depth of the vertex -> setup channels, in triangles (stream.cl)",
+    "CLR_STREAM_DEPTH_PIECES": "FIFO depth of the setup -> bin channels, in pieces (stream.cl)",
+    "CLR_STREAM_DEPTH_ROWS": "FIFO depth of the raster -> shade channels, in tile rows (stream.cl)",
+    "CLR_STREAM_DEPTH_RUNS": "FIFO depth of the shade -> output channels, in runs (stream.cl)",
 }
+# Defined in the streaming form's export only: aoc has Intel's channels.
+CHANNELS_DOC = "defined: the kernels are joined by cl_intel_channels (stream.cl; aoc has them)"
 
 TOOLCHAINS = """\
 ## Which FPGA toolchains still take OpenCL C kernels
@@ -111,8 +122,8 @@ def config_macros(settings: RenderSettings) -> tuple:
     return macros, flags
 
 
-def config_header(settings: RenderSettings) -> str:
-    """The text of clreflect_config.h for `settings`."""
+def config_header(settings: RenderSettings, pipeline: str = "ndrange") -> str:
+    """The text of clreflect_config.h for `settings` and the `pipeline` form exported."""
     macros, flags = config_macros(settings)
     lines = [
         "/* clreflect_config.h: the knob values these kernels were exported with.",
@@ -131,6 +142,8 @@ def config_header(settings: RenderSettings) -> str:
             continue
         value = macros[name]
         lines += [f"/* {doc} */", f"#ifndef {name}", f"#define {name}" + (f" {value}" if value else ""), "#endif"]
+    if pipeline == "stream":
+        lines += [f"/* {CHANNELS_DOC} */", "#ifndef CLR_CHANNELS", "#define CLR_CHANNELS", "#endif"]
     lines += ["", "#endif", ""]
     return "\n".join(lines)
 
@@ -166,6 +179,54 @@ def file_defaults(folder: Path) -> dict:
             entry = found.setdefault(name, (value.strip(), []))
             entry[1].append(path.relative_to(folder).as_posix())
     return found
+
+
+STREAM_README = """\
+# clreflect's streaming form for Intel's offline compiler
+
+Exported by `clreflect export-kernels --pipeline stream`. `stream.cl` is the whole pipeline in
+one program: vertex, setup, bin, raster, shade and output as single-work-item kernels joined by
+channels (`cl_intel_channels`), setup, raster and shade replicated as the config header says
+(each unit its own kernel, `stream_setup_0`, `stream_setup_1`, ...). `common/*.h` are the shared
+headers (the same formulas as the NDRange stages); `{config}` fixes the knob values and defines
+`CLR_CHANNELS`.
+
+Emulation (Intel FPGA SDK for OpenCL, 20.x or earlier; the 2021+ "fast emulator" takes the
+same file through the FPGA Emulation Platform, the device clreflect's tests run it on):
+
+```
+aoc -march=emulator -I . {flags} stream.cl -o stream_emulator.aocx
+```
+
+Hardware (a board support package installed; `aoc -list-boards` names the boards), with the
+early area and fmax report first:
+
+```
+aoc -rtl -report -board=<board> -I . {flags} stream.cl
+aoc -board=<board> -I . {flags} stream.cl -o stream.aocx
+```
+
+The report (`stream/reports/report.html`) gives what `clreflect.fpga.model` only estimates:
+ALMs, DSPs, M20Ks, each loop's initiation interval and the clock. The host launches every
+kernel at once, one work-item each on its own command queue, once for the cube faces of every
+reflector (views 1.., their tiles; `reflect` 0) and once for the main view (view 0, `reflect` 1,
+with `stream_output`); clreflect's host does it in `clreflect/host/stream.py`.
+"""
+
+
+def stream_readme(settings: RenderSettings, folder: Path) -> str:
+    """The README.md of a streaming-form export in `folder` (the sources must already be there)."""
+    macros, flags = config_macros(settings)
+    source = (folder / STREAM_FILE).read_text()
+    entries = ", ".join(f"`{k}`" for k, _ in kernel_entries(source))
+    out = [STREAM_README.format(config=CONFIG_HEADER, flags=" ".join(flags)), "## Macros in the config header", ""]
+    out += ["| macro | value | meaning |", "|---|---|---|"]
+    for name, doc in MACRO_DOC.items():
+        value = macros.get(name, "(undefined)")
+        out.append(f"| `{name}` | {value if value is not None else '(defined)'} | {doc} |")
+    out += [f"| `CLR_CHANNELS` | (defined) | {CHANNELS_DOC} |", "", "## stream.cl", ""]
+    out += [f"Kernels outside the unit macros: {entries}.", "", "```", header_comment(source), "```", "", TOOLCHAINS]
+    return "\n".join(out)
 
 
 def readme(settings: RenderSettings, folder: Path) -> str:
@@ -228,12 +289,15 @@ def readme(settings: RenderSettings, folder: Path) -> str:
     return "\n".join(out)
 
 
-def export_kernels(folder, settings: RenderSettings) -> list:
-    """Writes the stage sources, common headers, the config header and README.md to `folder`.
+def export_kernels(folder, settings: RenderSettings, pipeline: str = "ndrange") -> list:
+    """Writes the sources of the `pipeline` form ("ndrange": one file per stage; "stream": the
+    one streaming program), the common headers, the config header and README.md to `folder`.
 
     Returns the written paths. The folder is created if needed; files of earlier exports
     with the same names are replaced.
     """
+    if pipeline not in PIPELINE_FILES:
+        raise SceneError(f"--pipeline: must be one of {', '.join(PIPELINE_FILES)}, got {pipeline!r}")
     if not isinstance(settings, RenderSettings):
         raise SceneError(f"settings: expected RenderSettings, got {type(settings).__name__}")
     folder = Path(folder)
@@ -242,7 +306,7 @@ def export_kernels(folder, settings: RenderSettings) -> list:
     source_dir = kernels_dir()
     (folder / "common").mkdir(parents=True, exist_ok=True)
     written = []
-    for filename in STAGE_FILES.values():
+    for filename in PIPELINE_FILES[pipeline]:
         path = folder / filename
         path.write_text(_with_config_include((source_dir / filename).read_text()))
         written.append(path)
@@ -251,9 +315,9 @@ def export_kernels(folder, settings: RenderSettings) -> list:
         shutil.copyfile(header, path)
         written.append(path)
     config = folder / CONFIG_HEADER
-    config.write_text(config_header(settings))
+    config.write_text(config_header(settings, pipeline))
     written.append(config)
     notes = folder / "README.md"
-    notes.write_text(readme(settings, folder))
+    notes.write_text(stream_readme(settings, folder) if pipeline == "stream" else readme(settings, folder))
     written.append(notes)
     return written

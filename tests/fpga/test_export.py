@@ -165,6 +165,14 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "initial_pool": 7,
         "initial_extra": 7,
         "reuse_cube_maps": True,
+        "pipeline": "stream",
+        "stream_setup_units": 2,
+        "stream_raster_units": 2,
+        "stream_shade_units": 2,
+        "stream_depth_tris": 2,
+        "stream_depth_pieces": 2,
+        "stream_depth_rows": 2,
+        "stream_depth_runs": 2,
     }
     assert set(changed) == {f.name for f in dataclasses.fields(RenderSettings)}
     for name, value in changed.items():
@@ -195,3 +203,55 @@ def test10_cli_exports_and_reports_bad_settings_writing_nothing(tmp_path, capsys
     assert main(["export-kernels", str(tmp_path / "out"), "--settings", "wg_shade=3"]) == 2
     assert "wg_shade" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+STREAM_SETTINGS = RenderSettings(shade_lanes=8, pipeline="stream", stream_shade_units=2, stream_depth_rows=32)
+
+
+def test11_stream_export_is_one_program_with_channels_and_aoc_commands(tmp_path):
+    folder = tmp_path / "stream"
+    paths = export.export_kernels(folder, STREAM_SETTINGS, "stream")
+    names = {p.relative_to(folder).as_posix() for p in paths}
+    assert names == {"stream.cl", "clreflect_config.h", "README.md"} | {
+        f"common/{h.name}" for h in (kernels_dir() / "common").glob("*.h")
+    }
+    header = (folder / "clreflect_config.h").read_text()
+    assert re.search(r"^#define CLR_CHANNELS$", header, re.M)
+    assert re.search(r"^#define CLR_STREAM_SHADE_UNITS 2$", header, re.M)
+    assert re.search(r"^#define CLR_STREAM_DEPTH_ROWS 32$", header, re.M)
+    notes = (folder / "README.md").read_text()
+    assert "aoc -march=emulator -I . -cl-std=CL1.2 stream.cl" in notes
+    assert "aoc -board=<board> -I . -cl-std=CL1.2 stream.cl -o stream.aocx" in notes
+    assert "`stream_vertex`" in notes and "`stream_output`" in notes
+
+
+@pytest.mark.skipif(
+    "intel-fpga-emulator" not in IMPLEMENTATION_LABELS, reason=IMPLEMENTATIONS["intel-fpga-emulator"] + " not present"
+)
+def test12_stream_export_builds_alone_on_the_emulator_and_renders_the_same_image(tmp_path):
+    """Built with the include path only (as `aoc -march=emulator -I DIR stream.cl`), in the cache
+    slot the stream pipeline looks up: the NDRange pipeline's image, bit for bit."""
+    from clreflect.host.program import stream_options
+    from clreflect.host.stream import StreamPipeline
+
+    folder = tmp_path / "stream"
+    export.export_kernels(folder, STREAM_SETTINGS, "stream")
+    scene = mirror_sphere(cube_size=16, width=48, height=36)
+    emulator = Device(IMPLEMENTATION_LABELS["intel-fpga-emulator"])
+    ndrange = dataclasses.replace(STREAM_SETTINGS, pipeline="ndrange")
+    reference = Pipeline(emulator, ndrange).render(scene)
+    key = ("stream", build_options(STREAM_SETTINGS) + device_options(emulator) + stream_options(emulator))
+    emulator.programs[key] = build_exported(emulator, folder, "stream.cl")
+    frame = StreamPipeline(emulator, STREAM_SETTINGS).render(scene)
+    assert np.array_equal(frame.tri_id, reference.tri_id)
+    assert np.array_equal(frame.rgb, reference.rgb)
+    assert np.array_equal(frame.srgb, reference.srgb)
+
+
+def test13_cli_exports_the_stream_form(tmp_path):
+    from clreflect.cli import main
+
+    assert (
+        main(["export-kernels", "-q", "--pipeline", "stream", str(tmp_path / "s"), "--settings", "shade_lanes=8"]) == 0
+    )
+    assert (tmp_path / "s" / "stream.cl").is_file() and not (tmp_path / "s" / "shade.cl").exists()
