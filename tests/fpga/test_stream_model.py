@@ -121,3 +121,15 @@ def test_bad_budget_names_are_refused():
         parse_device_budget("virtex")
     with pytest.raises(SceneError, match="only fps=N may follow"):
         parse_device_budget("arria10,dsp=5")
+
+
+def test_cli_tune_stream_chooses_the_units_for_a_named_budget(capsys):
+    from clreflect.cli import main
+
+    assert main(["tune", "--pipeline", "stream", "--budget", "stratix10", "--scene", "flat_mirror"]) == 0
+    out = capsys.readouterr().out
+    assert "budget Intel Stratix 10 GX 2800: 5760 DSP, 11721 M20K" in out
+    assert "| shade lanes | setup | raster | shade | DSP | M20K |" in out
+    assert "choice for Intel Stratix 10 GX 2800: shade_lanes=" in out
+    assert main(["tune", "--pipeline", "stream", "--budget", "dsp=100", "--scene", "flat_mirror"]) == 2
+    assert "not a named FPGA budget" in capsys.readouterr().err

@@ -5,7 +5,7 @@ stage and with replicated stages; its kernels' own counts agree with the NDRange
 records; a device without channels is refused in one line before anything is written.
 
 Without the emulator (`pip install 'clreflect[intel]' && clreflect setup-icd`) the emulator
-tests skip. Time on 2 cores: about 60 s, `heavy` (marked slow) 35 s of it.
+tests skip. Time on 2 cores (AMD EPYC): about 65 s, `heavy` (marked slow) 33 s of it.
 """
 
 import dataclasses
