@@ -148,3 +148,17 @@ def test_stream_settings_are_checked():
         RenderSettings(stream_raster_units=3)
     with pytest.raises(SceneError, match="settings.shade_lanes: the stream pipeline"):
         RenderSettings(pipeline="stream", tile_log2=3, shade_lanes=16)
+
+
+@needs_emulator
+def test_reused_cube_maps_skip_the_cube_launch(ndrange):
+    """With reuse_cube_maps, a frame that only moves the camera runs the main view's launch
+    alone and still renders the NDRange image."""
+    scene = SCENES["mirror_sphere_depth"]()
+    settings = dataclasses.replace(BASE, pipeline="stream", reuse_cube_maps=True)
+    renderer = Renderer(EMULATOR_DEVICE, settings)
+    renderer.render(scene)
+    moved = dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, position=(0.3, 1.2, 3.0)))
+    got = renderer.render(moved)
+    assert got.stats["cube_maps_reused"] and set(renderer.pipeline.last_counts) == {"main_view"}
+    assert_same_image(ndrange.render(moved), got)
