@@ -27,7 +27,7 @@ void encode_output(__global const float16 *restrict rgb, __global uchar16 *restr
     __global channels_uchar *restrict to = (__global channels_uchar *)(srgb + i);
     channels_float linear[CLR_OUT_PARTS];
     channels_uchar bytes[CLR_OUT_PARTS];
-    CLR_EACH_PART(linear[k] = from[k]);
-    srgb_bytes(linear, bytes);
-    CLR_EACH_PART(to[k] = bytes[k]);
+    CLR_EACH_PART(CLR_OUT_PARTS, linear[k] = from[k]);
+    srgb_bytes_parts(linear, bytes, CLR_OUT_PARTS);
+    CLR_EACH_PART(CLR_OUT_PARTS, to[k] = bytes[k]);
 }
