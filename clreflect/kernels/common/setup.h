@@ -193,11 +193,18 @@ static inline int triangle_polygon(float4 c0, float4 c1, float4 c2, int object, 
 
     float guard_x = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.x;
     float guard_y = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.y;
+    /* Every corner's distance to every plane, unrolled so that the plane's switch folds (as a
+     * loop it compiled to an indirect jump per plane and corner, which the branch predictors
+     * miss: docs/performance.md row 116). */
+    float d0[CLR_CLIP_PLANES], d1[CLR_CLIP_PLANES], d2[CLR_CLIP_PLANES];
     int unclipped = 1;
-    for (int k = 0; k < CLR_CLIP_PLANES; ++k)
-        unclipped &= clip_plane_distance(c0, k, guard_x, guard_y) >= 0.0f &&
-                     clip_plane_distance(c1, k, guard_x, guard_y) >= 0.0f &&
-                     clip_plane_distance(c2, k, guard_x, guard_y) >= 0.0f;
+#pragma unroll
+    for (int k = 0; k < CLR_CLIP_PLANES; ++k) {
+        d0[k] = clip_plane_distance(c0, k, guard_x, guard_y);
+        d1[k] = clip_plane_distance(c1, k, guard_x, guard_y);
+        d2[k] = clip_plane_distance(c2, k, guard_x, guard_y);
+        unclipped &= (d0[k] >= 0.0f) & (d1[k] >= 0.0f) & (d2[k] >= 0.0f);
+    }
     /* Most back faces end here, before the divide and the snap. */
     if (cull_back && unclipped && clearly_back(c0, c1, c2, det, (float)size.x, (float)size.y))
         return 0;
@@ -207,13 +214,9 @@ static inline int triangle_polygon(float4 c0, float4 c1, float4 c2, int object, 
     poly[1] = c1;
     poly[2] = c2;
     int n = 3;
-    for (int k = 0; k < CLR_CLIP_PLANES; ++k) {
-        float d0 = clip_plane_distance(c0, k, guard_x, guard_y);
-        float d1 = clip_plane_distance(c1, k, guard_x, guard_y);
-        float d2 = clip_plane_distance(c2, k, guard_x, guard_y);
-        if ((d0 < 0.0f || d1 < 0.0f || d2 < 0.0f) && n >= 3)
+    for (int k = 0; k < CLR_CLIP_PLANES; ++k)
+        if ((d0[k] < 0.0f || d1[k] < 0.0f || d2[k] < 0.0f) && n >= 3)
             n = clip_polygon(poly, n, k, guard_x, guard_y);
-    }
 
     /* Project; the caller fan-triangulates screen[0..n). */
     for (int i = 0; i < CLR_MAX_POLY; ++i) {
