@@ -4,6 +4,7 @@ benchmark, tune and export the kernels. `clreflect COMMAND -h` describes each co
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -12,7 +13,7 @@ from pathlib import Path
 from . import __version__
 from .extras import require
 from .image import FORMAT_HELP, check_output_path, output_bits
-from .scene.model import SceneError
+from .scene.model import CUBE_FILTERS, SceneError
 
 DEVICE_HELP = (
     "OpenCL device: a substring of 'platform version | device name' as `clreflect devices` "
@@ -94,6 +95,8 @@ def _render(args) -> int:
     json_out = _check_json_path(args.json)
     scene_path = _scene_path(args.scene)
     scene = load_scene(scene_path)
+    if args.cube_filter is not None:
+        scene = dataclasses.replace(scene, cube_filter=args.cube_filter)
     if scene.quality == "auto":
         require("reference", f'{scene_path.name}: quality = "auto"')
     renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None, show_progress=not args.quiet)
@@ -430,6 +433,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", help="also write the stats, notes and stage times as JSON to this file")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
+    p.add_argument(
+        "--cube-filter",
+        choices=CUBE_FILTERS,
+        help="reflection filter, replacing the scene file's cube_filter (default: the scene's, else bilinear)",
+    )
     p.set_defaults(run=_render)
 
     p = _command(

@@ -47,6 +47,10 @@ class Renderer:
         if isinstance(settings, str):
             settings = RenderSettings.tuned(device)
         self.pipeline = Pipeline(device, settings, binaries)
+        # One pipeline per distinct settings that scenes asked for (Scene.cube_filter): the
+        # renderer's own first; `pipeline` is the one that rendered the last frame.
+        self._pipelines = {self.pipeline.settings: self.pipeline}
+        self._binaries = binaries
         self.show_progress = show_progress
         self._auto = None  # (auto scene, its calibrated fixed scene, the choices)
         # Re-entrant: calibrating quality = "auto" renders trial frames through `render`.
@@ -55,6 +59,23 @@ class Renderer:
     @property
     def device(self):
         return self.pipeline.device
+
+    @property
+    def settings(self) -> RenderSettings:
+        """The settings the renderer was made with (a scene's own `cube_filter` replaces theirs
+        for its frames)."""
+        return next(iter(self._pipelines))
+
+    def _pipeline_for(self, scene: Scene):
+        """The pipeline for `scene`'s frames: the renderer's settings with what the scene sets."""
+        from .host.pipeline import Pipeline
+
+        settings = self.settings
+        if scene.cube_filter is not None and scene.cube_filter != settings.cube_filter:
+            settings = dataclasses.replace(settings, cube_filter=scene.cube_filter)
+        if settings not in self._pipelines:
+            self._pipelines[settings] = Pipeline(self.pipeline.device, settings, self._binaries)
+        return self._pipelines[settings]
 
     def render(self, scene: Scene) -> Image:
         """Renders one frame of `scene` (linear float32 H x W x 3, sRGB, per-stage timings).
@@ -87,6 +108,7 @@ class Renderer:
                     ]
                     self._auto = (scene, resolved, [{**dataclasses.asdict(c), **g} for c, g in zip(choices, given)])
                 scene, stats = self._auto[1], {"auto": self._auto[2]}
+            self.pipeline = self._pipeline_for(scene)
             frame = self.pipeline.render(scene)
             return Image(
                 rgb=frame.rgb,

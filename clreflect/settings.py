@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .scene.model import SceneError, check_choice, check_int
+from .scene.model import CUBE_FILTERS, SceneError, check_choice, check_int
 
 
 @dataclass(frozen=True)
@@ -24,10 +24,13 @@ class RenderSettings:
     subpixel_bits : fixed-point snapping precision of the rasterizer (2..4; with the 8192-pixel
         viewport and guard band, more bits could overflow the 32-bit in-tile edge steps).
     shade_lanes : pixels one shade work-item processes as one vector (4, 8 or 16).
-    wg_vertex, wg_setup, wg_bound, wg_bin, wg_raster, wg_shade, wg_output : work-group sizes
-        (wg_bound: binning's chunk bounds, a work-item per chunk and view).
+    wg_vertex, wg_setup, wg_bound, wg_bin, wg_raster, wg_shade, wg_output, wg_mip : work-group
+        sizes (wg_bound: binning's chunk bounds, a work-item per chunk and view; wg_mip: the
+        cube maps' mip chains, cube_filter "trilinear").
     march_steps, march_refine : linear steps and secant refinements of the `depth` method.
-    cube_filter : "bilinear" or "nearest" reflection filtering.
+    cube_filter : reflection filtering: "bilinear", "nearest", or "trilinear" (each cube map
+        gets a mip chain every frame, and each pixel looks up the level that its reflected
+        ray cone covers, docs/reflections.md).
     fast_math : build with -cl-fast-relaxed-math.
     initial_pool : initial tile-list pool capacity in entries (grows on overflow).
     initial_extra : initial capacity for clipped triangle pieces (grows on overflow).
@@ -50,6 +53,7 @@ class RenderSettings:
     wg_raster: int = 8
     wg_shade: int = 2
     wg_output: int = 64
+    wg_mip: int = 16
     march_steps: int = 32
     march_refine: int = 4
     cube_filter: str = "bilinear"
@@ -63,7 +67,7 @@ class RenderSettings:
         check_int(self.bin_tiles_log2, "settings.bin_tiles_log2", lo=0, hi=4)
         check_int(self.bin_chunk_log2, "settings.bin_chunk_log2", lo=0, hi=12)
         check_int(self.subpixel_bits, "settings.subpixel_bits", lo=2, hi=4)
-        for name in ("wg_vertex", "wg_setup", "wg_bound", "wg_bin", "wg_raster", "wg_shade", "wg_output"):
+        for name in ("wg_vertex", "wg_setup", "wg_bound", "wg_bin", "wg_raster", "wg_shade", "wg_output", "wg_mip"):
             value = check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1024)
             if value & (value - 1):
                 raise SceneError(f"settings.{name}: must be a power of two, got {value}")
@@ -71,7 +75,7 @@ class RenderSettings:
             raise SceneError(f"settings.shade_lanes: must be 4, 8 or 16, got {self.shade_lanes!r}")
         check_int(self.march_steps, "settings.march_steps", lo=1, hi=1024)
         check_int(self.march_refine, "settings.march_refine", lo=0, hi=64)
-        check_choice(self.cube_filter, "settings.cube_filter", ("bilinear", "nearest"))
+        check_choice(self.cube_filter, "settings.cube_filter", CUBE_FILTERS)
         check_int(self.initial_pool, "settings.initial_pool", lo=1, hi=1 << 34)
         check_int(self.initial_extra, "settings.initial_extra", lo=1)
         if not isinstance(self.reuse_cube_maps, bool):

@@ -109,6 +109,11 @@ CASES = {
         RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8),
     ),
     "sphere": (dict(width=24, height=16, method="sphere", env=True), RenderSettings()),
+    # box reflections filtered in the cube maps' mip chains (the mip stage, the ray cones)
+    "trilinear": (
+        dict(width=30, height=20, method="box", textured=True, env=True),
+        RenderSettings(cube_filter="trilinear"),
+    ),
     "classic": (dict(width=24, height=16, method="classic"), RenderSettings(tile_log2=3)),
     "paper": (dict(width=24, height=16, method="paper", env=True), RenderSettings()),
     # "depth" again with a tile-list pool and a clipped-piece capacity too small: the first

@@ -40,9 +40,11 @@ MACRO_DOC = {
     "CLR_WG_SHADE": "required work-group size of shade_pixels, along x (shade.cl)",
     "CLR_SHADE_LANES": "pixels of a row one shade work-item processes as one vector: 4, 8 or 16 (shade.cl)",
     "CLR_WG_OUTPUT": "required work-group size of encode_output (output.cl)",
+    "CLR_WG_MIP": "required work-group size of build_cube_mip (cubemip.cl)",
     "CLR_MARCH_STEPS": "linear steps of the `depth` reflection march (shade.cl)",
     "CLR_MARCH_REFINE": "secant refinements of the `depth` march (shade.cl)",
     "CLR_CUBE_NEAREST": "defined: nearest-texel reflection lookups; undefined: bilinear (shade.cl)",
+    "CLR_CUBE_TRILINEAR": "defined: trilinear reflection lookups in the cube maps' mip chains (shade.cl)",
 }
 
 TOOLCHAINS = """\

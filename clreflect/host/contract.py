@@ -371,6 +371,14 @@ BUFFERS = (
         ("shade", "host"),
         "the reflectors' cube maps: rgb linear, w = distance from the capture centre",
     ),
+    Buffer(
+        "cube_mips",
+        "float4",
+        "num_cube_mip_texels",
+        "cubemip",
+        ("cubemip", "shade", "host"),
+        "levels 1.. of each cube map's mip chain (cube_filter trilinear), from its cube_texels first texel on",
+    ),
     Buffer("unused_out", "float4", "1", "host", ("shade",), "the main view's stand-in for shade's float4 `out`"),
     Buffer(
         "rgb",
@@ -426,6 +434,7 @@ class Sizes:
         tables (cube_sizes: each reflector's face size, in launch order).
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
+    cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
     """
 
     num_verts: int
@@ -447,6 +456,7 @@ class Sizes:
     max_extra: int | None = None
     pool_capacity: int | None = None
     chunk_log2: int = 6
+    cube_mips: bool = False
 
     @property
     def num_records(self) -> int:
@@ -461,6 +471,24 @@ class Sizes:
     def num_cube_texels(self) -> int:
         return sum(6 * s * s for s in self.cube_sizes)
 
+    @property
+    def num_cube_mip_texels(self) -> int:
+        """cube_mips' texels: each chain lies in its cube map's own span (less than a third of it
+        is used), so that it starts at the cube map's first texel (common/cubemip.h)."""
+        return self.num_cube_texels if self.cube_mips else 0
+
+    @property
+    def cube_mip_texels_written(self) -> int:
+        """Texels the mip chains' levels hold (what the mip stage writes)."""
+        if not self.cube_mips:
+            return 0
+        total = 0
+        for size in self.cube_sizes:
+            while size > 1 and size % 2 == 0:
+                size //= 2
+                total += 6 * size * size
+        return total
+
     def formula_names(self) -> dict:
         names = {f.name: getattr(self, f.name) for f in fields(self)}
         names.update(
@@ -468,6 +496,7 @@ class Sizes:
             num_chunks=self.num_chunks,
             num_pixels=self.pixels,
             num_cube_texels=self.num_cube_texels,
+            num_cube_mip_texels=self.num_cube_mip_texels,
             pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
             TEXEL_RUN_SPARE=TEXEL_RUN_SPARE,
             COUNTERS=COUNTERS,
@@ -625,10 +654,17 @@ KERNELS = (
             "texels",
             "env_texels",
             "cube_texels",
+            "cube_mips",
         )
         + (Arg("out", "float4"),)
         + _outputs("rgb", "distance", "stats")
         + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect"),
+    ),
+    Kernel(
+        "build_cube_mip",
+        "cubemip",
+        "CLR_WG_MIP",
+        _inputs("cube_texels") + (Arg("cube_mips", "float4"),) + _ints("first_texel", "size", "level"),
     ),
     Kernel(
         "encode_output",
@@ -690,6 +726,13 @@ KNOBS = (
     Knob("CLR_MARCH_STEPS", "32", ("shade.cl",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("shade.cl",), "march_refine"),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
+    Knob("CLR_WG_MIP", "16", ("cubemip.cl",), "wg_mip"),
+    Knob(
+        "CLR_MAX_CUBE_LEVELS",
+        "13",
+        ("common/cubemip.h",),
+        host="fixed: the levels of scene.model's largest cube size, 4096",
+    ),
     Knob(
         "CLR_PREFETCH_AHEAD",
         "0",
@@ -731,7 +774,8 @@ def frame_traffic(s: Sizes) -> dict:
     boxes (and the appended pieces' view tags) once; raster reads at most every record once
     and every tile-list entry once; shade reads its launch's clip positions and the whole
     vertex, material, light and texture tables once per launch, the cube maps once in the
-    main view's launch. Tables every work-item shares (objects, views, view_info,
+    main view's launch (and their mip chains with cube_filter "trilinear", the mip stage's
+    traffic counted here too). Tables every work-item shares (objects, views, view_info,
     object_flags) count once per launch that reads them.
     """
     b = {name: buf.itemsize for name, buf in BUFFER.items()}
@@ -793,7 +837,12 @@ def frame_traffic(s: Sizes) -> dict:
             n_pixels * (b["vis_id"] + F4) + n_views * s.num_verts * b["pos_clip"] + tables + len(STATS) * b["stats"]
         )
         if reflect:
-            shade += s.num_cube_texels * b["cube_texels"]
+            shade += s.num_cube_texels * b["cube_texels"] + s.cube_mip_texels_written * b["cube_mips"]
+    # The mip chains (cubemip.cl, between the cube faces' launches and the main view's) count
+    # with shade, whose cube maps they filter: each level reads the four texels of each of
+    # its texels one level up and writes itself.
+    mips = s.cube_mip_texels_written
+    shade += 5 * mips * b["cube_mips"]
     out["shade"] = shade
     return {stage: int(out[stage]) for stage in STAGES}
 

@@ -335,6 +335,7 @@ def frame_sizes(
         max_extra=max_extra,
         pool_capacity=pool_capacity,
         chunk_log2=settings.bin_chunk_log2,
+        cube_mips=settings.cube_filter == "trilinear",
     )
 
 

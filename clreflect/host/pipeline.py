@@ -25,7 +25,7 @@ from .device import Device, DeviceError
 from .fitted import fitted_settings
 from .profile import StageTimes
 from .program import build_stage, load_stage_binary
-from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage
+from .stages import BinStage, CubeMipStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage
 
 STAT_NAMES = contract.STAT_NAMES
 
@@ -72,6 +72,7 @@ class Pipeline:
         self.raster = RasterStage(program("raster"), s.wg_raster)
         self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)
+        self.cubemip = CubeMipStage(program("cubemip"), s.wg_mip) if s.cube_filter == "trilinear" else None
         self.buffers = {}
         self.max_extra = s.initial_extra
         self.pool_capacity = s.initial_pool
@@ -249,6 +250,7 @@ class Pipeline:
         events = [(self.raster.name, ev)]
         shade_args = dict(num_verts=p.num_verts, num_lights=len(p.lights) // 2, env_size=p.env_size)
         view = 1
+        first_texel = 0
         for probe in p.probes if cube_faces else ():
             # The six faces of one probe share a size: one launch over the view index.
             ev = self.shade.enqueue(
@@ -265,6 +267,11 @@ class Pipeline:
             )
             events.append((self.shade.name, ev))
             view += 6
+            if self.cubemip is not None:
+                for mip in self.cubemip.enqueue(q, b, first_texel, probe.cube_size, wait_for=[ev]):
+                    events.append((self.cubemip.name, mip))
+                    ev = mip
+            first_texel += 6 * probe.cube_size**2
         ev = self.shade.enqueue(q, b, cam.width, cam.height, 0, 1, 0, True, wait_for=[ev], **shade_args)
         events.append((self.shade.name, ev))
         ev = self.output.enqueue(q, b, cam.width * cam.height, wait_for=[ev])
@@ -383,3 +390,19 @@ class Pipeline:
         size = probes[probe_index].cube_size
         texels = self._read("cube_texels", (6 * size * size, 4), np.float32, first * 16)
         return layout.cube_from_device(texels, size)
+
+    def read_cube_mips(self, probe_index: int) -> list:
+        """The mip chain of probe `probe_index`'s cube map (cube_filter "trilinear"): levels 1..
+        as (6, s, s, 4) float32 arrays in `read_cube_map`'s layout, s halving per level."""
+        if self.cubemip is None:
+            raise ValueError('read_cube_mips: the cube maps have mip chains with cube_filter "trilinear" only')
+        probes = self.packed.probes
+        first = sum(6 * p.cube_size**2 for p in probes[:probe_index])
+        size = probes[probe_index].cube_size
+        levels = []
+        for level in range(1, CubeMipStage.levels(size)):
+            s = size >> level
+            texels = self._read("cube_mips", (6 * s * s, 4), np.float32, first * 16)
+            levels.append(layout.cube_from_device(texels, s))
+            first += 6 * s * s
+        return levels

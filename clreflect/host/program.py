@@ -22,6 +22,7 @@ STAGE_FILES = {
     "raster": "raster.cl",
     "shade": "shade.cl",
     "output": "output.cl",
+    "cubemip": "cubemip.cl",
 }
 
 
@@ -56,11 +57,14 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_WG_RASTER={s.wg_raster}",
         f"-DCLR_WG_SHADE={s.wg_shade}",
         f"-DCLR_WG_OUTPUT={s.wg_output}",
+        f"-DCLR_WG_MIP={s.wg_mip}",
         f"-DCLR_MARCH_STEPS={s.march_steps}",
         f"-DCLR_MARCH_REFINE={s.march_refine}",
     ]
     if s.cube_filter == "nearest":
         options.append("-DCLR_CUBE_NEAREST")
+    elif s.cube_filter == "trilinear":
+        options.append("-DCLR_CUBE_TRILINEAR")
     if s.fast_math:
         options.append("-cl-fast-relaxed-math")
     return tuple(options)

@@ -152,11 +152,13 @@ class ShadeStage(Stage):
         wait_for=(),
     ):
         # Neither launch reads what it writes: the cube faces read env_texels in place of the
-        # cube maps, and the main view's float4 output (not written) is a one-element stand-in.
+        # cube maps and their mip chains, and the main view's float4 output (not written) is a
+        # one-element stand-in.
         cube_in, out = (b["cube_texels"], b["unused_out"]) if reflect else (b["env_texels"], b["cube_texels"])
         args = dict(
             b,
             cube_texels=cube_in,
+            cube_mips=b["cube_mips"] if reflect else b["env_texels"],
             out=out,
             num_verts=num_verts,
             num_lights=num_lights,
@@ -166,6 +168,32 @@ class ShadeStage(Stage):
             reflect=int(reflect),
         )
         return self._enqueue(queue, (-(-width // self.lanes), height, num_views), args, wait_for)
+
+
+class CubeMipStage(Stage):
+    """A rendered cube map (cube_texels) to its mip chain (cube_mips, common/cubemip.h): one
+    launch per level, 2 x 2 texels of a face averaged into one, each level from the last."""
+
+    name, kernel_name = "cubemip", "build_cube_mip"
+
+    @staticmethod
+    def levels(size: int) -> int:
+        """The chain's levels for a face of `size` texels (level 0 included): halvings while even."""
+        levels = 1
+        while size > 1 and size % 2 == 0:
+            size //= 2
+            levels += 1
+        return levels
+
+    def enqueue(self, queue, b, first_texel, size, wait_for=()):
+        """The levels 1.. of the cube map at `first_texel` of face `size`, chained; their events."""
+        events, after = [], list(wait_for)
+        for level in range(1, self.levels(size)):
+            args = dict(b, first_texel=first_texel, size=size, level=level)
+            ev = self._enqueue(queue, (size >> level, size >> level, 6), args, after)
+            events.append(ev)
+            after = [ev]
+        return events
 
 
 class OutputStage(Stage):

@@ -59,6 +59,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..scene.model import (
+    CUBE_FILTERS,
     CULL_MODES,
     MAX_TEXTURE_TEXELS,
     REFLECTION_METHODS,
@@ -87,6 +88,7 @@ TOP_KEYS = (
     "environment",
     "quality",
     "max_error",
+    "cube_filter",
     "include",
     "overrides",
     "max_texture_texels",
@@ -181,6 +183,7 @@ class _Reader:
             environment = load_environment(top.raw("environment"), self.base_dir, self.max_texels)
         quality = top.string("quality", "fixed")
         max_error = top.number("max_error", 0.04)
+        cube_filter = top.choice("cube_filter", CUBE_FILTERS, None)
         animation = None
         if "animation" in top:
             animation = read_animation(top.table("animation", ANIMATION_KEYS))
@@ -194,6 +197,7 @@ class _Reader:
                 name=name,
                 quality=quality,
                 max_error=max_error,
+                cube_filter=cube_filter,
                 max_texture_texels=self.max_texels,
                 animation=animation,
             )

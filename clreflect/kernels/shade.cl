@@ -7,6 +7,8 @@
  *           tex_table int4 per texture, texels float4 (common/texture.h)
  *           env_texels float4 x 6 * env_size^2, the static cube map (env_size 0: none)
  *           cube_texels float4, the objects' rendered cube maps (read when reflect != 0)
+ *           cube_mips float4, their mip chains (cubemip.cl; read when reflect != 0 with
+ *           CLR_CUBE_TRILINEAR)
  * Produces: reflect == 0 (cube faces): out float4 x pixels of views [view_first, view_first + n):
  *           rgb linear, w = distance from the view's eye (world units; 1/far where nothing
  *           was hit); pixel p of a view goes to out[first pixel - out_offset + p]
@@ -18,7 +20,9 @@
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
- *        CLR_CUBE_NEAREST (undefined: bilinear reflections),
+ *        CLR_CUBE_NEAREST (undefined: bilinear reflections), CLR_CUBE_TRILINEAR (defined:
+ *        reflections filtered trilinearly in the mip chains, at a level per pixel from the
+ *        reflected ray cone, common/raycone.h and common/cubemip.h),
  *        CLR_PREFETCH_AHEAD, CLR_ESTIMATES (common/target.h: CPU-only instructions the host
  *        sets from the device's profile, host/fitted.py).
  * The entry runs five phases, each a function of its own: load the lanes' triangle ids, the
@@ -30,6 +34,10 @@
 #include "common/lanes.h"
 #include "common/texture.h"
 #include "common/cubemap.h"
+#ifdef CLR_CUBE_TRILINEAR
+#include "common/cubemip.h"
+#include "common/raycone.h"
+#endif
 
 /* Small groups: PoCL gives each work-item of a group its own copy of the lane arrays (about
  * 6 KB), so that 8 work-items fill the 48 KB L1 data cache. */
@@ -51,6 +59,7 @@
 /* Direction denominators below this are replaced, so no lookup relies on x/0 = inf. */
 #define CLR_DIR_EPS 1e-6f
 
+#ifndef CLR_CUBE_TRILINEAR
 static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
 {
 #ifdef CLR_CUBE_NEAREST
@@ -59,6 +68,7 @@ static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict 
     return sample_cube_bilinear_lanes(texels, size, d);
 #endif
 }
+#endif
 
 /* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
  * times faster than pow() on PoCL), else exp2(n log2 x). */
@@ -259,6 +269,10 @@ typedef struct {
     lane_float b_sum, u_sum, v_sum;
     lane_ints objs;
     int obj_first, one_object, background;
+#ifdef CLR_CUBE_TRILINEAR
+    /* The main view's reflected ray cones (common/raycone.h), set after the triangle rounds. */
+    lane_float cone;
+#endif
 } surface_sums;
 
 /* Where this group's pixels and those of the run CLR_PREFETCH_AHEAD work-items on lie. */
@@ -389,7 +403,7 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                                   __global const float4 *restrict view_rows, __global const float4 *restrict lights,
                                   int num_lights, __global const int4 *restrict tex_table,
                                   __global const float4 *restrict texels, __global const float4 *restrict cube_texels,
-                                  __global int *restrict stats, int reflect)
+                                  __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect)
 {
     __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
     float4 eye = view_rows[CLR_VIEW_EYE];
@@ -446,7 +460,11 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                               ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
                                                    cube_map, cube.z, stats)
                               : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
+#ifdef CLR_CUBE_TRILINEAR
+            lane_vec3 c_refl = sample_cube_trilinear_lanes(cube_map, cube_mips + cube.w, cube.z, d, sums->cone, shown);
+#else
             lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
+#endif
             float k = e.w;
             lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
                      lit.z * (1.0f - k) + c_refl.z * k);
@@ -541,6 +559,7 @@ void shade_pixels(__global const int *restrict vis_id,
                   __global const float4 *restrict texels,
                   __global const float4 *restrict env_texels,
                   __global const float4 *restrict cube_texels,
+                  __global const float4 *restrict cube_mips,
                   __global float4 *restrict out,
                   __global float *restrict rgb,
                   __global float *restrict distance,
@@ -566,9 +585,14 @@ void shade_pixels(__global const int *restrict vis_id,
 
     lane_ints ids = load_ids(vis_id, size, at);
     surface_sums sums = triangle_rounds(ids, nx, ny, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs);
+#ifdef CLR_CUBE_TRILINEAR
+    sums.cone = reflect ? reflection_cone_lanes(ids, sums.n_sum, tris, pos_clip + view * num_verts, nrm_world, size.x,
+                                                size.y, view_rows[CLR_VIEW_PROJ].y)
+                        : (lane_float)(0.0f);
+#endif
     lane_floats dist;
     lane_vec3 color = object_rounds(&sums, ids, &dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
-                                    texels, cube_texels, stats, reflect);
+                                    texels, cube_texels, cube_mips, stats, reflect);
     lane_floats c_r = {color.x}, c_g = {color.y}, c_b = {color.z};
     if (sums.background)
         background_lanes(ids, nx, ny, at.num_lanes, view_rows, env_texels, env_size, &c_r, &c_g, &c_b);

@@ -16,6 +16,7 @@ stair-steps) and the mirror pixels (where a minified reflection aliases).
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable, Iterable, List
 
 import numpy as np
@@ -123,6 +124,66 @@ def image_error(image_rgb, truth: truth_mod.TruthImage, erode: int = 1) -> dict:
     if mask.any():
         out["mirror"] = _scores(diff[mask])
     return out
+
+
+def orbit_cameras(camera, frames: int, degrees: float) -> list:
+    """`frames` cameras orbiting `camera.target` about the world +Y axis, `degrees` apart,
+    starting at `camera` (a slow pan around the subject, as a viewer moves)."""
+    target = np.asarray(camera.target, np.float64)
+    offset = np.asarray(camera.position, np.float64) - target
+    out = []
+    for k in range(frames):
+        a = np.radians(degrees * k)
+        c, s = np.cos(a), np.sin(a)
+        rotated = np.array([c * offset[0] + s * offset[2], offset[1], -s * offset[0] + c * offset[2]])
+        out.append(dataclasses.replace(camera, position=tuple(target + rotated)))
+    return out
+
+
+def orbit_truths(scene: Scene, frames: int = 6, degrees: float = 0.5, samples: int = 4) -> list:
+    """The frames of a slow orbit around `scene`'s subject (`orbit_cameras`) with their
+    box-filtered truths (`render_truth(samples=samples)`): [(scene, truth), ...]."""
+    out = []
+    for camera in orbit_cameras(scene.camera, frames, degrees):
+        frame_scene = dataclasses.replace(scene, camera=camera)
+        out.append((frame_scene, truth_mod.render_truth(frame_scene, samples=samples)))
+    return out
+
+
+def orbit_flicker(renderer, scene: Scene, truths: list | None = None) -> dict:
+    """How much a reflection flickers as the camera orbits slowly: the frame-to-frame change of
+    the mirror pixels, against the box-filtered truth's own change.
+
+    Each consecutive pair of frames is compared over the pixels that are mirror pixels
+    (`mirror_mask`) in both truths.
+
+    Parameters
+    ----------
+    renderer : the `clreflect.Renderer` that renders the frames.
+    scene : the first frame.
+    truths : `orbit_truths(scene, ...)`, shared by the renderers compared; None: its defaults.
+
+    Returns
+    -------
+    dict: ``rendered`` and ``truth`` (mean absolute change of a mirror pixel's linear RGB
+    between consecutive frames) and ``excess``: the mean absolute difference of the two
+    changes, the flicker that the scene's own motion does not explain (0 for a renderer that
+    changes exactly as the truth does).
+    """
+    if truths is None:
+        truths = orbit_truths(scene)
+    rendered, truth_change, excess = [], [], []
+    last = None
+    for frame_scene, truth in truths:
+        rgb = np.asarray(renderer.render(frame_scene).rgb, np.float64)
+        if last is not None:
+            mask = mirror_mask(truth) & mirror_mask(last[1])
+            d_img, d_truth = rgb[mask] - last[0][mask], truth.rgb[mask] - last[1].rgb[mask]
+            rendered.append(np.mean(np.abs(d_img)))
+            truth_change.append(np.mean(np.abs(d_truth)))
+            excess.append(np.mean(np.abs(d_img - d_truth)))
+        last = (rgb, truth)
+    return dict(rendered=float(np.mean(rendered)), truth=float(np.mean(truth_change)), excess=float(np.mean(excess)))
 
 
 def exact_lookup_directions(scene: Scene, truth: truth_mod.TruthImage, probe: Probe) -> np.ndarray:

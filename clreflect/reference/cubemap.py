@@ -35,6 +35,7 @@ _TC = np.array([[0, -1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [0, -1, 0], [0, -
 
 
 CUBE_FILTERS = ("bilinear", "nearest")
+"""The filters `sample_cube` takes (trilinear lookups: `mip_chain` and `sample_cube_trilinear`)."""
 
 
 def face_coords(dirs) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -147,3 +148,65 @@ def sample_cube(faces, dirs, filter: str = "bilinear") -> np.ndarray:
     fx, fy = (x - x0)[:, None], (y - y0)[:, None]
     wx, wy = np.stack([1 - fx, fx]), np.stack([1 - fy, fy])
     return (wy[:, None] * wx[None, :] * taps).sum((0, 1))
+
+
+def mip_chain(faces) -> list:
+    """The mip chain of a cube map, as the mip stage builds it (kernels/common/cubemip.h).
+
+    Parameters
+    ----------
+    faces : (6, size, size, c) float texels.
+
+    Returns
+    -------
+    list of (6, s, s, c) float64 arrays, level 0 (`faces`) first: each next level the mean of
+    the 2 x 2 texels of the same face, while the size is even (down to 1 texel).
+    """
+    level = np.asarray(faces, np.float64)
+    chain = [level]
+    while level.shape[1] > 1 and level.shape[1] % 2 == 0:
+        level = 0.25 * (level[:, 0::2, 0::2] + level[:, 1::2, 0::2] + level[:, 0::2, 1::2] + level[:, 1::2, 1::2])
+        chain.append(level)
+    return chain
+
+
+def cube_lod(size: int, levels: int, dirs, cone) -> np.ndarray:
+    """The lookup level of a ray cone of full angle `cone` (radians) along `dirs` in a chain of
+    `levels` levels whose level 0 has faces of `size` texels: log2 of the cone's width in
+    level-0 texels over two (the bilinear taps of that level then span the cone), a texel
+    spanning (2 / size) (ma / |d|)^1.5 radians towards d; clamped to [0, levels - 1].
+
+    Returns
+    -------
+    (n,) float64.
+    """
+    d = np.asarray(dirs, np.float64).reshape(-1, 3)
+    ma = np.abs(d).max(axis=1)
+    ratio = np.linalg.norm(d, axis=1) / ma
+    lod = np.log2(np.maximum(np.asarray(cone, np.float64), 1e-30) * size / 4.0) + 1.5 * np.log2(ratio)
+    return np.clip(lod, 0.0, levels - 1)
+
+
+def sample_cube_trilinear(chain, dirs, lod) -> np.ndarray:
+    """Sample a mip chain (`mip_chain`) along directions at fractional levels: the seam-free
+    bilinear lookup in the two levels around each level, blended linearly.
+
+    Parameters
+    ----------
+    chain : list of (6, s, s, c) levels, level 0 first.
+    dirs : (n, 3) float, world space, non-zero.
+    lod : (n,) float levels, clamped to the chain.
+
+    Returns
+    -------
+    (n, c) float64.
+    """
+    dirs = np.asarray(dirs, np.float64).reshape(-1, 3)
+    lod = np.clip(np.asarray(lod, np.float64), 0.0, len(chain) - 1)
+    out = np.zeros((len(dirs), chain[0].shape[-1]))
+    for level, faces in enumerate(chain):
+        weight = np.maximum(1.0 - np.abs(lod - level), 0.0)
+        used = weight > 0
+        if used.any():
+            out[used] += weight[used, None] * sample_cube(faces, dirs[used], "bilinear")
+    return out

@@ -24,6 +24,8 @@ TEXTURE_FILTERS = ("bilinear", "nearest")
 TEXTURE_WRAPS = ("repeat", "clamp")
 REFLECTION_METHODS = ("classic", "paper", "sphere", "box", "depth")
 QUALITY_MODES = ("fixed", "auto")
+CUBE_FILTERS = ("bilinear", "nearest", "trilinear")
+"""How reflections sample their cube maps (RenderSettings.cube_filter, Scene.cube_filter)."""
 
 
 class SceneError(ValueError):
@@ -568,6 +570,8 @@ class Scene:
         a single image beyond it before decoding it.
     animation : a `clreflect.scene.animation.Animation` (frames, camera path, keyframed
         objects) or None; `render` draws the scene as it is, `clreflect.animate` its frames.
+    cube_filter : the reflections' cube-map filter ("bilinear", "nearest", "trilinear"), which
+        replaces the renderer's `RenderSettings.cube_filter` for this scene; None keeps it.
     """
 
     camera: Camera
@@ -580,9 +584,12 @@ class Scene:
     max_error: float = 0.04
     max_texture_texels: int = MAX_TEXTURE_TEXELS
     animation: Optional[Animation] = None
+    cube_filter: Optional[str] = None
 
     def __post_init__(self):
         check_choice(self.quality, "quality", QUALITY_MODES)
+        if self.cube_filter is not None:
+            check_choice(self.cube_filter, "cube_filter", CUBE_FILTERS)
         object.__setattr__(
             self, "max_texture_texels", check_int(self.max_texture_texels, "max_texture_texels", lo=1, hi=1 << 40)
         )

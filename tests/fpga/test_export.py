@@ -141,8 +141,9 @@ def test07_fast_math_is_a_compiler_flag_in_header_and_readme(tmp_path):
 def test08_macro_docs_and_host_fields_match_build_options():
     """Guards: every macro build_options can emit is documented, and exactly the host fields
     leave the kernel options unchanged."""
-    alt = RenderSettings(cube_filter="nearest")
-    macros = set(export.config_macros(RenderSettings())[0]) | set(export.config_macros(alt)[0])
+    macros = set(export.config_macros(RenderSettings())[0])
+    for cube_filter in ("nearest", "trilinear"):
+        macros |= set(export.config_macros(RenderSettings(cube_filter=cube_filter))[0])
     assert macros == set(export.MACRO_DOC)
     base = RenderSettings()
     changed = {
@@ -158,6 +159,7 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "wg_raster": 4,
         "wg_shade": 4,
         "wg_output": 4,
+        "wg_mip": 4,
         "march_steps": 2,
         "march_refine": 1,
         "cube_filter": "nearest",

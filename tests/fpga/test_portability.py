@@ -83,6 +83,7 @@ def _macro_variants() -> dict:
         "file-defaults": [],
         "settings": options(RenderSettings()),
         "alt-settings": options(alt),
+        "trilinear": options(RenderSettings(cube_filter="trilinear")),
         "pocl-cpu-device": options(RenderSettings()) + [f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}"],
         "avx2-widths": options(RenderSettings(shade_lanes=8)) + ["-DCLR_VECTOR_WIDTH=8"],
         "sse-widths": options(RenderSettings(shade_lanes=4, tile_log2=3)) + ["-DCLR_VECTOR_WIDTH=4"],

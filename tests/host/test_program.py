@@ -52,7 +52,15 @@ def test02_programs_are_cached_per_device_and_options(renderer):
 
 def test03_render_from_prebuilt_binaries_in_a_fresh_process(renderer, tmp_path):
     paths = save_binaries(renderer.device, RenderSettings(), tmp_path / "bin")
-    assert {p.name for p in paths} == {"vertex.bin", "setup.bin", "bin.bin", "raster.bin", "shade.bin", "output.bin"}
+    assert {p.name for p in paths} == {
+        "vertex.bin",
+        "setup.bin",
+        "bin.bin",
+        "raster.bin",
+        "shade.bin",
+        "output.bin",
+        "cubemip.bin",
+    }
     out = tmp_path / "from_binary.npy"
     done = subprocess.run(
         [sys.executable, "-c", RENDER_FROM_BINARIES, str(tmp_path / "bin"), str(out)],

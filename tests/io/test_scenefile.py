@@ -459,3 +459,11 @@ def test_default_scene_textures_are_small_pngs():
     assert len(pngs) >= 4
     for png in pngs:
         assert png.stat().st_size < 30_000, png.name
+
+
+def test_cube_filter_is_read_and_checked(folder):
+    assert load_scene(write(folder, scene_text())).cube_filter is None
+    for name in ("bilinear", "nearest", "trilinear"):
+        assert load_scene(write(folder, scene_text(top=f'cube_filter = "{name}"'))).cube_filter == name
+    path = write(folder, scene_text(top='cube_filter = "mipmap"'))
+    expect_error(path, r"cube_filter: must be one of 'bilinear', 'nearest', 'trilinear', got 'mipmap'")
