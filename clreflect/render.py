@@ -47,7 +47,7 @@ class Renderer:
         if isinstance(settings, str):
             settings = RenderSettings.tuned(device)
         self.pipeline = Pipeline(device, settings, binaries)
-        # One pipeline per distinct settings that scenes asked for (Scene.cube_filter): the
+        # One pipeline per distinct settings that scenes asked for (Scene.cube_filter, samples): the
         # renderer's own first; `pipeline` is the one that rendered the last frame.
         self._pipelines = {self.pipeline.settings: self.pipeline}
         self._binaries = binaries
@@ -62,8 +62,8 @@ class Renderer:
 
     @property
     def settings(self) -> RenderSettings:
-        """The settings the renderer was made with (a scene's own `cube_filter` replaces theirs
-        for its frames)."""
+        """The settings the renderer was made with (a scene's own `cube_filter` and `samples`
+        replace theirs for its frames)."""
         return next(iter(self._pipelines))
 
     def _pipeline_for(self, scene: Scene):
@@ -73,6 +73,8 @@ class Renderer:
         settings = self.settings
         if scene.cube_filter is not None and scene.cube_filter != settings.cube_filter:
             settings = dataclasses.replace(settings, cube_filter=scene.cube_filter)
+        if scene.samples is not None and scene.samples != settings.samples:
+            settings = dataclasses.replace(settings, samples=scene.samples)
         if settings not in self._pipelines:
             self._pipelines[settings] = Pipeline(self.pipeline.device, settings, self._binaries)
         return self._pipelines[settings]

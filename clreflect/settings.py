@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .scene.model import CUBE_FILTERS, SceneError, check_choice, check_int
+from .scene.model import CUBE_FILTERS, SAMPLE_COUNTS, SceneError, check_choice, check_int
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,9 @@ class RenderSettings:
     cube_filter : reflection filtering: "bilinear", "nearest", or "trilinear" (each cube map
         gets a mip chain every frame, and each pixel looks up the level that its reflected
         ray cone covers, docs/reflections.md).
+    samples : samples per pixel of the main view (1, 4 or 8): multisampling at the standard
+        Direct3D positions, each distinct triangle of a pixel shaded once (samples.cl); cube
+        faces keep one.
     fast_math : build with -cl-fast-relaxed-math.
     initial_pool : initial tile-list pool capacity in entries (grows on overflow).
     initial_extra : initial capacity for clipped triangle pieces (grows on overflow).
@@ -57,6 +60,7 @@ class RenderSettings:
     march_steps: int = 32
     march_refine: int = 4
     cube_filter: str = "bilinear"
+    samples: int = 1
     fast_math: bool = False
     initial_pool: int = 1 << 16
     initial_extra: int = 1024
@@ -76,6 +80,8 @@ class RenderSettings:
         check_int(self.march_steps, "settings.march_steps", lo=1, hi=1024)
         check_int(self.march_refine, "settings.march_refine", lo=0, hi=64)
         check_choice(self.cube_filter, "settings.cube_filter", CUBE_FILTERS)
+        if check_int(self.samples, "settings.samples", lo=1, hi=8) not in SAMPLE_COUNTS:
+            raise SceneError(f"settings.samples: must be 1, 4 or 8, got {self.samples!r}")
         check_int(self.initial_pool, "settings.initial_pool", lo=1, hi=1 << 34)
         check_int(self.initial_extra, "settings.initial_extra", lo=1)
         if not isinstance(self.reuse_cube_maps, bool):

@@ -109,6 +109,8 @@ CASES = {
         RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8),
     ),
     "sphere": (dict(width=24, height=16, method="sphere", env=True), RenderSettings()),
+    # 4 samples per pixel (the samples stage: per-sample raster, the resolve's extra shading)
+    "msaa": (dict(width=30, height=20, method="box", textured=True, env=True), RenderSettings(samples=4)),
     # box reflections filtered in the cube maps' mip chains (the mip stage, the ray cones)
     "trilinear": (
         dict(width=30, height=20, method="box", textured=True, env=True),

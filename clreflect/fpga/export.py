@@ -41,6 +41,7 @@ MACRO_DOC = {
     "CLR_SHADE_LANES": "pixels of a row one shade work-item processes as one vector: 4, 8 or 16 (shade.cl)",
     "CLR_WG_OUTPUT": "required work-group size of encode_output (output.cl)",
     "CLR_WG_MIP": "required work-group size of build_cube_mip (cubemip.cl)",
+    "CLR_SAMPLES": "samples per main-view pixel: 1, 4 or 8 (samples.cl, setup.cl)",
     "CLR_MARCH_STEPS": "linear steps of the `depth` reflection march (shade.cl)",
     "CLR_MARCH_REFINE": "secant refinements of the `depth` march (shade.cl)",
     "CLR_CUBE_NEAREST": "defined: nearest-texel reflection lookups; undefined: bilinear (shade.cl)",

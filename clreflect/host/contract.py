@@ -362,6 +362,14 @@ BUFFERS = (
         ("shade", "host"),
         "per pixel of every view, row-major from the view's first pixel: nearest triangle, -1 empty",
     ),
+    Buffer(
+        "vis_samples",
+        "int",
+        "main_samples",
+        "samples",
+        ("samples",),
+        "main view with samples > 1: nearest triangle at each sample, sample-major (s * main_pixels + p), -1 empty",
+    ),
     Buffer("stats", "int", "len(STATS)", "shade", ("host",), "the STAT_* slots"),
     Buffer(
         "cube_texels",
@@ -435,6 +443,7 @@ class Sizes:
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
+    samples : samples per main-view pixel (RenderSettings.samples).
     """
 
     num_verts: int
@@ -457,6 +466,7 @@ class Sizes:
     pool_capacity: int | None = None
     chunk_log2: int = 6
     cube_mips: bool = False
+    samples: int = 1
 
     @property
     def num_records(self) -> int:
@@ -497,6 +507,7 @@ class Sizes:
             num_pixels=self.pixels,
             num_cube_texels=self.num_cube_texels,
             num_cube_mip_texels=self.num_cube_mip_texels,
+            main_samples=self.main_pixels * self.samples if self.samples > 1 else 0,
             pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
             TEXEL_RUN_SPARE=TEXEL_RUN_SPARE,
             COUNTERS=COUNTERS,
@@ -661,6 +672,52 @@ KERNELS = (
         + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect"),
     ),
     Kernel(
+        "raster_samples",
+        "samples",
+        "CLR_WG_RASTER",
+        _inputs(
+            "tile_info",
+            "tile_offset",
+            "tile_count",
+            "tile_tris",
+            "rec_edge_a",
+            "rec_edge_b",
+            "rec_edge_c",
+            "rec_bbox",
+            "rec_depth",
+            "view_info",
+            "views",
+        )
+        + _outputs("vis_samples")
+        + _ints("num_tiles"),
+    ),
+    Kernel(
+        "resolve_samples",
+        "samples",
+        "CLR_WG_SHADE",
+        _inputs(
+            "vis_id",
+            "vis_samples",
+            "tris",
+            "pos_clip",
+            "pos_world",
+            "nrm_world",
+            "uvs",
+            "objects",
+            "object_flags",
+            "views",
+            "view_info",
+            "lights",
+            "tex_table",
+            "texels",
+            "env_texels",
+            "cube_texels",
+            "cube_mips",
+        )
+        + _outputs("rgb", "stats")
+        + _ints("num_lights", "env_size"),
+    ),
+    Kernel(
         "build_cube_mip",
         "cubemip",
         "CLR_WG_MIP",
@@ -717,16 +774,17 @@ KNOBS = (
     Knob("CLR_BIN_TILES_LOG2", "4", ("bin.cl",), "bin_tiles_log2"),
     Knob("CLR_BIN_CHUNK_LOG2", "6", ("bin.cl",), "bin_chunk_log2"),
     Knob("CLR_MAX_VIEWPORT", "8192", ("bin.cl", "common/fixed.h"), host="scene.model.MAX_VIEWPORT"),
-    Knob("CLR_WG_RASTER", "8", ("raster.cl",), "wg_raster"),
+    Knob("CLR_WG_RASTER", "8", ("raster.cl", "samples.cl"), "wg_raster"),
     Knob("CLR_SUBPIXEL_BITS", "4", ("common/fixed.h",), "subpixel_bits"),
     Knob("CLR_GUARD_BAND", "8192", ("common/fixed.h",), host="fixed; with CLR_MAX_VIEWPORT bounds the edge values"),
-    Knob("CLR_WG_SHADE", "2", ("shade.cl",), "wg_shade"),
+    Knob("CLR_WG_SHADE", "2", ("shade.cl", "samples.cl"), "wg_shade"),
     Knob("CLR_SHADE_LANES", "16", ("common/lanes.h",), "shade_lanes"),
     Knob("CLR_MAX_LIGHTS", "16", ("common/shade.h",), host="scene.model.MAX_LIGHTS"),
     Knob("CLR_MARCH_STEPS", "32", ("common/shade.h",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("common/shade.h",), "march_refine"),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
     Knob("CLR_WG_MIP", "16", ("cubemip.cl",), "wg_mip"),
+    Knob("CLR_SAMPLES", "1", ("samples.cl", "common/setup.h"), "samples"),
     Knob(
         "CLR_MAX_CUBE_LEVELS",
         "13",

@@ -336,6 +336,7 @@ def frame_sizes(
         pool_capacity=pool_capacity,
         chunk_log2=settings.bin_chunk_log2,
         cube_mips=settings.cube_filter == "trilinear",
+        samples=settings.samples,
     )
 
 

@@ -25,7 +25,16 @@ from .device import Device, DeviceError
 from .fitted import fitted_settings
 from .profile import StageTimes
 from .program import build_stage, load_stage_binary
-from .stages import BinStage, CubeMipStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage
+from .stages import (
+    BinStage,
+    CubeMipStage,
+    OutputStage,
+    RasterStage,
+    SamplesStage,
+    SetupStage,
+    ShadeStage,
+    VertexStage,
+)
 
 STAT_NAMES = contract.STAT_NAMES
 
@@ -73,6 +82,9 @@ class Pipeline:
         self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)
         self.cubemip = CubeMipStage(program("cubemip"), s.wg_mip) if s.cube_filter == "trilinear" else None
+        self.samples = (
+            SamplesStage(program("samples"), s.wg_raster, s.wg_shade, s.shade_lanes) if s.samples > 1 else None
+        )
         self.buffers = {}
         self.max_extra = s.initial_extra
         self.pool_capacity = s.initial_pool
@@ -248,6 +260,9 @@ class Pipeline:
         cam = p.views[0]
         ev = self.raster.enqueue(q, b, len(plan.tile_info) if cube_faces else self._main_tiles, wait_for=[after])
         events = [(self.raster.name, ev)]
+        if self.samples is not None:
+            ev = self.samples.enqueue_raster(q, b, self._main_tiles, wait_for=[ev])
+            events.append((self.samples.name, ev))
         shade_args = dict(num_verts=p.num_verts, num_lights=len(p.lights) // 2, env_size=p.env_size)
         view = 1
         first_texel = 0
@@ -274,6 +289,9 @@ class Pipeline:
             first_texel += 6 * probe.cube_size**2
         ev = self.shade.enqueue(q, b, cam.width, cam.height, 0, 1, 0, True, wait_for=[ev], **shade_args)
         events.append((self.shade.name, ev))
+        if self.samples is not None:
+            ev = self.samples.enqueue(q, b, cam.width, cam.height, shade_args["num_lights"], p.env_size, wait_for=[ev])
+            events.append((self.samples.name, ev))
         ev = self.output.enqueue(q, b, cam.width * cam.height, wait_for=[ev])
         events.append((self.output.name, ev))
         return events

@@ -23,6 +23,7 @@ STAGE_FILES = {
     "shade": "shade.cl",
     "output": "output.cl",
     "cubemip": "cubemip.cl",
+    "samples": "samples.cl",
 }
 
 
@@ -58,6 +59,7 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_WG_SHADE={s.wg_shade}",
         f"-DCLR_WG_OUTPUT={s.wg_output}",
         f"-DCLR_WG_MIP={s.wg_mip}",
+        f"-DCLR_SAMPLES={s.samples}",
         f"-DCLR_MARCH_STEPS={s.march_steps}",
         f"-DCLR_MARCH_REFINE={s.march_refine}",
     ]

@@ -170,6 +170,30 @@ class ShadeStage(Stage):
         return self._enqueue(queue, (-(-width // self.lanes), height, num_views), args, wait_for)
 
 
+class SamplesStage(Stage):
+    """Multisampling of the main view (samples.cl): raster_samples writes each main-view
+    pixel's sample ids (vis_samples); resolve_samples shades the other triangles of the pixels
+    whose samples disagree with their centre, once per triangle, and averages into rgb."""
+
+    name, kernel_name = "samples", "resolve_samples"
+
+    def __init__(self, program: cl.Program, raster_local_size: int, shade_local_size: int, lanes: int):
+        super().__init__(program, shade_local_size)
+        self.raster = Launcher(program, "raster_samples")
+        self.raster_local_size = raster_local_size
+        self.lanes = lanes
+
+    def enqueue_raster(self, queue, b, num_main_tiles, wait_for=()):
+        """raster_samples over the main view's tiles (the plan's first `num_main_tiles`)."""
+        return self.raster(
+            queue, (num_main_tiles,), (self.raster_local_size,), dict(b, num_tiles=num_main_tiles), wait_for
+        )
+
+    def enqueue(self, queue, b, width, height, num_lights, env_size, wait_for=()):
+        args = dict(b, num_lights=num_lights, env_size=env_size)
+        return self._enqueue(queue, (-(-width // self.lanes), height), args, wait_for)
+
+
 class CubeMipStage(Stage):
     """A rendered cube map (cube_texels) to its mip chain (cube_mips, common/cubemip.h): one
     launch per level, 2 x 2 texels of a face averaged into one, each level from the last."""

@@ -89,6 +89,7 @@ TOP_KEYS = (
     "quality",
     "max_error",
     "cube_filter",
+    "samples",
     "include",
     "overrides",
     "max_texture_texels",
@@ -184,6 +185,7 @@ class _Reader:
         quality = top.string("quality", "fixed")
         max_error = top.number("max_error", 0.04)
         cube_filter = top.choice("cube_filter", CUBE_FILTERS, None)
+        samples = top.raw("samples", None)
         animation = None
         if "animation" in top:
             animation = read_animation(top.table("animation", ANIMATION_KEYS))
@@ -198,6 +200,7 @@ class _Reader:
                 quality=quality,
                 max_error=max_error,
                 cube_filter=cube_filter,
+                samples=samples,
                 max_texture_texels=self.max_texels,
                 animation=animation,
             )

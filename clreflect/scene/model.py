@@ -25,6 +25,8 @@ TEXTURE_WRAPS = ("repeat", "clamp")
 REFLECTION_METHODS = ("classic", "paper", "sphere", "box", "depth")
 QUALITY_MODES = ("fixed", "auto")
 CUBE_FILTERS = ("bilinear", "nearest", "trilinear")
+SAMPLE_COUNTS = (1, 4, 8)
+"""Samples per main-view pixel (RenderSettings.samples, Scene.samples)."""
 """How reflections sample their cube maps (RenderSettings.cube_filter, Scene.cube_filter)."""
 
 
@@ -572,6 +574,8 @@ class Scene:
         objects) or None; `render` draws the scene as it is, `clreflect.animate` its frames.
     cube_filter : the reflections' cube-map filter ("bilinear", "nearest", "trilinear"), which
         replaces the renderer's `RenderSettings.cube_filter` for this scene; None keeps it.
+    samples : samples per pixel (1, 4 or 8), which replaces `RenderSettings.samples` for this
+        scene; None keeps it.
     """
 
     camera: Camera
@@ -585,11 +589,17 @@ class Scene:
     max_texture_texels: int = MAX_TEXTURE_TEXELS
     animation: Optional[Animation] = None
     cube_filter: Optional[str] = None
+    samples: Optional[int] = None
 
     def __post_init__(self):
         check_choice(self.quality, "quality", QUALITY_MODES)
         if self.cube_filter is not None:
             check_choice(self.cube_filter, "cube_filter", CUBE_FILTERS)
+        if self.samples is not None:
+            samples = check_int(self.samples, "samples", lo=1, hi=8)
+            if samples not in SAMPLE_COUNTS:
+                raise SceneError(f"samples: must be 1, 4 or 8, got {self.samples!r}")
+            object.__setattr__(self, "samples", samples)
         object.__setattr__(
             self, "max_texture_texels", check_int(self.max_texture_texels, "max_texture_texels", lo=1, hi=1 << 40)
         )

@@ -160,6 +160,7 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "wg_shade": 4,
         "wg_output": 4,
         "wg_mip": 4,
+        "samples": 4,
         "march_steps": 2,
         "march_refine": 1,
         "cube_filter": "nearest",

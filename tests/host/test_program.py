@@ -60,6 +60,7 @@ def test03_render_from_prebuilt_binaries_in_a_fresh_process(renderer, tmp_path):
         "shade.bin",
         "output.bin",
         "cubemip.bin",
+        "samples.bin",
     }
     out = tmp_path / "from_binary.npy"
     done = subprocess.run(
@@ -102,7 +103,10 @@ def test05_target_options_on_pocl_cpu_only_and_prefetches_change_no_pixel(render
 def test06_fitted_builds_are_silent_and_logs_kept(renderer):
     """At the device-fitted settings no stage's compiler says anything (no ABI warnings: no
     vector wider than the hardware's crosses a call); the logs are kept per source file."""
-    Renderer(settings=fitted.fitted_settings(renderer.device.profile))
+    settings = fitted.fitted_settings(renderer.device.profile)
+    Renderer(settings=settings)
+    # The stages only some settings run (the mip chains, multisampling), at the fitted knobs too.
+    Renderer(settings=dataclasses.replace(settings, cube_filter="trilinear", samples=4))
     for stage, name in STAGE_FILES.items():
         key = str(kernels_dir() / name)
         assert key in build_logs, stage

@@ -467,3 +467,9 @@ def test_cube_filter_is_read_and_checked(folder):
         assert load_scene(write(folder, scene_text(top=f'cube_filter = "{name}"'))).cube_filter == name
     path = write(folder, scene_text(top='cube_filter = "mipmap"'))
     expect_error(path, r"cube_filter: must be one of 'bilinear', 'nearest', 'trilinear', got 'mipmap'")
+
+
+def test_samples_are_read_and_checked(folder):
+    assert load_scene(write(folder, scene_text())).samples is None
+    assert load_scene(write(folder, scene_text(top="samples = 8"))).samples == 8
+    expect_error(write(folder, scene_text(top="samples = 2")), r"samples: must be 1, 4 or 8, got 2")

@@ -10,6 +10,11 @@
 #include "ops.h"
 #include "vecmath.h"
 
+/* Samples per main-view pixel (samples.cl); 1: the pixel centre alone. */
+#ifndef CLR_SAMPLES
+#define CLR_SAMPLES 1
+#endif
+
 /* Near plane (z >= -w) and four guard-band planes: a triangle has at most 3 + 5 vertices. */
 #define CLR_CLIP_PLANES 5
 #define CLR_MAX_POLY 8
@@ -119,6 +124,12 @@ static inline int make_piece(float2 s0, float2 s1, float2 s2, int width, int hei
     /* Pixels whose centre (i + 1/2) lies inside the snapped bounding box. */
     int2 lo = CLR_MIN(CLR_MIN(v0, v1), v2) - CLR_HALF_SUBPIXELS;
     int2 hi = CLR_MAX(CLR_MAX(v0, v1), v2) - CLR_HALF_SUBPIXELS;
+#if CLR_SAMPLES > 1
+    /* Multisampling (samples.cl): a pixel's samples lie within half a pixel of its centre, so
+     * the pixels one beyond the centres' box may hold covered samples. */
+    lo -= CLR_SUBPIXELS;
+    hi += CLR_SUBPIXELS;
+#endif
     int x0 = CLR_MAX(-((-lo.x) >> CLR_SUBPIXEL_BITS), 0);
     int y0 = CLR_MAX(-((-lo.y) >> CLR_SUBPIXEL_BITS), 0);
     int x1 = CLR_MIN(hi.x >> CLR_SUBPIXEL_BITS, width - 1);

@@ -1,0 +1,239 @@
+/* samples.cl: the samples stage, multisample antialiasing of the main view (view 0) with
+ * CLR_SAMPLES (4 or 8) samples per pixel; cube faces keep one sample.
+ *
+ * raster_samples consumes the main view's tile lists and records (bin.cl, setup.cl: with
+ *   CLR_SAMPLES > 1 setup widens each record's box by a pixel, so that a triangle covering
+ *   only samples off the pixel centres is binned), and produces vis_samples: the nearest
+ *   triangle id (-1 empty) at each of a pixel's samples, sample-major (sample s of main-view
+ *   pixel p at s * main_pixels + p). The sample positions are the standard Direct3D ones
+ *   (in 1/16 pixel from the centre, y down), snapped to the CLR_SUBPIXEL_BITS grid; each
+ *   sample is rasterized as the centre is, with the same exact edge functions moved to the
+ *   sample, so the top-left rule and watertightness hold per sample.
+ * resolve_samples consumes vis_id (the centres, raster.cl), vis_samples and shade's tables, and
+ *   the main view's linear rgb (shade.cl: the colour of the centre's triangle), and produces
+ *   the resolved rgb: each pixel the mean over its samples of the colour of the triangle each
+ *   sample shows, every distinct triangle of a pixel shaded once at the pixel centre (as
+ *   multisampling shades: attributes from the triangle's plane). Runs whose samples all show
+ *   their centre's triangle are left as shade wrote them, after one read of their samples.
+ * NDRange: raster_samples (main tiles rounded up to CLR_WG_RASTER); resolve_samples
+ *   (width / CLR_SHADE_LANES rounded up, height).
+ * Knobs: CLR_SAMPLES (1: the pixel centre alone; the pipeline runs this stage with 4 or 8),
+ *   CLR_WG_RASTER, CLR_WG_SHADE, and those of common/raster.h and
+ *   common/shade.h.
+ */
+#include "common/layout.h"
+#include "common/raster.h"
+#include "common/shade.h"
+
+#ifndef CLR_WG_RASTER
+#define CLR_WG_RASTER 8
+#endif
+#ifndef CLR_WG_SHADE
+#define CLR_WG_SHADE 2
+#endif
+#ifndef CLR_SAMPLES
+#define CLR_SAMPLES 1
+#endif
+
+/* Sample s's offset from the pixel centre in 1/16 pixel (x right, y down). */
+static inline int2 sample_offset16(int s)
+{
+#if CLR_SAMPLES == 4
+    switch (s) {
+    case 0: return (int2)(-2, -6);
+    case 1: return (int2)(6, -2);
+    case 2: return (int2)(-6, 2);
+    default: return (int2)(2, 6);
+    }
+#elif CLR_SAMPLES == 8
+    switch (s) {
+    case 0: return (int2)(1, -3);
+    case 1: return (int2)(-1, 3);
+    case 2: return (int2)(5, 1);
+    case 3: return (int2)(-3, -5);
+    case 4: return (int2)(-5, 5);
+    case 5: return (int2)(-7, -1);
+    case 6: return (int2)(3, 7);
+    default: return (int2)(7, -7);
+    }
+#elif CLR_SAMPLES == 1
+    return (int2)(0, 0);
+#else
+#error "CLR_SAMPLES must be 1, 4 or 8"
+#endif
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_RASTER, 1, 1)))
+void raster_samples(__global const int4 *restrict tile_info,
+                    __global const int *restrict tile_offset,
+                    __global const int *restrict tile_count,
+                    __global const int *restrict tile_tris,
+                    __global const int4 *restrict rec_edge_a,
+                    __global const int4 *restrict rec_edge_b,
+                    __global const long4 *restrict rec_edge_c,
+                    __global const int4 *restrict rec_bbox,
+                    __global const float4 *restrict rec_depth,
+                    __global const int4 *restrict view_info,
+                    __global const float4 *restrict views,
+                    __global int *restrict vis_samples,
+                    int num_tiles)
+{
+    int t = get_global_id(0);
+    if (t >= num_tiles)
+        return;
+    int4 info = tile_info[t];
+    int px0 = info.y, py0 = info.z;
+    int4 size = view_info[CLR_VINFO_SIZE];
+    int main_pixels = size.x * size.y;
+    float inv_far = views[CLR_VIEW_EYE].w;
+    int begin = tile_offset[t], count = tile_count[t];
+    int cols = CLR_MIN(CLR_TILE, size.x - px0);
+    for (int s = 0; s < CLR_SAMPLES; ++s) {
+        int2 d16 = sample_offset16(s);
+        /* In subpixels (arithmetic shifts: floor on coarser grids), and in pixels for 1/w. */
+        int2 d = (d16 * CLR_SUBPIXELS) >> 4;
+        float dx = (float)d.x / (float)CLR_SUBPIXELS, dy = (float)d.y / (float)CLR_SUBPIXELS;
+        row_float depth[CLR_TILE];
+        row_int ids[CLR_TILE];
+        clear_tile(depth, ids, inv_far);
+        for (int k = 0; k < count; ++k) {
+            int rec = tile_tris[begin + k];
+            int4 ea = rec_edge_a[rec], eb = rec_edge_b[rec];
+            long4 ec = rec_edge_c[rec];
+            float4 dp = rec_depth[rec];
+            /* The edge functions and 1/w at the sample instead of the centre. */
+            ec.x += (long)ea.x * d.x + (long)eb.x * d.y;
+            ec.y += (long)ea.y * d.x + (long)eb.y * d.y;
+            ec.z += (long)ea.z * d.x + (long)eb.z * d.y;
+            dp.z += dp.x * dx + dp.y * dy;
+            raster_record(depth, ids, ea, eb, ec, rec_bbox[rec], dp, px0, py0);
+        }
+        for (int r = 0; r < CLR_TILE; ++r) {
+            int y = py0 + r;
+            if (y >= size.y)
+                break;
+            int base = s * main_pixels + y * size.x + px0;
+            if (cols == CLR_TILE && (base & (CLR_TILE - 1)) == 0) {
+                *(__global row_int *)(vis_samples + base) = ids[r];
+            } else {
+                row_ints row_ids = {ids[r]};
+                for (int i = 0; i < CLR_TILE; ++i) {
+                    if (i >= cols)
+                        break;
+                    vis_samples[base + i] = row_ids.s[i];
+                }
+            }
+        }
+    }
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_SHADE, 1, 1)))
+void resolve_samples(__global const int *restrict vis_id,
+                     __global const int *restrict vis_samples,
+                     __global const int4 *restrict tris,
+                     __global const float4 *restrict pos_clip,
+                     __global const float4 *restrict pos_world,
+                     __global const float4 *restrict nrm_world,
+                     __global const float2 *restrict uvs,
+                     __global const float4 *restrict objects,
+                     __global const int4 *restrict object_flags,
+                     __global const float4 *restrict views,
+                     __global const int4 *restrict view_info,
+                     __global const float4 *restrict lights,
+                     __global const int4 *restrict tex_table,
+                     __global const float4 *restrict texels,
+                     __global const float4 *restrict env_texels,
+                     __global const float4 *restrict cube_texels,
+                     __global const float4 *restrict cube_mips,
+                     __global float *restrict rgb,
+                     __global int *restrict stats,
+                     int num_lights, int env_size)
+{
+    run_place at;
+    at.x0 = get_global_id(0) * CLR_SHADE_LANES;
+    at.y = get_global_id(1);
+    int4 size = view_info[CLR_VINFO_SIZE];
+    if (at.x0 >= size.x)
+        return;
+    at.row = at.y * size.x;
+    at.num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - at.x0);
+    int main_pixels = size.x * size.y;
+    /* Whole aligned runs as one vector load per sample (every run is read; few are edges). */
+    int first = at.row + at.x0;
+    int whole = at.num_lanes == CLR_SHADE_LANES && ((first | main_pixels) & (CLR_SHADE_LANES - 1)) == 0;
+    lane_ints centre, samples[CLR_SAMPLES];
+    if (whole) {
+        centre.v = *(__global const lane_int *)(vis_id + first);
+    } else {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l)
+            centre.s[l] = l < at.num_lanes ? vis_id[first + l] : -1;
+    }
+    lane_int todo = (lane_int)(0);
+    lane_float centre_weight = (lane_float)(0.0f);
+    for (int s = 0; s < CLR_SAMPLES; ++s) {
+        if (whole) {
+            samples[s].v = *(__global const lane_int *)(vis_samples + s * main_pixels + first);
+        } else {
+            for (int l = 0; l < CLR_SHADE_LANES; ++l)
+                samples[s].s[l] = l < at.num_lanes ? vis_samples[s * main_pixels + first + l] : -1;
+        }
+        lane_int other = samples[s].v != centre.v;
+        todo |= other;
+        centre_weight += other ? (lane_float)(0.0f) : (lane_float)(1.0f / (float)CLR_SAMPLES);
+    }
+    if (!lanes_any(todo))
+        return;
+    lane_int edge = todo;
+    /* The colour shade wrote is the centre's triangle's, weighted by the samples showing it. */
+    lane_floats old_r, old_g, old_b;
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        int p = l < at.num_lanes ? at.row + at.x0 + l : at.row + at.x0;
+        old_r.s[l] = rgb[3 * p];
+        old_g.s[l] = rgb[3 * p + 1];
+        old_b.s[l] = rgb[3 * p + 2];
+    }
+    lane_vec3 sum = lv(old_r.v * centre_weight, old_g.v * centre_weight, old_b.v * centre_weight);
+    __global const float4 *restrict view_rows = views;
+    /* Per round, each lane's first sample not yet accounted for names its next triangle (lanes
+     * with none shade their centre's again, weighted 0); at most one round per sample. */
+    lane_int pending[CLR_SAMPLES];
+    for (int s = 0; s < CLR_SAMPLES; ++s)
+        pending[s] = samples[s].v != centre.v;
+    for (int round = 0; round < CLR_SAMPLES; ++round) {
+        if (!lanes_any(todo))
+            break;
+        lane_ints ids = centre;
+        lane_int found = (lane_int)(0);
+        for (int s = 0; s < CLR_SAMPLES; ++s) {
+            lane_int take = pending[s] & ~found;
+            ids.v = take ? samples[s].v : ids.v;
+            found |= take;
+        }
+        lane_float weight = (lane_float)(0.0f);
+        for (int s = 0; s < CLR_SAMPLES; ++s) {
+            lane_int same = found & pending[s] & (samples[s].v == ids.v);
+            weight += same ? (lane_float)(1.0f / (float)CLR_SAMPLES) : (lane_float)(0.0f);
+            pending[s] &= ~same;
+        }
+        todo = (lane_int)(0);
+        for (int s = 0; s < CLR_SAMPLES; ++s)
+            todo |= pending[s];
+        lane_floats c_r, c_g, c_b, dist;
+        shade_run(ids, at, size, view_rows, tris, pos_clip, pos_world, nrm_world, uvs, objects, object_flags, lights,
+                  num_lights, tex_table, texels, env_texels, env_size, cube_texels, cube_mips, stats, 1, &c_r, &c_g,
+                  &c_b, &dist);
+        sum = lv_add(sum, lv(c_r.v * weight, c_g.v * weight, c_b.v * weight));
+    }
+    lane_floats out_r = {sum.x}, out_g = {sum.y}, out_b = {sum.z};
+    lane_ints edges = {edge};
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        if (l >= at.num_lanes)
+            break;
+        if (!edges.s[l])
+            continue;
+        int p = at.row + at.x0 + l;
+        rgb[3 * p] = out_r.s[l];
+        rgb[3 * p + 1] = out_g.s[l];
+        rgb[3 * p + 2] = out_b.s[l];
+    }
+}
