@@ -46,7 +46,12 @@ class Renderer:
             raise SceneError(f"device: expected a device name or Device, got {device!r}")
         if isinstance(settings, str):
             settings = RenderSettings.tuned(device)
-        self.pipeline = Pipeline(device, settings, binaries)
+        if settings is not None and settings.pipeline == "stream":
+            from .host.stream import StreamPipeline
+
+            self.pipeline = StreamPipeline(device, settings, binaries)
+        else:
+            self.pipeline = Pipeline(device, settings, binaries)
         # One pipeline per distinct settings that scenes asked for (Scene.cube_filter, samples): the
         # renderer's own first; `pipeline` is the one that rendered the last frame.
         self._pipelines = {self.pipeline.settings: self.pipeline}
@@ -68,15 +73,14 @@ class Renderer:
 
     def _pipeline_for(self, scene: Scene):
         """The pipeline for `scene`'s frames: the renderer's settings with what the scene sets."""
-        from .host.pipeline import Pipeline
-
         settings = self.settings
         if scene.cube_filter is not None and scene.cube_filter != settings.cube_filter:
             settings = dataclasses.replace(settings, cube_filter=scene.cube_filter)
         if scene.samples is not None and scene.samples != settings.samples:
             settings = dataclasses.replace(settings, samples=scene.samples)
         if settings not in self._pipelines:
-            self._pipelines[settings] = Pipeline(self.pipeline.device, settings, self._binaries)
+            # The same form (NDRange or stream) as the renderer's own.
+            self._pipelines[settings] = type(self.pipeline)(self.pipeline.device, settings, self._binaries)
         return self._pipelines[settings]
 
     def render(self, scene: Scene) -> Image:
