@@ -101,8 +101,6 @@ def _render(args) -> int:
         require("reference", f'{scene_path.name}: quality = "auto"')
     settings, device = ("tuned" if args.tuned else None), args.device
     if args.pipeline == "stream":
-        import dataclasses
-
         from .host.device import Device
         from .host.fitted import fitted_settings
         from .settings import RenderSettings
