@@ -312,10 +312,21 @@ def _bench(args) -> int:
     return 0
 
 
+def _choices(text: str, flag: str, allowed) -> tuple:
+    """A comma-separated list of `allowed` values; SceneError names the first other one."""
+    items = tuple(item.strip() for item in text.split(","))
+    for item in items:
+        if item not in allowed:
+            raise SceneError(f"{flag}: must be one of {', '.join(allowed)}, got {item!r}")
+    return items
+
+
 def _bench_sweep(args) -> int:
     require("bench", "clreflect bench sweep (its chart and the ray-traced truth)")
     from .bench.sweep import SWEEP_SCENES, run_sweep
 
+    filters = _choices(args.filters, "--filters", CUBE_FILTERS)
+    samples = tuple(int(n) for n in _choices(args.samples, "--samples", ("1", "4", "8")))
     with _engine(args, "bench sweep") as engine:
         result = run_sweep(
             args.scenes or SWEEP_SCENES,
@@ -323,6 +334,8 @@ def _bench_sweep(args) -> int:
             device=args.device,
             max_error=args.max_error,
             min_time=args.min_time,
+            filters=filters,
+            samples=samples,
             show_progress=not args.quiet,
             engine=engine,
         )
@@ -561,6 +574,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-error", type=float, default=0.04, help="auto quality's mirror MAE budget (default: %(default)s)"
     )
     q.add_argument("--min-time", type=float, default=0.2, help="timed seconds per set-up (default: %(default)s)")
+    q.add_argument(
+        "--filters",
+        default="bilinear",
+        help="cube filters swept, comma-separated: bilinear, nearest, trilinear (default: %(default)s)",
+    )
+    q.add_argument(
+        "--samples", default="1", help="samples per pixel swept, comma-separated: 1, 4, 8 (default: %(default)s)"
+    )
     q.set_defaults(run=_bench_sweep)
     q = _command(
         bench_sub,

@@ -1,10 +1,13 @@
 """`clreflect bench sweep`: time per frame against mirror error over a grid of set-ups.
 
-For each scene the grid is method x cube size x resolution x tessellation (sphere-shaped
-reflectors are rebuilt with each segment count; other reflectors have one level). The
+For each scene the grid is method x cube size x resolution x tessellation x cube filter x
+samples per pixel (sphere-shaped reflectors are rebuilt with each segment count; other
+reflectors have one level; the filters and sample counts default to bilinear and 1). The
 error is `clreflect.reference.accuracy.mirror_error` (mean absolute linear-RGB difference over the
 mirror's pixels) against the ray-traced truth of the *finest* tessellation at that
-resolution, so coarse spheres pay for their facets. Time is the median end-to-end wall
+resolution, so coarse spheres pay for their facets; a grid with more than one sample per
+pixel or the trilinear filter in it is graded, every point alike, against the box-filtered
+truth (`render_truth(samples=BOX_SAMPLES)`), which is what those converge to. Time is the median end-to-end wall
 time per frame (one warm-up, then frames until `min_time` s). `quality = "auto"` at the
 budget `max_error` is rendered too and compared with the Pareto front: the cheapest grid
 point that meets the same budget.
@@ -34,6 +37,10 @@ SWEEP_SCENES = ("mirror_sphere", "flat_mirror", "mirror_cube", "standard")
 CUBE_SIZES = (64, 128, 256, 512)
 RESOLUTIONS = ((160, 120), (320, 240))
 SEGMENTS = (24, 48, 96)
+FILTERS = ("bilinear",)
+SAMPLES = (1,)
+BOX_SAMPLES = 4
+"""Rays per pixel along each axis of the truth of a grid with samples > 1 or trilinear."""
 FIELDS = (
     "scene",
     "method",
@@ -41,6 +48,8 @@ FIELDS = (
     "width",
     "height",
     "segments",
+    "cube_filter",
+    "samples",
     "tris",
     "ms",
     "mae",
@@ -110,8 +119,9 @@ def _paired_ratio(renderer, scene_a, scene_b, min_time: float, rounds: int = 7) 
 def _point_task(renderer, shared, item) -> dict:
     """One grid point's measures; `shared` is (scene at the resolution, truth, min_time)."""
     sized, truth, min_time = shared
-    segments, method, size = item
+    segments, method, size, cube_filter, samples = item
     scene = with_reflection(_tessellated(sized, segments), method=method, cube_size=size)
+    scene = dataclasses.replace(scene, cube_filter=cube_filter, samples=samples)
     return _measure(renderer, scene, truth, min_time)
 
 
@@ -132,6 +142,8 @@ def sweep_scene(
     cube_sizes=CUBE_SIZES,
     resolutions=RESOLUTIONS,
     segments=SEGMENTS,
+    filters=FILTERS,
+    samples=SAMPLES,
     max_error: float = 0.04,
     min_time: float = 0.2,
     progress=None,
@@ -145,6 +157,8 @@ def sweep_scene(
     renderer : a clreflect.Renderer (the in-process run; None with a Dask `engine`).
     methods, cube_sizes, resolutions, segments : the grid axes (resolutions as (w, h) pairs;
         segments apply to sphere-shaped reflectors only).
+    filters, samples : the cube filters (RenderSettings.cube_filter) and samples per pixel
+        (RenderSettings.samples) swept, as each scene's own `cube_filter` and `samples`.
     max_error : the auto set-up's budget (mirror MAE).
     min_time : timed seconds per grid point.
     progress : a tqdm bar (or None) advanced once per rendered set-up.
@@ -164,16 +178,24 @@ def sweep_scene(
     scene_name, _, base = load_bench_scene(name)
     levels = tuple(segments) if _has_sphere(base) else (None,)
     rows = []
+    box = any(n > 1 for n in samples) or "trilinear" in filters
     for width, height in resolutions:
         sized = _resized(base, width, height)
-        truth = render_truth(_tessellated(sized, max(levels) if levels[0] else None))
-        grid = [(seg, method, size) for seg in levels for method in methods for size in cube_sizes]
+        truth = render_truth(_tessellated(sized, max(levels) if levels[0] else None), samples=BOX_SAMPLES if box else 1)
+        grid = [
+            (seg, method, size, cube_filter, n)
+            for seg in levels
+            for method in methods
+            for size in cube_sizes
+            for cube_filter in filters
+            for n in samples
+        ]
         measured = [None] * len(grid)
         for i, row in engine.map_unordered(_point_task, grid, shared=(sized, truth, min_time)):
             measured[i] = row
             if progress is not None:
                 progress.update()
-        for (seg, method, size), row in zip(grid, measured, strict=True):
+        for (seg, method, size, cube_filter, n), row in zip(grid, measured, strict=True):
             rows.append(
                 {
                     "scene": scene_name,
@@ -182,6 +204,8 @@ def sweep_scene(
                     "width": width,
                     "height": height,
                     "segments": seg,
+                    "cube_filter": cube_filter,
+                    "samples": n,
                     "auto": False,
                     **row,
                 }
@@ -200,6 +224,7 @@ def sweep_scene(
         front_scene = with_reflection(
             _tessellated(auto_sized, front["segments"]), method=front["method"], cube_size=front["cube_size"]
         )
+        front_scene = dataclasses.replace(front_scene, cube_filter=front["cube_filter"], samples=front["samples"])
     measured = engine.map(_auto_task, [front_scene], shared=(auto_scene, auto_truth, min_time))[0]
     if progress is not None:
         progress.update()
@@ -211,6 +236,8 @@ def sweep_scene(
         "width": auto_sized.camera.width,
         "height": auto_sized.camera.height,
         "segments": c.segments,
+        "cube_filter": auto_scene.cube_filter or "bilinear",
+        "samples": auto_scene.samples or 1,
         "auto": True,
         "auto_method": c.method,
         "max_error": max_error,
@@ -227,12 +254,21 @@ def sweep_scene(
     return rows + [auto]
 
 
-def grid_size(names, methods=METHODS, cube_sizes=CUBE_SIZES, resolutions=RESOLUTIONS, segments=SEGMENTS) -> int:
+def grid_size(
+    names,
+    methods=METHODS,
+    cube_sizes=CUBE_SIZES,
+    resolutions=RESOLUTIONS,
+    segments=SEGMENTS,
+    filters=FILTERS,
+    samples=SAMPLES,
+) -> int:
     """Rendered set-ups of a sweep (for the progress bar)."""
     total = 0
     for name in names:
         levels = len(segments) if _has_sphere(load_bench_scene(name)[2]) else 1
-        total += len(resolutions) * levels * len(methods) * len(cube_sizes) + 1
+        points = len(resolutions) * levels * len(methods) * len(cube_sizes) * len(filters) * len(samples)
+        total += points + 1
     return total
 
 
@@ -319,6 +355,8 @@ def run_sweep(
     cube_sizes=CUBE_SIZES,
     resolutions=RESOLUTIONS,
     segments=SEGMENTS,
+    filters=FILTERS,
+    samples=SAMPLES,
     show_progress: bool = True,
     engine=None,
 ) -> dict:
@@ -337,7 +375,14 @@ def run_sweep(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     renderer = Renderer(device=device) if engine is None else None
-    axes = dict(methods=methods, cube_sizes=cube_sizes, resolutions=resolutions, segments=segments)
+    axes = dict(
+        methods=methods,
+        cube_sizes=cube_sizes,
+        resolutions=resolutions,
+        segments=segments,
+        filters=filters,
+        samples=samples,
+    )
     rows = []
     with tqdm(total=grid_size(names, **axes), desc="sweep", unit="set-up", disable=not show_progress) as bar:
         for name in names:

@@ -34,3 +34,23 @@ def test02_tiny_sweep_writes_tables_and_chart(renderer, tmp_path):
         assert next(csv.reader(f)) == list(FIELDS)
     assert json.loads((tmp_path / "s.json").read_text())["schema_version"] == 1
     assert (tmp_path / "s.png").stat().st_size > 1000
+
+
+def test03_samples_and_filter_are_dimensions_graded_against_the_box_filtered_truth(renderer):
+    rows = sweep_scene(
+        "mirror_sphere",
+        renderer,
+        methods=("box",),
+        cube_sizes=(64,),
+        resolutions=((48, 36),),
+        segments=(24,),
+        filters=("bilinear", "trilinear"),
+        samples=(1, 4),
+        max_error=0.5,
+        min_time=0.0,
+    )
+    grid = {(r["cube_filter"], r["samples"]): r for r in rows if not r["auto"]}
+    assert set(grid) == {("bilinear", 1), ("bilinear", 4), ("trilinear", 1), ("trilinear", 4)}
+    # Against the box-filtered truth the filtered lookup is the closer one.
+    assert grid["trilinear", 1]["mae"] < grid["bilinear", 1]["mae"]
+    assert len({r["ms"] for r in grid.values()}) == 4
