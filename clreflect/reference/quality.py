@@ -268,6 +268,18 @@ def with_choices(scene: Scene, choices) -> Scene:
     return dataclasses.replace(scene, objects=tuple(objects))
 
 
+BOX_SAMPLES = 4
+"""Rays per pixel along each axis of the truth of a scene with samples > 1 or trilinear reflections."""
+
+
+def truth_samples(scene: Scene) -> int:
+    """The rays per pixel along each axis of the truth `calibrate` grades `scene` against: the
+    box filter (`BOX_SAMPLES`) where the scene antialiases (samples > 1) or filters its
+    reflections ("trilinear"), else the pixel centres (1)."""
+    box = (scene.samples or 1) > 1 or scene.cube_filter == "trilinear"
+    return BOX_SAMPLES if box else 1
+
+
 def _device_ms(renderer, scene: Scene, frames: int) -> tuple:
     """(image of the last frame, median summed stage time in ms) after one warm-up frame."""
     renderer.render(scene)
@@ -316,7 +328,9 @@ def calibrate(
     max_error : float > 0, the mirror MAE budget (linear RGB, 0..1).
     renderer : a `clreflect.Renderer` on the device that will render the scene (None with a
         Dask `engine`).
-    truth : `clreflect.reference.truth.render_truth(scene)`, if already at hand.
+    truth : `clreflect.reference.truth.render_truth(scene, samples=truth_samples(scene))`, if
+        already at hand: the pixel centres, or the box-filtered truth for a scene that asks for
+        more than one sample per pixel or the trilinear filter (what those converge to).
     frames : timed frames per finalist.
     reach : how much dearer (predicted) than the first fit a finalist may be.
     optimism : candidates the model predicts worse than `optimism` times the budget are not
@@ -340,7 +354,7 @@ def calibrate(
     max_error = check_float(max_error, "max_error", lo=0.0, lo_open=True)
     bar = tqdm(desc='quality = "auto"', unit="render", disable=not show_progress)
     bar.set_postfix_str("ray-traced truth")
-    truth = truth if truth is not None else render_truth(scene)
+    truth = truth if truth is not None else render_truth(scene, samples=truth_samples(scene))
     engine = engine if engine is not None else in_process(renderer)
     width = parallel_width(engine)
     choices = []

@@ -111,3 +111,23 @@ def test08_quality_in_scene_files(tmp_path):
     path.write_text(SCENE_TOML.format(quality="best"))
     with pytest.raises(SceneError, match="auto.toml.*quality.*'best'"):
         load_scene(path)
+
+
+def test09_antialiased_auto_is_graded_against_the_box_filtered_truth(renderer):
+    """A scene with samples > 1 keeps them through calibration, and its candidates are measured
+    against the box-filtered truth (quality.truth_samples)."""
+    import dataclasses
+
+    from clreflect.reference import quality
+    from clreflect.reference.accuracy import mirror_error
+    from clreflect.reference.truth import render_truth
+
+    fixed = dataclasses.replace(mirror_scenes.flat_mirror(64, "classic", 64, 48), samples=4)
+    assert quality.truth_samples(fixed) == quality.BOX_SAMPLES
+    assert quality.truth_samples(dataclasses.replace(fixed, samples=None)) == 1
+    scene = dataclasses.replace(fixed, quality="auto", max_error=0.08)
+    image = renderer.render(scene)
+    (choice,) = image.stats["auto"]
+    assert renderer.pipeline.settings.samples == 4
+    box = render_truth(fixed, samples=quality.BOX_SAMPLES)
+    assert abs(mirror_error(image.rgb, box)["mae"] - choice["measured_error"]) < 1e-6
