@@ -52,6 +52,10 @@ class Renderer:
             self.pipeline = StreamPipeline(device, settings, binaries)
         else:
             self.pipeline = Pipeline(device, settings, binaries)
+        # One pipeline per distinct settings that scenes asked for (Scene.cube_filter, samples): the
+        # renderer's own first; `pipeline` is the one that rendered the last frame.
+        self._pipelines = {self.pipeline.settings: self.pipeline}
+        self._binaries = binaries
         self.show_progress = show_progress
         self._auto = None  # (auto scene, its calibrated fixed scene, the choices)
         # Re-entrant: calibrating quality = "auto" renders trial frames through `render`.
@@ -60,6 +64,24 @@ class Renderer:
     @property
     def device(self):
         return self.pipeline.device
+
+    @property
+    def settings(self) -> RenderSettings:
+        """The settings the renderer was made with (a scene's own `cube_filter` and `samples`
+        replace theirs for its frames)."""
+        return next(iter(self._pipelines))
+
+    def _pipeline_for(self, scene: Scene):
+        """The pipeline for `scene`'s frames: the renderer's settings with what the scene sets."""
+        settings = self.settings
+        if scene.cube_filter is not None and scene.cube_filter != settings.cube_filter:
+            settings = dataclasses.replace(settings, cube_filter=scene.cube_filter)
+        if scene.samples is not None and scene.samples != settings.samples:
+            settings = dataclasses.replace(settings, samples=scene.samples)
+        if settings not in self._pipelines:
+            # The same form (NDRange or stream) as the renderer's own.
+            self._pipelines[settings] = type(self.pipeline)(self.pipeline.device, settings, self._binaries)
+        return self._pipelines[settings]
 
     def render(self, scene: Scene) -> Image:
         """Renders one frame of `scene` (linear float32 H x W x 3, sRGB, per-stage timings).
@@ -92,6 +114,7 @@ class Renderer:
                     ]
                     self._auto = (scene, resolved, [{**dataclasses.asdict(c), **g} for c, g in zip(choices, given)])
                 scene, stats = self._auto[1], {"auto": self._auto[2]}
+            self.pipeline = self._pipeline_for(scene)
             frame = self.pipeline.render(scene)
             return Image(
                 rgb=frame.rgb,

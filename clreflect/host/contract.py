@@ -394,6 +394,14 @@ BUFFERS = (
         ("shade", "host"),
         "per pixel of every view, row-major from the view's first pixel: nearest triangle, -1 empty",
     ),
+    Buffer(
+        "vis_samples",
+        "int",
+        "main_samples",
+        "samples",
+        ("samples",),
+        "main view with samples > 1: nearest triangle at each sample, sample-major (s * main_pixels + p), -1 empty",
+    ),
     Buffer("stats", "int", "len(STATS)", "shade", ("host",), "the STAT_* slots"),
     Buffer(
         "cube_texels",
@@ -402,6 +410,14 @@ BUFFERS = (
         "shade",
         ("shade", "host"),
         "the reflectors' cube maps: rgb linear, w = distance from the capture centre",
+    ),
+    Buffer(
+        "cube_mips",
+        "float4",
+        "num_cube_mip_texels",
+        "cubemip",
+        ("cubemip", "shade", "host"),
+        "levels 1.. of each cube map's mip chain (cube_filter trilinear), from its cube_texels first texel on",
     ),
     Buffer("unused_out", "float4", "1", "host", ("shade",), "the main view's stand-in for shade's float4 `out`"),
     Buffer(
@@ -466,6 +482,8 @@ class Sizes:
         tables (cube_sizes: each reflector's face size, in launch order).
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
+    cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
+    samples : samples per main-view pixel (RenderSettings.samples).
     """
 
     num_verts: int
@@ -487,6 +505,8 @@ class Sizes:
     max_extra: int | None = None
     pool_capacity: int | None = None
     chunk_log2: int = 6
+    cube_mips: bool = False
+    samples: int = 1
 
     @property
     def num_records(self) -> int:
@@ -501,6 +521,24 @@ class Sizes:
     def num_cube_texels(self) -> int:
         return sum(6 * s * s for s in self.cube_sizes)
 
+    @property
+    def num_cube_mip_texels(self) -> int:
+        """cube_mips' texels: each chain lies in its cube map's own span (less than a third of it
+        is used), so that it starts at the cube map's first texel (common/cubemip.h)."""
+        return self.num_cube_texels if self.cube_mips else 0
+
+    @property
+    def cube_mip_texels_written(self) -> int:
+        """Texels the mip chains' levels hold (what the mip stage writes)."""
+        if not self.cube_mips:
+            return 0
+        total = 0
+        for size in self.cube_sizes:
+            while size > 1 and size % 2 == 0:
+                size //= 2
+                total += 6 * size * size
+        return total
+
     def formula_names(self) -> dict:
         names = {f.name: getattr(self, f.name) for f in fields(self)}
         names.update(
@@ -508,6 +546,8 @@ class Sizes:
             num_chunks=self.num_chunks,
             num_pixels=self.pixels,
             num_cube_texels=self.num_cube_texels,
+            num_cube_mip_texels=self.num_cube_mip_texels,
+            main_samples=self.main_pixels * self.samples if self.samples > 1 else 0,
             pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
             TEXEL_RUN_SPARE=TEXEL_RUN_SPARE,
             COUNTERS=COUNTERS,
@@ -668,10 +708,63 @@ KERNELS = (
             "texels",
             "env_texels",
             "cube_texels",
+            "cube_mips",
         )
         + (Arg("out", "float4"),)
         + _outputs("rgb", "distance", "stats")
         + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect"),
+    ),
+    Kernel(
+        "raster_samples",
+        "samples",
+        "CLR_WG_RASTER",
+        _inputs(
+            "tile_info",
+            "tile_offset",
+            "tile_count",
+            "tile_tris",
+            "rec_edge_a",
+            "rec_edge_b",
+            "rec_edge_c",
+            "rec_bbox",
+            "rec_depth",
+            "view_info",
+            "views",
+        )
+        + _outputs("vis_samples")
+        + _ints("num_tiles"),
+    ),
+    Kernel(
+        "resolve_samples",
+        "samples",
+        "CLR_WG_SHADE",
+        _inputs(
+            "vis_id",
+            "vis_samples",
+            "tris",
+            "pos_clip",
+            "pos_world",
+            "nrm_world",
+            "uvs",
+            "objects",
+            "object_flags",
+            "views",
+            "view_info",
+            "lights",
+            "tex_table",
+            "texels",
+            "env_texels",
+            "cube_texels",
+            "cube_mips",
+        )
+        + _outputs("rgb", "stats")
+        + _ints("num_lights", "env_size"),
+    ),
+    Kernel(
+        "build_cube_mip",
+        "cubemip",
+        "CLR_WG_MIP",
+        _inputs("cube_texels") + (Arg("cube_mips", "float4"),) + _ints("first_texel", "size", "level"),
     ),
     Kernel(
         "encode_output",
@@ -818,15 +911,23 @@ KNOBS = (
     Knob("CLR_BIN_TILES_LOG2", "4", ("bin.cl",), "bin_tiles_log2"),
     Knob("CLR_BIN_CHUNK_LOG2", "6", ("bin.cl",), "bin_chunk_log2"),
     Knob("CLR_MAX_VIEWPORT", "8192", ("bin.cl", "common/fixed.h"), host="scene.model.MAX_VIEWPORT"),
-    Knob("CLR_WG_RASTER", "8", ("raster.cl",), "wg_raster"),
+    Knob("CLR_WG_RASTER", "8", ("raster.cl", "samples.cl"), "wg_raster"),
     Knob("CLR_SUBPIXEL_BITS", "4", ("common/fixed.h",), "subpixel_bits"),
     Knob("CLR_GUARD_BAND", "8192", ("common/fixed.h",), host="fixed; with CLR_MAX_VIEWPORT bounds the edge values"),
-    Knob("CLR_WG_SHADE", "2", ("shade.cl",), "wg_shade"),
+    Knob("CLR_WG_SHADE", "2", ("shade.cl", "samples.cl"), "wg_shade"),
     Knob("CLR_SHADE_LANES", "16", ("common/lanes.h",), "shade_lanes"),
     Knob("CLR_MAX_LIGHTS", "16", ("common/shade.h",), host="scene.model.MAX_LIGHTS"),
     Knob("CLR_MARCH_STEPS", "32", ("common/shade.h",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("common/shade.h",), "march_refine"),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
+    Knob("CLR_WG_MIP", "16", ("cubemip.cl",), "wg_mip"),
+    Knob("CLR_SAMPLES", "1", ("samples.cl", "common/setup.h"), "samples"),
+    Knob(
+        "CLR_MAX_CUBE_LEVELS",
+        "13",
+        ("common/cubemip.h",),
+        host="fixed: the levels of scene.model's largest cube size, 4096",
+    ),
     Knob(
         "CLR_PREFETCH_AHEAD",
         "0",
@@ -875,7 +976,8 @@ def frame_traffic(s: Sizes) -> dict:
     boxes (and the appended pieces' view tags) once; raster reads at most every record once
     and every tile-list entry once; shade reads its launch's clip positions and the whole
     vertex, material, light and texture tables once per launch, the cube maps once in the
-    main view's launch. Tables every work-item shares (objects, views, view_info,
+    main view's launch (and their mip chains with cube_filter "trilinear", the mip stage's
+    traffic counted here too). Tables every work-item shares (objects, views, view_info,
     object_flags) count once per launch that reads them.
     """
     b = {name: buf.itemsize for name, buf in BUFFER.items()}
@@ -937,7 +1039,12 @@ def frame_traffic(s: Sizes) -> dict:
             n_pixels * (b["vis_id"] + F4) + n_views * s.num_verts * b["pos_clip"] + tables + len(STATS) * b["stats"]
         )
         if reflect:
-            shade += s.num_cube_texels * b["cube_texels"]
+            shade += s.num_cube_texels * b["cube_texels"] + s.cube_mip_texels_written * b["cube_mips"]
+    # The mip chains (cubemip.cl, between the cube faces' launches and the main view's) count
+    # with shade, whose cube maps they filter: each level reads the four texels of each of
+    # its texels one level up and writes itself.
+    mips = s.cube_mip_texels_written
+    shade += 5 * mips * b["cube_mips"]
     out["shade"] = shade
     return {stage: int(out[stage]) for stage in STAGES}
 

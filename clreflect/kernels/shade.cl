@@ -7,6 +7,8 @@
  *           tex_table int4 per texture, texels float4 (common/texture.h)
  *           env_texels float4 x 6 * env_size^2, the static cube map (env_size 0: none)
  *           cube_texels float4, the objects' rendered cube maps (read when reflect != 0)
+ *           cube_mips float4, their mip chains (cubemip.cl; read when reflect != 0 with
+ *           CLR_CUBE_TRILINEAR)
  * Produces: reflect == 0 (cube faces): out float4 x pixels of views [view_first, view_first + n):
  *           rgb linear, w = distance from the view's eye (world units; 1/far where nothing
  *           was hit); pixel p of a view goes to out[first pixel - out_offset + p]
@@ -18,7 +20,8 @@
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
- *        CLR_CUBE_NEAREST (undefined: bilinear reflections),
+ *        CLR_CUBE_NEAREST (undefined: bilinear reflections), CLR_CUBE_TRILINEAR (defined:
+ *        reflections filtered in the cube maps' mip chains, common/shade.h),
  *        CLR_PREFETCH_AHEAD, CLR_ESTIMATES (common/target.h: CPU-only instructions the host
  *        sets from the device's profile, host/fitted.py).
  * The entry runs five phases, each a function of its own: load the lanes' triangle ids, the
@@ -143,6 +146,7 @@ void shade_pixels(__global const int *restrict vis_id,
                   __global const float4 *restrict texels,
                   __global const float4 *restrict env_texels,
                   __global const float4 *restrict cube_texels,
+                  __global const float4 *restrict cube_mips,
                   __global float4 *restrict out,
                   __global float *restrict rgb,
                   __global float *restrict distance,
@@ -163,7 +167,7 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_ints ids = load_ids(vis_id, size, at);
     lane_floats c_r, c_g, c_b, dist;
     shade_run(ids, at, size, views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs,
-              objects, object_flags, lights, num_lights, tex_table, texels, env_texels, env_size, cube_texels, stats,
-              reflect, &c_r, &c_g, &c_b, &dist);
+              objects, object_flags, lights, num_lights, tex_table, texels, env_texels, env_size, cube_texels, cube_mips,
+              stats, reflect, &c_r, &c_g, &c_b, &dist);
     store_pixels(at, c_r, c_g, c_b, dist, out, out_offset, rgb, distance, reflect);
 }
