@@ -306,10 +306,24 @@ BUFFERS = (
     # Frame plan, uploaded by the host once per scene size (views also on a camera move).
     Buffer("views", "float4", "num_views * VIEW_ROWS", "host", ("vertex", "raster", "shade"), "table `views`"),
     Buffer(
-        "view_info", "int4", "num_views * VINFO_ROWS", "host", ("setup", "bin", "raster", "shade"), "table `view_info`"
+        "view_info",
+        "int4",
+        "num_views * VINFO_ROWS",
+        "host",
+        ("setup", "bin", "raster", "shade"),
+        "table `view_info`",
     ),
     Buffer(
         "tile_info", "int4", "num_tiles", "host", ("raster",), "per tile (view, first pixel column, first pixel row, 0)"
+    ),
+    Buffer(
+        "setup_groups",
+        "int4",
+        "max(num_setup_groups, 1)",
+        "host",
+        ("setup",),
+        "per setup work-group (view, first triangle, end triangle, 0): a view's triangles without its"
+        " excluded object, view by view",
     ),
     Buffer(
         "bin_info",
@@ -457,7 +471,7 @@ SCENE_BUFFERS = (
 )
 # The scene tables uploaded whole; texels are written through a map (host/pipeline.py).
 WHOLE_SCENE_BUFFERS = tuple(name for name in SCENE_BUFFERS if name != "texels")
-PLAN_BUFFERS = ("views", "view_info", "tile_info", "bin_info")
+PLAN_BUFFERS = ("views", "view_info", "setup_groups", "tile_info", "bin_info")
 FRAME_BUFFERS = tuple(b.name for b in BUFFERS if b.name not in SCENE_BUFFERS + PLAN_BUFFERS)
 
 
@@ -484,6 +498,9 @@ class Sizes:
     chunk_log2 : RenderSettings.bin_chunk_log2.
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
+    num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
+    setup_slots : (view, triangle) pairs setup works on, every view's triangles less its
+        excluded object's (None: every slot, an upper bound).
     """
 
     num_verts: int
@@ -507,6 +524,8 @@ class Sizes:
     chunk_log2: int = 6
     cube_mips: bool = False
     samples: int = 1
+    num_setup_groups: int = 0
+    setup_slots: int | None = None
 
     @property
     def num_records(self) -> int:
@@ -641,9 +660,9 @@ KERNELS = (
         "setup_triangles",
         "setup",
         "CLR_WG_SETUP",
-        _inputs("tris", "pos_clip", "object_flags", "view_info")
+        _inputs("tris", "setup_groups", "pos_clip", "object_flags", "view_info")
         + _outputs("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth", "counters")
-        + _ints("num_tris", "num_verts", "max_extra"),
+        + _ints("num_tris", "num_verts", "num_views", "max_extra"),
     ),
     Kernel(
         "bound_chunks",
@@ -972,7 +991,8 @@ def frame_traffic(s: Sizes) -> dict:
     launch touches, counted once per launch (what a perfect cache would move).
 
     Setup writes a whole record (RECORD_BYTES) only for a piece that covers pixels; an empty
-    slot gets EMPTY_RECORD_BYTES (its box). Bin's kernels each read the records'
+    slot gets EMPTY_RECORD_BYTES (its box); the slots of a view's excluded object get nothing
+    (`setup_slots`). Bin's kernels each read the records'
     boxes (and the appended pieces' view tags) once; raster reads at most every record once
     and every tile-list entry once; shade reads its launch's clip positions and the whole
     vertex, material, light and texture tables once per launch, the cube maps once in the
@@ -987,6 +1007,8 @@ def frame_traffic(s: Sizes) -> dict:
     records = s.num_views * s.num_tris + s.clipped_pieces
     live = records if s.live_records is None else min(s.live_records, records)
     slots = s.num_views * s.num_tris
+    # The slots setup writes: its work-items' (no excluded object's) and the appended pieces.
+    setup_written = (slots if s.setup_slots is None else s.setup_slots) + s.clipped_pieces
     box = b["rec_bbox"]
     # Every record's box and each appended piece's view tag, with the shared tables.
     record_scan = records * box + s.clipped_pieces * b["rec_edge_b"] + s.num_bins * b["bin_info"] + views + 4
@@ -999,8 +1021,9 @@ def frame_traffic(s: Sizes) -> dict:
         + s.num_views * s.num_verts * b["pos_clip"]
         + objects
         + views
-        + live * RECORD_BYTES
-        + (records - live) * EMPTY_RECORD_BYTES
+        + s.num_setup_groups * b["setup_groups"]
+        + min(live, setup_written) * RECORD_BYTES
+        + max(setup_written - live, 0) * EMPTY_RECORD_BYTES
         + 4,
         "bin": slots * box
         + s.num_views * s.num_chunks * b["chunk_bbox"]  # bound_chunks

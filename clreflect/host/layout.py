@@ -293,6 +293,30 @@ class FramePlan:
     num_pixels: int
 
 
+def setup_groups(packed: PackedScene, group_size: int) -> np.ndarray:
+    """Setup's work-groups: (num_groups, 4) int32 rows (view, first triangle, end triangle, 0),
+    each at most `group_size` triangles of one view, view by view from view 0.
+
+    They cover each view's triangles except those of its excluded object (a reflector in its
+    own cube faces), so that no work-item is launched for an excluded (view, triangle) pair:
+    each maximal run of included triangles is cut into groups of `group_size`.
+    """
+    tri_object = packed.tris[:, 3]
+    index = np.arange(packed.num_tris + 1)
+    rows = []
+    for v, view in enumerate(packed.views):
+        included = np.concatenate(([False], tri_object != view.excluded_object, [False]))
+        edges = np.flatnonzero(np.diff(included.astype(np.int8)))
+        for first, end in zip(index[edges[0::2]], index[edges[1::2]]):
+            starts = np.arange(first, end, group_size)
+            rows.append(
+                np.stack([np.full_like(starts, v), starts, np.minimum(starts + group_size, end), 0 * starts], 1)
+            )
+    if not rows:
+        return np.zeros((0, 4), np.int32)
+    return np.concatenate(rows).astype(np.int32)
+
+
 def live_records(boxes: np.ndarray) -> int:
     """How many of the records with pixel rectangles `boxes` ((n, 4) int: x0, y0, x1, y1,
     inclusive) cover pixels; the others are empty slots (x0 > x1 or y0 > y1)."""
@@ -309,10 +333,14 @@ def frame_sizes(
     live_records: int | None = None,
     max_extra: int | None = None,
     pool_capacity: int | None = None,
+    groups: np.ndarray | None = None,
 ) -> contract.Sizes:
     """The named sizes of a frame of `packed` under `plan` (contract.Sizes): what the buffer
     counts and the traffic model are written in. The measured ones (tile entries, clipped
-    pieces, live records) and the capacities come from the caller."""
+    pieces, live records) and the capacities come from the caller; `groups` is setup's
+    work-group table (`setup_groups`, computed when None)."""
+    if groups is None:
+        groups = setup_groups(packed, settings.wg_setup)
     cam = packed.views[0]
     num_texels = packed.num_texels
     return contract.Sizes(
@@ -337,6 +365,8 @@ def frame_sizes(
         chunk_log2=settings.bin_chunk_log2,
         cube_mips=settings.cube_filter == "trilinear",
         samples=settings.samples,
+        num_setup_groups=len(groups),
+        setup_slots=int(np.sum(groups[:, 2] - groups[:, 1])),
     )
 
 

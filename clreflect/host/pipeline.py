@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyopencl as cl
 
-from ..scene.model import Scene
+from ..scene.model import MAX_VIEWPORT, Scene
 from ..scene.probes import plan_probes
 from ..settings import RenderSettings
 from . import contract, layout
@@ -93,6 +93,8 @@ class Pipeline:
         self._scene_size = None
         # (packed scene, cube_texels buffer) of the last frame that rendered its cube faces.
         self._cube_faces_of = None
+        # (rec_bbox buffer, setup groups) since which the slots setup leaves alone are empty.
+        self._records_emptied_for = None
         self.enqueues_per_frame = 0
 
     # -- buffers -------------------------------------------------------------------------
@@ -170,12 +172,15 @@ class Pipeline:
         mapped.base.release()
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
+        self._setup_groups = layout.setup_groups(packed, self.settings.wg_setup)
+        self._upload("setup_groups", self._setup_groups)
         self._upload("tile_info", plan.tile_info)
         self._upload("bin_info", plan.bin_info)
         self.packed, self.plan = packed, plan
         # View 0's tiles and bins come first in the plan.
         self._main_tiles = int(np.count_nonzero(plan.tile_info[:, 0] == 0))
         self._main_bins = int(np.count_nonzero(plan.bin_info[:, 0] == 0))
+        self._main_setup_groups = int(np.count_nonzero(self._setup_groups[:, 0] == 0))
         self._scene = scene
         size = (packed.num_tris, packed.num_verts, tuple((v.width, v.height) for v in packed.views))
         new_size, self._scene_size = size != self._scene_size, size
@@ -203,7 +208,12 @@ class Pipeline:
         """The per-frame buffers, as the contract declares them (bytes per element x count),
         every count checked before any is allocated."""
         sizes = layout.frame_sizes(
-            self.packed, self.plan, self.settings, max_extra=self.max_extra, pool_capacity=self.pool_capacity
+            self.packed,
+            self.plan,
+            self.settings,
+            max_extra=self.max_extra,
+            pool_capacity=self.pool_capacity,
+            groups=self._setup_groups,
         )
         try:
             table = contract.frame_buffers(sizes)
@@ -216,6 +226,24 @@ class Pipeline:
             # Shade writes W x H pixels; output reads them in groups of 16. The padding of the
             # last group is zeroed once, so it is never read uninitialized.
             cl.enqueue_copy(self.device.queue, self.buffers["rgb"], np.zeros(table["rgb"][1], np.float32))
+
+    def _empty_record_boxes(self) -> None:
+        """Empties every record box once per rec_bbox buffer and setup-group table."""
+        emptied = self._records_emptied_for
+        if (
+            emptied is None
+            or emptied[0] is not self.buffers["rec_bbox"]
+            or not np.array_equal(emptied[1], self._setup_groups)
+        ):
+            # Setup never writes the slots of a view's excluded object (layout.setup_groups), and
+            # bin reads every slot's box: each slot's box is empty from the start, for as long as
+            # this buffer is written by the same setup groups (an animation's frames keep them; a
+            # scene that excludes other triangles does not).
+            # A whole-buffer copy, not a fill: Oclgrind 21.10 reads filled memory as uninitialized.
+            boxes = self.buffers["rec_bbox"]
+            empty = np.tile(np.array([MAX_VIEWPORT, MAX_VIEWPORT, -1, -1], np.int32), (boxes.size // 16, 1))
+            cl.enqueue_copy(self.device.queue, boxes, empty)
+            self._records_emptied_for = (self.buffers["rec_bbox"], self._setup_groups)
 
     # -- one frame -----------------------------------------------------------------------
 
@@ -242,7 +270,11 @@ class Pipeline:
         ]
         ev = self.vertex.enqueue(q, b, p.num_verts, num_views, wait_for=[e for _, e in events])
         events.append((self.vertex.name, ev))
-        ev = self.setup.enqueue(q, b, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
+        num_groups = len(self._setup_groups) if num_views == len(p.views) else self._main_setup_groups
+        ev = self.setup.enqueue(q, b, num_groups, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
+        groups = self._setup_groups[:num_groups]
+        self._setup_slots = int(np.sum(groups[:, 2] - groups[:, 1]))
+        self._setup_work_items = num_groups * self.setup.local_size
         events.append((self.setup.name, ev))
         events += [
             (self.bin.name, e)
@@ -336,6 +368,7 @@ class Pipeline:
         retries = 0
         while True:
             self._frame_buffers()
+            self._empty_record_boxes()
             reused = self._reuses_cube_faces()
             events = self._enqueue_geometry(1 if reused else len(self.packed.views))
             if check_early:
@@ -376,6 +409,8 @@ class Pipeline:
             stats={
                 **dict(zip(STAT_NAMES, map(int, stats))),
                 "retries": retries,
+                "setup_slots": self._setup_slots,
+                "setup_work_items": self._setup_work_items,
                 "clipped_pieces": extra,
                 "tile_entries": pool_used,
                 "cube_maps_reused": reused,

@@ -62,14 +62,17 @@ class VertexStage(Stage):
 
 class SetupStage(Stage):
     """Clip-space triangles to culled, clipped, fixed-point records (the rec_* buffers,
-    num_views * num_tris + max_extra of them) and the appended-piece counter."""
+    num_views * num_tris + max_extra of them) and the appended-piece counter.
+
+    One work-group per row of setup_groups (layout.setup_groups): the first `num_groups` rows
+    are launched (all, or view 0's alone).
+    """
 
     name, kernel_name = "setup", "setup_triangles"
 
-    def enqueue(self, queue, b, num_tris, num_verts, num_views, max_extra, wait_for=()):
-        return self._enqueue(
-            queue, (num_tris, num_views), dict(b, num_tris=num_tris, num_verts=num_verts, max_extra=max_extra), wait_for
-        )
+    def enqueue(self, queue, b, num_groups, num_tris, num_verts, num_views, max_extra, wait_for=()):
+        args = dict(b, num_tris=num_tris, num_verts=num_verts, num_views=num_views, max_extra=max_extra)
+        return self._enqueue(queue, (num_groups * self.local_size,), args, wait_for)
 
 
 class BinStage(Stage):

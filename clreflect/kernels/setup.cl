@@ -1,23 +1,28 @@
 /* setup.cl: the triangle setup stage, clip space to fixed-point screen-space records.
  *
  * Consumes: tris      int4   x num_tris (i0, i1, i2, object), counter-clockwise front
+ *           setup_groups int4 x one per work-group (view, first triangle, end triangle, 0):
+ *                     runs of each view's triangles without its excluded object (host/layout.py)
  *           pos_clip  float4 x num_views * num_verts (vertex.cl)
  *           object_flags int4 x CLR_OFL_ROWS per object; view_info int4 x CLR_VINFO_ROWS per view
  * Produces: records (common/layout.h) rec_edge_a/b/c, rec_bbox, rec_depth:
  *           slot view * num_tris + tri holds the triangle's first piece (empty: only the
  *           bbox (CLR_MAX_VIEWPORT, CLR_MAX_VIEWPORT, -1, -1) is written; an empty appended
- *           slot also rec_edge_b's view tag);
+ *           slot also rec_edge_b's view tag); the slots of a view's excluded object are
+ *           never written (the host fills every slot's box empty once per scene and buffer);
  *           further pieces, from clipping, are appended after num_views * num_tris slots,
  *           counted in counters[CLR_COUNTER_APPENDED] (also past max_extra); at most max_extra
  *           are written (the host retries).
- * Culls the excluded object of each view and triangles wholly outside the frustum; clips
+ * The excluded object of each view gets no work-item (setup_groups); culls triangles wholly
+ * outside the frustum; clips
  * to the near plane and the guard band before the divide (Sutherland-Hodgman in clip
  * space), then snaps to fixed point once and culls back faces (object cull mode) by the
  * sign of the snapped area, the same integers the coverage test uses: a sliver that snapping
  * turns around is drawn or culled as it is rasterized, so a closed mesh stays watertight.
  * Back faces that need no clipping and whose area no snapping can turn around are culled
  * earlier, in clip space before the divide (common/setup.h clearly_back): the same records.
- * NDRange (num_tris rounded up, num_views).
+ * NDRange (CLR_WG_SETUP x the rows of setup_groups launched): work-group g sets up its row's
+ * triangles of its row's view.
  * Knobs: CLR_WG_SETUP (64), CLR_SUBPIXEL_BITS (4), CLR_GUARD_BAND (8192),
  *        CLR_PREFETCH_AHEAD (common/target.h; the host sets it on PoCL's CPU device, host/fitted.py).
  */
@@ -70,6 +75,7 @@ static inline int write_piece(float2 s0, float2 s1, float2 s2, int width, int he
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_SETUP, 1, 1)))
 void setup_triangles(__global const int4 *restrict tris,
+                     __global const int4 *restrict setup_groups,
                      __global const float4 *restrict pos_clip,
                      __global const int4 *restrict object_flags,
                      __global const int4 *restrict view_info,
@@ -79,25 +85,20 @@ void setup_triangles(__global const int4 *restrict tris,
                      __global int4 *restrict rec_bbox,
                      __global float4 *restrict rec_depth,
                      __global int *restrict counters,
-                     int num_tris, int num_verts, int max_extra)
+                     int num_tris, int num_verts, int num_views, int max_extra)
 {
-    int tri = get_global_id(0);
-    int view = get_global_id(1);
-    if (tri >= num_tris)
+    int4 group = setup_groups[get_group_id(0)];
+    int view = group.x;
+    int tri = group.y + get_local_id(0);
+    if (tri >= group.z)
         return;
     int slot = view * num_tris + tri;
 #if CLR_PREFETCH_AHEAD > 0
-    int ahead = view * num_tris + CLR_MIN(tri + 4 * CLR_PREFETCH_AHEAD, num_tris - 1);
+    int ahead = view * num_tris + CLR_MIN(tri + 4 * CLR_PREFETCH_AHEAD, group.z - 1);
     CLR_PREFETCH_WRITE(rec_bbox + ahead);
 #endif
     int4 t = tris[tri];
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
-    /* The view's excluded object (a reflector in its own cube faces) before its corners are
-     * read: most of a mirror ball's slots end here. */
-    if (t.w == size.z) {
-        write_empty(rec_bbox, slot);
-        return;
-    }
     int cull_back = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK;
     __global const float4 *restrict clip = pos_clip + view * num_verts;
     float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
@@ -112,7 +113,7 @@ void setup_triangles(__global const int4 *restrict tris,
     }
 
     int written = 0;
-    int extra_base = get_global_size(1) * num_tris;
+    int extra_base = num_views * num_tris;
     for (int i = 1; i + 1 < CLR_MAX_POLY; ++i) {
         if (i + 1 >= n)
             break;

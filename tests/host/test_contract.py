@@ -212,7 +212,8 @@ def test_uploaded_tables_have_the_declared_counts():
     assert sizes.num_textures == 1 and sizes.env_texels > 0 and sizes.cube_sizes == (8,)
     tables = {
         **{name: getattr(packed, name) for name in contract.SCENE_BUFFERS},
-        **{name: getattr(plan, name) for name in contract.PLAN_BUFFERS},
+        **{name: getattr(plan, name) for name in contract.PLAN_BUFFERS if name != "setup_groups"},
+        "setup_groups": layout.setup_groups(packed, RenderSettings().wg_setup),
     }
     for name, array in tables.items():
         buf = contract.BUFFER[name]
@@ -258,4 +259,7 @@ def test_bench_and_fpga_model_use_one_traffic_model(renderer):
     sizes = tune.frame_counts(pipe, image.stats)
     assert sizes.live_records < sizes.num_records
     full = contract.frame_traffic(dataclasses.replace(sizes, live_records=None))["setup"]
-    assert full - work["setup"]["bytes"] == (sizes.num_records - sizes.live_records) * (96 - 16)
+    # ... and the slots of a view's excluded object nothing.
+    setup_written = sizes.setup_slots + sizes.clipped_pieces
+    assert setup_written < sizes.num_records
+    assert full - work["setup"]["bytes"] == (setup_written - sizes.live_records) * (96 - 16)

@@ -214,3 +214,58 @@ def test09_a_camera_move_uploads_only_the_views(monkeypatch):
     assert packs == [near], "the automatic cube size grew as the camera came closer: repacked"
     assert renderer.pipeline.packed.probes[0].cube_size > 128
     assert np.array_equal(image.rgb, Renderer().render(near).rgb)
+
+
+def test10_setup_works_on_no_excluded_object():
+    """Setup launches no work-item for a reflector's triangles in its own cube faces: the
+    (view, triangle) pairs it covers are every view's triangles less the excluded object's,
+    counted here from the scene, and those slots' records stay empty boxes."""
+    scene = mirror_room()
+    renderer = Renderer()
+    image = renderer.render(scene)
+    tris_of = [len(o.mesh.faces) for o in scene.objects]
+    num_tris = sum(tris_of)
+    ball = 2
+    num_views = 1 + 6
+    included = num_tris + 6 * (num_tris - tris_of[ball])
+    assert image.stats["setup_slots"] == included
+    wg = renderer.pipeline.settings.wg_setup
+    # At most two runs of included triangles per view, each padded to a whole work-group.
+    assert included <= image.stats["setup_work_items"] < included + 2 * num_views * wg
+    boxes = renderer.pipeline.read_record_boxes(num_views * num_tris).reshape(num_views, num_tris, 4)
+    first_ball = sum(tris_of[:ball])
+    excluded = boxes[1:, first_ball : first_ball + tris_of[ball]]
+    assert (excluded[..., 0] > excluded[..., 2]).all()
+    shown = boxes[0, first_ball : first_ball + tris_of[ball]]
+    assert (shown[:, 0] <= shown[:, 2]).any(), "the main view draws the ball"
+
+
+def test11_a_new_exclusion_in_the_same_buffers_renders_as_a_fresh_renderer():
+    """The record slots that setup leaves alone are emptied again when the excluded objects
+    change while the buffers stay: the crate, shown in the ball's cube faces, becomes the
+    reflector instead, and its own cube faces must not show its old records."""
+    from clreflect.scene.model import Reflection
+
+    first = mirror_room()
+    box, crate, ball = first.objects
+    swapped = dataclasses.replace(
+        first,
+        objects=(
+            box,
+            dataclasses.replace(
+                crate,
+                material=dataclasses.replace(crate.material, reflectivity=0.7),
+                reflection=Reflection(method="box", cube_size=32),
+            ),
+            dataclasses.replace(ball, material=dataclasses.replace(ball.material, reflectivity=0.0), reflection=None),
+        ),
+    )
+    renderer = Renderer()
+    renderer.render(first)
+    records = renderer.pipeline.buffers["rec_bbox"]
+    image = renderer.render(swapped)
+    assert renderer.pipeline.buffers["rec_bbox"] is records
+    fresh = Renderer()
+    want = fresh.render(swapped)
+    assert np.array_equal(image.tri_id, want.tri_id) and np.array_equal(image.rgb, want.rgb)
+    assert np.array_equal(renderer.pipeline.read_cube_map(0), fresh.pipeline.read_cube_map(0))
