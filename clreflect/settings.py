@@ -31,6 +31,13 @@ class RenderSettings:
     fast_math : build with -cl-fast-relaxed-math.
     initial_pool : initial tile-list pool capacity in entries (grows on overflow).
     initial_extra : initial capacity for clipped triangle pieces (grows on overflow).
+    max_bounces : mirror bounces a `traced` or `hybrid` reflector's rays follow (1..8; 2 by
+        default: a mirror seen in a mirror shows its own reflection, the third mirror its C_lit).
+    wg_bvh, sort_block, bvh_leaf : the BVH build's work-group size, the keys one group sorts in
+        local memory (a power of two, 4..1024), the triangles per leaf (1..16, a power of two).
+    wg_trace, trace_stack : the traversal's work-group size and stack entries (the tree's depth
+        must fit: 16..64).
+    wg_reflect : work-group size of the reflected rays' generation, shading and compositing.
     reuse_cube_maps : keep the last frame's cube maps while nothing they show has changed
         (geometry, transforms, materials, textures, lights, environment and the cube-face
         cameras, compared by content): a frame that only moves the main camera then renders
@@ -57,13 +64,32 @@ class RenderSettings:
     initial_pool: int = 1 << 16
     initial_extra: int = 1024
     reuse_cube_maps: bool = False
+    max_bounces: int = 2
+    wg_bvh: int = 64
+    sort_block: int = 256
+    bvh_leaf: int = 4
+    wg_trace: int = 64
+    trace_stack: int = 32
+    wg_reflect: int = 4
 
     def __post_init__(self):
         check_int(self.tile_log2, "settings.tile_log2", lo=3, hi=4)
         check_int(self.bin_tiles_log2, "settings.bin_tiles_log2", lo=0, hi=4)
         check_int(self.bin_chunk_log2, "settings.bin_chunk_log2", lo=0, hi=12)
         check_int(self.subpixel_bits, "settings.subpixel_bits", lo=2, hi=4)
-        for name in ("wg_vertex", "wg_setup", "wg_bound", "wg_bin", "wg_raster", "wg_shade", "wg_output"):
+        power_of_two = (
+            "wg_vertex",
+            "wg_setup",
+            "wg_bound",
+            "wg_bin",
+            "wg_raster",
+            "wg_shade",
+            "wg_output",
+            "wg_bvh",
+            "wg_trace",
+            "wg_reflect",
+        )
+        for name in power_of_two:
             value = check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1024)
             if value & (value - 1):
                 raise SceneError(f"settings.{name}: must be a power of two, got {value}")
@@ -74,6 +100,12 @@ class RenderSettings:
         check_choice(self.cube_filter, "settings.cube_filter", ("bilinear", "nearest"))
         check_int(self.initial_pool, "settings.initial_pool", lo=1, hi=1 << 34)
         check_int(self.initial_extra, "settings.initial_extra", lo=1)
+        check_int(self.max_bounces, "settings.max_bounces", lo=1, hi=8)
+        for name, lo, hi in (("sort_block", 4, 1024), ("bvh_leaf", 1, 16)):
+            value = check_int(getattr(self, name), f"settings.{name}", lo=lo, hi=hi)
+            if value & (value - 1):
+                raise SceneError(f"settings.{name}: must be a power of two, got {value}")
+        check_int(self.trace_stack, "settings.trace_stack", lo=16, hi=64)
         if not isinstance(self.reuse_cube_maps, bool):
             raise SceneError(f"settings.reuse_cube_maps: must be true or false, got {self.reuse_cube_maps!r}")
 

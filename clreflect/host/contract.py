@@ -115,7 +115,8 @@ TABLES = (
         "object",
         (
             Row("SHADING", 0, "x = specular model, y = cull mode, z = color texture, w = emissive texture (-1: none)"),
-            Row("CUBE", 1, "x = cube-map index (-1: not reflective), y = method, z = face size, w = first texel"),
+            Row("CUBE", 1, "x = cube-map index (-1: none), y = method, z = face size, w = first texel"),
+            Row("TRACE", 2, "x = 1 where no reflected ray can hit the object itself (convex), y, z, w unused"),
         ),
     ),
     Table(
@@ -155,14 +156,24 @@ CONSTANTS = (
     ("object_flags SHADING.y", (("CULL_BACK", 0), ("CULL_NONE", 1))),
     (
         "object_flags CUBE.y",
-        (("METHOD_CLASSIC", 0), ("METHOD_PAPER", 1), ("METHOD_SPHERE", 2), ("METHOD_BOX", 3), ("METHOD_DEPTH", 4)),
+        (
+            ("METHOD_CLASSIC", 0),
+            ("METHOD_PAPER", 1),
+            ("METHOD_SPHERE", 2),
+            ("METHOD_BOX", 3),
+            ("METHOD_DEPTH", 4),
+            ("METHOD_TRACED", 5),
+            ("METHOD_HYBRID", 6),
+        ),
     ),
     ("tex_table w: flag bits", (("TEX_NEAREST", 1), ("TEX_CLAMP", 2))),
 )
 CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}
 SPECULAR_MODEL = {"phong": CONSTANT["SPECULAR_PHONG"], "blinn": CONSTANT["SPECULAR_BLINN"]}
 CULL_MODE = {"back": CONSTANT["CULL_BACK"], "none": CONSTANT["CULL_NONE"]}
-METHOD = {m: CONSTANT[f"METHOD_{m.upper()}"] for m in ("classic", "paper", "sphere", "box", "depth")}
+METHOD = {
+    m: CONSTANT[f"METHOD_{m.upper()}"] for m in ("classic", "paper", "sphere", "box", "depth", "traced", "hybrid")
+}
 
 
 @dataclass(frozen=True)
@@ -196,6 +207,21 @@ STATS = (
         "shade",
         "depth marches that found no crossing (the box proxy's lookup is used)",
     ),
+    Slot(
+        "traced_pixels",
+        3,
+        "STAT_TRACED",
+        "reflect",
+        "main-view pixels whose reflected ray is traced (every mirror pixel of a traced object, the "
+        "pixels of a hybrid one that its cube map cannot answer)",
+    ),
+    Slot(
+        "trace_candidates",
+        4,
+        "STAT_TRACE_CANDIDATES",
+        "reflect",
+        "main-view pixels of traced and hybrid reflectors (traced_pixels' share of them is traced_fraction)",
+    ),
 )
 STAT_NAMES = tuple(s.name for s in STATS)
 
@@ -203,7 +229,18 @@ STAT_NAMES = tuple(s.name for s in STATS)
 # ----------------------------------------------------------------------------- buffers
 
 # Bytes of each element type a buffer may hold (OpenCL C names, as in the kernels).
-ITEMSIZE = {"float4": 16, "int4": 16, "long4": 32, "float2": 8, "float": 4, "int": 4, "uchar": 1, "ulong": 8, "long": 8}
+ITEMSIZE = {
+    "float4": 16,
+    "int4": 16,
+    "long4": 32,
+    "float2": 8,
+    "float": 4,
+    "int": 4,
+    "uint": 4,
+    "uchar": 1,
+    "ulong": 8,
+    "long": 8,
+}
 
 
 @dataclass(frozen=True)
@@ -382,6 +419,56 @@ BUFFERS = (
     ),
     Buffer("distance", "float", "round_up(main_pixels, 4)", "shade", ("host",), "main view eye-to-surface distance"),
     Buffer("srgb", "uchar", "3 * round_up(main_pixels, 16)", "output", ("host",), "main view 8-bit sRGB, packed"),
+    # Ray tracing (scenes with traced or hybrid reflectors; one element otherwise).
+    Buffer("bvh_bounds", "float4", "2", "host", ("bvh",), "(lo, hi) of the world-space vertices, for Morton codes"),
+    Buffer("bvh_keys", "uint", "max(num_keys, 1)", "bvh", ("bvh",), "Morton codes of the triangles, sorted"),
+    Buffer("bvh_values", "int", "max(num_keys, 1)", "bvh", ("bvh",), "the triangle of each sorted key, -1 padding"),
+    Buffer(
+        "bvh_tri_v",
+        "float4",
+        "3 * max(num_keys, 1)",
+        "bvh",
+        ("trace",),
+        "the sorted triangles' world-space vertices, three per slot; w: 1 where back faces are culled, then 1 "
+        "for a triangle (0: padding)",
+    ),
+    Buffer("bvh_tri_id", "int", "max(num_keys, 1)", "bvh", ("trace",), "each slot's triangle, -1 padding"),
+    Buffer(
+        "bvh_lo",
+        "float4",
+        "2 * max(num_leaves, 1)",
+        "bvh",
+        ("bvh", "trace"),
+        "node box minima, implicit tree: root 1, children 2n and 2n + 1, leaves from num_leaves",
+    ),
+    Buffer("bvh_hi", "float4", "2 * max(num_leaves, 1)", "bvh", ("bvh", "trace"), "node box maxima"),
+    Buffer(
+        "ray_origin",
+        "float4",
+        "max(num_rays, 1)",
+        "reflect",
+        ("trace", "reflect"),
+        "per main-view pixel: world-space origin of its reflected ray, w = its weight (0: none)",
+    ),
+    Buffer("ray_dir", "float4", "max(num_rays, 1)", "reflect", ("trace", "reflect"), "unit world-space direction"),
+    Buffer("ray_hit", "float4", "max(num_rays, 1)", "trace", ("reflect",), "(u, v, t, 0) of each ray's nearest hit"),
+    Buffer("ray_hit_id", "int", "max(num_rays, 1)", "trace", ("reflect",), "each ray's hit triangle, -1 none"),
+    Buffer(
+        "trace_accum",
+        "float4",
+        "max(num_rays, 1)",
+        "reflect",
+        ("reflect",),
+        "per main-view pixel: rgb gathered along its rays, w = the pixel's reflectivity (0: not traced)",
+    ),
+    Buffer(
+        "trace_flag",
+        "int",
+        "max(num_rays, 1)",
+        "shade",
+        ("reflect",),
+        "per main-view pixel of a hybrid reflector: 1 where its cube map cannot answer (zeroed when read)",
+    ),
 )
 BUFFER = {b.name: b for b in BUFFERS}
 RECORD_BYTES = sum(BUFFER[n].itemsize for n in RECORD_FIELDS)
@@ -398,6 +485,7 @@ SCENE_BUFFERS = (
     "tex_table",
     "texels",
     "env_texels",
+    "bvh_bounds",
 )
 # The scene tables uploaded whole; texels are written through a map (host/pipeline.py).
 WHOLE_SCENE_BUFFERS = tuple(name for name in SCENE_BUFFERS if name != "texels")
@@ -447,6 +535,14 @@ class Sizes:
     max_extra: int | None = None
     pool_capacity: int | None = None
     chunk_log2: int = 6
+    num_keys: int = 0
+    num_rays: int = 0
+    bvh_leaf: int = 4
+    max_bounces: int = 0
+
+    @property
+    def num_leaves(self) -> int:
+        return self.num_keys // self.bvh_leaf
 
     @property
     def num_records(self) -> int:
@@ -468,6 +564,7 @@ class Sizes:
             num_chunks=self.num_chunks,
             num_pixels=self.pixels,
             num_cube_texels=self.num_cube_texels,
+            num_leaves=self.num_leaves,
             pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
             TEXEL_RUN_SPARE=TEXEL_RUN_SPARE,
             COUNTERS=COUNTERS,
@@ -478,6 +575,27 @@ class Sizes:
         )
         names.update({f"{t.prefix}_ROWS": t.num_rows for t in TABLES})
         return names
+
+
+# trace.cl visits at most this many nodes per ray (CLR_TRACE_STEPS).
+TRACE_STEPS = 1 << 22
+
+
+def bvh_num_keys(num_tris: int, sort_block: int, leaf: int) -> int:
+    """Keys the BVH build sorts for `num_tris` triangles: a power of two, at least one sort
+    block and one leaf (bvh.cl pads the rest)."""
+    return max(1 << max(int(num_tris) - 1, 0).bit_length(), sort_block, leaf)
+
+
+def check_bvh(num_keys: int, leaf: int, stack: int) -> None:
+    """ValueError naming the knob when trace.cl could not walk the whole tree: its depth past
+    the stack (CLR_TRACE_STACK), or its nodes past CLR_TRACE_STEPS."""
+    num_leaves = num_keys // leaf
+    depth = num_leaves.bit_length() - 1
+    if depth > stack:
+        raise ValueError(f"settings.trace_stack: a BVH over {num_keys} keys is {depth} levels deep, past {stack}")
+    if 2 * num_leaves > TRACE_STEPS:
+        raise ValueError(f"BVH of {num_leaves} leaves: past the {TRACE_STEPS // 2} that CLR_TRACE_STEPS walks")
 
 
 def frame_buffers(sizes: Sizes) -> dict:
@@ -627,7 +745,7 @@ KERNELS = (
             "cube_texels",
         )
         + (Arg("out", "float4"),)
-        + _outputs("rgb", "distance", "stats")
+        + _outputs("rgb", "distance", "stats", "trace_flag")
         + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect"),
     ),
     Kernel(
@@ -636,12 +754,74 @@ KERNELS = (
         "CLR_WG_OUTPUT",
         (Arg("rgb", "float16", const=True), Arg("srgb", "uchar16")) + _ints("num_chunks"),
     ),
+    Kernel(
+        "morton_codes",
+        "bvh",
+        "CLR_WG_BVH",
+        _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris", "num_keys"),
+    ),
+    Kernel("sort_blocks", "bvh", "CLR_SORT_BLOCK / 2", _outputs("bvh_keys", "bvh_values")),
+    Kernel("sort_global", "bvh", "CLR_WG_BVH", _outputs("bvh_keys", "bvh_values") + _ints("k", "j")),
+    Kernel("sort_local", "bvh", "CLR_SORT_BLOCK / 2", _outputs("bvh_keys", "bvh_values") + _ints("k")),
+    Kernel(
+        "bvh_leaves",
+        "bvh",
+        "CLR_WG_BVH",
+        _inputs("tris", "pos_world", "object_flags", "bvh_values")
+        + _outputs("bvh_tri_v", "bvh_tri_id", "bvh_lo", "bvh_hi")
+        + _ints("num_leaves"),
+    ),
+    Kernel("bvh_level", "bvh", "CLR_WG_BVH", _outputs("bvh_lo", "bvh_hi") + _ints("level_first")),
+    Kernel(
+        "trace_nearest",
+        "trace",
+        "CLR_WG_TRACE",
+        _inputs("ray_origin", "ray_dir", "bvh_lo", "bvh_hi", "bvh_tri_v", "bvh_tri_id")
+        + _outputs("ray_hit", "ray_hit_id")
+        + _ints("num_rays", "num_leaves"),
+    ),
+    Kernel(
+        "reflect_rays",
+        "reflect",
+        "CLR_WG_REFLECT",
+        _inputs("vis_id", "tris", "pos_clip", "pos_world", "nrm_world", "objects", "object_flags", "views", "view_info")
+        + _outputs("trace_flag", "ray_origin", "ray_dir", "trace_accum", "stats")
+        + _floats("ray_offset"),
+    ),
+    Kernel(
+        "shade_hits",
+        "reflect",
+        "CLR_WG_REFLECT",
+        _inputs(
+            "ray_hit",
+            "ray_hit_id",
+            "tris",
+            "pos_world",
+            "nrm_world",
+            "uvs",
+            "objects",
+            "object_flags",
+            "lights",
+            "tex_table",
+            "texels",
+            "env_texels",
+        )
+        + _outputs("ray_origin", "ray_dir", "trace_accum")
+        + _ints("num_rays", "num_lights", "env_size", "last_bounce")
+        + _floats("ray_offset"),
+    ),
+    Kernel(
+        "composite_rays",
+        "reflect",
+        "CLR_WG_REFLECT",
+        _inputs("trace_accum") + _outputs("rgb") + _ints("num_rays"),
+    ),
     # Not a stage: host/ceilings.py's measurements of the device's bandwidth and arithmetic.
     Kernel("copy_float16", "ceilings", "CLR_WG_CEIL", (Arg("src", "float16", const=True), Arg("dst", "float16"))),
     Kernel("madd_float16", "ceilings", "CLR_WG_CEIL", (Arg("data", "float16"),) + _floats("b", "c")),
 )
 KERNEL = {k.name: k for k in KERNELS}
-STAGES = ("vertex", "setup", "bin", "raster", "shade", "output")
+STAGES = ("vertex", "setup", "bin", "raster", "shade", "bvh", "trace", "reflect", "output")
 
 
 def kernel_args(kernel: str, bindings: dict) -> list:
@@ -686,10 +866,18 @@ KNOBS = (
     Knob("CLR_GUARD_BAND", "8192", ("common/fixed.h",), host="fixed; with CLR_MAX_VIEWPORT bounds the edge values"),
     Knob("CLR_WG_SHADE", "2", ("shade.cl",), "wg_shade"),
     Knob("CLR_SHADE_LANES", "16", ("common/lanes.h",), "shade_lanes"),
-    Knob("CLR_MAX_LIGHTS", "16", ("shade.cl",), host="scene.model.MAX_LIGHTS"),
+    Knob("CLR_MAX_LIGHTS", "16", ("common/lighting.h",), host="scene.model.MAX_LIGHTS"),
     Knob("CLR_MARCH_STEPS", "32", ("shade.cl",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("shade.cl",), "march_refine"),
+    Knob("CLR_HYBRID_GAP", "1.0f", ("shade.cl",), host="fixed: march steps of residual gap past which hybrid traces"),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
+    Knob("CLR_WG_BVH", "64", ("bvh.cl",), "wg_bvh"),
+    Knob("CLR_SORT_BLOCK", "256", ("bvh.cl",), "sort_block"),
+    Knob("CLR_BVH_LEAF", "4", ("bvh.cl", "trace.cl"), "bvh_leaf"),
+    Knob("CLR_WG_TRACE", "64", ("trace.cl",), "wg_trace"),
+    Knob("CLR_TRACE_STACK", "32", ("trace.cl",), "trace_stack"),
+    Knob("CLR_TRACE_STEPS", "(1 << 22)", ("trace.cl",), host="fixed; the host keeps 2 * num_leaves below it"),
+    Knob("CLR_WG_REFLECT", "4", ("reflect.cl",), "wg_reflect"),
     Knob(
         "CLR_PREFETCH_AHEAD",
         "0",

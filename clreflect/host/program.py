@@ -22,6 +22,9 @@ STAGE_FILES = {
     "raster": "raster.cl",
     "shade": "shade.cl",
     "output": "output.cl",
+    "bvh": "bvh.cl",
+    "trace": "trace.cl",
+    "reflect": "reflect.cl",
 }
 
 
@@ -58,6 +61,12 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_WG_OUTPUT={s.wg_output}",
         f"-DCLR_MARCH_STEPS={s.march_steps}",
         f"-DCLR_MARCH_REFINE={s.march_refine}",
+        f"-DCLR_WG_BVH={s.wg_bvh}",
+        f"-DCLR_SORT_BLOCK={s.sort_block}",
+        f"-DCLR_BVH_LEAF={s.bvh_leaf}",
+        f"-DCLR_WG_TRACE={s.wg_trace}",
+        f"-DCLR_TRACE_STACK={s.trace_stack}",
+        f"-DCLR_WG_REFLECT={s.wg_reflect}",
     ]
     if s.cube_filter == "nearest":
         options.append("-DCLR_CUBE_NEAREST")

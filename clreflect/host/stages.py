@@ -14,7 +14,7 @@ import pyopencl as cl
 from . import contract
 
 # OpenCL C scalar argument types to NumPy's.
-SCALAR_DTYPES = {"int": np.int32}
+SCALAR_DTYPES = {"int": np.int32, "float": np.float32}
 
 
 class Launcher:
@@ -177,3 +177,88 @@ class OutputStage(Stage):
     def enqueue(self, queue, b, num_pixels, wait_for=()):
         num_chunks = 3 * -(-num_pixels // 16)
         return self._enqueue(queue, (num_chunks,), dict(b, num_chunks=num_chunks), wait_for)
+
+
+class BvhStage(Stage):
+    """World-space triangles (pos_world, tris) to the BVH: bvh_lo / bvh_hi node boxes (an
+    implicit complete binary tree, 2 * num_leaves) and the leaf-ordered bvh_tri_v / bvh_tri_id.
+
+    Launches (bvh.cl): morton_codes; a bitonic sort of the num_keys keys (sort_blocks, then per
+    wider stage sort_global for the steps wider than a block and sort_local for the rest);
+    bvh_leaves; bvh_level per level, bottom up.
+    """
+
+    name, kernel_name = "bvh", "bvh_leaves"
+
+    def __init__(self, program: cl.Program, local_size: int, sort_block: int, leaf: int):
+        super().__init__(program, local_size)
+        self.morton = Launcher(program, "morton_codes")
+        self.sort_blocks = Launcher(program, "sort_blocks")
+        self.sort_global = Launcher(program, "sort_global")
+        self.sort_local = Launcher(program, "sort_local")
+        self.level = Launcher(program, "bvh_level")
+        self.sort_block, self.leaf = sort_block, leaf
+
+    def enqueue(self, queue, b, num_tris, num_keys, wait_for=()):
+        """The build's launches, chained; returns their events in order."""
+        wg, half = (self.local_size,), (self.sort_block // 2,)
+        num_leaves = num_keys // self.leaf
+        args = dict(b, num_tris=num_tris, num_keys=num_keys, num_leaves=num_leaves)
+        events = [self.morton(queue, (num_keys,), wg, args, wait_for)]
+        events.append(self.sort_blocks(queue, (num_keys // 2,), half, args, events[-1:]))
+        k = 2 * self.sort_block
+        while k <= num_keys:
+            j = k // 2
+            while j >= self.sort_block:
+                events.append(self.sort_global(queue, (num_keys // 2,), wg, dict(args, k=k, j=j), events[-1:]))
+                j //= 2
+            events.append(self.sort_local(queue, (num_keys // 2,), half, dict(args, k=k), events[-1:]))
+            k *= 2
+        events.append(self._enqueue(queue, (num_leaves,), args, events[-1:]))
+        level = num_leaves // 2
+        while level >= 1:
+            events.append(self.level(queue, (level,), wg, dict(args, level_first=level), events[-1:]))
+            level //= 2
+        return events
+
+
+class TraceStage(Stage):
+    """Rays (ray_origin with its weight in w, ray_dir) to their nearest hits through the BVH:
+    ray_hit (u, v, t, 0) and ray_hit_id, a ray per work-item."""
+
+    name, kernel_name = "trace", "trace_nearest"
+
+    def enqueue(self, queue, b, num_rays, num_leaves, wait_for=()):
+        return self._enqueue(queue, (num_rays,), dict(b, num_rays=num_rays, num_leaves=num_leaves), wait_for)
+
+
+class ReflectStage(Stage):
+    """The main view's traced reflections (reflect.cl): reflect_rays makes each traced mirror
+    pixel's ray, shade_hits lights its hit after each trace (and continues mirrored rays),
+    composite_rays mixes the gathered colours into rgb."""
+
+    name, kernel_name = "reflect", "shade_hits"
+
+    def __init__(self, program: cl.Program, local_size: int, lanes: int, run: int = 16):
+        super().__init__(program, local_size)
+        self.rays = Launcher(program, "reflect_rays")
+        self.composite = Launcher(program, "composite_rays")
+        self.lanes, self.run = lanes, run
+
+    def enqueue_rays(self, queue, b, width, height, ray_offset, wait_for=()):
+        args = dict(b, ray_offset=ray_offset)
+        return self.rays(queue, (-(-width // self.run), height), (self.local_size, 1), args, wait_for)
+
+    def enqueue_hits(self, queue, b, num_rays, num_lights, env_size, last_bounce, ray_offset, wait_for=()):
+        args = dict(
+            b,
+            num_rays=num_rays,
+            num_lights=num_lights,
+            env_size=env_size,
+            last_bounce=int(last_bounce),
+            ray_offset=ray_offset,
+        )
+        return self._enqueue(queue, (-(-num_rays // self.lanes),), args, wait_for)
+
+    def enqueue_composite(self, queue, b, num_rays, wait_for=()):
+        return self.composite(queue, (num_rays,), (self.local_size,), dict(b, num_rays=num_rays), wait_for)

@@ -14,10 +14,12 @@
  *           and distance float per pixel, the arrays the host hands out (out is not touched)
  *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks:
  *           the direction alone, or for depth the box proxy's lookup).
+ *           trace_flag int x main-view pixels: 1 where a hybrid reflector's cube map cannot
+ *           answer (reflect.cl traces those pixels; shade leaves them their C_lit).
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
- *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
+ *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4), CLR_HYBRID_GAP (1.0f),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections),
  *        CLR_PREFETCH_AHEAD, CLR_ESTIMATES (common/target.h: CPU-only instructions the host
  *        sets from the device's profile, host/fitted.py).
@@ -30,20 +32,23 @@
 #include "common/lanes.h"
 #include "common/texture.h"
 #include "common/cubemap.h"
+#include "common/lighting.h"
 
 /* Small groups: PoCL gives each work-item of a group its own copy of the lane arrays (about
  * 6 KB), so that 8 work-items fill the 48 KB L1 data cache. */
 #ifndef CLR_WG_SHADE
 #define CLR_WG_SHADE 2
 #endif
-#ifndef CLR_MAX_LIGHTS
-#define CLR_MAX_LIGHTS 16
-#endif
 #ifndef CLR_MARCH_STEPS
 #define CLR_MARCH_STEPS 32
 #endif
 #ifndef CLR_MARCH_REFINE
 #define CLR_MARCH_REFINE 4
+#endif
+/* The hybrid method traces where a march's refined crossing leaves a gap wider than this many
+ * march steps. */
+#ifndef CLR_HYBRID_GAP
+#define CLR_HYBRID_GAP 1.0f
 #endif
 /* The march covers this multiple of the distance to the box proxy's exit. */
 #define CLR_MARCH_REACH 1.5f
@@ -58,55 +63,6 @@ static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict 
 #else
     return sample_cube_bilinear_lanes(texels, size, d);
 #endif
-}
-
-/* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
- * times faster than pow() on PoCL), else exp2(n log2 x). */
-#define CLR_POW_BITS 13
-static inline lane_float spec_pow(lane_float x, float n)
-{
-    if (n >= (float)(1 << CLR_POW_BITS) || n != floor_inline(n))
-        return exp2(n * log2(CLR_MAX(x, 1e-30f)));
-    lane_float result = (lane_float)(1.0f), square = x;
-    for (int e = (int)n; e != 0; e >>= 1) {
-        if (e & 1)
-            result *= square;
-        square *= square;
-    }
-    return result;
-}
-
-/* Eq. 2-7 per lane, for one material (specular colour C_s, shininess n, Blinn or Phong):
- * C_lit = max(emissive, C_a I_a + sum(C_d I_d max(N.L, 0) + specular)). */
-static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_vec3 base, lane_vec3 emissive,
-                                  float4 specular, float shininess, int blinn,
-                                  __global const float4 *restrict lights, int num_lights)
-{
-    lane_vec3 sum = lv_mul(base, lv_splat(lights[0]));
-    /* Matte materials (C_s = 0, walls and floors mostly) skip the specular power entirely. */
-    int shiny = specular.x != 0.0f || specular.y != 0.0f || specular.z != 0.0f;
-    /* Phong's R = (-V) - 2N((-V).N) mirrors the view vector to meet L, for shiny Phong
-     * materials only (Blinn uses N.H). */
-    lane_vec3 r = v;
-    if (shiny && !blinn)
-        r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
-    for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
-        if (i >= num_lights)
-            break;
-        lane_vec3 light_color = lv_splat(lights[2 + 2 * i]);
-        lane_vec3 l = lv_normalize(lv_sub(lv_splat(lights[1 + 2 * i]), p));
-        /* Only the side facing the light (N.L > 0) receives it, diffuse and specular. */
-        lane_float ndl = lv_dot(n, l);
-        lane_int lit = ndl > 0.0f;
-        lane_vec3 term = lv_scale(base, lit ? ndl : (lane_float)(0.0f));
-        if (shiny) {
-            lane_float cos_spec = blinn ? lv_dot(n, lv_normalize(lv_add(l, v))) : lv_dot(r, l);
-            lane_float spec = spec_pow(CLR_MAX(cos_spec, 0.0f), shininess);
-            term = lv_add(term, lv_scale(lv_splat(specular), lit ? spec : (lane_float)(0.0f)));
-        }
-        sum = lv_add(sum, lv_mul(light_color, term));
-    }
-    return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
 }
 
 /* Per component of r: |r| below CLR_DIR_EPS replaced by +-CLR_DIR_EPS. */
@@ -143,7 +99,7 @@ static inline lane_float march_gap_lanes(__global const float4 *restrict texels,
 static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mine,
                                            __global const float4 *restrict obj,
                                            __global const float4 *restrict texels, int size,
-                                           __global int *restrict stats)
+                                           __global int *restrict stats, lane_int *unanswered)
 {
     lane_float zero = (lane_float)(0.0f), one = (lane_float)(1.0f);
     lane_float t_box = box_exit_lanes(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
@@ -185,7 +141,13 @@ static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mi
     if (lanes_any(escaped))
         atomic_add(stats + CLR_STAT_DEPTH_ESCAPE, lanes_set(escaped));
     /* Regula falsi converges from one side only: keep the end nearer the surface. */
-    lane_float t_hit = crossed ? (lane_abs(g_lo) < lane_abs(g_hi) ? t_lo : t_hi) : t_box;
+    lane_int lo_nearer = lane_abs(g_lo) < lane_abs(g_hi);
+    lane_float t_hit = crossed ? (lo_nearer ? t_lo : t_hi) : t_box;
+    /* A crossing whose gap stays wide is a jump in the stored distances (the ray passes behind
+     * what B' sees), not a surface: there, as where the march escapes, the map has no answer. */
+    lane_float gap = lane_abs(lo_nearer ? g_lo : g_hi);
+    lane_int jump = crossed & (gap > CLR_HYBRID_GAP * (t_end * (1.0f / (float)CLR_MARCH_STEPS)));
+    *unanswered = mine & (escaped | jump);
     lane_int along = crossed | (t_box > 0.0f);
     lane_vec3 d = lv_add(lv(along ? from_probe.x : zero, along ? from_probe.y : zero, along ? from_probe.z : zero),
                          lv_scale(ray, along ? t_hit : one));
@@ -238,6 +200,22 @@ static inline lane_vec3 reflection_lookup_lanes(int method, lane_vec3 b, lane_ve
     from_probe = lv(miss ? zero : from_probe.x, miss ? zero : from_probe.y, miss ? zero : from_probe.z);
     lane_vec3 d = lv_add(from_probe, lv_scale(r, miss ? one : t));
     return lv(mine ? d.x : one, mine ? d.y : zero, mine ? d.z : zero);
+}
+
+/* The hybrid method's lanes whose cube map cannot answer: those the march left unanswered,
+ * or every shown lane of a reflector whose reflected rays may hit itself (not convex), which
+ * its own cube map leaves out. Marked in trace_flag for reflect.cl from pixel first_pixel. */
+static inline lane_int mark_traced_lanes(__global int *restrict trace_flag, int first_pixel, lane_int shown,
+                                         lane_int unanswered, int convex)
+{
+    lane_ints traced = {convex ? unanswered : shown};
+    if (lanes_any(traced.v)) {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (traced.s[l])
+                trace_flag[first_pixel + l] = 1;
+        }
+    }
+    return traced.v;
 }
 
 /* The phases below are called once each, so that the compiler inlines them (a call would spill
@@ -389,7 +367,8 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                                   __global const float4 *restrict view_rows, __global const float4 *restrict lights,
                                   int num_lights, __global const int4 *restrict tex_table,
                                   __global const float4 *restrict texels, __global const float4 *restrict cube_texels,
-                                  __global int *restrict stats, int reflect)
+                                  __global int *restrict stats, int reflect, __global int *restrict trace_flag,
+                                  int first_pixel)
 {
     __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
     float4 eye = view_rows[CLR_VIEW_EYE];
@@ -442,12 +421,17 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
         if (reflect && cube.x >= 0) {
             lane_int shown = mine & hit;
             __global const float4 *restrict cube_map = cube_texels + cube.w;
-            lane_vec3 d = cube.y == CLR_METHOD_DEPTH
+            lane_int unanswered = (lane_int)(0);
+            lane_vec3 d = cube.y == CLR_METHOD_DEPTH || cube.y == CLR_METHOD_HYBRID
                               ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
-                                                   cube_map, cube.z, stats)
+                                                   cube_map, cube.z, stats, &unanswered)
                               : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
+            if (cube.y == CLR_METHOD_HYBRID)
+                unanswered = mark_traced_lanes(trace_flag, first_pixel, shown, unanswered,
+                                               object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x);
             lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
-            float k = e.w;
+            /* Lanes left to a traced ray keep C_lit alone; reflect.cl mixes in the ray's colour. */
+            lane_float k = unanswered ? (lane_float)(0.0f) : (lane_float)(e.w);
             lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
                      lit.z * (1.0f - k) + c_refl.z * k);
         }
@@ -545,6 +529,7 @@ void shade_pixels(__global const int *restrict vis_id,
                   __global float *restrict rgb,
                   __global float *restrict distance,
                   __global int *restrict stats,
+                  __global int *restrict trace_flag,
                   int num_verts, int num_lights, int env_size, int view_first, int out_offset,
                   int reflect)
 {
@@ -568,7 +553,7 @@ void shade_pixels(__global const int *restrict vis_id,
     surface_sums sums = triangle_rounds(ids, nx, ny, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs);
     lane_floats dist;
     lane_vec3 color = object_rounds(&sums, ids, &dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
-                                    texels, cube_texels, stats, reflect);
+                                    texels, cube_texels, stats, reflect, trace_flag, at.row + at.x0);
     lane_floats c_r = {color.x}, c_g = {color.y}, c_b = {color.z};
     if (sums.background)
         background_lanes(ids, nx, ny, at.num_lanes, view_rows, env_texels, env_size, &c_r, &c_g, &c_b);

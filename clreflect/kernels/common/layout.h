@@ -20,8 +20,9 @@
 
 /* Per object, int4 rows of `object_flags`. */
 #define CLR_OFL_SHADING 0          /* x = specular model, y = cull mode, z = color texture, w = emissive texture (-1: none) */
-#define CLR_OFL_CUBE 1             /* x = cube-map index (-1: not reflective), y = method, z = face size, w = first texel */
-#define CLR_OFL_ROWS 2
+#define CLR_OFL_CUBE 1             /* x = cube-map index (-1: none), y = method, z = face size, w = first texel */
+#define CLR_OFL_TRACE 2            /* x = 1 where no reflected ray can hit the object itself (convex), y, z, w unused */
+#define CLR_OFL_ROWS 3
 
 /* Per view, float4 rows of `views`. */
 #define CLR_VIEW_CLIP_FROM_WORLD 0 /* rows 0..3 */
@@ -49,6 +50,8 @@
 #define CLR_METHOD_SPHERE 2
 #define CLR_METHOD_BOX 3
 #define CLR_METHOD_DEPTH 4
+#define CLR_METHOD_TRACED 5
+#define CLR_METHOD_HYBRID 6
 
 /* tex_table w: flag bits */
 #define CLR_TEX_NEAREST 1
@@ -61,6 +64,8 @@
 #define CLR_STAT_SPHERE_MISS 0     /* sphere_misses, shade */
 #define CLR_STAT_BOX_MISS 1        /* box_misses, shade */
 #define CLR_STAT_DEPTH_ESCAPE 2    /* depth_escapes, shade */
+#define CLR_STAT_TRACED 3          /* traced_pixels, reflect */
+#define CLR_STAT_TRACE_CANDIDATES 4 /* trace_candidates, reflect */
 
 /* Setup records (one triangle piece each), structure of arrays:
  *   rec_edge_a  int4   (A0, A1, A2, tri_id): edge functions' x coefficients, fixed point

@@ -1,0 +1,268 @@
+/* reflect.cl: the traced-reflection stage, mirror pixels to reflected rays and their colours.
+ *
+ * Consumes: vis_id, tris, pos_clip (view 0's, the first num_verts), pos_world, nrm_world, uvs,
+ *           objects, object_flags, views, view_info, lights, tex_table, texels, env_texels (as
+ *           shade.cl); trace_flag int x main-view pixels (shade.cl, hybrid reflectors);
+ *           ray_hit float4 / ray_hit_id int x main-view pixels (trace.cl)
+ * Produces: ray_origin, ray_dir float4 x main-view pixels: each pixel's current ray (world
+ *           space; origin.w = the weight its colour carries into the pixel, 0: none)
+ *           trace_accum float4 x main-view pixels: rgb gathered along the pixel's rays, w = the
+ *           reflectivity k of the pixel's own surface (0: not traced)
+ *           rgb float x 3 per main-view pixel: C = (1 - k) C_lit + k C_traced where traced
+ *           stats[CLR_STAT_TRACED], [CLR_STAT_TRACE_CANDIDATES]: traced pixels, and the pixels
+ *           of traced and hybrid reflectors
+ * Three kernels. reflect_rays (NDRange (width / CLR_REFLECT_RUN rounded up, height)): per pixel
+ * of a traced reflector, or of a hybrid one where shade.cl set trace_flag (cleared here for
+ * the next frame), the surface point, shading normal and view vector rebuilt from the
+ * visibility buffer as shade.cl builds them, and the mirrored ray leaving it ray_offset off the
+ * surface on the eye's side. shade_hits (a work-item per CLR_SHADE_LANES rays), once per
+ * bounce after trace.cl: each hit lit with common/lighting.h (C_lit of the hit surface, seen
+ * from the reflection point: V = -dir), weighted into trace_accum; a hit on a reflective
+ * surface adds (1 - k) of it and, unless last_bounce, continues as the mirrored ray with weight
+ * times k; a miss adds the static environment along the ray (black without one).
+ * composite_rays (a work-item per pixel): the gathered colour mixed into rgb before output.
+ * Knobs: CLR_WG_REFLECT (4), CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS
+ *        (common/lighting.h).
+ */
+#include "common/layout.h"
+#include "common/vecmath.h"
+#include "common/lanes.h"
+#include "common/texture.h"
+#include "common/cubemap.h"
+#include "common/lighting.h"
+
+#ifndef CLR_WG_REFLECT
+#define CLR_WG_REFLECT 4
+#endif
+/* Pixels one reflect_rays work-item takes along a row (one stats update each). */
+#define CLR_REFLECT_RUN 16
+
+/* The ray leaving surface point p with unit shading normal n, mirrored from the unit direction
+ * `incoming`: its start is `offset` off the surface on the incoming ray's side. */
+static inline void mirrored_ray(float4 p, float4 n, float4 incoming, float offset, float4 *origin, float4 *dir)
+{
+    float d_dot_n = dot3(incoming, n);
+    float side = d_dot_n > 0.0f ? -offset : offset;
+    *origin = (float4)(p.x + side * n.x, p.y + side * n.y, p.z + side * n.z, 0.0f);
+    *dir = normalize3(incoming - n * (2.0f * d_dot_n));
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_REFLECT, 1, 1)))
+void reflect_rays(__global const int *restrict vis_id,
+                  __global const int4 *restrict tris,
+                  __global const float4 *restrict pos_clip,
+                  __global const float4 *restrict pos_world,
+                  __global const float4 *restrict nrm_world,
+                  __global const float4 *restrict objects,
+                  __global const int4 *restrict object_flags,
+                  __global const float4 *restrict views,
+                  __global const int4 *restrict view_info,
+                  __global int *restrict trace_flag,
+                  __global float4 *restrict ray_origin,
+                  __global float4 *restrict ray_dir,
+                  __global float4 *restrict trace_accum,
+                  __global int *restrict stats,
+                  float ray_offset)
+{
+    int4 size = view_info[CLR_VINFO_SIZE];
+    int x0 = get_global_id(0) * CLR_REFLECT_RUN, y = get_global_id(1);
+    if (x0 >= size.x)
+        return;
+    float4 eye = views[CLR_VIEW_EYE];
+    /* Pixel centres in NDC, as shade.cl samples them. */
+    float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
+    int traced = 0, candidates = 0;
+    for (int l = 0; l < CLR_REFLECT_RUN; ++l) {
+        int x = x0 + l;
+        if (x >= size.x)
+            break;
+        int pixel = size.w + y * size.x + x;
+        int id = vis_id[pixel];
+        int flagged = trace_flag[pixel];
+        if (flagged)
+            trace_flag[pixel] = 0;
+        float4 origin = (float4)(0.0f), dir = (float4)(0.0f);
+        float k = 0.0f;
+        int4 t = tris[CLR_MAX(id, 0)];
+        int4 cube = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_CUBE];
+        float reflectivity = objects[t.w * CLR_OBJ_ROWS + CLR_OBJ_EMISSIVE].w;
+        int candidate = id >= 0 && reflectivity > 0.0f && (cube.y == CLR_METHOD_TRACED || cube.y == CLR_METHOD_HYBRID);
+        candidates += candidate;
+        if (candidate && (cube.y == CLR_METHOD_TRACED || flagged)) {
+            /* shade.cl's perspective-correct barycentrics: b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1)
+             * over clip-space (x, y, w); their sum is negative on a back face. */
+            float nx = ((float)x + 0.5f) * (2.0f / (float)size.x) - 1.0f;
+            float4 c0 = pos_clip[t.x], c1 = pos_clip[t.y], c2 = pos_clip[t.z];
+            float b0 = nx * (c1.y * c2.w - c1.w * c2.y) + ny * (c1.w * c2.x - c1.x * c2.w) + (c1.x * c2.y - c1.y * c2.x);
+            float b1 = nx * (c2.y * c0.w - c2.w * c0.y) + ny * (c2.w * c0.x - c2.x * c0.w) + (c2.x * c0.y - c2.y * c0.x);
+            float b2 = nx * (c0.y * c1.w - c0.w * c1.y) + ny * (c0.w * c1.x - c0.x * c1.w) + (c0.x * c1.y - c0.y * c1.x);
+            float b_sum = b0 + b1 + b2;
+            float inv_sum = 1.0f / b_sum;
+            float4 p = (pos_world[t.x] * b0 + pos_world[t.y] * b1 + pos_world[t.z] * b2) * inv_sum;
+            float4 n = normalize3((nrm_world[t.x] * b0 + nrm_world[t.y] * b1 + nrm_world[t.z] * b2) * inv_sum);
+            int two_sided = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_NONE;
+            n = two_sided && b_sum < 0.0f ? -n : n;
+            mirrored_ray(p, n, normalize3(p - eye), ray_offset, &origin, &dir);
+            k = reflectivity;
+            origin.w = k;
+            ++traced;
+        }
+        ray_origin[pixel] = origin;
+        ray_dir[pixel] = dir;
+        trace_accum[pixel] = (float4)(0.0f, 0.0f, 0.0f, k);
+    }
+    /* Counters, once per work-item that has any (not per ray). */
+    if (traced)
+        atomic_add(stats + CLR_STAT_TRACED, traced);
+    if (candidates)
+        atomic_add(stats + CLR_STAT_TRACE_CANDIDATES, candidates);
+}
+
+/* What shade_hits gathers per lane before lighting: the hit point, its shading normal (turned
+ * towards the ray on two-sided back faces), its uv, the ray and the hit's object. */
+typedef struct {
+    lane_floats px, py, pz, nx, ny, nz, u, v, dx, dy, dz, weight;
+    lane_ints obj, hit;
+} ray_lanes;
+
+static inline ray_lanes gather_hits(int first, int num_rays, __global const float4 *restrict ray_origin,
+                                    __global const float4 *restrict ray_dir, __global const float4 *restrict ray_hit,
+                                    __global const int *restrict ray_hit_id, __global const int4 *restrict tris,
+                                    __global const float4 *restrict pos_world,
+                                    __global const float4 *restrict nrm_world, __global const float2 *restrict uvs,
+                                    __global const int4 *restrict object_flags)
+{
+    ray_lanes r;
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        int i = first + l;
+        float4 org = i < num_rays ? ray_origin[i] : (float4)(0.0f);
+        float4 d = org.w > 0.0f ? ray_dir[i] : (float4)(0.0f, 0.0f, 1.0f, 0.0f);
+        int id = org.w > 0.0f ? ray_hit_id[i] : -1;
+        /* Lanes without a hit light a fixed finite point. */
+        float4 p = (float4)(0.0f), n = (float4)(0.0f, 0.0f, 1.0f, 0.0f);
+        float2 uv = (float2)(0.0f);
+        int obj = 0;
+        if (id >= 0) {
+            int4 t = tris[id];
+            float4 h = ray_hit[i];
+            float b0 = 1.0f - h.x - h.y;
+            float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
+            p = w0 * b0 + w1 * h.x + w2 * h.y;
+            n = normalize3(nrm_world[t.x] * b0 + nrm_world[t.y] * h.x + nrm_world[t.z] * h.y);
+            uv = uvs[t.x] * b0 + uvs[t.y] * h.x + uvs[t.z] * h.y;
+            int back = dot3(cross3(w1 - w0, w2 - w0), d) > 0.0f;
+            n = back && object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_NONE ? -n : n;
+            obj = t.w;
+        }
+        r.px.s[l] = p.x;
+        r.py.s[l] = p.y;
+        r.pz.s[l] = p.z;
+        r.nx.s[l] = n.x;
+        r.ny.s[l] = n.y;
+        r.nz.s[l] = n.z;
+        r.u.s[l] = uv.x;
+        r.v.s[l] = uv.y;
+        r.dx.s[l] = d.x;
+        r.dy.s[l] = d.y;
+        r.dz.s[l] = d.z;
+        r.weight.s[l] = CLR_MAX(org.w, 0.0f);
+        r.obj.s[l] = obj;
+        r.hit.s[l] = id >= 0 ? -1 : 0;
+    }
+    return r;
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_REFLECT, 1, 1)))
+void shade_hits(__global const float4 *restrict ray_hit,
+                __global const int *restrict ray_hit_id,
+                __global const int4 *restrict tris,
+                __global const float4 *restrict pos_world,
+                __global const float4 *restrict nrm_world,
+                __global const float2 *restrict uvs,
+                __global const float4 *restrict objects,
+                __global const int4 *restrict object_flags,
+                __global const float4 *restrict lights,
+                __global const int4 *restrict tex_table,
+                __global const float4 *restrict texels,
+                __global const float4 *restrict env_texels,
+                __global float4 *restrict ray_origin,
+                __global float4 *restrict ray_dir,
+                __global float4 *restrict trace_accum,
+                int num_rays, int num_lights, int env_size, int last_bounce, float ray_offset)
+{
+    int first = get_global_id(0) * CLR_SHADE_LANES;
+    if (first >= num_rays)
+        return;
+    ray_lanes r = gather_hits(first, num_rays, ray_origin, ray_dir, ray_hit, ray_hit_id, tris, pos_world, nrm_world,
+                              uvs, object_flags);
+    lane_vec3 p = lv(r.px.v, r.py.v, r.pz.v), n = lv(r.nx.v, r.ny.v, r.nz.v);
+    lane_vec3 v = lv(-r.dx.v, -r.dy.v, -r.dz.v);
+    lane_float zero = (lane_float)(0.0f);
+    lane_vec3 color = lv(zero, zero, zero);
+    lane_floats k = {zero};
+    /* One round per distinct object among the hit lanes, its material uniform (as shade.cl's
+     * object rounds); other lanes sample at the round's first lane. */
+    lane_int todo = r.hit.v;
+    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
+        if (!lanes_any(todo))
+            break;
+        int lead = lanes_first(todo);
+        int obj = r.obj.s[lead];
+        lane_int mine = todo & (r.obj.v == obj);
+        todo &= ~mine;
+        __global const float4 *restrict rows = objects + obj * CLR_OBJ_ROWS;
+        int4 flags = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_SHADING];
+        float4 c = rows[CLR_OBJ_COLOR], e = rows[CLR_OBJ_EMISSIVE];
+        lane_float tex_u = mine ? r.u.v : (lane_float)(r.u.s[lead]);
+        lane_float tex_v = mine ? r.v.v : (lane_float)(r.v.s[lead]);
+        lane_vec3 base = lv_splat(c), emissive = lv_splat(e);
+        if (flags.z >= 0)
+            base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], tex_u, tex_v));
+        if (flags.w >= 0)
+            emissive = sample_texture_lanes(texels, tex_table[flags.w], tex_u, tex_v);
+        lane_vec3 lit = lit_color(p, n, v, base, emissive, rows[CLR_OBJ_SPECULAR], c.w,
+                                  flags.x == CLR_SPECULAR_BLINN, lights, num_lights);
+        color = lv(mine ? lit.x : color.x, mine ? lit.y : color.y, mine ? lit.z : color.z);
+        k.v = mine ? (lane_float)(e.w) : k.v;
+    }
+    lane_floats c_r = {color.x}, c_g = {color.y}, c_b = {color.z};
+    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+        int i = first + l;
+        float weight = r.weight.s[l];
+        if (i >= num_rays || weight <= 0.0f)
+            continue;
+        float4 d = (float4)(r.dx.s[l], r.dy.s[l], r.dz.s[l], 0.0f);
+        float4 seen = (float4)(c_r.s[l], c_g.s[l], c_b.s[l], 0.0f);
+        float next_weight = 0.0f;
+        float4 origin = (float4)(0.0f), dir = d;
+        if (!r.hit.s[l]) {
+            seen = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, d) : (float4)(0.0f);
+        } else if (k.s[l] > 0.0f && !last_bounce) {
+            seen *= 1.0f - k.s[l];
+            next_weight = weight * k.s[l];
+            float4 hit_p = (float4)(r.px.s[l], r.py.s[l], r.pz.s[l], 0.0f);
+            float4 hit_n = (float4)(r.nx.s[l], r.ny.s[l], r.nz.s[l], 0.0f);
+            mirrored_ray(hit_p, hit_n, d, ray_offset, &origin, &dir);
+        }
+        float4 acc = trace_accum[i];
+        trace_accum[i] = (float4)(acc.x + weight * seen.x, acc.y + weight * seen.y, acc.z + weight * seen.z, acc.w);
+        origin.w = next_weight;
+        ray_origin[i] = origin;
+        ray_dir[i] = dir;
+    }
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_REFLECT, 1, 1)))
+void composite_rays(__global const float4 *restrict trace_accum, __global float *restrict rgb, int num_rays)
+{
+    int i = get_global_id(0);
+    if (i >= num_rays)
+        return;
+    float4 acc = trace_accum[i];
+    if (acc.w <= 0.0f)
+        return;
+    float keep = 1.0f - acc.w;
+    rgb[3 * i] = rgb[3 * i] * keep + acc.x;
+    rgb[3 * i + 1] = rgb[3 * i + 1] * keep + acc.y;
+    rgb[3 * i + 2] = rgb[3 * i + 2] * keep + acc.z;
+}

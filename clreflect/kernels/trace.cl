@@ -1,0 +1,194 @@
+/* trace.cl: the traversal stage, rays to their nearest triangle hits through the BVH.
+ *
+ * Consumes: ray_origin float4 x num_rays: world-space origin, w = the ray's weight (<= 0: no ray)
+ *           ray_dir    float4 x num_rays: world-space unit direction, w unused
+ *           bvh_lo, bvh_hi, bvh_tri_v, bvh_tri_id (bvh.cl): the hierarchy over num_leaves leaves
+ * Produces: ray_hit    float4 x num_rays: (u, v, t, 0), the hit's barycentric weights of its
+ *                      vertices 1 and 2 and its distance along the direction
+ *           ray_hit_id int    x num_rays: the hit triangle, -1 for a miss or no ray
+ * Hits are the nearest with t > 0 on live slots (v1.w = 1); back faces (cross(v1 - v0, v2 - v0) . dir > 0) of triangles
+ * marked culled in bvh_tri_v are passed through. The ray-triangle test is watertight (Woop,
+ * Benthin and Wald 2013: the triangle sheared into the ray's frame, edge functions compared
+ * with their signs): a ray through a shared edge or vertex hits at least one of the
+ * triangles. Its float-only variant keeps no double-precision fallback for edge functions
+ * that round to exactly zero (such a ray may hit both triangles, never neither).
+ * The traversal walks the implicit tree from the root, nearer child first, the other pushed
+ * on a stack of CLR_TRACE_STACK entries (the tree's depth, which the host checks against it),
+ * at most CLR_TRACE_STEPS node visits (the host keeps 2 num_leaves below it, so no walk is
+ * cut short).
+ * NDRange (num_rays rounded up to CLR_WG_TRACE), a ray per work-item.
+ * Knobs: CLR_WG_TRACE (64), CLR_TRACE_STACK (32), CLR_TRACE_STEPS (1 << 22), CLR_BVH_LEAF (4).
+ */
+#include "common/layout.h"
+#include "common/ops.h"
+#include "common/vecmath.h"
+
+/* Watertightness needs the edge functions rounded as written: a fused a*b - c*d of equal
+ * products is not zero, so contraction would let edge and degenerate cases through. */
+#pragma OPENCL FP_CONTRACT OFF
+
+#ifndef CLR_WG_TRACE
+#define CLR_WG_TRACE 64
+#endif
+#ifndef CLR_TRACE_STACK
+#define CLR_TRACE_STACK 32
+#endif
+#ifndef CLR_TRACE_STEPS
+#define CLR_TRACE_STEPS (1 << 22)
+#endif
+#ifndef CLR_BVH_LEAF
+#define CLR_BVH_LEAF 4
+#endif
+/* Direction components below this are replaced, so that no slab test divides by zero. */
+#define CLR_TRACE_DIR_EPS 1e-18f
+/* Farther than any hit: the nearest-hit distance before the first hit. */
+#define CLR_TRACE_FAR 1e30f
+/* Box exits are stretched by 1 + 2 gamma(3) (Ize 2013), so rounding of the slab distances
+ * never drops a box a hit lies in. */
+#define CLR_SLAB_STRETCH 1.00000036f
+
+/* Per ray: the Woop frame (the axis of the direction's largest component last, the shear
+ * that makes the direction that axis) and the slab test's inverse direction. */
+typedef struct {
+    float4 org, inv_dir;
+    int4 axes;
+    float sx, sy, sz;
+} ray_frame;
+
+static inline float component(float4 v, int k) { return k == 0 ? v.x : (k == 1 ? v.y : v.z); }
+
+/* v's components in the order axes.x, axes.y, axes.z. */
+static inline float4 permute(float4 v, int4 axes)
+{
+    return (float4)(component(v, axes.x), component(v, axes.y), component(v, axes.z), 0.0f);
+}
+
+static inline ray_frame frame_of(float4 org, float4 dir)
+{
+    ray_frame f;
+    f.org = org;
+    float4 safe = (float4)(CLR_ABS(dir.x) < CLR_TRACE_DIR_EPS ? CLR_TRACE_DIR_EPS : dir.x,
+                           CLR_ABS(dir.y) < CLR_TRACE_DIR_EPS ? CLR_TRACE_DIR_EPS : dir.y,
+                           CLR_ABS(dir.z) < CLR_TRACE_DIR_EPS ? CLR_TRACE_DIR_EPS : dir.z, 1.0f);
+    f.inv_dir = (float4)(1.0f / safe.x, 1.0f / safe.y, 1.0f / safe.z, 0.0f);
+    float ax = CLR_ABS(dir.x), ay = CLR_ABS(dir.y), az = CLR_ABS(dir.z);
+    int kz = ax >= ay ? (ax >= az ? 0 : 2) : (ay >= az ? 1 : 2);
+    int kx = kz == 2 ? 0 : kz + 1;
+    int ky = kx == 2 ? 0 : kx + 1;
+    float dz = component(dir, kz);
+    /* Swapping x and y keeps the triangle's winding for a direction along -z. */
+    if (dz < 0.0f) {
+        int swap = kx;
+        kx = ky;
+        ky = swap;
+    }
+    f.axes = (int4)(kx, ky, kz, 3);
+    f.sx = component(dir, kx) / dz;
+    f.sy = component(dir, ky) / dz;
+    f.sz = 1.0f / dz;
+    return f;
+}
+
+/* The box's entry distance along the ray if it is entered before t_max, else -1. */
+static inline float enter_box(ray_frame f, float4 lo, float4 hi, float t_max)
+{
+    float4 t0 = (lo - f.org) * f.inv_dir, t1 = (hi - f.org) * f.inv_dir;
+    float4 near = CLR_MIN(t0, t1), far = CLR_MAX(t0, t1);
+    float t_in = CLR_MAX(CLR_MAX(near.x, near.y), CLR_MAX(near.z, 0.0f));
+    float t_out = CLR_MIN(CLR_MIN(far.x, far.y), far.z) * CLR_SLAB_STRETCH;
+    return t_in <= t_out && t_in < t_max ? t_in : -1.0f;
+}
+
+/* Woop's test of triangle (v0, v1, v2) against the ray: whether it is hit at 0 < t < *t_best,
+ * which then becomes the hit's t, with u, v its barycentric weights of v1 and v2. */
+static inline int hit_triangle(ray_frame f, float4 dir, float4 v0, float4 v1, float4 v2, float *t_best, float *u,
+                               float *v)
+{
+    if (v1.w == 0.0f || (v0.w != 0.0f && dot3(cross3(v1 - v0, v2 - v0), dir) > 0.0f))
+        return 0;
+    float4 a = permute(v0 - f.org, f.axes), b = permute(v1 - f.org, f.axes), c = permute(v2 - f.org, f.axes);
+    float ax = a.x - f.sx * a.z, ay = a.y - f.sy * a.z;
+    float bx = b.x - f.sx * b.z, by = b.y - f.sy * b.z;
+    float cx = c.x - f.sx * c.z, cy = c.y - f.sy * c.z;
+    float e0 = cx * by - cy * bx, e1 = ax * cy - ay * cx, e2 = bx * ay - by * ax;
+    if ((e0 < 0.0f || e1 < 0.0f || e2 < 0.0f) && (e0 > 0.0f || e1 > 0.0f || e2 > 0.0f))
+        return 0;
+    float det = e0 + e1 + e2;
+    if (det == 0.0f)
+        return 0;
+    float t_scaled = (e0 * a.z + e1 * b.z + e2 * c.z) * f.sz;
+    /* t > 0 tested with det's sign folded in, before the division. */
+    float t_pos = det < 0.0f ? -t_scaled : t_scaled;
+    if (t_pos <= 0.0f)
+        return 0;
+    float inv_det = 1.0f / det;
+    float t = t_scaled * inv_det;
+    if (t >= *t_best)
+        return 0;
+    *t_best = t;
+    *u = e1 * inv_det;
+    *v = e2 * inv_det;
+    return 1;
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_TRACE, 1, 1)))
+void trace_nearest(__global const float4 *restrict ray_origin,
+                   __global const float4 *restrict ray_dir,
+                   __global const float4 *restrict bvh_lo,
+                   __global const float4 *restrict bvh_hi,
+                   __global const float4 *restrict bvh_tri_v,
+                   __global const int *restrict bvh_tri_id,
+                   __global float4 *restrict ray_hit,
+                   __global int *restrict ray_hit_id,
+                   int num_rays, int num_leaves)
+{
+    int i = get_global_id(0);
+    if (i >= num_rays)
+        return;
+    float4 org = ray_origin[i];
+    if (org.w <= 0.0f) {
+        ray_hit_id[i] = -1;
+        return;
+    }
+    float4 dir = ray_dir[i];
+    ray_frame f = frame_of(org, dir);
+    float t_best = CLR_TRACE_FAR, u = 0.0f, v = 0.0f;
+    int best_slot = -1;
+    /* The deferred farther children and their entry distances, skipped once a nearer hit is found. */
+    int stack[CLR_TRACE_STACK];
+    float stack_t[CLR_TRACE_STACK];
+    int depth = 0;
+    int node = enter_box(f, bvh_lo[1], bvh_hi[1], t_best) >= 0.0f ? 1 : 0;
+    for (int step = 0; step < CLR_TRACE_STEPS; ++step) {
+        if (node == 0) {
+            if (depth == 0)
+                break;
+            --depth;
+            if (stack_t[depth] >= t_best)
+                continue;
+            node = stack[depth];
+        }
+        if (node >= num_leaves) {
+            int first = (node - num_leaves) * CLR_BVH_LEAF;
+            for (int s = first; s < first + CLR_BVH_LEAF; ++s) {
+                if (hit_triangle(f, dir, bvh_tri_v[3 * s], bvh_tri_v[3 * s + 1], bvh_tri_v[3 * s + 2], &t_best, &u, &v))
+                    best_slot = s;
+            }
+            node = 0;
+            continue;
+        }
+        int left = 2 * node, right = left + 1;
+        float t_left = enter_box(f, bvh_lo[left], bvh_hi[left], t_best);
+        float t_right = enter_box(f, bvh_lo[right], bvh_hi[right], t_best);
+        if (t_left >= 0.0f && t_right >= 0.0f) {
+            int left_first = t_left <= t_right;
+            stack[depth] = left_first ? right : left;
+            stack_t[depth++] = left_first ? t_right : t_left;
+            node = left_first ? left : right;
+        } else {
+            node = t_left >= 0.0f ? left : (t_right >= 0.0f ? right : 0);
+        }
+    }
+    ray_hit[i] = (float4)(u, v, best_slot >= 0 ? t_best : 0.0f, 0.0f);
+    ray_hit_id[i] = best_slot >= 0 ? bvh_tri_id[best_slot] : -1;
+}
