@@ -52,6 +52,17 @@ OPS = {
     # bits (6), the log2 polynomial (12) and scale (3), floor (5), the exp2 polynomial (10)
     # and power (4), the final select and multiply-add (5), rounding (2): 50 per channel
     "output_pixel": 150,
+    # BVH build, per key: the Morton code (centroid, quantize, spread bits: 40), 3 per key and
+    # sort launch (a compare-exchange per pair), the leaf gather and bounds (30)
+    "bvh_key": 70,
+    "bvh_sort_step": 3,
+    # traversal, per traced ray: the Woop frame (30) and about 2 log2(leaves) box tests (25 each)
+    # and 4 leaves' triangle tests (40 each); reflect: a ray made (60) and a hit lit (the
+    # surface as shade's, without its raster part)
+    "trace_setup": 30,
+    "trace_box": 25,
+    "trace_triangle": 40,
+    "reflect_ray": 60,
 }
 LOOKUP_OPS = {"classic": 40, "paper": 8, "sphere": 20, "box": 25, "depth": 25}
 
@@ -82,6 +93,23 @@ def view_coverage(scene, packed, plan, vis_id: np.ndarray) -> list:
         covered.append(np.bincount(tri_object[ids[hit]], minlength=len(scene.objects)))
         empty.append(int(np.count_nonzero(~hit)))
     return covered, empty
+
+
+def _tracing_counts(pipeline, stats: dict) -> dict:
+    """bvh (keys sorted), trace and reflect (reflected rays, each bounce's counted as the first
+    bounce's: an upper bound) rows; zero units where the frame traces nothing."""
+    p, s = pipeline.packed, pipeline.settings
+    keys = contract.bvh_num_keys(p.num_tris, s.sort_block, s.bvh_leaf) if p.traces else 0
+    rays = int(stats.get("traced_pixels", 0)) * s.max_bounces
+    depth = max(keys // s.bvh_leaf, 1).bit_length()
+    per_ray = OPS["trace_setup"] + 2 * depth * OPS["trace_box"] + 4 * s.bvh_leaf * OPS["trace_triangle"]
+    sort_ops = contract.sort_launches(keys, s.sort_block) * keys * OPS["bvh_sort_step"] if keys else 0
+    lit = OPS["shade_surface"] + (len(p.lights) // 2) * OPS["shade_light"]
+    return {
+        "bvh": {"unit": "keys", "units": keys, "ops": keys * OPS["bvh_key"] + sort_ops},
+        "trace": {"unit": "rays", "units": rays, "ops": rays * per_ray},
+        "reflect": {"unit": "rays", "units": rays, "ops": rays * (OPS["reflect_ray"] + lit)},
+    }
 
 
 def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
@@ -133,6 +161,7 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
             "ops": cam.width * cam.height * OPS["output_pixel"],
         },
     }
+    out.update(_tracing_counts(pipeline, stats))
     for stage in contract.STAGES:
         out[stage]["bytes"] = traffic[stage]
     return {

@@ -22,7 +22,7 @@ from ..settings import RenderSettings
 CONFIG_HEADER = "clreflect_config.h"
 
 # Host-side settings (buffer capacities, cube-map reuse), not kernel macros.
-HOST_FIELDS = ("initial_pool", "initial_extra", "reuse_cube_maps")
+HOST_FIELDS = ("initial_pool", "initial_extra", "reuse_cube_maps", "max_bounces")
 
 # What each macro that `build_options` sets means, for the header and the README.
 MACRO_DOC = {
@@ -43,6 +43,12 @@ MACRO_DOC = {
     "CLR_MARCH_STEPS": "linear steps of the `depth` reflection march (shade.cl)",
     "CLR_MARCH_REFINE": "secant refinements of the `depth` march (shade.cl)",
     "CLR_CUBE_NEAREST": "defined: nearest-texel reflection lookups; undefined: bilinear (shade.cl)",
+    "CLR_WG_BVH": "required work-group size of morton_codes, sort_global, bvh_leaves and bvh_level (bvh.cl)",
+    "CLR_SORT_BLOCK": "keys one work-group sorts in local memory, a power of two (bvh.cl)",
+    "CLR_BVH_LEAF": "triangles per BVH leaf (bvh.cl, trace.cl; the host sizes the tree from it)",
+    "CLR_WG_TRACE": "required work-group size of trace_nearest (trace.cl)",
+    "CLR_TRACE_STACK": "traversal stack entries, at least the BVH's depth (trace.cl)",
+    "CLR_WG_REFLECT": "required work-group size of reflect_rays, shade_hits and composite_rays (reflect.cl)",
 }
 
 TOOLCHAINS = """\

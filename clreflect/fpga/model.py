@@ -105,6 +105,16 @@ STAGE_OPS = {
     # the exponent sum and scale by 1 / 2.4 (2), the fraction (1), the linear and power
     # branches' scales (2) and the rounding offset (1) (the rest is logic)
     "output": (Ops(fma=18), Ops()),
+    # bvh.cl: the centroid and its quantization (9, the scale's 3 divides), a box union per
+    # leaf slot (logic); key, slot and node offsets (4)
+    "bvh": (Ops(fma=9, special=3, imul32=4), Ops()),
+    # trace.cl, one body of the walk: two slab tests (12 each), one Woop triangle test (shear
+    # 6, edges 6, distance 4, the divide); the per-ray frame (3 divides); node and slot offsets
+    "trace": (Ops(fma=40, special=4, imul32=4), Ops()),
+    # reflect.cl per lane: the hit's interpolation (24, an rsqrt), one light of lit_color (39,
+    # an rsqrt and pow), two bilinear textures (47), the mirrored ray (12, an rsqrt); per
+    # work-item the ray generation's barycentrics and normal (45, 2 specials)
+    "reflect": (Ops(fma=122, special=5, imul32=6), Ops(fma=45, special=2, imul32=3)),
 }
 
 SETUP_PRIVATE_BYTES = 2 * 8 * 16 + 96
@@ -112,15 +122,22 @@ SETUP_PRIVATE_BYTES = 2 * 8 * 16 + 96
 
 def vector_width(settings: RenderSettings, stage: str) -> int:
     """The explicit vector width of one work-item of `stage`."""
-    return {"raster": settings.tile, "shade": settings.shade_lanes, "output": 16}.get(stage, 1)
+    return {"raster": settings.tile, "shade": settings.shade_lanes, "reflect": settings.shade_lanes, "output": 16}.get(
+        stage, 1
+    )
 
 
 def private_bytes(settings: RenderSettings, stage: str) -> int:
     """Bytes of private arrays one work-item of `stage` holds on chip."""
     t = settings.tile
-    return {"raster": 8 * t * t + 8 * t, "bin": 2 * 4 * settings.bin_tiles**2, "setup": SETUP_PRIVATE_BYTES}.get(
-        stage, 0
-    )
+    return {
+        "raster": 8 * t * t + 8 * t,
+        "bin": 2 * 4 * settings.bin_tiles**2,
+        "setup": SETUP_PRIVATE_BYTES,
+        # the sort's local key and value block, the traversal's stack of nodes and distances
+        "bvh": 8 * settings.sort_block // 2,
+        "trace": 8 * settings.trace_stack,
+    }.get(stage, 0)
 
 
 # The counts of one frame that the traffic estimate needs: the contract's named sizes.

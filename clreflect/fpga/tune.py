@@ -132,6 +132,12 @@ def frame_counts(pipeline, stats: dict) -> fpga_model.FrameCounts:
     )
 
 
+def _stage_ms(frame) -> dict:
+    """Each kernel stage's device time in `frame` (0 for stages the frame did not launch, as
+    the ray-tracing stages of a scene without traced reflectors)."""
+    return {name: frame.stage_times.get(name, {}).get("total_ms", 0.0) for name in fpga_model.STAGES}
+
+
 def measure(
     scene: Scene, device, grid: dict | None = None, frames: int = 5, warmup: int = 2, show_progress: bool = False
 ) -> list:
@@ -172,9 +178,7 @@ def measure(
             for _, _, pipeline, times, stats in runs:
                 frame = pipeline.render(scene)
                 # Kernel stages only: the counter clears are host writes, not a stage.
-                times.append(
-                    {name: row["total_ms"] for name, row in frame.stage_times.items() if name in fpga_model.STAGES}
-                )
+                times.append(_stage_ms(frame))
                 stats.update(frame.stats)
                 bar.update()
     return [_candidate(*run) for run in runs]
@@ -204,7 +208,7 @@ def _setting_task(renderer, shared, item) -> tuple:
     times, stats = [], {}
     for _ in range(frames):
         frame = pipeline.render(scene)
-        times.append({name: row["total_ms"] for name, row in frame.stage_times.items() if name in fpga_model.STAGES})
+        times.append(_stage_ms(frame))
         stats.update(frame.stats)
     return device_key(renderer.device), _candidate(knobs, settings, pipeline, times, stats)
 

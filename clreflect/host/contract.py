@@ -514,6 +514,8 @@ class Sizes:
         tables (cube_sizes: each reflector's face size, in launch order).
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
+    num_keys, num_rays : the BVH's sorted keys and the traced rays per bounce (0: the frame
+        traces nothing); bvh_leaf, sort_block, max_bounces : the settings of those names.
     """
 
     num_verts: int
@@ -538,6 +540,7 @@ class Sizes:
     num_keys: int = 0
     num_rays: int = 0
     bvh_leaf: int = 4
+    sort_block: int = 256
     max_bounces: int = 0
 
     @property
@@ -760,9 +763,9 @@ KERNELS = (
         "CLR_WG_BVH",
         _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris", "num_keys"),
     ),
-    Kernel("sort_blocks", "bvh", "CLR_SORT_BLOCK / 2", _outputs("bvh_keys", "bvh_values")),
+    Kernel("sort_blocks", "bvh", "CLR_WG_SORT", _outputs("bvh_keys", "bvh_values")),
     Kernel("sort_global", "bvh", "CLR_WG_BVH", _outputs("bvh_keys", "bvh_values") + _ints("k", "j")),
-    Kernel("sort_local", "bvh", "CLR_SORT_BLOCK / 2", _outputs("bvh_keys", "bvh_values") + _ints("k")),
+    Kernel("sort_local", "bvh", "CLR_WG_SORT", _outputs("bvh_keys", "bvh_values") + _ints("k")),
     Kernel(
         "bvh_leaves",
         "bvh",
@@ -983,7 +986,55 @@ def frame_traffic(s: Sizes) -> dict:
         if reflect:
             shade += s.num_cube_texels * b["cube_texels"]
     out["shade"] = shade
+    out.update(_tracing_traffic(s, b, objects + views, tables))
     return {stage: int(out[stage]) for stage in STAGES}
+
+
+def sort_launches(num_keys: int, sort_block: int) -> int:
+    """Launches of bvh.cl's bitonic sort over `num_keys` keys (powers of two): sort_blocks, then
+    per wider stage its steps of a block or more and one sort_local."""
+    launches, k = 1, 2 * sort_block
+    while k <= num_keys:
+        launches += (k // sort_block).bit_length() - 1 + 1
+        k *= 2
+    return launches
+
+
+def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
+    """bvh, trace and reflect's compulsory bytes (zero where the frame traces nothing): the
+    build's launches each read and write their keys, slots and boxes once; each bounce's
+    traversal reads its rays and the whole tree once; reflect reads the main view's pixels and
+    the tables a shade launch reads, per ray launch its rays and hits."""
+    if not s.num_keys:
+        return {"bvh": 0, "trace": 0, "reflect": 0}
+    keys, leaves, rays = s.num_keys, s.num_leaves, s.num_rays
+    key_bytes = b["bvh_keys"] + b["bvh_values"]
+    box_bytes = b["bvh_lo"] + b["bvh_hi"]
+    slot_bytes = 3 * b["bvh_tri_v"] + b["bvh_tri_id"]
+    geometry = s.num_tris * b["tris"] + s.num_verts * b["pos_world"]
+    bvh = (
+        geometry
+        + 2 * b["bvh_bounds"]
+        + keys * key_bytes  # morton_codes
+        + sort_launches(keys, s.sort_block) * 2 * keys * key_bytes
+        + geometry
+        + shared
+        + keys * (b["bvh_values"] + slot_bytes)
+        + leaves * box_bytes  # bvh_leaves
+        + 3 * leaves * box_bytes  # bvh_level: children read, parents written
+    )
+    tree = 2 * leaves * box_bytes + keys * slot_bytes
+    ray_bytes = b["ray_origin"] + b["ray_dir"]
+    trace = s.max_bounces * (rays * (ray_bytes + b["ray_hit"] + b["ray_hit_id"]) + tree)
+    reflect = (
+        rays * (b["vis_id"] + 2 * b["trace_flag"] + ray_bytes + b["trace_accum"])
+        + geometry
+        + s.num_verts * 32
+        + shared
+        + s.max_bounces * (rays * (2 * ray_bytes + b["ray_hit"] + b["ray_hit_id"] + 2 * b["trace_accum"]) + tables)
+        + rays * (b["trace_accum"] + 6 * b["rgb"])
+    )
+    return {"bvh": bvh, "trace": trace, "reflect": reflect}
 
 
 # ----------------------------------------------------------------------------- layout.h

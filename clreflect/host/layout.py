@@ -39,7 +39,7 @@ from . import contract
     "BOX_MAX",
     "ROWS",
 )
-OFL_SHADING, OFL_CUBE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "ROWS")
+OFL_SHADING, OFL_CUBE, OFL_TRACE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "TRACE", "ROWS")
 VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = contract.rows(
     "views", "CLIP_FROM_WORLD", "VIEW_FROM_WORLD", "EYE", "PROJ", "ROWS"
 )
@@ -79,6 +79,14 @@ class PackedScene:
     env_size: int
     views: Tuple[View, ...]
     probes: Tuple[Probe, ...]
+    bvh_bounds: np.ndarray  # (2, 4) float32: lo, hi of the world-space vertices
+    traced_objects: Tuple[int, ...]  # reflectors with method "traced" or "hybrid"
+    ray_offset: float  # reflected rays start this far off the surface (world units)
+
+    @property
+    def traces(self) -> bool:
+        """Whether frames of this scene trace rays (a BVH is built)."""
+        return bool(self.traced_objects)
 
     @property
     def num_verts(self) -> int:
@@ -191,6 +199,32 @@ def write_texels(packed: PackedScene, table: np.ndarray) -> None:
     table[row:] = 0.0
 
 
+# Methods whose reflected rays are traced, and how far off the surface those rays start: this
+# fraction of the scene's bounding-box diagonal, as the ray-traced truth does
+# (clreflect.reference.truth), above float32's rounding of the hit point.
+TRACED_METHODS = ("traced", "hybrid")
+RAY_OFFSET = 1e-4
+
+
+def is_convex(obj) -> bool:
+    """Whether no reflected ray leaving `obj` can hit `obj` again: every vertex lies behind
+    (or within a 1e-6 x size tolerance of) the plane of every face, world space."""
+    pts = obj.world_positions().astype(np.float64)
+    faces = obj.world_faces()
+    v0 = pts[faces[:, 0]]
+    normals = np.cross(pts[faces[:, 1]] - v0, pts[faces[:, 2]] - v0)
+    lengths = np.linalg.norm(normals, axis=1)
+    keep = lengths > 0
+    normals, v0 = normals[keep] / lengths[keep, None], v0[keep]
+    tol = 1e-6 * max(float(np.ptp(pts, axis=0).max()), 1e-12)
+    for first in range(0, len(normals), 256):
+        n, p = normals[first : first + 256], v0[first : first + 256]
+        # Signed distances of every vertex from 256 face planes at a time.
+        if ((pts @ n.T) - np.einsum("ij,ij->i", n, p)).max() > tol:
+            return False
+    return True
+
+
 def pack_scene(scene: Scene) -> PackedScene:
     """Packs `scene` into device tables: geometry, materials, lights, textures, views."""
     probes = plan_probes(scene)
@@ -235,7 +269,9 @@ def pack_scene(scene: Scene) -> PackedScene:
             texture_slot(mat.color_texture),
             texture_slot(mat.emissive_texture),
         )
-        flags[i, OFL_CUBE] = (-1, 0, 0, 0)
+        flags[i, OFL_CUBE] = (-1, METHOD[obj.reflection.method] if obj.is_reflective else 0, 0, 0)
+        if obj.is_reflective and obj.reflection.method == "hybrid":
+            flags[i, OFL_TRACE, 0] = int(is_convex(obj))
         if i in probe_of:
             p = probes[probe_of[i]]
             radius = p.radius if p.method == "sphere" else p.distance
@@ -263,7 +299,12 @@ def pack_scene(scene: Scene) -> PackedScene:
     else:
         env_size, env_texels = 0, np.zeros((1, 4), np.float32)
 
+    traced = tuple(i for i, o in enumerate(scene.objects) if o.is_reflective and o.reflection.method in TRACED_METHODS)
+    lo, hi = scene.bounds()
     return PackedScene(
+        bvh_bounds=np.array([[*lo, 0.0], [*hi, 0.0]], np.float32),
+        traced_objects=traced,
+        ray_offset=float(RAY_OFFSET * max(np.linalg.norm(np.subtract(hi, lo)), 1e-12)),
         pos_model=np.concatenate(pos).astype(np.float32),
         nrm_model=np.concatenate(nrm).astype(np.float32),
         uvs=np.ascontiguousarray(np.concatenate(uvs), np.float32),
@@ -335,6 +376,11 @@ def frame_sizes(
         max_extra=max_extra,
         pool_capacity=pool_capacity,
         chunk_log2=settings.bin_chunk_log2,
+        num_keys=contract.bvh_num_keys(packed.num_tris, settings.sort_block, settings.bvh_leaf) if packed.traces else 0,
+        num_rays=cam.width * cam.height if packed.traces else 0,
+        bvh_leaf=settings.bvh_leaf,
+        sort_block=settings.sort_block,
+        max_bounces=settings.max_bounces if packed.traces else 0,
     )
 
 

@@ -25,7 +25,17 @@ from .device import Device, DeviceError
 from .fitted import fitted_settings
 from .profile import StageTimes
 from .program import build_stage, load_stage_binary
-from .stages import BinStage, OutputStage, RasterStage, SetupStage, ShadeStage, VertexStage
+from .stages import (
+    BinStage,
+    BvhStage,
+    OutputStage,
+    RasterStage,
+    ReflectStage,
+    SetupStage,
+    ShadeStage,
+    TraceStage,
+    VertexStage,
+)
 
 STAT_NAMES = contract.STAT_NAMES
 
@@ -72,6 +82,12 @@ class Pipeline:
         self.raster = RasterStage(program("raster"), s.wg_raster)
         self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)
+        # The ray-tracing stages build on the first scene that traces (most never do).
+        self._program = program
+        self._tracing = None
+        # The packed scene whose BVH the buffers hold (kept with reuse_cube_maps while the
+        # geometry stays: a camera move keeps it).
+        self._bvh_of = None
         self.buffers = {}
         self.max_extra = s.initial_extra
         self.pool_capacity = s.initial_pool
@@ -81,6 +97,17 @@ class Pipeline:
         # (packed scene, cube_texels buffer) of the last frame that rendered its cube faces.
         self._cube_faces_of = None
         self.enqueues_per_frame = 0
+
+    def tracing_stages(self) -> tuple:
+        """(bvh, trace, reflect) stage wrappers, built on first use."""
+        if self._tracing is None:
+            s = self.settings
+            self._tracing = (
+                BvhStage(self._program("bvh"), s.wg_bvh, s.sort_block, s.bvh_leaf),
+                TraceStage(self._program("trace"), s.wg_trace),
+                ReflectStage(self._program("reflect"), s.wg_reflect, s.shade_lanes),
+            )
+        return self._tracing
 
     # -- buffers -------------------------------------------------------------------------
 
@@ -160,6 +187,13 @@ class Pipeline:
         self._upload("tile_info", plan.tile_info)
         self._upload("bin_info", plan.bin_info)
         self.packed, self.plan = packed, plan
+        self._bvh_of = None
+        if packed.traces:
+            contract.check_bvh(
+                contract.bvh_num_keys(packed.num_tris, self.settings.sort_block, self.settings.bvh_leaf),
+                self.settings.bvh_leaf,
+                self.settings.trace_stack,
+            )
         # View 0's tiles and bins come first in the plan.
         self._main_tiles = int(np.count_nonzero(plan.tile_info[:, 0] == 0))
         self._main_bins = int(np.count_nonzero(plan.bin_info[:, 0] == 0))
@@ -197,8 +231,12 @@ class Pipeline:
         except contract.SizeLimitError as exc:
             raise DeviceError(f"out of device memory: {exc}") from None
         rgb = self.buffers.get("rgb")
+        trace_flag = self.buffers.get("trace_flag")
         for name, (itemsize, count) in table.items():
             self._buffer(name, itemsize, count)
+        if self.buffers["trace_flag"] is not trace_flag:
+            # Shade sets the flags of a hybrid reflector's pixels, reflect_rays clears them.
+            cl.enqueue_copy(self.device.queue, self.buffers["trace_flag"], np.zeros(table["trace_flag"][1], np.int32))
         if self.buffers["rgb"] is not rgb:
             # Shade writes W x H pixels; output reads them in groups of 16. The padding of the
             # last group is zeroed once, so it is never read uninitialized.
@@ -222,7 +260,7 @@ class Pipeline:
         alone), chained by events; returns (name, event) pairs."""
         q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
         num_bins = len(plan.bin_info) if num_views == len(p.views) else self._main_bins
-        zero = np.zeros(4, np.int32)
+        zero = np.zeros(max(len(contract.COUNTERS), len(contract.STATS)), np.int32)
         events = [
             ("clear", cl.enqueue_copy(q, b["counters"], zero[: len(contract.COUNTERS)])),
             ("clear", cl.enqueue_copy(q, b["stats"], zero[: len(contract.STATS)])),
@@ -267,8 +305,39 @@ class Pipeline:
             view += 6
         ev = self.shade.enqueue(q, b, cam.width, cam.height, 0, 1, 0, True, wait_for=[ev], **shade_args)
         events.append((self.shade.name, ev))
+        if p.traces:
+            events += self._enqueue_traced(ev)
+            ev = events[-1][1]
         ev = self.output.enqueue(q, b, cam.width * cam.height, wait_for=[ev])
         events.append((self.output.name, ev))
+        return events
+
+    def _enqueue_traced(self, after) -> list:
+        """Enqueues the traced reflections of the main view after event `after`: the BVH over
+        the frame's world-space triangles (kept from the last frame where reuse_cube_maps
+        allows and the geometry is the same), the mirror pixels' rays, then per bounce the
+        traversal and the hits' shading, and the compositing into rgb; returns (name, event)
+        pairs."""
+        q, b, p, s = self.device.queue, self.buffers, self.packed, self.settings
+        bvh, tracer, reflect = self.tracing_stages()
+        cam = p.views[0]
+        num_rays = cam.width * cam.height
+        num_keys = contract.bvh_num_keys(p.num_tris, s.sort_block, s.bvh_leaf)
+        events = []
+        if not (s.reuse_cube_maps and self._bvh_of is not None and self._bvh_of is self.buffers.get("bvh_lo")):
+            events += [(bvh.name, e) for e in bvh.enqueue(q, b, p.num_tris, num_keys, wait_for=[after])]
+            after = events[-1][1]
+            self._bvh_of = self.buffers["bvh_lo"]
+        ev = reflect.enqueue_rays(q, b, cam.width, cam.height, p.ray_offset, wait_for=[after])
+        events.append((reflect.name, ev))
+        for bounce in range(1, s.max_bounces + 1):
+            ev = tracer.enqueue(q, b, num_rays, num_keys // s.bvh_leaf, wait_for=[ev])
+            events.append((tracer.name, ev))
+            last = bounce == s.max_bounces
+            ev = reflect.enqueue_hits(q, b, num_rays, len(p.lights) // 2, p.env_size, last, p.ray_offset, wait_for=[ev])
+            events.append((reflect.name, ev))
+        ev = reflect.enqueue_composite(q, b, num_rays, wait_for=[ev])
+        events.append((reflect.name, ev))
         return events
 
     def _counters(self, after) -> tuple:
@@ -354,9 +423,18 @@ class Pipeline:
                 "clipped_pieces": extra,
                 "tile_entries": pool_used,
                 "cube_maps_reused": reused,
+                **self._traced_share(stats),
                 **self.packed.texture_memory(),
             },
         )
+
+    def _traced_share(self, stats: np.ndarray) -> dict:
+        """traced_fraction: the share of traced and hybrid reflectors' pixels whose reflected
+        ray was traced (present where the scene has such reflectors)."""
+        candidates = int(stats[STAT_NAMES.index("trace_candidates")])
+        if not self.packed.traces:
+            return {}
+        return {"traced_fraction": int(stats[STAT_NAMES.index("traced_pixels")]) / max(candidates, 1)}
 
     def _read(self, name: str, shape, dtype, first_byte: int = 0) -> np.ndarray:
         """A blocking read of `shape` elements of buffer `name` from byte `first_byte`."""

@@ -37,6 +37,8 @@
 #ifndef CLR_BVH_LEAF
 #define CLR_BVH_LEAF 4
 #endif
+/* The sort kernels' groups: a work-item per pair of a block's keys. */
+#define CLR_WG_SORT (CLR_SORT_BLOCK / 2)
 /* Empty boxes span [+FAR, -FAR]: finite, and far enough that the traversal's slab products
  * (1 / CLR_BVH_FAR at most per unit) stay finite too. */
 #define CLR_BVH_FAR 1e18f
@@ -118,7 +120,7 @@ static inline void store_block(__global uint *restrict bvh_keys, __global int *r
 }
 
 /* Stages 2 .. CLR_SORT_BLOCK of the bitonic sort, each group on its own block. */
-__kernel __attribute__((reqd_work_group_size(CLR_SORT_BLOCK / 2, 1, 1)))
+__kernel __attribute__((reqd_work_group_size(CLR_WG_SORT, 1, 1)))
 void sort_blocks(__global uint *restrict bvh_keys, __global int *restrict bvh_values)
 {
     __local uint keys[CLR_SORT_BLOCK];
@@ -152,7 +154,7 @@ void sort_global(__global uint *restrict bvh_keys, __global int *restrict bvh_va
 }
 
 /* The steps j < CLR_SORT_BLOCK of stage k, each group on its own block. */
-__kernel __attribute__((reqd_work_group_size(CLR_SORT_BLOCK / 2, 1, 1)))
+__kernel __attribute__((reqd_work_group_size(CLR_WG_SORT, 1, 1)))
 void sort_local(__global uint *restrict bvh_keys, __global int *restrict bvh_values, int k)
 {
     __local uint keys[CLR_SORT_BLOCK];

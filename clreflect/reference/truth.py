@@ -15,7 +15,8 @@ follow:
 * Reflection (paper: C = (1 - k) C_lit + k C_reflected): one mirror bounce by
   default, traced exactly about the shading normal; the reflected colour is the
   hit object's C_lit seen from the reflection point, or the static environment
-  (bilinear) where the ray escapes, or black without one.
+  (bilinear) where the ray escapes, or black without one; `max_bounces` follows
+  mirrors in mirrors, `self_hits` lets a mirror reflect itself.
 * Textures: `sample_texture`; cube maps: `cubemap_ref`.
 
 Ray queries use trimesh's embree intersector when ``embreex`` is importable
@@ -446,7 +447,7 @@ def _background(scene: Scene, dirs: np.ndarray) -> np.ndarray:
     return cubemap_ref.sample_cube(scene.environment.faces, dirs, "bilinear")
 
 
-def _radiance(scene: Scene, dirs: np.ndarray, hits: Hits, eye, bounces: int) -> np.ndarray:
+def _radiance(scene: Scene, dirs: np.ndarray, hits: Hits, eye, bounces: int, self_hits: bool = False) -> np.ndarray:
     """Final colour (n, 3) of rays `dirs` with their `hits`, seen from `eye`.
 
     A hit on a reflective object mixes C_lit with the colour along the mirror
@@ -470,14 +471,14 @@ def _radiance(scene: Scene, dirs: np.ndarray, hits: Hits, eye, bounces: int) -> 
     # Start on the side of the surface the incoming ray came from.
     side = np.where(d_dot_n > 0, -1.0, 1.0)
     origins = p + (_REFLECTION_OFFSET * geom.scale * side)[:, None] * n
-    sub = trace(scene, origins, reflected, exclude_object=hits.object_id[mirror])
-    reflected_color = _radiance(scene, _unit(reflected), sub, p, bounces - 1)
+    sub = trace(scene, origins, reflected, exclude_object=None if self_hits else hits.object_id[mirror])
+    reflected_color = _radiance(scene, _unit(reflected), sub, p, bounces - 1, self_hits)
     km = k[mirror][:, None]
     color[mirror] = (1.0 - km) * color[mirror] + km * reflected_color
     return color
 
 
-def render_truth(scene: Scene, *, max_bounces: int = 1) -> TruthImage:
+def render_truth(scene: Scene, *, max_bounces: int = 1, self_hits: bool = False) -> TruthImage:
     """Ray-trace the reference image of `scene` through every pixel centre.
 
     Parameters
@@ -488,6 +489,9 @@ def render_truth(scene: Scene, *, max_bounces: int = 1) -> TruthImage:
         ray leaves the hit point P offset by 1e-4 x the scene's bounding-box
         diagonal along the shading normal, on the incoming ray's side, and the
         surface it hits is lit as seen from P.
+    self_hits : whether a reflection ray may hit the object it leaves (a concave mirror
+        reflecting itself, as the `traced` and `hybrid` methods show it); False (the default)
+        leaves the object out, as its cube map does.
 
     Returns
     -------
@@ -497,7 +501,7 @@ def render_truth(scene: Scene, *, max_bounces: int = 1) -> TruthImage:
     h, w = cam.height, cam.width
     origins, dirs = cam.primary_rays()
     hits = trace(scene, origins, dirs)
-    rgb = _radiance(scene, dirs, hits, np.asarray(cam.position, np.float64), max_bounces)
+    rgb = _radiance(scene, dirs, hits, np.asarray(cam.position, np.float64), max_bounces, self_hits)
     view_z = cam.view_from_world[2]
     depth = np.where(hits.hit, -(np.nan_to_num(hits.points) @ view_z[:3] + view_z[3]), np.inf)
     normals, _ = surface_at(scene, hits, dirs)

@@ -22,7 +22,9 @@ SPECULAR_MODELS = ("phong", "blinn")
 CULL_MODES = ("back", "none")
 TEXTURE_FILTERS = ("bilinear", "nearest")
 TEXTURE_WRAPS = ("repeat", "clamp")
-REFLECTION_METHODS = ("classic", "paper", "sphere", "box", "depth")
+REFLECTION_METHODS = ("classic", "paper", "sphere", "box", "depth", "traced", "hybrid")
+# Methods whose reflector needs a cube map (traced follows rays alone).
+CUBE_MAP_METHODS = ("classic", "paper", "sphere", "box", "depth", "hybrid")
 QUALITY_MODES = ("fixed", "auto")
 
 
@@ -283,7 +285,9 @@ class Reflection:
 
     Attributes
     ----------
-    method : "classic" (eq. 8-9), "paper" (eq. 10), "sphere", "box" or "depth".
+    method : "classic" (eq. 8-9), "paper" (eq. 10), "sphere", "box", "depth" (cube-map
+        lookups), "traced" (every reflected ray traced through a BVH) or "hybrid" (the depth
+        march, and a traced ray where the cube map cannot answer).
     cube_size : face edge in texels; None lets the renderer choose from the scene.
     radius : sphere proxy radius (world units); None fits it to the environment.
     box_min, box_max : box proxy corners (world space); None fits the scene's bounds.

@@ -11,7 +11,7 @@ from typing import Tuple
 
 import numpy as np
 
-from .model import Scene
+from .model import CUBE_MAP_METHODS, Scene
 
 # GL cube-map faces 0..5 = +X, -X, +Y, -Y, +Z, -Z: each face's axis and the up vector GL
 # applications render it with (world space).
@@ -82,12 +82,13 @@ def auto_cube_size(scene: Scene, center: np.ndarray, extent: float) -> int:
 
 
 def plan_probes(scene: Scene) -> Tuple[Probe, ...]:
-    """A Probe for every object with reflectivity > 0, in scene order."""
+    """A Probe for every object with reflectivity > 0 whose method uses a cube map (all but
+    "traced"), in scene order."""
     lo_all, hi_all = scene.bounds()
     diag = float(np.linalg.norm(hi_all - lo_all)) or 1.0
     probes = []
     for i, obj in enumerate(scene.objects):
-        if not obj.is_reflective:
+        if not obj.is_reflective or obj.reflection.method not in CUBE_MAP_METHODS:
             continue
         pts = obj.world_positions()
         center = 0.5 * (pts.min(0) + pts.max(0))

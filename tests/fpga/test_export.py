@@ -82,7 +82,10 @@ def test03_exported_files_build_on_pocl_with_the_chosen_work_group_sizes(exporte
             wg = cl.Kernel(program, name).get_work_group_info(
                 cl.kernel_work_group_info.COMPILE_WORK_GROUP_SIZE, device.device
             )
-            size = int(macro) if macro.isdigit() else getattr(SETTINGS, macro.removeprefix("CLR_").lower())
+            if macro == "CLR_WG_SORT":  # bvh.cl: a work-item per pair of a sort block
+                size = SETTINGS.sort_block // 2
+            else:
+                size = int(macro) if macro.isdigit() else getattr(SETTINGS, macro.removeprefix("CLR_").lower())
             assert list(wg) == [size, 1, 1], name
 
 
@@ -165,6 +168,13 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "initial_pool": 7,
         "initial_extra": 7,
         "reuse_cube_maps": True,
+        "max_bounces": 3,
+        "wg_bvh": 8,
+        "sort_block": 64,
+        "bvh_leaf": 2,
+        "wg_trace": 8,
+        "trace_stack": 24,
+        "wg_reflect": 8,
     }
     assert set(changed) == {f.name for f in dataclasses.fields(RenderSettings)}
     for name, value in changed.items():

@@ -212,10 +212,9 @@ def test_frame_buffers_are_allocated_as_declared(renderer):
 def test_record_bytes_and_stats_come_from_the_buffers():
     assert contract.RECORD_BYTES == 16 + 16 + 32 + 16 + 16
     assert contract.EMPTY_RECORD_BYTES == 32
-    assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes")
-    shade = Path(KERNELS / "shade.cl").read_text()
+    assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes", "traced_pixels", "trace_candidates")
     for slot in contract.STATS:
-        assert f"CLR_{slot.macro}" in shade, slot.macro
+        assert f"CLR_{slot.macro}" in Path(KERNELS / f"{slot.producer}.cl").read_text(), slot.macro
 
 
 def test_bench_and_fpga_model_use_one_traffic_model(renderer):
