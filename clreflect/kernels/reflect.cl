@@ -16,20 +16,20 @@
  * the next frame), the surface point, shading normal and view vector rebuilt from the
  * visibility buffer as shade.cl builds them, and the mirrored ray leaving it ray_offset off the
  * surface on the eye's side. shade_hits (a work-item per CLR_SHADE_LANES rays), once per
- * bounce after trace.cl: each hit lit with common/lighting.h (C_lit of the hit surface, seen
+ * bounce after trace.cl: each hit lit with common/shade.h's lit_color (C_lit of the hit surface, seen
  * from the reflection point: V = -dir), weighted into trace_accum; a hit on a reflective
  * surface adds (1 - k) of it and, unless last_bounce, continues as the mirrored ray with weight
  * times k; a miss adds the static environment along the ray (black without one).
  * composite_rays (a work-item per pixel): the gathered colour mixed into rgb before output.
  * Knobs: CLR_WG_REFLECT (4), CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS
- *        (common/lighting.h).
+ *        (common/shade.h).
  */
 #include "common/layout.h"
 #include "common/vecmath.h"
 #include "common/lanes.h"
 #include "common/texture.h"
 #include "common/cubemap.h"
-#include "common/lighting.h"
+#include "common/shade.h"
 
 #ifndef CLR_WG_REFLECT
 #define CLR_WG_REFLECT 4

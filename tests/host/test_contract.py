@@ -4,7 +4,6 @@ knob, the buffer counts), and sizes at the 2^31 boundary that fail cleanly, neve
 import dataclasses
 import re
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -213,8 +212,9 @@ def test_record_bytes_and_stats_come_from_the_buffers():
     assert contract.RECORD_BYTES == 16 + 16 + 32 + 16 + 16
     assert contract.EMPTY_RECORD_BYTES == 32
     assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes", "traced_pixels", "trace_candidates")
+    producers = {"shade": KERNELS / "common" / "shade.h", "reflect": KERNELS / "reflect.cl"}
     for slot in contract.STATS:
-        assert f"CLR_{slot.macro}" in Path(KERNELS / f"{slot.producer}.cl").read_text(), slot.macro
+        assert f"CLR_{slot.macro}" in producers[slot.producer].read_text(), slot.macro
 
 
 def test_bench_and_fpga_model_use_one_traffic_model(renderer):
