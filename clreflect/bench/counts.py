@@ -97,13 +97,13 @@ def view_coverage(scene, packed, plan, vis_id: np.ndarray) -> list:
 
 def _tracing_counts(pipeline, stats: dict) -> dict:
     """bvh (keys sorted), trace and reflect (reflected rays, each bounce's counted as the first
-    bounce's: an upper bound) rows; zero units where the frame traces nothing."""
+    bounce's: an upper bound) rows of a frame that traces."""
     p, s = pipeline.packed, pipeline.settings
-    keys = contract.bvh_num_keys(p.num_tris, s.sort_block, s.bvh_leaf) if p.traces else 0
+    keys = contract.bvh_num_keys(p.num_tris, s.sort_block, s.bvh_leaf)
     rays = int(stats.get("traced_pixels", 0)) * s.max_bounces
     depth = max(keys // s.bvh_leaf, 1).bit_length()
     per_ray = OPS["trace_setup"] + 2 * depth * OPS["trace_box"] + 4 * s.bvh_leaf * OPS["trace_triangle"]
-    sort_ops = contract.sort_launches(keys, s.sort_block) * keys * OPS["bvh_sort_step"] if keys else 0
+    sort_ops = contract.sort_launches(keys, s.sort_block) * keys * OPS["bvh_sort_step"]
     lit = OPS["shade_surface"] + (len(p.lights) // 2) * OPS["shade_light"]
     return {
         "bvh": {"unit": "keys", "units": keys, "ops": keys * OPS["bvh_key"] + sort_ops},
@@ -161,9 +161,11 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
             "ops": cam.width * cam.height * OPS["output_pixel"],
         },
     }
-    out.update(_tracing_counts(pipeline, stats))
+    if pipeline.packed.traces:
+        out.update(_tracing_counts(pipeline, stats))
     for stage in contract.STAGES:
-        out[stage]["bytes"] = traffic[stage]
+        if stage in out:
+            out[stage]["bytes"] = traffic[stage]
     return {
         name: {key: row[key] for key in ("unit", "units", "bytes", "ops", "texel_lookups") if key in row}
         for name, row in out.items()

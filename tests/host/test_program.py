@@ -52,7 +52,8 @@ def test02_programs_are_cached_per_device_and_options(renderer):
 
 def test03_render_from_prebuilt_binaries_in_a_fresh_process(renderer, tmp_path):
     paths = save_binaries(renderer.device, RenderSettings(), tmp_path / "bin")
-    assert {p.name for p in paths} == {"vertex.bin", "setup.bin", "bin.bin", "raster.bin", "shade.bin", "output.bin"}
+    assert {p.name for p in paths} == {f"{stage}.bin" for stage in STAGE_FILES}
+    assert {"vertex.bin", "shade.bin", "bvh.bin", "trace.bin", "reflect.bin"} <= {p.name for p in paths}
     out = tmp_path / "from_binary.npy"
     done = subprocess.run(
         [sys.executable, "-c", RENDER_FROM_BINARIES, str(tmp_path / "bin"), str(out)],
@@ -94,7 +95,8 @@ def test05_target_options_on_pocl_cpu_only_and_prefetches_change_no_pixel(render
 def test06_fitted_builds_are_silent_and_logs_kept(renderer):
     """At the device-fitted settings no stage's compiler says anything (no ABI warnings: no
     vector wider than the hardware's crosses a call); the logs are kept per source file."""
-    Renderer(settings=fitted.fitted_settings(renderer.device.profile))
+    # The ray-tracing stages build on the first scene that traces: built here by hand.
+    Renderer(settings=fitted.fitted_settings(renderer.device.profile)).pipeline.tracing_stages()
     for stage, name in STAGE_FILES.items():
         key = str(kernels_dir() / name)
         assert key in build_logs, stage

@@ -403,9 +403,11 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                               ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
                                                    cube_map, cube.z, stats, &unanswered)
                               : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
-            if (cube.y == CLR_METHOD_HYBRID)
-                unanswered = mark_traced_lanes(trace_flag, first_pixel, shown, unanswered,
-                                               object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x);
+            /* The depth method keeps its box-proxy fallback; hybrid traces instead. */
+            unanswered = cube.y == CLR_METHOD_HYBRID
+                             ? mark_traced_lanes(trace_flag, first_pixel, shown, unanswered,
+                                                 object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x)
+                             : (lane_int)(0);
             lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
             /* Lanes left to a traced ray keep C_lit alone; reflect.cl mixes in the ray's colour. */
             lane_float k = unanswered ? (lane_float)(0.0f) : (lane_float)(e.w);
