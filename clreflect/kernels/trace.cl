@@ -48,10 +48,10 @@
 #define CLR_SLAB_STRETCH 1.00000036f
 
 /* Per ray: the Woop frame (the axis of the direction's largest component last, the shear
- * that makes the direction that axis) and the slab test's inverse direction. */
+ * that makes the direction that axis), the slab test's inverse direction and its signs. */
 typedef struct {
     float4 org, inv_dir;
-    int4 axes;
+    int4 axes, negative;
     float sx, sy, sz;
 } ray_frame;
 
@@ -71,6 +71,7 @@ static inline ray_frame frame_of(float4 org, float4 dir)
                            CLR_ABS(dir.y) < CLR_TRACE_DIR_EPS ? CLR_TRACE_DIR_EPS : dir.y,
                            CLR_ABS(dir.z) < CLR_TRACE_DIR_EPS ? CLR_TRACE_DIR_EPS : dir.z, 1.0f);
     f.inv_dir = (float4)(1.0f / safe.x, 1.0f / safe.y, 1.0f / safe.z, 0.0f);
+    f.negative = safe < 0.0f;
     float ax = CLR_ABS(dir.x), ay = CLR_ABS(dir.y), az = CLR_ABS(dir.z);
     int kz = ax >= ay ? (ax >= az ? 0 : 2) : (ay >= az ? 1 : 2);
     int kx = kz == 2 ? 0 : kz + 1;
@@ -89,11 +90,13 @@ static inline ray_frame frame_of(float4 org, float4 dir)
     return f;
 }
 
-/* The box's entry distance along the ray if it is entered before t_max, else -1. */
+/* The box's entry distance along the ray if it is entered before t_max, else -1. The planes
+ * are picked by the direction's signs, not sorted per axis, so that an empty box (lo > hi)
+ * has its entry past its exit on every axis and is never entered. */
 static inline float enter_box(ray_frame f, float4 lo, float4 hi, float t_max)
 {
-    float4 t0 = (lo - f.org) * f.inv_dir, t1 = (hi - f.org) * f.inv_dir;
-    float4 near = CLR_MIN(t0, t1), far = CLR_MAX(t0, t1);
+    float4 near = ((f.negative ? hi : lo) - f.org) * f.inv_dir;
+    float4 far = ((f.negative ? lo : hi) - f.org) * f.inv_dir;
     float t_in = CLR_MAX(CLR_MAX(near.x, near.y), CLR_MAX(near.z, 0.0f));
     float t_out = CLR_MIN(CLR_MIN(far.x, far.y), far.z) * CLR_SLAB_STRETCH;
     return t_in <= t_out && t_in < t_max ? t_in : -1.0f;
