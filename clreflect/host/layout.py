@@ -207,22 +207,45 @@ RAY_OFFSET = 1e-4
 
 
 def is_convex(obj) -> bool:
-    """Whether no reflected ray leaving `obj` can hit `obj` again: every vertex lies behind
-    (or within a 1e-6 x size tolerance of) the plane of every face, world space."""
+    """Whether no reflected ray leaving `obj` can hit `obj` again: its surface (vertices merged
+    where they coincide, as at uv seams) is one connected piece and convex at every shared
+    edge (the far vertex of each neighbouring face lies behind the face's plane, within
+    1e-6 of the object's size), world space. Open surfaces (a plane) qualify."""
     pts = obj.world_positions().astype(np.float64)
-    faces = obj.world_faces()
-    v0 = pts[faces[:, 0]]
-    normals = np.cross(pts[faces[:, 1]] - v0, pts[faces[:, 2]] - v0)
-    lengths = np.linalg.norm(normals, axis=1)
-    keep = lengths > 0
-    normals, v0 = normals[keep] / lengths[keep, None], v0[keep]
-    tol = 1e-6 * max(float(np.ptp(pts, axis=0).max()), 1e-12)
-    for first in range(0, len(normals), 256):
-        n, p = normals[first : first + 256], v0[first : first + 256]
-        # Signed distances of every vertex from 256 face planes at a time.
-        if ((pts @ n.T) - np.einsum("ij,ij->i", n, p)).max() > tol:
+    scale = max(float(np.ptp(pts, axis=0).max()), 1e-12)
+    _, merged = np.unique(np.round(pts / (1e-7 * scale)), axis=0, return_inverse=True)
+    faces = merged.reshape(-1)[obj.world_faces()]
+    v0 = pts[obj.world_faces()[:, 0]]
+    e1 = pts[obj.world_faces()[:, 1]] - v0
+    e2 = pts[obj.world_faces()[:, 2]] - v0
+    normals = np.cross(e1, e2)
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    # Each face's three edges (sorted vertex pairs) and the vertex opposite each.
+    edges = np.sort(np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], 1), axis=2).reshape(-1, 2)
+    opposite = faces[:, [2, 0, 1]].reshape(-1)
+    owner = np.repeat(np.arange(len(faces)), 3)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    edges, opposite, owner = edges[order], opposite[order], owner[order]
+    shared = np.flatnonzero(np.all(edges[1:] == edges[:-1], axis=1))
+    a, b = owner[shared], owner[shared + 1]
+    corner = np.zeros((merged.max() + 1, 3))
+    corner[merged.reshape(-1)] = pts
+    tol = 1e-6 * scale
+    for face, far in ((a, opposite[shared + 1]), (b, opposite[shared])):
+        if (np.einsum("ij,ij->i", normals[face], corner[far] - v0[face]) > tol).any():
             return False
-    return True
+    # One piece: labels spread along shared edges (with pointer jumping) until they settle.
+    label = np.arange(len(faces))
+    for _ in range(4096):
+        low = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, low)
+        np.minimum.at(new, b, low)
+        new = new[new]
+        if np.array_equal(new, label):
+            break
+        label = new
+    return bool(np.all(label == label.min()))
 
 
 def pack_scene(scene: Scene) -> PackedScene:

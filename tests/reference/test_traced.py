@@ -4,6 +4,7 @@ that reflects itself, and on two facing mirrors (a mirror seen in a mirror)."""
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from clreflect import Renderer, RenderSettings
@@ -112,3 +113,20 @@ def test_hybrid_traces_every_pixel_of_a_reflector_that_may_reflect_itself(two_bo
 def test_max_bounces_is_checked():
     with pytest.raises(SceneError, match="settings.max_bounces"):
         RenderSettings(max_bounces=0)
+
+
+def test_convexity_decides_which_reflectors_may_reflect_themselves():
+    from clreflect.host.layout import is_convex
+
+    sphere = primitives.sphere(1.0, 16, 8)
+    assert is_convex(Object(sphere)) and is_convex(Object(primitives.box())) and is_convex(Object(primitives.plane()))
+    assert not is_convex(Object(primitives.torus(1.0, 0.3, 32, 16)))
+    # Two convex pieces in one object: a ray leaving one may hit the other.
+    two = dataclasses.replace(
+        sphere,
+        positions=np.vstack([sphere.positions, sphere.positions + 5.0]),
+        normals=np.vstack([sphere.normals] * 2),
+        uvs=np.vstack([sphere.uvs] * 2),
+        faces=np.vstack([sphere.faces, sphere.faces + len(sphere.positions)]),
+    )
+    assert not is_convex(Object(two))
