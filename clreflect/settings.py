@@ -38,6 +38,9 @@ class RenderSettings:
     wg_trace, trace_stack : the traversal's work-group size and stack entries (the tree's depth
         must fit: 16..64).
     wg_reflect : work-group size of the reflected rays' generation, shading and compositing.
+    keep_bvh : keep the last frame's BVH while the scene's geometry is the same (the same
+        scene, or one that only moves the camera); off by default, so that every traced frame
+        rebuilds it (what the benchmarks measure, and what an animated world needs).
     reuse_cube_maps : keep the last frame's cube maps while nothing they show has changed
         (geometry, transforms, materials, textures, lights, environment and the cube-face
         cameras, compared by content): a frame that only moves the main camera then renders
@@ -65,6 +68,7 @@ class RenderSettings:
     initial_extra: int = 1024
     reuse_cube_maps: bool = False
     max_bounces: int = 2
+    keep_bvh: bool = False
     wg_bvh: int = 64
     sort_block: int = 256
     bvh_leaf: int = 4
@@ -106,6 +110,8 @@ class RenderSettings:
             if value & (value - 1):
                 raise SceneError(f"settings.{name}: must be a power of two, got {value}")
         check_int(self.trace_stack, "settings.trace_stack", lo=16, hi=64)
+        if not isinstance(self.keep_bvh, bool):
+            raise SceneError(f"settings.keep_bvh: must be true or false, got {self.keep_bvh!r}")
         if not isinstance(self.reuse_cube_maps, bool):
             raise SceneError(f"settings.reuse_cube_maps: must be true or false, got {self.reuse_cube_maps!r}")
 

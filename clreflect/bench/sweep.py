@@ -256,7 +256,9 @@ def plot(rows: list, path) -> None:
     cols = min(2, len(scenes))
     nrows = -(-len(scenes) // cols)
     fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols, 3.6 * nrows), squeeze=False)
-    colors = dict(zip(METHODS, ("tab:gray", "tab:orange", "tab:purple", "tab:blue", "tab:green")))
+    colors = dict(
+        zip(METHODS, ("tab:gray", "tab:orange", "tab:purple", "tab:blue", "tab:green", "tab:red", "tab:brown"))
+    )
     markers = {res: m for res, m in zip(sorted({(r["width"], r["height"]) for r in rows}), "o^sD")}
     for ax, scene in zip(axes.flat, scenes):
         grid = [r for r in rows if r["scene"] == scene and not r["auto"]]

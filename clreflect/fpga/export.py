@@ -22,7 +22,7 @@ from ..settings import RenderSettings
 CONFIG_HEADER = "clreflect_config.h"
 
 # Host-side settings (buffer capacities, cube-map reuse), not kernel macros.
-HOST_FIELDS = ("initial_pool", "initial_extra", "reuse_cube_maps", "max_bounces")
+HOST_FIELDS = ("initial_pool", "initial_extra", "reuse_cube_maps", "max_bounces", "keep_bvh")
 
 # What each macro that `build_options` sets means, for the header and the README.
 MACRO_DOC = {

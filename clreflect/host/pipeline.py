@@ -85,8 +85,8 @@ class Pipeline:
         # The ray-tracing stages build on the first scene that traces (most never do).
         self._program = program
         self._tracing = None
-        # The packed scene whose BVH the buffers hold (kept with reuse_cube_maps while the
-        # geometry stays: a camera move keeps it).
+        # The bvh_lo buffer holding the last BVH, None after a new scene's upload (a camera
+        # move keeps it): with settings.keep_bvh a frame reuses it.
         self._bvh_of = None
         self.buffers = {}
         self.max_extra = s.initial_extra
@@ -314,8 +314,8 @@ class Pipeline:
 
     def _enqueue_traced(self, after) -> list:
         """Enqueues the traced reflections of the main view after event `after`: the BVH over
-        the frame's world-space triangles (kept from the last frame where reuse_cube_maps
-        allows and the geometry is the same), the mirror pixels' rays, then per bounce the
+        the frame's world-space triangles (kept from the last frame with `keep_bvh` while the
+        geometry is the same), the mirror pixels' rays, then per bounce the
         traversal and the hits' shading, and the compositing into rgb; returns (name, event)
         pairs."""
         q, b, p, s = self.device.queue, self.buffers, self.packed, self.settings
@@ -324,7 +324,7 @@ class Pipeline:
         num_rays = cam.width * cam.height
         num_keys = contract.bvh_num_keys(p.num_tris, s.sort_block, s.bvh_leaf)
         events = []
-        if not (s.reuse_cube_maps and self._bvh_of is not None and self._bvh_of is self.buffers.get("bvh_lo")):
+        if not (s.keep_bvh and self._bvh_of is not None and self._bvh_of is self.buffers.get("bvh_lo")):
             events += [(bvh.name, e) for e in bvh.enqueue(q, b, p.num_tris, num_keys, wait_for=[after])]
             after = events[-1][1]
             self._bvh_of = self.buffers["bvh_lo"]

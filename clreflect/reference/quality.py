@@ -52,16 +52,33 @@ from ..scene import primitives
 from ..scene.model import Scene, SceneError, check_float
 from ..scene.probes import plan_probes
 
-METHODS = ("classic", "paper", "sphere", "box", "depth")
+METHODS = ("classic", "paper", "sphere", "box", "depth", "hybrid", "traced")
 CUBE_SIZES = (64, 128, 256, 512)
 # Calibration of the error model (upper envelope of the sweep; see the module docstring).
-FLOOR = {"classic": 0.214, "paper": 0.152, "sphere": 0.185, "box": 0.0465, "depth": 0.0019}
-OFF = {"classic": 0.924, "paper": 0.0, "sphere": 0.0, "box": 0.0, "depth": 0.0}
-RES = {"classic": 0.0, "paper": 0.0028, "sphere": 0.0, "box": 0.022, "depth": 0.030}
+# traced and hybrid are not fitted to a sweep: traced's floor is the textures' filtering (its
+# measured MAE on the mirror scenes is below 1e-5; 5e-4 leaves room for magnified textures),
+# hybrid keeps depth's floor and half its resolution term (it traces where the march is
+# worst: on the mirror ball at 256 it removed 60 % of depth's error).
+FLOOR = {
+    "classic": 0.214,
+    "paper": 0.152,
+    "sphere": 0.185,
+    "box": 0.0465,
+    "depth": 0.0019,
+    "hybrid": 0.0019,
+    "traced": 0.0005,
+}
+OFF = {"classic": 0.924, "paper": 0.0, "sphere": 0.0, "box": 0.0, "depth": 0.0, "hybrid": 0.0, "traced": 0.0}
+RES = {"classic": 0.0, "paper": 0.0028, "sphere": 0.0, "box": 0.022, "depth": 0.030, "hybrid": 0.015, "traced": 0.0}
 TESS, TESS_EXPONENT, TESS_REF = 0.05, 2.64, 24
 SEGMENT_STEPS = (12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384)
 # Relative extra cost per mirror pixel of a lookup (the depth march's taps, in pixel units).
-LOOKUP_COST = {"classic": 0.0, "paper": 0.0, "sphere": 0.0, "box": 0.0, "depth": 1.5}
+# traced: two bounces of traversal and hit shading per mirror pixel; hybrid: the march plus
+# the tracer's per-pixel passes (ray generation, hit shading, compositing).
+LOOKUP_COST = {"classic": 0.0, "paper": 0.0, "sphere": 0.0, "box": 0.0, "depth": 1.5, "hybrid": 2.5, "traced": 6.0}
+# The BVH build per triangle, for the methods that trace (heavy: ~0.8 shaded pixels' time).
+BVH_COST = 1.0
+TRACING_METHODS = ("hybrid", "traced")
 TRIANGLE_COST = 0.05  # per triangle and view, in shaded-pixel units
 MIN_SEGMENTS = 12
 SILHOUETTE_PX = 0.5
@@ -157,10 +174,13 @@ def predict_error(
 
 
 def predict_cost(scene: Scene, method: str, cube_size: int, screen: float, num_tris: int) -> float:
-    """Relative frame cost: shaded pixels + cube texels + march taps + triangle work."""
+    """Relative frame cost: shaded pixels + cube texels (none for traced) + march taps or traced
+    rays + triangle work (+ the BVH build for the methods that trace)."""
     cam = scene.camera
     mirror_px = math.pi / 4.0 * min(screen, max(cam.width, cam.height)) ** 2
-    return cam.width * cam.height + 6 * cube_size**2 + LOOKUP_COST[method] * mirror_px + TRIANGLE_COST * num_tris * 7
+    cube = 0 if method == "traced" else 6 * cube_size**2
+    bvh = BVH_COST * num_tris if method in TRACING_METHODS else 0.0
+    return cam.width * cam.height + cube + LOOKUP_COST[method] * mirror_px + TRIANGLE_COST * num_tris * 7 + bvh
 
 
 def sphere_radius(mesh) -> float | None:
@@ -203,7 +223,8 @@ def ranked_candidates(scene: Scene, silhouette_px: float | None = SILHOUETTE_PX)
     (predicted cost, predicted error, method, cube size, segments) in increasing cost;
     `silhouette_px` bounds the coarsest tessellation (`sphere_segments`)."""
     out = []
-    for probe in plan_probes(scene):
+    # Where the capture centre and proxies would be: traced reflectors plan no probe of their own.
+    for probe in plan_probes(_with_cube_maps(scene)):
         obj = scene.objects[probe.object_index]
         pts = obj.world_positions()
         radius = 0.5 * float(np.linalg.norm(pts.max(0) - pts.min(0)))
@@ -217,7 +238,8 @@ def ranked_candidates(scene: Scene, silhouette_px: float | None = SILHOUETTE_PX)
         for seg in levels:
             tris = scene.num_tris if seg is None else scene.num_tris - obj.mesh.num_tris + seg * seg - 2 * seg
             for m in METHODS:
-                for size in CUBE_SIZES:
+                # traced uses no cube map: one candidate, whatever the size.
+                for size in CUBE_SIZES[:1] if m == "traced" else CUBE_SIZES:
                     candidates.append(
                         (
                             predict_cost(scene, m, size, screen, tris),
@@ -229,6 +251,17 @@ def ranked_candidates(scene: Scene, silhouette_px: float | None = SILHOUETTE_PX)
                     )
         out.append(((probe.object_index, screen, off), sorted(candidates, key=lambda c: (c[0], c[1]))))
     return out
+
+
+def _with_cube_maps(scene: Scene) -> Scene:
+    """`scene` with its traced reflectors marked depth (the same capture centre and proxies)."""
+    objects = tuple(
+        dataclasses.replace(o, reflection=dataclasses.replace(o.reflection, method="depth"))
+        if o.is_reflective and o.reflection.method == "traced"
+        else o
+        for o in scene.objects
+    )
+    return dataclasses.replace(scene, objects=objects)
 
 
 def _mesh_segments(mesh) -> int:

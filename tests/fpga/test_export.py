@@ -169,6 +169,7 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "initial_extra": 7,
         "reuse_cube_maps": True,
         "max_bounces": 3,
+        "keep_bvh": True,
         "wg_bvh": 8,
         "sort_block": 64,
         "bvh_leaf": 2,

@@ -82,7 +82,7 @@ def test07_calibrated_auto_meets_the_budget(renderer):
     image = renderer.render(scene)
     (choice,) = image.stats["auto"]
     assert choice["meets_budget"] and choice["measured_error"] <= 0.05 and choice["measured_ms"] > 0
-    assert choice["method"] in ("box", "depth")  # classic and paper cannot correct a flat mirror
+    assert choice["method"] in ("box", "depth", "hybrid", "traced")  # classic and paper cannot correct a flat mirror
     # The image is the calibrated set-up's, and its error is what calibration measured.
     assert abs(mirror_error(image.rgb, render_truth(fixed))["mae"] - choice["measured_error"]) < 1e-6
     # Calibrated once per scene object: the second frame reuses the choice.
