@@ -96,7 +96,18 @@ def _render(args) -> int:
     scene = load_scene(scene_path)
     if scene.quality == "auto":
         require("reference", f'{scene_path.name}: quality = "auto"')
-    renderer = Renderer(device=args.device, settings="tuned" if args.tuned else None, show_progress=not args.quiet)
+    settings, device = ("tuned" if args.tuned else None), args.device
+    if args.pipeline == "stream":
+        import dataclasses
+
+        from .host.device import Device
+        from .host.fitted import fitted_settings
+        from .settings import RenderSettings
+
+        device = Device(args.device)
+        base = RenderSettings.tuned(device) if args.tuned else fitted_settings(device.profile)
+        settings = dataclasses.replace(base, pipeline="stream")
+    renderer = Renderer(device=device, settings=settings, show_progress=not args.quiet)
     image = renderer.render(scene)
     image.save(out, bits=bits)
     cam = scene.camera
@@ -178,8 +189,11 @@ def _animate(args) -> int:
 
 
 def _tune(args) -> int:
-    from .fpga.tune import run
+    from .fpga.tune import run, run_stream
 
+    if args.pipeline == "stream":
+        _say(args, run_stream(args.scene, args.device, args.budget))
+        return 0
     with _engine(args, "tune") as engine:
         _say(
             args,
@@ -199,7 +213,7 @@ def _tune(args) -> int:
 def _export_kernels(args) -> int:
     from .fpga.export import export_kernels, parse_settings
 
-    paths = export_kernels(args.dir, parse_settings(args.settings))
+    paths = export_kernels(args.dir, parse_settings(args.settings), args.pipeline)
     _say(args, f"wrote {len(paths)} files to {args.dir} (see {args.dir}/README.md)")
     return 0
 
@@ -430,6 +444,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", help="also write the stats, notes and stage times as JSON to this file")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
+    p.add_argument(
+        "--pipeline",
+        choices=("ndrange", "stream"),
+        default="ndrange",
+        help="ndrange: NDRange stages through global memory; stream: single-work-item stages joined by "
+        "channels, for a device with cl_intel_channels such as Intel's FPGA emulator (default: %(default)s)",
+    )
     p.set_defaults(run=_render)
 
     p = _command(
@@ -572,7 +593,18 @@ def build_parser() -> argparse.ArgumentParser:
         with_engine,
     )
     p.add_argument("--scene", help="built-in scene name or scene file (default: the default scene)")
-    p.add_argument("--budget", help="FPGA limits, e.g. dsp=1500,bram_kib=4096,bandwidth_gbs=19.2[,fps=60]")
+    p.add_argument(
+        "--budget",
+        help="FPGA limits, e.g. dsp=1500,bram_kib=4096,bandwidth_gbs=19.2[,fps=60]; with --pipeline stream a "
+        "named FPGA: arria10 or stratix10[,fps=60]",
+    )
+    p.add_argument(
+        "--pipeline",
+        choices=("ndrange", "stream"),
+        default="ndrange",
+        help="stream: choose the streaming form's replication per stage for --budget from the resource model "
+        "(no measuring) (default: %(default)s)",
+    )
     p.add_argument("--grid", help="knob values to try, e.g. tile_log2=3/4,wg_shade=16/64 (default: a small grid)")
     p.add_argument("--frames", type=int, default=5, help="measured frames per setting (default: %(default)s)")
     p.set_defaults(run=_tune)
@@ -585,6 +617,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("dir", help="output folder (created if needed)")
     p.add_argument("--settings", default="", help="knob values, e.g. tile_log2=3,wg_raster=4 (default: defaults)")
+    p.add_argument(
+        "--pipeline",
+        choices=("ndrange", "stream"),
+        default="ndrange",
+        help="ndrange: one file per stage; stream: the streaming program (stream.cl) for Intel's aoc, "
+        "-march=emulator or a board (default: %(default)s)",
+    )
     p.set_defaults(run=_export_kernels)
     return parser
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 from .scene.model import SceneError, check_choice, check_int
 
+PIPELINES = ("ndrange", "stream")
+
 
 @dataclass(frozen=True)
 class RenderSettings:
@@ -41,6 +43,14 @@ class RenderSettings:
     keep_bvh : keep the last frame's BVH while the scene's geometry is the same (the same
         scene, or one that only moves the camera); off by default, so that every traced frame
         rebuilds it (what the benchmarks measure, and what an animated world needs).
+    pipeline : "ndrange" (the stages as NDRange kernels that hand off through global memory)
+        or "stream" (single-work-item kernels joined by channels, kernels/stream.cl; needs a
+        device with cl_intel_channels, such as Intel's FPGA emulator; docs/fpga.md).
+    stream_setup_units, stream_raster_units, stream_shade_units : the streaming form's copies
+        of setup, raster and shade working side by side (1, 2 or 4 each).
+    stream_depth_tris, stream_depth_pieces, stream_depth_rows, stream_depth_runs : the
+        streaming form's FIFO depths, in messages, of its vertex -> setup, setup -> bin,
+        raster -> shade and shade -> output channels.
     reuse_cube_maps : keep the last frame's cube maps while nothing they show has changed
         (geometry, transforms, materials, textures, lights, environment and the cube-face
         cameras, compared by content): a frame that only moves the main camera then renders
@@ -75,6 +85,14 @@ class RenderSettings:
     wg_trace: int = 64
     trace_stack: int = 32
     wg_reflect: int = 4
+    pipeline: str = "ndrange"
+    stream_setup_units: int = 1
+    stream_raster_units: int = 1
+    stream_shade_units: int = 1
+    stream_depth_tris: int = 256
+    stream_depth_pieces: int = 256
+    stream_depth_rows: int = 64
+    stream_depth_runs: int = 64
 
     def __post_init__(self):
         check_int(self.tile_log2, "settings.tile_log2", lo=3, hi=4)
@@ -114,6 +132,17 @@ class RenderSettings:
             raise SceneError(f"settings.keep_bvh: must be true or false, got {self.keep_bvh!r}")
         if not isinstance(self.reuse_cube_maps, bool):
             raise SceneError(f"settings.reuse_cube_maps: must be true or false, got {self.reuse_cube_maps!r}")
+        check_choice(self.pipeline, "settings.pipeline", PIPELINES)
+        for name in ("stream_setup_units", "stream_raster_units", "stream_shade_units"):
+            if getattr(self, name) not in (1, 2, 4) or isinstance(getattr(self, name), bool):
+                raise SceneError(f"settings.{name}: must be 1, 2 or 4, got {getattr(self, name)!r}")
+        for name in ("stream_depth_tris", "stream_depth_pieces", "stream_depth_rows", "stream_depth_runs"):
+            check_int(getattr(self, name), f"settings.{name}", lo=1, hi=1 << 16)
+        if self.pipeline == "stream" and self.shade_lanes > self.tile:
+            raise SceneError(
+                f"settings.shade_lanes: the stream pipeline shades runs within a tile row, so at most "
+                f"the tile's {self.tile} pixels, got {self.shade_lanes}"
+            )
 
     @property
     def tile(self) -> int:

@@ -165,8 +165,16 @@ void shade_pixels(__global const int *restrict vis_id,
     prefetch_ahead(vis_id, out, rgb, distance, size, at, out_offset, reflect);
     lane_ints ids = load_ids(vis_id, size, at);
     lane_floats c_r, c_g, c_b, dist;
+    lane_ints traced = {(lane_int)(0)};
     shade_run(ids, at, size, views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs,
               objects, object_flags, lights, num_lights, tex_table, texels, env_texels, env_size, cube_texels, stats,
-              reflect, trace_flag, &c_r, &c_g, &c_b, &dist);
+              reflect, &traced, &c_r, &c_g, &c_b, &dist);
+    /* The pixels reflect.cl traces (the main view only: cube faces reflect nothing). */
+    if (lanes_any(traced.v)) {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (traced.s[l])
+                trace_flag[at.row + at.x0 + l] = 1;
+        }
+    }
     store_pixels(at, c_r, c_g, c_b, dist, out, out_offset, rgb, distance, reflect);
 }

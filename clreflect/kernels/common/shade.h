@@ -323,29 +323,12 @@ CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, float ny, _
  * multiplies C_d, the emissive texture replaces C_emissive), for the main view mixed with its
  * cube map where it is reflective (paper section 3), selected into its lanes. Sets each lane's
  * distance from the eye (1/far where nothing was hit). */
-/* The hybrid method's lanes whose cube map cannot answer: those the march left unanswered,
- * or every shown lane of a reflector whose reflected rays may hit itself (not convex), which
- * its own cube map leaves out. Marked in trace_flag for reflect.cl from pixel first_pixel. */
-static inline lane_int mark_traced_lanes(__global int *restrict trace_flag, int first_pixel, lane_int shown,
-                                         lane_int unanswered, int convex)
-{
-    lane_ints traced = {convex ? unanswered : shown};
-    if (lanes_any(traced.v)) {
-        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-            if (traced.s[l])
-                trace_flag[first_pixel + l] = 1;
-        }
-    }
-    return traced.v;
-}
-
 CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats *dist,
                                   __global const float4 *restrict objects, __global const int4 *restrict object_flags,
                                   __global const float4 *restrict view_rows, __global const float4 *restrict lights,
                                   int num_lights, __global const int4 *restrict tex_table,
                                   __global const float4 *restrict texels, __global const float4 *restrict cube_texels,
-                                  __global int *restrict stats, int reflect, __global int *restrict trace_flag,
-                                  int first_pixel)
+                                  __global int *restrict stats, int reflect, lane_int *traced)
 {
     __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
     float4 eye = view_rows[CLR_VIEW_EYE];
@@ -403,11 +386,12 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                               ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
                                                    cube_map, cube.z, stats, &unanswered)
                               : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
-            /* The depth method keeps its box-proxy fallback; hybrid traces instead. */
-            unanswered = cube.y == CLR_METHOD_HYBRID
-                             ? mark_traced_lanes(trace_flag, first_pixel, shown, unanswered,
-                                                 object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x)
-                             : (lane_int)(0);
+            /* The depth method keeps its box-proxy fallback; hybrid leaves to a traced ray the
+             * lanes the march could not answer, or every shown lane of a reflector whose
+             * reflected rays may hit itself (not convex), which its own cube map leaves out. */
+            int convex = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x;
+            unanswered = cube.y == CLR_METHOD_HYBRID ? (convex ? unanswered : shown) : (lane_int)(0);
+            *traced |= unanswered;
             lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
             /* Lanes left to a traced ray keep C_lit alone; reflect.cl mixes in the ray's colour. */
             lane_float k = unanswered ? (lane_float)(0.0f) : (lane_float)(e.w);
@@ -448,7 +432,8 @@ CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, float ny, int num_
 
 /* One run of lanes, pixels (at.x0 + l, at.y) of a view of size `size` whose rows are
  * view_rows and whose clip positions are clip, from their triangle ids to linear rgb and the
- * distance from the eye: phases 2-4. */
+ * distance from the eye: phases 2-4. `traced` (zeroed by the caller) gets the lanes a hybrid
+ * reflector leaves to a traced ray (their colour is C_lit alone). */
 CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const float4 *restrict view_rows,
                          __global const int4 *restrict tris, __global const float4 *restrict clip,
                          __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
@@ -457,7 +442,7 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
                          int num_lights, __global const int4 *restrict tex_table,
                          __global const float4 *restrict texels, __global const float4 *restrict env_texels,
                          int env_size, __global const float4 *restrict cube_texels, __global int *restrict stats,
-                         int reflect, __global int *restrict trace_flag, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
+                         int reflect, lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
 {
     /* Pixel centres in NDC: the column (exact as a float, whatever the lanes knob) times the
      * pixel width, a multiply-add instead of a division per lane. */
@@ -466,7 +451,7 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
 
     surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
     lane_vec3 color = object_rounds(&sums, ids, dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
-                                    texels, cube_texels, stats, reflect, trace_flag, at.row + at.x0);
+                                    texels, cube_texels, stats, reflect, &traced->v);
     c_r->v = color.x;
     c_g->v = color.y;
     c_b->v = color.z;
