@@ -279,7 +279,8 @@ def choose(candidates: list, budget: Budget):
 # tests/fpga/test_stream_model.py compares with `stream_work`; it cannot check the clock,
 # the II, the DSPs or the M20Ks: only an offline compile (aoc) reports those.
 
-STREAM_STAGES = STAGES
+# The streaming form's stages: it has no tracer (bvh, trace, reflect run in the NDRange form only).
+STREAM_STAGES = ("vertex", "setup", "bin", "raster", "shade", "output")
 M20K_BITS, M20K_WIDTH, M20K_DEPTH = 20480, 40, 512
 OUTPUT_CHANNELS = 16
 # Channel message payloads in bytes (stream.cl): a triangle (three float4 corners, an int4),
