@@ -263,13 +263,14 @@ def test16_unreachable_auto_budget_renders_the_best_candidate_and_says_so(render
     from clreflect.scenes import mirror as mirror_scenes
 
     fixed = mirror_scenes.flat_mirror(16, "classic", 48, 36)
-    scene = dataclasses.replace(fixed, quality="auto", max_error=1e-6)
+    # Below even the traced method's float rounding (about 5e-7 on this mirror).
+    scene = dataclasses.replace(fixed, quality="auto", max_error=1e-9)
     image = renderer.render(scene)  # once a TypeError: nothing was measured
     (choice,) = image.stats["auto"]
-    assert not choice["meets_budget"] and choice["measured_error"] > 1e-6
+    assert not choice["meets_budget"] and choice["measured_error"] > 1e-9
     assert np.isfinite(image.rgb).all()
     (note,) = [line for line in image.notes() if line.startswith('quality = "auto"')]
-    assert "budget 1e-06 MISSED" in note
+    assert "budget 1e-09 MISSED" in note
 
 
 # ---- threads -------------------------------------------------------------------------------
