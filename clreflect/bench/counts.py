@@ -64,7 +64,7 @@ OPS = {
     "trace_triangle": 40,
     "reflect_ray": 60,
 }
-LOOKUP_OPS = {"classic": 40, "paper": 8, "sphere": 20, "box": 25, "depth": 25}
+LOOKUP_OPS = {"classic": 40, "paper": 8, "sphere": 20, "box": 25, "depth": 25, "hybrid": 25}
 
 
 def _taps(filter_name: str) -> int:
@@ -219,7 +219,7 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
         if reflect:
             for index, probe in probe_of.items():
                 n_refl = int(n_cov[index])
-                march = s.march_steps + 1 + s.march_refine if probe.method == "depth" else 0
+                march = s.march_steps + 1 + s.march_refine if probe.method in ("depth", "hybrid") else 0
                 lookups += n_refl * (cube_taps + march)
                 ops += n_refl * (
                     OPS["reflect_mix"] + LOOKUP_OPS[probe.method] + cube_ops + march * (OPS["cube_nearest"] + 8)

@@ -288,7 +288,14 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if mse == 0.0 else 10.0 * np.log10(255.0**2 / mse)
 
 
-UNIT_LABELS = {"vertices": "vert/s", "triangles": "tri/s", "tiles": "tile/s", "pixels": "pix/s"}
+UNIT_LABELS = {
+    "vertices": "vert/s",
+    "triangles": "tri/s",
+    "tiles": "tile/s",
+    "pixels": "pix/s",
+    "keys": "key/s",
+    "rays": "ray/s",
+}
 
 
 def _si(value, unit: str) -> str:
