@@ -219,7 +219,7 @@ STATS = (
         "trace_candidates",
         4,
         "STAT_TRACE_CANDIDATES",
-        "reflect",
+        "shade",
         "main-view pixels of traced and hybrid reflectors (traced_pixels' share of them is traced_fraction)",
     ),
 )
@@ -498,7 +498,8 @@ BUFFERS = (
         "max(num_rays, 1)",
         "shade",
         ("reflect",),
-        "per main-view pixel of a hybrid reflector: 1 where its cube map cannot answer (zeroed when read)",
+        "per main-view pixel: 1 where reflect traces its reflection (traced reflectors, hybrid ones where the "
+        "cube map cannot answer; zeroed when read)",
     ),
     Buffer(
         "stream_counts",

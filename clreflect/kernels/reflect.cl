@@ -9,11 +9,10 @@
  *           trace_accum float4 x main-view pixels: rgb gathered along the pixel's rays, w = the
  *           reflectivity k of the pixel's own surface (0: not traced)
  *           rgb float x 3 per main-view pixel: C = (1 - k) C_lit + k C_traced where traced
- *           stats[CLR_STAT_TRACED], [CLR_STAT_TRACE_CANDIDATES]: traced pixels, and the pixels
- *           of traced and hybrid reflectors
+ *           stats[CLR_STAT_TRACED]: the traced pixels (shade.cl counts the candidates)
  * Three kernels. reflect_rays (NDRange (width / CLR_REFLECT_RUN rounded up, height)): per pixel
- * of a traced reflector, or of a hybrid one where shade.cl set trace_flag (cleared here for
- * the next frame), the surface point, shading normal and view vector rebuilt from the
+ * that shade.cl flagged in trace_flag (every pixel of a traced reflector, those of a hybrid one
+ * its cube map cannot answer; cleared here for the next frame), the surface point, shading normal and view vector rebuilt from the
  * visibility buffer as shade.cl builds them, and the mirrored ray leaving it ray_offset off the
  * surface on the eye's side. shade_hits (a work-item per CLR_SHADE_LANES rays), once per
  * bounce after trace.cl: each hit lit with common/shade.h's lit_color (C_lit of the hit surface, seen
@@ -71,51 +70,45 @@ void reflect_rays(__global const int *restrict vis_id,
     float4 eye = views[CLR_VIEW_EYE];
     /* Pixel centres in NDC, as shade.cl samples them. */
     float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
-    int traced = 0, candidates = 0;
+    int traced = 0;
     for (int l = 0; l < CLR_REFLECT_RUN; ++l) {
         int x = x0 + l;
         if (x >= size.x)
             break;
         int pixel = size.w + y * size.x + x;
-        int id = vis_id[pixel];
-        int flagged = trace_flag[pixel];
-        if (flagged)
-            trace_flag[pixel] = 0;
-        float4 origin = (float4)(0.0f), dir = (float4)(0.0f);
-        float k = 0.0f;
-        int4 t = tris[CLR_MAX(id, 0)];
-        int4 cube = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_CUBE];
-        float reflectivity = objects[t.w * CLR_OBJ_ROWS + CLR_OBJ_EMISSIVE].w;
-        int candidate = id >= 0 && reflectivity > 0.0f && (cube.y == CLR_METHOD_TRACED || cube.y == CLR_METHOD_HYBRID);
-        candidates += candidate;
-        if (candidate && (cube.y == CLR_METHOD_TRACED || flagged)) {
-            /* shade.cl's perspective-correct barycentrics: b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1)
-             * over clip-space (x, y, w); their sum is negative on a back face. */
-            float nx = ((float)x + 0.5f) * (2.0f / (float)size.x) - 1.0f;
-            float4 c0 = pos_clip[t.x], c1 = pos_clip[t.y], c2 = pos_clip[t.z];
-            float b0 = nx * (c1.y * c2.w - c1.w * c2.y) + ny * (c1.w * c2.x - c1.x * c2.w) + (c1.x * c2.y - c1.y * c2.x);
-            float b1 = nx * (c2.y * c0.w - c2.w * c0.y) + ny * (c2.w * c0.x - c2.x * c0.w) + (c2.x * c0.y - c2.y * c0.x);
-            float b2 = nx * (c0.y * c1.w - c0.w * c1.y) + ny * (c0.w * c1.x - c0.x * c1.w) + (c0.x * c1.y - c0.y * c1.x);
-            float b_sum = b0 + b1 + b2;
-            float inv_sum = 1.0f / b_sum;
-            float4 p = (pos_world[t.x] * b0 + pos_world[t.y] * b1 + pos_world[t.z] * b2) * inv_sum;
-            float4 n = normalize3((nrm_world[t.x] * b0 + nrm_world[t.y] * b1 + nrm_world[t.z] * b2) * inv_sum);
-            int two_sided = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_NONE;
-            n = two_sided && b_sum < 0.0f ? -n : n;
-            mirrored_ray(p, n, normalize3(p - eye), ray_offset, &origin, &dir);
-            k = reflectivity;
-            origin.w = k;
-            ++traced;
+        /* shade.cl flagged the pixels to trace; the others only clear their slots. */
+        if (!trace_flag[pixel]) {
+            ray_origin[pixel] = (float4)(0.0f);
+            trace_accum[pixel] = (float4)(0.0f);
+            continue;
         }
+        trace_flag[pixel] = 0;
+        int4 t = tris[vis_id[pixel]];
+        /* shade.cl's perspective-correct barycentrics: b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1)
+         * over clip-space (x, y, w); their sum is negative on a back face. */
+        float nx = ((float)x + 0.5f) * (2.0f / (float)size.x) - 1.0f;
+        float4 c0 = pos_clip[t.x], c1 = pos_clip[t.y], c2 = pos_clip[t.z];
+        float b0 = nx * (c1.y * c2.w - c1.w * c2.y) + ny * (c1.w * c2.x - c1.x * c2.w) + (c1.x * c2.y - c1.y * c2.x);
+        float b1 = nx * (c2.y * c0.w - c2.w * c0.y) + ny * (c2.w * c0.x - c2.x * c0.w) + (c2.x * c0.y - c2.y * c0.x);
+        float b2 = nx * (c0.y * c1.w - c0.w * c1.y) + ny * (c0.w * c1.x - c0.x * c1.w) + (c0.x * c1.y - c0.y * c1.x);
+        float b_sum = b0 + b1 + b2;
+        float inv_sum = 1.0f / b_sum;
+        float4 p = (pos_world[t.x] * b0 + pos_world[t.y] * b1 + pos_world[t.z] * b2) * inv_sum;
+        float4 n = normalize3((nrm_world[t.x] * b0 + nrm_world[t.y] * b1 + nrm_world[t.z] * b2) * inv_sum);
+        int two_sided = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_NONE;
+        n = two_sided && b_sum < 0.0f ? -n : n;
+        float4 origin, dir;
+        mirrored_ray(p, n, normalize3(p - eye), ray_offset, &origin, &dir);
+        float k = objects[t.w * CLR_OBJ_ROWS + CLR_OBJ_EMISSIVE].w;
+        origin.w = k;
         ray_origin[pixel] = origin;
         ray_dir[pixel] = dir;
         trace_accum[pixel] = (float4)(0.0f, 0.0f, 0.0f, k);
+        ++traced;
     }
-    /* Counters, once per work-item that has any (not per ray). */
+    /* The counter, once per work-item that has any (not per ray). */
     if (traced)
         atomic_add(stats + CLR_STAT_TRACED, traced);
-    if (candidates)
-        atomic_add(stats + CLR_STAT_TRACE_CANDIDATES, candidates);
 }
 
 /* What shade_hits gathers per lane before lighting: the hit point, its shading normal (turned

@@ -65,7 +65,7 @@
 #define CLR_STAT_BOX_MISS 1        /* box_misses, shade */
 #define CLR_STAT_DEPTH_ESCAPE 2    /* depth_escapes, shade */
 #define CLR_STAT_TRACED 3          /* traced_pixels, reflect */
-#define CLR_STAT_TRACE_CANDIDATES 4 /* trace_candidates, reflect */
+#define CLR_STAT_TRACE_CANDIDATES 4 /* trace_candidates, shade */
 
 /* Slots of the int buffer `stream_counts`. */
 #define CLR_SCOUNT_VERTICES 0      /* vertices, stream_vertex */

@@ -398,6 +398,13 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
             lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
                      lit.z * (1.0f - k) + c_refl.z * k);
         }
+        /* Traced and hybrid reflectors' pixels are counted; a traced one's all go to a ray. */
+        if (reflect && e.w > 0.0f && (cube.y == CLR_METHOD_TRACED || cube.y == CLR_METHOD_HYBRID)) {
+            lane_int shown = mine & hit;
+            if (lanes_any(shown))
+                atomic_add(stats + CLR_STAT_TRACE_CANDIDATES, lanes_set(shown));
+            *traced |= cube.y == CLR_METHOD_TRACED ? shown : (lane_int)(0);
+        }
         if (one_object)
             return lit;
         color = lv(mine ? lit.x : color.x, mine ? lit.y : color.y, mine ? lit.z : color.z);
@@ -432,8 +439,9 @@ CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, float ny, int num_
 
 /* One run of lanes, pixels (at.x0 + l, at.y) of a view of size `size` whose rows are
  * view_rows and whose clip positions are clip, from their triangle ids to linear rgb and the
- * distance from the eye: phases 2-4. `traced` (zeroed by the caller) gets the lanes a hybrid
- * reflector leaves to a traced ray (their colour is C_lit alone). */
+ * distance from the eye: phases 2-4. `traced` (zeroed by the caller) gets the lanes whose
+ * reflection reflect.cl traces: every pixel of a traced reflector, those a hybrid one's cube
+ * map cannot answer (their colour is C_lit alone). */
 CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const float4 *restrict view_rows,
                          __global const int4 *restrict tris, __global const float4 *restrict clip,
                          __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
