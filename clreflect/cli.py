@@ -4,6 +4,7 @@ benchmark, tune and export the kernels. `clreflect COMMAND -h` describes each co
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -12,7 +13,7 @@ from pathlib import Path
 from . import __version__
 from .extras import require
 from .image import FORMAT_HELP, check_output_path, output_bits
-from .scene.model import SceneError
+from .scene.model import CUBE_FILTERS, SceneError
 
 DEVICE_HELP = (
     "OpenCL device: a substring of 'platform version | device name' as `clreflect devices` "
@@ -94,12 +95,12 @@ def _render(args) -> int:
     json_out = _check_json_path(args.json)
     scene_path = _scene_path(args.scene)
     scene = load_scene(scene_path)
+    if args.cube_filter is not None:
+        scene = dataclasses.replace(scene, cube_filter=args.cube_filter)
     if scene.quality == "auto":
         require("reference", f'{scene_path.name}: quality = "auto"')
     settings, device = ("tuned" if args.tuned else None), args.device
     if args.pipeline == "stream":
-        import dataclasses
-
         from .host.device import Device
         from .host.fitted import fitted_settings
         from .settings import RenderSettings
@@ -311,10 +312,21 @@ def _bench(args) -> int:
     return 0
 
 
+def _choices(text: str, flag: str, allowed) -> tuple:
+    """A comma-separated list of `allowed` values; SceneError names the first other one."""
+    items = tuple(item.strip() for item in text.split(","))
+    for item in items:
+        if item not in allowed:
+            raise SceneError(f"{flag}: must be one of {', '.join(allowed)}, got {item!r}")
+    return items
+
+
 def _bench_sweep(args) -> int:
     require("bench", "clreflect bench sweep (its chart and the ray-traced truth)")
     from .bench.sweep import SWEEP_SCENES, run_sweep
 
+    filters = _choices(args.filters, "--filters", CUBE_FILTERS)
+    samples = tuple(int(n) for n in _choices(args.samples, "--samples", ("1", "4", "8")))
     with _engine(args, "bench sweep") as engine:
         result = run_sweep(
             args.scenes or SWEEP_SCENES,
@@ -322,6 +334,8 @@ def _bench_sweep(args) -> int:
             device=args.device,
             max_error=args.max_error,
             min_time=args.min_time,
+            filters=filters,
+            samples=samples,
             show_progress=not args.quiet,
             engine=engine,
         )
@@ -445,6 +459,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="also write the stats, notes and stage times as JSON to this file")
     p.add_argument("--tuned", action="store_true", help="use the settings `clreflect tune` stored for this device")
     p.add_argument(
+        "--cube-filter",
+        choices=CUBE_FILTERS,
+        help="reflection filter, replacing the scene file's cube_filter (default: the scene's, else bilinear)",
+    )
+    p.add_argument(
         "--pipeline",
         choices=("ndrange", "stream"),
         default="ndrange",
@@ -555,6 +574,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-error", type=float, default=0.04, help="auto quality's mirror MAE budget (default: %(default)s)"
     )
     q.add_argument("--min-time", type=float, default=0.2, help="timed seconds per set-up (default: %(default)s)")
+    q.add_argument(
+        "--filters",
+        default="bilinear",
+        help="cube filters swept, comma-separated: bilinear, nearest, trilinear (default: %(default)s)",
+    )
+    q.add_argument(
+        "--samples", default="1", help="samples per pixel swept, comma-separated: 1, 4, 8 (default: %(default)s)"
+    )
     q.set_defaults(run=_bench_sweep)
     q = _command(
         bench_sub,

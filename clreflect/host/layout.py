@@ -404,6 +404,8 @@ def frame_sizes(
         bvh_leaf=settings.bvh_leaf,
         sort_block=settings.sort_block,
         max_bounces=settings.max_bounces if packed.traces else 0,
+        cube_mips=settings.cube_filter == "trilinear",
+        samples=settings.samples,
     )
 
 

@@ -25,6 +25,8 @@ STAGE_FILES = {
     "bvh": "bvh.cl",
     "trace": "trace.cl",
     "reflect": "reflect.cl",
+    "cubemip": "cubemip.cl",
+    "samples": "samples.cl",
 }
 # The streaming form's one program (its kernels share channels, so they build together).
 STREAM_FILE = "stream.cl"
@@ -61,6 +63,8 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_WG_RASTER={s.wg_raster}",
         f"-DCLR_WG_SHADE={s.wg_shade}",
         f"-DCLR_WG_OUTPUT={s.wg_output}",
+        f"-DCLR_WG_MIP={s.wg_mip}",
+        f"-DCLR_SAMPLES={s.samples}",
         f"-DCLR_MARCH_STEPS={s.march_steps}",
         f"-DCLR_MARCH_REFINE={s.march_refine}",
         f"-DCLR_WG_BVH={s.wg_bvh}",
@@ -79,6 +83,8 @@ def build_options(settings: RenderSettings) -> tuple:
     ]
     if s.cube_filter == "nearest":
         options.append("-DCLR_CUBE_NEAREST")
+    elif s.cube_filter == "trilinear":
+        options.append("-DCLR_CUBE_TRILINEAR")
     if s.fast_math:
         options.append("-cl-fast-relaxed-math")
     return tuple(options)

@@ -4,8 +4,10 @@
  * (shade_run). Only the shared tables are read here (vertices, materials, textures, cube
  * maps); where the ids come from and where the colours go is the caller's.
  * Knobs: CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS (16), CLR_MARCH_STEPS (32),
- *        CLR_MARCH_REFINE (4), CLR_HYBRID_GAP (1.0f), CLR_CUBE_NEAREST (undefined: bilinear
- *        reflections). lit_color is also what reflect.cl lights traced rays' hits with.
+ *        CLR_MARCH_REFINE (4), CLR_CUBE_NEAREST (undefined: bilinear reflections),
+ *        CLR_CUBE_TRILINEAR (defined: reflections filtered trilinearly in the cube maps' mip
+ *        chains, at a level per pixel from the reflected ray cone: raycone.h, cubemip.h),
+ *        CLR_HYBRID_GAP (1.0f). lit_color is also what reflect.cl lights traced rays' hits with.
  */
 #ifndef CLR_SHADE_H
 #define CLR_SHADE_H
@@ -15,6 +17,10 @@
 #include "lanes.h"
 #include "texture.h"
 #include "cubemap.h"
+#ifdef CLR_CUBE_TRILINEAR
+#include "cubemip.h"
+#include "raycone.h"
+#endif
 
 #ifndef CLR_MAX_LIGHTS
 #define CLR_MAX_LIGHTS 16
@@ -36,6 +42,7 @@
 /* Direction denominators below this are replaced, so no lookup relies on x/0 = inf. */
 #define CLR_DIR_EPS 1e-6f
 
+#ifndef CLR_CUBE_TRILINEAR
 static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
 {
 #ifdef CLR_CUBE_NEAREST
@@ -44,6 +51,7 @@ static inline lane_vec3 sample_reflection_lanes(__global const float4 *restrict 
     return sample_cube_bilinear_lanes(texels, size, d);
 #endif
 }
+#endif
 
 /* x^n for x in [0, 1]: square-and-multiply for whole n (exact to a few ulps, and several
  * times faster than pow() on PoCL), else exp2(n log2 x). */
@@ -244,6 +252,10 @@ typedef struct {
     lane_float b_sum, u_sum, v_sum;
     lane_ints objs;
     int obj_first, one_object, background;
+#ifdef CLR_CUBE_TRILINEAR
+    /* The main view's reflected ray cones (raycone.h), set after the triangle rounds. */
+    lane_float cone;
+#endif
 } surface_sums;
 
 /* Where this group's pixels and those of the run CLR_PREFETCH_AHEAD work-items on lie. */
@@ -328,7 +340,8 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                                   __global const float4 *restrict view_rows, __global const float4 *restrict lights,
                                   int num_lights, __global const int4 *restrict tex_table,
                                   __global const float4 *restrict texels, __global const float4 *restrict cube_texels,
-                                  __global int *restrict stats, int reflect, lane_int *traced)
+                                  __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
+                                  lane_int *traced)
 {
     __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
     float4 eye = view_rows[CLR_VIEW_EYE];
@@ -391,15 +404,20 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
              * reflected rays may hit itself (not convex), which its own cube map leaves out. */
             int convex = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x;
             unanswered = cube.y == CLR_METHOD_HYBRID ? (convex ? unanswered : shown) : (lane_int)(0);
-            *traced |= unanswered;
+            if (traced)
+                *traced |= unanswered;
+#ifdef CLR_CUBE_TRILINEAR
+            lane_vec3 c_refl = sample_cube_trilinear_lanes(cube_map, cube_mips + cube.w, cube.z, d, sums->cone, shown);
+#else
             lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
+#endif
             /* Lanes left to a traced ray keep C_lit alone; reflect.cl mixes in the ray's colour. */
             lane_float k = unanswered ? (lane_float)(0.0f) : (lane_float)(e.w);
             lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
                      lit.z * (1.0f - k) + c_refl.z * k);
         }
         /* Traced and hybrid reflectors' pixels are counted; a traced one's all go to a ray. */
-        if (reflect && e.w > 0.0f && (cube.y == CLR_METHOD_TRACED || cube.y == CLR_METHOD_HYBRID)) {
+        if (traced && reflect && e.w > 0.0f && (cube.y == CLR_METHOD_TRACED || cube.y == CLR_METHOD_HYBRID)) {
             lane_int shown = mine & hit;
             if (lanes_any(shown))
                 atomic_add(stats + CLR_STAT_TRACE_CANDIDATES, lanes_set(shown));
@@ -441,7 +459,8 @@ CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, float ny, int num_
  * view_rows and whose clip positions are clip, from their triangle ids to linear rgb and the
  * distance from the eye: phases 2-4. `traced` (zeroed by the caller) gets the lanes whose
  * reflection reflect.cl traces: every pixel of a traced reflector, those a hybrid one's cube
- * map cannot answer (their colour is C_lit alone). */
+ * map cannot answer (their colour is C_lit alone); 0 where the caller traces nothing (the
+ * samples stage's extra samples), which then counts nothing either. */
 CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const float4 *restrict view_rows,
                          __global const int4 *restrict tris, __global const float4 *restrict clip,
                          __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
@@ -449,8 +468,9 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
                          __global const int4 *restrict object_flags, __global const float4 *restrict lights,
                          int num_lights, __global const int4 *restrict tex_table,
                          __global const float4 *restrict texels, __global const float4 *restrict env_texels,
-                         int env_size, __global const float4 *restrict cube_texels, __global int *restrict stats,
-                         int reflect, lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
+                         int env_size, __global const float4 *restrict cube_texels,
+                         __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
+                         lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
 {
     /* Pixel centres in NDC: the column (exact as a float, whatever the lanes knob) times the
      * pixel width, a multiply-add instead of a division per lane. */
@@ -458,8 +478,13 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
     float ny = 1.0f - 2.0f * ((float)at.y + 0.5f) / (float)size.y;
 
     surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
+#ifdef CLR_CUBE_TRILINEAR
+    sums.cone = reflect ? reflection_cone_lanes(ids, sums.n_sum, tris, clip, nrm_world, size.x, size.y,
+                                                view_rows[CLR_VIEW_PROJ].y)
+                        : (lane_float)(0.0f);
+#endif
     lane_vec3 color = object_rounds(&sums, ids, dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
-                                    texels, cube_texels, stats, reflect, &traced->v);
+                                    texels, cube_texels, cube_mips, stats, reflect, traced ? &traced->v : 0);
     c_r->v = color.x;
     c_g->v = color.y;
     c_b->v = color.z;
