@@ -66,6 +66,43 @@ static inline int frustum_outcode(float4 p)
            ((p.z < -p.w) << 4) | ((p.z > p.w) << 5);
 }
 
+/* How far a snapped coordinate can lie from the exact screen position, in subpixels: half a
+ * subpixel of rounding plus the float error of the projection (a few ulps of the largest
+ * coordinate inside the guard band). */
+#define CLR_SNAP_SLACK (0.5f + 8.0f * (float)((CLR_GUARD_BAND + CLR_MAX_VIEWPORT) * CLR_SUBPIXELS) / 16777216.0f)
+
+/* An upper bound of |a - b| for two rounded float products a and b. */
+static inline float difference_bound(float a, float b)
+{
+    float d = a - b;
+    return CLR_ABS(d) + 1e-5f * (CLR_ABS(a) + CLR_ABS(b));
+}
+
+/* Whether a triangle that needs no clipping (every corner inside all CLR_CLIP_PLANES, w > 0)
+ * is a back face by a margin that snapping cannot undo, decided in clip space before the
+ * divide. Twice its exact screen area in subpixels is A = -(S/2)^2 W H det / (w0 w1 w2)
+ * (S = CLR_SUBPIXELS, y down); moving each corner by up to CLR_SNAP_SLACK per axis changes it
+ * by at most 2 slack (|e1|_1 + |e2|_1) + 8 slack^2 for the edges e_k = v_k - v_0, whose
+ * screen lengths are (S/2)(W |x_k w_0 - x_0 w_k| + H |y_k w_0 - y_0 w_k|) / (w_0 w_k). Both sides
+ * are multiplied by w0 w1 w2 > 0; the determinant's terms in magnitude bound its rounding.
+ * Where this holds the snapped area is positive, so the exact test (make_piece) culls the
+ * triangle too: the early exit changes no record. */
+static inline int clearly_back(float4 c0, float4 c1, float4 c2, float det, float width, float height)
+{
+    float det_abs = CLR_ABS(c0.x) * (CLR_ABS(c1.y * c2.w) + CLR_ABS(c1.w * c2.y)) +
+                    CLR_ABS(c1.x) * (CLR_ABS(c0.y * c2.w) + CLR_ABS(c0.w * c2.y)) +
+                    CLR_ABS(c2.x) * (CLR_ABS(c0.y * c1.w) + CLR_ABS(c0.w * c1.y));
+    float w012 = c0.w * c1.w * c2.w;
+    float edge1 = width * difference_bound(c1.x * c0.w, c0.x * c1.w) +
+                  height * difference_bound(c1.y * c0.w, c0.y * c1.w);
+    float edge2 = width * difference_bound(c2.x * c0.w, c0.x * c2.w) +
+                  height * difference_bound(c2.y * c0.w, c0.y * c2.w);
+    float area = (-det - 1e-5f * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
+    float slack = 1.001f * ((float)CLR_SUBPIXELS * CLR_SNAP_SLACK * (c2.w * edge1 + c1.w * edge2) +
+                            8.0f * CLR_SNAP_SLACK * CLR_SNAP_SLACK * w012);
+    return w012 > 0.0f && area > slack;
+}
+
 /* Screen position snapped to the fixed-point grid. */
 static inline int2 snap(float2 s)
 {
@@ -149,14 +186,16 @@ static inline int make_piece(float2 s0, float2 s1, float2 s2, int width, int hei
  * object size.z, clipped to the near plane and the guard band and projected to screen[0..n),
  * with 1/w over the triangle as a plane in pixel coordinates. Returns n (the caller
  * fan-triangulates the polygon), or 0 where the triangle's slot stays empty: the view's
- * excluded object, wholly outside the frustum, a plane through the eye, or an unclipped
- * triangle that snaps to nothing or, with cull_back, to a back face. */
+ * excluded object, wholly outside the frustum, a plane through the eye, or, with cull_back,
+ * an unclipped back face that no snapping can turn around (clearly_back). A piece can still
+ * come to nothing in make_piece (snapped to zero area or to a back face, or no pixel centre). */
 static inline int triangle_polygon(float4 c0, float4 c1, float4 c2, int object, int4 size, int cull_back,
                                    float2 *screen, float4 *depth_plane)
 {
-    /* The homogeneous determinant (valid even when a vertex is behind the eye) is used for the
-     * depth plane only: facing is decided after snapping (make_piece). A triangle whose
-     * plane passes exactly through the eye projects to a line and is skipped. */
+    /* The homogeneous determinant (valid even when a vertex is behind the eye) gives the depth
+     * plane and the early back-face test; otherwise facing is decided after snapping
+     * (make_piece). A triangle whose plane passes exactly through the eye projects to a line
+     * and is skipped. */
     float det = c0.x * (c1.y * c2.w - c1.w * c2.y) - c1.x * (c0.y * c2.w - c0.w * c2.y) +
                 c2.x * (c0.y * c1.w - c0.w * c1.y);
     int out_all = frustum_outcode(c0) & frustum_outcode(c1) & frustum_outcode(c2);
@@ -165,18 +204,30 @@ static inline int triangle_polygon(float4 c0, float4 c1, float4 c2, int object, 
 
     float guard_x = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.x;
     float guard_y = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.y;
+    /* Every corner's distance to every plane, unrolled so that the plane's switch folds (as a
+     * loop it compiled to an indirect jump per plane and corner, which the branch predictors
+     * miss: docs/performance.md row 116). */
+    float d0[CLR_CLIP_PLANES], d1[CLR_CLIP_PLANES], d2[CLR_CLIP_PLANES];
+    int unclipped = 1;
+#pragma unroll
+    for (int k = 0; k < CLR_CLIP_PLANES; ++k) {
+        d0[k] = clip_plane_distance(c0, k, guard_x, guard_y);
+        d1[k] = clip_plane_distance(c1, k, guard_x, guard_y);
+        d2[k] = clip_plane_distance(c2, k, guard_x, guard_y);
+        unclipped &= (d0[k] >= 0.0f) & (d1[k] >= 0.0f) & (d2[k] >= 0.0f);
+    }
+    /* Most back faces end here, before the divide and the snap. */
+    if (cull_back && unclipped && clearly_back(c0, c1, c2, det, (float)size.x, (float)size.y))
+        return 0;
+
     float4 poly[CLR_MAX_POLY];
     poly[0] = c0;
     poly[1] = c1;
     poly[2] = c2;
     int n = 3;
-    for (int k = 0; k < CLR_CLIP_PLANES; ++k) {
-        float d0 = clip_plane_distance(c0, k, guard_x, guard_y);
-        float d1 = clip_plane_distance(c1, k, guard_x, guard_y);
-        float d2 = clip_plane_distance(c2, k, guard_x, guard_y);
-        if ((d0 < 0.0f || d1 < 0.0f || d2 < 0.0f) && n >= 3)
+    for (int k = 0; k < CLR_CLIP_PLANES; ++k)
+        if ((d0[k] < 0.0f || d1[k] < 0.0f || d2[k] < 0.0f) && n >= 3)
             n = clip_polygon(poly, n, k, guard_x, guard_y);
-    }
 
     /* Project; the caller fan-triangulates screen[0..n). */
     for (int i = 0; i < CLR_MAX_POLY; ++i) {
@@ -186,11 +237,6 @@ static inline int triangle_polygon(float4 c0, float4 c1, float4 c2, int object, 
         screen[i] = (float2)((poly[i].x * inv_w * 0.5f + 0.5f) * (float)size.x,
                              (0.5f - poly[i].y * inv_w * 0.5f) * (float)size.y);
     }
-    /* An unclipped triangle that snaps to nothing or to a back face ends here, before its
-     * depth plane is computed (the common case for back faces). */
-    if (n == 3 && !piece_drawn(screen[0], screen[1], screen[2], cull_back))
-        return 0;
-
     /* 1/w over the whole triangle as a plane in pixel coordinates (Olano-Greer): with
      * columns c_k = (x, y, w)_k, 1/w at NDC (nx, ny) = ((c1xc2)+(c2xc0)+(c0xc1)).(nx, ny, 1)/det. */
     float4 h0 = (float4)(c0.x, c0.y, c0.w, 0.0f), h1 = (float4)(c1.x, c1.y, c1.w, 0.0f),
