@@ -115,7 +115,8 @@ TABLES = (
         "object",
         (
             Row("SHADING", 0, "x = specular model, y = cull mode, z = color texture, w = emissive texture (-1: none)"),
-            Row("CUBE", 1, "x = cube-map index (-1: not reflective), y = method, z = face size, w = first texel"),
+            Row("CUBE", 1, "x = cube-map index (-1: none), y = method, z = face size, w = first texel"),
+            Row("TRACE", 2, "x = 1 where no reflected ray can hit the object itself (convex), y, z, w unused"),
         ),
     ),
     Table(
@@ -155,14 +156,24 @@ CONSTANTS = (
     ("object_flags SHADING.y", (("CULL_BACK", 0), ("CULL_NONE", 1))),
     (
         "object_flags CUBE.y",
-        (("METHOD_CLASSIC", 0), ("METHOD_PAPER", 1), ("METHOD_SPHERE", 2), ("METHOD_BOX", 3), ("METHOD_DEPTH", 4)),
+        (
+            ("METHOD_CLASSIC", 0),
+            ("METHOD_PAPER", 1),
+            ("METHOD_SPHERE", 2),
+            ("METHOD_BOX", 3),
+            ("METHOD_DEPTH", 4),
+            ("METHOD_TRACED", 5),
+            ("METHOD_HYBRID", 6),
+        ),
     ),
     ("tex_table w: flag bits", (("TEX_NEAREST", 1), ("TEX_CLAMP", 2))),
 )
 CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}
 SPECULAR_MODEL = {"phong": CONSTANT["SPECULAR_PHONG"], "blinn": CONSTANT["SPECULAR_BLINN"]}
 CULL_MODE = {"back": CONSTANT["CULL_BACK"], "none": CONSTANT["CULL_NONE"]}
-METHOD = {m: CONSTANT[f"METHOD_{m.upper()}"] for m in ("classic", "paper", "sphere", "box", "depth")}
+METHOD = {
+    m: CONSTANT[f"METHOD_{m.upper()}"] for m in ("classic", "paper", "sphere", "box", "depth", "traced", "hybrid")
+}
 
 
 @dataclass(frozen=True)
@@ -195,6 +206,21 @@ STATS = (
         "STAT_DEPTH_ESCAPE",
         "shade",
         "depth marches that found no crossing (the box proxy's lookup is used)",
+    ),
+    Slot(
+        "traced_pixels",
+        3,
+        "STAT_TRACED",
+        "reflect",
+        "main-view pixels whose reflected ray is traced (every mirror pixel of a traced object, the "
+        "pixels of a hybrid one that its cube map cannot answer)",
+    ),
+    Slot(
+        "trace_candidates",
+        4,
+        "STAT_TRACE_CANDIDATES",
+        "shade",
+        "main-view pixels of traced and hybrid reflectors (traced_pixels' share of them is traced_fraction)",
     ),
 )
 STAT_NAMES = tuple(s.name for s in STATS)
@@ -234,7 +260,18 @@ STREAM_COUNT_NAMES = tuple(s.name for s in STREAM_COUNTS)
 # ----------------------------------------------------------------------------- buffers
 
 # Bytes of each element type a buffer may hold (OpenCL C names, as in the kernels).
-ITEMSIZE = {"float4": 16, "int4": 16, "long4": 32, "float2": 8, "float": 4, "int": 4, "uchar": 1, "ulong": 8, "long": 8}
+ITEMSIZE = {
+    "float4": 16,
+    "int4": 16,
+    "long4": 32,
+    "float2": 8,
+    "float": 4,
+    "int": 4,
+    "uint": 4,
+    "uchar": 1,
+    "ulong": 8,
+    "long": 8,
+}
 
 
 @dataclass(frozen=True)
@@ -444,6 +481,57 @@ BUFFERS = (
     ),
     Buffer("distance", "float", "round_up(main_pixels, 4)", "shade", ("host",), "main view eye-to-surface distance"),
     Buffer("srgb", "uchar", "3 * round_up(main_pixels, 16)", "output", ("host",), "main view 8-bit sRGB, packed"),
+    # Ray tracing (scenes with traced or hybrid reflectors; one element otherwise).
+    Buffer("bvh_bounds", "float4", "2", "host", ("bvh",), "(lo, hi) of the world-space vertices, for Morton codes"),
+    Buffer("bvh_keys", "uint", "max(num_keys, 1)", "bvh", ("bvh",), "Morton codes of the triangles, sorted"),
+    Buffer("bvh_values", "int", "max(num_keys, 1)", "bvh", ("bvh",), "the triangle of each sorted key, -1 padding"),
+    Buffer(
+        "bvh_tri_v",
+        "float4",
+        "3 * max(num_keys, 1)",
+        "bvh",
+        ("trace",),
+        "the sorted triangles' world-space vertices, three per slot; w: 1 where back faces are culled, then 1 "
+        "for a triangle (0: padding)",
+    ),
+    Buffer("bvh_tri_id", "int", "max(num_keys, 1)", "bvh", ("trace",), "each slot's triangle, -1 padding"),
+    Buffer(
+        "bvh_lo",
+        "float4",
+        "2 * max(num_leaves, 1)",
+        "bvh",
+        ("bvh", "trace"),
+        "node box minima, implicit tree: root 1, children 2n and 2n + 1, leaves from num_leaves",
+    ),
+    Buffer("bvh_hi", "float4", "2 * max(num_leaves, 1)", "bvh", ("bvh", "trace"), "node box maxima"),
+    Buffer(
+        "ray_origin",
+        "float4",
+        "max(num_rays, 1)",
+        "reflect",
+        ("trace", "reflect"),
+        "per main-view pixel: world-space origin of its reflected ray, w = its weight (0: none)",
+    ),
+    Buffer("ray_dir", "float4", "max(num_rays, 1)", "reflect", ("trace", "reflect"), "unit world-space direction"),
+    Buffer("ray_hit", "float4", "max(num_rays, 1)", "trace", ("reflect",), "(u, v, t, 0) of each ray's nearest hit"),
+    Buffer("ray_hit_id", "int", "max(num_rays, 1)", "trace", ("reflect",), "each ray's hit triangle, -1 none"),
+    Buffer(
+        "trace_accum",
+        "float4",
+        "max(num_rays, 1)",
+        "reflect",
+        ("reflect",),
+        "per main-view pixel: rgb gathered along its rays, w = the pixel's reflectivity (0: not traced)",
+    ),
+    Buffer(
+        "trace_flag",
+        "int",
+        "max(num_rays, 1)",
+        "shade",
+        ("reflect",),
+        "per main-view pixel: 1 where reflect traces its reflection (traced reflectors, hybrid ones where the "
+        "cube map cannot answer; zeroed when read)",
+    ),
     Buffer(
         "stream_counts",
         "int",
@@ -468,6 +556,7 @@ SCENE_BUFFERS = (
     "tex_table",
     "texels",
     "env_texels",
+    "bvh_bounds",
 )
 # The scene tables uploaded whole; texels are written through a map (host/pipeline.py).
 WHOLE_SCENE_BUFFERS = tuple(name for name in SCENE_BUFFERS if name != "texels")
@@ -496,6 +585,8 @@ class Sizes:
         tables (cube_sizes: each reflector's face size, in launch order).
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
+    num_keys, num_rays : the BVH's sorted keys and the traced rays per bounce (0: the frame
+        traces nothing); bvh_leaf, sort_block, max_bounces : the settings of those names.
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
     num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
@@ -522,6 +613,16 @@ class Sizes:
     max_extra: int | None = None
     pool_capacity: int | None = None
     chunk_log2: int = 6
+    num_keys: int = 0
+    num_rays: int = 0
+    bvh_leaf: int = 4
+    sort_block: int = 256
+    max_bounces: int = 0
+
+    @property
+    def num_leaves(self) -> int:
+        return self.num_keys // self.bvh_leaf
+
     cube_mips: bool = False
     samples: int = 1
     num_setup_groups: int = 0
@@ -565,6 +666,7 @@ class Sizes:
             num_chunks=self.num_chunks,
             num_pixels=self.pixels,
             num_cube_texels=self.num_cube_texels,
+            num_leaves=self.num_leaves,
             num_cube_mip_texels=self.num_cube_mip_texels,
             main_samples=self.main_pixels * self.samples if self.samples > 1 else 0,
             pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
@@ -578,6 +680,27 @@ class Sizes:
         )
         names.update({f"{t.prefix}_ROWS": t.num_rows for t in TABLES})
         return names
+
+
+# trace.cl visits at most this many nodes per ray (CLR_TRACE_STEPS).
+TRACE_STEPS = 1 << 22
+
+
+def bvh_num_keys(num_tris: int, sort_block: int, leaf: int) -> int:
+    """Keys the BVH build sorts for `num_tris` triangles: a power of two, at least one sort
+    block and one leaf (bvh.cl pads the rest)."""
+    return max(1 << max(int(num_tris) - 1, 0).bit_length(), sort_block, leaf)
+
+
+def check_bvh(num_keys: int, leaf: int, stack: int) -> None:
+    """ValueError naming the knob when trace.cl could not walk the whole tree: its depth past
+    the stack (CLR_TRACE_STACK), or its nodes past CLR_TRACE_STEPS."""
+    num_leaves = num_keys // leaf
+    depth = num_leaves.bit_length() - 1
+    if depth > stack:
+        raise ValueError(f"settings.trace_stack: a BVH over {num_keys} keys is {depth} levels deep, past {stack}")
+    if 2 * num_leaves > TRACE_STEPS:
+        raise ValueError(f"BVH of {num_leaves} leaves: past the {TRACE_STEPS // 2} that CLR_TRACE_STEPS walks")
 
 
 def frame_buffers(sizes: Sizes) -> dict:
@@ -730,7 +853,7 @@ KERNELS = (
             "cube_mips",
         )
         + (Arg("out", "float4"),)
-        + _outputs("rgb", "distance", "stats")
+        + _outputs("rgb", "distance", "stats", "trace_flag")
         + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect"),
     ),
     Kernel(
@@ -790,6 +913,68 @@ KERNELS = (
         "output",
         "CLR_WG_OUTPUT",
         (Arg("rgb", "float16", const=True), Arg("srgb", "uchar16")) + _ints("num_chunks"),
+    ),
+    Kernel(
+        "morton_codes",
+        "bvh",
+        "CLR_WG_BVH",
+        _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris", "num_keys"),
+    ),
+    Kernel("sort_blocks", "bvh", "CLR_WG_SORT", _outputs("bvh_keys", "bvh_values")),
+    Kernel("sort_global", "bvh", "CLR_WG_BVH", _outputs("bvh_keys", "bvh_values") + _ints("k", "j")),
+    Kernel("sort_local", "bvh", "CLR_WG_SORT", _outputs("bvh_keys", "bvh_values") + _ints("k")),
+    Kernel(
+        "bvh_leaves",
+        "bvh",
+        "CLR_WG_BVH",
+        _inputs("tris", "pos_world", "object_flags", "bvh_values")
+        + _outputs("bvh_tri_v", "bvh_tri_id", "bvh_lo", "bvh_hi")
+        + _ints("num_leaves"),
+    ),
+    Kernel("bvh_level", "bvh", "CLR_WG_BVH", _outputs("bvh_lo", "bvh_hi") + _ints("level_first")),
+    Kernel(
+        "trace_nearest",
+        "trace",
+        "CLR_WG_TRACE",
+        _inputs("ray_origin", "ray_dir", "bvh_lo", "bvh_hi", "bvh_tri_v", "bvh_tri_id")
+        + _outputs("ray_hit", "ray_hit_id")
+        + _ints("num_rays", "num_leaves"),
+    ),
+    Kernel(
+        "reflect_rays",
+        "reflect",
+        "CLR_WG_REFLECT",
+        _inputs("vis_id", "tris", "pos_clip", "pos_world", "nrm_world", "objects", "object_flags", "views", "view_info")
+        + _outputs("trace_flag", "ray_origin", "ray_dir", "trace_accum", "stats")
+        + _floats("ray_offset"),
+    ),
+    Kernel(
+        "shade_hits",
+        "reflect",
+        "CLR_WG_REFLECT",
+        _inputs(
+            "ray_hit",
+            "ray_hit_id",
+            "tris",
+            "pos_world",
+            "nrm_world",
+            "uvs",
+            "objects",
+            "object_flags",
+            "lights",
+            "tex_table",
+            "texels",
+            "env_texels",
+        )
+        + _outputs("ray_origin", "ray_dir", "trace_accum")
+        + _ints("num_rays", "num_lights", "env_size", "last_bounce")
+        + _floats("ray_offset"),
+    ),
+    Kernel(
+        "composite_rays",
+        "reflect",
+        "CLR_WG_REFLECT",
+        _inputs("trace_accum") + _outputs("rgb") + _ints("num_rays"),
     ),
     # The streaming form (stream.cl): single-work-item kernels joined by channels.
     Kernel(
@@ -890,7 +1075,7 @@ def contract_kernel(name: str) -> Kernel:
     raise KeyError(name)
 
 
-STAGES = ("vertex", "setup", "bin", "raster", "shade", "output")
+STAGES = ("vertex", "setup", "bin", "raster", "shade", "bvh", "trace", "reflect", "output")
 
 
 def kernel_args(kernel: str, bindings: dict) -> list:
@@ -938,7 +1123,20 @@ KNOBS = (
     Knob("CLR_MAX_LIGHTS", "16", ("common/shade.h",), host="scene.model.MAX_LIGHTS"),
     Knob("CLR_MARCH_STEPS", "32", ("common/shade.h",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("common/shade.h",), "march_refine"),
+    Knob(
+        "CLR_HYBRID_GAP",
+        "1.0f",
+        ("common/shade.h",),
+        host="fixed: march steps of residual gap past which hybrid traces",
+    ),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
+    Knob("CLR_WG_BVH", "64", ("bvh.cl",), "wg_bvh"),
+    Knob("CLR_SORT_BLOCK", "256", ("bvh.cl",), "sort_block"),
+    Knob("CLR_BVH_LEAF", "4", ("bvh.cl", "trace.cl"), "bvh_leaf"),
+    Knob("CLR_WG_TRACE", "64", ("trace.cl",), "wg_trace"),
+    Knob("CLR_TRACE_STACK", "32", ("trace.cl",), "trace_stack"),
+    Knob("CLR_TRACE_STEPS", "(1 << 22)", ("trace.cl",), host="fixed; the host keeps 2 * num_leaves below it"),
+    Knob("CLR_WG_REFLECT", "4", ("reflect.cl",), "wg_reflect"),
     Knob("CLR_WG_MIP", "16", ("cubemip.cl",), "wg_mip"),
     Knob("CLR_SAMPLES", "1", ("samples.cl", "common/setup.h"), "samples"),
     Knob(
@@ -1069,7 +1267,55 @@ def frame_traffic(s: Sizes) -> dict:
     mips = s.cube_mip_texels_written
     shade += 5 * mips * b["cube_mips"]
     out["shade"] = shade
+    out.update(_tracing_traffic(s, b, objects + views, tables))
     return {stage: int(out[stage]) for stage in STAGES}
+
+
+def sort_launches(num_keys: int, sort_block: int) -> int:
+    """Launches of bvh.cl's bitonic sort over `num_keys` keys (powers of two): sort_blocks, then
+    per wider stage its steps of a block or more and one sort_local."""
+    launches, k = 1, 2 * sort_block
+    while k <= num_keys:
+        launches += (k // sort_block).bit_length() - 1 + 1
+        k *= 2
+    return launches
+
+
+def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
+    """bvh, trace and reflect's compulsory bytes (zero where the frame traces nothing): the
+    build's launches each read and write their keys, slots and boxes once; each bounce's
+    traversal reads its rays and the whole tree once; reflect reads the main view's pixels and
+    the tables a shade launch reads, per ray launch its rays and hits."""
+    if not s.num_keys:
+        return {"bvh": 0, "trace": 0, "reflect": 0}
+    keys, leaves, rays = s.num_keys, s.num_leaves, s.num_rays
+    key_bytes = b["bvh_keys"] + b["bvh_values"]
+    box_bytes = b["bvh_lo"] + b["bvh_hi"]
+    slot_bytes = 3 * b["bvh_tri_v"] + b["bvh_tri_id"]
+    geometry = s.num_tris * b["tris"] + s.num_verts * b["pos_world"]
+    bvh = (
+        geometry
+        + 2 * b["bvh_bounds"]
+        + keys * key_bytes  # morton_codes
+        + sort_launches(keys, s.sort_block) * 2 * keys * key_bytes
+        + geometry
+        + shared
+        + keys * (b["bvh_values"] + slot_bytes)
+        + leaves * box_bytes  # bvh_leaves
+        + 3 * leaves * box_bytes  # bvh_level: children read, parents written
+    )
+    tree = 2 * leaves * box_bytes + keys * slot_bytes
+    ray_bytes = b["ray_origin"] + b["ray_dir"]
+    trace = s.max_bounces * (rays * (ray_bytes + b["ray_hit"] + b["ray_hit_id"]) + tree)
+    reflect = (
+        rays * (b["vis_id"] + 2 * b["trace_flag"] + ray_bytes + b["trace_accum"])
+        + geometry
+        + s.num_verts * 32
+        + shared
+        + s.max_bounces * (rays * (2 * ray_bytes + b["ray_hit"] + b["ray_hit_id"] + 2 * b["trace_accum"]) + tables)
+        + rays * (b["trace_accum"] + 6 * b["rgb"])
+    )
+    return {"bvh": bvh, "trace": trace, "reflect": reflect}
 
 
 # ----------------------------------------------------------------------------- layout.h

@@ -39,7 +39,7 @@ from . import contract
     "BOX_MAX",
     "ROWS",
 )
-OFL_SHADING, OFL_CUBE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "ROWS")
+OFL_SHADING, OFL_CUBE, OFL_TRACE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "TRACE", "ROWS")
 VIEW_CLIP_FROM_WORLD, VIEW_VIEW_FROM_WORLD, VIEW_EYE, VIEW_PROJ, VIEW_ROWS = contract.rows(
     "views", "CLIP_FROM_WORLD", "VIEW_FROM_WORLD", "EYE", "PROJ", "ROWS"
 )
@@ -79,6 +79,14 @@ class PackedScene:
     env_size: int
     views: Tuple[View, ...]
     probes: Tuple[Probe, ...]
+    bvh_bounds: np.ndarray  # (2, 4) float32: lo, hi of the world-space vertices
+    traced_objects: Tuple[int, ...]  # reflectors with method "traced" or "hybrid"
+    ray_offset: float  # reflected rays start this far off the surface (world units)
+
+    @property
+    def traces(self) -> bool:
+        """Whether frames of this scene trace rays (a BVH is built)."""
+        return bool(self.traced_objects)
 
     @property
     def num_verts(self) -> int:
@@ -191,6 +199,55 @@ def write_texels(packed: PackedScene, table: np.ndarray) -> None:
     table[row:] = 0.0
 
 
+# Methods whose reflected rays are traced, and how far off the surface those rays start: this
+# fraction of the scene's bounding-box diagonal, as the ray-traced truth does
+# (clreflect.reference.truth), above float32's rounding of the hit point.
+TRACED_METHODS = ("traced", "hybrid")
+RAY_OFFSET = 1e-4
+
+
+def is_convex(obj) -> bool:
+    """Whether no reflected ray leaving `obj` can hit `obj` again: its surface (vertices merged
+    where they coincide, as at uv seams) is one connected piece and convex at every shared
+    edge (the far vertex of each neighbouring face lies behind the face's plane, within
+    1e-6 of the object's size), world space. Open surfaces (a plane) qualify."""
+    pts = obj.world_positions().astype(np.float64)
+    scale = max(float(np.ptp(pts, axis=0).max()), 1e-12)
+    _, merged = np.unique(np.round(pts / (1e-7 * scale)), axis=0, return_inverse=True)
+    faces = merged.reshape(-1)[obj.world_faces()]
+    v0 = pts[obj.world_faces()[:, 0]]
+    e1 = pts[obj.world_faces()[:, 1]] - v0
+    e2 = pts[obj.world_faces()[:, 2]] - v0
+    normals = np.cross(e1, e2)
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    # Each face's three edges (sorted vertex pairs) and the vertex opposite each.
+    edges = np.sort(np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], 1), axis=2).reshape(-1, 2)
+    opposite = faces[:, [2, 0, 1]].reshape(-1)
+    owner = np.repeat(np.arange(len(faces)), 3)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    edges, opposite, owner = edges[order], opposite[order], owner[order]
+    shared = np.flatnonzero(np.all(edges[1:] == edges[:-1], axis=1))
+    a, b = owner[shared], owner[shared + 1]
+    corner = np.zeros((merged.max() + 1, 3))
+    corner[merged.reshape(-1)] = pts
+    tol = 1e-6 * scale
+    for face, far in ((a, opposite[shared + 1]), (b, opposite[shared])):
+        if (np.einsum("ij,ij->i", normals[face], corner[far] - v0[face]) > tol).any():
+            return False
+    # One piece: labels spread along shared edges (with pointer jumping) until they settle.
+    label = np.arange(len(faces))
+    for _ in range(4096):
+        low = np.minimum(label[a], label[b])
+        new = label.copy()
+        np.minimum.at(new, a, low)
+        np.minimum.at(new, b, low)
+        new = new[new]
+        if np.array_equal(new, label):
+            break
+        label = new
+    return bool(np.all(label == label.min()))
+
+
 def pack_scene(scene: Scene) -> PackedScene:
     """Packs `scene` into device tables: geometry, materials, lights, textures, views."""
     probes = plan_probes(scene)
@@ -235,7 +292,9 @@ def pack_scene(scene: Scene) -> PackedScene:
             texture_slot(mat.color_texture),
             texture_slot(mat.emissive_texture),
         )
-        flags[i, OFL_CUBE] = (-1, 0, 0, 0)
+        flags[i, OFL_CUBE] = (-1, METHOD[obj.reflection.method] if obj.is_reflective else 0, 0, 0)
+        if obj.is_reflective and obj.reflection.method == "hybrid":
+            flags[i, OFL_TRACE, 0] = int(is_convex(obj))
         if i in probe_of:
             p = probes[probe_of[i]]
             radius = p.radius if p.method == "sphere" else p.distance
@@ -263,7 +322,12 @@ def pack_scene(scene: Scene) -> PackedScene:
     else:
         env_size, env_texels = 0, np.zeros((1, 4), np.float32)
 
+    traced = tuple(i for i, o in enumerate(scene.objects) if o.is_reflective and o.reflection.method in TRACED_METHODS)
+    lo, hi = scene.bounds()
     return PackedScene(
+        bvh_bounds=np.array([[*lo, 0.0], [*hi, 0.0]], np.float32),
+        traced_objects=traced,
+        ray_offset=float(RAY_OFFSET * max(np.linalg.norm(np.subtract(hi, lo)), 1e-12)),
         pos_model=np.concatenate(pos).astype(np.float32),
         nrm_model=np.concatenate(nrm).astype(np.float32),
         uvs=np.ascontiguousarray(np.concatenate(uvs), np.float32),
@@ -363,6 +427,11 @@ def frame_sizes(
         max_extra=max_extra,
         pool_capacity=pool_capacity,
         chunk_log2=settings.bin_chunk_log2,
+        num_keys=contract.bvh_num_keys(packed.num_tris, settings.sort_block, settings.bvh_leaf) if packed.traces else 0,
+        num_rays=cam.width * cam.height if packed.traces else 0,
+        bvh_leaf=settings.bvh_leaf,
+        sort_block=settings.sort_block,
+        max_bounces=settings.max_bounces if packed.traces else 0,
         cube_mips=settings.cube_filter == "trilinear",
         samples=settings.samples,
         num_setup_groups=len(groups),

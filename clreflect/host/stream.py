@@ -118,6 +118,12 @@ class StreamPipeline(Pipeline):
 
     def render(self, scene: Scene) -> FrameResult:
         """Renders one frame of `scene`: the cube faces' launch (unless reused), then the main view's."""
+        traced = [o.name for o in scene.objects if o.is_reflective and o.reflection.method in ("traced", "hybrid")]
+        if traced:
+            raise DeviceError(
+                f"pipeline = 'stream': reflector {traced[0]!r} uses a traced method, which only the "
+                "'ndrange' pipeline has (bvh, trace and reflect stages)"
+            )
         self._prepare(scene)
         q, b = self.device.queue, self.buffers
         self._frame_buffers()

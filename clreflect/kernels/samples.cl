@@ -220,8 +220,8 @@ void resolve_samples(__global const int *restrict vis_id,
             todo |= pending[s];
         lane_floats c_r, c_g, c_b, dist;
         shade_run(ids, at, size, view_rows, tris, pos_clip, pos_world, nrm_world, uvs, objects, object_flags, lights,
-                  num_lights, tex_table, texels, env_texels, env_size, cube_texels, cube_mips, stats, 1, &c_r, &c_g,
-                  &c_b, &dist);
+                  num_lights, tex_table, texels, env_texels, env_size, cube_texels, cube_mips, stats, 1, 0, &c_r,
+                  &c_g, &c_b, &dist);
         sum = lv_add(sum, lv(c_r.v * weight, c_g.v * weight, c_b.v * weight));
     }
     lane_floats out_r = {sum.x}, out_g = {sum.y}, out_b = {sum.z};

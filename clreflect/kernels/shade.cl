@@ -16,6 +16,8 @@
  *           and distance float per pixel, the arrays the host hands out (out is not touched)
  *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks:
  *           the direction alone, or for depth the box proxy's lookup).
+ *           trace_flag int x main-view pixels: 1 where a hybrid reflector's cube map cannot
+ *           answer (reflect.cl traces those pixels; shade leaves them their C_lit)
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
@@ -151,6 +153,7 @@ void shade_pixels(__global const int *restrict vis_id,
                   __global float *restrict rgb,
                   __global float *restrict distance,
                   __global int *restrict stats,
+                  __global int *restrict trace_flag,
                   int num_verts, int num_lights, int env_size, int view_first, int out_offset,
                   int reflect)
 {
@@ -166,8 +169,16 @@ void shade_pixels(__global const int *restrict vis_id,
     prefetch_ahead(vis_id, out, rgb, distance, size, at, out_offset, reflect);
     lane_ints ids = load_ids(vis_id, size, at);
     lane_floats c_r, c_g, c_b, dist;
+    lane_ints traced = {(lane_int)(0)};
     shade_run(ids, at, size, views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs,
               objects, object_flags, lights, num_lights, tex_table, texels, env_texels, env_size, cube_texels, cube_mips,
-              stats, reflect, &c_r, &c_g, &c_b, &dist);
+              stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
+    /* The pixels reflect.cl traces (the main view only: cube faces reflect nothing). */
+    if (lanes_any(traced.v)) {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (traced.s[l])
+                trace_flag[at.row + at.x0 + l] = 1;
+        }
+    }
     store_pixels(at, c_r, c_g, c_b, dist, out, out_offset, rgb, distance, reflect);
 }

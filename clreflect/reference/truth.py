@@ -15,7 +15,8 @@ follow:
 * Reflection (paper: C = (1 - k) C_lit + k C_reflected): one mirror bounce by
   default, traced exactly about the shading normal; the reflected colour is the
   hit object's C_lit seen from the reflection point, or the static environment
-  (bilinear) where the ray escapes, or black without one.
+  (bilinear) where the ray escapes, or black without one; `max_bounces` follows
+  mirrors in mirrors, `self_hits` lets a mirror reflect itself.
 * Textures: `sample_texture`; cube maps: `cubemap_ref`.
 
 Ray queries use trimesh's embree intersector when ``embreex`` is importable
@@ -452,7 +453,7 @@ def _background(scene: Scene, dirs: np.ndarray) -> np.ndarray:
     return cubemap_ref.sample_cube(scene.environment.faces, dirs, "bilinear")
 
 
-def _radiance(scene: Scene, dirs: np.ndarray, hits: Hits, eye, bounces: int) -> np.ndarray:
+def _radiance(scene: Scene, dirs: np.ndarray, hits: Hits, eye, bounces: int, self_hits: bool = False) -> np.ndarray:
     """Final colour (n, 3) of rays `dirs` with their `hits`, seen from `eye`.
 
     A hit on a reflective object mixes C_lit with the colour along the mirror
@@ -476,8 +477,8 @@ def _radiance(scene: Scene, dirs: np.ndarray, hits: Hits, eye, bounces: int) -> 
     # Start on the side of the surface the incoming ray came from.
     side = np.where(d_dot_n > 0, -1.0, 1.0)
     origins = p + (_REFLECTION_OFFSET * geom.scale * side)[:, None] * n
-    sub = trace(scene, origins, reflected, exclude_object=hits.object_id[mirror])
-    reflected_color = _radiance(scene, _unit(reflected), sub, p, bounces - 1)
+    sub = trace(scene, origins, reflected, exclude_object=None if self_hits else hits.object_id[mirror])
+    reflected_color = _radiance(scene, _unit(reflected), sub, p, bounces - 1, self_hits)
     km = k[mirror][:, None]
     color[mirror] = (1.0 - km) * color[mirror] + km * reflected_color
     return color
@@ -549,7 +550,7 @@ def edge_pixels(scene: Scene, tri_ids: np.ndarray) -> np.ndarray:
     return np.any(objs != objs[:, :1], axis=1) | np.any(crease, axis=1)
 
 
-def render_truth(scene: Scene, *, max_bounces: int = 1, samples: int = 1) -> TruthImage:
+def render_truth(scene: Scene, *, max_bounces: int = 1, samples: int = 1, self_hits: bool = False) -> TruthImage:
     """Ray-trace the reference image of `scene`, box-filtered over each pixel.
 
     Parameters
@@ -563,6 +564,9 @@ def render_truth(scene: Scene, *, max_bounces: int = 1, samples: int = 1) -> Tru
     samples : 1 traces the pixel centres; N > 1 averages N x N stratified rays per
         pixel (`sample_offsets`): the box-filtered image a viewer's display integrates,
         what an antialiased or filtered frame converges to.
+    self_hits : whether a reflection ray may hit the object it leaves (a concave mirror
+        reflecting itself, as the `traced` and `hybrid` methods show it); False (the default)
+        leaves the object out, as its cube map does.
 
     Returns
     -------
@@ -577,7 +581,7 @@ def render_truth(scene: Scene, *, max_bounces: int = 1, samples: int = 1) -> Tru
     origins, dirs = cam.primary_rays()
     hits = trace(scene, origins, dirs)
     if samples == 1:
-        rgb = _radiance(scene, dirs, hits, eye, max_bounces)
+        rgb = _radiance(scene, dirs, hits, eye, max_bounces, self_hits)
         edges = np.zeros(h * w, bool)
     else:
         i, j = np.meshgrid(np.arange(w), np.arange(h))
@@ -585,7 +589,7 @@ def render_truth(scene: Scene, *, max_bounces: int = 1, samples: int = 1) -> Tru
         xy = (corner[:, None, :] + sample_offsets(w, h, samples)).reshape(-1, 2)
         sample_dirs = camera_rays(cam, xy)
         sample_hits = trace(scene, np.broadcast_to(eye, sample_dirs.shape), sample_dirs)
-        rgb = _radiance(scene, sample_dirs, sample_hits, eye, max_bounces).reshape(h * w, -1, 3).mean(1)
+        rgb = _radiance(scene, sample_dirs, sample_hits, eye, max_bounces, self_hits).reshape(h * w, -1, 3).mean(1)
         edges = edge_pixels(scene, sample_hits.tri_id.reshape(h * w, -1))
     view_z = cam.view_from_world[2]
     depth = np.where(hits.hit, -(np.nan_to_num(hits.points) @ view_z[:3] + view_z[3]), np.inf)

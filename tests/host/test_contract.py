@@ -4,7 +4,6 @@ knob, the buffer counts), and sizes at the 2^31 boundary that fail cleanly, neve
 import dataclasses
 import re
 import subprocess
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -234,10 +233,10 @@ def test_frame_buffers_are_allocated_as_declared(renderer):
 def test_record_bytes_and_stats_come_from_the_buffers():
     assert contract.RECORD_BYTES == 16 + 16 + 32 + 16 + 16
     assert contract.EMPTY_RECORD_BYTES == 16  # the box only (setup.cl write_empty)
-    assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes")
-    shade = Path(KERNELS / "common" / "shade.h").read_text()
+    assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes", "traced_pixels", "trace_candidates")
+    producers = {"shade": KERNELS / "common" / "shade.h", "reflect": KERNELS / "reflect.cl"}
     for slot in contract.STATS:
-        assert f"CLR_{slot.macro}" in shade, slot.macro
+        assert f"CLR_{slot.macro}" in producers[slot.producer].read_text(), slot.macro
 
 
 def test_bench_and_fpga_model_use_one_traffic_model(renderer):
@@ -252,8 +251,8 @@ def test_bench_and_fpga_model_use_one_traffic_model(renderer):
     pipe = renderer.pipeline
     work = frame_counts(scene, pipe, image.stats, pipe.read_visibility())
     est = fpga_model.estimate(pipe.settings, tune.frame_counts(pipe, image.stats))
-    assert {stage: work[stage]["bytes"] for stage in contract.STAGES} == {
-        stage: est.stages[stage].bytes_per_frame for stage in contract.STAGES
+    assert {stage: work[stage]["bytes"] for stage in contract.STAGES if stage in work} == {
+        stage: est.stages[stage].bytes_per_frame for stage in contract.STAGES if est.stages[stage].bytes_per_frame
     }
     # Empty record slots cost their box and view tag, not a whole record.
     sizes = tune.frame_counts(pipe, image.stats)

@@ -52,15 +52,9 @@ def test02_programs_are_cached_per_device_and_options(renderer):
 
 def test03_render_from_prebuilt_binaries_in_a_fresh_process(renderer, tmp_path):
     paths = save_binaries(renderer.device, RenderSettings(), tmp_path / "bin")
-    assert {p.name for p in paths} == {
-        "vertex.bin",
-        "setup.bin",
-        "bin.bin",
-        "raster.bin",
-        "shade.bin",
-        "output.bin",
-        "cubemip.bin",
-        "samples.bin",
+    assert {p.name for p in paths} == {f"{stage}.bin" for stage in STAGE_FILES}
+    assert {"vertex.bin", "shade.bin", "cubemip.bin", "samples.bin", "bvh.bin", "trace.bin", "reflect.bin"} <= {
+        p.name for p in paths
     }
     out = tmp_path / "from_binary.npy"
     done = subprocess.run(
@@ -104,7 +98,8 @@ def test06_fitted_builds_are_silent_and_logs_kept(renderer):
     """At the device-fitted settings no stage's compiler says anything (no ABI warnings: no
     vector wider than the hardware's crosses a call); the logs are kept per source file."""
     settings = fitted.fitted_settings(renderer.device.profile)
-    Renderer(settings=settings)
+    # The ray-tracing stages build on the first scene that traces: built here by hand.
+    Renderer(settings=settings).pipeline.tracing_stages()
     # The stages only some settings run (the mip chains, multisampling), at the fitted knobs too.
     Renderer(settings=dataclasses.replace(settings, cube_filter="trilinear", samples=4))
     for stage, name in STAGE_FILES.items():

@@ -6,7 +6,8 @@
  * Knobs: CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS (16), CLR_MARCH_STEPS (32),
  *        CLR_MARCH_REFINE (4), CLR_CUBE_NEAREST (undefined: bilinear reflections),
  *        CLR_CUBE_TRILINEAR (defined: reflections filtered trilinearly in the cube maps' mip
- *        chains, at a level per pixel from the reflected ray cone: raycone.h, cubemip.h).
+ *        chains, at a level per pixel from the reflected ray cone: raycone.h, cubemip.h),
+ *        CLR_HYBRID_GAP (1.0f). lit_color is also what reflect.cl lights traced rays' hits with.
  */
 #ifndef CLR_SHADE_H
 #define CLR_SHADE_H
@@ -29,6 +30,11 @@
 #endif
 #ifndef CLR_MARCH_REFINE
 #define CLR_MARCH_REFINE 4
+#endif
+/* The hybrid method traces where a march's refined crossing leaves a gap wider than this many
+ * march steps. */
+#ifndef CLR_HYBRID_GAP
+#define CLR_HYBRID_GAP 1.0f
 #endif
 /* The march covers this multiple of the distance to the box proxy's exit. */
 #define CLR_MARCH_REACH 1.5f
@@ -130,7 +136,7 @@ static inline lane_float march_gap_lanes(__global const float4 *restrict texels,
 static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mine,
                                            __global const float4 *restrict obj,
                                            __global const float4 *restrict texels, int size,
-                                           __global int *restrict stats)
+                                           __global int *restrict stats, lane_int *unanswered)
 {
     lane_float zero = (lane_float)(0.0f), one = (lane_float)(1.0f);
     lane_float t_box = box_exit_lanes(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
@@ -172,7 +178,13 @@ static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mi
     if (lanes_any(escaped))
         atomic_add(stats + CLR_STAT_DEPTH_ESCAPE, lanes_set(escaped));
     /* Regula falsi converges from one side only: keep the end nearer the surface. */
-    lane_float t_hit = crossed ? (lane_abs(g_lo) < lane_abs(g_hi) ? t_lo : t_hi) : t_box;
+    lane_int lo_nearer = lane_abs(g_lo) < lane_abs(g_hi);
+    lane_float t_hit = crossed ? (lo_nearer ? t_lo : t_hi) : t_box;
+    /* A crossing whose gap stays wide is a jump in the stored distances (the ray passes behind
+     * what B' sees), not a surface: there, as where the march escapes, the map has no answer. */
+    lane_float gap = lane_abs(lo_nearer ? g_lo : g_hi);
+    lane_int jump = crossed & (gap > CLR_HYBRID_GAP * (t_end * (1.0f / (float)CLR_MARCH_STEPS)));
+    *unanswered = mine & (escaped | jump);
     lane_int along = crossed | (t_box > 0.0f);
     lane_vec3 d = lv_add(lv(along ? from_probe.x : zero, along ? from_probe.y : zero, along ? from_probe.z : zero),
                          lv_scale(ray, along ? t_hit : one));
@@ -328,7 +340,8 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                                   __global const float4 *restrict view_rows, __global const float4 *restrict lights,
                                   int num_lights, __global const int4 *restrict tex_table,
                                   __global const float4 *restrict texels, __global const float4 *restrict cube_texels,
-                                  __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect)
+                                  __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
+                                  lane_int *traced)
 {
     __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
     float4 eye = view_rows[CLR_VIEW_EYE];
@@ -381,18 +394,34 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
         if (reflect && cube.x >= 0) {
             lane_int shown = mine & hit;
             __global const float4 *restrict cube_map = cube_texels + cube.w;
-            lane_vec3 d = cube.y == CLR_METHOD_DEPTH
+            lane_int unanswered = (lane_int)(0);
+            lane_vec3 d = cube.y == CLR_METHOD_DEPTH || cube.y == CLR_METHOD_HYBRID
                               ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
-                                                   cube_map, cube.z, stats)
+                                                   cube_map, cube.z, stats, &unanswered)
                               : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
+            /* The depth method keeps its box-proxy fallback; hybrid leaves to a traced ray the
+             * lanes the march could not answer, or every shown lane of a reflector whose
+             * reflected rays may hit itself (not convex), which its own cube map leaves out. */
+            int convex = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x;
+            unanswered = cube.y == CLR_METHOD_HYBRID ? (convex ? unanswered : shown) : (lane_int)(0);
+            if (traced)
+                *traced |= unanswered;
 #ifdef CLR_CUBE_TRILINEAR
             lane_vec3 c_refl = sample_cube_trilinear_lanes(cube_map, cube_mips + cube.w, cube.z, d, sums->cone, shown);
 #else
             lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
 #endif
-            float k = e.w;
+            /* Lanes left to a traced ray keep C_lit alone; reflect.cl mixes in the ray's colour. */
+            lane_float k = unanswered ? (lane_float)(0.0f) : (lane_float)(e.w);
             lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
                      lit.z * (1.0f - k) + c_refl.z * k);
+        }
+        /* Traced and hybrid reflectors' pixels are counted; a traced one's all go to a ray. */
+        if (traced && reflect && e.w > 0.0f && (cube.y == CLR_METHOD_TRACED || cube.y == CLR_METHOD_HYBRID)) {
+            lane_int shown = mine & hit;
+            if (lanes_any(shown))
+                atomic_add(stats + CLR_STAT_TRACE_CANDIDATES, lanes_set(shown));
+            *traced |= cube.y == CLR_METHOD_TRACED ? shown : (lane_int)(0);
         }
         if (one_object)
             return lit;
@@ -428,7 +457,10 @@ CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, float ny, int num_
 
 /* One run of lanes, pixels (at.x0 + l, at.y) of a view of size `size` whose rows are
  * view_rows and whose clip positions are clip, from their triangle ids to linear rgb and the
- * distance from the eye: phases 2-4. */
+ * distance from the eye: phases 2-4. `traced` (zeroed by the caller) gets the lanes whose
+ * reflection reflect.cl traces: every pixel of a traced reflector, those a hybrid one's cube
+ * map cannot answer (their colour is C_lit alone); 0 where the caller traces nothing (the
+ * samples stage's extra samples), which then counts nothing either. */
 CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const float4 *restrict view_rows,
                          __global const int4 *restrict tris, __global const float4 *restrict clip,
                          __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
@@ -438,7 +470,7 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
                          __global const float4 *restrict texels, __global const float4 *restrict env_texels,
                          int env_size, __global const float4 *restrict cube_texels,
                          __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
-                         lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
+                         lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
 {
     /* Pixel centres in NDC: the column (exact as a float, whatever the lanes knob) times the
      * pixel width, a multiply-add instead of a division per lane. */
@@ -452,7 +484,7 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
                         : (lane_float)(0.0f);
 #endif
     lane_vec3 color = object_rounds(&sums, ids, dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
-                                    texels, cube_texels, cube_mips, stats, reflect);
+                                    texels, cube_texels, cube_mips, stats, reflect, traced ? &traced->v : 0);
     c_r->v = color.x;
     c_g->v = color.y;
     c_b->v = color.z;
