@@ -133,9 +133,8 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     # Setup writes a whole record only for a piece that covers pixels; an empty slot (culled,
     # clipped away or outside the view) gets its bounding box and view tag (setup.cl).
     live = layout.live_records(pipeline.read_record_boxes(records))
-    traffic = contract.frame_traffic(
-        layout.frame_sizes(p, plan, s, tile_entries=entries, clipped_pieces=pieces, live_records=live)
-    )
+    sizes = layout.frame_sizes(p, plan, s, tile_entries=entries, clipped_pieces=pieces, live_records=live)
+    traffic = contract.frame_traffic(sizes)
     tiles = len(plan.tile_info)
     tile_px = s.tile * s.tile
     slots = len(contract.COUNTERS) + len(contract.STATS)
@@ -147,7 +146,12 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
             "units": nv * nviews,
             "ops": nv * OPS["vertex_world"] + nv * nviews * OPS["vertex_clip"],
         },
-        "setup": {"unit": "triangles", "units": nt * nviews, "ops": (nt * nviews + pieces) * OPS["setup"]},
+        # Setup works on every view's triangles but its excluded object's (layout.setup_groups).
+        "setup": {
+            "unit": "triangles",
+            "units": sizes.setup_slots,
+            "ops": (sizes.setup_slots + pieces) * OPS["setup"],
+        },
         "bin": {"unit": "triangles", "units": records, "ops": records * OPS["bin_record"] + entries * OPS["bin_entry"]},
         "raster": {
             "unit": "tiles",
