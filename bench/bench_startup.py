@@ -6,6 +6,7 @@ that report the seconds from the first `render()` call to its image (medians) an
 resident set size of `clreflect render` on it (from the operating system's accounting).
 """
 
+import argparse
 import os
 import statistics
 import subprocess
@@ -44,7 +45,12 @@ def peak_rss_mib(scene: Path, out: Path) -> float:
 
 
 def main(argv) -> int:
-    scenes = [Path(a) for a in argv] or [SCENES / "standard.toml", SCENES / "heavy.toml"]
+    parser = argparse.ArgumentParser(description="Warm start and peak memory of clreflect's first frame.")
+    parser.add_argument("scenes", nargs="*", type=Path, help="scene files (default: standard and heavy)")
+    scenes = parser.parse_args(argv).scenes or [SCENES / "standard.toml", SCENES / "heavy.toml"]
+    missing = [s for s in scenes if not s.is_file()]
+    if missing:
+        parser.error(f"no such scene file: {missing[0]}")
     for scene in scenes:
         first_frame_seconds(scene)  # fills the kernel cache
         times = [first_frame_seconds(scene) for _ in range(3)]
