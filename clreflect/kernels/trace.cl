@@ -10,8 +10,8 @@
  * marked culled in bvh_tri_v are passed through. The ray-triangle test is watertight (Woop,
  * Benthin and Wald 2013: the triangle sheared into the ray's frame, edge functions compared
  * with their signs): a ray through a shared edge or vertex hits at least one of the
- * triangles. Its float-only variant keeps no double-precision fallback for edge functions
- * that round to exactly zero (such a ray may hit both triangles, never neither).
+ * triangles. It is float only, with no wider-precision retry for edge functions that
+ * round to exactly zero (such a ray may hit both triangles, never neither).
  * The traversal walks the implicit tree from the root, nearer child first, the other pushed
  * on a stack of CLR_TRACE_STACK entries (the tree's depth, which the host checks against it),
  * at most CLR_TRACE_STEPS node visits (the host keeps 2 num_leaves below it, so no walk is
