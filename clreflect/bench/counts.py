@@ -141,10 +141,11 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     cam = p.views[0]
     out = {
         "clear": {"unit": "counters", "units": slots, "bytes": 4 * slots, "ops": 0},
+        # Vertex transforms every vertex into every view but its excluded object's (vertex.cl).
         "vertex": {
             "unit": "vertices",
-            "units": nv * nviews,
-            "ops": nv * OPS["vertex_world"] + nv * nviews * OPS["vertex_clip"],
+            "units": sizes.clip_slots,
+            "ops": nv * OPS["vertex_world"] + sizes.clip_slots * OPS["vertex_clip"],
         },
         # Setup works on every view's triangles but its excluded object's (layout.setup_groups).
         "setup": {

@@ -592,6 +592,8 @@ class Sizes:
     num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
     setup_slots : (view, triangle) pairs setup works on, every view's triangles less its
         excluded object's (None: every slot, an upper bound).
+    clip_slots : (view, vertex) pairs whose clip position vertex writes, every view's vertices
+        less its excluded object's (None: every view's every vertex, an upper bound).
     """
 
     num_verts: int
@@ -627,6 +629,7 @@ class Sizes:
     samples: int = 1
     num_setup_groups: int = 0
     setup_slots: int | None = None
+    clip_slots: int | None = None
 
     @property
     def num_records(self) -> int:
@@ -775,7 +778,7 @@ KERNELS = (
         "transform_vertices",
         "vertex",
         "CLR_WG_VERTEX",
-        _inputs("pos_model", "nrm_model", "vert_object", "objects", "views")
+        _inputs("pos_model", "nrm_model", "vert_object", "objects", "views", "view_info")
         + _outputs("pos_world", "nrm_world", "pos_clip")
         + _ints("num_verts", "num_views"),
     ),
@@ -1207,16 +1210,18 @@ def frame_traffic(s: Sizes) -> dict:
     slots = s.num_views * s.num_tris
     # The slots setup writes: its work-items' (no excluded object's) and the appended pieces.
     setup_written = (slots if s.setup_slots is None else s.setup_slots) + s.clipped_pieces
+    # The clip positions vertex writes and setup reads: none of a view's excluded object.
+    clip_written = s.num_views * s.num_verts if s.clip_slots is None else s.clip_slots
     box = b["rec_bbox"]
     # Every record's box and each appended piece's view tag, with the shared tables.
     record_scan = records * box + s.clipped_pieces * b["rec_edge_b"] + s.num_bins * b["bin_info"] + views + 4
     out = {
         "vertex": s.num_verts * (b["pos_model"] + b["nrm_model"] + b["vert_object"] + b["pos_world"] + b["nrm_world"])
-        + s.num_views * s.num_verts * b["pos_clip"]
+        + clip_written * b["pos_clip"]
         + objects
         + views,
         "setup": s.num_tris * b["tris"]
-        + s.num_views * s.num_verts * b["pos_clip"]
+        + clip_written * b["pos_clip"]
         + objects
         + views
         + s.num_setup_groups * b["setup_groups"]

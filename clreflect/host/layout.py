@@ -381,6 +381,14 @@ def setup_groups(packed: PackedScene, group_size: int) -> np.ndarray:
     return np.concatenate(rows).astype(np.int32)
 
 
+def clip_slots(packed: PackedScene) -> int:
+    """The (view, vertex) pairs whose clip position the vertex stage writes: every view's
+    vertices less its excluded object's."""
+    objects, counts = np.unique(packed.vert_object, return_counts=True)
+    per_object = dict(zip(objects.tolist(), counts.tolist()))
+    return sum(packed.num_verts - per_object.get(view.excluded_object, 0) for view in packed.views)
+
+
 def live_records(boxes: np.ndarray) -> int:
     """How many of the records with pixel rectangles `boxes` ((n, 4) int: x0, y0, x1, y1,
     inclusive) cover pixels; the others are empty slots (x0 > x1 or y0 > y1)."""
@@ -436,6 +444,7 @@ def frame_sizes(
         samples=settings.samples,
         num_setup_groups=len(groups),
         setup_slots=int(np.sum(groups[:, 2] - groups[:, 1])),
+        clip_slots=clip_slots(packed),
     )
 
 

@@ -55,11 +55,12 @@ def test01_counts_match_the_frame(renderer):
     p, plan, tile = pipe.packed, pipe.plan, pipe.settings.tile
     work = frame_counts(scene, pipe, image.stats, pipe.read_visibility())
     assert len(p.views) == 7
-    assert work["vertex"]["units"] == p.num_verts * 7
-    # Setup's triangles: every view's, less the mirror sphere's in its own six cube faces.
+    # Vertex's and setup's work: every view's, less the mirror sphere's in its own six cube faces.
     sphere = [i for i, o in enumerate(scene.objects) if o.is_reflective]
     assert len(sphere) == 1
     sphere_tris = len(scene.objects[sphere[0]].mesh.faces)
+    sphere_verts = len(scene.objects[sphere[0]].mesh.positions)
+    assert work["vertex"]["units"] == p.num_verts * 7 - 6 * sphere_verts
     assert work["setup"]["units"] == p.num_tris * 7 - 6 * sphere_tris
     assert work["bin"]["units"] == p.num_tris * 7 + image.stats["clipped_pieces"]
     tiles = -(-40 // tile) * -(-30 // tile) + 6 * (-(-16 // tile)) ** 2
@@ -76,7 +77,8 @@ def test01_counts_match_the_frame(renderer):
     # Independently of the boxes' test: every triangle the raster stage shows in the main view
     # (view 0's slots are the triangle indices) has a live record.
     assert covers[np.unique(image.tri_id[image.tri_id >= 0])].all()
-    reads = p.num_tris * 16 + p.num_verts * 7 * 16
+    # Setup reads the triangles and the clip positions vertex wrote (none of the sphere's in its cube faces).
+    reads = p.num_tris * 16 + (p.num_verts * 7 - 6 * sphere_verts) * 16
     written = work["setup"]["units"] + image.stats["clipped_pieces"]
     assert work["setup"]["bytes"] - reads >= 96 * live + 16 * (written - live)
     assert all(w["bytes"] > 0 and w["ops"] >= 0 for w in work.values())

@@ -269,3 +269,29 @@ def test11_a_new_exclusion_in_the_same_buffers_renders_as_a_fresh_renderer():
     want = fresh.render(swapped)
     assert np.array_equal(image.tri_id, want.tri_id) and np.array_equal(image.rgb, want.rgb)
     assert np.array_equal(renderer.pipeline.read_cube_map(0), fresh.pipeline.read_cube_map(0))
+
+
+def test12_vertex_writes_no_clip_position_of_an_excluded_object():
+    """The vertex stage writes no clip position of a reflector's vertices in its own cube faces
+    (no later stage may read them): slots filled with a sentinel before a frame keep it there,
+    every other slot is overwritten, and the frame is bit-identical to one without the sentinel."""
+    import pyopencl as cl
+
+    scene = mirror_room()
+    renderer = Renderer()
+    first = renderer.render(scene)
+    pipe = renderer.pipeline
+    verts_of = [len(o.mesh.positions) for o in scene.objects]
+    num_verts, ball, num_views = sum(verts_of), 2, 7
+    sentinel = np.full((num_views * num_verts, 4), 12345.0, np.float32)
+    cl.enqueue_copy(pipe.device.queue, pipe.buffers["pos_clip"], sentinel)
+    image = renderer.render(scene)
+    clip = pipe._read("pos_clip", (num_views, num_verts, 4), np.float32)
+    first_ball = sum(verts_of[:ball])
+    is_ball = np.zeros(num_verts, bool)
+    is_ball[first_ball : first_ball + verts_of[ball]] = True
+    untouched = (clip == 12345.0).all(axis=2)
+    assert untouched[1:, is_ball].all(), "a cube face got its own reflector's clip positions"
+    assert not untouched[0].any() and not untouched[1:, ~is_ball].any()
+    for name in ("rgb", "srgb", "distance", "tri_id"):
+        assert np.array_equal(getattr(image, name), getattr(first, name)), name

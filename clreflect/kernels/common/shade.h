@@ -267,8 +267,10 @@ typedef struct {
  * ones and edges) its corners loaded once, and in its lanes the perspective-correct
  * barycentrics from the clip-space vertices (Olano-Greer: b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1)
  * with c = (x, y, w), exact for clipped pieces too), left unnormalized, and the attributes
- * they weight: world position and normal, uv. Lanes showing the background read triangle 0
- * and are masked later.
+ * they weight: world position and normal, uv. A run of background lanes (id -1) reads no
+ * geometry: a cube face does not get its reflector's clip positions (vertex.cl skips a
+ * view's excluded object), so any fixed triangle could be one whose corners this view never
+ * wrote; those lanes take the group's first object and are masked later.
  * The rounds are the lanes after lane 0 where a run of one id starts: a row crosses a triangle
  * once, so the runs are its distinct triangles (one split by an occluder is taken twice, with
  * the same result). Rounds go from start to start without waiting on the previous round, so
@@ -288,44 +290,56 @@ CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, float ny, _
     sums.u_sum = zero;
     sums.v_sum = zero;
     sums.objs.v = (lane_int)(0);
-    sums.obj_first = 0;
+    sums.obj_first = -1;
     sums.one_object = 1;
     sums.background = 0;
     int first = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
         int id = ids.s[first];
-        lane_int mine = same_tri ? (lane_int)(-1) : ids.v == id;
-        int4 t = tris[CLR_MAX(id, 0)];
-        float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
-        float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
-        float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
-        /* The uvs as single floats, which the lane multiply-adds take straight from memory (a
-         * float2 is loaded whole and each half then moved into the lanes by a shuffle). */
-        __global const float *restrict uv_flat = (__global const float *)uvs;
-        float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
-        float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
-        /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
-        float4 e0 = (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
-        float4 e1 = (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
-        float4 e2 = (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
-        lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
-                   b2 = nx * e2.x + (e2.y * ny + e2.z);
-        lane_vec3 p = sums.p_sum, n = sums.n_sum;
-        sums.p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p.x, mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p.y,
-                        mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p.z);
-        sums.n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n.x, mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n.y,
-                        mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n.z);
-        sums.u_sum = mine ? b0 * u0 + b1 * u1 + b2 * u2 : sums.u_sum;
-        sums.v_sum = mine ? b0 * v0 + b1 * v1 + b2 * v2 : sums.v_sum;
-        sums.b_sum = mine ? b0 + b1 + b2 : sums.b_sum;
-        sums.objs.v = mine ? (lane_int)(t.w) : sums.objs.v;
-        sums.obj_first = round == 0 ? t.w : sums.obj_first;
-        sums.one_object &= t.w == sums.obj_first;
-        sums.background |= id < 0;
+        if (id < 0) {
+            sums.background = 1;
+        } else {
+            lane_int mine = same_tri ? (lane_int)(-1) : ids.v == id;
+            int4 t = tris[id];
+            float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
+            float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
+            float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
+            /* The uvs as single floats, which the lane multiply-adds take straight from memory (a
+             * float2 is loaded whole and each half then moved into the lanes by a shuffle). */
+            __global const float *restrict uv_flat = (__global const float *)uvs;
+            float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
+            float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
+            /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
+            float4 e0 =
+                (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
+            float4 e1 =
+                (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
+            float4 e2 =
+                (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
+            lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
+                       b2 = nx * e2.x + (e2.y * ny + e2.z);
+            lane_vec3 p = sums.p_sum, n = sums.n_sum;
+            sums.p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p.x,
+                            mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p.y,
+                            mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p.z);
+            sums.n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n.x,
+                            mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n.y,
+                            mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n.z);
+            sums.u_sum = mine ? b0 * u0 + b1 * u1 + b2 * u2 : sums.u_sum;
+            sums.v_sum = mine ? b0 * v0 + b1 * v1 + b2 * v2 : sums.v_sum;
+            sums.b_sum = mine ? b0 + b1 + b2 : sums.b_sum;
+            sums.objs.v = mine ? (lane_int)(t.w) : sums.objs.v;
+            sums.obj_first = sums.obj_first < 0 ? t.w : sums.obj_first;
+            sums.one_object &= t.w == sums.obj_first;
+        }
         if (starts == 0)
             break;
         first = lowest_bit(starts);
         starts &= starts - 1;
+    }
+    if (sums.background) {
+        sums.obj_first = CLR_MAX(sums.obj_first, 0);
+        sums.objs.v = ids.v >= 0 ? sums.objs.v : (lane_int)(sums.obj_first);
     }
     return sums;
 }
