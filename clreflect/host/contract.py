@@ -20,6 +20,7 @@ without a device. docs/contract.md explains it in prose.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -289,8 +290,18 @@ class Buffer:
     def itemsize(self) -> int:
         return ITEMSIZE[self.dtype]
 
-    def elements(self, sizes) -> int:
-        return int(eval(self.count, {"__builtins__": {}}, sizes.formula_names()))
+    def elements(self, sizes, names: dict | None = None) -> int:
+        """The element count for `sizes` (`names`: its `formula_names()`, when the caller
+        evaluates several buffers' counts)."""
+        names = sizes.formula_names() if names is None else names
+        return int(eval(_compiled_count(self.count), {"__builtins__": {}}, names))
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_count(count: str):
+    """A buffer's count formula compiled once: every frame sizes its buffers, and compiling
+    the formulas again each time cost the frame ~9 ms of host time before its first launch."""
+    return compile(count, f"<count {count}>", "eval")
 
 
 # One setup record is one piece of one triangle in one view, stored as five parallel arrays.
@@ -712,10 +723,10 @@ def frame_buffers(sizes: Sizes) -> dict:
     # setup.cl counts every appended piece in counters[0], also past max_extra: the most
     # it can reach must stay within 32-bit ints too.
     check_count("counters", MAX_APPENDED_PER_TRIANGLE * sizes.num_views * sizes.num_tris, 4)
-    out = {}
+    out, names = {}, sizes.formula_names()
     for name in FRAME_BUFFERS:
         buf = BUFFER[name]
-        out[name] = (buf.itemsize, check_count(name, buf.elements(sizes), buf.itemsize))
+        out[name] = (buf.itemsize, check_count(name, buf.elements(sizes, names), buf.itemsize))
     return out
 
 
