@@ -133,7 +133,9 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     # Setup writes a whole record only for a piece that covers pixels; an empty slot (culled,
     # clipped away or outside the view) gets its bounding box and view tag (setup.cl).
     live = layout.live_records(pipeline.read_record_boxes(records))
-    sizes = layout.frame_sizes(p, plan, s, tile_entries=entries, clipped_pieces=pieces, live_records=live)
+    sizes = layout.frame_sizes(
+        p, plan, s, tile_entries=entries, clipped_pieces=pieces, live_records=live, clip_slots=layout.clip_slots(p)
+    )
     traffic = contract.frame_traffic(sizes)
     tiles = len(plan.tile_info)
     tile_px = s.tile * s.tile

@@ -406,11 +406,14 @@ def frame_sizes(
     max_extra: int | None = None,
     pool_capacity: int | None = None,
     groups: np.ndarray | None = None,
+    clip_slots: int | None = None,
 ) -> contract.Sizes:
     """The named sizes of a frame of `packed` under `plan` (contract.Sizes): what the buffer
     counts and the traffic model are written in. The measured ones (tile entries, clipped
     pieces, live records) and the capacities come from the caller; `groups` is setup's
-    work-group table (`setup_groups`, computed when None)."""
+    work-group table (`setup_groups`, computed when None); `clip_slots` the traffic model's
+    count of clip positions written (`clip_slots()`; None: the upper bound, as the buffer
+    counts, which do not depend on it, need nothing more)."""
     if groups is None:
         groups = setup_groups(packed, settings.wg_setup)
     cam = packed.views[0]
@@ -444,7 +447,7 @@ def frame_sizes(
         samples=settings.samples,
         num_setup_groups=len(groups),
         setup_slots=int(np.sum(groups[:, 2] - groups[:, 1])),
-        clip_slots=clip_slots(packed),
+        clip_slots=clip_slots,
     )
 
 
