@@ -129,6 +129,7 @@ def frame_counts(pipeline, stats: dict) -> fpga_model.FrameCounts:
         tile_entries=stats["tile_entries"],
         clipped_pieces=stats["clipped_pieces"],
         live_records=live,
+        clip_slots=layout.clip_slots(p),
     )
 
 
