@@ -7,16 +7,20 @@ modes on each scene (frames alternating in one process) and prints Markdown rows
 median), both peers' frames, the ratio against the faster peer, and its image agreement.
 Also writes bench_table_<scene>.json (the full reports).
 
---busy: each scene is measured twice, back to back, first as above and then with one more
-process spinning on the CPU beside the frames (`while True: pass`, started before the second
-run's warm-up and stopped after it; its row's scene reads "+ 1 busy"). A line per scene then
-gives each renderer's busy / quiet frame time, so that one sees whether clreflect's ratio
-degrades more than the peers' when a core is taken away (bench_table_<scene>_busy.json).
+--busy: one more process spins on the CPU (`while True: pass`) during every second timed round
+(it is stopped and continued with SIGSTOP / SIGCONT between rounds, so that the machine's other
+load drifts alike for both halves); each scene then gives two rows, the quiet rounds' and the
+busy rounds' (its scene reads "+ 1 busy"), and a line with each renderer's busy / quiet frame
+time, so that one sees whether clreflect's ratio degrades more than the peers' when a core is
+taken away. No roofline is sampled in this mode (its copies would run busy and quiet too).
 """
 
 import argparse
 import json
 import multiprocessing
+import os
+import signal
+import statistics
 
 from clreflect.bench import run_bench
 
@@ -45,21 +49,59 @@ def spin() -> None:
         pass
 
 
-def measure(scene: str, args, busy: bool) -> dict:
-    """One bench run of `scene` with both peers; with `busy`, one spinning process beside it."""
-    spinner = multiprocessing.get_context("spawn").Process(target=spin, daemon=True) if busy else None
-    if spinner:
-        spinner.start()
-    try:
-        report = run_bench(scene, device=args.device, min_time=args.min_time, peer=True)
-    finally:
-        if spinner:
-            spinner.terminate()
-            spinner.join()
-    suffix = "_busy" if busy else ""
-    with open(f"bench_table_{scene.replace('/', '_')}{suffix}.json", "w") as f:
+def measure(scene: str, args) -> dict:
+    """One bench run of `scene` with both peers (bench_table_<scene>.json)."""
+    report = run_bench(scene, device=args.device, min_time=args.min_time, peer=True)
+    with open(f"bench_table_{scene.replace('/', '_')}.json", "w") as f:
         json.dump(report, f, indent=1)
     return report
+
+
+def split_rounds(report: dict, busy: bool) -> dict:
+    """The report restricted to its quiet (even) or busy (odd) timed rounds: medians and
+    ratios recomputed from each renderer's per-round wall times."""
+
+    def half(wall: dict) -> dict:
+        kept = wall["all"][int(busy) :: 2]
+        return {"median": statistics.median(kept), "min": min(kept), "max": max(kept), "all": kept}
+
+    modes = {mode: {**m, "wall_ms": half(m["wall_ms"])} for mode, m in report["peer"]["modes"].items()}
+    faster = min(modes, key=lambda mode: modes[mode]["wall_ms"]["median"])
+    out = {**report, "wall_ms": half(report["wall_ms"])}
+    ratio = out["wall_ms"]["median"] / modes[faster]["wall_ms"]["median"]
+    out["peer"] = {**modes[faster], "mode": faster, "ratio": ratio, "modes": modes}
+    return out
+
+
+def measure_busy(scene: str, args) -> tuple:
+    """One bench run of `scene` whose odd timed rounds run beside a spinning process: the
+    (quiet, busy) halves (bench_table_<scene>_busy.json holds the whole run)."""
+    spinner = multiprocessing.get_context("spawn").Process(target=spin, daemon=True)
+    spinner.start()
+    os.kill(spinner.pid, signal.SIGSTOP)
+    running = [False]
+
+    def toggle():
+        os.kill(spinner.pid, signal.SIGSTOP if running[0] else signal.SIGCONT)
+        running[0] = not running[0]
+
+    try:
+        report = run_bench(
+            scene,
+            device=args.device,
+            min_time=2 * args.min_time,
+            min_frames=6,
+            peer=True,
+            roofline=False,
+            each_round=(toggle,),
+        )
+    finally:
+        os.kill(spinner.pid, signal.SIGCONT)
+        spinner.terminate()
+        spinner.join()
+    with open(f"bench_table_{scene.replace('/', '_')}_busy.json", "w") as f:
+        json.dump(report, f, indent=1)
+    return split_rounds(report, busy=False), split_rounds(report, busy=True)
 
 
 def slowdowns(quiet: dict, busy: dict) -> str:
@@ -82,15 +124,14 @@ def main() -> None:
     args = parser.parse_args()
     rows, notes = [], []
     for scene in args.scenes:
-        report = measure(scene, args, busy=False)
-        rows.append(row(report))
-        print(rows[-1], flush=True)
         if args.busy:
-            busy = measure(scene, args, busy=True)
-            rows.append(row(busy, " + 1 busy"))
-            notes.append(slowdowns(report, busy))
+            quiet, busy = measure_busy(scene, args)
+            rows += [row(quiet), row(busy, " + 1 busy")]
+            notes.append(slowdowns(quiet, busy))
+            print("\n".join(rows[-2:] + notes[-1:]), flush=True)
+        else:
+            rows.append(row(measure(scene, args)))
             print(rows[-1], flush=True)
-            print(notes[-1], flush=True)
     print()
     print(HEADER)
     print("\n".join(rows))

@@ -144,6 +144,7 @@ def run_bench(
     min_frames: int = 3,
     roofline=True,
     peer: bool = False,
+    each_round=(),
 ) -> dict:
     """Benchmarks one scene on one device; the report dict (schema in `REPORT_FIELDS`).
 
@@ -162,6 +163,8 @@ def run_bench(
         (`clreflect.host.ceilings.measure_ceilings`); False skips.
     peer : render the same scene with the llvmpipe peer (`clreflect.bench.peer`) alternating
         with clreflect; raises PeerUnavailable when no GL context can be made.
+    each_round : callables run once after every timed round, untimed (bench/bench_table.py
+        --busy starts or stops its busy process there, so that its rounds alternate).
 
     Returns
     -------
@@ -211,6 +214,7 @@ def run_bench(
         settle.append(1)
 
     side = [lambda: ceiling_samples.append(probe.sample()), settle_frame] if probe else []
+    side += list(each_round)
     times = _timed_loop(frames, warmup, min_time, min_frames, side)
     if probe:
         ceilings = probe.summary(ceiling_samples)

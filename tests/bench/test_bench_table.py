@@ -39,3 +39,16 @@ def test_busy_row_and_slowdowns():
     note = table.slowdowns(quiet, busy)
     assert "clreflect x1.60" in note and "atlas x1.50" in note and "native x1.50" in note
     assert "ratio 0.50 -> 0.53" in note
+
+
+def test_split_rounds_takes_alternate_rounds():
+    table = load_script()
+    whole = report(1.0, 2.0, 3.0)
+    whole["wall_ms"] = {"all": [40.0, 60.0, 42.0, 66.0, 41.0, 64.0]}
+    whole["peer"]["modes"]["native"]["wall_ms"] = {"all": [80.0, 100.0, 82.0, 104.0, 81.0, 102.0]}
+    whole["peer"]["modes"]["atlas"]["wall_ms"] = {"all": [200.0, 90.0, 200.0, 90.0, 200.0, 90.0]}
+    quiet, busy = table.split_rounds(whole, busy=False), table.split_rounds(whole, busy=True)
+    assert quiet["wall_ms"]["median"] == 41.0 and busy["wall_ms"]["median"] == 64.0
+    assert quiet["peer"]["mode"] == "native" and quiet["peer"]["ratio"] == 41.0 / 81.0
+    # The faster peer is chosen per half: atlas in the busy rounds here.
+    assert busy["peer"]["mode"] == "atlas" and busy["peer"]["ratio"] == 64.0 / 90.0
