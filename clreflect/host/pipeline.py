@@ -426,7 +426,6 @@ class Pipeline:
         their end.
         """
         check_early = self._prepare(scene)
-        q, b = self.device.queue, self.buffers
         retries = 0
         while True:
             self._frame_buffers()
@@ -449,6 +448,27 @@ class Pipeline:
         self.enqueues_per_frame = len(events)
         if self.settings.reuse_cube_maps and not reused:
             self._cube_faces_of = (self.packed, self.buffers["cube_texels"])
+        frame, stats = self._read_frame(events)
+        return FrameResult(
+            **frame,
+            stats={
+                **dict(zip(STAT_NAMES, map(int, stats))),
+                "retries": retries,
+                "setup_slots": self._setup_slots,
+                "setup_work_items": self._setup_work_items,
+                "clipped_pieces": extra,
+                "tile_entries": pool_used,
+                "cube_maps_reused": reused,
+                **self._traced_share(stats),
+                **self.packed.texture_memory(),
+            },
+        )
+
+    def _read_frame(self, events: list) -> tuple:
+        """Reads the main view's images and the frame's stats once the queue is done, and records
+        the stage times of `events` ((stage, event) pairs); (FrameResult's image and stage_times
+        fields as a dict, the raw stats counters)."""
+        q, b = self.device.queue, self.buffers
         cam = self.packed.views[0]
         h, w = cam.height, cam.width
         rgb = np.empty((h, w, 3), np.float32)
@@ -462,24 +482,8 @@ class Pipeline:
         self.times.clear()
         for name, event in events:
             self.times.record(name, event)
-        return FrameResult(
-            rgb=rgb,
-            srgb=srgb,
-            distance=distance,
-            tri_id=tri_id,
-            stage_times=self.times.summary(),
-            stats={
-                **dict(zip(STAT_NAMES, map(int, stats))),
-                "retries": retries,
-                "setup_slots": self._setup_slots,
-                "setup_work_items": self._setup_work_items,
-                "clipped_pieces": extra,
-                "tile_entries": pool_used,
-                "cube_maps_reused": reused,
-                **self._traced_share(stats),
-                **self.packed.texture_memory(),
-            },
-        )
+        frame = {"rgb": rgb, "srgb": srgb, "distance": distance, "tri_id": tri_id, "stage_times": self.times.summary()}
+        return frame, stats
 
     def _traced_share(self, stats: np.ndarray) -> dict:
         """traced_fraction: the share of traced and hybrid reflectors' pixels whose reflected

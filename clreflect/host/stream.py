@@ -143,26 +143,10 @@ class StreamPipeline(Pipeline):
         self.enqueues_per_frame = len(events)
         if self.settings.reuse_cube_maps and not reused:
             self._cube_faces_of = (self.packed, self.buffers["cube_texels"])
-        cam = self.packed.views[0]
-        h, w = cam.height, cam.width
-        rgb = np.empty((h, w, 3), np.float32)
-        srgb = np.empty((h, w, 3), np.uint8)
-        distance = np.empty((h, w), np.float32)
-        tri_id = np.empty((h, w), np.int32)
-        stats = np.empty(len(STAT_NAMES), np.int32)
-        for host, name in ((rgb, "rgb"), (srgb, "srgb"), (distance, "distance"), (tri_id, "vis_id"), (stats, "stats")):
-            cl.enqueue_copy(q, host, b[name])
-        q.finish()
-        self.times.clear()
-        for name, event in events:
-            self.times.record(name, event)
+        frame, stats = self._read_frame(events)
         pieces = sum(c["bin_pieces"] for c in self.last_counts.values())
         return FrameResult(
-            rgb=rgb,
-            srgb=srgb,
-            distance=distance,
-            tri_id=tri_id,
-            stage_times=self.times.summary(),
+            **frame,
             stats={
                 **dict(zip(STAT_NAMES, map(int, stats))),
                 "retries": retries,
