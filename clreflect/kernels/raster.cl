@@ -57,31 +57,13 @@ void raster_tiles(__global const int4 *restrict tile_info,
 
     row_float depth[CLR_TILE];
     row_int ids[CLR_TILE];
-    clear_tile(depth, ids, inv_far);
-    int begin = tile_offset[t], count = tile_count[t];
-    for (int k = 0; k < count; ++k) {
-        int rec = tile_tris[begin + k];
-        raster_record(depth, ids, rec_edge_a[rec], rec_edge_b[rec], rec_edge_c[rec], rec_bbox[rec], rec_depth[rec],
-                      px0, py0);
-    }
-
+    raster_tile(depth, ids, inv_far, tile_tris, tile_offset[t], tile_count[t], rec_edge_a, rec_edge_b, rec_edge_c,
+                rec_bbox, rec_depth, px0, py0, (int2)(0, 0));
     int cols = CLR_MIN(CLR_TILE, size.x - px0);
     for (int r = 0; r < CLR_TILE; ++r) {
         int y = py0 + r;
         if (y >= size.y)
             break;
-        int base = size.w + y * size.x + px0;
-        if (cols == CLR_TILE && (base & (CLR_TILE - 1)) == 0) {
-            /* A whole row at a vector-aligned pixel (view widths and offsets that are
-             * multiples of the tile): one store each. */
-            *(__global row_int *)(vis_id + base) = ids[r];
-        } else {
-            row_ints row_ids = {ids[r]};
-            for (int i = 0; i < CLR_TILE; ++i) {
-                if (i >= cols)
-                    break;
-                vis_id[base + i] = row_ids.s[i];
-            }
-        }
+        store_tile_row(vis_id, size.w + y * size.x + px0, ids[r], cols);
     }
 }

@@ -89,40 +89,17 @@ void raster_samples(__global const int4 *restrict tile_info,
     int begin = tile_offset[t], count = tile_count[t];
     int cols = CLR_MIN(CLR_TILE, size.x - px0);
     for (int s = 0; s < CLR_SAMPLES; ++s) {
-        int2 d16 = sample_offset16(s);
-        /* In subpixels (arithmetic shifts: floor on coarser grids), and in pixels for 1/w. */
-        int2 d = (d16 * CLR_SUBPIXELS) >> 4;
-        float dx = (float)d.x / (float)CLR_SUBPIXELS, dy = (float)d.y / (float)CLR_SUBPIXELS;
+        /* In subpixels (arithmetic shifts: floor on coarser grids). */
+        int2 d = (sample_offset16(s) * CLR_SUBPIXELS) >> 4;
         row_float depth[CLR_TILE];
         row_int ids[CLR_TILE];
-        clear_tile(depth, ids, inv_far);
-        for (int k = 0; k < count; ++k) {
-            int rec = tile_tris[begin + k];
-            int4 ea = rec_edge_a[rec], eb = rec_edge_b[rec];
-            long4 ec = rec_edge_c[rec];
-            float4 dp = rec_depth[rec];
-            /* The edge functions and 1/w at the sample instead of the centre. */
-            ec.x += (long)ea.x * d.x + (long)eb.x * d.y;
-            ec.y += (long)ea.y * d.x + (long)eb.y * d.y;
-            ec.z += (long)ea.z * d.x + (long)eb.z * d.y;
-            dp.z += dp.x * dx + dp.y * dy;
-            raster_record(depth, ids, ea, eb, ec, rec_bbox[rec], dp, px0, py0);
-        }
+        raster_tile(depth, ids, inv_far, tile_tris, begin, count, rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox,
+                    rec_depth, px0, py0, d);
         for (int r = 0; r < CLR_TILE; ++r) {
             int y = py0 + r;
             if (y >= size.y)
                 break;
-            int base = s * main_pixels + y * size.x + px0;
-            if (cols == CLR_TILE && (base & (CLR_TILE - 1)) == 0) {
-                *(__global row_int *)(vis_samples + base) = ids[r];
-            } else {
-                row_ints row_ids = {ids[r]};
-                for (int i = 0; i < CLR_TILE; ++i) {
-                    if (i >= cols)
-                        break;
-                    vis_samples[base + i] = row_ids.s[i];
-                }
-            }
+            store_tile_row(vis_samples, s * main_pixels + y * size.x + px0, ids[r], cols);
         }
     }
 }
@@ -158,25 +135,12 @@ void resolve_samples(__global const int *restrict vis_id,
     at.row = at.y * size.x;
     at.num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - at.x0);
     int main_pixels = size.x * size.y;
-    /* Whole aligned runs as one vector load per sample (every run is read; few are edges). */
-    int first = at.row + at.x0;
-    int whole = at.num_lanes == CLR_SHADE_LANES && ((first | main_pixels) & (CLR_SHADE_LANES - 1)) == 0;
-    lane_ints centre, samples[CLR_SAMPLES];
-    if (whole) {
-        centre.v = *(__global const lane_int *)(vis_id + first);
-    } else {
-        for (int l = 0; l < CLR_SHADE_LANES; ++l)
-            centre.s[l] = l < at.num_lanes ? vis_id[first + l] : -1;
-    }
+    /* Every run reads its samples (few are edges): whole aligned runs as vector loads. */
+    lane_ints centre = load_run_ids(vis_id, 0, at), samples[CLR_SAMPLES];
     lane_int todo = (lane_int)(0);
     lane_float centre_weight = (lane_float)(0.0f);
     for (int s = 0; s < CLR_SAMPLES; ++s) {
-        if (whole) {
-            samples[s].v = *(__global const lane_int *)(vis_samples + s * main_pixels + first);
-        } else {
-            for (int l = 0; l < CLR_SHADE_LANES; ++l)
-                samples[s].s[l] = l < at.num_lanes ? vis_samples[s * main_pixels + first + l] : -1;
-        }
+        samples[s] = load_run_ids(vis_samples, s * main_pixels, at);
         lane_int other = samples[s].v != centre.v;
         todo |= other;
         centre_weight += other ? (lane_float)(0.0f) : (lane_float)(1.0f / (float)CLR_SAMPLES);

@@ -76,20 +76,6 @@ CLR_PHASE void prefetch_ahead(__global const int *restrict vis_id, __global floa
 #endif
 }
 
-/* Phase 1: each lane's triangle id (-1: background, or beyond the row); a whole aligned run as
- * one vector load (lane-by-lane stores reloaded as a vector would wait for the store buffer). */
-CLR_PHASE lane_ints load_ids(__global const int *restrict vis_id, int4 size, run_place at)
-{
-    lane_ints ids;
-    if (at.num_lanes == CLR_SHADE_LANES && ((at.row + at.x0) & (CLR_SHADE_LANES - 1)) == 0) {
-        ids.v = *(__global const lane_int *)(vis_id + at.row + at.x0);
-    } else {
-        for (int l = 0; l < CLR_SHADE_LANES; ++l)
-            ids.s[l] = l < at.num_lanes ? vis_id[at.row + at.x0 + l] : -1;
-    }
-    return ids;
-}
-
 /* Phase 5: the cube faces' float4 pixels (rgb, distance), or the main view's packed rgb and
  * distances; whole aligned runs as vector stores (scalar stores to lines not yet in the cache
  * fill the store buffer), others lane by lane. */
@@ -167,7 +153,7 @@ void shade_pixels(__global const int *restrict vis_id,
     at.row = size.w + at.y * size.x;
     at.num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - at.x0);
     prefetch_ahead(vis_id, out, rgb, distance, size, at, out_offset, reflect);
-    lane_ints ids = load_ids(vis_id, size, at);
+    lane_ints ids = load_run_ids(vis_id, 0, at);
     lane_floats c_r, c_g, c_b, dist;
     lane_ints traced = {(lane_int)(0)};
     shade_run(ids, at, size, views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs,

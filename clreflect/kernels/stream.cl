@@ -365,13 +365,9 @@ static inline void raster_unit(int unit, __global const int4 *restrict tile_info
         int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
         row_float depth[CLR_TILE];
         row_int ids[CLR_TILE];
-        clear_tile(depth, ids, views[view * CLR_VIEW_ROWS + CLR_VIEW_EYE].w);
         int count = CLR_MIN(tile_count[k], tile_capacity);
-        for (int j = 0; j < count; ++j) {
-            int rec = tile_tris[k * tile_capacity + j];
-            raster_record(depth, ids, rec_edge_a[rec], rec_edge_b[rec], rec_edge_c[rec], rec_bbox[rec], rec_depth[rec],
-                          px0, py0);
-        }
+        raster_tile(depth, ids, views[view * CLR_VIEW_ROWS + CLR_VIEW_EYE].w, tile_tris, k * tile_capacity, count,
+                    rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox, rec_depth, px0, py0, (int2)(0, 0));
         int cols = CLR_MIN(CLR_TILE, size.x - px0);
         for (int r = 0; r < CLR_TILE; ++r) {
             int y = py0 + r;

@@ -1,8 +1,9 @@
-/* raster.h: the per-record maths of the raster stage, shared by the NDRange stage (raster.cl)
- * and the streaming form of the pipeline: a CLR_TILE x CLR_TILE tile of depths (1/w) and
- * triangle ids held as CLR_TILE rows of CLR_TILE-wide vectors, and one record's exact integer
- * edge functions (fill rule folded into C by setup), depth test and ties broken towards the
- * lower triangle id (so the tile does not depend on the order of its records).
+/* raster.h: the per-tile maths of the raster stage, shared by the NDRange stage (raster.cl),
+ * the samples stage (samples.cl: the tile at each sample position) and the streaming form of
+ * the pipeline: a CLR_TILE x CLR_TILE tile of depths (1/w) and triangle ids held as CLR_TILE
+ * rows of CLR_TILE-wide vectors, one record's exact integer edge functions (fill rule folded
+ * into C by setup), depth test and ties broken towards the lower triangle id (so the tile does
+ * not depend on the order of its records), a tile's list of records, and the store of a row.
  * Knobs: CLR_TILE_LOG2 (4: 16-wide rows; 3: 8-wide), CLR_SUBPIXEL_BITS (common/fixed.h).
  */
 #ifndef CLR_RASTER_H
@@ -87,6 +88,50 @@ static inline void raster_record(row_float *depth, row_int *ids, int4 ea, int4 e
         e1 += eb.y * CLR_SUBPIXELS;
         e2 += eb.z * CLR_SUBPIXELS;
         z += dp.y;
+    }
+}
+
+/* The tile whose first pixel is (px0, py0) from nothing (depth inv_far), then its `count`
+ * records listed at list[first ...], sampled d subpixels from the pixel centres (a sample's offset, x
+ * right, y down; (0, 0): the centres): the edge functions and 1/w moved to the sample, so that
+ * the top-left rule and watertightness hold per sample. */
+static inline void raster_tile(row_float *depth, row_int *ids, float inv_far, __global const int *restrict list,
+                               int first, int count, __global const int4 *restrict rec_edge_a,
+                               __global const int4 *restrict rec_edge_b, __global const long4 *restrict rec_edge_c,
+                               __global const int4 *restrict rec_bbox, __global const float4 *restrict rec_depth,
+                               int px0, int py0, int2 d)
+{
+    clear_tile(depth, ids, inv_far);
+    float dx = (float)d.x / (float)CLR_SUBPIXELS, dy = (float)d.y / (float)CLR_SUBPIXELS;
+    for (int k = 0; k < count; ++k) {
+        int rec = list[first + k];
+        int4 ea = rec_edge_a[rec], eb = rec_edge_b[rec];
+        long4 ec = rec_edge_c[rec];
+        float4 dp = rec_depth[rec];
+        if (d.x != 0 || d.y != 0) {
+            ec.x += (long)ea.x * d.x + (long)eb.x * d.y;
+            ec.y += (long)ea.y * d.x + (long)eb.y * d.y;
+            ec.z += (long)ea.z * d.x + (long)eb.z * d.y;
+            dp.z += dp.x * dx + dp.y * dy;
+        }
+        raster_record(depth, ids, ea, eb, ec, rec_bbox[rec], dp, px0, py0);
+    }
+}
+
+/* Row `ids` of a tile to dst[base ...], its first `cols` pixels: a whole row at a
+ * vector-aligned pixel (view widths and offsets that are multiples of the tile) as one store,
+ * others pixel by pixel. */
+static inline void store_tile_row(__global int *restrict dst, int base, row_int ids, int cols)
+{
+    if (cols == CLR_TILE && (base & (CLR_TILE - 1)) == 0) {
+        *(__global row_int *)(dst + base) = ids;
+    } else {
+        row_ints row = {ids};
+        for (int i = 0; i < CLR_TILE; ++i) {
+            if (i >= cols)
+                break;
+            dst[base + i] = row.s[i];
+        }
     }
 }
 

@@ -1,8 +1,9 @@
 /* shade.h: the per-pixel maths of the shade stage (paper 1, eq. 2-10), shared by the NDRange
- * stage (shade.cl) and the streaming form of the pipeline: a run of CLR_SHADE_LANES pixels
- * of one view row, from their triangle ids to linear rgb and the distance from the eye
- * (shade_run). Only the shared tables are read here (vertices, materials, textures, cube
- * maps); where the ids come from and where the colours go is the caller's.
+ * stage (shade.cl), the samples stage (samples.cl) and the streaming form of the pipeline: a
+ * run of CLR_SHADE_LANES pixels of one view row, from their triangle ids to linear rgb and
+ * the distance from the eye (shade_run). Only the shared tables are read here (vertices,
+ * materials, textures, cube maps); where the ids come from (load_run_ids reads them from an
+ * id buffer) and where the colours go is the caller's.
  * Knobs: CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS (16), CLR_MARCH_STEPS (32),
  *        CLR_MARCH_REFINE (4), CLR_CUBE_NEAREST (undefined: bilinear reflections),
  *        CLR_CUBE_TRILINEAR (defined: reflections filtered trilinearly in the cube maps' mip
@@ -262,6 +263,21 @@ typedef struct {
 typedef struct {
     int x0, y, row, num_lanes;
 } run_place;
+
+/* Phase 1: the triangle ids of run `at`'s lanes from src[offset + the run's first pixel] (-1
+ * beyond the run); a whole run at a multiple of CLR_SHADE_LANES ints as one vector load
+ * (lane-by-lane stores reloaded as a vector would wait for the store buffer). */
+CLR_PHASE lane_ints load_run_ids(__global const int *restrict src, int offset, run_place at)
+{
+    lane_ints ids;
+    if (at.num_lanes == CLR_SHADE_LANES && ((offset + at.row + at.x0) & (CLR_SHADE_LANES - 1)) == 0) {
+        ids.v = *(__global const lane_int *)(src + offset + at.row + at.x0);
+    } else {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l)
+            ids.s[l] = l < at.num_lanes ? src[offset + at.row + at.x0 + l] : -1;
+    }
+    return ids;
+}
 
 /* Phase 2: per distinct triangle under the lanes (one for large triangles, several at small
  * ones and edges) its corners loaded once, and in its lanes the perspective-correct
