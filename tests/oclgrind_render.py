@@ -23,6 +23,7 @@ import numpy as np
 import trimesh
 
 import clreflect
+from clreflect.host.device import Device
 from clreflect.scene.model import Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene, Texture
 from clreflect.settings import RenderSettings
 
@@ -161,10 +162,16 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.device == "Oclgrind":
         keep_released_buffers()
-    images = {}
+    # One device for every case: it caches the programs per build options, so that cases whose
+    # settings compile alike (plain, box, sphere, paper; depth and overflow) build once. Each
+    # case renders with a renderer of its own, kept to the end: a finished case's buffers freed
+    # in the shared context would trip the --uninitialized check as releases do (above).
+    device = Device(args.device)
+    renderers, images = [], {}
     for name in args.case or list(CASES):
         scene_args, settings = CASES[name]
-        image = clreflect.render(tiny_scene(**scene_args), settings=settings, device=args.device)
+        renderers.append(clreflect.Renderer(device, settings))
+        image = renderers[-1].render(tiny_scene(**scene_args))
         images[name] = np.asarray(image.rgb, np.float32)
         images[f"{name}.retries"] = np.int64(image.stats["retries"])
         print(f"{name}: {images[name].shape} mean {images[name].mean():.4f} stats {image.stats}", flush=True)
