@@ -86,17 +86,19 @@ def test_stream_renders_the_ndrange_image(name, ndrange, stream):
 
 @needs_emulator
 def test_replicated_stages_render_the_same_image(ndrange):
-    """Two setup units, four raster units and two shade units, and 8-pixel tiles at 4 lanes."""
+    """Two setup units, four raster units and two shade units; and four setup and shade units
+    with 8-pixel tiles at 4 lanes. Both against the NDRange image at the base tiles and lanes,
+    which neither knob changes (tests/host/test_settings.py), so that no second NDRange program
+    is built on the emulator."""
     scene = SCENES["mirror_sphere_depth"]()
+    expected = ndrange.render(scene)
     settings = dataclasses.replace(
         BASE, pipeline="stream", stream_setup_units=2, stream_raster_units=4, stream_shade_units=2
     )
-    assert_same_image(ndrange.render(scene), Renderer(EMULATOR_DEVICE, settings).render(scene))
+    assert_same_image(expected, Renderer(EMULATOR_DEVICE, settings).render(scene))
     small_tiles = dataclasses.replace(BASE, tile_log2=3, shade_lanes=4)
     settings = dataclasses.replace(small_tiles, pipeline="stream", stream_setup_units=4, stream_shade_units=4)
-    assert_same_image(
-        Renderer(EMULATOR_DEVICE, small_tiles).render(scene), Renderer(EMULATOR_DEVICE, settings).render(scene)
-    )
+    assert_same_image(expected, Renderer(EMULATOR_DEVICE, settings).render(scene))
 
 
 @needs_emulator
