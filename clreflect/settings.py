@@ -41,8 +41,11 @@ class RenderSettings:
     initial_extra : initial capacity for clipped triangle pieces (grows on overflow).
     max_bounces : mirror bounces a `traced` or `hybrid` reflector's rays follow (1..8; 2 by
         default: a mirror seen in a mirror shows its own reflection, the third mirror its C_lit).
-    wg_bvh, sort_block, bvh_leaf : the BVH build's work-group size, the keys one group sorts in
-        local memory (a power of two, 4..1024), the triangles per leaf (1..16, a power of two).
+    wg_bvh, radix_bits, radix_run, bvh_leaf : the BVH build's work-group size, the digit bits
+        of each radix-sort pass (1..8; the 30-bit keys take ceil(30 / radix_bits) passes, each
+        group counting 2^radix_bits x wg_bvh digits in local memory), the keys each work-item
+        of a radix group takes (a power of two, 1..256), the triangles per leaf (1..16, a power
+        of two).
     wg_trace, trace_stack : the traversal's work-group size and stack entries (the tree's depth
         must fit: 16..64).
     wg_reflect : work-group size of the reflected rays' generation, shading and compositing.
@@ -88,7 +91,8 @@ class RenderSettings:
     max_bounces: int = 2
     keep_bvh: bool = False
     wg_bvh: int = 64
-    sort_block: int = 256
+    radix_bits: int = 6
+    radix_run: int = 16
     bvh_leaf: int = 4
     wg_trace: int = 64
     trace_stack: int = 32
@@ -134,7 +138,8 @@ class RenderSettings:
         check_int(self.initial_pool, "settings.initial_pool", lo=1, hi=1 << 34)
         check_int(self.initial_extra, "settings.initial_extra", lo=1)
         check_int(self.max_bounces, "settings.max_bounces", lo=1, hi=8)
-        for name, lo, hi in (("sort_block", 4, 1024), ("bvh_leaf", 1, 16)):
+        check_int(self.radix_bits, "settings.radix_bits", lo=1, hi=8)
+        for name, lo, hi in (("radix_run", 1, 256), ("bvh_leaf", 1, 16)):
             value = check_int(getattr(self, name), f"settings.{name}", lo=lo, hi=hi)
             if value & (value - 1):
                 raise SceneError(f"settings.{name}: must be a power of two, got {value}")

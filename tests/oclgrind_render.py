@@ -118,13 +118,13 @@ CASES = {
     ),
     "classic": (dict(width=24, height=16, method="classic"), RenderSettings(tile_log2=3)),
     "paper": (dict(width=24, height=16, method="paper", env=True), RenderSettings()),
-    # traced reflections (two bounces), textured, environment map; sort blocks of 16 keys so that
-    # the BVH build runs its cross-block sort steps too
-    "traced": (dict(method="traced", textured=True, env=True), RenderSettings(sort_block=16)),
+    # traced reflections (two bounces), textured, environment map; radix groups of 8 keys so that
+    # the BVH build's sort spans several groups and a partial last one
+    "traced": (dict(method="traced", textured=True, env=True), RenderSettings(wg_bvh=4, radix_run=2)),
     # the depth march, and traced rays where its cube map cannot answer (one bounce)
     "hybrid": (
         dict(method="hybrid", textured=True, two_sided=True),
-        RenderSettings(march_steps=8, sort_block=16, max_bounces=1),
+        RenderSettings(march_steps=8, radix_bits=4, max_bounces=1),
     ),
     # "depth" again with a tile-list pool and a clipped-piece capacity too small: the first
     # pass overflows both (bins that do not fit write nothing), the retry must match "depth"

@@ -52,10 +52,11 @@ OPS = {
     # bits (6), the log2 polynomial (12) and scale (3), floor (5), the exp2 polynomial (10)
     # and power (4), the final select and multiply-add (5), rounding (2): 50 per channel
     "output_pixel": 150,
-    # BVH build, per key: the Morton code (centroid, quantize, spread bits: 40), 3 per key and
-    # sort launch (a compare-exchange per pair), the leaf gather and bounds (30)
+    # BVH build, per key: the Morton code (centroid, quantize, spread bits: 40), 12 per key and
+    # radix pass (its digit counted twice, its place looked up, key and value moved), the leaf
+    # gather and bounds (30)
     "bvh_key": 70,
-    "bvh_sort_step": 3,
+    "bvh_radix_pass": 12,
     # traversal, per traced ray: the Woop frame (30) and about 2 log2(leaves) box tests (25 each)
     # and 4 leaves' triangle tests (40 each); reflect: a ray made (60) and a hit lit (the
     # surface as shade's, without its raster part)
@@ -99,14 +100,14 @@ def _tracing_counts(pipeline, stats: dict) -> dict:
     """bvh (keys sorted), trace and reflect (reflected rays, each bounce's counted as the first
     bounce's: an upper bound) rows of a frame that traces."""
     p, s = pipeline.packed, pipeline.settings
-    keys = contract.bvh_num_keys(p.num_tris, s.sort_block, s.bvh_leaf)
+    keys = contract.bvh_num_keys(p.num_tris, s.bvh_leaf)
     rays = int(stats.get("traced_pixels", 0)) * s.max_bounces
     depth = max(keys // s.bvh_leaf, 1).bit_length()
     per_ray = OPS["trace_setup"] + 2 * depth * OPS["trace_box"] + 4 * s.bvh_leaf * OPS["trace_triangle"]
-    sort_ops = contract.sort_launches(keys, s.sort_block) * keys * OPS["bvh_sort_step"]
+    sort_ops = len(contract.radix_shifts(s.radix_bits)) * p.num_tris * OPS["bvh_radix_pass"]
     lit = OPS["shade_surface"] + (len(p.lights) // 2) * OPS["shade_light"]
     return {
-        "bvh": {"unit": "keys", "units": keys, "ops": keys * OPS["bvh_key"] + sort_ops},
+        "bvh": {"unit": "keys", "units": p.num_tris, "ops": p.num_tris * OPS["bvh_key"] + sort_ops},
         "trace": {"unit": "rays", "units": rays, "ops": rays * per_ray},
         "reflect": {"unit": "rays", "units": rays, "ops": rays * (OPS["reflect_ray"] + lit)},
     }

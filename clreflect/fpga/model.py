@@ -134,8 +134,9 @@ def private_bytes(settings: RenderSettings, stage: str) -> int:
         "raster": 8 * t * t + 8 * t,
         "bin": 2 * 4 * settings.bin_tiles**2,
         "setup": SETUP_PRIVATE_BYTES,
-        # the sort's local key and value block, the traversal's stack of nodes and distances
-        "bvh": 8 * settings.sort_block // 2,
+        # the radix sort's local digit counts (a column per work-item), the traversal's stack
+        # of nodes and distances
+        "bvh": 4 * (1 << settings.radix_bits),
         "trace": 8 * settings.trace_stack,
     }.get(stage, 0)
 

@@ -483,8 +483,26 @@ BUFFERS = (
     Buffer("srgb", "uchar", "3 * round_up(main_pixels, 16)", "output", ("host",), "main view 8-bit sRGB, packed"),
     # Ray tracing (scenes with traced or hybrid reflectors; one element otherwise).
     Buffer("bvh_bounds", "float4", "2", "host", ("bvh",), "(lo, hi) of the world-space vertices, for Morton codes"),
-    Buffer("bvh_keys", "uint", "max(num_keys, 1)", "bvh", ("bvh",), "Morton codes of the triangles, sorted"),
-    Buffer("bvh_values", "int", "max(num_keys, 1)", "bvh", ("bvh",), "the triangle of each sorted key, -1 padding"),
+    Buffer("bvh_keys", "uint", "max(sort_keys, 1)", "bvh", ("bvh",), "Morton codes of the triangles, sorted"),
+    Buffer("bvh_values", "int", "max(sort_keys, 1)", "bvh", ("bvh",), "the triangle of each sorted key"),
+    Buffer("bvh_keys_swap", "uint", "max(sort_keys, 1)", "bvh", ("bvh",), "the radix passes' other key buffer"),
+    Buffer("bvh_values_swap", "int", "max(sort_keys, 1)", "bvh", ("bvh",), "the radix passes' other value buffer"),
+    Buffer(
+        "radix_counts",
+        "int",
+        "max(radix_digits * radix_groups, 1)",
+        "bvh",
+        ("bvh",),
+        "one radix pass's key counts per digit and block of keys, digit-major",
+    ),
+    Buffer(
+        "radix_offsets",
+        "int",
+        "radix_digits * radix_groups + 1",
+        "bvh",
+        ("bvh",),
+        "radix_counts' exclusive prefix sums, then their total",
+    ),
     Buffer(
         "bvh_tri_v",
         "float4",
@@ -585,8 +603,9 @@ class Sizes:
         tables (cube_sizes: each reflector's face size, in launch order).
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
-    num_keys, num_rays : the BVH's sorted keys and the traced rays per bounce (0: the frame
-        traces nothing); bvh_leaf, sort_block, max_bounces : the settings of those names.
+    num_keys, num_rays : the BVH's key slots (a power of two) and the traced rays per bounce
+        (0: the frame traces nothing); bvh_leaf, radix_bits, max_bounces : the settings of
+        those names; radix_block : keys per radix-sort work-group (wg_bvh x radix_run).
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
     num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
@@ -616,12 +635,26 @@ class Sizes:
     num_keys: int = 0
     num_rays: int = 0
     bvh_leaf: int = 4
-    sort_block: int = 256
+    radix_bits: int = 6
+    radix_block: int = 1024
     max_bounces: int = 0
 
     @property
     def num_leaves(self) -> int:
         return self.num_keys // self.bvh_leaf
+
+    @property
+    def sort_keys(self) -> int:
+        """Keys the radix sort orders: one per triangle where the frame traces."""
+        return self.num_tris if self.num_keys else 0
+
+    @property
+    def radix_digits(self) -> int:
+        return 1 << self.radix_bits
+
+    @property
+    def radix_groups(self) -> int:
+        return -(-self.sort_keys // self.radix_block)
 
     cube_mips: bool = False
     samples: int = 1
@@ -667,6 +700,9 @@ class Sizes:
             num_pixels=self.pixels,
             num_cube_texels=self.num_cube_texels,
             num_leaves=self.num_leaves,
+            sort_keys=self.sort_keys,
+            radix_digits=self.radix_digits,
+            radix_groups=self.radix_groups,
             num_cube_mip_texels=self.num_cube_mip_texels,
             main_samples=self.main_pixels * self.samples if self.samples > 1 else 0,
             pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
@@ -686,19 +722,43 @@ class Sizes:
 TRACE_STEPS = 1 << 22
 
 
-def bvh_num_keys(num_tris: int, sort_block: int, leaf: int) -> int:
-    """Keys the BVH build sorts for `num_tris` triangles: a power of two, at least one sort
-    block and one leaf (bvh.cl pads the rest)."""
-    return max(1 << max(int(num_tris) - 1, 0).bit_length(), sort_block, leaf)
+def bvh_num_keys(num_tris: int, leaf: int) -> int:
+    """Key slots of the BVH over `num_tris` triangles: a power of two, at least one leaf
+    (bvh.cl pads the slots past the triangles)."""
+    return max(1 << max(int(num_tris) - 1, 0).bit_length(), leaf)
 
 
-def check_bvh(num_keys: int, leaf: int, stack: int) -> None:
-    """ValueError naming the knob when trace.cl could not walk the whole tree: its depth past
-    the stack (CLR_TRACE_STACK), or its nodes past CLR_TRACE_STEPS."""
-    num_leaves = num_keys // leaf
+# Bits of bvh.cl's Morton codes: the radix sort's passes cover them, CLR_RADIX_BITS a pass.
+MORTON_BITS = 30
+# common/scan.h: one work-group of WG_SCAN work-items, each scanning at most SCAN_RUN counts.
+WG_SCAN = 256
+SCAN_RUN = 4096
+
+
+def radix_shifts(radix_bits: int) -> range:
+    """The low bit of each radix pass's digit, least significant first."""
+    return range(0, MORTON_BITS, radix_bits)
+
+
+def check_scan(what: str, num_counts: int) -> None:
+    """ValueError when common/scan.h could not scan `num_counts` counts in one work-group."""
+    if num_counts > WG_SCAN * SCAN_RUN:
+        raise ValueError(f"{what}: {num_counts} counts to scan, past the {WG_SCAN * SCAN_RUN} one scan takes")
+
+
+def check_bvh(num_tris: int, settings) -> None:
+    """ValueError naming the knob when the BVH over `num_tris` triangles could not be built or
+    walked with `settings` (RenderSettings): the radix sort's counts past one scan, the tree's
+    depth past the stack (CLR_TRACE_STACK), or its nodes past CLR_TRACE_STEPS."""
+    s = settings
+    num_leaves = bvh_num_keys(num_tris, s.bvh_leaf) // s.bvh_leaf
+    radix_block = s.wg_bvh * s.radix_run
+    check_scan("settings.radix_bits", (1 << s.radix_bits) * -(-int(num_tris) // radix_block))
     depth = num_leaves.bit_length() - 1
-    if depth > stack:
-        raise ValueError(f"settings.trace_stack: a BVH over {num_keys} keys is {depth} levels deep, past {stack}")
+    if depth > s.trace_stack:
+        raise ValueError(
+            f"settings.trace_stack: a BVH over {num_tris} triangles is {depth} levels deep, past {s.trace_stack}"
+        )
     if 2 * num_leaves > TRACE_STEPS:
         raise ValueError(f"BVH of {num_leaves} leaves: past the {TRACE_STEPS // 2} that CLR_TRACE_STEPS walks")
 
@@ -918,18 +978,35 @@ KERNELS = (
         "morton_codes",
         "bvh",
         "CLR_WG_BVH",
-        _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris", "num_keys"),
+        _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris"),
     ),
-    Kernel("sort_blocks", "bvh", "CLR_WG_SORT", _outputs("bvh_keys", "bvh_values")),
-    Kernel("sort_global", "bvh", "CLR_WG_BVH", _outputs("bvh_keys", "bvh_values") + _ints("k", "j")),
-    Kernel("sort_local", "bvh", "CLR_WG_SORT", _outputs("bvh_keys", "bvh_values") + _ints("k")),
+    Kernel(
+        "radix_count",
+        "bvh",
+        "CLR_WG_BVH",
+        _inputs("bvh_keys") + _outputs("radix_counts") + _ints("num_keys", "shift", "num_groups"),
+    ),
+    Kernel(
+        "radix_scan",
+        "bvh",
+        "CLR_WG_SCAN",
+        _inputs("radix_counts") + _outputs("radix_offsets") + _ints("num_counts"),
+    ),
+    Kernel(
+        "radix_scatter",
+        "bvh",
+        "CLR_WG_BVH",
+        _inputs("bvh_keys", "bvh_values", "radix_offsets")
+        + _outputs("bvh_keys_swap", "bvh_values_swap")
+        + _ints("num_keys", "shift", "num_groups"),
+    ),
     Kernel(
         "bvh_leaves",
         "bvh",
         "CLR_WG_BVH",
         _inputs("tris", "pos_world", "object_flags", "bvh_values")
         + _outputs("bvh_tri_v", "bvh_tri_id", "bvh_lo", "bvh_hi")
-        + _ints("num_leaves"),
+        + _ints("num_tris", "num_leaves"),
     ),
     Kernel("bvh_level", "bvh", "CLR_WG_BVH", _outputs("bvh_lo", "bvh_hi") + _ints("level_first")),
     Kernel(
@@ -1131,7 +1208,10 @@ KNOBS = (
     ),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
     Knob("CLR_WG_BVH", "64", ("bvh.cl",), "wg_bvh"),
-    Knob("CLR_SORT_BLOCK", "256", ("bvh.cl",), "sort_block"),
+    Knob("CLR_RADIX_BITS", "6", ("bvh.cl",), "radix_bits"),
+    Knob("CLR_RADIX_RUN", "16", ("bvh.cl",), "radix_run"),
+    Knob("CLR_WG_SCAN", str(WG_SCAN), ("common/scan.h",), host="fixed: one work-group scans a stage's counts"),
+    Knob("CLR_SCAN_RUN", str(SCAN_RUN), ("common/scan.h",), host="fixed; check_scan keeps the counts within it"),
     Knob("CLR_BVH_LEAF", "4", ("bvh.cl", "trace.cl"), "bvh_leaf"),
     Knob("CLR_WG_TRACE", "64", ("trace.cl",), "wg_trace"),
     Knob("CLR_TRACE_STACK", "32", ("trace.cl",), "trace_stack"),
@@ -1271,16 +1351,6 @@ def frame_traffic(s: Sizes) -> dict:
     return {stage: int(out[stage]) for stage in STAGES}
 
 
-def sort_launches(num_keys: int, sort_block: int) -> int:
-    """Launches of bvh.cl's bitonic sort over `num_keys` keys (powers of two): sort_blocks, then
-    per wider stage its steps of a block or more and one sort_local."""
-    launches, k = 1, 2 * sort_block
-    while k <= num_keys:
-        launches += (k // sort_block).bit_length() - 1 + 1
-        k *= 2
-    return launches
-
-
 def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
     """bvh, trace and reflect's compulsory bytes (zero where the frame traces nothing): the
     build's launches each read and write their keys, slots and boxes once; each bounce's
@@ -1290,17 +1360,22 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
         return {"bvh": 0, "trace": 0, "reflect": 0}
     keys, leaves, rays = s.num_keys, s.num_leaves, s.num_rays
     key_bytes = b["bvh_keys"] + b["bvh_values"]
+    # A radix pass: radix_count reads the keys, radix_scan its counts (writing offsets),
+    # radix_scatter keys, values and offsets (writing keys and values).
+    counts = s.radix_digits * s.radix_groups
+    radix = s.sort_keys * (b["bvh_keys"] + 2 * key_bytes) + counts * (b["radix_counts"] + 2 * b["radix_offsets"])
     box_bytes = b["bvh_lo"] + b["bvh_hi"]
     slot_bytes = 3 * b["bvh_tri_v"] + b["bvh_tri_id"]
     geometry = s.num_tris * b["tris"] + s.num_verts * b["pos_world"]
     bvh = (
         geometry
         + 2 * b["bvh_bounds"]
-        + keys * key_bytes  # morton_codes
-        + sort_launches(keys, s.sort_block) * 2 * keys * key_bytes
+        + s.sort_keys * key_bytes  # morton_codes
+        + len(radix_shifts(s.radix_bits)) * radix  # the radix passes
         + geometry
         + shared
-        + keys * (b["bvh_values"] + slot_bytes)
+        + s.sort_keys * b["bvh_values"]
+        + round_up(s.sort_keys, s.bvh_leaf) * slot_bytes
         + leaves * box_bytes  # bvh_leaves
         + 3 * leaves * box_bytes  # bvh_level: children read, parents written
     )

@@ -111,7 +111,7 @@ class Pipeline:
         if self._tracing is None:
             s = self.settings
             self._tracing = (
-                BvhStage(self._program("bvh"), s.wg_bvh, s.sort_block, s.bvh_leaf),
+                BvhStage(self._program("bvh"), s.wg_bvh, s.radix_bits, s.radix_run, s.bvh_leaf),
                 TraceStage(self._program("trace"), s.wg_trace),
                 ReflectStage(self._program("reflect"), s.wg_reflect, s.shade_lanes),
             )
@@ -199,11 +199,7 @@ class Pipeline:
         self.packed, self.plan = packed, plan
         self._bvh_of = None
         if packed.traces:
-            contract.check_bvh(
-                contract.bvh_num_keys(packed.num_tris, self.settings.sort_block, self.settings.bvh_leaf),
-                self.settings.bvh_leaf,
-                self.settings.trace_stack,
-            )
+            contract.check_bvh(packed.num_tris, self.settings)
         # View 0's tiles and bins come first in the plan.
         self._main_tiles = int(np.count_nonzero(plan.tile_info[:, 0] == 0))
         self._main_bins = int(np.count_nonzero(plan.bin_info[:, 0] == 0))
@@ -372,10 +368,10 @@ class Pipeline:
         bvh, tracer, reflect = self.tracing_stages()
         cam = p.views[0]
         num_rays = cam.width * cam.height
-        num_keys = contract.bvh_num_keys(p.num_tris, s.sort_block, s.bvh_leaf)
+        num_keys = contract.bvh_num_keys(p.num_tris, s.bvh_leaf)
         events = []
         if not (s.keep_bvh and self._bvh_of is not None and self._bvh_of is self.buffers.get("bvh_lo")):
-            events += [(bvh.name, e) for e in bvh.enqueue(q, b, p.num_tris, num_keys, wait_for=[after])]
+            events += [(bvh.name, e) for _, e in bvh.enqueue(q, b, p.num_tris, num_keys, wait_for=[after])]
             after = events[-1][1]
             self._bvh_of = self.buffers["bvh_lo"]
         ev = reflect.enqueue_rays(q, b, cam.width, cam.height, p.ray_offset, wait_for=[after])

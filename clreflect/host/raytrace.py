@@ -23,17 +23,18 @@ class RayTracer:
     Parameters
     ----------
     device : a `Device` (None: the default one).
-    settings : RenderSettings for the knobs (wg_bvh, sort_block, bvh_leaf, wg_trace,
-        trace_stack); None: the defaults.
+    settings : RenderSettings for the knobs (wg_bvh, radix_bits, radix_run, bvh_leaf,
+        wg_trace, trace_stack); None: the defaults.
     """
 
     def __init__(self, device: Device | None = None, settings: RenderSettings | None = None):
         self.device = device if device is not None else Device()
         s = self.settings = settings if settings is not None else RenderSettings()
-        self.bvh = BvhStage(build_stage(self.device, "bvh", s), s.wg_bvh, s.sort_block, s.bvh_leaf)
+        self.bvh = BvhStage(build_stage(self.device, "bvh", s), s.wg_bvh, s.radix_bits, s.radix_run, s.bvh_leaf)
         self.tracer = TraceStage(build_stage(self.device, "trace", s), s.wg_trace)
         self.buffers: dict = {}
-        self.num_keys = 0
+        self.num_tris = self.num_keys = 0
+        # (kernel name, event) of the last build's launches, in order.
         self.build_events: list = []
 
     def _put(self, name: str, array: np.ndarray) -> None:
@@ -52,8 +53,9 @@ class RayTracer:
         num_tris = len(faces)
         cull = np.zeros(num_tris, bool) if cull_back is None else np.asarray(cull_back, bool)
         s = self.settings
-        self.num_keys = contract.bvh_num_keys(num_tris, s.sort_block, s.bvh_leaf)
-        contract.check_bvh(self.num_keys, s.bvh_leaf, s.trace_stack)
+        self.num_tris = num_tris
+        self.num_keys = contract.bvh_num_keys(num_tris, s.bvh_leaf)
+        contract.check_bvh(num_tris, s)
         # One "object" per cull mode: tris.w indexes object_flags' rows.
         tris = np.c_[faces, cull.astype(np.int64)].astype(np.int32)
         flags = np.zeros((2, contract.TABLE["object_flags"].num_rows, 4), np.int32)
@@ -65,9 +67,12 @@ class RayTracer:
         self._put("pos_world", np.c_[positions, np.ones(len(positions))].astype(np.float32))
         self._put("object_flags", flags.reshape(-1, 4))
         self._put("bvh_bounds", np.array([[*lo, 0.0], [*hi, 0.0]], np.float32))
-        sizes = {"bvh_keys": 4, "bvh_values": 4, "bvh_tri_id": 4}
-        for name, itemsize in sizes.items():
-            self._alloc(name, itemsize, self.num_keys)
+        for name in ("bvh_keys", "bvh_values", "bvh_keys_swap", "bvh_values_swap"):
+            self._alloc(name, 4, num_tris)
+        num_counts = (1 << s.radix_bits) * -(-num_tris // (s.wg_bvh * s.radix_run))
+        self._alloc("radix_counts", 4, num_counts)
+        self._alloc("radix_offsets", 4, num_counts + 1)
+        self._alloc("bvh_tri_id", 4, self.num_keys)
         self._alloc("bvh_tri_v", 16, 3 * self.num_keys)
         for name in ("bvh_lo", "bvh_hi"):
             self._alloc(name, 16, 2 * self.num_leaves)

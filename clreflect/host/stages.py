@@ -238,41 +238,57 @@ class BvhStage(Stage):
     """World-space triangles (pos_world, tris) to the BVH: bvh_lo / bvh_hi node boxes (an
     implicit complete binary tree, 2 * num_leaves) and the leaf-ordered bvh_tri_v / bvh_tri_id.
 
-    Launches (bvh.cl): morton_codes; a bitonic sort of the num_keys keys (sort_blocks, then per
-    wider stage sort_global for the steps wider than a block and sort_local for the rest);
-    bvh_leaves; bvh_level per level, bottom up.
+    Launches (bvh.cl): morton_codes; an LSD radix sort of the num_tris keys, per pass
+    radix_count, radix_scan and radix_scatter, bvh_keys / bvh_values and their _swap buffers
+    trading places between passes (morton_codes writes to the pair the first pass reads, so
+    that the last pass lands in bvh_keys / bvh_values); bvh_leaves; bvh_level per level,
+    bottom up.
     """
 
     name, kernel_name = "bvh", "bvh_leaves"
 
-    def __init__(self, program: cl.Program, local_size: int, sort_block: int, leaf: int):
+    def __init__(self, program: cl.Program, local_size: int, radix_bits: int, radix_run: int, leaf: int):
         super().__init__(program, local_size)
         self.morton = Launcher(program, "morton_codes")
-        self.sort_blocks = Launcher(program, "sort_blocks")
-        self.sort_global = Launcher(program, "sort_global")
-        self.sort_local = Launcher(program, "sort_local")
+        self.radix_count = Launcher(program, "radix_count")
+        self.radix_scan = Launcher(program, "radix_scan")
+        self.radix_scatter = Launcher(program, "radix_scatter")
         self.level = Launcher(program, "bvh_level")
-        self.sort_block, self.leaf = sort_block, leaf
+        self.radix_bits, self.radix_block, self.leaf = radix_bits, local_size * radix_run, leaf
 
     def enqueue(self, queue, b, num_tris, num_keys, wait_for=()):
-        """The build's launches, chained; returns their events in order."""
-        wg, half = (self.local_size,), (self.sort_block // 2,)
+        """The build's launches, chained; returns (kernel name, event) pairs in order."""
+        wg = (self.local_size,)
         num_leaves = num_keys // self.leaf
-        args = dict(b, num_tris=num_tris, num_keys=num_keys, num_leaves=num_leaves)
-        events = [self.morton(queue, (num_keys,), wg, args, wait_for)]
-        events.append(self.sort_blocks(queue, (num_keys // 2,), half, args, events[-1:]))
-        k = 2 * self.sort_block
-        while k <= num_keys:
-            j = k // 2
-            while j >= self.sort_block:
-                events.append(self.sort_global(queue, (num_keys // 2,), wg, dict(args, k=k, j=j), events[-1:]))
-                j //= 2
-            events.append(self.sort_local(queue, (num_keys // 2,), half, dict(args, k=k), events[-1:]))
-            k *= 2
-        events.append(self._enqueue(queue, (num_leaves,), args, events[-1:]))
+        num_groups = -(-num_tris // self.radix_block)
+        num_counts = (1 << self.radix_bits) * num_groups
+        args = dict(b, num_tris=num_tris, num_keys=num_tris, num_leaves=num_leaves)
+        args.update(num_groups=num_groups, num_counts=num_counts)
+        shifts = contract.radix_shifts(self.radix_bits)
+        pairs = [("bvh_keys", "bvh_values"), ("bvh_keys_swap", "bvh_values_swap")]
+        # Pass p reads pairs[(len(shifts) - p) % 2]: the last one reads the swap pair.
+        first = pairs[len(shifts) % 2]
+        events = [
+            (
+                "morton_codes",
+                self.morton(queue, (num_tris,), wg, dict(args, bvh_keys=b[first[0]], bvh_values=b[first[1]]), wait_for),
+            )
+        ]
+        for p, shift in enumerate(shifts):
+            src, dst = pairs[(len(shifts) - p) % 2], pairs[(len(shifts) - p + 1) % 2]
+            bound = dict(args, shift=shift, bvh_keys=b[src[0]], bvh_values=b[src[1]])
+            bound.update(bvh_keys_swap=b[dst[0]], bvh_values_swap=b[dst[1]])
+            groups = (num_groups * self.local_size,)
+            events.append(("radix_count", self.radix_count(queue, groups, wg, bound, [events[-1][1]])))
+            scan = self.radix_scan(queue, (contract.WG_SCAN,), (contract.WG_SCAN,), bound, [events[-1][1]])
+            events.append(("radix_scan", scan))
+            events.append(("radix_scatter", self.radix_scatter(queue, groups, wg, bound, [events[-1][1]])))
+        events.append(("bvh_leaves", self._enqueue(queue, (num_leaves,), args, [events[-1][1]])))
         level = num_leaves // 2
         while level >= 1:
-            events.append(self.level(queue, (level,), wg, dict(args, level_first=level), events[-1:]))
+            events.append(
+                ("bvh_level", self.level(queue, (level,), wg, dict(args, level_first=level), [events[-1][1]]))
+            )
             level //= 2
         return events
 

@@ -4,41 +4,57 @@
  *           pos_world    float4 x num_verts, world space (vertex.cl)
  *           object_flags int4   x CLR_OFL_ROWS per object (SHADING.y: the cull mode)
  *           bvh_bounds   float4 x 2: (lo, hi) of every world-space vertex, from the host
- * Produces: bvh_keys     uint   x num_keys: 30-bit Morton codes of the centroids, sorted;
- *                        0xffffffff for the padding past num_tris
- *           bvh_values   int    x num_keys: the triangle of each key (-1: padding)
+ * Produces: bvh_keys     uint   x num_tris: 30-bit Morton codes of the centroids, sorted
+ *           bvh_values   int    x num_tris: the triangle of each key
+ *           bvh_keys_swap, bvh_values_swap (uint, int x num_tris): the radix passes' other half
+ *           radix_counts int    x CLR_RADIX x num_groups, radix_offsets int x that + 1: one
+ *                        pass's digit counts per block of keys and their prefix sums
  *           bvh_tri_v    float4 x 3 * num_keys: the sorted triangles' world-space vertices,
  *                        slot s at [3 s, 3 s + 2]; [3 s].w = 1 where back faces are culled,
- *                        [3 s + 1].w = 1 for a triangle, 0 for padding
- *           bvh_tri_id   int    x num_keys: each slot's triangle (-1: padding)
+ *                        [3 s + 1].w = 1 for a triangle, 0 for padding (written up to the
+ *                        last leaf that holds a triangle; later leaves are empty boxes)
+ *           bvh_tri_id   int    x num_keys: each slot's triangle (-1: padding; as bvh_tri_v)
  *           bvh_lo, bvh_hi float4 x 2 * num_leaves: node boxes of an implicit complete
  *                        binary tree, root at 1, children of n at 2n and 2n + 1, leaf l at
  *                        num_leaves + l holding slots [CLR_BVH_LEAF l, CLR_BVH_LEAF (l + 1));
  *                        an empty box has lo > hi (finite: +-CLR_BVH_FAR)
- * num_keys is a power of two >= num_tris and >= CLR_SORT_BLOCK; num_leaves = num_keys /
- * CLR_BVH_LEAF. Launches, in order: morton_codes (a work-item per key); sort_blocks (a group
- * per CLR_SORT_BLOCK keys, the first log2(CLR_SORT_BLOCK) stages of a bitonic sort in local
- * memory); then for each wider stage k: sort_global(k, j) for every j >= CLR_SORT_BLOCK and
- * sort_local(k) for the rest; bvh_leaves (a work-item per leaf); bvh_level once per level
- * below the leaves, bottom up. No atomics; every loop bounded by a macro.
- * Knobs: CLR_WG_BVH (64), CLR_SORT_BLOCK (256: keys sorted per group in local memory),
- *        CLR_BVH_LEAF (4: triangles per leaf).
+ * num_keys is a power of two >= num_tris and >= CLR_BVH_LEAF; num_leaves = num_keys /
+ * CLR_BVH_LEAF. Launches, in order: morton_codes (a work-item per triangle); per radix pass
+ * (shift = 0, CLR_RADIX_BITS, ... below the codes' 30 bits, least significant digit first):
+ * radix_count (a group per CLR_RADIX_BLOCK keys, num_groups of them), radix_scan (one
+ * group), radix_scatter (as radix_count), the host swapping bvh_keys / bvh_values with their
+ * _swap buffers between passes so that the last pass lands in bvh_keys; bvh_leaves (a
+ * work-item per leaf); bvh_level once per level below the leaves, bottom up. The sort is an
+ * LSD radix sort, stable, so equal codes keep the triangles' order: per block, each work-item
+ * counts its run of keys' digits in its own column of local memory; the scan turns the
+ * blocks' counts into where each (digit, block) starts; the scatter writes each run's keys
+ * from there in order. No atomics; every loop bounded by a macro.
+ * Knobs: CLR_WG_BVH (64), CLR_RADIX_BITS (6: digit bits per pass), CLR_RADIX_RUN (16: keys
+ *        per work-item of a radix group), CLR_BVH_LEAF (4: triangles per leaf), CLR_WG_SCAN
+ *        and CLR_SCAN_RUN (common/scan.h).
  */
 #include "common/layout.h"
 #include "common/ops.h"
+#include "common/scan.h"
 #include "common/vecmath.h"
 
 #ifndef CLR_WG_BVH
 #define CLR_WG_BVH 64
 #endif
-#ifndef CLR_SORT_BLOCK
-#define CLR_SORT_BLOCK 256
+#ifndef CLR_RADIX_BITS
+#define CLR_RADIX_BITS 6
+#endif
+#ifndef CLR_RADIX_RUN
+#define CLR_RADIX_RUN 16
 #endif
 #ifndef CLR_BVH_LEAF
 #define CLR_BVH_LEAF 4
 #endif
-/* The sort kernels' groups: a work-item per pair of a block's keys. */
-#define CLR_WG_SORT (CLR_SORT_BLOCK / 2)
+/* Digits per pass, keys per radix group, and the rows of digits each work-item of a group
+ * reduces (more than one where CLR_RADIX > CLR_WG_BVH). */
+#define CLR_RADIX (1 << CLR_RADIX_BITS)
+#define CLR_RADIX_BLOCK (CLR_WG_BVH * CLR_RADIX_RUN)
+#define CLR_RADIX_ROWS ((CLR_RADIX + CLR_WG_BVH - 1) / CLR_WG_BVH)
 /* Empty boxes span [+FAR, -FAR]: finite, and far enough that the traversal's slab products
  * (1 / CLR_BVH_FAR at most per unit) stay finite too. */
 #define CLR_BVH_FAR 1e18f
@@ -53,23 +69,18 @@ static inline uint spread_bits(uint x)
 }
 
 /* One key per triangle: the Morton code of its centroid in the scene's box (world space),
- * quantized to 1024 steps per axis. */
+ * quantized to 1024 steps per axis: 30 bits (the host's MORTON_BITS). */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BVH, 1, 1)))
 void morton_codes(__global const int4 *restrict tris,
                   __global const float4 *restrict pos_world,
                   __global const float4 *restrict bvh_bounds,
                   __global uint *restrict bvh_keys,
                   __global int *restrict bvh_values,
-                  int num_tris, int num_keys)
+                  int num_tris)
 {
     int i = get_global_id(0);
-    if (i >= num_keys)
+    if (i >= num_tris)
         return;
-    if (i >= num_tris) {
-        bvh_keys[i] = 0xffffffffu;
-        bvh_values[i] = -1;
-        return;
-    }
     int4 t = tris[i];
     float4 lo = bvh_bounds[0], hi = bvh_bounds[1];
     float4 extent = hi - lo;
@@ -82,94 +93,98 @@ void morton_codes(__global const int4 *restrict tris,
     bvh_values[i] = i;
 }
 
-/* Compare-exchange of local pairs (a, a + j), ascending where the global key index has bit k
- * clear (the bitonic network's direction for stage k). */
-static inline void exchange_local(__local uint *keys, __local int *values, int a, int j, int ascending)
+/* The radix sort's digit of `key` in pass `shift` (its low bit). */
+#define CLR_DIGIT(key, shift) (((key) >> (shift)) & (CLR_RADIX - 1))
+
+/* counts[d CLR_WG_BVH + item]: how many of work-item `item`'s run of keys (CLR_RADIX_RUN
+ * consecutive keys of its group's block, those below num_keys) have digit d. Each work-item
+ * writes its own column only: no atomics. */
+static inline void count_run(__global const uint *restrict keys, int first, int num_keys, int shift,
+                             __local int *counts, int item)
 {
-    uint ka = keys[a], kb = keys[a + j];
-    if ((ka > kb) == ascending) {
-        int va = values[a];
-        keys[a] = kb;
-        keys[a + j] = ka;
-        values[a] = values[a + j];
-        values[a + j] = va;
+    for (int d = 0; d < CLR_RADIX; ++d)
+        counts[d * CLR_WG_BVH + item] = 0;
+    for (int k = 0; k < CLR_RADIX_RUN; ++k) {
+        int i = first + k;
+        if (i < num_keys)
+            ++counts[CLR_DIGIT(keys[i], shift) * CLR_WG_BVH + item];
     }
 }
 
-/* Local pair index p of distance j: its lower element. */
-#define CLR_PAIR_LOW(p, j) (2 * (p) - ((p) & ((j) - 1)))
-
-static inline void load_block(__global const uint *restrict bvh_keys, __global const int *restrict bvh_values,
-                              __local uint *keys, __local int *values, int base, int p)
+/* Pass `shift` of the radix sort, first half: per group, how many of its block's keys have
+ * each digit, digit-major (radix_counts[d num_groups + group]) so that one scan of them gives
+ * every (digit, group)'s first destination in key order. */
+__kernel __attribute__((reqd_work_group_size(CLR_WG_BVH, 1, 1)))
+void radix_count(__global const uint *restrict bvh_keys,
+                 __global int *restrict radix_counts,
+                 int num_keys, int shift, int num_groups)
 {
-    keys[2 * p] = bvh_keys[base + 2 * p];
-    keys[2 * p + 1] = bvh_keys[base + 2 * p + 1];
-    values[2 * p] = bvh_values[base + 2 * p];
-    values[2 * p + 1] = bvh_values[base + 2 * p + 1];
+    __local int counts[CLR_RADIX * CLR_WG_BVH];
+    int item = get_local_id(0), group = get_group_id(0);
+    count_run(bvh_keys, group * CLR_RADIX_BLOCK + item * CLR_RADIX_RUN, num_keys, shift, counts, item);
     barrier(CLK_LOCAL_MEM_FENCE);
-}
-
-static inline void store_block(__global uint *restrict bvh_keys, __global int *restrict bvh_values,
-                               __local uint *keys, __local int *values, int base, int p)
-{
-    barrier(CLK_LOCAL_MEM_FENCE);
-    bvh_keys[base + 2 * p] = keys[2 * p];
-    bvh_keys[base + 2 * p + 1] = keys[2 * p + 1];
-    bvh_values[base + 2 * p] = values[2 * p];
-    bvh_values[base + 2 * p + 1] = values[2 * p + 1];
-}
-
-/* Stages 2 .. CLR_SORT_BLOCK of the bitonic sort, each group on its own block. */
-__kernel __attribute__((reqd_work_group_size(CLR_WG_SORT, 1, 1)))
-void sort_blocks(__global uint *restrict bvh_keys, __global int *restrict bvh_values)
-{
-    __local uint keys[CLR_SORT_BLOCK];
-    __local int values[CLR_SORT_BLOCK];
-    int p = get_local_id(0), base = get_group_id(0) * CLR_SORT_BLOCK;
-    load_block(bvh_keys, bvh_values, keys, values, base, p);
-    for (int k = 2; k <= CLR_SORT_BLOCK; k <<= 1) {
-        for (int j = k >> 1; j > 0; j >>= 1) {
-            int a = CLR_PAIR_LOW(p, j);
-            exchange_local(keys, values, a, j, ((base + a) & k) == 0);
-            barrier(CLK_LOCAL_MEM_FENCE);
+    for (int r = 0; r < CLR_RADIX_ROWS; ++r) {
+        int d = r * CLR_WG_BVH + item;
+        if (d < CLR_RADIX) {
+            int total = 0;
+            for (int j = 0; j < CLR_WG_BVH; ++j)
+                total += counts[d * CLR_WG_BVH + j];
+            radix_counts[d * num_groups + group] = total;
         }
     }
-    store_block(bvh_keys, bvh_values, keys, values, base, p);
 }
 
-/* One step (k, j >= CLR_SORT_BLOCK) of stage k across blocks: a work-item per pair. */
+/* Between the halves of a pass: the counts' exclusive prefix sums (one work-group). */
+__kernel __attribute__((reqd_work_group_size(CLR_WG_SCAN, 1, 1)))
+void radix_scan(__global const int *restrict radix_counts, __global int *restrict radix_offsets, int num_counts)
+{
+    __local int sums[2 * CLR_WG_SCAN];
+    scan_counts(radix_counts, radix_offsets, num_counts, sums);
+}
+
+/* Pass `shift`, second half: every key (and its value) to its place in bvh_keys_swap, stable:
+ * keys of one digit keep their order, block by block, run by run, key by key. */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BVH, 1, 1)))
-void sort_global(__global uint *restrict bvh_keys, __global int *restrict bvh_values, int k, int j)
+void radix_scatter(__global const uint *restrict bvh_keys,
+                   __global const int *restrict bvh_values,
+                   __global const int *restrict radix_offsets,
+                   __global uint *restrict bvh_keys_swap,
+                   __global int *restrict bvh_values_swap,
+                   int num_keys, int shift, int num_groups)
 {
-    int p = get_global_id(0);
-    int a = CLR_PAIR_LOW(p, j);
-    uint ka = bvh_keys[a], kb = bvh_keys[a + j];
-    if ((ka > kb) == ((a & k) == 0)) {
-        int va = bvh_values[a];
-        bvh_keys[a] = kb;
-        bvh_keys[a + j] = ka;
-        bvh_values[a] = bvh_values[a + j];
-        bvh_values[a + j] = va;
+    __local int counts[CLR_RADIX * CLR_WG_BVH];
+    int item = get_local_id(0), group = get_group_id(0);
+    int first = group * CLR_RADIX_BLOCK + item * CLR_RADIX_RUN;
+    count_run(bvh_keys, first, num_keys, shift, counts, item);
+    barrier(CLK_LOCAL_MEM_FENCE);
+    /* Each digit's row of run counts becomes the runs' first destinations. */
+    for (int r = 0; r < CLR_RADIX_ROWS; ++r) {
+        int d = r * CLR_WG_BVH + item;
+        if (d < CLR_RADIX) {
+            int next = radix_offsets[d * num_groups + group];
+            for (int j = 0; j < CLR_WG_BVH; ++j) {
+                int count = counts[d * CLR_WG_BVH + j];
+                counts[d * CLR_WG_BVH + j] = next;
+                next += count;
+            }
+        }
+    }
+    barrier(CLK_LOCAL_MEM_FENCE);
+    for (int k = 0; k < CLR_RADIX_RUN; ++k) {
+        int i = first + k;
+        if (i < num_keys) {
+            uint key = bvh_keys[i];
+            int slot = CLR_DIGIT(key, shift) * CLR_WG_BVH + item;
+            int to = counts[slot];
+            counts[slot] = to + 1;
+            bvh_keys_swap[to] = key;
+            bvh_values_swap[to] = bvh_values[i];
+        }
     }
 }
 
-/* The steps j < CLR_SORT_BLOCK of stage k, each group on its own block. */
-__kernel __attribute__((reqd_work_group_size(CLR_WG_SORT, 1, 1)))
-void sort_local(__global uint *restrict bvh_keys, __global int *restrict bvh_values, int k)
-{
-    __local uint keys[CLR_SORT_BLOCK];
-    __local int values[CLR_SORT_BLOCK];
-    int p = get_local_id(0), base = get_group_id(0) * CLR_SORT_BLOCK;
-    load_block(bvh_keys, bvh_values, keys, values, base, p);
-    for (int j = CLR_SORT_BLOCK >> 1; j > 0; j >>= 1) {
-        int a = CLR_PAIR_LOW(p, j);
-        exchange_local(keys, values, a, j, ((base + a) & k) == 0);
-        barrier(CLK_LOCAL_MEM_FENCE);
-    }
-    store_block(bvh_keys, bvh_values, keys, values, base, p);
-}
-
-/* Leaf l: its CLR_BVH_LEAF sorted triangles gathered into leaf order and bounded. */
+/* Leaf l: its CLR_BVH_LEAF sorted triangles gathered into leaf order and bounded. Leaves past
+ * the last triangle get their empty box only: no ray enters them, so their slots go unread. */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BVH, 1, 1)))
 void bvh_leaves(__global const int4 *restrict tris,
                 __global const float4 *restrict pos_world,
@@ -179,31 +194,33 @@ void bvh_leaves(__global const int4 *restrict tris,
                 __global int *restrict bvh_tri_id,
                 __global float4 *restrict bvh_lo,
                 __global float4 *restrict bvh_hi,
-                int num_leaves)
+                int num_tris, int num_leaves)
 {
     int leaf = get_global_id(0);
     if (leaf >= num_leaves)
         return;
     float4 lo = (float4)(CLR_BVH_FAR), hi = (float4)(-CLR_BVH_FAR);
-    for (int s = 0; s < CLR_BVH_LEAF; ++s) {
-        int slot = leaf * CLR_BVH_LEAF + s;
-        int id = bvh_values[slot];
-        bvh_tri_id[slot] = id;
-        float4 v0 = (float4)(0.0f), v1 = v0, v2 = v0;
-        if (id >= 0) {
-            int4 t = tris[id];
-            v0 = pos_world[t.x];
-            v1 = pos_world[t.y];
-            v2 = pos_world[t.z];
-            lo = CLR_MIN(lo, CLR_MIN(v0, CLR_MIN(v1, v2)));
-            hi = CLR_MAX(hi, CLR_MAX(v0, CLR_MAX(v1, v2)));
-            v0.w = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? 1.0f : 0.0f;
-            v1.w = 1.0f;
-            v2.w = 0.0f;
+    if (leaf * CLR_BVH_LEAF < num_tris) {
+        for (int s = 0; s < CLR_BVH_LEAF; ++s) {
+            int slot = leaf * CLR_BVH_LEAF + s;
+            int id = slot < num_tris ? bvh_values[slot] : -1;
+            bvh_tri_id[slot] = id;
+            float4 v0 = (float4)(0.0f), v1 = v0, v2 = v0;
+            if (id >= 0) {
+                int4 t = tris[id];
+                v0 = pos_world[t.x];
+                v1 = pos_world[t.y];
+                v2 = pos_world[t.z];
+                lo = CLR_MIN(lo, CLR_MIN(v0, CLR_MIN(v1, v2)));
+                hi = CLR_MAX(hi, CLR_MAX(v0, CLR_MAX(v1, v2)));
+                v0.w = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? 1.0f : 0.0f;
+                v1.w = 1.0f;
+                v2.w = 0.0f;
+            }
+            bvh_tri_v[3 * slot] = v0;
+            bvh_tri_v[3 * slot + 1] = v1;
+            bvh_tri_v[3 * slot + 2] = v2;
         }
-        bvh_tri_v[3 * slot] = v0;
-        bvh_tri_v[3 * slot + 1] = v1;
-        bvh_tri_v[3 * slot + 2] = v2;
     }
     bvh_lo[num_leaves + leaf] = lo;
     bvh_hi[num_leaves + leaf] = hi;

@@ -13,6 +13,7 @@ import pytest
 from clreflect import Renderer
 from clreflect.cli import main
 from clreflect.fpga import export
+from clreflect.host import contract
 from clreflect.host.device import Device
 from clreflect.host.pipeline import Pipeline
 from clreflect.host.program import STAGE_FILES, build_options, device_options, kernels_dir
@@ -82,8 +83,8 @@ def test03_exported_files_build_on_pocl_with_the_chosen_work_group_sizes(exporte
             wg = cl.Kernel(program, name).get_work_group_info(
                 cl.kernel_work_group_info.COMPILE_WORK_GROUP_SIZE, device.device
             )
-            if macro == "CLR_WG_SORT":  # bvh.cl: a work-item per pair of a sort block
-                size = SETTINGS.sort_block // 2
+            if macro == "CLR_WG_SCAN":  # common/scan.h: fixed, one work-group scans
+                size = contract.WG_SCAN
             else:
                 size = int(macro) if macro.isdigit() else getattr(SETTINGS, macro.removeprefix("CLR_").lower())
             assert list(wg) == [size, 1, 1], name
@@ -174,7 +175,8 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "max_bounces": 3,
         "keep_bvh": True,
         "wg_bvh": 8,
-        "sort_block": 64,
+        "radix_bits": 3,
+        "radix_run": 4,
         "bvh_leaf": 2,
         "wg_trace": 8,
         "trace_stack": 24,

@@ -1,7 +1,7 @@
 """The BVH build (bvh.cl) and the traversal (trace.cl) against independent references: the
-sort and the boxes against NumPy, the nearest hits against embree (trimesh's intersector) and
-a float64 ray-triangle test, on random rays through a convex mesh, a concave one and a soup
-of random triangles."""
+radix sort against NumPy's stable argsort, the boxes against NumPy, the nearest hits against
+embree (trimesh's intersector) and a float64 ray-triangle test, on random rays through a convex
+mesh, a concave one and a soup of random triangles."""
 
 import numpy as np
 import pytest
@@ -53,23 +53,63 @@ def exact_hit(positions, faces, tri, o, d):
 @pytest.fixture(scope="module")
 def built(renderer):
     positions, faces = soup()
-    tracer = RayTracer(renderer.device, RenderSettings(sort_block=64))
+    tracer = RayTracer(renderer.device, RenderSettings(wg_bvh=16, radix_run=4))
     tracer.build(positions, faces)
     return tracer, positions, faces
 
 
+def morton_codes(positions, faces):
+    """float64 30-bit Morton codes of the triangles' centroids in the vertices' box (bvh.cl's
+    quantization: 1024 steps per axis, x in the highest bits)."""
+    lo, hi = positions.min(0), positions.max(0)
+    cells = np.clip((positions[faces].mean(1) - lo) * (1023 / (hi - lo)), 0, 1023).astype(np.int64)
+    code = np.zeros(len(faces), np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + 2 - axis)
+    return code
+
+
+def sorted_build(tracer):
+    n = tracer.num_tris
+    return tracer.read("bvh_keys", np.uint32, n), tracer.read("bvh_values", np.int32, n)
+
+
 def test_keys_are_sorted_and_every_triangle_is_in_one_leaf(built):
     tracer, positions, faces = built
-    keys = tracer.read("bvh_keys", np.uint32, tracer.num_keys)
-    values = tracer.read("bvh_values", np.int32, tracer.num_keys)
+    keys, values = sorted_build(tracer)
     assert np.all(keys[:-1] <= keys[1:])
-    assert sorted(values[values >= 0]) == list(range(len(faces)))
-    assert np.all(values[len(faces) :] == -1)
-    ids = tracer.read("bvh_tri_id", np.int32, tracer.num_keys)
-    np.testing.assert_array_equal(ids, values)
-    tri_v = tracer.read("bvh_tri_v", np.float32, (tracer.num_keys, 3, 4))
-    live = ids >= 0
-    np.testing.assert_allclose(tri_v[live, :, :3], positions[faces[ids[live]]], rtol=1e-6, atol=1e-6)
+    assert sorted(values) == list(range(len(faces)))
+    # The device's codes equal float64 ones but where a centroid is within rounding of a cell edge.
+    assert np.mean(keys == morton_codes(positions, faces)[values]) > 0.999
+    live = -(-len(faces) // tracer.settings.bvh_leaf) * tracer.settings.bvh_leaf
+    ids = tracer.read("bvh_tri_id", np.int32, tracer.num_keys)[:live]
+    np.testing.assert_array_equal(ids[: len(faces)], values)
+    assert np.all(ids[len(faces) :] == -1)
+    tri_v = tracer.read("bvh_tri_v", np.float32, (tracer.num_keys, 3, 4))[:live]
+    np.testing.assert_allclose(tri_v[: len(faces), :, :3], positions[faces[values]], rtol=1e-6, atol=1e-6)
+    assert np.all(tri_v[len(faces) :, 1, 3] == 0)  # padding slots: no triangle
+
+
+@pytest.mark.parametrize(
+    "knobs",
+    [dict(), dict(wg_bvh=16, radix_run=4), dict(wg_bvh=4, radix_run=1, radix_bits=4), dict(radix_bits=3)],
+    ids=["default", "small groups", "even passes", "radix 8"],
+)
+def test_the_radix_sort_equals_a_stable_argsort_of_the_codes(renderer, knobs):
+    """Many triangles share a code (copies of a few triangles, in scrambled order): the sort is
+    stable exactly when equal codes keep the triangles' order."""
+    rng = np.random.default_rng(11)
+    positions = rng.uniform(-1, 1, (300, 3))
+    faces = rng.integers(0, 300, (100, 3))[rng.integers(0, 100, 5000)]
+    tracer = RayTracer(renderer.device, RenderSettings(**knobs))
+    tracer.build(positions, faces)
+    keys, values = sorted_build(tracer)
+    codes = np.empty(len(faces), np.int64)
+    codes[values] = keys  # the device's code of each triangle
+    assert len(np.unique(codes)) < len(faces) // 10
+    np.testing.assert_array_equal(values, np.argsort(codes, kind="stable"))
+    np.testing.assert_array_equal(codes, morton_codes(positions, faces))
 
 
 def test_every_box_bounds_its_children_and_its_triangles(built):
@@ -78,8 +118,9 @@ def test_every_box_bounds_its_children_and_its_triangles(built):
     lo = tracer.read("bvh_lo", np.float32, (2 * n, 4))[:, :3]
     hi = tracer.read("bvh_hi", np.float32, (2 * n, 4))[:, :3]
     ids = tracer.read("bvh_tri_id", np.int32, tracer.num_keys).reshape(n, -1)
+    live = -(-len(faces) // tracer.settings.bvh_leaf)
     for leaf in range(n):
-        tri = ids[leaf][ids[leaf] >= 0]
+        tri = ids[leaf][ids[leaf] >= 0] if leaf < live else []
         if len(tri):
             pts = positions[faces[tri]].reshape(-1, 3)
             np.testing.assert_allclose(lo[n + leaf], pts.min(0), rtol=1e-6, atol=1e-6)
@@ -125,7 +166,7 @@ def test_a_ray_through_a_shared_edge_or_vertex_hits_a_triangle(renderer):
     ring = np.c_[np.cos(angles), np.sin(angles), np.zeros(8)] * 2.0
     positions = np.vstack([[0, 0, 0], ring])
     faces = np.array([[0, 1 + i, 1 + (i + 1) % 8] for i in range(8)])
-    tracer = RayTracer(renderer.device, RenderSettings(sort_block=64))
+    tracer = RayTracer(renderer.device, RenderSettings(wg_bvh=16, radix_run=4))
     tracer.build(positions, faces)
     radii = np.linspace(0.0, 1.8, 50)
     origins = np.concatenate([np.c_[np.cos(a) * radii, np.sin(a) * radii, np.full(50, 3.0)] for a in angles])
@@ -140,7 +181,7 @@ def test_culled_back_faces_are_passed_through(renderer):
     quad = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], float)
     positions = np.vstack([quad, quad + (0, 0, 1)])
     faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
-    tracer = RayTracer(renderer.device, RenderSettings(sort_block=64))
+    tracer = RayTracer(renderer.device, RenderSettings(wg_bvh=16, radix_run=4))
     tracer.build(positions, faces, cull_back=[False, False, True, True])
     origins = np.array([[0.2, 0.3, 3.0], [0.2, 0.3, -3.0], [0.2, 0.3, 0.5]])
     dirs = np.array([[0, 0, -1.0], [0, 0, 1.0], [0, 0, 1.0]])
