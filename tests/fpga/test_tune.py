@@ -118,9 +118,9 @@ def test04_model_numbers_follow_the_formulas():
     assert st["bin"].bram_bytes == 2 * 2 * 4 * 4 * 4  # count_bins' and write_bins' counters
     assert st["setup"].bram_bytes == 64 * 352
     assert st["shade"].bram_bytes == st["vertex"].bram_bytes == st["output"].bram_bytes == 0
-    # bvh: the sort's local block of keys and values; trace: the stack of nodes and distances
-    assert st["bvh"].bram_bytes == 64 * 8 * 128 and st["trace"].bram_bytes == 64 * 8 * 32
-    assert est.bram_kib == (4 * 576 + 256 + 64 * 352 + 64 * 8 * 128 + 64 * 8 * 32) / 1024
+    # bvh: the radix sort's digit counts, 2^6 per work-item; trace: the stack of nodes and distances
+    assert st["bvh"].bram_bytes == 64 * 4 * 64 and st["trace"].bram_bytes == 64 * 8 * 32
+    assert est.bram_kib == (4 * 576 + 256 + 64 * 352 + 64 * 4 * 64 + 64 * 8 * 32) / 1024
     # traffic (contract.frame_traffic, each kernel launch's elements once): spot checks of the
     # per-stage byte formulas, then the GB/s conversion. One object's 12 + 3 rows and seven
     # views' 9 + 2 rows are read by every launch that needs them; 7 * 50 + 5 records, all live.
