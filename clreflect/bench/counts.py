@@ -134,7 +134,10 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     # Setup writes a whole record only for a piece that covers pixels; an empty slot (culled,
     # clipped away or outside the view) gets its bounding box and view tag (setup.cl).
     live = layout.live_records(pipeline.read_record_boxes(records))
-    sizes = layout.frame_sizes(p, plan, s, tile_entries=entries, clipped_pieces=pieces, live_records=live)
+    traced = int(stats["traced_pixels"]) if "traced_pixels" in stats else None
+    sizes = layout.frame_sizes(
+        p, plan, s, tile_entries=entries, clipped_pieces=pieces, live_records=live, traced_rays=traced
+    )
     traffic = contract.frame_traffic(sizes)
     tiles = len(plan.tile_info)
     tile_px = s.tile * s.tile

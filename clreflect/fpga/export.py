@@ -54,7 +54,8 @@ MACRO_DOC = {
     "CLR_BVH_LEAF": "triangles per BVH leaf (bvh.cl, trace.cl; the host sizes the tree from it)",
     "CLR_WG_TRACE": "required work-group size of trace_nearest (trace.cl)",
     "CLR_TRACE_STACK": "traversal stack entries, at least the BVH's depth (trace.cl)",
-    "CLR_WG_REFLECT": "required work-group size of reflect_rays, shade_hits and composite_rays (reflect.cl)",
+    "CLR_WG_REFLECT": "required work-group size of count_rays, reflect_rays, shade_hits and composite_rays "
+    "(reflect.cl)",
     "CLR_CUBE_TRILINEAR": "defined: trilinear reflection lookups in the cube maps' mip chains (shade.cl)",
     "CLR_STREAM_SETUP_UNITS": "setup units side by side, 1, 2 or 4 (stream.cl)",
     "CLR_STREAM_RASTER_UNITS": "raster units side by side, 1, 2 or 4 (stream.cl)",

@@ -167,6 +167,10 @@ CONSTANTS = (
         ),
     ),
     ("tex_table w: flag bits", (("TEX_NEAREST", 1), ("TEX_CLAMP", 2))),
+    (
+        "reflect.cl: main-view pixels per run of a row that one work-item counts (a power of two)",
+        (("REFLECT_RUN", 16),),
+    ),
 )
 CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}
 SPECULAR_MODEL = {"phong": CONSTANT["SPECULAR_PHONG"], "blinn": CONSTANT["SPECULAR_BLINN"]}
@@ -523,14 +527,31 @@ BUFFERS = (
     ),
     Buffer("bvh_hi", "float4", "2 * max(num_leaves, 1)", "bvh", ("bvh", "trace"), "node box maxima"),
     Buffer(
+        "ray_counts",
+        "int",
+        "max(ray_runs, 1)",
+        "reflect",
+        ("reflect",),
+        "per run of REFLECT_RUN main-view pixels along a row: its pixels to trace",
+    ),
+    Buffer(
+        "ray_offsets",
+        "int",
+        "ray_runs + 1",
+        "reflect",
+        ("reflect", "host"),
+        "ray_counts' exclusive prefix sums (each run's first ray slot), then the rays' total",
+    ),
+    Buffer(
         "ray_origin",
         "float4",
         "max(num_rays, 1)",
         "reflect",
         ("trace", "reflect"),
-        "per main-view pixel: world-space origin of its reflected ray, w = its weight (0: none)",
+        "per traced ray (a dense list, up to a ray per main-view pixel): world-space origin, w = its weight (0: done)",
     ),
     Buffer("ray_dir", "float4", "max(num_rays, 1)", "reflect", ("trace", "reflect"), "unit world-space direction"),
+    Buffer("ray_pixel", "int", "max(num_rays, 1)", "reflect", ("reflect",), "the main-view pixel of each traced ray"),
     Buffer("ray_hit", "float4", "max(num_rays, 1)", "trace", ("reflect",), "(u, v, t, 0) of each ray's nearest hit"),
     Buffer("ray_hit_id", "int", "max(num_rays, 1)", "trace", ("reflect",), "each ray's hit triangle, -1 none"),
     Buffer(
@@ -539,7 +560,7 @@ BUFFERS = (
         "max(num_rays, 1)",
         "reflect",
         ("reflect",),
-        "per main-view pixel: rgb gathered along its rays, w = the pixel's reflectivity (0: not traced)",
+        "per traced ray: rgb gathered along it, w = its pixel's reflectivity",
     ),
     Buffer(
         "trace_flag",
@@ -606,6 +627,9 @@ class Sizes:
     num_keys, num_rays : the BVH's key slots (a power of two) and the traced rays per bounce
         (0: the frame traces nothing); bvh_leaf, radix_bits, max_bounces : the settings of
         those names; radix_block : keys per radix-sort work-group (wg_bvh x radix_run).
+    ray_runs : runs of REFLECT_RUN main-view pixels along rows that reflect.cl counts (0: the
+        frame traces nothing); traced_rays : the rays traced (`stats['traced_pixels']`; None:
+        one per main-view pixel, an upper bound).
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
     num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
@@ -638,6 +662,8 @@ class Sizes:
     radix_bits: int = 6
     radix_block: int = 1024
     max_bounces: int = 0
+    ray_runs: int = 0
+    traced_rays: int | None = None
 
     @property
     def num_leaves(self) -> int:
@@ -1017,12 +1043,30 @@ KERNELS = (
         + _outputs("ray_hit", "ray_hit_id")
         + _ints("num_rays", "num_leaves"),
     ),
+    Kernel("count_rays", "reflect", "CLR_WG_REFLECT", _inputs("view_info", "trace_flag") + _outputs("ray_counts")),
+    Kernel(
+        "scan_rays",
+        "reflect",
+        "CLR_WG_SCAN",
+        _inputs("ray_counts") + _outputs("ray_offsets", "stats") + _ints("num_runs"),
+    ),
     Kernel(
         "reflect_rays",
         "reflect",
         "CLR_WG_REFLECT",
-        _inputs("vis_id", "tris", "pos_clip", "pos_world", "nrm_world", "objects", "object_flags", "views", "view_info")
-        + _outputs("trace_flag", "ray_origin", "ray_dir", "trace_accum", "stats")
+        _inputs(
+            "vis_id",
+            "tris",
+            "pos_clip",
+            "pos_world",
+            "nrm_world",
+            "objects",
+            "object_flags",
+            "views",
+            "view_info",
+            "ray_offsets",
+        )
+        + _outputs("trace_flag", "ray_origin", "ray_dir", "ray_pixel", "trace_accum")
         + _floats("ray_offset"),
     ),
     Kernel(
@@ -1051,7 +1095,7 @@ KERNELS = (
         "composite_rays",
         "reflect",
         "CLR_WG_REFLECT",
-        _inputs("trace_accum") + _outputs("rgb") + _ints("num_rays"),
+        _inputs("trace_accum", "ray_pixel") + _outputs("rgb") + _ints("num_rays"),
     ),
     # The streaming form (stream.cl): single-work-item kernels joined by channels.
     Kernel(
@@ -1358,7 +1402,8 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
     the tables a shade launch reads, per ray launch its rays and hits."""
     if not s.num_keys:
         return {"bvh": 0, "trace": 0, "reflect": 0}
-    keys, leaves, rays = s.num_keys, s.num_leaves, s.num_rays
+    keys, leaves = s.num_keys, s.num_leaves
+    rays = s.num_rays if s.traced_rays is None else s.traced_rays
     key_bytes = b["bvh_keys"] + b["bvh_values"]
     # A radix pass: radix_count reads the keys, radix_scan its counts (writing offsets),
     # radix_scatter keys, values and offsets (writing keys and values).
@@ -1382,13 +1427,18 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
     tree = 2 * leaves * box_bytes + keys * slot_bytes
     ray_bytes = b["ray_origin"] + b["ray_dir"]
     trace = s.max_bounces * (rays * (ray_bytes + b["ray_hit"] + b["ray_hit_id"]) + tree)
+    # count_rays and reflect_rays read every main-view pixel's flag, scan_rays the run counts;
+    # the rest is per traced ray.
+    runs = s.ray_runs * (2 * b["ray_counts"] + 2 * b["ray_offsets"])
     reflect = (
-        rays * (b["vis_id"] + 2 * b["trace_flag"] + ray_bytes + b["trace_accum"])
+        2 * s.num_rays * b["trace_flag"]
+        + runs
+        + rays * (b["vis_id"] + b["trace_flag"] + ray_bytes + b["ray_pixel"] + b["trace_accum"])
         + geometry
         + s.num_verts * 32
         + shared
         + s.max_bounces * (rays * (2 * ray_bytes + b["ray_hit"] + b["ray_hit_id"] + 2 * b["trace_accum"]) + tables)
-        + rays * (b["trace_accum"] + 6 * b["rgb"])
+        + rays * (b["trace_accum"] + b["ray_pixel"] + 6 * b["rgb"])
     )
     return {"bvh": bvh, "trace": trace, "reflect": reflect}
 

@@ -398,11 +398,12 @@ def frame_sizes(
     max_extra: int | None = None,
     pool_capacity: int | None = None,
     groups: np.ndarray | None = None,
+    traced_rays: int | None = None,
 ) -> contract.Sizes:
     """The named sizes of a frame of `packed` under `plan` (contract.Sizes): what the buffer
     counts and the traffic model are written in. The measured ones (tile entries, clipped
-    pieces, live records) and the capacities come from the caller; `groups` is setup's
-    work-group table (`setup_groups`, computed when None)."""
+    pieces, live records, traced rays) and the capacities come from the caller; `groups` is
+    setup's work-group table (`setup_groups`, computed when None)."""
     if groups is None:
         groups = setup_groups(packed, settings.wg_setup)
     cam = packed.views[0]
@@ -429,6 +430,8 @@ def frame_sizes(
         chunk_log2=settings.bin_chunk_log2,
         num_keys=contract.bvh_num_keys(packed.num_tris, settings.bvh_leaf) if packed.traces else 0,
         num_rays=cam.width * cam.height if packed.traces else 0,
+        ray_runs=-(-cam.width // contract.CONSTANT["REFLECT_RUN"]) * cam.height if packed.traces else 0,
+        traced_rays=traced_rays,
         bvh_leaf=settings.bvh_leaf,
         radix_bits=settings.radix_bits,
         radix_block=settings.wg_bvh * settings.radix_run,

@@ -361,21 +361,27 @@ class Pipeline:
     def _enqueue_traced(self, after) -> list:
         """Enqueues the traced reflections of the main view after event `after`: the BVH over
         the frame's world-space triangles (kept from the last frame with `keep_bvh` while the
-        geometry is the same), the mirror pixels' rays, then per bounce the
-        traversal and the hits' shading, and the compositing into rgb; returns (name, event)
-        pairs."""
+        geometry is the same), the flagged pixels' rays as a dense list, then (waiting for their
+        count) per bounce the traversal and the hits' shading over that list, and the
+        compositing into rgb; returns (name, event) pairs."""
         q, b, p, s = self.device.queue, self.buffers, self.packed, self.settings
         bvh, tracer, reflect = self.tracing_stages()
         cam = p.views[0]
-        num_rays = cam.width * cam.height
         num_keys = contract.bvh_num_keys(p.num_tris, s.bvh_leaf)
         events = []
         if not (s.keep_bvh and self._bvh_of is not None and self._bvh_of is self.buffers.get("bvh_lo")):
             events += [(bvh.name, e) for _, e in bvh.enqueue(q, b, p.num_tris, num_keys, wait_for=[after])]
             after = events[-1][1]
             self._bvh_of = self.buffers["bvh_lo"]
-        ev = reflect.enqueue_rays(q, b, cam.width, cam.height, p.ray_offset, wait_for=[after])
-        events.append((reflect.name, ev))
+        events += [(reflect.name, e) for e in reflect.enqueue_rays(q, b, cam.width, cam.height, p.ray_offset, [after])]
+        ev = events[-1][1]
+        # The traced rays' total, so that the traversal and the hits' shading launch over them alone.
+        num_rays = np.zeros(1, np.int32)
+        total_at = 4 * reflect.num_runs(cam.width, cam.height)
+        cl.enqueue_copy(q, num_rays, b["ray_offsets"], src_offset=total_at, wait_for=[ev])
+        num_rays = int(num_rays[0])
+        if not num_rays:
+            return events
         for bounce in range(1, s.max_bounces + 1):
             ev = tracer.enqueue(q, b, num_rays, num_keys // s.bvh_leaf, wait_for=[ev])
             events.append((tracer.name, ev))

@@ -304,21 +304,34 @@ class TraceStage(Stage):
 
 
 class ReflectStage(Stage):
-    """The main view's traced reflections (reflect.cl): reflect_rays makes each traced mirror
-    pixel's ray, shade_hits lights its hit after each trace (and continues mirrored rays),
-    composite_rays mixes the gathered colours into rgb."""
+    """The main view's traced reflections (reflect.cl): count_rays and scan_rays place the
+    pixels shade flagged in a dense ray list, reflect_rays makes their rays, shade_hits lights
+    their hits after each trace (and continues mirrored rays), composite_rays mixes the gathered
+    colours into rgb."""
 
     name, kernel_name = "reflect", "shade_hits"
 
-    def __init__(self, program: cl.Program, local_size: int, lanes: int, run: int = 16):
+    def __init__(self, program: cl.Program, local_size: int, lanes: int):
         super().__init__(program, local_size)
+        self.count = Launcher(program, "count_rays")
+        self.scan = Launcher(program, "scan_rays")
         self.rays = Launcher(program, "reflect_rays")
         self.composite = Launcher(program, "composite_rays")
-        self.lanes, self.run = lanes, run
+        self.lanes = lanes
+
+    @staticmethod
+    def num_runs(width, height) -> int:
+        return -(-width // contract.CONSTANT["REFLECT_RUN"]) * height
 
     def enqueue_rays(self, queue, b, width, height, ray_offset, wait_for=()):
-        args = dict(b, ray_offset=ray_offset)
-        return self.rays(queue, (-(-width // self.run), height), (self.local_size, 1), args, wait_for)
+        """count_rays, scan_rays and reflect_rays; returns their events. ray_offsets[num_runs]
+        holds the rays' total once the last is done."""
+        args = dict(b, ray_offset=ray_offset, num_runs=self.num_runs(width, height))
+        runs = (-(-width // contract.CONSTANT["REFLECT_RUN"]), height)
+        wg = (self.local_size, 1)
+        count = self.count(queue, runs, wg, args, wait_for)
+        scan = self.scan(queue, (contract.WG_SCAN,), (contract.WG_SCAN,), args, [count])
+        return [count, scan, self.rays(queue, runs, wg, args, [scan])]
 
     def enqueue_hits(self, queue, b, num_rays, num_lights, env_size, last_bounce, ray_offset, wait_for=()):
         args = dict(

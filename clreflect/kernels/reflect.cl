@@ -2,39 +2,47 @@
  *
  * Consumes: vis_id, tris, pos_clip (view 0's, the first num_verts), pos_world, nrm_world, uvs,
  *           objects, object_flags, views, view_info, lights, tex_table, texels, env_texels (as
- *           shade.cl); trace_flag int x main-view pixels (shade.cl, hybrid reflectors);
- *           ray_hit float4 / ray_hit_id int x main-view pixels (trace.cl)
- * Produces: ray_origin, ray_dir float4 x main-view pixels: each pixel's current ray (world
- *           space; origin.w = the weight its colour carries into the pixel, 0: none)
- *           trace_accum float4 x main-view pixels: rgb gathered along the pixel's rays, w = the
- *           reflectivity k of the pixel's own surface (0: not traced)
+ *           shade.cl); trace_flag int x main-view pixels (shade.cl: the pixels to trace);
+ *           ray_hit float4 / ray_hit_id int x traced rays (trace.cl)
+ * Produces: ray_counts int x runs of CLR_REFLECT_RUN main-view pixels along rows: each run's
+ *           pixels to trace; ray_offsets int x runs + 1: their prefix sums, then the total
+ *           ray_origin, ray_dir float4, ray_pixel int, trace_accum float4 x traced rays: the
+ *           rays to trace as a dense list in pixel order (world space; origin.w = the weight
+ *           the ray's colour carries into its pixel, 0: done), the main-view pixel of each,
+ *           and the rgb gathered along it (w = the reflectivity k of the pixel's own surface)
  *           rgb float x 3 per main-view pixel: C = (1 - k) C_lit + k C_traced where traced
  *           stats[CLR_STAT_TRACED]: the traced pixels (shade.cl counts the candidates)
- * Three kernels. reflect_rays (NDRange (width / CLR_REFLECT_RUN rounded up, height)): per pixel
+ * Five kernels. count_rays (NDRange (runs per row rounded up, height)): the pixels of each run
  * that shade.cl flagged in trace_flag (every pixel of a traced reflector, those of a hybrid one
- * its cube map cannot answer; cleared here for the next frame), the surface point, shading normal and view vector rebuilt from the
- * visibility buffer as shade.cl builds them, and the mirrored ray leaving it ray_offset off the
- * surface on the eye's side. shade_hits (a work-item per CLR_SHADE_LANES rays), once per
- * bounce after trace.cl: each hit lit with common/shade.h's lit_color (C_lit of the hit surface, seen
- * from the reflection point: V = -dir), weighted into trace_accum; a hit on a reflective
- * surface adds (1 - k) of it and, unless last_bounce, continues as the mirrored ray with weight
- * times k; a miss adds the static environment along the ray (black without one).
- * composite_rays (a work-item per pixel): the gathered colour mixed into rgb before output.
+ * its cube map cannot answer). scan_rays (one work-group, common/scan.h): the runs' first ray
+ * slots, and the total into stats. reflect_rays (as count_rays): per flagged pixel (the flag
+ * cleared for the next frame), the surface point, shading normal and view vector rebuilt from
+ * the visibility buffer as shade.cl builds them, and the mirrored ray leaving it ray_offset off
+ * the surface on the eye's side, written at its run's next slot: the traced rays are dense, so
+ * that the traversal and the hits' shading launch over them alone (the host reads the total).
+ * shade_hits (a work-item per CLR_SHADE_LANES rays), once per bounce after trace.cl: each hit
+ * lit with common/shade.h's lit_color (C_lit of the hit surface, seen from the reflection point:
+ * V = -dir), weighted into trace_accum; a hit on a reflective surface adds (1 - k) of it and,
+ * unless last_bounce, continues as the mirrored ray with weight times k; a miss adds the static
+ * environment along the ray (black without one). composite_rays (a work-item per ray): the
+ * gathered colour mixed into its pixel's rgb before output. No atomics.
  * Knobs: CLR_WG_REFLECT (4), CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS
- *        (common/shade.h).
+ *        (common/shade.h), CLR_WG_SCAN and CLR_SCAN_RUN (common/scan.h).
  */
 #include "common/layout.h"
 #include "common/vecmath.h"
 #include "common/lanes.h"
 #include "common/texture.h"
 #include "common/cubemap.h"
+#include "common/scan.h"
 #include "common/shade.h"
 
 #ifndef CLR_WG_REFLECT
 #define CLR_WG_REFLECT 4
 #endif
-/* Pixels one reflect_rays work-item takes along a row (one stats update each). */
-#define CLR_REFLECT_RUN 16
+
+/* Runs of CLR_REFLECT_RUN (layout.h) pixels in one main-view row: shifts, it being a power of two. */
+#define CLR_RUNS_PER_ROW(width) (((width) + CLR_REFLECT_RUN - 1) / CLR_REFLECT_RUN)
 
 /* The ray leaving surface point p with unit shading normal n, mirrored from the unit direction
  * `incoming`: its start is `offset` off the surface on the incoming ray's side. */
@@ -47,6 +55,37 @@ static inline void mirrored_ray(float4 p, float4 n, float4 incoming, float offse
 }
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_REFLECT, 1, 1)))
+void count_rays(__global const int4 *restrict view_info,
+                __global const int *restrict trace_flag,
+                __global int *restrict ray_counts)
+{
+    int4 size = view_info[CLR_VINFO_SIZE];
+    int run = get_global_id(0), y = get_global_id(1), runs = CLR_RUNS_PER_ROW(size.x);
+    if (run >= runs)
+        return;
+    int count = 0;
+    for (int l = 0; l < CLR_REFLECT_RUN; ++l) {
+        int x = run * CLR_REFLECT_RUN + l;
+        if (x >= size.x)
+            break;
+        count += trace_flag[size.w + y * size.x + x] != 0;
+    }
+    ray_counts[y * runs + run] = count;
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_SCAN, 1, 1)))
+void scan_rays(__global const int *restrict ray_counts,
+               __global int *restrict ray_offsets,
+               __global int *restrict stats,
+               int num_runs)
+{
+    __local int sums[2 * CLR_WG_SCAN];
+    int total = scan_counts(ray_counts, ray_offsets, num_runs, sums);
+    if (get_local_id(0) == 0)
+        stats[CLR_STAT_TRACED] = total;
+}
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_REFLECT, 1, 1)))
 void reflect_rays(__global const int *restrict vis_id,
                   __global const int4 *restrict tris,
                   __global const float4 *restrict pos_clip,
@@ -56,32 +95,29 @@ void reflect_rays(__global const int *restrict vis_id,
                   __global const int4 *restrict object_flags,
                   __global const float4 *restrict views,
                   __global const int4 *restrict view_info,
+                  __global const int *restrict ray_offsets,
                   __global int *restrict trace_flag,
                   __global float4 *restrict ray_origin,
                   __global float4 *restrict ray_dir,
+                  __global int *restrict ray_pixel,
                   __global float4 *restrict trace_accum,
-                  __global int *restrict stats,
                   float ray_offset)
 {
     int4 size = view_info[CLR_VINFO_SIZE];
-    int x0 = get_global_id(0) * CLR_REFLECT_RUN, y = get_global_id(1);
-    if (x0 >= size.x)
+    int run = get_global_id(0), y = get_global_id(1), runs = CLR_RUNS_PER_ROW(size.x);
+    if (run >= runs)
         return;
     float4 eye = views[CLR_VIEW_EYE];
     /* Pixel centres in NDC, as shade.cl samples them. */
     float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
-    int traced = 0;
+    int slot = ray_offsets[y * runs + run];
     for (int l = 0; l < CLR_REFLECT_RUN; ++l) {
-        int x = x0 + l;
+        int x = run * CLR_REFLECT_RUN + l;
         if (x >= size.x)
             break;
         int pixel = size.w + y * size.x + x;
-        /* shade.cl flagged the pixels to trace; the others only clear their slots. */
-        if (!trace_flag[pixel]) {
-            ray_origin[pixel] = (float4)(0.0f);
-            trace_accum[pixel] = (float4)(0.0f);
+        if (!trace_flag[pixel])
             continue;
-        }
         trace_flag[pixel] = 0;
         int4 t = tris[vis_id[pixel]];
         /* shade.cl's perspective-correct barycentrics: b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1)
@@ -101,14 +137,12 @@ void reflect_rays(__global const int *restrict vis_id,
         mirrored_ray(p, n, normalize3(p - eye), ray_offset, &origin, &dir);
         float k = objects[t.w * CLR_OBJ_ROWS + CLR_OBJ_EMISSIVE].w;
         origin.w = k;
-        ray_origin[pixel] = origin;
-        ray_dir[pixel] = dir;
-        trace_accum[pixel] = (float4)(0.0f, 0.0f, 0.0f, k);
-        ++traced;
+        ray_origin[slot] = origin;
+        ray_dir[slot] = dir;
+        ray_pixel[slot] = y * size.x + x;
+        trace_accum[slot] = (float4)(0.0f, 0.0f, 0.0f, k);
+        ++slot;
     }
-    /* The counter, once per work-item that has any (not per ray). */
-    if (traced)
-        atomic_add(stats + CLR_STAT_TRACED, traced);
 }
 
 /* What shade_hits gathers per lane before lighting: the hit point, its shading normal (turned
@@ -246,7 +280,10 @@ void shade_hits(__global const float4 *restrict ray_hit,
 }
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_REFLECT, 1, 1)))
-void composite_rays(__global const float4 *restrict trace_accum, __global float *restrict rgb, int num_rays)
+void composite_rays(__global const float4 *restrict trace_accum,
+                    __global const int *restrict ray_pixel,
+                    __global float *restrict rgb,
+                    int num_rays)
 {
     int i = get_global_id(0);
     if (i >= num_rays)
@@ -255,7 +292,8 @@ void composite_rays(__global const float4 *restrict trace_accum, __global float 
     if (acc.w <= 0.0f)
         return;
     float keep = 1.0f - acc.w;
-    rgb[3 * i] = rgb[3 * i] * keep + acc.x;
-    rgb[3 * i + 1] = rgb[3 * i + 1] * keep + acc.y;
-    rgb[3 * i + 2] = rgb[3 * i + 2] * keep + acc.z;
+    int pixel = ray_pixel[i];
+    rgb[3 * pixel] = rgb[3 * pixel] * keep + acc.x;
+    rgb[3 * pixel + 1] = rgb[3 * pixel + 1] * keep + acc.y;
+    rgb[3 * pixel + 2] = rgb[3 * pixel + 2] * keep + acc.z;
 }

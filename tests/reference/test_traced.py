@@ -5,6 +5,7 @@ that reflects itself, and on two facing mirrors (a mirror seen in a mirror)."""
 import dataclasses
 
 import numpy as np
+import pyopencl as cl
 import pytest
 
 from clreflect import Renderer, RenderSettings
@@ -71,6 +72,37 @@ def test_traced_equals_the_truth(two_bounces, build):
     assert mirror_error(image.rgb, truth)["mae"] <= TRACED_MAE
     assert image.stats["traced_fraction"] == 1.0
     assert image.stats["traced_pixels"] == image.stats["trace_candidates"] > 1000
+
+
+def traced_ray_pixels(renderer, count):
+    """The main-view pixel of each of the last frame's `count` traced rays (reflect.cl's list)."""
+    out = np.empty(count, np.int32)
+    cl.enqueue_copy(renderer.device.queue, out, renderer.pipeline.buffers["ray_pixel"])
+    return out
+
+
+def mirror_pixels(scene, image):
+    """Flat indices of the main-view pixels that show the scene's reflector."""
+    sizes = np.cumsum([0] + [len(o.mesh.faces) for o in scene.objects])
+    k = next(i for i, o in enumerate(scene.objects) if o.is_reflective)
+    return np.flatnonzero((image.tri_id >= sizes[k]) & (image.tri_id < sizes[k + 1]))
+
+
+@pytest.mark.parametrize("method", ["traced", "hybrid"])
+def test_the_traced_rays_are_a_dense_list_of_the_flagged_pixels(two_bounces, method):
+    """reflect.cl compacts the pixels to trace into one ray list in pixel order (what the
+    traversal and the hits' shading launch over): every mirror pixel when traced, a few of
+    them when hybrid, each once."""
+    scene = mirror_sphere(method=method, cube_size=256)
+    image = two_bounces.render(scene)
+    count = image.stats["traced_pixels"]
+    pixels = traced_ray_pixels(two_bounces, count)
+    mirror = mirror_pixels(scene, image)
+    if method == "traced":
+        np.testing.assert_array_equal(pixels, mirror)
+    else:
+        assert 0 < count < len(mirror) // 10
+        assert np.all(np.diff(pixels) > 0) and np.all(np.isin(pixels, mirror))
 
 
 def test_a_concave_mirror_reflects_itself_only_when_traced(two_bounces):

@@ -19,8 +19,9 @@
 #endif
 
 /* For a kernel of reqd_work_group_size(CLR_WG_SCAN) launched as one group; `sums` holds
- * 2 CLR_WG_SCAN ints (the scan's two halves swap each step). */
-static inline void scan_counts(__global const int *restrict counts, __global int *restrict offsets, int n,
+ * 2 CLR_WG_SCAN ints (the scan's two halves swap each step). Returns the total to every
+ * work-item. */
+static inline int scan_counts(__global const int *restrict counts, __global int *restrict offsets, int n,
                                __local int *sums)
 {
     int item = get_local_id(0);
@@ -53,6 +54,7 @@ static inline void scan_counts(__global const int *restrict counts, __global int
     }
     if (item == CLR_WG_SCAN - 1)
         offsets[n] = sums[from + item];
+    return sums[from + CLR_WG_SCAN - 1];
 }
 
 #endif
