@@ -169,7 +169,7 @@ CONSTANTS = (
     ("tex_table w: flag bits", (("TEX_NEAREST", 1), ("TEX_CLAMP", 2))),
     (
         "reflect.cl: main-view pixels per run of a row that one work-item counts (a power of two)",
-        (("REFLECT_RUN", 16),),
+        (("REFLECT_RUN", 64),),
     ),
 )
 CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}

@@ -110,7 +110,10 @@ void reflect_rays(__global const int *restrict vis_id,
     float4 eye = views[CLR_VIEW_EYE];
     /* Pixel centres in NDC, as shade.cl samples them. */
     float ny = 1.0f - 2.0f * ((float)y + 0.5f) / (float)size.y;
+    /* A run without rays has no flags to clear either. */
     int slot = ray_offsets[y * runs + run];
+    if (slot == ray_offsets[y * runs + run + 1])
+        return;
     for (int l = 0; l < CLR_REFLECT_RUN; ++l) {
         int x = run * CLR_REFLECT_RUN + l;
         if (x >= size.x)

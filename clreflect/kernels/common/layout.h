@@ -58,7 +58,7 @@
 #define CLR_TEX_CLAMP 2
 
 /* reflect.cl: main-view pixels per run of a row that one work-item counts (a power of two) */
-#define CLR_REFLECT_RUN 16
+#define CLR_REFLECT_RUN 64
 
 /* Slots of the int buffer `counters`. */
 #define CLR_COUNTER_APPENDED 0     /* appended_pieces, setup */
