@@ -105,6 +105,20 @@ def test_the_traced_rays_are_a_dense_list_of_the_flagged_pixels(two_bounces, met
         assert np.all(np.diff(pixels) > 0) and np.all(np.isin(pixels, mirror))
 
 
+def test_hybrid_is_depth_where_the_march_answers_and_traced_where_it_traces(two_bounces):
+    """So hybrid's error is depth's (the cube map's resolution) on the pixels it does not trace."""
+    hybrid = two_bounces.render(mirror_sphere(method="hybrid", cube_size=256))
+    traced = np.zeros(hybrid.tri_id.size, bool)
+    traced[traced_ray_pixels(two_bounces, hybrid.stats["traced_pixels"])] = True
+    traced = traced.reshape(hybrid.tri_id.shape)
+    assert traced.any()
+    depth = two_bounces.render(mirror_sphere(method="depth", cube_size=256))
+    np.testing.assert_array_equal(hybrid.rgb[~traced], depth.rgb[~traced])
+    full = two_bounces.render(mirror_sphere(method="traced", cube_size=256))
+    np.testing.assert_array_equal(hybrid.rgb[traced], full.rgb[traced])
+    assert np.abs(depth.rgb[traced] - full.rgb[traced]).max() > 0.1
+
+
 def test_a_concave_mirror_reflects_itself_only_when_traced(two_bounces):
     """The cube map leaves the reflector out: the depth method misses the torus seen in itself."""
     truth = render_truth(concave_mirror("traced"), max_bounces=2, self_hits=True)
