@@ -23,6 +23,7 @@ import numpy as np
 import trimesh
 
 import clreflect
+from clreflect.host.device import Device
 from clreflect.scene.model import Camera, Environment, Light, Material, Mesh, Object, Reflection, Scene, Texture
 from clreflect.settings import RenderSettings
 
@@ -118,13 +119,13 @@ CASES = {
     ),
     "classic": (dict(width=24, height=16, method="classic"), RenderSettings(tile_log2=3)),
     "paper": (dict(width=24, height=16, method="paper", env=True), RenderSettings()),
-    # traced reflections (two bounces), textured, environment map; sort blocks of 16 keys so that
-    # the BVH build runs its cross-block sort steps too
-    "traced": (dict(method="traced", textured=True, env=True), RenderSettings(sort_block=16)),
+    # traced reflections (two bounces), textured, environment map; radix groups of 8 keys so that
+    # the BVH build's sort spans several groups and a partial last one
+    "traced": (dict(method="traced", textured=True, env=True), RenderSettings(wg_bvh=4, radix_run=2)),
     # the depth march, and traced rays where its cube map cannot answer (one bounce)
     "hybrid": (
         dict(method="hybrid", textured=True, two_sided=True),
-        RenderSettings(march_steps=8, sort_block=16, max_bounces=1),
+        RenderSettings(march_steps=8, radix_bits=4, max_bounces=1),
     ),
     # "depth" again with a tile-list pool and a clipped-piece capacity too small: the first
     # pass overflows both (bins that do not fit write nothing), the retry must match "depth"
@@ -161,10 +162,16 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.device == "Oclgrind":
         keep_released_buffers()
-    images = {}
+    # One device for every case: it caches the programs per build options, so that cases whose
+    # settings compile alike (plain, box, sphere, paper; depth and overflow) build once. Each
+    # case renders with a renderer of its own, kept to the end: a finished case's buffers freed
+    # in the shared context would trip the --uninitialized check as releases do (above).
+    device = Device(args.device)
+    renderers, images = [], {}
     for name in args.case or list(CASES):
         scene_args, settings = CASES[name]
-        image = clreflect.render(tiny_scene(**scene_args), settings=settings, device=args.device)
+        renderers.append(clreflect.Renderer(device, settings))
+        image = renderers[-1].render(tiny_scene(**scene_args))
         images[name] = np.asarray(image.rgb, np.float32)
         images[f"{name}.retries"] = np.int64(image.stats["retries"])
         print(f"{name}: {images[name].shape} mean {images[name].mean():.4f} stats {image.stats}", flush=True)
