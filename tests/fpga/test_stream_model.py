@@ -14,9 +14,11 @@ from clreflect.fpga import model
 from clreflect.fpga.tune import frame_counts, parse_device_budget
 from clreflect.scene.model import SceneError
 from clreflect.scenes import mirror
-from tests.host.test_stream import EMULATOR_DEVICE, needs_emulator
+from tests.host.test_stream import BASE, EMULATOR_DEVICE, REPLICATED, needs_emulator
 
-SETTINGS = RenderSettings(shade_lanes=8, pipeline="stream", stream_setup_units=2, stream_raster_units=2)
+# tests/host/test_stream.py's replicated stages and NDRange settings: their programs, built on
+# the same device, are built once for both files.
+SETTINGS = REPLICATED
 
 
 def summed(counts: dict, name: str) -> int:
@@ -27,7 +29,7 @@ def summed(counts: dict, name: str) -> int:
 @needs_emulator
 def test_kernel_counts_are_the_models_work_and_channel_traffic():
     scene = mirror.mirror_sphere(cube_size=16, method="box", width=56, height=40)
-    ndrange = Renderer(EMULATOR_DEVICE, dataclasses.replace(SETTINGS, pipeline="ndrange"))
+    ndrange = Renderer(EMULATOR_DEVICE, BASE)
     frame = ndrange.pipeline.render(scene)
     counts = frame_counts(ndrange.pipeline, frame.stats)
     views = [(v.width, v.height) for v in ndrange.pipeline.packed.views]

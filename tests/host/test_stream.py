@@ -39,6 +39,11 @@ needs_emulator = pytest.mark.skipif(
 WIDTH, HEIGHT = 64, 48
 # The emulator's fitted lanes; the stream form needs lanes <= tile.
 BASE = RenderSettings(shade_lanes=8)
+# Replicated stages, the raster's units more than the shade's (tests/fpga/test_stream_model.py
+# counts this program's work too: the device keeps the build).
+REPLICATED = dataclasses.replace(
+    BASE, pipeline="stream", stream_setup_units=2, stream_raster_units=4, stream_shade_units=2
+)
 
 
 def small(scene):
@@ -92,10 +97,7 @@ def test_replicated_stages_render_the_same_image(ndrange):
     is built on the emulator."""
     scene = SCENES["mirror_sphere_depth"]()
     expected = ndrange.render(scene)
-    settings = dataclasses.replace(
-        BASE, pipeline="stream", stream_setup_units=2, stream_raster_units=4, stream_shade_units=2
-    )
-    assert_same_image(expected, Renderer(EMULATOR_DEVICE, settings).render(scene))
+    assert_same_image(expected, Renderer(EMULATOR_DEVICE, REPLICATED).render(scene))
     small_tiles = dataclasses.replace(BASE, tile_log2=3, shade_lanes=4)
     settings = dataclasses.replace(small_tiles, pipeline="stream", stream_setup_units=4, stream_shade_units=4)
     assert_same_image(expected, Renderer(EMULATOR_DEVICE, settings).render(scene))
