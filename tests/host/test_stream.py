@@ -1,7 +1,7 @@
 """The streaming form (host/stream.py, kernels/stream.cl) renders the NDRange pipeline's images
 bit for bit on Intel's FPGA emulator, the one device here with cl_intel_channels: rgb, sRGB,
-distances and triangle ids, on every built-in scene at a reduced size, with one unit per
-stage and with replicated stages; its kernels' own counts agree with the NDRange pipeline's
+distances and triangle ids, on every built-in scene at a reduced size (view and cube maps),
+with one unit per stage and with replicated stages; its kernels' own counts agree with the NDRange pipeline's
 records; a device without channels is refused in one line before anything is written.
 
 Without the emulator (`pip install 'clreflect[intel]' && clreflect setup-icd`) the emulator
@@ -46,8 +46,20 @@ REPLICATED = dataclasses.replace(
 )
 
 
+CUBE_SIZE = 32
+
+
 def small(scene):
-    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=WIDTH, height=HEIGHT))
+    """`scene` at the reduced size: the main view WIDTH x HEIGHT, cube maps at most CUBE_SIZE
+    (heavy's 512-texel faces took most of its time on the emulator; its 300 000 triangles stay)."""
+    objects = tuple(
+        dataclasses.replace(o, reflection=dataclasses.replace(o.reflection, cube_size=CUBE_SIZE))
+        if o.is_reflective and (o.reflection.cube_size or 0) > CUBE_SIZE
+        else o
+        for o in scene.objects
+    )
+    camera = dataclasses.replace(scene.camera, width=WIDTH, height=HEIGHT)
+    return dataclasses.replace(scene, camera=camera, objects=objects)
 
 
 SCENES = {
