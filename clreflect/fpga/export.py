@@ -47,12 +47,15 @@ MACRO_DOC = {
     "CLR_MARCH_STEPS": "linear steps of the `depth` reflection march (shade.cl)",
     "CLR_MARCH_REFINE": "secant refinements of the `depth` march (shade.cl)",
     "CLR_CUBE_NEAREST": "defined: nearest-texel reflection lookups; undefined: bilinear (shade.cl)",
-    "CLR_WG_BVH": "required work-group size of morton_codes, sort_global, bvh_leaves and bvh_level (bvh.cl)",
-    "CLR_SORT_BLOCK": "keys one work-group sorts in local memory, a power of two (bvh.cl)",
+    "CLR_WG_BVH": "required work-group size of morton_codes, radix_count, radix_scatter, bvh_leaves and bvh_level "
+    "(bvh.cl)",
+    "CLR_RADIX_BITS": "digit bits per radix-sort pass of the 30-bit Morton codes (bvh.cl)",
+    "CLR_RADIX_RUN": "keys each work-item of a radix-sort group counts and scatters (bvh.cl)",
     "CLR_BVH_LEAF": "triangles per BVH leaf (bvh.cl, trace.cl; the host sizes the tree from it)",
     "CLR_WG_TRACE": "required work-group size of trace_nearest (trace.cl)",
     "CLR_TRACE_STACK": "traversal stack entries, at least the BVH's depth (trace.cl)",
-    "CLR_WG_REFLECT": "required work-group size of reflect_rays, shade_hits and composite_rays (reflect.cl)",
+    "CLR_WG_REFLECT": "required work-group size of count_rays, reflect_rays, shade_hits and composite_rays "
+    "(reflect.cl)",
     "CLR_CUBE_TRILINEAR": "defined: trilinear reflection lookups in the cube maps' mip chains (shade.cl)",
     "CLR_STREAM_SETUP_UNITS": "setup units side by side, 1, 2 or 4 (stream.cl)",
     "CLR_STREAM_RASTER_UNITS": "raster units side by side, 1, 2 or 4 (stream.cl)",
