@@ -1,7 +1,7 @@
 """The streaming form (host/stream.py, kernels/stream.cl) renders the NDRange pipeline's images
 bit for bit on Intel's FPGA emulator, the one device here with cl_intel_channels: rgb, sRGB,
-distances and triangle ids, on every built-in scene at a reduced size, with one unit per
-stage and with replicated stages; its kernels' own counts agree with the NDRange pipeline's
+distances and triangle ids, on every built-in scene at a reduced size (view and cube maps),
+with one unit per stage and with replicated stages; its kernels' own counts agree with the NDRange pipeline's
 records; a device without channels is refused in one line before anything is written.
 
 Without the emulator (`pip install 'clreflect[intel]' && clreflect setup-icd`) the emulator
@@ -39,10 +39,27 @@ needs_emulator = pytest.mark.skipif(
 WIDTH, HEIGHT = 64, 48
 # The emulator's fitted lanes; the stream form needs lanes <= tile.
 BASE = RenderSettings(shade_lanes=8)
+# Replicated stages, the raster's units more than the shade's (tests/fpga/test_stream_model.py
+# counts this program's work too: the device keeps the build).
+REPLICATED = dataclasses.replace(
+    BASE, pipeline="stream", stream_setup_units=2, stream_raster_units=4, stream_shade_units=2
+)
+
+
+CUBE_SIZE = 32
 
 
 def small(scene):
-    return dataclasses.replace(scene, camera=dataclasses.replace(scene.camera, width=WIDTH, height=HEIGHT))
+    """`scene` at the reduced size: the main view WIDTH x HEIGHT, cube maps at most CUBE_SIZE
+    (heavy's 512-texel faces took most of its time on the emulator; its 300 000 triangles stay)."""
+    objects = tuple(
+        dataclasses.replace(o, reflection=dataclasses.replace(o.reflection, cube_size=CUBE_SIZE))
+        if o.is_reflective and (o.reflection.cube_size or 0) > CUBE_SIZE
+        else o
+        for o in scene.objects
+    )
+    camera = dataclasses.replace(scene.camera, width=WIDTH, height=HEIGHT)
+    return dataclasses.replace(scene, camera=camera, objects=objects)
 
 
 SCENES = {
@@ -92,10 +109,7 @@ def test_replicated_stages_render_the_same_image(ndrange):
     is built on the emulator."""
     scene = SCENES["mirror_sphere_depth"]()
     expected = ndrange.render(scene)
-    settings = dataclasses.replace(
-        BASE, pipeline="stream", stream_setup_units=2, stream_raster_units=4, stream_shade_units=2
-    )
-    assert_same_image(expected, Renderer(EMULATOR_DEVICE, settings).render(scene))
+    assert_same_image(expected, Renderer(EMULATOR_DEVICE, REPLICATED).render(scene))
     small_tiles = dataclasses.replace(BASE, tile_log2=3, shade_lanes=4)
     settings = dataclasses.replace(small_tiles, pipeline="stream", stream_setup_units=4, stream_shade_units=4)
     assert_same_image(expected, Renderer(EMULATOR_DEVICE, settings).render(scene))
