@@ -64,6 +64,6 @@ void raster_tiles(__global const int4 *restrict tile_info,
         int y = py0 + r;
         if (y >= size.y)
             break;
-        store_tile_row(vis_id, size.w + y * size.x + px0, ids[r], cols);
+        store_tile_row(vis_id, size.w + y * size.x + px0, &ids[r], cols);
     }
 }

@@ -99,7 +99,7 @@ void raster_samples(__global const int4 *restrict tile_info,
             int y = py0 + r;
             if (y >= size.y)
                 break;
-            store_tile_row(vis_samples, s * main_pixels + y * size.x + px0, ids[r], cols);
+            store_tile_row(vis_samples, s * main_pixels + y * size.x + px0, &ids[r], cols);
         }
     }
 }

@@ -118,15 +118,16 @@ static inline void raster_tile(row_float *depth, row_int *ids, float inv_far, __
     }
 }
 
-/* Row `ids` of a tile to dst[base ...], its first `cols` pixels: a whole row at a
+/* Row *ids of a tile to dst[base ...], its first `cols` pixels: a whole row at a
  * vector-aligned pixel (view widths and offsets that are multiples of the tile) as one store,
- * others pixel by pixel. */
-static inline void store_tile_row(__global int *restrict dst, int base, row_int ids, int cols)
+ * others pixel by pixel. The row comes by pointer: a row vector wider than the hardware's
+ * passed by value would change the call's ABI (and go through memory) where not inlined. */
+static inline void store_tile_row(__global int *restrict dst, int base, const row_int *ids, int cols)
 {
     if (cols == CLR_TILE && (base & (CLR_TILE - 1)) == 0) {
-        *(__global row_int *)(dst + base) = ids;
+        *(__global row_int *)(dst + base) = *ids;
     } else {
-        row_ints row = {ids};
+        row_ints row = {*ids};
         for (int i = 0; i < CLR_TILE; ++i) {
             if (i >= cols)
                 break;
