@@ -52,7 +52,8 @@ class Renderer:
             self.pipeline = StreamPipeline(device, settings, binaries)
         else:
             self.pipeline = Pipeline(device, settings, binaries)
-        # One pipeline per distinct settings that scenes asked for (Scene.cube_filter, samples): the
+        # One pipeline per distinct settings that scenes asked for (Scene.cube_filter, samples,
+        # texture_filter): the
         # renderer's own first; `pipeline` is the one that rendered the last frame.
         self._pipelines = {self.pipeline.settings: self.pipeline}
         self._binaries = binaries
@@ -67,8 +68,8 @@ class Renderer:
 
     @property
     def settings(self) -> RenderSettings:
-        """The settings the renderer was made with (a scene's own `cube_filter` and `samples`
-        replace theirs for its frames)."""
+        """The settings the renderer was made with (a scene's own `cube_filter`, `samples` and
+        `texture_filter` replace theirs for its frames)."""
         return next(iter(self._pipelines))
 
     def _pipeline_for(self, scene: Scene):
@@ -78,6 +79,8 @@ class Renderer:
             settings = dataclasses.replace(settings, cube_filter=scene.cube_filter)
         if scene.samples is not None and scene.samples != settings.samples:
             settings = dataclasses.replace(settings, samples=scene.samples)
+        if scene.texture_filter is not None and scene.texture_filter != settings.texture_filter:
+            settings = dataclasses.replace(settings, texture_filter=scene.texture_filter)
         if settings not in self._pipelines:
             # The same form (NDRange or stream) as the renderer's own.
             self._pipelines[settings] = type(self.pipeline)(self.pipeline.device, settings, self._binaries)

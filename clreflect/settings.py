@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .scene.model import CUBE_FILTERS, SAMPLE_COUNTS, SceneError, check_choice, check_int
+from .scene.model import CUBE_FILTERS, SAMPLE_COUNTS, TEXTURE_MIP_FILTERS, SceneError, check_choice, check_int
 
 PIPELINES = ("ndrange", "stream")
 
@@ -36,6 +36,9 @@ class RenderSettings:
     samples : samples per pixel of the main view (1, 4 or 8): multisampling at the standard
         Direct3D positions, each distinct triangle of a pixel shaded once (samples.cl); cube
         faces keep one.
+    texture_filter : "bilinear" (each texture's own filter, bilinear or nearest, at full
+        resolution) or "trilinear" (each texture gets a mip chain when the scene is uploaded,
+        and each pixel samples the level its uv footprint covers, docs/reflections.md).
     fast_math : build with -cl-fast-relaxed-math.
     initial_pool : initial tile-list pool capacity in entries (grows on overflow).
     initial_extra : initial capacity for clipped triangle pieces (grows on overflow).
@@ -81,6 +84,7 @@ class RenderSettings:
     march_refine: int = 4
     cube_filter: str = "bilinear"
     samples: int = 1
+    texture_filter: str = "bilinear"
     fast_math: bool = False
     initial_pool: int = 1 << 16
     initial_extra: int = 1024
@@ -129,6 +133,7 @@ class RenderSettings:
         check_int(self.march_steps, "settings.march_steps", lo=1, hi=1024)
         check_int(self.march_refine, "settings.march_refine", lo=0, hi=64)
         check_choice(self.cube_filter, "settings.cube_filter", CUBE_FILTERS)
+        check_choice(self.texture_filter, "settings.texture_filter", TEXTURE_MIP_FILTERS)
         if check_int(self.samples, "settings.samples", lo=1, hi=8) not in SAMPLE_COUNTS:
             raise SceneError(f"settings.samples: must be 1, 4 or 8, got {self.samples!r}")
         check_int(self.initial_pool, "settings.initial_pool", lo=1, hi=1 << 34)
@@ -158,6 +163,10 @@ class RenderSettings:
         if self.pipeline == "stream" and self.cube_filter == "trilinear":
             raise SceneError(
                 'settings.cube_filter: "trilinear" needs the ndrange pipeline (no mip chains in the stream)'
+            )
+        if self.pipeline == "stream" and self.texture_filter == "trilinear":
+            raise SceneError(
+                'settings.texture_filter: "trilinear" needs the ndrange pipeline (no mip chains in the stream)'
             )
         if self.pipeline == "stream" and self.samples > 1:
             raise SceneError(

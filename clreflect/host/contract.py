@@ -333,6 +333,15 @@ BUFFERS = (
         "every texture's linear rgb texels, rows from the top, then TEXEL_RUN_SPARE zero texels",
     ),
     Buffer(
+        "tex_mips",
+        "float4",
+        "max(num_tex_mip_texels, 1)",
+        "host",
+        ("shade", "samples"),
+        "levels 1.. of each texture's mip chain (texture_filter trilinear), from its texels first texel on, "
+        "then TEXEL_RUN_SPARE zero texels",
+    ),
+    Buffer(
         "env_texels",
         "float4",
         "max(env_texels, 1)",
@@ -555,11 +564,13 @@ SCENE_BUFFERS = (
     "lights",
     "tex_table",
     "texels",
+    "tex_mips",
     "env_texels",
     "bvh_bounds",
 )
-# The scene tables uploaded whole; texels are written through a map (host/pipeline.py).
-WHOLE_SCENE_BUFFERS = tuple(name for name in SCENE_BUFFERS if name != "texels")
+# The scene tables uploaded whole; texels and their mip chains are written through a map
+# (host/pipeline.py).
+WHOLE_SCENE_BUFFERS = tuple(name for name in SCENE_BUFFERS if name not in ("texels", "tex_mips"))
 PLAN_BUFFERS = ("views", "view_info", "setup_groups", "tile_info", "bin_info")
 FRAME_BUFFERS = tuple(b.name for b in BUFFERS if b.name not in SCENE_BUFFERS + PLAN_BUFFERS)
 
@@ -588,6 +599,7 @@ class Sizes:
     num_keys, num_rays : the BVH's sorted keys and the traced rays per bounce (0: the frame
         traces nothing); bvh_leaf, sort_block, max_bounces : the settings of those names.
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
+    tex_mips : whether the textures get mip chains (RenderSettings.texture_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
     num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
     setup_slots : (view, triangle) pairs setup works on, every view's triangles less its
@@ -624,6 +636,7 @@ class Sizes:
         return self.num_keys // self.bvh_leaf
 
     cube_mips: bool = False
+    tex_mips: bool = False
     samples: int = 1
     num_setup_groups: int = 0
     setup_slots: int | None = None
@@ -659,6 +672,12 @@ class Sizes:
                 total += 6 * size * size
         return total
 
+    @property
+    def num_tex_mip_texels(self) -> int:
+        """tex_mips' texels: each texture's chain lies in its own level-0 span (common/texture.h),
+        then the spare texels of the texel runs."""
+        return self.num_texels + TEXEL_RUN_SPARE if self.tex_mips and self.num_texels else 0
+
     def formula_names(self) -> dict:
         names = {f.name: getattr(self, f.name) for f in fields(self)}
         names.update(
@@ -668,6 +687,7 @@ class Sizes:
             num_cube_texels=self.num_cube_texels,
             num_leaves=self.num_leaves,
             num_cube_mip_texels=self.num_cube_mip_texels,
+            num_tex_mip_texels=self.num_tex_mip_texels,
             main_samples=self.main_pixels * self.samples if self.samples > 1 else 0,
             pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
             TEXEL_RUN_SPARE=TEXEL_RUN_SPARE,
@@ -848,6 +868,7 @@ KERNELS = (
             "lights",
             "tex_table",
             "texels",
+            "tex_mips",
             "env_texels",
             "cube_texels",
             "cube_mips",
@@ -895,6 +916,7 @@ KERNELS = (
             "lights",
             "tex_table",
             "texels",
+            "tex_mips",
             "env_texels",
             "cube_texels",
             "cube_mips",
@@ -1146,6 +1168,12 @@ KNOBS = (
         host="fixed: the levels of scene.model's largest cube size, 4096",
     ),
     Knob(
+        "CLR_MAX_TEX_LEVELS",
+        "27",
+        ("common/texture.h",),
+        host="fixed: the levels of the longest texture side a scene may hold, 2^26 (scene.model.MAX_TEXTURE_TEXELS)",
+    ),
+    Knob(
         "CLR_PREFETCH_AHEAD",
         "0",
         ("bin.cl", "common/target.h"),
@@ -1251,6 +1279,7 @@ def frame_traffic(s: Sizes) -> dict:
         + views
         + max(s.num_textures, 1) * b["tex_table"]
         + s.num_texels * b["texels"]
+        + s.num_tex_mip_texels * b["tex_mips"]
         + max(s.env_texels, 1) * b["env_texels"]
     )
     shade = 0

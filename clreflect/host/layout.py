@@ -7,6 +7,7 @@ Nothing here touches OpenCL; `pipeline.py` uploads what `pack_scene` returns.
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from dataclasses import dataclass
 from typing import Tuple
 
@@ -109,6 +110,14 @@ class PackedScene:
         write_texels(self, table)
         return table
 
+    @property
+    def tex_mips(self) -> np.ndarray:
+        """The device table of the textures' mip chains (texture_filter "trilinear"), laid out
+        as `texels`, built on demand (for checks; the pipeline writes it into the mapped buffer)."""
+        table = np.empty((self.num_texels + TEXEL_RUN_SPARE, 4), np.float32)
+        write_tex_mips(self, table)
+        return table
+
     def texture_memory(self) -> dict:
         """Texture and environment memory: texels, and bytes on the device (float4 rows) and
         on the host (the scene's Texture and Environment arrays, float32 RGB)."""
@@ -197,6 +206,51 @@ def write_texels(packed: PackedScene, table: np.ndarray) -> None:
         table[row : row + len(flat), 3] = 0.0
         row += len(flat)
     table[row:] = 0.0
+
+
+def _box_weights(n_src: int, n_dst: int) -> np.ndarray:
+    """(n_dst, n_src) float64 weights of a box downsampling: destination texel i averages the
+    source texels over [i, i + 1) * n_src / n_dst, each weighted by its overlap (2 per texel
+    where n_src = 2 n_dst; fractional at the ends where n_src is odd)."""
+    scale = n_src / n_dst
+    lo = np.arange(n_dst)[:, None] * scale
+    j = np.arange(n_src)[None, :]
+    overlap = np.clip(np.minimum(j + 1, lo + scale) - np.maximum(j, lo), 0.0, None)
+    return overlap / scale
+
+
+# Each texture's mip chain (levels 1..), computed once per Texture (their texels are read-only).
+_MIP_CHAINS: "weakref.WeakKeyDictionary[Texture, tuple]" = weakref.WeakKeyDictionary()
+
+
+def texture_mip_chain(tex: Texture) -> tuple:
+    """Levels 1.. of `tex`'s mip chain (texture_filter "trilinear", common/texture.h), each
+    (h, w, 3) float32, rows from the top: each side halved and rounded down (at least 1) down to
+    1 x 1, every texel the box-filtered mean of the level above over its area (2 x 2 texels on
+    even sides)."""
+    chain = _MIP_CHAINS.get(tex)
+    if chain is None:
+        levels, level = [], tex.texels.astype(np.float64)
+        while max(level.shape[:2]) > 1:
+            h, w = level.shape[:2]
+            rows, cols = _box_weights(h, max(h // 2, 1)), _box_weights(w, max(w // 2, 1))
+            level = np.einsum("ij,jkc,lk->ilc", rows, level, cols)
+            levels.append(level.astype(np.float32))
+        chain = _MIP_CHAINS[tex] = tuple(levels)
+    return chain
+
+
+def write_tex_mips(packed: PackedScene, table: np.ndarray) -> None:
+    """Fills `table`, (num_texels + TEXEL_RUN_SPARE, 4) float32 (the mapped tex_mips buffer),
+    with every texture's levels 1.. from the texture's own first texel on, level after level (a
+    chain is shorter than its texture's level 0, so each fits its own span); the rest is zero."""
+    table[:] = 0.0
+    for (first, _, _, _), tex in zip(packed.tex_table, packed.textures):
+        row = int(first)
+        for level in texture_mip_chain(tex):
+            flat = level.reshape(-1, 3)
+            table[row : row + len(flat), :3] = flat
+            row += len(flat)
 
 
 # Methods whose reflected rays are traced, and how far off the surface those rays start: this
@@ -433,6 +487,7 @@ def frame_sizes(
         sort_block=settings.sort_block,
         max_bounces=settings.max_bounces if packed.traces else 0,
         cube_mips=settings.cube_filter == "trilinear",
+        tex_mips=settings.texture_filter == "trilinear",
         samples=settings.samples,
         num_setup_groups=len(groups),
         setup_slots=int(np.sum(groups[:, 2] - groups[:, 1])),

@@ -190,6 +190,17 @@ class Pipeline:
         )
         layout.write_texels(packed, mapped)
         mapped.base.release()
+        if self.settings.texture_filter == "trilinear" and packed.num_texels:
+            count = packed.num_texels + layout.TEXEL_RUN_SPARE
+            mips = self._buffer("tex_mips", 16, count)
+            mapped, _ = cl.enqueue_map_buffer(
+                self.device.queue, mips, cl.map_flags.WRITE_INVALIDATE_REGION, 0, (count, 4), np.float32
+            )
+            layout.write_tex_mips(packed, mapped)
+            mapped.base.release()
+        else:
+            # Read only with texture_filter "trilinear": a stand-in.
+            self._buffer("tex_mips", 16, 1)
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
         self._setup_groups = layout.setup_groups(packed, self.settings.wg_setup)

@@ -86,6 +86,8 @@ def build_options(settings: RenderSettings) -> tuple:
         options.append("-DCLR_CUBE_NEAREST")
     elif s.cube_filter == "trilinear":
         options.append("-DCLR_CUBE_TRILINEAR")
+    if s.texture_filter == "trilinear":
+        options.append("-DCLR_TEX_TRILINEAR")
     if s.fast_math:
         options.append("-cl-fast-relaxed-math")
     return tuple(options)

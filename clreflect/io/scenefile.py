@@ -64,6 +64,7 @@ from ..scene.model import (
     MAX_TEXTURE_TEXELS,
     REFLECTION_METHODS,
     SPECULAR_MODELS,
+    TEXTURE_MIP_FILTERS,
     Camera,
     Light,
     Material,
@@ -90,6 +91,7 @@ TOP_KEYS = (
     "max_error",
     "cube_filter",
     "samples",
+    "texture_filter",
     "include",
     "overrides",
     "max_texture_texels",
@@ -186,6 +188,7 @@ class _Reader:
         max_error = top.number("max_error", 0.04)
         cube_filter = top.choice("cube_filter", CUBE_FILTERS, None)
         samples = top.raw("samples", None)
+        texture_filter = top.choice("texture_filter", TEXTURE_MIP_FILTERS, None)
         animation = None
         if "animation" in top:
             animation = read_animation(top.table("animation", ANIMATION_KEYS))
@@ -201,6 +204,7 @@ class _Reader:
                 max_error=max_error,
                 cube_filter=cube_filter,
                 samples=samples,
+                texture_filter=texture_filter,
                 max_texture_texels=self.max_texels,
                 animation=animation,
             )

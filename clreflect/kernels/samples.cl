@@ -142,6 +142,7 @@ void resolve_samples(__global const int *restrict vis_id,
                      __global const float4 *restrict lights,
                      __global const int4 *restrict tex_table,
                      __global const float4 *restrict texels,
+                     __global const float4 *restrict tex_mips,
                      __global const float4 *restrict env_texels,
                      __global const float4 *restrict cube_texels,
                      __global const float4 *restrict cube_mips,
@@ -220,7 +221,7 @@ void resolve_samples(__global const int *restrict vis_id,
             todo |= pending[s];
         lane_floats c_r, c_g, c_b, dist;
         shade_run(ids, at, size, view_rows, tris, pos_clip, pos_world, nrm_world, uvs, objects, object_flags, lights,
-                  num_lights, tex_table, texels, env_texels, env_size, cube_texels, cube_mips, stats, 1, 0, &c_r,
+                  num_lights, tex_table, texels, tex_mips, env_texels, env_size, cube_texels, cube_mips, stats, 1, 0, &c_r,
                   &c_g, &c_b, &dist);
         sum = lv_add(sum, lv(c_r.v * weight, c_g.v * weight, c_b.v * weight));
     }

@@ -5,6 +5,7 @@
  *           objects float4 / object_flags int4 per object, views float4 / view_info int4 per view
  *           lights     float4 x (1 + 2 * num_lights): ambient rgb, then (position, colour) pairs
  *           tex_table int4 per texture, texels float4 (common/texture.h)
+ *           tex_mips float4, the textures' mip chains (host; read with CLR_TEX_TRILINEAR)
  *           env_texels float4 x 6 * env_size^2, the static cube map (env_size 0: none)
  *           cube_texels float4, the objects' rendered cube maps (read when reflect != 0)
  *           cube_mips float4, their mip chains (cubemip.cl; read when reflect != 0 with
@@ -23,7 +24,8 @@
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections), CLR_CUBE_TRILINEAR (defined:
- *        reflections filtered in the cube maps' mip chains, common/shade.h),
+ *        reflections filtered in the cube maps' mip chains, common/shade.h), CLR_TEX_TRILINEAR
+ *        (defined: textures filtered in their mip chains, common/texture.h),
  *        CLR_PREFETCH_AHEAD, CLR_ESTIMATES (common/target.h: CPU-only instructions the host
  *        sets from the device's profile, host/fitted.py).
  * The entry runs five phases, each a function of its own: load the lanes' triangle ids, the
@@ -146,6 +148,7 @@ void shade_pixels(__global const int *restrict vis_id,
                   __global const float4 *restrict lights,
                   __global const int4 *restrict tex_table,
                   __global const float4 *restrict texels,
+                  __global const float4 *restrict tex_mips,
                   __global const float4 *restrict env_texels,
                   __global const float4 *restrict cube_texels,
                   __global const float4 *restrict cube_mips,
@@ -171,8 +174,8 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_floats c_r, c_g, c_b, dist;
     lane_ints traced = {(lane_int)(0)};
     shade_run(ids, at, size, views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs,
-              objects, object_flags, lights, num_lights, tex_table, texels, env_texels, env_size, cube_texels, cube_mips,
-              stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
+              objects, object_flags, lights, num_lights, tex_table, texels, tex_mips, env_texels, env_size, cube_texels,
+              cube_mips, stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
     /* The pixels reflect.cl traces (the main view only: cube faces reflect nothing). */
     if (lanes_any(traced.v)) {
         for (int l = 0; l < CLR_SHADE_LANES; ++l) {

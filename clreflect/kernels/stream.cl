@@ -455,13 +455,13 @@ static inline void shade_unit(int unit, __global const int4 *restrict tile_info,
                 for (int l = 0; l < CLR_SHADE_LANES; ++l)
                     ids.s[l] = l < at.num_lanes ? row.s[run * CLR_SHADE_LANES + l] : -1;
                 lane_floats c_r, c_g, c_b, dist;
-                /* No mip chains in the stream (RenderSettings refuses "trilinear" here): the cube
-                 * maps stand in for them, never read. */
+                /* No mip chains in the stream (RenderSettings refuses "trilinear" here): the
+                 * textures and the cube maps stand in for them, never read. */
                 /* The streaming form has no tracer: the host refuses traced and hybrid reflectors. */
                 lane_ints traced = {(lane_int)(0)};
                 shade_run(ids, at, size, views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world,
-                          nrm_world, uvs, objects, object_flags, lights, num_lights, tex_table, texels, env_texels,
-                          env_size, cube_texels, cube_texels, stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
+                          nrm_world, uvs, objects, object_flags, lights, num_lights, tex_table, texels, texels,
+                          env_texels, env_size, cube_texels, cube_texels, stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
                 int first = at.row + at.x0;
                 for (int l = 0; l < CLR_SHADE_LANES; ++l) {
                     if (l >= at.num_lanes)

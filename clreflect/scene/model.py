@@ -27,9 +27,12 @@ REFLECTION_METHODS = ("classic", "paper", "sphere", "box", "depth", "traced", "h
 CUBE_MAP_METHODS = ("classic", "paper", "sphere", "box", "depth", "hybrid")
 QUALITY_MODES = ("fixed", "auto")
 CUBE_FILTERS = ("bilinear", "nearest", "trilinear")
+"""How reflections sample their cube maps (RenderSettings.cube_filter, Scene.cube_filter)."""
+TEXTURE_MIP_FILTERS = ("bilinear", "trilinear")
+"""How textures are filtered over a pixel (RenderSettings.texture_filter, Scene.texture_filter):
+each texture's own filter at full resolution, or trilinearly in its mip chain."""
 SAMPLE_COUNTS = (1, 4, 8)
 """Samples per main-view pixel (RenderSettings.samples, Scene.samples)."""
-"""How reflections sample their cube maps (RenderSettings.cube_filter, Scene.cube_filter)."""
 
 
 class SceneError(ValueError):
@@ -580,6 +583,8 @@ class Scene:
         replaces the renderer's `RenderSettings.cube_filter` for this scene; None keeps it.
     samples : samples per pixel (1, 4 or 8), which replaces `RenderSettings.samples` for this
         scene; None keeps it.
+    texture_filter : "bilinear" or "trilinear" (the textures' mip chains), which replaces
+        `RenderSettings.texture_filter` for this scene; None keeps it.
     """
 
     camera: Camera
@@ -594,11 +599,14 @@ class Scene:
     animation: Optional[Animation] = None
     cube_filter: Optional[str] = None
     samples: Optional[int] = None
+    texture_filter: Optional[str] = None
 
     def __post_init__(self):
         check_choice(self.quality, "quality", QUALITY_MODES)
         if self.cube_filter is not None:
             check_choice(self.cube_filter, "cube_filter", CUBE_FILTERS)
+        if self.texture_filter is not None:
+            check_choice(self.texture_filter, "texture_filter", TEXTURE_MIP_FILTERS)
         if self.samples is not None:
             samples = check_int(self.samples, "samples", lo=1, hi=8)
             if samples not in SAMPLE_COUNTS:

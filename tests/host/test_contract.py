@@ -207,7 +207,8 @@ def test_uploaded_tables_have_the_declared_counts():
     scene = tiny_scene(method="box", textured=True, env=True)
     packed = layout.pack_scene(scene)
     plan = layout.plan_frame(packed.views, RenderSettings())
-    sizes = layout.frame_sizes(packed, plan, RenderSettings())
+    # With the textures' mip chains, whose table (tex_mips) is then uploaded too.
+    sizes = layout.frame_sizes(packed, plan, RenderSettings(texture_filter="trilinear"))
     assert sizes.num_textures == 1 and sizes.env_texels > 0 and sizes.cube_sizes == (8,)
     tables = {
         **{name: getattr(packed, name) for name in contract.SCENE_BUFFERS},

@@ -7,7 +7,8 @@
  *        CLR_MARCH_REFINE (4), CLR_CUBE_NEAREST (undefined: bilinear reflections),
  *        CLR_CUBE_TRILINEAR (defined: reflections filtered trilinearly in the cube maps' mip
  *        chains, at a level per pixel from the reflected ray cone: raycone.h, cubemip.h),
- *        CLR_HYBRID_GAP (1.0f). lit_color is also what reflect.cl lights traced rays' hits with.
+ *        CLR_TEX_TRILINEAR (defined: textures filtered trilinearly in their mip chains, at a level
+ *        per pixel from its uv footprint: texture.h), CLR_HYBRID_GAP (1.0f). lit_color is also what reflect.cl lights traced rays' hits with.
  */
 #ifndef CLR_SHADE_H
 #define CLR_SHADE_H
@@ -256,6 +257,10 @@ typedef struct {
     /* The main view's reflected ray cones (raycone.h), set after the triangle rounds. */
     lane_float cone;
 #endif
+#ifdef CLR_TEX_TRILINEAR
+    /* The lanes' uv footprints (texture.h), set after the triangle rounds. */
+    uv_gradients uv_grad;
+#endif
 } surface_sums;
 
 /* Where this group's pixels and those of the run CLR_PREFETCH_AHEAD work-items on lie. */
@@ -339,7 +344,8 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                                   __global const float4 *restrict objects, __global const int4 *restrict object_flags,
                                   __global const float4 *restrict view_rows, __global const float4 *restrict lights,
                                   int num_lights, __global const int4 *restrict tex_table,
-                                  __global const float4 *restrict texels, __global const float4 *restrict cube_texels,
+                                  __global const float4 *restrict texels, __global const float4 *restrict tex_mips,
+                                  __global const float4 *restrict cube_texels,
                                   __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
                                   lane_int *traced)
 {
@@ -373,10 +379,20 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
             obj_u = mine ? tex_u : (lane_float)(tex_us.s[first_object]);
             obj_v = mine ? tex_v : (lane_float)(tex_vs.s[first_object]);
         }
+#ifdef CLR_TEX_TRILINEAR
+        lane_int textured = mine & hit;
+        if (flags.z >= 0)
+            base = lv_mul(base, sample_texture_trilinear_lanes(texels, tex_mips, tex_table[flags.z], obj_u, obj_v,
+                                                               sums->uv_grad, textured));
+        if (flags.w >= 0)
+            emissive = sample_texture_trilinear_lanes(texels, tex_mips, tex_table[flags.w], obj_u, obj_v,
+                                                      sums->uv_grad, textured);
+#else
         if (flags.z >= 0)
             base = lv_mul(base, sample_texture_lanes(texels, tex_table[flags.z], obj_u, obj_v));
         if (flags.w >= 0)
             emissive = sample_texture_lanes(texels, tex_table[flags.w], obj_u, obj_v);
+#endif
         /* Position, normal and the unit vector to the eye only after the texture calls, which
          * spill every vector live across them (redone per object where there are several). The
          * vector to the eye and the distance come from one reciprocal square root. */
@@ -467,8 +483,9 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
                          __global const float2 *restrict uvs, __global const float4 *restrict objects,
                          __global const int4 *restrict object_flags, __global const float4 *restrict lights,
                          int num_lights, __global const int4 *restrict tex_table,
-                         __global const float4 *restrict texels, __global const float4 *restrict env_texels,
-                         int env_size, __global const float4 *restrict cube_texels,
+                         __global const float4 *restrict texels, __global const float4 *restrict tex_mips,
+                         __global const float4 *restrict env_texels, int env_size,
+                         __global const float4 *restrict cube_texels,
                          __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
                          lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
 {
@@ -483,8 +500,12 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
                                                 view_rows[CLR_VIEW_PROJ].y)
                         : (lane_float)(0.0f);
 #endif
+#ifdef CLR_TEX_TRILINEAR
+    sums.uv_grad = uv_gradients_lanes(ids, sums.u_sum, sums.v_sum, sums.b_sum, tris, clip, uvs, size.x, size.y);
+#endif
     lane_vec3 color = object_rounds(&sums, ids, dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
-                                    texels, cube_texels, cube_mips, stats, reflect, traced ? &traced->v : 0);
+                                    texels, tex_mips, cube_texels, cube_mips, stats, reflect,
+                                    traced ? &traced->v : 0);
     c_r->v = color.x;
     c_g->v = color.y;
     c_b->v = color.z;

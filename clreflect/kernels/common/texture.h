@@ -189,4 +189,154 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
     return blended;
 }
 
+#ifdef CLR_TEX_TRILINEAR
+/* Trilinear texture filtering (RenderSettings.texture_filter "trilinear"): a mip chain per
+ * texture and a level per pixel from the pixel's uv footprint.
+ *
+ * Level 0 is the texture in `texels`; levels 1, 2, ... (each side halved, rounded down, at
+ * least 1, down to 1 x 1) lie in `tex_mips` from the texture's own first texel on, level after
+ * level, rows from the top as at level 0: together they take less than the level-0 span, so
+ * every texture's chain fits its own span. Each texel of a level is the box-filtered mean of
+ * the level above over the texel's area (2 x 2 texels where a side is even, fractional weights
+ * where it is odd), built once on the host when the scene is uploaded (host/layout.py). The
+ * buffer ends with TEXEL_RUN_SPARE zero texels, as `texels` does, for the texel runs.
+ */
+
+/* Levels of a texture side of 2^26 texels, the most one scene may hold (scene.model). */
+#ifndef CLR_MAX_TEX_LEVELS
+#define CLR_MAX_TEX_LEVELS 27
+#endif
+
+/* The texture row (first texel in tex_mips, width, height, flags) of level `level` >= 1 of
+ * texture `tex`: the sides halve per level, rounded down, never below 1. */
+static inline int4 texture_level(int4 tex, int level)
+{
+    int offset = tex.x, w = tex.y, h = tex.z;
+    for (int l = 1; l < CLR_MAX_TEX_LEVELS; ++l) {
+        if (l > level)
+            break;
+        if (l > 1)
+            offset += w * h;
+        w = CLR_MAX(w >> 1, 1);
+        h = CLR_MAX(h >> 1, 1);
+    }
+    return (int4)(offset, w, h, tex.w);
+}
+
+/* How many levels a w x h texture's chain has, level 0 included: 1 + floor(log2(max(w, h))). */
+static inline int texture_levels(int w, int h)
+{
+    int side = CLR_MAX(w, h), levels = 1;
+    for (int l = 1; l < CLR_MAX_TEX_LEVELS; ++l) {
+        if (side <= 1)
+            break;
+        side >>= 1;
+        ++levels;
+    }
+    return levels;
+}
+
+/* Per lane: the texture coordinates' change one pixel right (du_dx, dv_dx) and one pixel down
+ * (du_dy, dv_dy), in uv. */
+typedef struct {
+    lane_float du_dx, dv_dx, du_dy, dv_dy;
+} uv_gradients;
+
+/* The uv gradients of the lanes showing a triangle (zero on the background), from the same
+ * homogeneous barycentrics as the shade stage's triangle rounds (common/shade.h): within a
+ * triangle u = U.(nx, ny, 1) / B.(nx, ny, 1) with U = sum u_k e_k and B = sum e_k (e_k = c_k+1 x
+ * c_k+2 over clip-space (x, y, w)), so du/dnx = (U.x - u B.x) / B.(nx, ny, 1) exactly, for any
+ * tessellation and without the neighbouring pixels' triangles. u_sum, v_sum, b_sum: the rounds'
+ * unnormalized sums; clip: the view's clip-space vertices; width, height: its pixels. */
+static inline uv_gradients uv_gradients_lanes(lane_ints ids, lane_float u_sum, lane_float v_sum, lane_float b_sum,
+                                              __global const int4 *restrict tris,
+                                              __global const float4 *restrict clip,
+                                              __global const float2 *restrict uvs, int width, int height)
+{
+    lane_float zero = (lane_float)(0.0f);
+    lane_float ux = zero, uy = zero, vx = zero, vy = zero, bx = zero, by = zero;
+    lane_int hit = ids.v >= 0, todo = hit;
+    __global const float *restrict uv_flat = (__global const float *)uvs;
+    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
+        if (!lanes_any(todo))
+            break;
+        int id = ids.s[lanes_first(todo)];
+        lane_int mine = todo & (ids.v == id);
+        todo &= ~mine;
+        int4 t = tris[id];
+        float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
+        float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
+        float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
+        /* The x and y coefficients of e_0, e_1, e_2. */
+        float e0x = c1.y * c2.w - c1.w * c2.y, e0y = c1.w * c2.x - c1.x * c2.w;
+        float e1x = c2.y * c0.w - c2.w * c0.y, e1y = c2.w * c0.x - c2.x * c0.w;
+        float e2x = c0.y * c1.w - c0.w * c1.y, e2y = c0.w * c1.x - c0.x * c1.w;
+        ux = mine ? (lane_float)(u0 * e0x + u1 * e1x + u2 * e2x) : ux;
+        uy = mine ? (lane_float)(u0 * e0y + u1 * e1y + u2 * e2y) : uy;
+        vx = mine ? (lane_float)(v0 * e0x + v1 * e1x + v2 * e2x) : vx;
+        vy = mine ? (lane_float)(v0 * e0y + v1 * e1y + v2 * e2y) : vy;
+        bx = mine ? (lane_float)(e0x + e1x + e2x) : bx;
+        by = mine ? (lane_float)(e0y + e1y + e2y) : by;
+    }
+    lane_float inv_sum = lane_recip(hit ? b_sum : (lane_float)(1.0f));
+    lane_float u = u_sum * inv_sum, v = v_sum * inv_sum;
+    /* A pixel is 2 / width in NDC x and -2 / height in NDC y (the sign drops out of the level). */
+    lane_float sx = inv_sum * (2.0f / (float)width), sy = inv_sum * (2.0f / (float)height);
+    uv_gradients g;
+    g.du_dx = hit ? (ux - u * bx) * sx : zero;
+    g.dv_dx = hit ? (vx - v * bx) * sx : zero;
+    g.du_dy = hit ? (uy - u * by) * sy : zero;
+    g.dv_dy = hit ? (vy - v * by) * sy : zero;
+    return g;
+}
+
+/* Per lane: the level (fractional, in [0, levels - 1]) of a pixel whose steps right and down
+ * span sqrt(rho2) level-0 texels at most. Its filter spreads as far as the box-filtered truth's
+ * (a box of one pixel over the bilinear texture: variance rho^2 / 12 + 1 / 6 texel^2 per axis):
+ * a bilinear lookup at level L is a tent of 2^L texels over texels that average 2^L, variance
+ * (3 4^L - 1) / 12, so 4^L = 1 + rho^2 / 3 (log2(rho) - 0.79 once minified, where the usual
+ * log2(rho) blurs twice as wide). Level 0 where the blend weight of level 1 would be below 1/256
+ * (a texel over about 8 pixels), which an 8-bit image cannot show. */
+static inline lane_float texture_lod_lanes(int4 tex, int levels, uv_gradients g)
+{
+    float w = (float)tex.y, h = (float)tex.z;
+    lane_float ax = g.du_dx * w, ay = g.dv_dx * h, bx = g.du_dy * w, by = g.dv_dy * h;
+    lane_float rho2 = CLR_MAX(ax * ax + ay * ay, bx * bx + by * by);
+    lane_float lod = 0.5f * log2(1.0f + rho2 * (1.0f / 3.0f));
+    lod = lod < (1.0f / 256.0f) ? (lane_float)(0.0f) : lod;
+    return CLR_MIN(lod, (float)(levels - 1));
+}
+
+/* Per lane: texture `tex` sampled trilinearly at (u, v), for the lanes in `used` (the others'
+ * results are not used): bilinear (sample_texture_lanes) in the two levels around each lane's
+ * level, blended between them. Nearest textures keep their nearest level-0 lookup; a group
+ * whose lanes all want level 0 gets sample_texture_lanes' result bit for bit. The levels run in
+ * turn, each a lane-vector lookup of the lanes that weight it (mostly one or two). */
+static inline lane_vec3 sample_texture_trilinear_lanes(__global const float4 *restrict texels,
+                                                       __global const float4 *restrict tex_mips, int4 tex,
+                                                       lane_float u, lane_float v, uv_gradients g, lane_int used)
+{
+    if ((tex.w & CLR_TEX_NEAREST) != 0)
+        return sample_texture_lanes(texels, tex, u, v);
+    int levels = texture_levels(tex.y, tex.z);
+    lane_float zero = (lane_float)(0.0f);
+    lane_float lod = used ? texture_lod_lanes(tex, levels, g) : zero;
+    if (!lanes_any(lod > 0.0f))
+        return sample_texture_lanes(texels, tex, u, v);
+    lane_vec3 sum = lv(zero, zero, zero);
+    for (int l = 0; l < CLR_MAX_TEX_LEVELS; ++l) {
+        if (l >= levels)
+            break;
+        lane_float weight = CLR_MAX(1.0f - lane_abs(lod - (float)l), 0.0f);
+        lane_int weighted = used & (weight > 0.0f);
+        if (!lanes_any(weighted))
+            continue;
+        lane_vec3 c = l == 0 ? sample_texture_lanes(texels, tex, u, v)
+                             : sample_texture_lanes(tex_mips, texture_level(tex, l), u, v);
+        sum = lv_add(sum, lv_scale(c, weighted ? weight : zero));
+    }
+    return sum;
+}
+#endif
+
 #endif
