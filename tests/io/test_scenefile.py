@@ -469,6 +469,14 @@ def test_cube_filter_is_read_and_checked(folder):
     expect_error(path, r"cube_filter: must be one of 'bilinear', 'nearest', 'trilinear', got 'mipmap'")
 
 
+def test_texture_filter_is_read_and_checked(folder):
+    assert load_scene(write(folder, scene_text())).texture_filter is None
+    for name in ("bilinear", "trilinear"):
+        assert load_scene(write(folder, scene_text(top=f'texture_filter = "{name}"'))).texture_filter == name
+    path = write(folder, scene_text(top='texture_filter = "anisotropic"'))
+    expect_error(path, r"texture_filter: must be one of 'bilinear', 'trilinear', got 'anisotropic'")
+
+
 def test_samples_are_read_and_checked(folder):
     assert load_scene(write(folder, scene_text())).samples is None
     assert load_scene(write(folder, scene_text(top="samples = 8"))).samples == 8
