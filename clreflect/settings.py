@@ -164,9 +164,10 @@ class RenderSettings:
             raise SceneError(
                 'settings.cube_filter: "trilinear" needs the ndrange pipeline (no mip chains in the stream)'
             )
-        if self.pipeline == "stream" and self.texture_filter == "trilinear":
+        if self.pipeline == "stream" and self.texture_filter != "bilinear":
             raise SceneError(
-                'settings.texture_filter: "trilinear" needs the ndrange pipeline (no mip chains in the stream)'
+                f'settings.texture_filter: "{self.texture_filter}" needs the ndrange pipeline '
+                "(no mip chains in the stream)"
             )
         if self.pipeline == "stream" and self.samples > 1:
             raise SceneError(

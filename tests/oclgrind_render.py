@@ -112,10 +112,10 @@ CASES = {
     # 4 samples per pixel (the samples stage: per-sample raster, the resolve's extra shading)
     "msaa": (dict(width=30, height=20, method="box", textured=True, env=True), RenderSettings(samples=4)),
     # box reflections filtered in the cube maps' mip chains (the mip stage, the ray cones), the
-    # textures in theirs (the uv footprints, the levels' lookups)
+    # textures in theirs (the uv footprints, the levels' lookups, the anisotropic taps)
     "trilinear": (
         dict(width=30, height=20, method="box", textured=True, env=True),
-        RenderSettings(cube_filter="trilinear", texture_filter="trilinear"),
+        RenderSettings(cube_filter="trilinear", texture_filter="anisotropic"),
     ),
     "classic": (dict(width=24, height=16, method="classic"), RenderSettings(tile_log2=3)),
     "paper": (dict(width=24, height=16, method="paper", env=True), RenderSettings()),

@@ -55,6 +55,7 @@ MACRO_DOC = {
     "CLR_WG_REFLECT": "required work-group size of reflect_rays, shade_hits and composite_rays (reflect.cl)",
     "CLR_CUBE_TRILINEAR": "defined: trilinear reflection lookups in the cube maps' mip chains (shade.cl)",
     "CLR_TEX_TRILINEAR": "defined: trilinear texture lookups in the textures' mip chains (shade.cl)",
+    "CLR_TEX_ANISO": "most trilinear taps along a pixel footprint's longer axis; 1: trilinear (shade.cl)",
     "CLR_STREAM_SETUP_UNITS": "setup units side by side, 1, 2 or 4 (stream.cl)",
     "CLR_STREAM_RASTER_UNITS": "raster units side by side, 1, 2 or 4 (stream.cl)",
     "CLR_STREAM_SHADE_UNITS": "shade units side by side, 1, 2 or 4 (stream.cl)",

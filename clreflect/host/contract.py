@@ -1168,6 +1168,12 @@ KNOBS = (
         host="fixed: the levels of scene.model's largest cube size, 4096",
     ),
     Knob(
+        "CLR_TEX_ANISO",
+        "1",
+        ("common/texture.h",),
+        host='program.build_options: scene.model.TEXTURE_ANISO with texture_filter "anisotropic"',
+    ),
+    Knob(
         "CLR_MAX_TEX_LEVELS",
         "27",
         ("common/texture.h",),

@@ -487,7 +487,7 @@ def frame_sizes(
         sort_block=settings.sort_block,
         max_bounces=settings.max_bounces if packed.traces else 0,
         cube_mips=settings.cube_filter == "trilinear",
-        tex_mips=settings.texture_filter == "trilinear",
+        tex_mips=settings.texture_filter != "bilinear",
         samples=settings.samples,
         num_setup_groups=len(groups),
         setup_slots=int(np.sum(groups[:, 2] - groups[:, 1])),

@@ -190,7 +190,7 @@ class Pipeline:
         )
         layout.write_texels(packed, mapped)
         mapped.base.release()
-        if self.settings.texture_filter == "trilinear" and packed.num_texels:
+        if self.settings.texture_filter != "bilinear" and packed.num_texels:
             count = packed.num_texels + layout.TEXEL_RUN_SPARE
             mips = self._buffer("tex_mips", 16, count)
             mapped, _ = cl.enqueue_map_buffer(

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pyopencl as cl
 
+from ..scene.model import TEXTURE_ANISO
 from ..settings import RenderSettings
 from .fitted import target_options
 
@@ -86,8 +87,10 @@ def build_options(settings: RenderSettings) -> tuple:
         options.append("-DCLR_CUBE_NEAREST")
     elif s.cube_filter == "trilinear":
         options.append("-DCLR_CUBE_TRILINEAR")
-    if s.texture_filter == "trilinear":
+    if s.texture_filter in ("trilinear", "anisotropic"):
         options.append("-DCLR_TEX_TRILINEAR")
+    if s.texture_filter == "anisotropic":
+        options.append(f"-DCLR_TEX_ANISO={TEXTURE_ANISO}")
     if s.fast_math:
         options.append("-cl-fast-relaxed-math")
     return tuple(options)

@@ -1,7 +1,8 @@
-"""NumPy float64 restatement of the textures' trilinear filtering (texture_filter "trilinear",
-kernels/common/texture.h), written independently of the host's mip builder: each level's texels
-are box means over their areas from a summed-area table, and the lookup is bilinear per level
-with the texture's own wrap, blended between the two levels around the pixel's level."""
+"""NumPy float64 restatement of the textures' filtering in their mip chains (texture_filter
+"trilinear" and "anisotropic", kernels/common/texture.h), written independently of the host's
+mip builder: each level's texels are box means over their areas from a summed-area table, and
+the lookup is bilinear per level with the texture's own wrap, blended between the two levels
+around the pixel's level (and, anisotropic, averaged over taps along the footprint)."""
 
 from __future__ import annotations
 
@@ -59,4 +60,29 @@ def sample_trilinear(tex: Texture, uv: np.ndarray, lod: np.ndarray, chain: list 
         if used.any():
             level_tex = Texture(level.astype(np.float32), filter=tex.filter, wrap=tex.wrap, name=tex.name)
             out[used] += weight[used, None] * sample_texture(level_tex, uv[used])
+    return out
+
+
+def sample_anisotropic(
+    tex: Texture, uv: np.ndarray, grad_x: np.ndarray, grad_y: np.ndarray, max_taps: int, chain: list | None = None
+) -> np.ndarray:
+    """(n, 3) float64: `tex` at uv (n, 2) filtered anisotropically for a pixel whose steps right
+    and down change uv by grad_x and grad_y (n, 2): n = ceil(longer / shorter) taps (at most
+    `max_taps`) evenly spread along the longer step, each trilinear at the level of the longer of
+    the shorter step and the taps' spacing, averaged. One tap is the trilinear lookup."""
+    chain = mip_chain(tex) if chain is None else chain
+    size = np.array([tex.texels.shape[1], tex.texels.shape[0]], np.float64)
+    gx, gy = np.asarray(grad_x, np.float64), np.asarray(grad_y, np.float64)
+    lx2, ly2 = ((gx * size) ** 2).sum(-1), ((gy * size) ** 2).sum(-1)
+    x_major = lx2 >= ly2
+    major2, minor2 = np.where(x_major, lx2, ly2), np.where(x_major, ly2, lx2)
+    ratio = np.sqrt(major2 / np.maximum(minor2, 1e-30))
+    taps = np.clip(np.ceil(ratio - 1e-3), 1, max_taps)
+    step = np.where(x_major[:, None], gx, gy) / taps[:, None]
+    lod = texture_lod(np.maximum(minor2, major2 / taps**2), len(chain))
+    out = np.zeros((len(uv), 3))
+    for k in range(int(taps.max())):
+        on = k < taps
+        at = (k + 0.5 - 0.5 * taps[on])[:, None]
+        out[on] += sample_trilinear(tex, uv[on] + step[on] * at, lod[on], chain) / taps[on, None]
     return out

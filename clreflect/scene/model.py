@@ -28,9 +28,12 @@ CUBE_MAP_METHODS = ("classic", "paper", "sphere", "box", "depth", "hybrid")
 QUALITY_MODES = ("fixed", "auto")
 CUBE_FILTERS = ("bilinear", "nearest", "trilinear")
 """How reflections sample their cube maps (RenderSettings.cube_filter, Scene.cube_filter)."""
-TEXTURE_MIP_FILTERS = ("bilinear", "trilinear")
+TEXTURE_MIP_FILTERS = ("bilinear", "trilinear", "anisotropic")
 """How textures are filtered over a pixel (RenderSettings.texture_filter, Scene.texture_filter):
-each texture's own filter at full resolution, or trilinearly in its mip chain."""
+each texture's own filter at full resolution, trilinearly in its mip chain, or with up to
+TEXTURE_ANISO trilinear taps along the footprint's longer axis."""
+TEXTURE_ANISO = 16
+"""Most trilinear taps of texture_filter "anisotropic" (CLR_TEX_ANISO)."""
 SAMPLE_COUNTS = (1, 4, 8)
 """Samples per main-view pixel (RenderSettings.samples, Scene.samples)."""
 

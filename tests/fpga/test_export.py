@@ -147,7 +147,7 @@ def test08_macro_docs_and_host_fields_match_build_options():
     macros = set(export.config_macros(RenderSettings())[0])
     for cube_filter in ("nearest", "trilinear"):
         macros |= set(export.config_macros(RenderSettings(cube_filter=cube_filter))[0])
-    macros |= set(export.config_macros(RenderSettings(texture_filter="trilinear"))[0])
+    macros |= set(export.config_macros(RenderSettings(texture_filter="anisotropic"))[0])
     assert macros == set(export.MACRO_DOC)
     base = RenderSettings()
     changed = {

@@ -89,7 +89,7 @@ def _macro_variants(stream: bool = False) -> dict:
         "trilinear": options(RenderSettings(cube_filter="trilinear", texture_filter="trilinear")),
         "msaa-4": options(RenderSettings(samples=4)),
         "msaa-8-trilinear": options(
-            RenderSettings(samples=8, cube_filter="trilinear", texture_filter="trilinear", shade_lanes=8)
+            RenderSettings(samples=8, cube_filter="trilinear", texture_filter="anisotropic", shade_lanes=8)
         ),
         "pocl-cpu-device": options(RenderSettings()) + [f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}"],
         "avx2-widths": options(RenderSettings(shade_lanes=8)) + ["-DCLR_VECTOR_WIDTH=8"],

@@ -471,10 +471,10 @@ def test_cube_filter_is_read_and_checked(folder):
 
 def test_texture_filter_is_read_and_checked(folder):
     assert load_scene(write(folder, scene_text())).texture_filter is None
-    for name in ("bilinear", "trilinear"):
+    for name in ("bilinear", "trilinear", "anisotropic"):
         assert load_scene(write(folder, scene_text(top=f'texture_filter = "{name}"'))).texture_filter == name
-    path = write(folder, scene_text(top='texture_filter = "anisotropic"'))
-    expect_error(path, r"texture_filter: must be one of 'bilinear', 'trilinear', got 'anisotropic'")
+    path = write(folder, scene_text(top='texture_filter = "mipmap"'))
+    expect_error(path, r"texture_filter: must be one of 'bilinear', 'trilinear', 'anisotropic', got 'mipmap'")
 
 
 def test_samples_are_read_and_checked(folder):

@@ -1,5 +1,5 @@
-"""Trilinear texture filtering (texture_filter "trilinear", common/texture.h): the host's mip
-chains against an independent float64 box filter, the chain layout the kernel indexes, the
+"""Texture filtering in mip chains (texture_filter "trilinear", "anisotropic", common/texture.h):
+the host's mip chains against an independent float64 box filter, the chain layout the kernel indexes, the
 kernel's lookups on a minified floor against a NumPy restatement with uv derivatives taken by
 finite differences of exact ray hits, and the error against the box-filtered truth."""
 
@@ -12,7 +12,7 @@ from clreflect import Camera, Material, Object, Renderer, RenderSettings, Scene
 from clreflect.host import layout
 from clreflect.reference import accuracy, mipmap
 from clreflect.reference.truth import render_truth
-from clreflect.scene.model import Texture
+from clreflect.scene.model import TEXTURE_ANISO, Texture
 
 from ..conftest import quad_mesh
 
@@ -27,6 +27,11 @@ def noise_texture(h, w, seed=3, wrap="repeat"):
 @pytest.fixture(scope="module")
 def trilinear():
     return Renderer(settings=RenderSettings(texture_filter="trilinear"))
+
+
+@pytest.fixture(scope="module")
+def anisotropic():
+    return Renderer(settings=RenderSettings(texture_filter="anisotropic"))
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -95,34 +100,45 @@ def floor_uv(scene, px, py):
 
 
 @pytest.mark.parametrize("size", ((64, 64), (40, 24)))
-def test03_the_kernel_matches_the_numpy_trilinear_lookup(trilinear, size):
+@pytest.mark.parametrize("mode", ("trilinear", "anisotropic"))
+def test03_the_kernel_matches_the_numpy_lookup(trilinear, anisotropic, size, mode):
     tex = noise_texture(*size)
     scene = floor_scene(tex)
-    image = trilinear.render(scene)
+    image = {"trilinear": trilinear, "anisotropic": anisotropic}[mode].render(scene)
     cam = scene.camera
     jj, ii = np.mgrid[0 : cam.height, 0 : cam.width].astype(np.float64)
     cx, cy = ii + 0.5, jj + 0.5
     uv = floor_uv(scene, cx, cy)
     h = 1e-3
-    du_dx = (floor_uv(scene, cx + h, cy) - floor_uv(scene, cx - h, cy)) / (2 * h)
-    du_dy = (floor_uv(scene, cx, cy + h) - floor_uv(scene, cx, cy - h)) / (2 * h)
-    scale = np.array([size[1], size[0]], np.float64)
-    rho2 = np.maximum((((du_dx * scale) ** 2).sum(-1)), (((du_dy * scale) ** 2).sum(-1)))
+    grad_x = (floor_uv(scene, cx + h, cy) - floor_uv(scene, cx - h, cy)) / (2 * h)
+    grad_y = (floor_uv(scene, cx, cy + h) - floor_uv(scene, cx, cy - h)) / (2 * h)
     chain = mipmap.mip_chain(tex)
-    lod = mipmap.texture_lod(rho2, len(chain))
-    want = mipmap.sample_trilinear(tex, uv.reshape(-1, 2), lod.reshape(-1), chain).reshape(cam.height, cam.width, 3)
     floor = image.tri_id >= 0
-    assert floor.mean() > 0.45 and lod[floor].min() < 1.0 and lod[floor].max() > 3.0
+    if mode == "trilinear":
+        scale = np.array([size[1], size[0]], np.float64)
+        rho2 = np.maximum((((grad_x * scale) ** 2).sum(-1)), (((grad_y * scale) ** 2).sum(-1)))
+        lod = mipmap.texture_lod(rho2, len(chain))
+        assert lod[floor].min() < 1.0 and lod[floor].max() > 3.0
+        want = mipmap.sample_trilinear(tex, uv.reshape(-1, 2), lod.reshape(-1), chain)
+    else:
+        want = mipmap.sample_anisotropic(
+            tex, uv.reshape(-1, 2), grad_x.reshape(-1, 2), grad_y.reshape(-1, 2), TEXTURE_ANISO, chain
+        )
+    want = want.reshape(cam.height, cam.width, 3)
+    assert floor.mean() > 0.45
     diff = np.abs(image.rgb - want)[floor]
     assert diff.mean() < 3e-4 and np.quantile(diff, 0.999) < 5e-3, (diff.mean(), diff.max())
 
 
-def test04_filtered_textures_come_closer_to_the_box_truth(renderer, trilinear):
+def test04_filtered_textures_come_closer_to_the_box_truth(renderer, trilinear, anisotropic):
     scene = floor_scene(noise_texture(64, 64), width=64, height=48)
     truth = render_truth(scene, samples=4)
-    bilinear = accuracy.image_error(renderer.render(scene).rgb, truth)["all"]["mae"]
-    filtered = accuracy.image_error(trilinear.render(scene).rgb, truth)["all"]["mae"]
-    assert filtered < 0.6 * bilinear, (filtered, bilinear)
+    mae = {
+        name: accuracy.image_error(r.render(scene).rgb, truth)["all"]["mae"]
+        for name, r in (("bilinear", renderer), ("trilinear", trilinear), ("anisotropic", anisotropic))
+    }
+    assert mae["trilinear"] < 0.6 * mae["bilinear"], mae
+    assert mae["anisotropic"] < mae["trilinear"], mae
 
 
 def test05_the_scene_asks_for_its_texture_filter(trilinear):

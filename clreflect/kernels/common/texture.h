@@ -202,6 +202,12 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
  * buffer ends with TEXEL_RUN_SPARE zero texels, as `texels` does, for the texel runs.
  */
 
+/* Anisotropic filtering (texture_filter "anisotropic"): at most this many trilinear taps along
+ * a pixel footprint's longer axis; 1: trilinear. */
+#ifndef CLR_TEX_ANISO
+#define CLR_TEX_ANISO 1
+#endif
+
 /* Levels of a texture side of 2^26 texels, the most one scene may hold (scene.model). */
 #ifndef CLR_MAX_TEX_LEVELS
 #define CLR_MAX_TEX_LEVELS 27
@@ -307,22 +313,16 @@ static inline lane_float texture_lod_lanes(int4 tex, int levels, uv_gradients g)
     return CLR_MIN(lod, (float)(levels - 1));
 }
 
-/* Per lane: texture `tex` sampled trilinearly at (u, v), for the lanes in `used` (the others'
- * results are not used): bilinear (sample_texture_lanes) in the two levels around each lane's
- * level, blended between them. Nearest textures keep their nearest level-0 lookup; a group
- * whose lanes all want level 0 gets sample_texture_lanes' result bit for bit. The levels run in
- * turn, each a lane-vector lookup of the lanes that weight it (mostly one or two). */
-static inline lane_vec3 sample_texture_trilinear_lanes(__global const float4 *restrict texels,
-                                                       __global const float4 *restrict tex_mips, int4 tex,
-                                                       lane_float u, lane_float v, uv_gradients g, lane_int used)
+/* Per lane: bilinear lookups (sample_texture_lanes) of texture `tex` at (u, v) in the two levels
+ * around each lane's level `lod` (in [0, levels - 1]), blended between them, for the lanes in
+ * `used` (zero in the others). The levels run in turn, each a lane-vector lookup of the lanes
+ * that weight it (mostly one or two). */
+static inline lane_vec3 sample_texture_levels_lanes(__global const float4 *restrict texels,
+                                                    __global const float4 *restrict tex_mips, int4 tex,
+                                                    int levels, lane_float u, lane_float v, lane_float lod,
+                                                    lane_int used)
 {
-    if ((tex.w & CLR_TEX_NEAREST) != 0)
-        return sample_texture_lanes(texels, tex, u, v);
-    int levels = texture_levels(tex.y, tex.z);
     lane_float zero = (lane_float)(0.0f);
-    lane_float lod = used ? texture_lod_lanes(tex, levels, g) : zero;
-    if (!lanes_any(lod > 0.0f))
-        return sample_texture_lanes(texels, tex, u, v);
     lane_vec3 sum = lv(zero, zero, zero);
     for (int l = 0; l < CLR_MAX_TEX_LEVELS; ++l) {
         if (l >= levels)
@@ -336,6 +336,56 @@ static inline lane_vec3 sample_texture_trilinear_lanes(__global const float4 *re
         sum = lv_add(sum, lv_scale(c, weighted ? weight : zero));
     }
     return sum;
+}
+
+/* Per lane: texture `tex` sampled trilinearly at (u, v), for the lanes in `used` (the others'
+ * results are not used). Nearest textures keep their nearest level-0 lookup; a group whose
+ * lanes all want level 0 gets sample_texture_lanes' result bit for bit. */
+static inline lane_vec3 sample_texture_trilinear_lanes(__global const float4 *restrict texels,
+                                                       __global const float4 *restrict tex_mips, int4 tex,
+                                                       lane_float u, lane_float v, uv_gradients g, lane_int used)
+{
+    if ((tex.w & CLR_TEX_NEAREST) != 0)
+        return sample_texture_lanes(texels, tex, u, v);
+    int levels = texture_levels(tex.y, tex.z);
+    lane_float zero = (lane_float)(0.0f);
+#if CLR_TEX_ANISO > 1
+    /* Anisotropic: the footprint's longer axis (in texels) is covered by n taps, n its ratio to
+     * the shorter rounded up (at most CLR_TEX_ANISO), each a trilinear lookup whose filter spans
+     * the shorter axis or the taps' spacing, whichever is longer: n taps a spacing s apart, each
+     * of variance s^2 / 12 + 1 / 6, spread as far as the truth's box of n s does. */
+    float w = (float)tex.y, h = (float)tex.z;
+    lane_float ax = g.du_dx * w, ay = g.dv_dx * h, bx = g.du_dy * w, by = g.dv_dy * h;
+    lane_float la2 = ax * ax + ay * ay, lb2 = bx * bx + by * by;
+    lane_int a_major = la2 >= lb2;
+    lane_float major2 = a_major ? la2 : lb2, minor2 = a_major ? lb2 : la2;
+    lane_float ratio = lane_sqrt(major2 * lane_recip(CLR_MAX(minor2, 1e-30f)));
+    lane_float taps = CLR_MIN(CLR_MAX(ceil(ratio - 1e-3f), 1.0f), (float)CLR_TEX_ANISO);
+    lane_float inv_taps = lane_recip(taps);
+    lane_float du = (a_major ? g.du_dx : g.du_dy) * inv_taps, dv = (a_major ? g.dv_dx : g.dv_dy) * inv_taps;
+    lane_float rho2 = CLR_MAX(minor2, major2 * inv_taps * inv_taps);
+    lane_float lod = 0.5f * log2(1.0f + rho2 * (1.0f / 3.0f));
+    lod = lod < (1.0f / 256.0f) ? zero : CLR_MIN(lod, (float)(levels - 1));
+    lod = used ? lod : zero;
+    taps = used ? taps : (lane_float)(1.0f);
+    if (!lanes_any(lod > 0.0f))
+        return sample_texture_lanes(texels, tex, u, v);
+    lane_vec3 sum = lv(zero, zero, zero);
+    for (int k = 0; k < CLR_TEX_ANISO; ++k) {
+        lane_int tapped = used & ((float)k < taps);
+        if (!lanes_any(tapped))
+            break;
+        lane_float at = ((float)k + 0.5f) - 0.5f * taps;
+        lane_vec3 c = sample_texture_levels_lanes(texels, tex_mips, tex, levels, u + du * at, v + dv * at, lod, tapped);
+        sum = lv_add(sum, lv_scale(c, tapped ? inv_taps : zero));
+    }
+    return sum;
+#else
+    lane_float lod = used ? texture_lod_lanes(tex, levels, g) : zero;
+    if (!lanes_any(lod > 0.0f))
+        return sample_texture_lanes(texels, tex, u, v);
+    return sample_texture_levels_lanes(texels, tex_mips, tex, levels, u, v, lod, used);
+#endif
 }
 #endif
 
