@@ -13,7 +13,7 @@ from pathlib import Path
 from . import __version__
 from .extras import require
 from .image import FORMAT_HELP, check_output_path, output_bits
-from .scene.model import CUBE_FILTERS, SceneError
+from .scene.model import CUBE_FILTERS, TEXTURE_MIP_FILTERS, SceneError
 
 DEVICE_HELP = (
     "OpenCL device: a substring of 'platform version | device name' as `clreflect devices` "
@@ -97,6 +97,8 @@ def _render(args) -> int:
     scene = load_scene(scene_path)
     if args.cube_filter is not None:
         scene = dataclasses.replace(scene, cube_filter=args.cube_filter)
+    if args.texture_filter is not None:
+        scene = dataclasses.replace(scene, texture_filter=args.texture_filter)
     if scene.quality == "auto":
         require("reference", f'{scene_path.name}: quality = "auto"')
     settings, device = ("tuned" if args.tuned else None), args.device
@@ -462,6 +464,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--cube-filter",
         choices=CUBE_FILTERS,
         help="reflection filter, replacing the scene file's cube_filter (default: the scene's, else bilinear)",
+    )
+    p.add_argument(
+        "--texture-filter",
+        choices=TEXTURE_MIP_FILTERS,
+        help="texture filter, replacing the scene file's texture_filter (default: the scene's, else bilinear)",
     )
     p.add_argument(
         "--pipeline",

@@ -147,3 +147,23 @@ def test05_the_scene_asks_for_its_texture_filter(trilinear):
     got = own.render(dataclasses.replace(scene, texture_filter="trilinear")).rgb
     np.testing.assert_array_equal(got, trilinear.render(scene).rgb)
     assert own.pipeline.settings.texture_filter == "trilinear" and own.settings.texture_filter == "bilinear"
+
+
+def test06_the_command_line_replaces_the_scene_files_filter(tmp_path):
+    from PIL import Image
+
+    from clreflect.cli import main
+
+    rng = np.random.default_rng(4)
+    Image.fromarray(rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)).save(tmp_path / "noise.png")
+    path = tmp_path / "floor.toml"
+    path.write_text(
+        'texture_filter = "anisotropic"\n'
+        "[camera]\nposition = [0, 1, 4]\ntarget = [0, 0, -4]\nwidth = 48\nheight = 32\n"
+        "[[lights]]\nposition = [0, 3, 0]\n"
+        '[[objects]]\nprimitive = "plane"\nsize = [8.0, 16.0]\ncolor_texture = "noise.png"\n'
+    )
+    filtered, plain = tmp_path / "filtered.npy", tmp_path / "plain.npy"
+    assert main(["render", str(path), "-o", str(filtered)]) == 0
+    assert main(["render", str(path), "-o", str(plain), "--texture-filter", "bilinear"]) == 0
+    assert not np.array_equal(np.load(filtered), np.load(plain))

@@ -6,6 +6,8 @@
  * buffer ends with 16 spare texels (host/layout.py, TEXEL_RUN_SPARE) and starts aligned
  * (OpenCL aligns buffers to at least the largest vector type), so that runs of up to 16
  * texels from a multiple of 4 load as lane vectors.
+ * Knobs: CLR_TEX_TRILINEAR (defined: sample_texture_trilinear_lanes, the textures' mip chains),
+ *        CLR_TEX_ANISO (1: trilinear; more: anisotropic taps), CLR_MAX_TEX_LEVELS (27).
  */
 #ifndef CLR_TEXTURE_H
 #define CLR_TEXTURE_H
@@ -190,8 +192,8 @@ static inline lane_vec3 sample_texture_lanes(__global const float4 *restrict tex
 }
 
 #ifdef CLR_TEX_TRILINEAR
-/* Trilinear texture filtering (RenderSettings.texture_filter "trilinear"): a mip chain per
- * texture and a level per pixel from the pixel's uv footprint.
+/* Texture filtering in mip chains (RenderSettings.texture_filter "trilinear" or
+ * "anisotropic"): a mip chain per texture and a level per pixel from the pixel's uv footprint.
  *
  * Level 0 is the texture in `texels`; levels 1, 2, ... (each side halved, rounded down, at
  * least 1, down to 1 x 1) lie in `tex_mips` from the texture's own first texel on, level after
