@@ -8,8 +8,9 @@
  *        CLR_MARCH_REFINE (4), CLR_CUBE_NEAREST (undefined: bilinear reflections),
  *        CLR_CUBE_TRILINEAR (defined: reflections filtered trilinearly in the cube maps' mip
  *        chains, at a level per pixel from the reflected ray cone: raycone.h, cubemip.h),
- *        CLR_TEX_TRILINEAR (defined: textures filtered trilinearly in their mip chains, at a level
- *        per pixel from its uv footprint: texture.h), CLR_HYBRID_GAP (1.0f). lit_color is also what reflect.cl lights traced rays' hits with.
+ *        CLR_TEX_TRILINEAR (defined: textures filtered in their mip chains, trilinearly or with
+ *        CLR_TEX_ANISO taps, at a level per pixel from its uv footprint: texture.h),
+ *        CLR_HYBRID_GAP (1.0f). lit_color is also what reflect.cl lights traced rays' hits with.
  */
 #ifndef CLR_SHADE_H
 #define CLR_SHADE_H
