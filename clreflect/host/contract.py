@@ -20,6 +20,7 @@ without a device. docs/contract.md explains it in prose.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -167,6 +168,10 @@ CONSTANTS = (
         ),
     ),
     ("tex_table w: flag bits", (("TEX_NEAREST", 1), ("TEX_CLAMP", 2))),
+    (
+        "reflect.cl: main-view pixels per run of a row that one work-item counts (a power of two)",
+        (("REFLECT_RUN", 64),),
+    ),
 )
 CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}
 SPECULAR_MODEL = {"phong": CONSTANT["SPECULAR_PHONG"], "blinn": CONSTANT["SPECULAR_BLINN"]}
@@ -289,8 +294,18 @@ class Buffer:
     def itemsize(self) -> int:
         return ITEMSIZE[self.dtype]
 
-    def elements(self, sizes) -> int:
-        return int(eval(self.count, {"__builtins__": {}}, sizes.formula_names()))
+    def elements(self, sizes, names: dict | None = None) -> int:
+        """The element count for `sizes` (`names`: its `formula_names()`, when the caller
+        evaluates several buffers' counts)."""
+        names = sizes.formula_names() if names is None else names
+        return int(eval(_compiled_count(self.count), {"__builtins__": {}}, names))
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_count(count: str):
+    """A buffer's count formula compiled once: every frame sizes its buffers, and compiling
+    the formulas again each time cost the frame ~9 ms of host time before its first launch."""
+    return compile(count, f"<count {count}>", "eval")
 
 
 # One setup record is one piece of one triangle in one view, stored as five parallel arrays.
@@ -492,8 +507,26 @@ BUFFERS = (
     Buffer("srgb", "uchar", "3 * round_up(main_pixels, 16)", "output", ("host",), "main view 8-bit sRGB, packed"),
     # Ray tracing (scenes with traced or hybrid reflectors; one element otherwise).
     Buffer("bvh_bounds", "float4", "2", "host", ("bvh",), "(lo, hi) of the world-space vertices, for Morton codes"),
-    Buffer("bvh_keys", "uint", "max(num_keys, 1)", "bvh", ("bvh",), "Morton codes of the triangles, sorted"),
-    Buffer("bvh_values", "int", "max(num_keys, 1)", "bvh", ("bvh",), "the triangle of each sorted key, -1 padding"),
+    Buffer("bvh_keys", "uint", "max(sort_keys, 1)", "bvh", ("bvh",), "Morton codes of the triangles, sorted"),
+    Buffer("bvh_values", "int", "max(sort_keys, 1)", "bvh", ("bvh",), "the triangle of each sorted key"),
+    Buffer("bvh_keys_swap", "uint", "max(sort_keys, 1)", "bvh", ("bvh",), "the radix passes' other key buffer"),
+    Buffer("bvh_values_swap", "int", "max(sort_keys, 1)", "bvh", ("bvh",), "the radix passes' other value buffer"),
+    Buffer(
+        "radix_counts",
+        "int",
+        "max(radix_digits * radix_groups, 1)",
+        "bvh",
+        ("bvh",),
+        "one radix pass's key counts per digit and block of keys, digit-major",
+    ),
+    Buffer(
+        "radix_offsets",
+        "int",
+        "radix_digits * radix_groups + 1",
+        "bvh",
+        ("bvh",),
+        "radix_counts' exclusive prefix sums, then their total",
+    ),
     Buffer(
         "bvh_tri_v",
         "float4",
@@ -514,14 +547,31 @@ BUFFERS = (
     ),
     Buffer("bvh_hi", "float4", "2 * max(num_leaves, 1)", "bvh", ("bvh", "trace"), "node box maxima"),
     Buffer(
+        "ray_counts",
+        "int",
+        "max(ray_runs, 1)",
+        "reflect",
+        ("reflect",),
+        "per run of REFLECT_RUN main-view pixels along a row: its pixels to trace",
+    ),
+    Buffer(
+        "ray_offsets",
+        "int",
+        "ray_runs + 1",
+        "reflect",
+        ("reflect", "host"),
+        "ray_counts' exclusive prefix sums (each run's first ray slot), then the rays' total",
+    ),
+    Buffer(
         "ray_origin",
         "float4",
         "max(num_rays, 1)",
         "reflect",
         ("trace", "reflect"),
-        "per main-view pixel: world-space origin of its reflected ray, w = its weight (0: none)",
+        "per traced ray (a dense list, up to a ray per main-view pixel): world-space origin, w = its weight (0: done)",
     ),
     Buffer("ray_dir", "float4", "max(num_rays, 1)", "reflect", ("trace", "reflect"), "unit world-space direction"),
+    Buffer("ray_pixel", "int", "max(num_rays, 1)", "reflect", ("reflect",), "the main-view pixel of each traced ray"),
     Buffer("ray_hit", "float4", "max(num_rays, 1)", "trace", ("reflect",), "(u, v, t, 0) of each ray's nearest hit"),
     Buffer("ray_hit_id", "int", "max(num_rays, 1)", "trace", ("reflect",), "each ray's hit triangle, -1 none"),
     Buffer(
@@ -530,7 +580,7 @@ BUFFERS = (
         "max(num_rays, 1)",
         "reflect",
         ("reflect",),
-        "per main-view pixel: rgb gathered along its rays, w = the pixel's reflectivity (0: not traced)",
+        "per traced ray: rgb gathered along it, w = its pixel's reflectivity",
     ),
     Buffer(
         "trace_flag",
@@ -596,14 +646,20 @@ class Sizes:
         tables (cube_sizes: each reflector's face size, in launch order).
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
-    num_keys, num_rays : the BVH's sorted keys and the traced rays per bounce (0: the frame
-        traces nothing); bvh_leaf, sort_block, max_bounces : the settings of those names.
+    num_keys, num_rays : the BVH's key slots (a power of two) and the traced rays per bounce
+        (0: the frame traces nothing); bvh_leaf, radix_bits, max_bounces : the settings of
+        those names; radix_block : keys per radix-sort work-group (wg_bvh x radix_run).
+    ray_runs : runs of REFLECT_RUN main-view pixels along rows that reflect.cl counts (0: the
+        frame traces nothing); traced_rays : the rays traced (`stats['traced_pixels']`; None:
+        one per main-view pixel, an upper bound).
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
     tex_mips : whether the textures get mip chains (RenderSettings.texture_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
     num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
     setup_slots : (view, triangle) pairs setup works on, every view's triangles less its
         excluded object's (None: every slot, an upper bound).
+    clip_slots : (view, vertex) pairs whose clip position vertex writes, every view's vertices
+        less its excluded object's (None: every view's every vertex, an upper bound).
     """
 
     num_verts: int
@@ -628,18 +684,35 @@ class Sizes:
     num_keys: int = 0
     num_rays: int = 0
     bvh_leaf: int = 4
-    sort_block: int = 256
+    radix_bits: int = 6
+    radix_block: int = 1024
     max_bounces: int = 0
+    ray_runs: int = 0
+    traced_rays: int | None = None
 
     @property
     def num_leaves(self) -> int:
         return self.num_keys // self.bvh_leaf
+
+    @property
+    def sort_keys(self) -> int:
+        """Keys the radix sort orders: one per triangle where the frame traces."""
+        return self.num_tris if self.num_keys else 0
+
+    @property
+    def radix_digits(self) -> int:
+        return 1 << self.radix_bits
+
+    @property
+    def radix_groups(self) -> int:
+        return -(-self.sort_keys // self.radix_block)
 
     cube_mips: bool = False
     tex_mips: bool = False
     samples: int = 1
     num_setup_groups: int = 0
     setup_slots: int | None = None
+    clip_slots: int | None = None
 
     @property
     def num_records(self) -> int:
@@ -686,6 +759,9 @@ class Sizes:
             num_pixels=self.pixels,
             num_cube_texels=self.num_cube_texels,
             num_leaves=self.num_leaves,
+            sort_keys=self.sort_keys,
+            radix_digits=self.radix_digits,
+            radix_groups=self.radix_groups,
             num_cube_mip_texels=self.num_cube_mip_texels,
             num_tex_mip_texels=self.num_tex_mip_texels,
             main_samples=self.main_pixels * self.samples if self.samples > 1 else 0,
@@ -706,19 +782,43 @@ class Sizes:
 TRACE_STEPS = 1 << 22
 
 
-def bvh_num_keys(num_tris: int, sort_block: int, leaf: int) -> int:
-    """Keys the BVH build sorts for `num_tris` triangles: a power of two, at least one sort
-    block and one leaf (bvh.cl pads the rest)."""
-    return max(1 << max(int(num_tris) - 1, 0).bit_length(), sort_block, leaf)
+def bvh_num_keys(num_tris: int, leaf: int) -> int:
+    """Key slots of the BVH over `num_tris` triangles: a power of two, at least one leaf
+    (bvh.cl pads the slots past the triangles)."""
+    return max(1 << max(int(num_tris) - 1, 0).bit_length(), leaf)
 
 
-def check_bvh(num_keys: int, leaf: int, stack: int) -> None:
-    """ValueError naming the knob when trace.cl could not walk the whole tree: its depth past
-    the stack (CLR_TRACE_STACK), or its nodes past CLR_TRACE_STEPS."""
-    num_leaves = num_keys // leaf
+# Bits of bvh.cl's Morton codes: the radix sort's passes cover them, CLR_RADIX_BITS a pass.
+MORTON_BITS = 30
+# common/scan.h: one work-group of WG_SCAN work-items, each scanning at most SCAN_RUN counts.
+WG_SCAN = 256
+SCAN_RUN = 4096
+
+
+def radix_shifts(radix_bits: int) -> range:
+    """The low bit of each radix pass's digit, least significant first."""
+    return range(0, MORTON_BITS, radix_bits)
+
+
+def check_scan(what: str, num_counts: int) -> None:
+    """ValueError when common/scan.h could not scan `num_counts` counts in one work-group."""
+    if num_counts > WG_SCAN * SCAN_RUN:
+        raise ValueError(f"{what}: {num_counts} counts to scan, past the {WG_SCAN * SCAN_RUN} one scan takes")
+
+
+def check_bvh(num_tris: int, settings) -> None:
+    """ValueError naming the knob when the BVH over `num_tris` triangles could not be built or
+    walked with `settings` (RenderSettings): the radix sort's counts past one scan, the tree's
+    depth past the stack (CLR_TRACE_STACK), or its nodes past CLR_TRACE_STEPS."""
+    s = settings
+    num_leaves = bvh_num_keys(num_tris, s.bvh_leaf) // s.bvh_leaf
+    radix_block = s.wg_bvh * s.radix_run
+    check_scan("settings.radix_bits", (1 << s.radix_bits) * -(-int(num_tris) // radix_block))
     depth = num_leaves.bit_length() - 1
-    if depth > stack:
-        raise ValueError(f"settings.trace_stack: a BVH over {num_keys} keys is {depth} levels deep, past {stack}")
+    if depth > s.trace_stack:
+        raise ValueError(
+            f"settings.trace_stack: a BVH over {num_tris} triangles is {depth} levels deep, past {s.trace_stack}"
+        )
     if 2 * num_leaves > TRACE_STEPS:
         raise ValueError(f"BVH of {num_leaves} leaves: past the {TRACE_STEPS // 2} that CLR_TRACE_STEPS walks")
 
@@ -729,10 +829,10 @@ def frame_buffers(sizes: Sizes) -> dict:
     # setup.cl counts every appended piece in counters[0], also past max_extra: the most
     # it can reach must stay within 32-bit ints too.
     check_count("counters", MAX_APPENDED_PER_TRIANGLE * sizes.num_views * sizes.num_tris, 4)
-    out = {}
+    out, names = {}, sizes.formula_names()
     for name in FRAME_BUFFERS:
         buf = BUFFER[name]
-        out[name] = (buf.itemsize, check_count(name, buf.elements(sizes), buf.itemsize))
+        out[name] = (buf.itemsize, check_count(name, buf.elements(sizes, names), buf.itemsize))
     return out
 
 
@@ -795,7 +895,7 @@ KERNELS = (
         "transform_vertices",
         "vertex",
         "CLR_WG_VERTEX",
-        _inputs("pos_model", "nrm_model", "vert_object", "objects", "views")
+        _inputs("pos_model", "nrm_model", "vert_object", "objects", "views", "view_info")
         + _outputs("pos_world", "nrm_world", "pos_clip")
         + _ints("num_verts", "num_views"),
     ),
@@ -940,18 +1040,35 @@ KERNELS = (
         "morton_codes",
         "bvh",
         "CLR_WG_BVH",
-        _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris", "num_keys"),
+        _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris"),
     ),
-    Kernel("sort_blocks", "bvh", "CLR_WG_SORT", _outputs("bvh_keys", "bvh_values")),
-    Kernel("sort_global", "bvh", "CLR_WG_BVH", _outputs("bvh_keys", "bvh_values") + _ints("k", "j")),
-    Kernel("sort_local", "bvh", "CLR_WG_SORT", _outputs("bvh_keys", "bvh_values") + _ints("k")),
+    Kernel(
+        "radix_count",
+        "bvh",
+        "CLR_WG_BVH",
+        _inputs("bvh_keys") + _outputs("radix_counts") + _ints("num_keys", "shift", "num_groups"),
+    ),
+    Kernel(
+        "radix_scan",
+        "bvh",
+        "CLR_WG_SCAN",
+        _inputs("radix_counts") + _outputs("radix_offsets") + _ints("num_counts"),
+    ),
+    Kernel(
+        "radix_scatter",
+        "bvh",
+        "CLR_WG_BVH",
+        _inputs("bvh_keys", "bvh_values", "radix_offsets")
+        + _outputs("bvh_keys_swap", "bvh_values_swap")
+        + _ints("num_keys", "shift", "num_groups"),
+    ),
     Kernel(
         "bvh_leaves",
         "bvh",
         "CLR_WG_BVH",
         _inputs("tris", "pos_world", "object_flags", "bvh_values")
         + _outputs("bvh_tri_v", "bvh_tri_id", "bvh_lo", "bvh_hi")
-        + _ints("num_leaves"),
+        + _ints("num_tris", "num_leaves"),
     ),
     Kernel("bvh_level", "bvh", "CLR_WG_BVH", _outputs("bvh_lo", "bvh_hi") + _ints("level_first")),
     Kernel(
@@ -962,12 +1079,30 @@ KERNELS = (
         + _outputs("ray_hit", "ray_hit_id")
         + _ints("num_rays", "num_leaves"),
     ),
+    Kernel("count_rays", "reflect", "CLR_WG_REFLECT", _inputs("view_info", "trace_flag") + _outputs("ray_counts")),
+    Kernel(
+        "scan_rays",
+        "reflect",
+        "CLR_WG_SCAN",
+        _inputs("ray_counts") + _outputs("ray_offsets", "stats") + _ints("num_runs"),
+    ),
     Kernel(
         "reflect_rays",
         "reflect",
         "CLR_WG_REFLECT",
-        _inputs("vis_id", "tris", "pos_clip", "pos_world", "nrm_world", "objects", "object_flags", "views", "view_info")
-        + _outputs("trace_flag", "ray_origin", "ray_dir", "trace_accum", "stats")
+        _inputs(
+            "vis_id",
+            "tris",
+            "pos_clip",
+            "pos_world",
+            "nrm_world",
+            "objects",
+            "object_flags",
+            "views",
+            "view_info",
+            "ray_offsets",
+        )
+        + _outputs("trace_flag", "ray_origin", "ray_dir", "ray_pixel", "trace_accum")
         + _floats("ray_offset"),
     ),
     Kernel(
@@ -996,7 +1131,7 @@ KERNELS = (
         "composite_rays",
         "reflect",
         "CLR_WG_REFLECT",
-        _inputs("trace_accum") + _outputs("rgb") + _ints("num_rays"),
+        _inputs("trace_accum", "ray_pixel") + _outputs("rgb") + _ints("num_rays"),
     ),
     # The streaming form (stream.cl): single-work-item kernels joined by channels.
     Kernel(
@@ -1153,7 +1288,10 @@ KNOBS = (
     ),
     Knob("CLR_WG_OUTPUT", "64", ("output.cl",), "wg_output"),
     Knob("CLR_WG_BVH", "64", ("bvh.cl",), "wg_bvh"),
-    Knob("CLR_SORT_BLOCK", "256", ("bvh.cl",), "sort_block"),
+    Knob("CLR_RADIX_BITS", "6", ("bvh.cl",), "radix_bits"),
+    Knob("CLR_RADIX_RUN", "16", ("bvh.cl",), "radix_run"),
+    Knob("CLR_WG_SCAN", str(WG_SCAN), ("common/scan.h",), host="fixed: one work-group scans a stage's counts"),
+    Knob("CLR_SCAN_RUN", str(SCAN_RUN), ("common/scan.h",), host="fixed; check_scan keeps the counts within it"),
     Knob("CLR_BVH_LEAF", "4", ("bvh.cl", "trace.cl"), "bvh_leaf"),
     Knob("CLR_WG_TRACE", "64", ("trace.cl",), "wg_trace"),
     Knob("CLR_TRACE_STACK", "32", ("trace.cl",), "trace_stack"),
@@ -1241,16 +1379,18 @@ def frame_traffic(s: Sizes) -> dict:
     slots = s.num_views * s.num_tris
     # The slots setup writes: its work-items' (no excluded object's) and the appended pieces.
     setup_written = (slots if s.setup_slots is None else s.setup_slots) + s.clipped_pieces
+    # The clip positions vertex writes and setup reads: none of a view's excluded object.
+    clip_written = s.num_views * s.num_verts if s.clip_slots is None else s.clip_slots
     box = b["rec_bbox"]
     # Every record's box and each appended piece's view tag, with the shared tables.
     record_scan = records * box + s.clipped_pieces * b["rec_edge_b"] + s.num_bins * b["bin_info"] + views + 4
     out = {
         "vertex": s.num_verts * (b["pos_model"] + b["nrm_model"] + b["vert_object"] + b["pos_world"] + b["nrm_world"])
-        + s.num_views * s.num_verts * b["pos_clip"]
+        + clip_written * b["pos_clip"]
         + objects
         + views,
         "setup": s.num_tris * b["tris"]
-        + s.num_views * s.num_verts * b["pos_clip"]
+        + clip_written * b["pos_clip"]
         + objects
         + views
         + s.num_setup_groups * b["setup_groups"]
@@ -1306,16 +1446,6 @@ def frame_traffic(s: Sizes) -> dict:
     return {stage: int(out[stage]) for stage in STAGES}
 
 
-def sort_launches(num_keys: int, sort_block: int) -> int:
-    """Launches of bvh.cl's bitonic sort over `num_keys` keys (powers of two): sort_blocks, then
-    per wider stage its steps of a block or more and one sort_local."""
-    launches, k = 1, 2 * sort_block
-    while k <= num_keys:
-        launches += (k // sort_block).bit_length() - 1 + 1
-        k *= 2
-    return launches
-
-
 def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
     """bvh, trace and reflect's compulsory bytes (zero where the frame traces nothing): the
     build's launches each read and write their keys, slots and boxes once; each bounce's
@@ -1323,32 +1453,43 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
     the tables a shade launch reads, per ray launch its rays and hits."""
     if not s.num_keys:
         return {"bvh": 0, "trace": 0, "reflect": 0}
-    keys, leaves, rays = s.num_keys, s.num_leaves, s.num_rays
+    keys, leaves = s.num_keys, s.num_leaves
+    rays = s.num_rays if s.traced_rays is None else s.traced_rays
     key_bytes = b["bvh_keys"] + b["bvh_values"]
+    # A radix pass: radix_count reads the keys, radix_scan its counts (writing offsets),
+    # radix_scatter keys, values and offsets (writing keys and values).
+    counts = s.radix_digits * s.radix_groups
+    radix = s.sort_keys * (b["bvh_keys"] + 2 * key_bytes) + counts * (b["radix_counts"] + 2 * b["radix_offsets"])
     box_bytes = b["bvh_lo"] + b["bvh_hi"]
     slot_bytes = 3 * b["bvh_tri_v"] + b["bvh_tri_id"]
     geometry = s.num_tris * b["tris"] + s.num_verts * b["pos_world"]
     bvh = (
         geometry
         + 2 * b["bvh_bounds"]
-        + keys * key_bytes  # morton_codes
-        + sort_launches(keys, s.sort_block) * 2 * keys * key_bytes
+        + s.sort_keys * key_bytes  # morton_codes
+        + len(radix_shifts(s.radix_bits)) * radix  # the radix passes
         + geometry
         + shared
-        + keys * (b["bvh_values"] + slot_bytes)
+        + s.sort_keys * b["bvh_values"]
+        + round_up(s.sort_keys, s.bvh_leaf) * slot_bytes
         + leaves * box_bytes  # bvh_leaves
         + 3 * leaves * box_bytes  # bvh_level: children read, parents written
     )
     tree = 2 * leaves * box_bytes + keys * slot_bytes
     ray_bytes = b["ray_origin"] + b["ray_dir"]
     trace = s.max_bounces * (rays * (ray_bytes + b["ray_hit"] + b["ray_hit_id"]) + tree)
+    # count_rays and reflect_rays read every main-view pixel's flag, scan_rays the run counts;
+    # the rest is per traced ray.
+    runs = s.ray_runs * (2 * b["ray_counts"] + 2 * b["ray_offsets"])
     reflect = (
-        rays * (b["vis_id"] + 2 * b["trace_flag"] + ray_bytes + b["trace_accum"])
+        2 * s.num_rays * b["trace_flag"]
+        + runs
+        + rays * (b["vis_id"] + b["trace_flag"] + ray_bytes + b["ray_pixel"] + b["trace_accum"])
         + geometry
         + s.num_verts * 32
         + shared
         + s.max_bounces * (rays * (2 * ray_bytes + b["ray_hit"] + b["ray_hit_id"] + 2 * b["trace_accum"]) + tables)
-        + rays * (b["trace_accum"] + 6 * b["rgb"])
+        + rays * (b["trace_accum"] + b["ray_pixel"] + 6 * b["rgb"])
     )
     return {"bvh": bvh, "trace": trace, "reflect": reflect}
 

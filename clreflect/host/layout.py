@@ -435,6 +435,14 @@ def setup_groups(packed: PackedScene, group_size: int) -> np.ndarray:
     return np.concatenate(rows).astype(np.int32)
 
 
+def clip_slots(packed: PackedScene) -> int:
+    """The (view, vertex) pairs whose clip position the vertex stage writes: every view's
+    vertices less its excluded object's."""
+    objects, counts = np.unique(packed.vert_object, return_counts=True)
+    per_object = dict(zip(objects.tolist(), counts.tolist()))
+    return sum(packed.num_verts - per_object.get(view.excluded_object, 0) for view in packed.views)
+
+
 def live_records(boxes: np.ndarray) -> int:
     """How many of the records with pixel rectangles `boxes` ((n, 4) int: x0, y0, x1, y1,
     inclusive) cover pixels; the others are empty slots (x0 > x1 or y0 > y1)."""
@@ -452,11 +460,15 @@ def frame_sizes(
     max_extra: int | None = None,
     pool_capacity: int | None = None,
     groups: np.ndarray | None = None,
+    clip_slots: int | None = None,
+    traced_rays: int | None = None,
 ) -> contract.Sizes:
     """The named sizes of a frame of `packed` under `plan` (contract.Sizes): what the buffer
     counts and the traffic model are written in. The measured ones (tile entries, clipped
-    pieces, live records) and the capacities come from the caller; `groups` is setup's
-    work-group table (`setup_groups`, computed when None)."""
+    pieces, live records, traced rays) and the capacities come from the caller; `groups` is
+    setup's work-group table (`setup_groups`, computed when None); `clip_slots` the traffic
+    model's count of clip positions written (`clip_slots()`; None: the upper bound, as the
+    buffer counts, which do not depend on it, need nothing more)."""
     if groups is None:
         groups = setup_groups(packed, settings.wg_setup)
     cam = packed.views[0]
@@ -481,16 +493,20 @@ def frame_sizes(
         max_extra=max_extra,
         pool_capacity=pool_capacity,
         chunk_log2=settings.bin_chunk_log2,
-        num_keys=contract.bvh_num_keys(packed.num_tris, settings.sort_block, settings.bvh_leaf) if packed.traces else 0,
+        num_keys=contract.bvh_num_keys(packed.num_tris, settings.bvh_leaf) if packed.traces else 0,
         num_rays=cam.width * cam.height if packed.traces else 0,
+        ray_runs=-(-cam.width // contract.CONSTANT["REFLECT_RUN"]) * cam.height if packed.traces else 0,
+        traced_rays=traced_rays,
         bvh_leaf=settings.bvh_leaf,
-        sort_block=settings.sort_block,
+        radix_bits=settings.radix_bits,
+        radix_block=settings.wg_bvh * settings.radix_run,
         max_bounces=settings.max_bounces if packed.traces else 0,
         cube_mips=settings.cube_filter == "trilinear",
         tex_mips=settings.texture_filter != "bilinear",
         samples=settings.samples,
         num_setup_groups=len(groups),
         setup_slots=int(np.sum(groups[:, 2] - groups[:, 1])),
+        clip_slots=clip_slots,
     )
 
 
