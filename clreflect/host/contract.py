@@ -348,6 +348,15 @@ BUFFERS = (
         "every texture's linear rgb texels, rows from the top, then TEXEL_RUN_SPARE zero texels",
     ),
     Buffer(
+        "tex_mips",
+        "float4",
+        "max(num_tex_mip_texels, 1)",
+        "host",
+        ("shade", "samples"),
+        "levels 1.. of each texture's mip chain (texture_filter trilinear), from its texels first texel on, "
+        "then TEXEL_RUN_SPARE zero texels",
+    ),
+    Buffer(
         "env_texels",
         "float4",
         "max(env_texels, 1)",
@@ -605,11 +614,13 @@ SCENE_BUFFERS = (
     "lights",
     "tex_table",
     "texels",
+    "tex_mips",
     "env_texels",
     "bvh_bounds",
 )
-# The scene tables uploaded whole; texels are written through a map (host/pipeline.py).
-WHOLE_SCENE_BUFFERS = tuple(name for name in SCENE_BUFFERS if name != "texels")
+# The scene tables uploaded whole; texels and their mip chains are written through a map
+# (host/pipeline.py).
+WHOLE_SCENE_BUFFERS = tuple(name for name in SCENE_BUFFERS if name not in ("texels", "tex_mips"))
 PLAN_BUFFERS = ("views", "view_info", "setup_groups", "tile_info", "bin_info")
 FRAME_BUFFERS = tuple(b.name for b in BUFFERS if b.name not in SCENE_BUFFERS + PLAN_BUFFERS)
 
@@ -642,6 +653,7 @@ class Sizes:
         frame traces nothing); traced_rays : the rays traced (`stats['traced_pixels']`; None:
         one per main-view pixel, an upper bound).
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
+    tex_mips : whether the textures get mip chains (RenderSettings.texture_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
     num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
     setup_slots : (view, triangle) pairs setup works on, every view's triangles less its
@@ -696,6 +708,7 @@ class Sizes:
         return -(-self.sort_keys // self.radix_block)
 
     cube_mips: bool = False
+    tex_mips: bool = False
     samples: int = 1
     num_setup_groups: int = 0
     setup_slots: int | None = None
@@ -732,6 +745,12 @@ class Sizes:
                 total += 6 * size * size
         return total
 
+    @property
+    def num_tex_mip_texels(self) -> int:
+        """tex_mips' texels: each texture's chain lies in its own level-0 span (common/texture.h),
+        then the spare texels of the texel runs."""
+        return self.num_texels + TEXEL_RUN_SPARE if self.tex_mips and self.num_texels else 0
+
     def formula_names(self) -> dict:
         names = {f.name: getattr(self, f.name) for f in fields(self)}
         names.update(
@@ -744,6 +763,7 @@ class Sizes:
             radix_digits=self.radix_digits,
             radix_groups=self.radix_groups,
             num_cube_mip_texels=self.num_cube_mip_texels,
+            num_tex_mip_texels=self.num_tex_mip_texels,
             main_samples=self.main_pixels * self.samples if self.samples > 1 else 0,
             pool_capacity=self.tile_entries if self.pool_capacity is None else self.pool_capacity,
             TEXEL_RUN_SPARE=TEXEL_RUN_SPARE,
@@ -948,6 +968,7 @@ KERNELS = (
             "lights",
             "tex_table",
             "texels",
+            "tex_mips",
             "env_texels",
             "cube_texels",
             "cube_mips",
@@ -995,6 +1016,7 @@ KERNELS = (
             "lights",
             "tex_table",
             "texels",
+            "tex_mips",
             "env_texels",
             "cube_texels",
             "cube_mips",
@@ -1284,6 +1306,18 @@ KNOBS = (
         host="fixed: the levels of scene.model's largest cube size, 4096",
     ),
     Knob(
+        "CLR_TEX_ANISO",
+        "1",
+        ("common/texture.h",),
+        host='program.build_options: scene.model.TEXTURE_ANISO with texture_filter "anisotropic"',
+    ),
+    Knob(
+        "CLR_MAX_TEX_LEVELS",
+        "27",
+        ("common/texture.h",),
+        host="fixed: the levels of the longest texture side a scene may hold, 2^26 (scene.model.MAX_TEXTURE_TEXELS)",
+    ),
+    Knob(
         "CLR_PREFETCH_AHEAD",
         "0",
         ("bin.cl", "common/target.h"),
@@ -1391,6 +1425,7 @@ def frame_traffic(s: Sizes) -> dict:
         + views
         + max(s.num_textures, 1) * b["tex_table"]
         + s.num_texels * b["texels"]
+        + s.num_tex_mip_texels * b["tex_mips"]
         + max(s.env_texels, 1) * b["env_texels"]
     )
     shade = 0
