@@ -37,8 +37,9 @@ class RenderSettings:
         Direct3D positions, each distinct triangle of a pixel shaded once (samples.cl); cube
         faces keep one.
     texture_filter : "bilinear" (each texture's own filter, bilinear or nearest, at full
-        resolution) or "trilinear" (each texture gets a mip chain when the scene is uploaded,
-        and each pixel samples the level its uv footprint covers, docs/reflections.md).
+        resolution), "trilinear" (each texture gets a mip chain when the scene is uploaded,
+        and each pixel samples the level its uv footprint covers) or "anisotropic" (up to 16
+        trilinear taps along the footprint's longer axis); docs/reflections.md.
     fast_math : build with -cl-fast-relaxed-math.
     initial_pool : initial tile-list pool capacity in entries (grows on overflow).
     initial_extra : initial capacity for clipped triangle pieces (grows on overflow).

@@ -112,7 +112,7 @@ class PackedScene:
 
     @property
     def tex_mips(self) -> np.ndarray:
-        """The device table of the textures' mip chains (texture_filter "trilinear"), laid out
+        """The device table of the textures' mip chains (texture_filter "trilinear" or "anisotropic"), laid out
         as `texels`, built on demand (for checks; the pipeline writes it into the mapped buffer)."""
         table = np.empty((self.num_texels + TEXEL_RUN_SPARE, 4), np.float32)
         write_tex_mips(self, table)
@@ -224,7 +224,7 @@ _MIP_CHAINS: "weakref.WeakKeyDictionary[Texture, tuple]" = weakref.WeakKeyDictio
 
 
 def texture_mip_chain(tex: Texture) -> tuple:
-    """Levels 1.. of `tex`'s mip chain (texture_filter "trilinear", common/texture.h), each
+    """Levels 1.. of `tex`'s mip chain (texture_filter "trilinear" or "anisotropic", common/texture.h), each
     (h, w, 3) float32, rows from the top: each side halved and rounded down (at least 1) down to
     1 x 1, every texel the box-filtered mean of the level above over its area (2 x 2 texels on
     even sides)."""

@@ -199,7 +199,7 @@ class Pipeline:
             layout.write_tex_mips(packed, mapped)
             mapped.base.release()
         else:
-            # Read only with texture_filter "trilinear": a stand-in.
+            # Read only with texture_filter "trilinear" or "anisotropic": a stand-in.
             self._buffer("tex_mips", 16, 1)
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
@@ -501,9 +501,9 @@ class Pipeline:
     def _traced_share(self, stats: np.ndarray) -> dict:
         """traced_fraction: the share of traced and hybrid reflectors' pixels whose reflected
         ray was traced (present where the scene has such reflectors)."""
-        candidates = int(stats[STAT_NAMES.index("trace_candidates")])
         if not self.packed.traces:
             return {}
+        candidates = int(stats[STAT_NAMES.index("trace_candidates")])
         return {"traced_fraction": int(stats[STAT_NAMES.index("traced_pixels")]) / max(candidates, 1)}
 
     def _read(self, name: str, shape, dtype, first_byte: int = 0) -> np.ndarray:

@@ -586,8 +586,8 @@ class Scene:
         replaces the renderer's `RenderSettings.cube_filter` for this scene; None keeps it.
     samples : samples per pixel (1, 4 or 8), which replaces `RenderSettings.samples` for this
         scene; None keeps it.
-    texture_filter : "bilinear" or "trilinear" (the textures' mip chains), which replaces
-        `RenderSettings.texture_filter` for this scene; None keeps it.
+    texture_filter : "bilinear", "trilinear" or "anisotropic" (the textures' mip chains),
+        which replaces `RenderSettings.texture_filter` for this scene; None keeps it.
     """
 
     camera: Camera
