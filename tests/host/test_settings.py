@@ -20,20 +20,16 @@ def reference(scene):
     return Renderer(settings=RenderSettings()).render(scene)
 
 
+# Knobs that do not interact share a build (each variant is a full program build, the suite's
+# main cost): every knob still takes a value other than the reference's in some variant, the
+# three lane widths included, and a failure names the variant's knobs.
 @pytest.mark.parametrize(
     "knobs",
     [
-        dict(tile_log2=3),
-        dict(bin_tiles_log2=1),
-        dict(bin_chunk_log2=0),
-        dict(bin_chunk_log2=1),
-        dict(bin_chunk_log2=10),
-        dict(bin_tiles_log2=4, tile_log2=3),
+        dict(tile_log2=3, bin_tiles_log2=4, bin_chunk_log2=0, shade_lanes=4),
+        dict(bin_tiles_log2=1, bin_chunk_log2=1, shade_lanes=8, wg_shade=4),
+        dict(bin_chunk_log2=10, shade_lanes=16, wg_shade=4, initial_pool=16, initial_extra=1),
         dict(wg_vertex=16, wg_setup=128, wg_bin=1, wg_raster=32, wg_shade=64, wg_output=16),
-        dict(shade_lanes=4),
-        dict(shade_lanes=8, wg_shade=4),
-        dict(shade_lanes=16, wg_shade=4),
-        dict(initial_pool=16, initial_extra=1),
     ],
     ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()),
 )
