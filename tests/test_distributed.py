@@ -112,7 +112,11 @@ def test_tune_settings_measured_on_the_workers(cluster, serial):
     scene = dataclasses.replace(room(None), camera=dataclasses.replace(room(None).camera, width=48, height=32))
     key, candidates = tune.measure_on(cluster, scene, grid, frames=1, warmup=0)
     assert key == tune.device_key(serial.device)
-    assert [c.knobs for c in candidates] == [k for k, _ in tune.grid_settings(grid)]
+    from clreflect.host.fitted import fitted_settings
+
+    assert candidates[0].is_default and candidates[0].settings == fitted_settings(serial.device.profile)
+    assert [c.knobs for c in candidates[1:]] == [k for k, _ in tune.grid_settings(grid)]
+    assert all(c.settings == dataclasses.replace(candidates[0].settings, **c.knobs) for c in candidates)
     assert all(c.median_ms > 0 for c in candidates)
 
 

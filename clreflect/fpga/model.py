@@ -233,7 +233,8 @@ def parse_budget(text: str) -> Budget:
 
 @dataclass
 class Candidate:
-    """A measured setting with its estimate: one row of the tune table."""
+    """A measured setting with its estimate: one row of the tune table (`is_default`: the
+    settings fitted to the device, which render where nothing is tuned)."""
 
     settings: RenderSettings
     knobs: dict
@@ -241,6 +242,7 @@ class Candidate:
     stage_ms: dict
     estimate: Estimate
     fits: bool = True
+    is_default: bool = False
 
 
 def choose(candidates: list, budget: Budget):

@@ -2,7 +2,10 @@
 
 A small grid of image-neutral knobs (tile size, binning granularity, shade lanes,
 work-group sizes: the knobs whose images are bit-identical, tests/host/test_settings.py)
-is rendered on the device. Each setting gets warm-up frames first (PoCL compiles a kernel
+is rendered on the device, each grid point applied to the settings fitted to the device
+(`clreflect.host.fitted`: what a user who never tunes renders with), and those fitted
+settings themselves as one more candidate, so that every run reports how far the fitted
+defaults are from the fastest setting it found. Each setting gets warm-up frames first (PoCL compiles a kernel
 per local size at its first launch, and overflow retries size the buffers), then the
 median over several frames, taken round-robin over the settings, of the summed
 device-event stage times. The fastest setting is stored per device and scene size class
@@ -117,6 +120,15 @@ def grid_settings(grid: dict, base: RenderSettings | None = None) -> list:
     return rows
 
 
+def with_default(rows: list, default: RenderSettings) -> list:
+    """`grid_settings` rows with `default` among them, as (knobs, settings, is_default): marked
+    where a grid point equals it, else first; its knobs are the grid knobs' values in it."""
+    marked = [(knobs, settings, settings == default) for knobs, settings in rows]
+    if any(is_default for *_, is_default in marked):
+        return marked
+    return [({name: getattr(default, name) for name in rows[0][0]}, default, True)] + marked
+
+
 def frame_counts(pipeline, stats: dict) -> fpga_model.FrameCounts:
     """The model's counts of the frame `pipeline` rendered last, with its measured stats and
     its records that cover pixels (the others are written as empty slots)."""
@@ -140,9 +152,16 @@ def _stage_ms(frame) -> dict:
 
 
 def measure(
-    scene: Scene, device, grid: dict | None = None, frames: int = 5, warmup: int = 2, show_progress: bool = False
+    scene: Scene,
+    device,
+    grid: dict | None = None,
+    frames: int = 5,
+    warmup: int = 2,
+    show_progress: bool = False,
+    base: RenderSettings | None = None,
 ) -> list:
-    """Renders `scene` under every grid setting on `device`; one `fpga_model.Candidate` each.
+    """Renders `scene` under every grid setting on `device`, and under `base` itself; one
+    `fpga_model.Candidate` each (`base`'s has `is_default`).
 
     The measured frames go round-robin over the settings, so that a change in the machine's
     load during the run affects every setting alike instead of the ones measured last.
@@ -155,28 +174,31 @@ def measure(
     frames : measured frames per setting (the median is kept).
     warmup : unmeasured frames first, per setting.
     show_progress : draw a progress bar on stderr, one step per frame.
+    base : the settings the grid points change (default: those fitted to `device`).
     """
     from tqdm import tqdm
 
+    from ..host.fitted import fitted_settings
     from ..host.pipeline import Pipeline
 
     check_int(frames, "frames", lo=1)
     check_int(warmup, "warmup", lo=0)
-    settings_grid = grid_settings(grid or DEFAULT_GRID)
+    base = base or fitted_settings(device.profile)
+    settings_grid = with_default(grid_settings(grid or DEFAULT_GRID, base), base)
     runs = []
     with tqdm(
         total=len(settings_grid) * (warmup + frames), desc="tune", unit="frame", disable=not show_progress
     ) as bar:
         bar.set_postfix_str("warm-up (builds the programs)")
-        for knobs, settings in settings_grid:
+        for knobs, settings, is_default in settings_grid:
             pipeline = Pipeline(device, settings)
             for _ in range(warmup):
                 pipeline.render(scene)
                 bar.update()
-            runs.append((knobs, settings, pipeline, [], {}))
+            runs.append((knobs, settings, is_default, pipeline, [], {}))
         bar.set_postfix_str("measuring")
         for _ in range(frames):
-            for _, _, pipeline, times, stats in runs:
+            for *_, pipeline, times, stats in runs:
                 frame = pipeline.render(scene)
                 # Kernel stages only: the counter clears are host writes, not a stage.
                 times.append(_stage_ms(frame))
@@ -185,11 +207,12 @@ def measure(
     return [_candidate(*run) for run in runs]
 
 
-def _candidate(knobs, settings, pipeline, times, stats) -> fpga_model.Candidate:
+def _candidate(knobs, settings, is_default, pipeline, times, stats) -> fpga_model.Candidate:
     """A setting's Candidate from its frames' kernel stage times and the last frame's stats."""
     return fpga_model.Candidate(
         settings=settings,
         knobs=knobs,
+        is_default=is_default,
         median_ms=statistics.median(sum(t.values()) for t in times),
         stage_ms={name: statistics.median(t[name] for t in times) for name in times[0]},
         estimate=fpga_model.estimate(settings, frame_counts(pipeline, stats)),
@@ -198,11 +221,14 @@ def _candidate(knobs, settings, pipeline, times, stats) -> fpga_model.Candidate:
 
 def _setting_task(renderer, shared, item) -> tuple:
     """(device key, Candidate) of one setting measured alone on a worker's device; `shared`
-    is (scene, frames, warmup), item (knobs, settings)."""
+    is (scene, frames, warmup), item (knobs, is_default): the knobs applied to the settings
+    fitted to the worker's device (`is_default`: those settings themselves)."""
+    from ..host.fitted import fitted_settings
     from ..host.pipeline import Pipeline
 
     scene, frames, warmup = shared
-    knobs, settings = item
+    knobs, is_default = item
+    settings = dataclasses.replace(fitted_settings(renderer.device.profile), **knobs)
     pipeline = Pipeline(renderer.device, settings)
     for _ in range(warmup):
         pipeline.render(scene)
@@ -211,14 +237,15 @@ def _setting_task(renderer, shared, item) -> tuple:
         frame = pipeline.render(scene)
         times.append(_stage_ms(frame))
         stats.update(frame.stats)
-    return device_key(renderer.device), _candidate(knobs, settings, pipeline, times, stats)
+    return device_key(renderer.device), _candidate(knobs, settings, is_default, pipeline, times, stats)
 
 
 def measure_on(
     engine, scene: Scene, grid: dict | None = None, frames: int = 5, warmup: int = 2, show_progress: bool = False
 ) -> tuple:
-    """(device key, Candidates): every grid setting measured as a task on `engine`'s workers,
-    each setting's frames back to back on one worker (not round-robin as `measure` does);
+    """(device key, Candidates): every grid setting, applied to the settings fitted to the
+    workers' device, and those fitted settings, measured as tasks on `engine`'s workers, each
+    setting's frames back to back on one worker (not round-robin as `measure` does);
     `show_progress` counts the settings on stderr.
 
     Raises SceneError when the workers have different devices: a tuning is per device.
@@ -227,16 +254,21 @@ def measure_on(
 
     check_int(frames, "frames", lo=1)
     check_int(warmup, "warmup", lo=0)
-    settings_grid = grid_settings(grid or DEFAULT_GRID)
-    results = [None] * len(settings_grid)
-    with tqdm(total=len(settings_grid), desc="tune", unit="setting", disable=not show_progress) as bar:
-        for i, result in engine.map_unordered(_setting_task, settings_grid, shared=(scene, frames, warmup)):
+    # The default is the knobs' empty change of the fitted settings, measured as a setting of its
+    # own (a grid point can equal it only once the workers' device is known).
+    items = [({}, True)] + [(knobs, False) for knobs, _ in grid_settings(grid or DEFAULT_GRID)]
+    results = [None] * len(items)
+    with tqdm(total=len(items), desc="tune", unit="setting", disable=not show_progress) as bar:
+        for i, result in engine.map_unordered(_setting_task, items, shared=(scene, frames, warmup)):
             results[i] = result
             bar.update()
     keys = sorted({key for key, _ in results})
     if len(keys) > 1:
         raise SceneError(f"tune: the workers have different devices ({'; '.join(keys)}); tune on one kind of machine")
-    return keys[0], [candidate for _, candidate in results]
+    candidates = [candidate for _, candidate in results]
+    names = list(candidates[1].knobs)
+    candidates[0].knobs = {name: getattr(candidates[0].settings, name) for name in names}
+    return keys[0], candidates
 
 
 def _read_store(path: Path) -> dict:
@@ -305,7 +337,8 @@ def tuned_or_fitted(device, scene: Scene | None = None) -> RenderSettings:
 
 
 def format_table(candidates: list, best, choice, budget: fpga_model.Budget) -> str:
-    """The tune table in Markdown: knobs, measured ms, estimated DSP / BRAM / bandwidth, fit."""
+    """The tune table in Markdown: knobs, measured ms, estimated DSP / BRAM / bandwidth, fit;
+    the fitted default, the fastest and the budget's choice marked."""
     knob_names = list(candidates[0].knobs)
     head = knob_names + ["measured ms", "est. DSP", "est. BRAM KiB", f"est. GB/s @{budget.fps:g} fps", "fits", ""]
     lines = [
@@ -314,6 +347,8 @@ def format_table(candidates: list, best, choice, budget: fpga_model.Budget) -> s
     ]
     for c in candidates:
         marks = []
+        if c.is_default:
+            marks.append("fitted default")
         if c is best:
             marks.append("fastest here (stored)")
         if c is choice:
@@ -389,6 +424,7 @@ def run(
     else:
         device, candidates = measure_on(engine, scene, knob_grid, frames=frames, show_progress=show_progress)
     best = min(candidates, key=lambda c: c.median_ms)
+    default = next(c for c in candidates if c.is_default)
     choice = fpga_model.choose(candidates, limits)
     path = store(device, scene, best, name)
     cam = scene.camera
@@ -399,6 +435,8 @@ def run(
         "",
         format_table(candidates, best, choice, limits),
         "",
+        f"fitted default (what renders without tune): {default.median_ms:.2f} ms, "
+        f"{default.median_ms / best.median_ms:.2f}x the fastest measured here",
         f"stored the fastest here in {path}",
     ]
     if budget:

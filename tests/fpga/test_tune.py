@@ -11,6 +11,7 @@ from clreflect.cli import main
 from clreflect.fpga import model as fpga_model
 from clreflect.fpga import tune
 from clreflect.host.device import Device
+from clreflect.host.fitted import fitted_settings
 from clreflect.scene.model import SceneError
 from clreflect.scenes.mirror import mirror_sphere
 from clreflect.settings import RenderSettings
@@ -41,12 +42,31 @@ def candidates(scene, device):
     return tune.measure(scene, device, GRID, frames=2, warmup=1)
 
 
-def test01_measure_covers_the_grid_with_stage_times(candidates):
-    assert [c.knobs for c in candidates] == [dict(tile_log2=t, shade_lanes=n) for t in (3, 4) for n in (4, 8)]
+def test01_measure_covers_the_grid_and_the_fitted_default_with_stage_times(candidates, device):
+    """The grid points change the settings fitted to the device, which are measured too (first,
+    unless a grid point equals them), so that a run shows what tuning gains over them."""
+    fitted = fitted_settings(device.profile)
+    (default,) = [c for c in candidates if c.is_default]
+    assert default.settings == fitted
+    grid = [dict(tile_log2=t, shade_lanes=n) for t in (3, 4) for n in (4, 8)]
+    assert [c.knobs for c in candidates] in (grid, [default.knobs] + grid)
     for c in candidates:
         assert set(c.stage_ms) == set(fpga_model.STAGES)
         assert c.median_ms > 0 and all(ms >= 0 for ms in c.stage_ms.values())
-        assert c.settings == RenderSettings(**c.knobs)
+        assert c.settings == dataclasses.replace(fitted, **c.knobs)
+
+
+def test15_the_fitted_default_is_added_only_where_no_grid_point_is_it():
+    base = RenderSettings(shade_lanes=8, wg_raster=8)
+    rows = tune.with_default(tune.grid_settings({"wg_raster": (4, 16)}, base), base)
+    assert [(knobs, is_default) for knobs, _, is_default in rows] == [
+        ({"wg_raster": 8}, True),
+        ({"wg_raster": 4}, False),
+        ({"wg_raster": 16}, False),
+    ]
+    rows = tune.with_default(tune.grid_settings({"wg_raster": (4, 8)}, base), base)
+    want = [({"wg_raster": 4}, False), ({"wg_raster": 8}, True)]
+    assert [(knobs, is_default) for knobs, _, is_default in rows] == want
 
 
 def test02_table_has_one_row_per_setting_and_marks_the_choice(candidates):
@@ -63,6 +83,7 @@ def test02_table_has_one_row_per_setting_and_marks_the_choice(candidates):
     for line in rows:
         assert len(line.strip("|").split("|")) == len(head)
     assert sum("fastest here" in line for line in rows) == 1
+    assert sum("fitted default" in line for line in rows) == 1
     assert sum("budget choice" in line for line in rows) == 1
 
 
@@ -204,7 +225,10 @@ def test09_cli_tune_stores_the_fastest_and_reports_the_choice(tmp_path, capsys, 
     captured = capsys.readouterr()
     out = captured.out
     assert "estimates" in out and "budget dsp=1000000, bram_kib=1000000.0: choice wg_raster=" in out
-    assert "tune: 100%" in captured.err and "6/6" in captured.err  # progress: 2 settings x (2 warm-up + 1)
+    fitted = fitted_settings(device.profile)
+    frames = 3 * len(tune.with_default(tune.grid_settings({"wg_raster": (4, 16)}, fitted), fitted))
+    assert "tune: 100%" in captured.err and f"{frames}/{frames}" in captured.err  # settings x (2 warm-up + 1)
+    assert re.search(r"fitted default \(what renders without tune\): [\d.]+ ms, [\d.]+x the fastest", out)
     data = json.loads(store_file.read_text())
     (entries,) = data["devices"].values()
     (entry,) = entries.values()
@@ -258,13 +282,11 @@ def test13_size_class_rounds_up_to_powers_of_four(scene):
 def test14_renderer_uses_the_stored_choice_only_when_asked(device, scene, candidates):
     from clreflect import Renderer
 
-    best = candidates[0]
-    assert best.settings != RenderSettings()
+    fitted = fitted_settings(device.profile)
+    best = next(c for c in candidates if c.settings not in (RenderSettings(), fitted))
     tune.store(device, scene, best, "test")
     assert Renderer(device, settings="tuned").pipeline.settings == best.settings
     assert RenderSettings.tuned(device) == best.settings
     # Without settings: the defaults fitted to the device (host/fitted.py), never the store.
-    from clreflect.host.fitted import fitted_settings
-
     assert Renderer(device).pipeline.settings == fitted_settings(Renderer(device).device.profile)
     assert Renderer(device, settings=RenderSettings()).pipeline.settings == RenderSettings()
