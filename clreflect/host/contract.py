@@ -1449,8 +1449,11 @@ def frame_traffic(s: Sizes) -> dict:
 def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
     """bvh, trace and reflect's compulsory bytes (zero where the frame traces nothing): the
     build's launches each read and write their keys, slots and boxes once; each bounce's
-    traversal reads its rays and the whole tree once; reflect reads the main view's pixels and
-    the tables a shade launch reads, per ray launch its rays and hits."""
+    traversal reads its rays and, at most once, the part of the tree its rays can reach; reflect
+    reads the main view's trace flags and, per ray launch, its rays and hits and the part of the
+    tables (geometry, textures) its rays can reach, at most what a shade launch reads. A hybrid
+    frame traces a few per cent of the mirror's pixels: its launches touch that share of the
+    tables, not all of them."""
     if not s.num_keys:
         return {"bvh": 0, "trace": 0, "reflect": 0}
     keys, leaves = s.num_keys, s.num_leaves
@@ -1476,19 +1479,34 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
         + 3 * leaves * box_bytes  # bvh_level: children read, parents written
     )
     tree = 2 * leaves * box_bytes + keys * slot_bytes
+    # A ray's walk: both children's boxes at about two nodes per level, and four leaves' slots
+    # (as bench/counts.py counts its operations).
+    ray_tree = 2 * max(leaves, 1).bit_length() * 2 * box_bytes + 4 * s.bvh_leaf * slot_bytes
     ray_bytes = b["ray_origin"] + b["ray_dir"]
-    trace = s.max_bounces * (rays * (ray_bytes + b["ray_hit"] + b["ray_hit_id"]) + tree)
+    trace = s.max_bounces * (rays * (ray_bytes + b["ray_hit"] + b["ray_hit_id"]) + min(tree, rays * ray_tree))
     # count_rays and reflect_rays read every main-view pixel's flag, scan_rays the run counts;
-    # the rest is per traced ray.
+    # the rest is per traced ray: reflect_rays rebuilds each ray's surface point from its
+    # pixel's triangle and corners, shade_hits lights each hit from its triangle's corners and
+    # two textures' bilinear taps (or the environment's, for a miss).
     runs = s.ray_runs * (2 * b["ray_counts"] + 2 * b["ray_offsets"])
+    corners = b["pos_world"] + b["nrm_world"]
+    surface = min(
+        geometry + s.num_verts * (b["pos_clip"] + b["nrm_world"]),
+        rays * (b["tris"] + 3 * (b["pos_clip"] + corners)),
+    )
+    every_hit = (1 + 2 * s.num_lights) * b["lights"] + max(s.num_textures, 1) * b["tex_table"] + shared
+    hit = b["tris"] + 3 * (corners + b["uvs"]) + 8 * b["texels"] + 4 * b["env_texels"]
     reflect = (
         2 * s.num_rays * b["trace_flag"]
         + runs
         + rays * (b["vis_id"] + b["trace_flag"] + ray_bytes + b["ray_pixel"] + b["trace_accum"])
-        + geometry
-        + s.num_verts * 32
+        + surface
         + shared
-        + s.max_bounces * (rays * (2 * ray_bytes + b["ray_hit"] + b["ray_hit_id"] + 2 * b["trace_accum"]) + tables)
+        + s.max_bounces
+        * (
+            rays * (2 * ray_bytes + b["ray_hit"] + b["ray_hit_id"] + 2 * b["trace_accum"])
+            + min(tables, every_hit + rays * hit)
+        )
         + rays * (b["trace_accum"] + b["ray_pixel"] + 6 * b["rgb"])
     )
     return {"bvh": bvh, "trace": trace, "reflect": reflect}

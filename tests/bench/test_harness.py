@@ -240,3 +240,50 @@ def test08_cli_bench_bad_input(tmp_path, capsys):
     assert err.count("\n") == 1 and "nope" in err
     assert main(["bench", "--scene", "standard", "--json", str(tmp_path / "no" / "r.json")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test09_tracing_stages_have_their_own_roofline_rows(renderer, ceilings):
+    """Issue 20 item 4: a frame that traces shows the BVH build, the traversal and the rays'
+    passes as stages of their own, with throughput and roofline fractions."""
+    for method in ("traced", "hybrid"):
+        scene = small_scene(method)
+        report = run_bench(scene, device=renderer.device, min_time=0.0, warmup=1, min_frames=2, roofline=ceilings)
+        rows = {r["name"]: r for r in report["stages"]}
+        assert {"bvh", "trace", "reflect"} <= set(rows), method
+        assert rows["bvh"]["unit"] == "keys" and rows["bvh"]["units"] == scene.num_tris
+        assert rows["trace"]["unit"] == rows["reflect"]["unit"] == "rays" and rows["trace"]["units"] > 0
+        for name in ("bvh", "trace", "reflect"):
+            row = rows[name]
+            assert row["launches"] >= 1 and row["bytes"] > 0 and row["ops"] > 0, (method, row)
+            assert row["bound"] in ("bandwidth", "compute") and row["fraction"] > 0, (method, row)
+        text = format_report(report)
+        assert all(f"\n{name} " in text for name in ("bvh", "trace", "reflect"))
+
+
+def test10_tracing_traffic_grows_with_the_traced_rays(renderer):
+    """A hybrid frame traces a few of the mirror's pixels: its ray launches touch what those
+    rays reach, not the whole texture and vertex tables (which alone outweigh the flag passes)."""
+    from clreflect.host import contract, layout
+
+    renderer.render(small_scene("hybrid"))
+    pipe = renderer.pipeline
+    p, s = pipe.packed, pipe.settings
+    main_pixels = p.views[0].width * p.views[0].height
+    tables = p.num_texels * 16 + p.num_verts * (16 + 16 + 8) + p.num_tris * 16
+    assert tables > 4 * main_pixels * 4  # the tables would dominate a model that counted them per launch
+
+    def reflect_bytes(rays):
+        return contract.frame_traffic(layout.frame_sizes(p, pipe.plan, s, traced_rays=rays))["reflect"]
+
+    runs = -(-p.views[0].width // contract.CONSTANT["REFLECT_RUN"]) * p.views[0].height
+    # No ray: the two passes over the pixels' flags, the run counts and offsets, the small tables.
+    assert reflect_bytes(0) <= 2 * main_pixels * 4 + 4 * (runs + 1) * 4 + 16 * 1024
+    # Each ray adds at most: its pixel's id and flag, its list entries (origin, direction,
+    # pixel, accumulator), its surface's triangle and three corners (clip, world position,
+    # normal); per bounce its ray read and rewritten, its hit and hit id, the accumulator read
+    # and written, the hit's triangle and corners (position, normal, uv), two textures'
+    # bilinear taps and the environment's; then the accumulator, pixel and rgb composited.
+    surface = 4 + 4 + (16 + 16 + 4 + 16) + 16 + 3 * (16 + 16 + 16)
+    bounce = 2 * 32 + 16 + 4 + 2 * 16 + 16 + 3 * (16 + 16 + 8) + 8 * 16 + 4 * 16
+    per_ray = surface + s.max_bounces * bounce + 16 + 4 + 6 * 4
+    assert 0 < reflect_bytes(10) - reflect_bytes(0) <= 10 * per_ray
