@@ -2,7 +2,9 @@
 
 For each scene the grid is method x cube size x resolution x tessellation x cube filter x
 samples per pixel (sphere-shaped reflectors are rebuilt with each segment count; other
-reflectors have one level; the filters and sample counts default to bilinear and 1). The
+reflectors have one level; the filters and sample counts default to bilinear and 1; `traced`,
+which renders no cube map, is one point per level with cube_size None). Every method of
+`quality.METHODS` is swept by default, `hybrid` and `traced` among them. The
 error is `clreflect.reference.accuracy.mirror_error` (mean absolute linear-RGB difference over the
 mirror's pixels) against the ray-traced truth of the *finest* tessellation at that
 resolution, so coarse spheres pay for their facets; a grid with more than one sample per
@@ -79,6 +81,11 @@ def _tessellated(scene, segments):
 
 def _has_sphere(scene) -> bool:
     return any(o.is_reflective and sphere_radius(o.mesh) is not None for o in scene.objects)
+
+
+def _method_cube_sizes(method: str, cube_sizes) -> tuple:
+    """The cube sizes a method is swept at: `traced` renders no cube map, so one point (None)."""
+    return (None,) if method == "traced" else tuple(cube_sizes)
 
 
 def pareto(rows: list) -> list:
@@ -186,7 +193,7 @@ def sweep_scene(
             (seg, method, size, cube_filter, n)
             for seg in levels
             for method in methods
-            for size in cube_sizes
+            for size in _method_cube_sizes(method, cube_sizes)
             for cube_filter in filters
             for n in samples
         ]
@@ -267,7 +274,8 @@ def grid_size(
     total = 0
     for name in names:
         levels = len(segments) if _has_sphere(load_bench_scene(name)[2]) else 1
-        points = len(resolutions) * levels * len(methods) * len(cube_sizes) * len(filters) * len(samples)
+        per_level = sum(len(_method_cube_sizes(m, cube_sizes)) for m in methods)
+        points = len(resolutions) * levels * per_level * len(filters) * len(samples)
         total += points + 1
     return total
 
@@ -281,8 +289,9 @@ def write_tables(rows: list, csv_path, json_path) -> None:
     Path(json_path).write_text(json.dumps({"schema_version": 1, "rows": rows}, indent=1))
 
 
-def plot(rows: list, path) -> None:
-    """The chart: one panel per scene, time per frame (x) against mirror MAE (y, log)."""
+def plot(rows: list, path) -> list:
+    """The chart: one panel per scene, time per frame (x) against mirror MAE (y, log), one
+    series per method; returns the methods drawn, in legend order."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -292,9 +301,11 @@ def plot(rows: list, path) -> None:
     cols = min(2, len(scenes))
     nrows = -(-len(scenes) // cols)
     fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols, 3.6 * nrows), squeeze=False)
+    # Not red for any method: the auto set-up is the red star.
     colors = dict(
-        zip(METHODS, ("tab:gray", "tab:orange", "tab:purple", "tab:blue", "tab:green", "tab:red", "tab:brown"))
+        zip(METHODS, ("tab:gray", "tab:orange", "tab:purple", "tab:blue", "tab:green", "tab:cyan", "tab:brown"))
     )
+    drawn = []
     markers = {res: m for res, m in zip(sorted({(r["width"], r["height"]) for r in rows}), "o^sD")}
     for ax, scene in zip(axes.flat, scenes):
         grid = [r for r in rows if r["scene"] == scene and not r["auto"]]
@@ -302,6 +313,7 @@ def plot(rows: list, path) -> None:
             for res, marker in markers.items():
                 pts = [r for r in grid if r["method"] == method and (r["width"], r["height"]) == res]
                 if pts:
+                    drawn += [] if method in drawn else [method]
                     ax.scatter(
                         [r["ms"] for r in pts],
                         [r["mae"] for r in pts],
@@ -344,6 +356,7 @@ def plot(rows: list, path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
+    return drawn
 
 
 def run_sweep(

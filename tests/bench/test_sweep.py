@@ -54,3 +54,30 @@ def test03_samples_and_filter_are_dimensions_graded_against_the_box_filtered_tru
     # Against the box-filtered truth the filtered lookup is the closer one.
     assert grid["trilinear", 1]["mae"] < grid["bilinear", 1]["mae"]
     assert len({r["ms"] for r in grid.values()}) == 4
+
+
+def test04_traced_and_hybrid_are_on_the_chart(renderer, tmp_path):
+    """Issue 20 item 3: both tracing methods are swept by default and drawn; traced, which
+    renders no cube map, is one point per tessellation, at the truth (the sphere is convex,
+    so the truth's one bounce is what traced's two show)."""
+    import inspect
+
+    from clreflect.bench.sweep import grid_size, run_sweep
+
+    for function in (sweep_scene, run_sweep, grid_size):
+        assert {"hybrid", "traced"} <= set(inspect.signature(function).parameters["methods"].default)
+    axes = dict(methods=("depth", "hybrid", "traced"), cube_sizes=(16, 32), resolutions=((48, 36),), segments=(12,))
+    rows = sweep_scene("mirror_sphere", renderer, max_error=0.5, min_time=0.0, **axes)
+    assert grid_size(["mirror_sphere"], **axes) == len(rows) == 2 + 2 + 1 + 1
+    grid = [r for r in rows if not r["auto"]]
+    assert sorted((r["method"], r["cube_size"] or 0) for r in grid) == [
+        ("depth", 16),
+        ("depth", 32),
+        ("hybrid", 16),
+        ("hybrid", 32),
+        ("traced", 0),
+    ]
+    (traced,) = [r for r in grid if r["method"] == "traced"]
+    assert traced["cube_size"] is None and traced["mae"] <= 0.002 and traced["pareto"]
+    assert all(traced["mae"] < r["mae"] for r in grid if r is not traced)
+    assert plot(rows, tmp_path / "s.png") == ["depth", "hybrid", "traced"]

@@ -176,3 +176,19 @@ def test_convexity_decides_which_reflectors_may_reflect_themselves():
         faces=np.vstack([sphere.faces, sphere.faces + len(sphere.positions)]),
     )
     assert not is_convex(Object(two))
+
+
+def test_traced_and_hybrid_are_candidates_of_quality_auto():
+    """Issue 20 item 3: `quality = "auto"` weighs both tracing methods: hybrid at every cube
+    size, traced once (it renders no cube map); a budget below what any cube map can reach
+    takes traced."""
+    from clreflect.reference.quality import CUBE_SIZES, choose, ranked_candidates
+
+    scene = flat_mirror(64, "box", width=160, height=120)
+    ((_, candidates),) = ranked_candidates(scene)
+    methods = [method for _, _, method, _, _ in candidates]
+    assert methods.count("hybrid") == len(CUBE_SIZES) and methods.count("traced") == 1
+    (choice,) = choose(scene, 1e-3)
+    assert choice.method == "traced" and choice.meets_budget
+    cube_errors = [err for _, err, method, _, _ in candidates if method != "traced"]
+    assert min(cube_errors) > 1e-3
