@@ -57,8 +57,9 @@ CUBE_SIZES = (64, 128, 256, 512)
 # Calibration of the error model (upper envelope of the sweep; see the module docstring).
 # traced and hybrid are not fitted to a sweep: traced's floor is the textures' filtering (its
 # measured MAE on the mirror scenes is below 1e-5; 5e-4 leaves room for magnified textures),
-# hybrid keeps depth's floor and half its resolution term (it traces where the march is
-# worst: on the mirror ball at 256 it removed 60 % of depth's error).
+# hybrid keeps depth's envelope: it is depth's image wherever the march answers and traced's
+# where it traces, so its error is at most depth's, and as large where it traces nothing (a
+# flat mirror: 0.036 at 160 x 120, cube 64, where half depth's resolution term predicted 0.021).
 FLOOR = {
     "classic": 0.214,
     "paper": 0.152,
@@ -69,7 +70,7 @@ FLOOR = {
     "traced": 0.0005,
 }
 OFF = {"classic": 0.924, "paper": 0.0, "sphere": 0.0, "box": 0.0, "depth": 0.0, "hybrid": 0.0, "traced": 0.0}
-RES = {"classic": 0.0, "paper": 0.0028, "sphere": 0.0, "box": 0.022, "depth": 0.030, "hybrid": 0.015, "traced": 0.0}
+RES = {"classic": 0.0, "paper": 0.0028, "sphere": 0.0, "box": 0.022, "depth": 0.030, "hybrid": 0.030, "traced": 0.0}
 TESS, TESS_EXPONENT, TESS_REF = 0.05, 2.64, 24
 SEGMENT_STEPS = (12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384)
 # Relative extra cost per mirror pixel of a lookup (the depth march's taps, in pixel units).

@@ -192,3 +192,19 @@ def test_traced_and_hybrid_are_candidates_of_quality_auto():
     assert choice.method == "traced" and choice.meets_budget
     cube_errors = [err for _, err, method, _, _ in candidates if method != "traced"]
     assert min(cube_errors) > 1e-3
+
+
+def test_quality_models_hybrid_no_better_than_depth_where_it_traces_nothing(two_bounces):
+    """The auto model is an upper envelope: on a flat mirror hybrid traces no pixel (the march
+    answers everywhere), so its error is depth's, resolution term and all, and the model must
+    not predict less."""
+    from clreflect.reference.quality import ranked_candidates
+
+    scene = flat_mirror(64, "hybrid", width=160, height=120)
+    image = two_bounces.render(scene)
+    assert image.stats["traced_pixels"] == 0
+    measured = mirror_error(image.rgb, render_truth(scene, max_bounces=2, self_hits=True))["mae"]
+    ((_, candidates),) = ranked_candidates(scene)
+    predicted = {(method, size): err for _, err, method, size, _ in candidates}
+    assert measured <= predicted["hybrid", 64]
+    assert predicted["hybrid", 64] >= predicted["depth", 64]
