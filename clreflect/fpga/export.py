@@ -47,7 +47,7 @@ MACRO_DOC = {
     "CLR_MARCH_STEPS": "linear steps of the `depth` reflection march (shade.cl)",
     "CLR_MARCH_REFINE": "secant refinements of the `depth` march (shade.cl)",
     "CLR_CUBE_NEAREST": "defined: nearest-texel reflection lookups; undefined: bilinear (shade.cl)",
-    "CLR_WG_BVH": "required work-group size of morton_codes, radix_count, radix_scatter, bvh_leaves and bvh_level "
+    "CLR_WG_BVH": "required work-group size of morton_codes, radix_count, radix_scatter, bvh_leaves and bvh_levels "
     "(bvh.cl)",
     "CLR_RADIX_BITS": "digit bits per radix-sort pass of the 30-bit Morton codes (bvh.cl)",
     "CLR_RADIX_RUN": "keys each work-item of a radix-sort group counts and scatters (bvh.cl)",

@@ -1070,7 +1070,7 @@ KERNELS = (
         + _outputs("bvh_tri_v", "bvh_tri_id", "bvh_lo", "bvh_hi")
         + _ints("num_tris", "num_leaves"),
     ),
-    Kernel("bvh_level", "bvh", "CLR_WG_BVH", _outputs("bvh_lo", "bvh_hi") + _ints("level_first")),
+    Kernel("bvh_levels", "bvh", "CLR_WG_BVH", _outputs("bvh_lo", "bvh_hi") + _ints("level_first")),
     Kernel(
         "trace_nearest",
         "trace",
@@ -1476,7 +1476,7 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
         + s.sort_keys * b["bvh_values"]
         + round_up(s.sort_keys, s.bvh_leaf) * slot_bytes
         + leaves * box_bytes  # bvh_leaves
-        + 3 * leaves * box_bytes  # bvh_level: children read, parents written
+        + 3 * leaves * box_bytes  # bvh_levels: children read, parents written (at most)
     )
     tree = 2 * leaves * box_bytes + keys * slot_bytes
     # A ray's walk: both children's boxes at about two nodes per level, and four leaves' slots

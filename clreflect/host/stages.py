@@ -241,8 +241,8 @@ class BvhStage(Stage):
     Launches (bvh.cl): morton_codes; an LSD radix sort of the num_tris keys, per pass
     radix_count, radix_scan and radix_scatter, bvh_keys / bvh_values and their _swap buffers
     trading places between passes (morton_codes writes to the pair the first pass reads, so
-    that the last pass lands in bvh_keys / bvh_values); bvh_leaves; bvh_level per level,
-    bottom up.
+    that the last pass lands in bvh_keys / bvh_values); bvh_leaves; bvh_levels bottom up,
+    each launch joining log2(local size) + 1 levels (the levels a work-group's nodes span).
     """
 
     name, kernel_name = "bvh", "bvh_leaves"
@@ -253,7 +253,7 @@ class BvhStage(Stage):
         self.radix_count = Launcher(program, "radix_count")
         self.radix_scan = Launcher(program, "radix_scan")
         self.radix_scatter = Launcher(program, "radix_scatter")
-        self.level = Launcher(program, "bvh_level")
+        self.levels = Launcher(program, "bvh_levels")
         self.radix_bits, self.radix_block, self.leaf = radix_bits, local_size * radix_run, leaf
 
     def enqueue(self, queue, b, num_tris, num_keys, wait_for=()):
@@ -286,10 +286,10 @@ class BvhStage(Stage):
         events.append(("bvh_leaves", self._enqueue(queue, (num_leaves,), args, [events[-1][1]])))
         level = num_leaves // 2
         while level >= 1:
-            events.append(
-                ("bvh_level", self.level(queue, (level,), wg, dict(args, level_first=level), [events[-1][1]]))
-            )
-            level //= 2
+            bound = dict(args, level_first=level)
+            events.append(("bvh_levels", self.levels(queue, (level,), wg, bound, [events[-1][1]])))
+            # A work-group of local_size nodes finished the levels up to its subtree's root.
+            level //= 2 * self.local_size
         return events
 
 

@@ -24,7 +24,9 @@
  * radix_count (a group per CLR_RADIX_BLOCK keys, num_groups of them), radix_scan (one
  * group), radix_scatter (as radix_count), the host swapping bvh_keys / bvh_values with their
  * _swap buffers between passes so that the last pass lands in bvh_keys; bvh_leaves (a
- * work-item per leaf); bvh_level once per level below the leaves, bottom up. The sort is an
+ * work-item per leaf); bvh_levels bottom up, each launch a level's nodes and, within each
+ * work-group of CLR_WG_BVH of them, their ancestors up to log2(CLR_WG_BVH) levels above (so
+ * 4096 leaves take 2 launches, not 12: each launch costs more than its work). The sort is an
  * LSD radix sort, stable, so equal codes keep the triangles' order: per block, each work-item
  * counts its run of keys' digits in its own column of local memory; the scan turns the
  * blocks' counts into where each (digit, block) starts; the scatter writes each run's keys
@@ -226,14 +228,46 @@ void bvh_leaves(__global const int4 *restrict tris,
     bvh_hi[num_leaves + leaf] = hi;
 }
 
-/* Nodes [level_first, 2 level_first): each the union of its two children's boxes. */
+/* Nodes [level_first, 2 level_first) (level_first a power of two), each the union of its two
+ * children's boxes, and then, per work-group, the parents of its nodes, their parents, ... in
+ * local memory, as long as the group has two nodes to join and the level exists: a work-group
+ * of CLR_WG_BVH nodes finishes log2(CLR_WG_BVH) levels above them, and the host's next launch
+ * starts at level_first / (2 CLR_WG_BVH). Node k of a level's first index f has its parent at
+ * f / 2 + k / 2, so a group's nodes' ancestors stay the group's. */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BVH, 1, 1)))
-void bvh_level(__global float4 *restrict bvh_lo, __global float4 *restrict bvh_hi, int level_first)
+void bvh_levels(__global float4 *restrict bvh_lo, __global float4 *restrict bvh_hi, int level_first)
 {
-    int i = get_global_id(0);
-    if (i >= level_first)
-        return;
-    int node = level_first + i;
-    bvh_lo[node] = CLR_MIN(bvh_lo[2 * node], bvh_lo[2 * node + 1]);
-    bvh_hi[node] = CLR_MAX(bvh_hi[2 * node], bvh_hi[2 * node + 1]);
+    __local float4 group_lo[CLR_WG_BVH], group_hi[CLR_WG_BVH];
+    int item = get_local_id(0);
+    /* This item's node's place in its level, and the group's first place. */
+    int place = get_global_id(0), first_place = get_group_id(0) * CLR_WG_BVH;
+    float4 lo = (float4)(CLR_BVH_FAR), hi = (float4)(-CLR_BVH_FAR);
+    if (place < level_first) {
+        int node = level_first + place;
+        lo = CLR_MIN(bvh_lo[2 * node], bvh_lo[2 * node + 1]);
+        hi = CLR_MAX(bvh_hi[2 * node], bvh_hi[2 * node + 1]);
+        bvh_lo[node] = lo;
+        bvh_hi[node] = hi;
+    }
+    group_lo[item] = lo;
+    group_hi[item] = hi;
+    int first = level_first;
+    for (int width = CLR_WG_BVH / 2; width >= 1; width /= 2) {
+        barrier(CLK_LOCAL_MEM_FENCE);
+        first /= 2;
+        first_place /= 2;
+        if (item < width) {
+            lo = CLR_MIN(group_lo[2 * item], group_lo[2 * item + 1]);
+            hi = CLR_MAX(group_hi[2 * item], group_hi[2 * item + 1]);
+        }
+        barrier(CLK_LOCAL_MEM_FENCE);
+        if (item < width) {
+            group_lo[item] = lo;
+            group_hi[item] = hi;
+            if (first_place + item < first) {
+                bvh_lo[first + first_place + item] = lo;
+                bvh_hi[first + first_place + item] = hi;
+            }
+        }
+    }
 }

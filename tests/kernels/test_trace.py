@@ -132,6 +132,30 @@ def test_every_box_bounds_its_children_and_its_triangles(built):
     np.testing.assert_array_equal(hi[inner], np.maximum(hi[2 * inner], hi[2 * inner + 1]))
 
 
+@pytest.mark.parametrize("wg_bvh, num_tris", [(4, 5), (4, 1000), (16, 3), (64, 2000), (64, 20000)])
+def test_the_inner_boxes_equal_numpys_unions_whatever_the_launches(renderer, wg_bvh, num_tris):
+    """bvh_levels joins a level and, per work-group, the levels above it: the tree of every
+    size and group width (one partial group, several launches) equals NumPy's bottom-up union
+    of the leaf boxes, and its launches are as few as each group's subtree allows."""
+    rng = np.random.default_rng(num_tris)
+    corners = rng.uniform(-3, 3, (num_tris, 1, 3)) + rng.normal(0, 0.2, (num_tris, 3, 3))
+    tracer = RayTracer(renderer.device, RenderSettings(wg_bvh=wg_bvh, radix_run=4))
+    tracer.build(corners.reshape(-1, 3), np.arange(3 * num_tris).reshape(-1, 3))
+    n = tracer.num_leaves
+    lo = tracer.read("bvh_lo", np.float32, (2 * n, 4))
+    hi = tracer.read("bvh_hi", np.float32, (2 * n, 4))
+    expect_lo, expect_hi = lo.copy(), hi.copy()
+    for node in range(n - 1, 0, -1):
+        expect_lo[node] = np.minimum(expect_lo[2 * node], expect_lo[2 * node + 1])
+        expect_hi[node] = np.maximum(expect_hi[2 * node], expect_hi[2 * node + 1])
+    np.testing.assert_array_equal(lo[1:n, :3], expect_lo[1:n, :3])
+    np.testing.assert_array_equal(hi[1:n, :3], expect_hi[1:n, :3])
+    # The tree has log2(n) levels above the leaves; a launch joins log2(wg_bvh) + 1 of them.
+    levels = n.bit_length() - 1
+    launches = [name for name, _ in tracer.build_events if name == "bvh_levels"]
+    assert len(launches) == -(-levels // (wg_bvh.bit_length()))
+
+
 def test_nearest_hits_equal_embree_away_from_edges(built):
     tracer, positions, faces = built
     origins, dirs = random_rays(20000)
