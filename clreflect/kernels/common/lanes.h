@@ -77,12 +77,28 @@ static inline int lanes_ends_min(lane_int x)
 #endif
 }
 
-/* Lane l: element idx[l] & (CLR_SHADE_LANES - 1) of `table` (a vector built from the table's
- * elements at lane indices: one permute instruction where the target has one, e.g. AVX2's
- * vpermps, AVX-512's vpermps, AVX's vpermilps at 4 lanes; OpenCL's shuffle() is an
- * out-of-line call on PoCL 3.0). */
+/* Lane l: element idx[l] & (CLR_SHADE_LANES - 1) of `table`: the target's permute where the
+ * host enabled one at this width (common/target.h; at 16 lanes on AVX2 each half of the result
+ * from both halves of the table, chosen by bit 3 of its indices), else a vector built from the
+ * table's elements at lane indices (OpenCL's shuffle() is an out-of-line call on PoCL 3.0). */
 static inline lane_float lanes_lookup(lane_float table, lane_int idx)
 {
+#if CLR_SHADE_LANES == 16 && defined(CLR_PERMUTE16)
+    return CLR_PERMUTE16(table, idx);
+#elif CLR_SHADE_LANES == 16 && defined(CLR_PERMUTE8)
+    float8 low = table.lo, high = table.hi;
+    int8 idx_lo = idx.lo, idx_hi = idx.hi;
+    float8 lo_low = CLR_PERMUTE8(low, idx_lo), lo_high = CLR_PERMUTE8(high, idx_lo);
+    float8 hi_low = CLR_PERMUTE8(low, idx_hi), hi_high = CLR_PERMUTE8(high, idx_hi);
+    lane_floats result;
+    result.v.lo = (idx_lo & 8) != 0 ? lo_high : lo_low;
+    result.v.hi = (idx_hi & 8) != 0 ? hi_high : hi_low;
+    return result.v;
+#elif CLR_SHADE_LANES == 8 && defined(CLR_PERMUTE8)
+    return CLR_PERMUTE8(table, idx);
+#elif CLR_SHADE_LANES == 4 && defined(CLR_PERMUTE4)
+    return CLR_PERMUTE4(table, idx);
+#else
     idx &= (lane_int)(CLR_SHADE_LANES - 1);
 #if CLR_SHADE_LANES == 16
     return (float16)(table[idx.s0], table[idx.s1], table[idx.s2], table[idx.s3], table[idx.s4], table[idx.s5],
@@ -93,6 +109,7 @@ static inline lane_float lanes_lookup(lane_float table, lane_int idx)
                     table[idx.s6], table[idx.s7]);
 #else
     return (float4)(table[idx.s0], table[idx.s1], table[idx.s2], table[idx.s3]);
+#endif
 #endif
 }
 

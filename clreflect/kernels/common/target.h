@@ -15,6 +15,10 @@
  *                        at 4 and 8 lanes (and at 16 on AVX as two halves). The host sets them where PoCL compiles for a CPU
  *                        with those extensions; where the compiler does not target them after
  *                        all (its own macros), the portable path is taken.
+ *                        At either level >= 1 also the lane permutes of lanes.h's
+ *                        lanes_lookup: AVX2's vpermps at 8 lanes (16 lanes as two halves),
+ *                        AVX-512F's at 16, AVX's vpermilvarps at 4, where the compiler
+ *                        targets those extensions (docs/performance.md, row 130).
  *
  * The estimates are written per width (4, 8, 16 floats) as macros, so that no vector wider
  * than the hardware's crosses a function call. Macros evaluate their argument more than once:
@@ -65,6 +69,21 @@
 #define CLR_FLOOR8(x) __builtin_ia32_roundps256((x), 0x09)
 #define CLR_FLOOR4(x) __builtin_ia32_roundps((x), 0x09)
 #define CLR_FLOOR16(x) ((float16)(__builtin_ia32_roundps256((x).lo, 0x09), __builtin_ia32_roundps256((x).hi, 0x09)))
+#endif
+
+/* Lane l of the result: lane i[l] of t (the instructions read the low 3, 4 or 2 bits of each
+ * index). A vector built from t's elements at lane indices, the portable form, becomes one of
+ * these only where the compiler extracts the indices in the lookup's own basic block: the
+ * texture sampler's runs, which test whether a second run part is needed, had most of their
+ * lookups go through the stack instead (~25 instructions each). */
+#if CLR_ESTIMATES >= 1 && defined(__AVX512F__)
+#define CLR_PERMUTE16(t, i) __builtin_ia32_permvarsf512((t), (i))
+#endif
+#if CLR_ESTIMATES >= 1 && defined(__AVX2__)
+#define CLR_PERMUTE8(t, i) __builtin_ia32_permvarsf256((t), (i))
+#endif
+#if CLR_ESTIMATES >= 1 && defined(__AVX__)
+#define CLR_PERMUTE4(t, i) __builtin_ia32_vpermilvarps((t), (i))
 #endif
 
 #endif
