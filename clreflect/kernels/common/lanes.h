@@ -162,44 +162,6 @@ static inline void lanes_from_float4s(const float4 *c, lane_float *x, lane_float
 #endif
 }
 
-/* The x, y and w of CLR_SHADE_LANES float4 values (one per lane) as lane vectors, likewise. */
-static inline void lanes_xyw_from_float4s(const float4 *c, lane_float *x, lane_float *y, lane_float *w)
-{
-#if CLR_SHADE_LANES == 16
-    *x = (float16)(c[0].x, c[1].x, c[2].x, c[3].x, c[4].x, c[5].x, c[6].x, c[7].x, c[8].x, c[9].x, c[10].x, c[11].x,
-                   c[12].x, c[13].x, c[14].x, c[15].x);
-    *y = (float16)(c[0].y, c[1].y, c[2].y, c[3].y, c[4].y, c[5].y, c[6].y, c[7].y, c[8].y, c[9].y, c[10].y, c[11].y,
-                   c[12].y, c[13].y, c[14].y, c[15].y);
-    *w = (float16)(c[0].w, c[1].w, c[2].w, c[3].w, c[4].w, c[5].w, c[6].w, c[7].w, c[8].w, c[9].w, c[10].w, c[11].w,
-                   c[12].w, c[13].w, c[14].w, c[15].w);
-#elif CLR_SHADE_LANES == 8
-    *x = (float8)(c[0].x, c[1].x, c[2].x, c[3].x, c[4].x, c[5].x, c[6].x, c[7].x);
-    *y = (float8)(c[0].y, c[1].y, c[2].y, c[3].y, c[4].y, c[5].y, c[6].y, c[7].y);
-    *w = (float8)(c[0].w, c[1].w, c[2].w, c[3].w, c[4].w, c[5].w, c[6].w, c[7].w);
-#else
-    *x = (float4)(c[0].x, c[1].x, c[2].x, c[3].x);
-    *y = (float4)(c[0].y, c[1].y, c[2].y, c[3].y);
-    *w = (float4)(c[0].w, c[1].w, c[2].w, c[3].w);
-#endif
-}
-
-/* The x and y of CLR_SHADE_LANES float2 values (one per lane) as lane vectors, likewise. */
-static inline void lanes_from_float2s(const float2 *c, lane_float *x, lane_float *y)
-{
-#if CLR_SHADE_LANES == 16
-    *x = (float16)(c[0].x, c[1].x, c[2].x, c[3].x, c[4].x, c[5].x, c[6].x, c[7].x, c[8].x, c[9].x, c[10].x, c[11].x,
-                   c[12].x, c[13].x, c[14].x, c[15].x);
-    *y = (float16)(c[0].y, c[1].y, c[2].y, c[3].y, c[4].y, c[5].y, c[6].y, c[7].y, c[8].y, c[9].y, c[10].y, c[11].y,
-                   c[12].y, c[13].y, c[14].y, c[15].y);
-#elif CLR_SHADE_LANES == 8
-    *x = (float8)(c[0].x, c[1].x, c[2].x, c[3].x, c[4].x, c[5].x, c[6].x, c[7].x);
-    *y = (float8)(c[0].y, c[1].y, c[2].y, c[3].y, c[4].y, c[5].y, c[6].y, c[7].y);
-#else
-    *x = (float4)(c[0].x, c[1].x, c[2].x, c[3].x);
-    *y = (float4)(c[0].y, c[1].y, c[2].y, c[3].y);
-#endif
-}
-
 /* Whether any / every lane of a -1 / 0 mask is set (the sign bits of the lanes, or of their
  * complements, or-ed by halves). */
 static inline int lanes_any(lane_int mask) { return lanes_or(mask) < 0; }

@@ -366,81 +366,6 @@ CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, float ny, _
     return sums;
 }
 
-/* Groups of more distinct triangles than this take triangle_lanes instead of the rounds. */
-#ifndef CLR_LANE_TRIANGLES
-#define CLR_LANE_TRIANGLES (CLR_SHADE_LANES / 2)
-#endif
-
-/* Phase 2 for groups of many distinct triangles (more than CLR_LANE_TRIANGLES: the mirror
- * ball's, mostly): each lane's corners loaded once, all lanes' loads side by side (the rounds
- * wait on one triangle's after another's), transposed into lane vectors, and the cross
- * products, barycentrics and attribute sums computed once for all lanes; per lane the same
- * operations in the same order as in its round, so the sums are the rounds' bit for bit.
- * Background lanes read the group's first shown triangle and are left zero, as in the rounds. */
-CLR_PHASE surface_sums triangle_lanes(lane_ints ids, lane_float nx, float ny, __global const int4 *restrict tris,
-                                      __global const float4 *restrict clip, __global const float4 *restrict pos_world,
-                                      __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
-{
-    lane_int hit = ids.v >= 0;
-    int shown = ids.s[lanes_first(hit)];
-    float4 k0[CLR_SHADE_LANES], k1[CLR_SHADE_LANES], k2[CLR_SHADE_LANES];
-    float4 p0[CLR_SHADE_LANES], p1[CLR_SHADE_LANES], p2[CLR_SHADE_LANES];
-    float4 q0[CLR_SHADE_LANES], q1[CLR_SHADE_LANES], q2[CLR_SHADE_LANES];
-    float2 t0[CLR_SHADE_LANES], t1[CLR_SHADE_LANES], t2[CLR_SHADE_LANES];
-    lane_ints objs;
-    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        int4 t = tris[ids.s[l] >= 0 ? ids.s[l] : shown];
-        k0[l] = clip[t.x];
-        k1[l] = clip[t.y];
-        k2[l] = clip[t.z];
-        p0[l] = pos_world[t.x];
-        p1[l] = pos_world[t.y];
-        p2[l] = pos_world[t.z];
-        q0[l] = nrm_world[t.x];
-        q1[l] = nrm_world[t.y];
-        q2[l] = nrm_world[t.z];
-        t0[l] = uvs[t.x];
-        t1[l] = uvs[t.y];
-        t2[l] = uvs[t.z];
-        objs.s[l] = t.w;
-    }
-    /* Clip-space corners over (x, y, w). */
-    lane_vec3 c0, c1, c2;
-    lanes_xyw_from_float4s(k0, &c0.x, &c0.y, &c0.z);
-    lanes_xyw_from_float4s(k1, &c1.x, &c1.y, &c1.z);
-    lanes_xyw_from_float4s(k2, &c2.x, &c2.y, &c2.z);
-    /* (c_k+1 x c_k+2) over (x, y, w), as in the rounds. */
-    lane_float e0x = c1.y * c2.z - c1.z * c2.y, e0y = c1.z * c2.x - c1.x * c2.z, e0z = c1.x * c2.y - c1.y * c2.x;
-    lane_float e1x = c2.y * c0.z - c2.z * c0.y, e1y = c2.z * c0.x - c2.x * c0.z, e1z = c2.x * c0.y - c2.y * c0.x;
-    lane_float e2x = c0.y * c1.z - c0.z * c1.y, e2y = c0.z * c1.x - c0.x * c1.z, e2z = c0.x * c1.y - c0.y * c1.x;
-    lane_float zero = (lane_float)(0.0f);
-    lane_float b0 = nx * e0x + (e0y * ny + e0z), b1 = nx * e1x + (e1y * ny + e1z), b2 = nx * e2x + (e2y * ny + e2z);
-    lane_vec3 w0, w1, w2, m0, m1, m2;
-    lanes_from_float4s(p0, &w0.x, &w0.y, &w0.z);
-    lanes_from_float4s(p1, &w1.x, &w1.y, &w1.z);
-    lanes_from_float4s(p2, &w2.x, &w2.y, &w2.z);
-    lanes_from_float4s(q0, &m0.x, &m0.y, &m0.z);
-    lanes_from_float4s(q1, &m1.x, &m1.y, &m1.z);
-    lanes_from_float4s(q2, &m2.x, &m2.y, &m2.z);
-    lane_float u0, u1, u2, v0, v1, v2;
-    lanes_from_float2s(t0, &u0, &v0);
-    lanes_from_float2s(t1, &u1, &v1);
-    lanes_from_float2s(t2, &u2, &v2);
-    surface_sums sums;
-    sums.p_sum = lv(hit ? b0 * w0.x + b1 * w1.x + b2 * w2.x : zero, hit ? b0 * w0.y + b1 * w1.y + b2 * w2.y : zero,
-                    hit ? b0 * w0.z + b1 * w1.z + b2 * w2.z : zero);
-    sums.n_sum = lv(hit ? b0 * m0.x + b1 * m1.x + b2 * m2.x : zero, hit ? b0 * m0.y + b1 * m1.y + b2 * m2.y : zero,
-                    hit ? b0 * m0.z + b1 * m1.z + b2 * m2.z : zero);
-    sums.u_sum = hit ? b0 * u0 + b1 * u1 + b2 * u2 : zero;
-    sums.v_sum = hit ? b0 * v0 + b1 * v1 + b2 * v2 : zero;
-    sums.b_sum = hit ? b0 + b1 + b2 : zero;
-    sums.obj_first = objs.s[lanes_first(hit)];
-    sums.one_object = lanes_all(~hit | (objs.v == sums.obj_first));
-    sums.background = lanes_any(~hit);
-    sums.objs.v = hit ? objs.v : (lane_int)(sums.obj_first);
-    return sums;
-}
-
 /* Phase 3: per distinct object under the lanes (mostly one, which needs no selects), with its
  * material as uniform values: C_lit from its material and textures (the colour texture
  * multiplies C_d, the emissive texture replaces C_emissive), for the main view mixed with its
@@ -600,11 +525,7 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
     lane_float nx = (convert_lane_float(LANE_INDEX) + ((float)at.x0 + 0.5f)) * (2.0f / (float)size.x) - 1.0f;
     float ny = 1.0f - 2.0f * ((float)at.y + 0.5f) / (float)size.y;
 
-    surface_sums sums;
-    if (lanes_set(ids.v != lanes_shift_up(ids.v)) >= CLR_LANE_TRIANGLES)
-        sums = triangle_lanes(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
-    else
-        sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
+    surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
 #ifdef CLR_CUBE_TRILINEAR
     sums.cone = reflect ? reflection_cone_lanes(ids, sums.n_sum, tris, clip, nrm_world, size.x, size.y,
                                                 view_rows[CLR_VIEW_PROJ].y)
