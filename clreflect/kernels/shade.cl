@@ -48,23 +48,15 @@ typedef union {
 
 /* Prefetches of the run CLR_PREFETCH_AHEAD work-items on (further along the row, or on the
  * next rows, kept within the view): its triangle ids for reading (the run's vis_id load was
- * shade's hottest), its output lines for writing (stores that miss hold up the store buffer);
- * and the first triangle of the run half as far on. */
-CLR_PHASE void prefetch_ahead(__global const int *restrict vis_id, __global const int4 *restrict tris,
-                              __global float4 *restrict out, __global float *restrict rgb,
-                              __global float *restrict distance, int4 size, run_place at, int out_offset, int reflect)
+ * shade's hottest), its output lines for writing (stores that miss hold up the store buffer). */
+CLR_PHASE void prefetch_ahead(__global const int *restrict vis_id, __global float4 *restrict out,
+                              __global float *restrict rgb, __global float *restrict distance, int4 size, run_place at,
+                              int out_offset, int reflect)
 {
 #if CLR_PREFETCH_AHEAD > 0
     int last_run = size.w + size.x * size.y - CLR_SHADE_LANES;
     int ahead = CLR_MAX(CLR_MIN(at.row + at.x0 + CLR_PREFETCH_AHEAD * CLR_SHADE_LANES, last_run), size.w);
     CLR_PREFETCH_READ(vis_id + ahead);
-    /* The first triangle of the run half as far on, whose id lies in a line prefetched that
-     * many work-items ago: the triangle rounds' loads wait on tris[id] first (the mirror ball's
-     * triangles, about a pixel each, miss the cache). */
-    int half_way = CLR_MAX(CLR_MIN(at.row + at.x0 + (CLR_PREFETCH_AHEAD / 2) * CLR_SHADE_LANES, last_run), size.w);
-    int half_id = vis_id[half_way];
-    if (half_id >= 0)
-        CLR_PREFETCH_READ(tris + half_id);
     if (reflect) {
         /* The run's packed rgb (3 floats a pixel): its first, 17th and last float's lines. */
         CLR_PREFETCH_WRITE(rgb + 3 * ahead);
@@ -163,7 +155,7 @@ void shade_pixels(__global const int *restrict vis_id,
         return;
     at.row = size.w + at.y * size.x;
     at.num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - at.x0);
-    prefetch_ahead(vis_id, tris, out, rgb, distance, size, at, out_offset, reflect);
+    prefetch_ahead(vis_id, out, rgb, distance, size, at, out_offset, reflect);
     lane_ints ids = load_run_ids(vis_id, 0, at);
     lane_floats c_r, c_g, c_b, dist;
     lane_ints traced = {(lane_int)(0)};
