@@ -13,6 +13,10 @@ The rules (docs/performance.md, "Device-fitted defaults", says why):
 
 - shade_lanes: the native float vector width (4, 8 or 16; 4 below that): a lane vector is one
   register, so that nothing wider than the hardware's vectors crosses a function call.
+- setup_lanes: on a CPU the native float vector width too (triangles set up as lane vectors:
+  PoCL does not vectorize across work-items, so a work-item of one triangle runs scalar code
+  and data-dependent branches); wg_setup then 64 / setup_lanes work-items, so that a group
+  still covers 64 triangles. Non-CPU devices: 1 (their work-items are the lanes already).
 - tile_log2: raster's tile rows are vectors of 2**tile_log2 ints: 16-wide where the native int
   width is at least 8 (AVX2's 16-wide rows are two registers without any call), else 8.
 - wg_shade: a shade work-item keeps about 512 bytes of lane arrays per lane on the stack (PoCL
@@ -160,7 +164,8 @@ def fitted_knobs(profile: DeviceProfile) -> dict:
             wg_shade *= 2
         groups = {
             "wg_vertex": 64,
-            "wg_setup": 64,
+            "setup_lanes": lanes,
+            "wg_setup": 64 // lanes,
             "wg_bound": 16,
             "wg_bin": 1,
             "wg_raster": 8,
@@ -173,6 +178,7 @@ def fitted_knobs(profile: DeviceProfile) -> dict:
         group = 1 << (min(64, profile.max_work_group_size).bit_length() - 1)
         groups = {
             "wg_vertex": group,
+            "setup_lanes": 1,
             "wg_setup": group,
             "wg_bound": group,
             "wg_bin": 1,

@@ -411,6 +411,11 @@ class FramePlan:
     num_pixels: int
 
 
+def setup_group_triangles(settings: RenderSettings) -> int:
+    """Triangles per setup work-group: wg_setup work-items of setup_lanes triangles each."""
+    return settings.wg_setup * settings.setup_lanes
+
+
 def setup_groups(packed: PackedScene, group_size: int) -> np.ndarray:
     """Setup's work-groups: (num_groups, 4) int32 rows (view, first triangle, end triangle, 0),
     each at most `group_size` triangles of one view, view by view from view 0.
@@ -470,7 +475,7 @@ def frame_sizes(
     model's count of clip positions written (`clip_slots()`; None: the upper bound, as the
     buffer counts, which do not depend on it, need nothing more)."""
     if groups is None:
-        groups = setup_groups(packed, settings.wg_setup)
+        groups = setup_groups(packed, setup_group_triangles(settings))
     cam = packed.views[0]
     num_texels = packed.num_texels
     return contract.Sizes(

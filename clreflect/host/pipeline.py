@@ -203,7 +203,7 @@ class Pipeline:
             self._buffer("tex_mips", 16, 1)
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
-        self._setup_groups = layout.setup_groups(packed, self.settings.wg_setup)
+        self._setup_groups = layout.setup_groups(packed, layout.setup_group_triangles(self.settings))
         self._upload("setup_groups", self._setup_groups)
         self._upload("tile_info", plan.tile_info)
         self._upload("bin_info", plan.bin_info)

@@ -60,6 +60,7 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_SHADE_LANES={s.shade_lanes}",
         f"-DCLR_WG_VERTEX={s.wg_vertex}",
         f"-DCLR_WG_SETUP={s.wg_setup}",
+        f"-DCLR_SETUP_LANES={s.setup_lanes}",
         f"-DCLR_WG_BOUND={s.wg_bound}",
         f"-DCLR_WG_BIN={s.wg_bin}",
         f"-DCLR_WG_RASTER={s.wg_raster}",

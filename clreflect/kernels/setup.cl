@@ -73,34 +73,18 @@ static inline int write_piece(float2 s0, float2 s1, float2 s2, int width, int he
     return 1;
 }
 
-__kernel __attribute__((reqd_work_group_size(CLR_WG_SETUP, 1, 1)))
-void setup_triangles(__global const int4 *restrict tris,
-                     __global const int4 *restrict setup_groups,
-                     __global const float4 *restrict pos_clip,
-                     __global const int4 *restrict object_flags,
-                     __global const int4 *restrict view_info,
-                     __global int4 *restrict rec_edge_a,
-                     __global int4 *restrict rec_edge_b,
-                     __global long4 *restrict rec_edge_c,
-                     __global int4 *restrict rec_bbox,
-                     __global float4 *restrict rec_depth,
-                     __global int *restrict counters,
-                     int num_tris, int num_verts, int num_views, int max_extra)
+/* One triangle at a time (CLR_SETUP_LANES 1, and the clipped lanes of the lane path): its
+ * slot, and its further pieces appended. The scalar reference of setup_lanes. */
+static inline void setup_triangle(int tri, int view, int4 size, __global const int4 *restrict tris,
+                                  __global const float4 *restrict clip, __global const int4 *restrict object_flags,
+                                  __global int4 *restrict rec_edge_a, __global int4 *restrict rec_edge_b,
+                                  __global long4 *restrict rec_edge_c, __global int4 *restrict rec_bbox,
+                                  __global float4 *restrict rec_depth, __global int *restrict counters,
+                                  int num_tris, int extra_base, int max_extra)
 {
-    int4 group = setup_groups[get_group_id(0)];
-    int view = group.x;
-    int tri = group.y + get_local_id(0);
-    if (tri >= group.z)
-        return;
     int slot = view * num_tris + tri;
-#if CLR_PREFETCH_AHEAD > 0
-    int ahead = view * num_tris + CLR_MIN(tri + 4 * CLR_PREFETCH_AHEAD, group.z - 1);
-    CLR_PREFETCH_WRITE(rec_bbox + ahead);
-#endif
     int4 t = tris[tri];
-    int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
     int cull_back = object_flags[t.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK;
-    __global const float4 *restrict clip = pos_clip + view * num_verts;
     float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
 
     /* The first piece keeps the slot, the rest append. */
@@ -113,7 +97,6 @@ void setup_triangles(__global const int4 *restrict tris,
     }
 
     int written = 0;
-    int extra_base = num_views * num_tris;
     for (int i = 1; i + 1 < CLR_MAX_POLY; ++i) {
         if (i + 1 >= n)
             break;
@@ -133,4 +116,130 @@ void setup_triangles(__global const int4 *restrict tris,
     }
     if (written == 0)
         write_empty(rec_bbox, slot);
+}
+
+#if CLR_SETUP_LANES > 1
+/* Triangles first .. first + count - 1 (count <= CLR_SETUP_LANES) of one view as lane vectors
+ * (common/setup.h setup_lane_records): every decision a mask, every record computed for all
+ * lanes at once, then stored lane by lane; the lanes that need clipping (rare: the near plane,
+ * the guard band) go through setup_triangle afterwards. Lanes past count are not stored. */
+static inline void setup_lanes(int first, int count, int view, int4 size, __global const int4 *restrict tris,
+                               __global const float4 *restrict clip, __global const int4 *restrict object_flags,
+                               __global int4 *restrict rec_edge_a, __global int4 *restrict rec_edge_b,
+                               __global long4 *restrict rec_edge_c, __global int4 *restrict rec_bbox,
+                               __global float4 *restrict rec_depth, __global int *restrict counters,
+                               int num_tris, int extra_base, int max_extra)
+{
+    /* The lanes' triangles and corners, gathered (a lane past count repeats the last). */
+    int4 t[CLR_SETUP_LANES];
+    float4 q0[CLR_SETUP_LANES], q1[CLR_SETUP_LANES], q2[CLR_SETUP_LANES];
+    int cull[CLR_SETUP_LANES];
+#pragma unroll
+    for (int i = 0; i < CLR_SETUP_LANES; ++i) {
+        t[i] = tris[first + CLR_MIN(i, count - 1)];
+        q0[i] = clip[t[i].x];
+        q1[i] = clip[t[i].y];
+        q2[i] = clip[t[i].z];
+        cull[i] = object_flags[t[i].w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? -1 : 0;
+    }
+    setup_lane_corners c;
+    c.x0 = CLR_SETUP_LANES_FIELD(setup_float, q0, x);
+    c.y0 = CLR_SETUP_LANES_FIELD(setup_float, q0, y);
+    c.z0 = CLR_SETUP_LANES_FIELD(setup_float, q0, z);
+    c.w0 = CLR_SETUP_LANES_FIELD(setup_float, q0, w);
+    c.x1 = CLR_SETUP_LANES_FIELD(setup_float, q1, x);
+    c.y1 = CLR_SETUP_LANES_FIELD(setup_float, q1, y);
+    c.z1 = CLR_SETUP_LANES_FIELD(setup_float, q1, z);
+    c.w1 = CLR_SETUP_LANES_FIELD(setup_float, q1, w);
+    c.x2 = CLR_SETUP_LANES_FIELD(setup_float, q2, x);
+    c.y2 = CLR_SETUP_LANES_FIELD(setup_float, q2, y);
+    c.z2 = CLR_SETUP_LANES_FIELD(setup_float, q2, z);
+    c.w2 = CLR_SETUP_LANES_FIELD(setup_float, q2, w);
+    setup_int object = CLR_SETUP_LANES_FIELD(setup_int, t, w);
+    setup_int cull_back = CLR_SETUP_LANES_OF(setup_int, cull);
+
+    setup_lane_records r;
+    setup_lane_records_of(&c, object, cull_back, CLR_SETUP_LANES_INDEX < count, size, &r);
+
+    /* Stored lane by lane: every slot's box (empty where nothing is drawn), the other four
+     * streams where a piece is. */
+    setup_ints drawn, clipped, x0, y0, x1, y1, a0, a1, a2, b0, b1, b2;
+    setup_longs c0, c1, c2;
+    setup_floats da, db, dc;
+    drawn.v = r.drawn;
+    clipped.v = r.to_clip;
+    x0.v = r.x0;
+    y0.v = r.y0;
+    x1.v = r.x1;
+    y1.v = r.y1;
+    a0.v = r.a0;
+    a1.v = r.a1;
+    a2.v = r.a2;
+    b0.v = r.b0;
+    b1.v = r.b1;
+    b2.v = r.b2;
+    c0.v = r.c0;
+    c1.v = r.c1;
+    c2.v = r.c2;
+    da.v = r.depth_a;
+    db.v = r.depth_b;
+    dc.v = r.depth_c;
+    int slot0 = view * num_tris + first;
+    int any_clipped = 0;
+#pragma unroll
+    for (int i = 0; i < CLR_SETUP_LANES; ++i) {
+        if (i < count) {
+            rec_bbox[slot0 + i] = (int4)(x0.s[i], y0.s[i], x1.s[i], y1.s[i]);
+            if (drawn.s[i]) {
+                rec_edge_a[slot0 + i] = (int4)(a0.s[i], a1.s[i], a2.s[i], first + i);
+                rec_edge_b[slot0 + i] = (int4)(b0.s[i], b1.s[i], b2.s[i], view);
+                rec_edge_c[slot0 + i] = (long4)(c0.s[i], c1.s[i], c2.s[i], 0);
+                rec_depth[slot0 + i] = (float4)(da.s[i], db.s[i], dc.s[i], 0.0f);
+            }
+            any_clipped |= clipped.s[i];
+        }
+    }
+    if (any_clipped) {
+        for (int i = 0; i < CLR_SETUP_LANES; ++i)
+            if (i < count && clipped.s[i])
+                setup_triangle(first + i, view, size, tris, clip, object_flags, rec_edge_a, rec_edge_b, rec_edge_c,
+                               rec_bbox, rec_depth, counters, num_tris, extra_base, max_extra);
+    }
+}
+#endif
+
+__kernel __attribute__((reqd_work_group_size(CLR_WG_SETUP, 1, 1)))
+void setup_triangles(__global const int4 *restrict tris,
+                     __global const int4 *restrict setup_groups,
+                     __global const float4 *restrict pos_clip,
+                     __global const int4 *restrict object_flags,
+                     __global const int4 *restrict view_info,
+                     __global int4 *restrict rec_edge_a,
+                     __global int4 *restrict rec_edge_b,
+                     __global long4 *restrict rec_edge_c,
+                     __global int4 *restrict rec_bbox,
+                     __global float4 *restrict rec_depth,
+                     __global int *restrict counters,
+                     int num_tris, int num_verts, int num_views, int max_extra)
+{
+    int4 group = setup_groups[get_group_id(0)];
+    int view = group.x;
+    int first = group.y + get_local_id(0) * CLR_SETUP_LANES;
+    if (first >= group.z)
+        return;
+#if CLR_PREFETCH_AHEAD > 0
+    /* Each work-item's records, CLR_PREFETCH_AHEAD cache lines on: one prefetch per line. */
+    for (int k = 0; k < CLR_SETUP_LANES; k += 4)
+        CLR_PREFETCH_WRITE(rec_bbox + view * num_tris + CLR_MIN(first + k + 4 * CLR_PREFETCH_AHEAD, group.z - 1));
+#endif
+    int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
+    __global const float4 *restrict clip = pos_clip + view * num_verts;
+    int extra_base = num_views * num_tris;
+#if CLR_SETUP_LANES > 1
+    setup_lanes(first, CLR_MIN(CLR_SETUP_LANES, group.z - first), view, size, tris, clip, object_flags, rec_edge_a,
+                rec_edge_b, rec_edge_c, rec_bbox, rec_depth, counters, num_tris, extra_base, max_extra);
+#else
+    setup_triangle(first, view, size, tris, clip, object_flags, rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox,
+                   rec_depth, counters, num_tris, extra_base, max_extra);
+#endif
 }

@@ -229,9 +229,12 @@ def test10_setup_works_on_no_excluded_object():
     num_views = 1 + 6
     included = num_tris + 6 * (num_tris - tris_of[ball])
     assert image.stats["setup_slots"] == included
-    wg = renderer.pipeline.settings.wg_setup
-    # At most two runs of included triangles per view, each padded to a whole work-group.
-    assert included <= image.stats["setup_work_items"] < included + 2 * num_views * wg
+    settings = renderer.pipeline.settings
+    group = settings.wg_setup * settings.setup_lanes
+    # At most two runs of included triangles per view, each padded to a whole work-group of
+    # wg_setup work-items, setup_lanes triangles each.
+    covered = image.stats["setup_work_items"] * settings.setup_lanes
+    assert included <= covered < included + 2 * num_views * group
     boxes = renderer.pipeline.read_record_boxes(num_views * num_tris).reshape(num_views, num_tris, 4)
     first_ball = sum(tris_of[:ball])
     excluded = boxes[1:, first_ball : first_ball + tris_of[ball]]

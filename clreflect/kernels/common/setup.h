@@ -10,6 +10,11 @@
 #include "ops.h"
 #include "vecmath.h"
 
+/* Triangles a setup work-item takes as lane vectors (setup.cl): 1, 4, 8 or 16. */
+#ifndef CLR_SETUP_LANES
+#define CLR_SETUP_LANES 1
+#endif
+
 /* Samples per main-view pixel (samples.cl); 1: the pixel centre alone. */
 #ifndef CLR_SAMPLES
 #define CLR_SAMPLES 1
@@ -247,5 +252,236 @@ static inline int triangle_polygon(float4 c0, float4 c1, float4 c2, int object, 
                             e.x * (0.5f * sx - 1.0f) + e.y * (1.0f - 0.5f * sy) + e.z, 0.0f);
     return n;
 }
+
+
+#if CLR_SETUP_LANES > 1
+/* ---- The same maths for CLR_SETUP_LANES triangles at once (setup.cl setup_lanes) ----------
+ * Each lane computes what the scalar functions above compute for its triangle, operation for
+ * operation in the same order, so that the records are bit-identical
+ * (tests/kernels/test_setup_lanes.py), with the branches as masks (comparisons of vectors give
+ * -1 / 0, `mask ? b : a` selects per lane, common/ops.h). Triangles that need clipping are
+ * only flagged: their lanes take the scalar path (triangle_polygon), clipping being rare. */
+#if CLR_SETUP_LANES != 4 && CLR_SETUP_LANES != 8 && CLR_SETUP_LANES != 16
+#error "CLR_SETUP_LANES must be 1, 4, 8 or 16"
+#endif
+#define CLR_SETUP_LANES_CAT_(a, b) a##b
+#define CLR_SETUP_LANES_CAT(a, b) CLR_SETUP_LANES_CAT_(a, b)
+typedef CLR_SETUP_LANES_CAT(float, CLR_SETUP_LANES) setup_float;
+typedef CLR_SETUP_LANES_CAT(int, CLR_SETUP_LANES) setup_int;
+typedef CLR_SETUP_LANES_CAT(long, CLR_SETUP_LANES) setup_long;
+#define CLR_SETUP_LANES_CONVERT_INT_RTE CLR_SETUP_LANES_CAT(CLR_SETUP_LANES_CAT(convert_int, CLR_SETUP_LANES), _rte)
+/* Lane values as arrays, for the lane-by-lane stores. */
+typedef union {
+    setup_int v;
+    int s[CLR_SETUP_LANES];
+} setup_ints;
+typedef union {
+    setup_long v;
+    long s[CLR_SETUP_LANES];
+} setup_longs;
+typedef union {
+    setup_float v;
+    float s[CLR_SETUP_LANES];
+} setup_floats;
+
+/* A lane vector from field f of a[0 .. CLR_SETUP_LANES) (CLR_SETUP_LANES_FIELD) or from the elements
+ * themselves (CLR_SETUP_LANES_OF): a vector literal, which compiles to inserts and shuffles. */
+#if CLR_SETUP_LANES == 4
+#define CLR_SETUP_LANES_FIELD(T, a, f) ((T)(a[0].f, a[1].f, a[2].f, a[3].f))
+#define CLR_SETUP_LANES_OF(T, a) ((T)(a[0], a[1], a[2], a[3]))
+#define CLR_SETUP_LANES_INDEX ((setup_int)(0, 1, 2, 3))
+#elif CLR_SETUP_LANES == 8
+#define CLR_SETUP_LANES_FIELD(T, a, f) ((T)(a[0].f, a[1].f, a[2].f, a[3].f, a[4].f, a[5].f, a[6].f, a[7].f))
+#define CLR_SETUP_LANES_OF(T, a) ((T)(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7]))
+#define CLR_SETUP_LANES_INDEX ((setup_int)(0, 1, 2, 3, 4, 5, 6, 7))
+#else
+#define CLR_SETUP_LANES_FIELD(T, a, f)                                                                          \
+    ((T)(a[0].f, a[1].f, a[2].f, a[3].f, a[4].f, a[5].f, a[6].f, a[7].f, a[8].f, a[9].f, a[10].f, a[11].f, \
+         a[12].f, a[13].f, a[14].f, a[15].f))
+#define CLR_SETUP_LANES_OF(T, a) \
+    ((T)(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8], a[9], a[10], a[11], a[12], a[13], a[14], a[15]))
+#define CLR_SETUP_LANES_INDEX ((setup_int)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
+#endif
+
+/* 64-bit lanes without a call: convert_long8 returns a long8, wider than an AVX2 register,
+ * which may not cross a call (clang's ABI warning), so ints are sign-extended by interleaving
+ * them with their sign words (little-endian longs), and -1 / 0 long masks narrowed to their
+ * low words. Arguments must be plain values. */
+#if CLR_SETUP_LANES == 4
+#define CLR_SETUP_WIDEN(x, s) as_long4((int8)((x).s0, (s).s0, (x).s1, (s).s1, (x).s2, (s).s2, (x).s3, (s).s3))
+#define CLR_SETUP_LONG(x) CLR_SETUP_WIDEN(x, (x) >> 31)
+#define CLR_SETUP_MASK(m) (as_int8(m).even)
+#elif CLR_SETUP_LANES == 8
+#define CLR_SETUP_WIDEN(x, s)                                                                                \
+    as_long8((int16)((x).s0, (s).s0, (x).s1, (s).s1, (x).s2, (s).s2, (x).s3, (s).s3, (x).s4, (s).s4, (x).s5, \
+                     (s).s5, (x).s6, (s).s6, (x).s7, (s).s7))
+#define CLR_SETUP_LONG(x) CLR_SETUP_WIDEN(x, (x) >> 31)
+#define CLR_SETUP_MASK(m) (as_int16(m).even)
+#else
+#define CLR_SETUP_WIDEN(x, s)                                                                                \
+    as_long8((int16)((x).s0, (s).s0, (x).s1, (s).s1, (x).s2, (s).s2, (x).s3, (s).s3, (x).s4, (s).s4, (x).s5, \
+                     (s).s5, (x).s6, (s).s6, (x).s7, (s).s7))
+#define CLR_SETUP_LONG(x) ((long16)(CLR_SETUP_WIDEN((x).lo, (x).lo >> 31), CLR_SETUP_WIDEN((x).hi, (x).hi >> 31)))
+#define CLR_SETUP_MASK(m) ((int16)(as_int16((m).lo).even, as_int16((m).hi).even))
+#endif
+
+/* The lanes' clip-space corners c0..c2, by component. */
+typedef struct {
+    setup_float x0, y0, z0, w0, x1, y1, z1, w1, x2, y2, z2, w2;
+} setup_lane_corners;
+
+/* The lanes' records (piece_record's fields by component) and what becomes of each lane:
+ * drawn (-1: the record is stored), to_clip (-1: the scalar path sets the triangle up); the
+ * box is the empty slot's where the lane is not drawn. */
+typedef struct {
+    setup_int drawn, to_clip;
+    setup_int x0, y0, x1, y1;
+    setup_int a0, a1, a2, b0, b1, b2;
+    setup_long c0, c1, c2;
+    setup_float depth_a, depth_b, depth_c;
+} setup_lane_records;
+
+/* difference_bound per lane. */
+static inline setup_float difference_bound_lanes(setup_float a, setup_float b)
+{
+    setup_float d = a - b;
+    return CLR_ABS(d) + 1e-5f * (CLR_ABS(a) + CLR_ABS(b));
+}
+
+/* clearly_back per lane (-1 where it holds). */
+static inline setup_int clearly_back_lanes(const setup_lane_corners *c, setup_float det, float width, float height)
+{
+    setup_float det_abs = CLR_ABS(c->x0) * (CLR_ABS(c->y1 * c->w2) + CLR_ABS(c->w1 * c->y2)) +
+                         CLR_ABS(c->x1) * (CLR_ABS(c->y0 * c->w2) + CLR_ABS(c->w0 * c->y2)) +
+                         CLR_ABS(c->x2) * (CLR_ABS(c->y0 * c->w1) + CLR_ABS(c->w0 * c->y1));
+    setup_float w012 = c->w0 * c->w1 * c->w2;
+    setup_float edge1 = width * difference_bound_lanes(c->x1 * c->w0, c->x0 * c->w1) +
+                       height * difference_bound_lanes(c->y1 * c->w0, c->y0 * c->w1);
+    setup_float edge2 = width * difference_bound_lanes(c->x2 * c->w0, c->x0 * c->w2) +
+                       height * difference_bound_lanes(c->y2 * c->w0, c->y0 * c->w2);
+    setup_float area = (-det - 1e-5f * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
+    setup_float slack = 1.001f * ((float)CLR_SUBPIXELS * CLR_SNAP_SLACK * (c->w2 * edge1 + c->w1 * edge2) +
+                                 8.0f * CLR_SNAP_SLACK * CLR_SNAP_SLACK * w012);
+    return (w012 > 0.0f) & (area > slack);
+}
+
+/* Whether one corner is inside all CLR_CLIP_PLANES (clip_plane_distance >= 0), per lane. */
+static inline setup_int inside_clip_planes_lanes(setup_float x, setup_float y, setup_float z, setup_float w, float guard_x,
+                                                float guard_y)
+{
+    return (z + w >= 0.0f) & (guard_x * w - x >= 0.0f) & (guard_x * w + x >= 0.0f) & (guard_y * w - y >= 0.0f) &
+           (guard_y * w + y >= 0.0f);
+}
+
+/* make_piece's edge function from snapped vertex (ax, ay) to (bx, by), per lane. */
+static inline void edge_lanes(setup_int ax, setup_int ay, setup_int bx, setup_int by, setup_int *a, setup_int *b,
+                              setup_long *c)
+{
+    *a = ay - by;
+    *b = bx - ax;
+    /* Top-left rule: a pixel centre exactly on a right or bottom edge is outside (-1 + 1 = 0). */
+    setup_int top_left = (*a > 0) | ((*a == 0) & (*b > 0));
+    setup_int sum = *a + *b, bias = top_left + 1;
+    *c = CLR_SETUP_LONG(ax) * CLR_SETUP_LONG(by) - CLR_SETUP_LONG(bx) * CLR_SETUP_LONG(ay) +
+         (long)CLR_HALF_SUBPIXELS * CLR_SETUP_LONG(sum) - CLR_SETUP_LONG(bias);
+}
+
+/* triangle_polygon and make_piece for the lanes of `valid` (-1) that need no clipping, of
+ * objects `object` with cull_back (-1) per lane, in a view of size (size.x, size.y) leaving
+ * out object size.z: the record of each lane whose one piece is drawn (r->drawn), the lanes
+ * that need clipping (r->to_clip, for triangle_polygon), and the empty box everywhere else. */
+static inline void setup_lane_records_of(const setup_lane_corners *c, setup_int object, setup_int cull_back,
+                                         setup_int valid, int4 size, setup_lane_records *r)
+{
+    setup_float det = c->x0 * (c->y1 * c->w2 - c->w1 * c->y2) - c->x1 * (c->y0 * c->w2 - c->w0 * c->y2) +
+                     c->x2 * (c->y0 * c->w1 - c->w0 * c->y1);
+    /* frustum_outcode's six bits, each where it is set for all three corners. */
+    setup_int out_all = ((c->x0 > c->w0) & (c->x1 > c->w1) & (c->x2 > c->w2)) |
+                       ((c->x0 < -c->w0) & (c->x1 < -c->w1) & (c->x2 < -c->w2)) |
+                       ((c->y0 > c->w0) & (c->y1 > c->w1) & (c->y2 > c->w2)) |
+                       ((c->y0 < -c->w0) & (c->y1 < -c->w1) & (c->y2 < -c->w2)) |
+                       ((c->z0 < -c->w0) & (c->z1 < -c->w1) & (c->z2 < -c->w2)) |
+                       ((c->z0 > c->w0) & (c->z1 > c->w1) & (c->z2 > c->w2));
+    setup_int kept = valid & (object != size.z) & ~out_all & (det != 0.0f);
+
+    float guard_x = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.x;
+    float guard_y = 1.0f + 2.0f * (float)CLR_GUARD_BAND / (float)size.y;
+    setup_int unclipped = inside_clip_planes_lanes(c->x0, c->y0, c->z0, c->w0, guard_x, guard_y) &
+                         inside_clip_planes_lanes(c->x1, c->y1, c->z1, c->w1, guard_x, guard_y) &
+                         inside_clip_planes_lanes(c->x2, c->y2, c->z2, c->w2, guard_x, guard_y);
+    setup_int back = cull_back & unclipped & clearly_back_lanes(c, det, (float)size.x, (float)size.y);
+    setup_int fast = kept & unclipped & ~back;
+    r->to_clip = kept & ~unclipped;
+
+    /* Lanes off the fast path project a harmless point: no lane converts an infinity or a NaN
+     * to an integer. */
+    setup_float x0 = fast ? c->x0 : 0.0f, y0 = fast ? c->y0 : 0.0f, w0 = fast ? c->w0 : 1.0f;
+    setup_float x1 = fast ? c->x1 : 0.0f, y1 = fast ? c->y1 : 0.0f, w1 = fast ? c->w1 : 1.0f;
+    setup_float x2 = fast ? c->x2 : 0.0f, y2 = fast ? c->y2 : 0.0f, w2 = fast ? c->w2 : 1.0f;
+    float width = (float)size.x, height = (float)size.y;
+    setup_float inv_w0 = 1.0f / w0, inv_w1 = 1.0f / w1, inv_w2 = 1.0f / w2;
+    /* Project (triangle_polygon) and snap (snap). */
+    setup_float sx0 = (x0 * inv_w0 * 0.5f + 0.5f) * width, sy0 = (0.5f - y0 * inv_w0 * 0.5f) * height;
+    setup_float sx1 = (x1 * inv_w1 * 0.5f + 0.5f) * width, sy1 = (0.5f - y1 * inv_w1 * 0.5f) * height;
+    setup_float sx2 = (x2 * inv_w2 * 0.5f + 0.5f) * width, sy2 = (0.5f - y2 * inv_w2 * 0.5f) * height;
+    setup_int vx0 = CLR_SETUP_LANES_CONVERT_INT_RTE(sx0 * (float)CLR_SUBPIXELS);
+    setup_int vy0 = CLR_SETUP_LANES_CONVERT_INT_RTE(sy0 * (float)CLR_SUBPIXELS);
+    setup_int vx1 = CLR_SETUP_LANES_CONVERT_INT_RTE(sx1 * (float)CLR_SUBPIXELS);
+    setup_int vy1 = CLR_SETUP_LANES_CONVERT_INT_RTE(sy1 * (float)CLR_SUBPIXELS);
+    setup_int vx2 = CLR_SETUP_LANES_CONVERT_INT_RTE(sx2 * (float)CLR_SUBPIXELS);
+    setup_int vy2 = CLR_SETUP_LANES_CONVERT_INT_RTE(sy2 * (float)CLR_SUBPIXELS);
+
+    /* make_piece: the snapped area, the orientation, the edges, the box. */
+    setup_int dx1 = vx1 - vx0, dy1 = vy1 - vy0, dx2 = vx2 - vx0, dy2 = vy2 - vy0;
+    setup_long area = CLR_SETUP_LONG(dx1) * CLR_SETUP_LONG(dy2) - CLR_SETUP_LONG(dx2) * CLR_SETUP_LONG(dy1);
+    setup_long area_nonzero_long = area != 0, area_positive_long = area > 0, flip_long = area < 0;
+    setup_int area_nonzero = CLR_SETUP_MASK(area_nonzero_long);
+    setup_int area_positive = CLR_SETUP_MASK(area_positive_long);
+    /* Oriented so that the inside is E >= 0 on every edge: v1 and v2 swapped where area < 0. */
+    setup_int flip = CLR_SETUP_MASK(flip_long);
+    setup_int ux1 = flip ? vx2 : vx1, uy1 = flip ? vy2 : vy1;
+    setup_int ux2 = flip ? vx1 : vx2, uy2 = flip ? vy1 : vy2;
+    /* Edge k runs from vertex k+1 to k+2. */
+    edge_lanes(ux1, uy1, ux2, uy2, &r->a0, &r->b0, &r->c0);
+    edge_lanes(ux2, uy2, vx0, vy0, &r->a1, &r->b1, &r->c1);
+    edge_lanes(vx0, vy0, ux1, uy1, &r->a2, &r->b2, &r->c2);
+    /* Pixels whose centre lies inside the snapped bounding box (one more each way with
+     * multisampling, as in make_piece). */
+    setup_int lo_x = CLR_MIN(CLR_MIN(vx0, vx1), vx2) - CLR_HALF_SUBPIXELS;
+    setup_int lo_y = CLR_MIN(CLR_MIN(vy0, vy1), vy2) - CLR_HALF_SUBPIXELS;
+    setup_int hi_x = CLR_MAX(CLR_MAX(vx0, vx1), vx2) - CLR_HALF_SUBPIXELS;
+    setup_int hi_y = CLR_MAX(CLR_MAX(vy0, vy1), vy2) - CLR_HALF_SUBPIXELS;
+#if CLR_SAMPLES > 1
+    lo_x -= CLR_SUBPIXELS;
+    lo_y -= CLR_SUBPIXELS;
+    hi_x += CLR_SUBPIXELS;
+    hi_y += CLR_SUBPIXELS;
+#endif
+    setup_int bx0 = -((-lo_x) >> CLR_SUBPIXEL_BITS), by0 = -((-lo_y) >> CLR_SUBPIXEL_BITS);
+    setup_int bx1 = hi_x >> CLR_SUBPIXEL_BITS, by1 = hi_y >> CLR_SUBPIXEL_BITS;
+    bx0 = CLR_MAX(bx0, 0);
+    by0 = CLR_MAX(by0, 0);
+    bx1 = CLR_MIN(bx1, size.x - 1);
+    by1 = CLR_MIN(by1, size.y - 1);
+    r->drawn = fast & area_nonzero & ~(cull_back & area_positive) & (bx0 <= bx1) & (by0 <= by1);
+    r->x0 = r->drawn ? bx0 : CLR_MAX_VIEWPORT;
+    r->y0 = r->drawn ? by0 : CLR_MAX_VIEWPORT;
+    r->x1 = r->drawn ? bx1 : -1;
+    r->y1 = r->drawn ? by1 : -1;
+
+    /* 1/w over the triangle as a plane in pixel coordinates (triangle_polygon): the columns'
+     * cross products (x, y, w)_1 x (x, y, w)_2 + ... summed component by component, over det. */
+    setup_float ex = ((y1 * w2 - w1 * y2) + (y2 * w0 - w2 * y0)) + (y0 * w1 - w0 * y1);
+    setup_float ey = ((w1 * x2 - x1 * w2) + (w2 * x0 - x2 * w0)) + (w0 * x1 - x0 * w1);
+    setup_float ez = ((x1 * y2 - y1 * x2) + (x2 * y0 - y2 * x0)) + (x0 * y1 - y0 * x1);
+    ex = ex / det;
+    ey = ey / det;
+    ez = ez / det;
+    float sx = 2.0f / (float)size.x, sy = 2.0f / (float)size.y;
+    r->depth_a = ex * sx;
+    r->depth_b = -ey * sy;
+    r->depth_c = ex * (0.5f * sx - 1.0f) + ey * (1.0f - 0.5f * sy) + ez;
+}
+#endif
 
 #endif
