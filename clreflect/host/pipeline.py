@@ -523,6 +523,21 @@ class Pipeline:
         pixel rectangles (x0, y0, x1, y1), inclusive; empty records have x0 > x1."""
         return self._read("rec_bbox", (num_records, 4), np.int32)
 
+    def read_records(self) -> dict:
+        """The last frame's setup records, every slot and the appended pieces: the five rec_*
+        arrays (common/layout.h) by name, num_views * num_tris + appended rows each (appended:
+        counters[CLR_COUNTER_APPENDED], at most max_extra). Only rec_bbox is defined for an
+        empty slot (x0 > x1); the other four hold whatever an earlier frame left there."""
+        appended = min(int(self._read("counters", 1, np.int32)[0]), self.max_extra)
+        n = len(self.packed.views) * self.packed.num_tris + appended
+        return {
+            "rec_edge_a": self._read("rec_edge_a", (n, 4), np.int32),
+            "rec_edge_b": self._read("rec_edge_b", (n, 4), np.int32),
+            "rec_edge_c": self._read("rec_edge_c", (n, 4), np.int64),
+            "rec_bbox": self._read("rec_bbox", (n, 4), np.int32),
+            "rec_depth": self._read("rec_depth", (n, 4), np.float32),
+        }
+
     def read_cube_map(self, probe_index: int) -> np.ndarray:
         """The rendered cube map of probe `probe_index` as (6, s, s, 4) float32
         [face, row = t * s, col]: rgb linear, w = distance from the capture centre."""

@@ -1,0 +1,106 @@
+"""Setup's lane path (setup_lanes 4, 8, 16: several triangles per work-item as lane vectors,
+common/setup.h setup_lane_records_of) must write the records that the scalar path
+(setup_lanes 1, one triangle per work-item, triangle_polygon and make_piece) writes, bit for
+bit: every slot's box, and every drawn slot's edges, constants and depth plane. The scene mixes
+in the same vectors what each lane can become: front and back faces, slivers within a
+fraction of a subpixel of degenerate, degenerate triangles, triangles off screen or wholly
+behind the eye (culled), triangles across the near plane or the guard band (clipped, through
+the scalar path, some into appended pieces), a two-sided object beside culled ones, and a
+mirror whose cube faces leave it out (setup's groups then start at its end, at no multiple of
+the width). Each object's triangle count is prime, so no object fills whole vectors.
+
+The scalar path itself is checked against float64 oracles (test_setup_culling.py,
+test_raster.py, test_precision.py); these tests run at the fitted width too."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from clreflect import Camera, Light, Material, Object, Renderer, RenderSettings, Scene
+from clreflect.scene.model import Mesh, Reflection
+from tests.conftest import mesh_from_trimesh
+
+W, H = 96, 64
+
+
+def soup(rng, n, name):
+    """n triangles: a third random over a box around and behind the camera (large, many
+    clipped or culled), a third small and on screen, a third slivers and degenerate."""
+    big = rng.uniform((-12, -8, -14), (12, 8, 9), (n // 3, 3, 3))
+    centres = rng.uniform((-5, -3, -6), (5, 3, 0), (n // 3, 1, 3))
+    small = centres + rng.normal(scale=0.15, size=(n // 3, 3, 3))
+    rest = n - 2 * (n // 3)
+    a = rng.uniform((-5, -3, -6), (5, 3, 0), (rest, 3))
+    b = a + rng.normal(scale=0.5, size=(rest, 3))
+    # Apex on the edge's line (degenerate) or within 1e-4 of it (slivers).
+    t = rng.uniform(0, 1, (rest, 1))
+    offset = np.where(rng.random((rest, 1)) < 0.25, 0.0, rng.normal(scale=1e-4, size=(rest, 3)))
+    c = a + t * (b - a) + offset
+    tris = np.concatenate([big, small, np.stack([a, b, c], 1)])
+    rng.shuffle(tris)
+    positions = tris.reshape(-1, 3)
+    normals = np.tile((0, 0, 1.0), (len(positions), 1))
+    return Mesh(positions, normals, np.zeros((len(positions), 2)), np.arange(len(positions)).reshape(-1, 3), name)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    rng = np.random.default_rng(20261217)
+    ball = mesh_from_trimesh(trimesh.creation.icosphere(2), "ball")
+    objects = (
+        Object(soup(rng, 1009, "culled"), Material(color=(0.7, 0.6, 0.5))),
+        Object(
+            ball,
+            Material(color=(0.9, 0.9, 0.9), reflectivity=0.7),
+            position=(0.5, 0.0, -3.0),
+            reflection=Reflection(method="box", cube_size=16),
+        ),
+        Object(soup(rng, 613, "two-sided"), Material(color=(0.2, 0.5, 0.9), cull="none")),
+    )
+    camera = Camera((0, 0, 5), (0, 0, 0), width=W, height=H, fov_y=60, near=1.0)
+    return Scene(camera, objects, (Light((0.0, 3.0, 4.0)),), ambient=(0.1, 0.1, 0.1))
+
+
+def drawn_records(records):
+    """The slots' boxes, and the other four streams where a slot is drawn (zeros elsewhere)."""
+    boxes = records["rec_bbox"]
+    drawn = (boxes[:, 0] <= boxes[:, 2]) & (boxes[:, 1] <= boxes[:, 3])
+    fields = [boxes] + [np.where(drawn[:, None], records[k], 0) for k in ("rec_edge_a", "rec_edge_b", "rec_edge_c")]
+    depth = np.where(drawn[:, None], records["rec_depth"], 0).view(np.int32)  # bits, not values
+    return drawn, np.concatenate([f.astype(np.int64) for f in fields] + [depth.astype(np.int64)], 1)
+
+
+@pytest.fixture(scope="module")
+def scalar(scene):
+    renderer = Renderer(settings=RenderSettings(setup_lanes=1))
+    image = renderer.render(scene)
+    return image, renderer.pipeline.read_records(), renderer.pipeline.packed
+
+
+def test01_the_scene_puts_every_kind_of_lane_in_the_vectors(scalar):
+    image, records, packed = scalar
+    slots = len(packed.views) * packed.num_tris
+    drawn, _ = drawn_records(records)
+    assert len(packed.views) == 7 and packed.num_tris % 4
+    assert 200 < drawn[:slots].sum() < slots // 2, "drawn and empty slots both"
+    assert len(drawn) - slots > 20, "clipped triangles with appended pieces"
+    assert image.stats["setup_slots"] < slots, "the mirror's cube faces leave it out"
+
+
+@pytest.mark.parametrize("lanes,wg_setup", [(4, 16), (8, 8), (8, 1), (16, 4)])
+def test02_lane_records_are_the_scalar_records(scene, scalar, lanes, wg_setup):
+    """Every slot's record at `lanes` equals the scalar path's; the appended pieces (whose
+    order follows the atomic counter) as a set. Fails, for example, with a lane's box taken
+    from its neighbour or a mask that culls one lane of a vector too many."""
+    ref_image, ref_records, packed = scalar
+    renderer = Renderer(settings=RenderSettings(setup_lanes=lanes, wg_setup=wg_setup))
+    image = renderer.render(scene)
+    records = renderer.pipeline.read_records()
+    slots = len(packed.views) * packed.num_tris
+    ref_drawn, ref_rows = drawn_records(ref_records)
+    drawn, rows = drawn_records(records)
+    assert len(rows) == len(ref_rows), "as many appended pieces"
+    bad = np.flatnonzero((rows[:slots] != ref_rows[:slots]).any(1))
+    assert bad.size == 0, f"{bad.size} slots differ, first (view, triangle): {divmod(int(bad[0]), packed.num_tris)}"
+    assert np.array_equal(np.unique(rows[slots:], axis=0), np.unique(ref_rows[slots:], axis=0))
+    assert np.array_equal(image.tri_id, ref_image.tri_id) and np.array_equal(image.rgb, ref_image.rgb)
