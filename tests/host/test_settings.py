@@ -34,6 +34,9 @@ def reference(scene):
         dict(shade_lanes=8, wg_shade=4),
         dict(shade_lanes=16, wg_shade=4),
         dict(initial_pool=16, initial_extra=1),
+        dict(setup_lanes=4, wg_setup=16),
+        dict(setup_lanes=8, wg_setup=8),
+        dict(setup_lanes=16, wg_setup=2),
     ],
     ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()),
 )

@@ -303,25 +303,21 @@ typedef union {
 #define CLR_SETUP_LANES_INDEX ((setup_int)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
 #endif
 
-/* 64-bit lanes without a call: convert_long8 returns a long8, wider than an AVX2 register,
- * which may not cross a call (clang's ABI warning), so ints are sign-extended by interleaving
- * them with their sign words (little-endian longs), and -1 / 0 long masks narrowed to their
- * low words. Arguments must be plain values. */
+/* 64-bit lanes from pairs: convert_long8 returns a long8, wider than an AVX2 register, which
+ * may not cross a call (clang's ABI warning), so ints are sign-extended two at a time (a long2
+ * fits every vector ISA) and the halves joined (clang then multiplies them as 32 x 32 -> 64-bit
+ * products); -1 / 0 long masks are narrowed to their low words. Arguments must be plain values. */
 #if CLR_SETUP_LANES == 4
-#define CLR_SETUP_WIDEN(x, s) as_long4((int8)((x).s0, (s).s0, (x).s1, (s).s1, (x).s2, (s).s2, (x).s3, (s).s3))
-#define CLR_SETUP_LONG(x) CLR_SETUP_WIDEN(x, (x) >> 31)
+#define CLR_SETUP_LONG(x) ((long4)(convert_long2((x).s01), convert_long2((x).s23)))
 #define CLR_SETUP_MASK(m) (as_int8(m).even)
 #elif CLR_SETUP_LANES == 8
-#define CLR_SETUP_WIDEN(x, s)                                                                                \
-    as_long8((int16)((x).s0, (s).s0, (x).s1, (s).s1, (x).s2, (s).s2, (x).s3, (s).s3, (x).s4, (s).s4, (x).s5, \
-                     (s).s5, (x).s6, (s).s6, (x).s7, (s).s7))
-#define CLR_SETUP_LONG(x) CLR_SETUP_WIDEN(x, (x) >> 31)
+#define CLR_SETUP_LONG(x) \
+    ((long8)(convert_long2((x).s01), convert_long2((x).s23), convert_long2((x).s45), convert_long2((x).s67)))
 #define CLR_SETUP_MASK(m) (as_int16(m).even)
 #else
-#define CLR_SETUP_WIDEN(x, s)                                                                                \
-    as_long8((int16)((x).s0, (s).s0, (x).s1, (s).s1, (x).s2, (s).s2, (x).s3, (s).s3, (x).s4, (s).s4, (x).s5, \
-                     (s).s5, (x).s6, (s).s6, (x).s7, (s).s7))
-#define CLR_SETUP_LONG(x) ((long16)(CLR_SETUP_WIDEN((x).lo, (x).lo >> 31), CLR_SETUP_WIDEN((x).hi, (x).hi >> 31)))
+#define CLR_SETUP_LONG(x)                                                                                 \
+    ((long16)(convert_long2((x).s01), convert_long2((x).s23), convert_long2((x).s45), convert_long2((x).s67), \
+              convert_long2((x).s89), convert_long2((x).sab), convert_long2((x).scd), convert_long2((x).sef)))
 #define CLR_SETUP_MASK(m) ((int16)(as_int16((m).lo).even, as_int16((m).hi).even))
 #endif
 
