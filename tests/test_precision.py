@@ -174,3 +174,28 @@ def test07_triangle_limit_names_the_mesh(monkeypatch):
     one = Mesh(np.eye(3), np.tile((0, 0, 1.0), (3, 1)), np.zeros((3, 2)), [[0, 1, 2]], "one")
     with pytest.raises(SceneError, match=r"^scene: 2 triangles, more than the limit of 1$"):
         Scene(Camera(), (Object(one), Object(one)))
+
+
+def test08_a_centre_a_fraction_of_a_subpixel_from_the_near_clipped_edge_is_left_to_snapping(renderer):
+    """test02's shrunk case for hypothesis seed 1: two corners on the eye plane (w = 0), the
+    triangle's plane 0.0074 from the eye, closer than near = 0.05. Not a clipping bug: the
+    near plane cuts the triangle where w = near (no division by w = 0), and float64 clipping
+    and snapping leave pixel (18, 5) out exactly as the device does; its centre lies 0.0016 px
+    from the edge the near plane adds, which the snapped clip vertices (up to 1/32 px off)
+    decide. The float64 rays' oracle had left such centres unambiguous (its near tolerance was a
+    depth band of 0.1 % of near, a few thousandths of a pixel wide here), now it measures the
+    near-clipped edge in pixels as it does the others (stability.reference_visibility)."""
+    cam = Camera((0, 0, 0), (0, 0, 1), width=6, height=20, fov_y=82, near=0.05, far=1e4)
+    scene = triangle_scene(cam, np.array([(0.25, 1, 0), (0, -4, -4), (0.0078125, 0, 0)]))
+    clip = np.c_[scene.objects[0].world_positions(), np.ones(3)] @ cam.clip_from_world.T
+    assert (clip[[0, 2], 3] == 0).all() and clip[1, 3] > 0
+    # The near-clipped edge: the two points where the edges from corner 1 reach w = near.
+    ends = [clip[1] + (clip[k] - clip[1]) * (clip[1, 3] - cam.near) / (clip[1, 3] - clip[k, 3]) for k in (0, 2)]
+    (x0, y0), (x1, y1) = [((p[0] / p[3] + 1) * cam.width / 2, (1 - p[1] / p[3]) * cam.height / 2) for p in ends]
+    cx, cy = 5.5, 18.5
+    distance = abs((x1 - x0) * (cy - y0) - (y1 - y0) * (cx - x0)) / math.hypot(x1 - x0, y1 - y0)
+    assert distance < 0.5 / SUBPIXELS
+    ref = stability.reference_visibility(scene)
+    assert ref["tri_id"][18, 5] == 0 and ref["ambiguous"][18, 5]
+    check = stability.raster_check(renderer, scene)
+    assert (check["wrong"], check["holes"], check["nonfinite"]) == (0, 0, 0), check

@@ -349,9 +349,11 @@ def reference_visibility(scene: Scene) -> dict:
     Returns
     -------
     dict with ``tri_id`` (H, W) int, nearest triangle or -1; ``ambiguous`` (H, W)
-    bool, pixel centres within `EDGE_PX` of any projected edge or within 0.1 %
-    of the near plane (snapping and clipping decide those); ``silhouette`` (H, W)
-    bool, centres within `EDGE_PX` of an edge not shared by two front faces.
+    bool, pixel centres within `EDGE_PX` of any projected edge, of the edge that
+    near-plane clipping adds, or within 0.1 % of the near plane (snapping and
+    clipping decide those); ``silhouette`` (H, W)
+    bool, centres within `EDGE_PX` of an edge not shared by two front faces (the
+    near-clipped edges included).
     """
     cam = scene.camera
     w, h = cam.width, cam.height
@@ -401,6 +403,23 @@ def reference_visibility(scene: Scene) -> dict:
         shared_front = len(uses) == 2 and all(front[kk] or cull[kk] == "none" for kk, _ in uses)
         if not shared_front:
             near_silhouette |= close
+    # The edge that near-plane clipping adds: where the triangle's plane meets the near plane,
+    # the line of NDC points whose 1/w, a plane over NDC (Olano-Greer: the corners' cross
+    # products over the determinant), is 1/near. A depth band (near_band) alone misses it where
+    # the plane passes closer to the eye than `near`: depth then changes so fast across the
+    # screen that centres a fraction of a subpixel from the edge lie outside the band.
+    for k in np.flatnonzero(
+        ((clip[..., 2] + clip[..., 3]) < 0.0).any(1) & ((clip[..., 2] + clip[..., 3]) >= 0.0).any(1)
+    ):
+        h0, h1, h2 = hom[k]
+        det_k = np.linalg.det(hom[k])
+        if det_k == 0.0:
+            continue
+        line = (np.cross(h1, h2) + np.cross(h2, h0) + np.cross(h0, h1)) / det_k - (0.0, 0.0, 1.0 / cam.near)
+        grad = math.hypot(line[0] * 2 / w, line[1] * 2 / h)
+        close = np.abs(q @ line) <= EDGE_PX * max(grad, 1e-300)
+        near_edge |= close
+        near_silhouette |= close
     return dict(
         tri_id=tri_id.reshape(h, w),
         ambiguous=(near_edge | near_band).reshape(h, w),
