@@ -64,8 +64,9 @@ class SetupStage(Stage):
     """Clip-space triangles to culled, clipped, fixed-point records (the rec_* buffers,
     num_views * num_tris + max_extra of them) and the appended-piece counter.
 
-    One work-group per row of setup_groups (layout.setup_groups): the first `num_groups` rows
-    are launched (all, or view 0's alone).
+    One work-group per row of setup_groups (layout.setup_groups, runs of wg_setup *
+    setup_lanes triangles: each work-item takes setup_lanes of them): the first `num_groups`
+    rows are launched (all, or view 0's alone).
     """
 
     name, kernel_name = "setup", "setup_triangles"

@@ -22,8 +22,10 @@
  * Back faces that need no clipping and whose area no snapping can turn around are culled
  * earlier, in clip space before the divide (common/setup.h clearly_back): the same records.
  * NDRange (CLR_WG_SETUP x the rows of setup_groups launched): work-group g sets up its row's
- * triangles of its row's view.
- * Knobs: CLR_WG_SETUP (64), CLR_SUBPIXEL_BITS (4), CLR_GUARD_BAND (8192),
+ * triangles of its row's view (at most CLR_WG_SETUP * CLR_SETUP_LANES), each work-item
+ * CLR_SETUP_LANES consecutive ones: 1 one at a time (setup_triangle), 4, 8 or 16 as lane
+ * vectors (setup_lanes; the same records, common/setup.h).
+ * Knobs: CLR_WG_SETUP (64), CLR_SETUP_LANES (1), CLR_SUBPIXEL_BITS (4), CLR_GUARD_BAND (8192),
  *        CLR_PREFETCH_AHEAD (common/target.h; the host sets it on PoCL's CPU device, host/fitted.py).
  */
 #include "common/layout.h"
@@ -35,8 +37,9 @@
 #endif
 
 /* CLR_PREFETCH_AHEAD (common/target.h): cache lines ahead (four 16-byte records each) of the
- * record slot that every work-item writes, rec_bbox (empty slots write only that), that each
- * work-item prefetches for writing: stores that miss in cache would hold up the store buffer. */
+ * record slots that every work-item writes, rec_bbox (empty slots write only that), that each
+ * work-item prefetches for writing, one line per four of its slots: stores that miss in cache
+ * would hold up the store buffer (further ahead measured alike, docs/performance.md row 135). */
 
 /* An empty slot: a bbox no bin overlaps. The box is the identity of bin.cl's running min of
  * (x0, y0) and max of (x1, y1), so chunk bounds need no test for empty records. A triangle's
