@@ -104,10 +104,11 @@ CASES = {
     "plain": (dict(), RenderSettings()),
     # box-corrected reflections, textured plane, environment map, partial 16-pixel tiles
     "box": (dict(width=30, height=20, method="box", textured=True, env=True), RenderSettings()),
-    # distance-marched reflections, nearest cube filter, 8-pixel tiles, several bins, Blinn, clamp
+    # distance-marched reflections, nearest cube filter, 8-pixel tiles, several bins, Blinn, clamp;
+    # setup's lane path (4 triangles per work-item)
     "depth": (
         dict(method="depth", textured=True, blinn=True, two_sided=True),
-        RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8),
+        RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8, setup_lanes=4, wg_setup=16),
     ),
     "sphere": (dict(width=24, height=16, method="sphere", env=True), RenderSettings()),
     # 4 samples per pixel (the samples stage: per-sample raster, the resolve's extra shading)
@@ -133,7 +134,14 @@ CASES = {
     "overflow": (
         dict(method="depth", textured=True, blinn=True, two_sided=True),
         RenderSettings(
-            tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8, initial_pool=16, initial_extra=1
+            tile_log2=3,
+            bin_tiles_log2=1,
+            cube_filter="nearest",
+            march_steps=8,
+            setup_lanes=4,
+            wg_setup=16,
+            initial_pool=16,
+            initial_extra=1,
         ),
     ),
 }

@@ -36,6 +36,8 @@ MACRO_DOC = {
     "CLR_SUBPIXEL_BITS": "fixed-point snapping precision, 2..4 bits (common/fixed.h: setup.cl, raster.cl)",
     "CLR_WG_VERTEX": "required work-group size of transform_vertices (vertex.cl)",
     "CLR_WG_SETUP": "required work-group size of setup_triangles (setup.cl)",
+    "CLR_SETUP_LANES": "triangles one setup work-item takes as lane vectors: 1 (one at a time), 4, 8 or 16 "
+    "(common/setup.h: setup.cl; the host's setup groups cover CLR_WG_SETUP x this many triangles)",
     "CLR_WG_BOUND": "required work-group size of bound_chunks (bin.cl)",
     "CLR_WG_BIN": "required work-group size of count_bins and write_bins (bin.cl)",
     "CLR_WG_RASTER": "required work-group size of raster_tiles (raster.cl)",

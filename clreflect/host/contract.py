@@ -1266,7 +1266,7 @@ KNOBS = (
     Knob("CLR_WG_VERTEX", "64", ("vertex.cl",), "wg_vertex"),
     Knob("CLR_MAX_VIEWS", "(1 + 6 * 64)", ("vertex.cl",), host="1 + 6 * scene.model.MAX_REFLECTORS"),
     Knob("CLR_WG_SETUP", "64", ("setup.cl",), "wg_setup"),
-    Knob("CLR_SETUP_LANES", "1", ("setup.cl",), "setup_lanes"),
+    Knob("CLR_SETUP_LANES", "1", ("common/setup.h",), "setup_lanes"),
     Knob("CLR_WG_BIN", "1", ("bin.cl",), "wg_bin"),
     Knob("CLR_WG_BOUND", "16", ("bin.cl",), "wg_bound"),
     Knob("CLR_TILE_LOG2", "4", ("bin.cl", "common/raster.h"), "tile_log2"),

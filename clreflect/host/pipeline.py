@@ -312,7 +312,9 @@ class Pipeline:
         ev = self.setup.enqueue(q, b, num_groups, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
         groups = self._setup_groups[:num_groups]
         self._setup_slots = int(np.sum(groups[:, 2] - groups[:, 1]))
-        self._setup_work_items = num_groups * self.setup.local_size
+        # The (view, triangle) slots setup's work-items cover, padding included: the same on
+        # every device whose groups cover as many triangles, whatever its lanes.
+        self._setup_lane_slots = num_groups * self.setup.local_size * self.settings.setup_lanes
         events.append((self.setup.name, ev))
         events += [
             (self.bin.name, e)
@@ -468,7 +470,7 @@ class Pipeline:
                 **dict(zip(STAT_NAMES, map(int, stats))),
                 "retries": retries,
                 "setup_slots": self._setup_slots,
-                "setup_work_items": self._setup_work_items,
+                "setup_lane_slots": self._setup_lane_slots,
                 "clipped_pieces": extra,
                 "tile_entries": pool_used,
                 "cube_maps_reused": reused,

@@ -233,7 +233,7 @@ def test10_setup_works_on_no_excluded_object():
     group = settings.wg_setup * settings.setup_lanes
     # At most two runs of included triangles per view, each padded to a whole work-group of
     # wg_setup work-items, setup_lanes triangles each.
-    covered = image.stats["setup_work_items"] * settings.setup_lanes
+    covered = image.stats["setup_lane_slots"]
     assert included <= covered < included + 2 * num_views * group
     boxes = renderer.pipeline.read_record_boxes(num_views * num_tris).reshape(num_views, num_tris, 4)
     first_ball = sum(tris_of[:ball])

@@ -303,12 +303,16 @@ typedef union {
 #define CLR_SETUP_LANES_INDEX ((setup_int)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15))
 #endif
 
-/* 64-bit lanes from pairs: convert_long8 returns a long8, wider than an AVX2 register, which
- * may not cross a call (clang's ABI warning), so ints are sign-extended two at a time (a long2
- * fits every vector ISA) and the halves joined (clang then multiplies them as 32 x 32 -> 64-bit
- * products); -1 / 0 long masks are narrowed to their low words. Arguments must be plain values. */
+/* 64-bit lanes: convert_long8 returns a long8, wider than an AVX2 register, which may not
+ * cross a call (clang's ABI warning), so at 8 and 16 lanes ints are sign-extended two at a
+ * time (a long2 fits every vector ISA) and the pairs joined, which clang multiplies as
+ * 32 x 32 -> 64-bit products (each int paired with its sign word instead costs 43 % more,
+ * docs/performance.md row 135). At 4 lanes convert_long4 (one AVX register): Oclgrind 21.10
+ * crashes on long vectors joined from parts, so its runs (tests/oclgrind_render.py) check the
+ * lane path at 4 lanes. -1 / 0 long masks are narrowed to their low words. Arguments must be
+ * plain values. */
 #if CLR_SETUP_LANES == 4
-#define CLR_SETUP_LONG(x) ((long4)(convert_long2((x).s01), convert_long2((x).s23)))
+#define CLR_SETUP_LONG(x) convert_long4(x)
 #define CLR_SETUP_MASK(m) (as_int8(m).even)
 #elif CLR_SETUP_LANES == 8
 #define CLR_SETUP_LONG(x) \
