@@ -123,7 +123,7 @@ static inline void setup_triangle(int tri, int view, int4 size, __global const i
 
 #if CLR_SETUP_LANES > 1
 /* Triangles first .. first + count - 1 (count <= CLR_SETUP_LANES) of one view as lane vectors
- * (common/setup.h setup_lane_records): every decision a mask, every record computed for all
+ * (common/setup.h setup_lane_records_of): every decision a mask, every record computed for all
  * lanes at once, then stored lane by lane; the lanes that need clipping (rare: the near plane,
  * the guard band) go through setup_triangle afterwards. Lanes past count are not stored. */
 static inline void setup_lanes(int first, int count, int view, int4 size, __global const int4 *restrict tris,
