@@ -203,7 +203,7 @@ class Pipeline:
             self._buffer("tex_mips", 16, 1)
         self._upload("views", plan.views)
         self._upload("view_info", plan.view_info)
-        self._setup_groups = layout.setup_groups(packed, self.settings.wg_setup)
+        self._setup_groups = layout.setup_groups(packed, layout.setup_group_triangles(self.settings))
         self._upload("setup_groups", self._setup_groups)
         self._upload("tile_info", plan.tile_info)
         self._upload("bin_info", plan.bin_info)
@@ -312,7 +312,9 @@ class Pipeline:
         ev = self.setup.enqueue(q, b, num_groups, p.num_tris, p.num_verts, num_views, self.max_extra, wait_for=[ev])
         groups = self._setup_groups[:num_groups]
         self._setup_slots = int(np.sum(groups[:, 2] - groups[:, 1]))
-        self._setup_work_items = num_groups * self.setup.local_size
+        # The (view, triangle) slots setup's work-items cover, padding included: the same on
+        # every device whose groups cover as many triangles, whatever its lanes.
+        self._setup_lane_slots = num_groups * self.setup.local_size * self.settings.setup_lanes
         events.append((self.setup.name, ev))
         events += [
             (self.bin.name, e)
@@ -468,7 +470,7 @@ class Pipeline:
                 **dict(zip(STAT_NAMES, map(int, stats))),
                 "retries": retries,
                 "setup_slots": self._setup_slots,
-                "setup_work_items": self._setup_work_items,
+                "setup_lane_slots": self._setup_lane_slots,
                 "clipped_pieces": extra,
                 "tile_entries": pool_used,
                 "cube_maps_reused": reused,
@@ -522,6 +524,21 @@ class Pipeline:
         """The last frame's first `num_records` record bounding boxes: (num_records, 4) int32
         pixel rectangles (x0, y0, x1, y1), inclusive; empty records have x0 > x1."""
         return self._read("rec_bbox", (num_records, 4), np.int32)
+
+    def read_records(self) -> dict:
+        """The last frame's setup records, every slot and the appended pieces: the five rec_*
+        arrays (common/layout.h) by name, num_views * num_tris + appended rows each (appended:
+        counters[CLR_COUNTER_APPENDED], at most max_extra). Only rec_bbox is defined for an
+        empty slot (x0 > x1); the other four hold whatever an earlier frame left there."""
+        appended = min(int(self._read("counters", 1, np.int32)[0]), self.max_extra)
+        n = len(self.packed.views) * self.packed.num_tris + appended
+        return {
+            "rec_edge_a": self._read("rec_edge_a", (n, 4), np.int32),
+            "rec_edge_b": self._read("rec_edge_b", (n, 4), np.int32),
+            "rec_edge_c": self._read("rec_edge_c", (n, 4), np.int64),
+            "rec_bbox": self._read("rec_bbox", (n, 4), np.int32),
+            "rec_depth": self._read("rec_depth", (n, 4), np.float32),
+        }
 
     def read_cube_map(self, probe_index: int) -> np.ndarray:
         """The rendered cube map of probe `probe_index` as (6, s, s, 4) float32
