@@ -35,7 +35,9 @@ from ..scene.model import Scene, SceneError, check_int
 from ..settings import RenderSettings
 from . import model as fpga_model
 
-# Image-neutral knobs only, so a tuned default never changes a picture, only its speed.
+# Image-neutral knobs only, so a tuned default never changes a picture, only its speed. TUNABLE
+# (what the store keeps) holds every knob the device profile fits, so that a stored setting
+# measured from the fitted ones is found again whole.
 DEFAULT_GRID = {
     "tile_log2": (3, 4),
     "bin_tiles_log2": (3, 4),
@@ -46,6 +48,7 @@ TUNABLE = (
     "tile_log2",
     "bin_tiles_log2",
     "shade_lanes",
+    "setup_lanes",
     "wg_vertex",
     "wg_setup",
     "wg_bound",

@@ -290,3 +290,11 @@ def test14_renderer_uses_the_stored_choice_only_when_asked(device, scene, candid
     # Without settings: the defaults fitted to the device (host/fitted.py), never the store.
     assert Renderer(device).pipeline.settings == fitted_settings(Renderer(device).device.profile)
     assert Renderer(device, settings=RenderSettings()).pipeline.settings == RenderSettings()
+
+
+def test16_the_store_keeps_every_knob_the_profile_fits(device):
+    """A stored setting is read back as RenderSettings of the stored knobs: each knob the
+    profile fits must be among them, or a tuned setting would lose it."""
+    from clreflect.host.fitted import fitted_knobs
+
+    assert set(fitted_knobs(device.profile)) <= set(tune.TUNABLE)
