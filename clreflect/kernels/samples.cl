@@ -12,9 +12,12 @@
  * resolve_samples consumes vis_id (the centres, raster.cl), vis_samples and shade's tables, and
  *   the main view's linear rgb (shade.cl: the colour of the centre's triangle), and produces
  *   the resolved rgb: each pixel the mean over its samples of the colour of the triangle each
- *   sample shows, every distinct triangle of a pixel shaded once at the pixel centre (as
- *   multisampling shades: attributes from the triangle's plane). Runs whose samples all show
- *   their centre's triangle are left as shade wrote them, after one read of their samples.
+ *   sample shows, every distinct triangle of a pixel shaded once: the centre's triangle at the
+ *   centre (shade.cl's colour), each other one at the mean of the sample positions it covers
+ *   (centroid sampling, as OpenGL's `centroid` qualifier: a point inside the triangle, where
+ *   the pixel centre may lie far outside it and its plane's attributes, extrapolated there,
+ *   be far off: the normal at a curved mirror's rim). Runs whose samples all show their
+ *   centre's triangle are left as shade wrote them, after one read of their samples.
  * NDRange: raster_samples (main tiles rounded up to CLR_WG_RASTER); resolve_samples
  *   (width / CLR_SHADE_LANES rounded up, height).
  * Knobs: CLR_SAMPLES (1: the pixel centre alone; the pipeline runs this stage with 4 or 8),
@@ -63,6 +66,13 @@ static inline int2 sample_offset16(int s)
 #endif
 }
 
+/* Sample s's offset from the pixel centre in subpixels, on the CLR_SUBPIXEL_BITS grid (x right,
+ * y down; arithmetic shifts: floor on coarser grids): where the raster rule tests it. */
+static inline int2 sample_offset_subpixels(int s)
+{
+    return (sample_offset16(s) * CLR_SUBPIXELS) >> 4;
+}
+
 __kernel __attribute__((reqd_work_group_size(CLR_WG_RASTER, 1, 1)))
 void raster_samples(__global const int4 *restrict tile_info,
                     __global const int *restrict tile_offset,
@@ -89,8 +99,7 @@ void raster_samples(__global const int4 *restrict tile_info,
     int begin = tile_offset[t], count = tile_count[t];
     int cols = CLR_MIN(CLR_TILE, size.x - px0);
     for (int s = 0; s < CLR_SAMPLES; ++s) {
-        /* In subpixels (arithmetic shifts: floor on coarser grids). */
-        int2 d = (sample_offset16(s) * CLR_SUBPIXELS) >> 4;
+        int2 d = sample_offset_subpixels(s);
         row_float depth[CLR_TILE];
         row_int ids[CLR_TILE];
         raster_tile(depth, ids, inv_far, tile_tris, begin, count, rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox,
@@ -139,31 +148,29 @@ void resolve_samples(__global const int *restrict vis_id,
     /* Every run reads its samples (few are edges): whole aligned runs as vector loads. */
     lane_ints centre = load_run_ids(vis_id, 0, at), samples[CLR_SAMPLES];
     lane_int todo = (lane_int)(0);
-    lane_float centre_weight = (lane_float)(0.0f);
     for (int s = 0; s < CLR_SAMPLES; ++s) {
         samples[s] = load_run_ids(vis_samples, s * main_pixels, at);
-        lane_int other = samples[s].v != centre.v;
-        todo |= other;
-        centre_weight += other ? (lane_float)(0.0f) : (lane_float)(1.0f / (float)CLR_SAMPLES);
+        todo |= samples[s].v != centre.v;
     }
     if (!lanes_any(todo))
         return;
+    /* Edge pixels (a sample shows another triangle than the centre) are resolved anew, the
+     * centre's triangle as well: shade's colour is the centre's, at the centre. */
     lane_int edge = todo;
-    /* The colour shade wrote is the centre's triangle's, weighted by the samples showing it. */
-    lane_floats old_r, old_g, old_b;
-    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        int p = l < at.num_lanes ? at.row + at.x0 + l : at.row + at.x0;
-        old_r.s[l] = rgb[3 * p];
-        old_g.s[l] = rgb[3 * p + 1];
-        old_b.s[l] = rgb[3 * p + 2];
-    }
-    lane_vec3 sum = lv(old_r.v * centre_weight, old_g.v * centre_weight, old_b.v * centre_weight);
-    __global const float4 *restrict view_rows = views;
-    /* Per round, each lane's first sample not yet accounted for names its next triangle (lanes
-     * with none shade their centre's again, weighted 0); at most one round per sample. */
+    lane_float centre_x = run_centres_x(at, size), centre_y = (lane_float)(run_centre_y(at, size));
+    /* One subpixel in NDC, x right and y up. */
+    float subpixel_x = 2.0f / (float)(size.x * CLR_SUBPIXELS), subpixel_y = -2.0f / (float)(size.y * CLR_SUBPIXELS);
+    /* Each distinct triangle of an edge pixel is a job: the triangle, the centroid of the
+     * samples showing it (in NDC), their share of the pixel and the pixel's lane. Per round,
+     * each edge lane's first sample not yet accounted for names its next triangle; the jobs of a
+     * round are packed lane after lane, so that neighbouring jobs mostly show one triangle, and
+     * shaded CLR_SHADE_LANES at a time: a run with a few edge pixels costs one shading round. */
+    lane_ints job_id[CLR_SAMPLES], job_lane[CLR_SAMPLES];
+    lane_floats job_x[CLR_SAMPLES], job_y[CLR_SAMPLES], job_share[CLR_SAMPLES];
+    int jobs = 0;
     lane_int pending[CLR_SAMPLES];
     for (int s = 0; s < CLR_SAMPLES; ++s)
-        pending[s] = samples[s].v != centre.v;
+        pending[s] = edge;
     for (int round = 0; round < CLR_SAMPLES; ++round) {
         if (!lanes_any(todo))
             break;
@@ -174,22 +181,72 @@ void resolve_samples(__global const int *restrict vis_id,
             ids.v = take ? samples[s].v : ids.v;
             found |= take;
         }
-        lane_float weight = (lane_float)(0.0f);
+        /* The samples showing the round's triangle: their count and the sum of their offsets. */
+        lane_float count = (lane_float)(0.0f), offset_x = count, offset_y = count;
         for (int s = 0; s < CLR_SAMPLES; ++s) {
             lane_int same = found & pending[s] & (samples[s].v == ids.v);
-            weight += same ? (lane_float)(1.0f / (float)CLR_SAMPLES) : (lane_float)(0.0f);
+            int2 d = sample_offset_subpixels(s);
+            count += same ? (lane_float)(1.0f) : (lane_float)(0.0f);
+            offset_x += same ? (lane_float)((float)d.x) : (lane_float)(0.0f);
+            offset_y += same ? (lane_float)((float)d.y) : (lane_float)(0.0f);
             pending[s] &= ~same;
         }
         todo = (lane_int)(0);
         for (int s = 0; s < CLR_SAMPLES; ++s)
             todo |= pending[s];
-        lane_floats c_r, c_g, c_b, dist;
-        shade_run(ids, at, size, view_rows, tris, pos_clip, pos_world, nrm_world, uvs, objects, object_flags, lights,
-                  num_lights, tex_table, texels, tex_mips, env_texels, env_size, cube_texels, cube_mips, stats, 1, 0, &c_r,
-                  &c_g, &c_b, &dist);
-        sum = lv_add(sum, lv(c_r.v * weight, c_g.v * weight, c_b.v * weight));
+        /* The centroid of those samples: in the triangle, as the mean of points inside it. */
+        lane_float per_sample = lane_recip(CLR_MAX(count, 1.0f));
+        lane_floats x = {centre_x + offset_x * per_sample * subpixel_x};
+        lane_floats y = {centre_y + offset_y * per_sample * subpixel_y};
+        lane_floats share = {count * (1.0f / (float)CLR_SAMPLES)};
+        lane_ints taken = {found};
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (!taken.s[l])
+                continue;
+            int chunk = jobs / CLR_SHADE_LANES, lane = jobs % CLR_SHADE_LANES;
+            job_id[chunk].s[lane] = ids.s[l];
+            job_lane[chunk].s[lane] = l;
+            job_x[chunk].s[lane] = x.s[l];
+            job_y[chunk].s[lane] = y.s[l];
+            job_share[chunk].s[lane] = share.s[l];
+            ++jobs;
+        }
     }
-    lane_floats out_r = {sum.x}, out_g = {sum.y}, out_b = {sum.z};
+    /* The last chunk's spare lanes repeat its last job (the same triangle: no extra round in
+     * the shading), weighted 0. */
+    int chunks = (jobs + CLR_SHADE_LANES - 1) / CLR_SHADE_LANES;
+    for (int j = jobs; j < chunks * CLR_SHADE_LANES; ++j) {
+        int chunk = j / CLR_SHADE_LANES, lane = j % CLR_SHADE_LANES;
+        int last_chunk = (jobs - 1) / CLR_SHADE_LANES, last_lane = (jobs - 1) % CLR_SHADE_LANES;
+        job_id[chunk].s[lane] = job_id[last_chunk].s[last_lane];
+        job_lane[chunk].s[lane] = job_lane[last_chunk].s[last_lane];
+        job_x[chunk].s[lane] = job_x[last_chunk].s[last_lane];
+        job_y[chunk].s[lane] = job_y[last_chunk].s[last_lane];
+        job_share[chunk].s[lane] = 0.0f;
+    }
+    /* The jobs' lanes lie anywhere in the view: every lane is a job of its own. */
+    run_place jobs_at = at;
+    jobs_at.num_lanes = CLR_SHADE_LANES;
+    lane_floats sum_r, sum_g, sum_b;
+    sum_r.v = (lane_float)(0.0f);
+    sum_g.v = sum_r.v;
+    sum_b.v = sum_r.v;
+    for (int chunk = 0; chunk < CLR_SAMPLES; ++chunk) {
+        if (chunk >= chunks)
+            break;
+        lane_floats c_r, c_g, c_b, dist;
+        shade_run_at(job_id[chunk], jobs_at, size, job_x[chunk].v, job_y[chunk].v, lane_sqrt(job_share[chunk].v),
+                     views, tris, pos_clip, pos_world, nrm_world, uvs, objects, object_flags, lights, num_lights,
+                     tex_table, texels, tex_mips, env_texels, env_size, cube_texels, cube_mips, stats, 1, 0, &c_r, &c_g,
+                     &c_b, &dist);
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            int pixel = job_lane[chunk].s[l];
+            float w = job_share[chunk].s[l];
+            sum_r.s[pixel] += c_r.s[l] * w;
+            sum_g.s[pixel] += c_g.s[l] * w;
+            sum_b.s[pixel] += c_b.s[l] * w;
+        }
+    }
     lane_ints edges = {edge};
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         if (l >= at.num_lanes)
@@ -197,8 +254,8 @@ void resolve_samples(__global const int *restrict vis_id,
         if (!edges.s[l])
             continue;
         int p = at.row + at.x0 + l;
-        rgb[3 * p] = out_r.s[l];
-        rgb[3 * p + 1] = out_g.s[l];
-        rgb[3 * p + 2] = out_b.s[l];
+        rgb[3 * p] = sum_r.s[l];
+        rgb[3 * p + 1] = sum_g.s[l];
+        rgb[3 * p + 2] = sum_b.s[l];
     }
 }

@@ -4,7 +4,7 @@ fixed-point rule, watertightness per sample, the resolve, and edges against the 
 import numpy as np
 import pytest
 
-from clreflect import Camera, Light, Material, Mesh, Object, Renderer, RenderSettings, Scene
+from clreflect import Camera, Light, Material, Mesh, Object, Renderer, RenderSettings, Scene, Texture
 from clreflect.reference import accuracy
 from clreflect.reference.truth import render_truth
 from clreflect.scene import primitives
@@ -158,3 +158,98 @@ def test05_the_scene_asks_for_its_samples(renderer, msaa4):
     own = Renderer()
     np.testing.assert_array_equal(own.render(dataclasses.replace(scene, samples=4)).rgb, msaa4.render(scene).rgb)
     assert own.pipeline.settings.samples == 4 and own.settings.samples == 1
+
+
+def ramp_texture(size=64):
+    """A clamped texture whose bilinear lookup is linear in uv inside [0.5, size - 0.5] texels:
+    red = u's texel column / (size - 1), green = v's texel row from the bottom / (size - 1)."""
+    ramp = np.arange(size) / (size - 1.0)
+    texels = np.zeros((size, size, 3), np.float32)
+    texels[..., 0] = ramp[None, :]
+    texels[..., 1] = ramp[::-1, None]
+    texels[..., 2] = 0.5
+    return Texture(texels, wrap="clamp", name="ramp")
+
+
+def ramp_value(uv, size=64):
+    """The ramp texture's bilinear value at uv (n, 2), in float64."""
+    red = (uv[:, 0] * size - 0.5) / (size - 1)
+    green = (uv[:, 1] * size - 0.5) / (size - 1)
+    return np.stack([red, green, np.full(len(uv), 0.5)], -1)
+
+
+def ray_triangle(origin, dirs, tri):
+    """Distances t (inf where missed) and barycentrics (n, 3) of rays against one triangle, in
+    float64 (both sides; barycentrics of the plane hit even where t is inf)."""
+    e1, e2 = tri[1] - tri[0], tri[2] - tri[0]
+    p = np.cross(dirs, e2)
+    det = p @ e1
+    s = origin - tri[0]
+    b1 = (p @ s) / det
+    q = np.cross(s, e1)
+    b2 = (dirs @ q) / det
+    t = (q @ e2) / det
+    inside = (b1 >= 0) & (b2 >= 0) & (b1 + b2 <= 1) & (t > 0)
+    return np.where(inside, t, np.inf), np.stack([1 - b1 - b2, b1, b2], -1)
+
+
+@pytest.mark.parametrize("n", (4, 8))
+def test06_edge_triangles_are_shaded_at_their_samples_centroid(msaa4, msaa8, n):
+    """Each distinct triangle of an edge pixel is shaded at the mean of the sample positions it
+    covers: against a float64 restatement (rays through the samples and the centroids, the
+    ramp texture's exact bilinear value), where shading at the pixel centre is 10x off."""
+    from clreflect.reference.truth import camera_rays
+
+    renderer = {4: msaa4, 8: msaa8}[n]
+    cam = Camera((0.3, 0.2, 4.0), (0, 0, 0), width=48, height=40, fov_y=40)
+    # A tilted triangle in front of a larger one, both unlit, their colour the ramp texture.
+    verts = np.array(
+        [[-1.1, -0.9, 0.4], [1.0, -0.3, -0.2], [-0.2, 1.0, 0.1], [-1.4, -1.2, -0.6], [1.4, -1.0, -0.8], [0.2, 1.3, -0.7]]
+    )
+    uvs = np.array([[0.08, 0.1], [0.92, 0.3], [0.4, 0.9], [0.9, 0.9], [0.1, 0.8], [0.5, 0.08]])
+    normal = np.tile((0, 0, 1.0), (6, 1))
+    mesh = Mesh(verts, normal, uvs, [[0, 1, 2], [3, 4, 5]], "ramps")
+    material = Material(color=(0, 0, 0), emissive_texture=ramp_texture(), cull="none")
+    image = renderer.render(Scene(cam, (Object(mesh, material),)))
+    got_ids = sample_ids(renderer, n)
+
+    eye = np.asarray(cam.position, np.float64)
+    tris = [verts[0:3], verts[3:6]]
+    offsets = np.array(D3D_SAMPLES[n], np.float64) / 16.0
+    jj, ii = np.mgrid[0 : cam.height, 0 : cam.width]
+    centres = np.stack([ii.ravel() + 0.5, jj.ravel() + 0.5], -1)
+
+    def nearest(xy):
+        dirs = camera_rays(cam, xy)
+        hits = [ray_triangle(eye, dirs, tri) for tri in tris]
+        t = np.stack([h[0] for h in hits], -1)
+        return np.where(np.isfinite(t.min(-1)), t.argmin(-1), -1)
+
+    ids = np.stack([nearest(centres + o) for o in offsets])  # (n, pixels)
+    # Pixels whose samples the rasterizer puts on the same triangles as the float64 rays
+    # (snapping moves a few samples near the edges) and that show more than one triangle.
+    agree = (ids == got_ids.reshape(n, -1)).all(0)
+    assert agree.mean() > 0.97
+    edge = agree & (ids != ids[:1]).any(0)
+    assert edge.sum() > 40
+
+    def shaded(pixel, tri_id, xy):
+        if tri_id < 0:
+            return np.zeros(3)
+        _, bary = ray_triangle(eye, camera_rays(cam, xy[None]), tris[tri_id])
+        return ramp_value(bary @ uvs[3 * tri_id : 3 * tri_id + 3])[0]
+
+    want, at_centre = [], []
+    for pixel in np.flatnonzero(edge):
+        mine, centre_only = np.zeros(3), np.zeros(3)
+        for tri_id in np.unique(ids[:, pixel]):
+            covered = ids[:, pixel] == tri_id
+            share = covered.mean()
+            mine += share * shaded(pixel, tri_id, centres[pixel] + offsets[covered].mean(0))
+            centre_only += share * shaded(pixel, tri_id, centres[pixel])
+        want.append(mine)
+        at_centre.append(centre_only)
+    got = image.rgb.reshape(-1, 3)[edge]
+    want, at_centre = np.array(want), np.array(at_centre)
+    np.testing.assert_allclose(got, want, atol=2e-4)
+    assert np.abs(at_centre - want).max() > 10 * 2e-4

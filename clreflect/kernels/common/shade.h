@@ -297,8 +297,8 @@ CLR_PHASE lane_ints load_run_ids(__global const int *restrict src, int offset, r
  * once, so the runs are its distinct triangles (one split by an occluder is taken twice, with
  * the same result). Rounds go from start to start without waiting on the previous round, so
  * that the rounds of small triangles overlap; the first takes lane 0 without waiting for the
- * starts. */
-CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, float ny, __global const int4 *restrict tris,
+ * starts. (nx, ny): each lane's shading position in NDC (one ny for a row of pixel centres). */
+CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, lane_float ny, __global const int4 *restrict tris,
                                        __global const float4 *restrict clip, __global const float4 *restrict pos_world,
                                        __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
 {
@@ -482,19 +482,19 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
 
 /* Phase 4, for the few groups that have such lanes: the static environment seen through each
  * background pixel (black without one), lane by lane. */
-CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, float ny, int num_lanes,
+CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, lane_float ny, int num_lanes,
                                 __global const float4 *restrict view_rows, __global const float4 *restrict env_texels,
                                 int env_size, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b)
 {
     __global const float4 *restrict rot = view_rows + CLR_VIEW_VIEW_FROM_WORLD;
     float4 proj = view_rows[CLR_VIEW_PROJ];
-    lane_floats ndc_x = {nx};
+    lane_floats ndc_x = {nx}, ndc_y = {ny};
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         if (l >= num_lanes)
             break;
         if (ids.s[l] >= 0)
             continue;
-        float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ny / proj.y) - rot[2]);
+        float4 ray = normalize3(rot[0] * (ndc_x.s[l] / proj.x) + rot[1] * (ndc_y.s[l] / proj.y) - rot[2]);
         float4 c = env_size > 0 ? sample_cube_bilinear(env_texels, env_size, ray) : (float4)(0.0f);
         c_r->s[l] = c.x;
         c_g->s[l] = c.y;
@@ -504,10 +504,62 @@ CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, float ny, int num_
 
 /* One run of lanes, pixels (at.x0 + l, at.y) of a view of size `size` whose rows are
  * view_rows and whose clip positions are clip, from their triangle ids to linear rgb and the
- * distance from the eye: phases 2-4. `traced` (zeroed by the caller) gets the lanes whose
- * reflection reflect.cl traces: every pixel of a traced reflector, those a hybrid one's cube
- * map cannot answer (their colour is C_lit alone); 0 where the caller traces nothing (the
- * samples stage's extra samples), which then counts nothing either. */
+ * distance from the eye, each lane shaded at its own NDC position (nx, ny) for a part of its
+ * pixel `footprint` pixels across (1: the whole pixel; the reflected ray cone and the uv
+ * footprint scale with it): phases 2-4.
+ * `traced` (zeroed by the caller) gets the lanes whose reflection reflect.cl traces: every
+ * pixel of a traced reflector, those a hybrid one's cube map cannot answer (their colour is
+ * C_lit alone); 0 where the caller traces nothing (the samples stage's extra samples), which
+ * then counts nothing either. */
+CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float nx, lane_float ny,
+                            lane_float footprint, __global const float4 *restrict view_rows,
+                            __global const int4 *restrict tris, __global const float4 *restrict clip,
+                            __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
+                            __global const float2 *restrict uvs, __global const float4 *restrict objects,
+                            __global const int4 *restrict object_flags, __global const float4 *restrict lights,
+                            int num_lights, __global const int4 *restrict tex_table,
+                            __global const float4 *restrict texels, __global const float4 *restrict tex_mips,
+                            __global const float4 *restrict env_texels, int env_size,
+                            __global const float4 *restrict cube_texels,
+                            __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
+                            lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b,
+                            lane_floats *dist)
+{
+    surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
+#ifdef CLR_CUBE_TRILINEAR
+    sums.cone = reflect ? footprint * reflection_cone_lanes(ids, sums.n_sum, tris, clip, nrm_world, size.x,
+                                                            size.y, view_rows[CLR_VIEW_PROJ].y)
+                        : (lane_float)(0.0f);
+#endif
+#ifdef CLR_TEX_TRILINEAR
+    sums.uv_grad = uv_gradients_lanes(ids, sums.u_sum, sums.v_sum, sums.b_sum, tris, clip, uvs, size.x, size.y);
+    sums.uv_grad.du_dx *= footprint;
+    sums.uv_grad.dv_dx *= footprint;
+    sums.uv_grad.du_dy *= footprint;
+    sums.uv_grad.dv_dy *= footprint;
+#endif
+    lane_vec3 color = object_rounds(&sums, ids, dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
+                                    texels, tex_mips, cube_texels, cube_mips, stats, reflect,
+                                    traced ? &traced->v : 0);
+    c_r->v = color.x;
+    c_g->v = color.y;
+    c_b->v = color.z;
+    if (sums.background)
+        background_lanes(ids, nx, ny, at.num_lanes, view_rows, env_texels, env_size, c_r, c_g, c_b);
+}
+
+/* Pixel centres in NDC: the column (exact as a float, whatever the lanes knob) times the
+ * pixel width, a multiply-add instead of a division per lane; one row. */
+static inline lane_float run_centres_x(run_place at, int4 size)
+{
+    return (convert_lane_float(LANE_INDEX) + ((float)at.x0 + 0.5f)) * (2.0f / (float)size.x) - 1.0f;
+}
+static inline float run_centre_y(run_place at, int4 size)
+{
+    return 1.0f - 2.0f * ((float)at.y + 0.5f) / (float)size.y;
+}
+
+/* shade_run_at at the pixel centres. */
 CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const float4 *restrict view_rows,
                          __global const int4 *restrict tris, __global const float4 *restrict clip,
                          __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
@@ -520,28 +572,10 @@ CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const 
                          __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
                          lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
 {
-    /* Pixel centres in NDC: the column (exact as a float, whatever the lanes knob) times the
-     * pixel width, a multiply-add instead of a division per lane. */
-    lane_float nx = (convert_lane_float(LANE_INDEX) + ((float)at.x0 + 0.5f)) * (2.0f / (float)size.x) - 1.0f;
-    float ny = 1.0f - 2.0f * ((float)at.y + 0.5f) / (float)size.y;
-
-    surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
-#ifdef CLR_CUBE_TRILINEAR
-    sums.cone = reflect ? reflection_cone_lanes(ids, sums.n_sum, tris, clip, nrm_world, size.x, size.y,
-                                                view_rows[CLR_VIEW_PROJ].y)
-                        : (lane_float)(0.0f);
-#endif
-#ifdef CLR_TEX_TRILINEAR
-    sums.uv_grad = uv_gradients_lanes(ids, sums.u_sum, sums.v_sum, sums.b_sum, tris, clip, uvs, size.x, size.y);
-#endif
-    lane_vec3 color = object_rounds(&sums, ids, dist, objects, object_flags, view_rows, lights, num_lights, tex_table,
-                                    texels, tex_mips, cube_texels, cube_mips, stats, reflect,
-                                    traced ? &traced->v : 0);
-    c_r->v = color.x;
-    c_g->v = color.y;
-    c_b->v = color.z;
-    if (sums.background)
-        background_lanes(ids, nx, ny, at.num_lanes, view_rows, env_texels, env_size, c_r, c_g, c_b);
+    shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)), (lane_float)(1.0f),
+                 view_rows, tris, clip, pos_world, nrm_world, uvs, objects, object_flags, lights, num_lights, tex_table,
+                 texels, tex_mips, env_texels, env_size, cube_texels, cube_mips, stats, reflect, traced, c_r, c_g, c_b,
+                 dist);
 }
 
 #endif
