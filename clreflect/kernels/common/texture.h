@@ -14,6 +14,7 @@
 
 #include "layout.h"
 #include "lanes.h"
+#include "gradients.h"
 
 /* The two texel indices ix and ix + 1 of a bilinear footprint (ix in [-1, n], as filtering
  * uv in [0, 1] gives) repeated or clamped into [0, n): the lower one follows from the upper
@@ -262,30 +263,11 @@ static inline uv_gradients uv_gradients_lanes(lane_ints ids, lane_float u_sum, l
                                               __global const float2 *restrict uvs, int width, int height)
 {
     lane_float zero = (lane_float)(0.0f);
-    lane_float ux = zero, uy = zero, vx = zero, vy = zero, bx = zero, by = zero;
-    lane_int hit = ids.v >= 0, todo = hit;
-    __global const float *restrict uv_flat = (__global const float *)uvs;
-    for (int round = 0; round < CLR_SHADE_LANES; ++round) {
-        if (!lanes_any(todo))
-            break;
-        int id = ids.s[lanes_first(todo)];
-        lane_int mine = todo & (ids.v == id);
-        todo &= ~mine;
-        int4 t = tris[id];
-        float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
-        float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
-        float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
-        /* The x and y coefficients of e_0, e_1, e_2. */
-        float e0x = c1.y * c2.w - c1.w * c2.y, e0y = c1.w * c2.x - c1.x * c2.w;
-        float e1x = c2.y * c0.w - c2.w * c0.y, e1y = c2.w * c0.x - c2.x * c0.w;
-        float e2x = c0.y * c1.w - c0.w * c1.y, e2y = c0.w * c1.x - c0.x * c1.w;
-        ux = mine ? (lane_float)(u0 * e0x + u1 * e1x + u2 * e2x) : ux;
-        uy = mine ? (lane_float)(u0 * e0y + u1 * e1y + u2 * e2y) : uy;
-        vx = mine ? (lane_float)(v0 * e0x + v1 * e1x + v2 * e2x) : vx;
-        vy = mine ? (lane_float)(v0 * e0y + v1 * e1y + v2 * e2y) : vy;
-        bx = mine ? (lane_float)(e0x + e1x + e2x) : bx;
-        by = mine ? (lane_float)(e0y + e1y + e2y) : by;
-    }
+    lane_int hit = ids.v >= 0;
+    /* Per unit of nx and of ny: U.x, V.x, B.x and U.y, V.y, B.y. */
+    lane_vec3 slope_x, slope_y;
+    attribute_slopes_lanes(ids, tris, clip, 0, uvs, &slope_x, &slope_y);
+    lane_float ux = slope_x.x, vx = slope_x.y, bx = slope_x.z, uy = slope_y.x, vy = slope_y.y, by = slope_y.z;
     lane_float inv_sum = lane_recip(hit ? b_sum : (lane_float)(1.0f));
     lane_float u = u_sum * inv_sum, v = v_sum * inv_sum;
     /* A pixel is 2 / width in NDC x and -2 / height in NDC y (the sign drops out of the level). */
