@@ -203,9 +203,9 @@ def test06_edge_triangles_are_shaded_at_their_samples_centroid(msaa4, msaa8, n):
     renderer = {4: msaa4, 8: msaa8}[n]
     cam = Camera((0.3, 0.2, 4.0), (0, 0, 0), width=48, height=40, fov_y=40)
     # A tilted triangle in front of a larger one, both unlit, their colour the ramp texture.
-    verts = np.array(
-        [[-1.1, -0.9, 0.4], [1.0, -0.3, -0.2], [-0.2, 1.0, 0.1], [-1.4, -1.2, -0.6], [1.4, -1.0, -0.8], [0.2, 1.3, -0.7]]
-    )
+    front = [[-1.1, -0.9, 0.4], [1.0, -0.3, -0.2], [-0.2, 1.0, 0.1]]
+    back = [[-1.4, -1.2, -0.6], [1.4, -1.0, -0.8], [0.2, 1.3, -0.7]]
+    verts = np.array(front + back)
     uvs = np.array([[0.08, 0.1], [0.92, 0.3], [0.4, 0.9], [0.9, 0.9], [0.1, 0.8], [0.5, 0.08]])
     normal = np.tile((0, 0, 1.0), (6, 1))
     mesh = Mesh(verts, normal, uvs, [[0, 1, 2], [3, 4, 5]], "ramps")
