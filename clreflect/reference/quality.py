@@ -100,6 +100,9 @@ class AutoChoice:
     meets_budget : whether the error (measured if calibrated, else predicted) <= max_error.
     measured_error, measured_ms : `calibrate`'s mirror MAE against the truth and median
         device time per frame; None for the model alone.
+    samples, texture_filter, cube_filter : the scene-wide image settings `calibrate` chose
+        (`image_candidates`; the same in every reflector's choice), None where it kept the
+        scene's; measured_edge_error : the edge-pixel MAE it measured with them.
     """
 
     object_index: int
@@ -113,6 +116,10 @@ class AutoChoice:
     meets_budget: bool
     measured_error: float | None = None
     measured_ms: float | None = None
+    samples: int | None = None
+    texture_filter: str | None = None
+    cube_filter: str | None = None
+    measured_edge_error: float | None = None
 
 
 def screen_size(scene: Scene, center, radius: float) -> float:
@@ -290,7 +297,8 @@ def apply_auto_quality(scene: Scene, max_error: float) -> tuple:
 
 
 def with_choices(scene: Scene, choices) -> Scene:
-    """`scene` with each chosen reflector's method, cube size and tessellation."""
+    """`scene` with each chosen reflector's method, cube size and tessellation, and the chosen
+    image settings (samples, filters) where `calibrate` chose them."""
     objects = list(scene.objects)
     for c in choices:
         obj = objects[c.object_index]
@@ -298,11 +306,71 @@ def with_choices(scene: Scene, choices) -> Scene:
         if c.segments is not None:
             fields["mesh"] = primitives.sphere(sphere_radius(obj.mesh), c.segments, c.segments // 2)
         objects[c.object_index] = dataclasses.replace(obj, **fields)
-    return dataclasses.replace(scene, objects=tuple(objects))
+    image = {}
+    for c in choices:
+        for key in IMAGE_FIELDS:
+            if getattr(c, key) is not None:
+                image[key] = getattr(c, key)
+    return dataclasses.replace(scene, objects=tuple(objects), **image)
+
+
+IMAGE_FIELDS = ("samples", "texture_filter", "cube_filter")
+"""The scene-wide image settings `calibrate` may choose: `Scene` fields."""
+
+SAMPLE_CHOICES = (1, 4, 8)
+TEXTURE_FILTER_CHOICES = ("bilinear", "trilinear", "anisotropic")
+CUBE_FILTER_CHOICES = ("bilinear", "trilinear")
+# Relative frame cost of each image setting, multiplied (`image_candidates`): measured side by
+# side on `standard` at 1024 x 768 (docs/reflections.md, docs/performance.md rows 139-141):
+# 4 samples 1.5 x one sample's, 8 samples 2.0 x; trilinear textures 1.56 x, anisotropic 2.0 x;
+# trilinear reflections 1.1 x (the mip chains and a second level's taps on the mirror).
+SAMPLE_COST = {1: 1.0, 4: 1.5, 8: 2.0}
+TEXTURE_FILTER_COST = {"bilinear": 1.0, "trilinear": 1.56, "anisotropic": 2.0}
+CUBE_FILTER_COST = {"bilinear": 1.0, "trilinear": 1.1}
+
+
+def image_candidates(
+    samples=SAMPLE_CHOICES, texture_filters=TEXTURE_FILTER_CHOICES, cube_filters=CUBE_FILTER_CHOICES
+) -> list:
+    """The image settings `calibrate` may choose: (predicted relative cost, samples,
+    texture_filter, cube_filter) for every combination, in increasing predicted cost."""
+    out = [
+        (SAMPLE_COST[n] * TEXTURE_FILTER_COST[t] * CUBE_FILTER_COST[c], n, t, c)
+        for n in samples
+        for t in texture_filters
+        for c in cube_filters
+    ]
+    return sorted(out)
+
+
+def image_error_of(image_rgb, truth) -> tuple:
+    """(mirror MAE, edge-pixel MAE) of a frame against the box-filtered truth (`accuracy.image_error`;
+    0 for a set the truth does not have): the two errors the image settings change."""
+    from .accuracy import image_error
+
+    errors = image_error(image_rgb, truth)
+    return errors.get("mirror", {}).get("mae", 0.0), errors.get("edges", {}).get("mae", 0.0)
+
+
+def _image_trial(renderer, shared, settings) -> tuple:
+    """One image-settings candidate: (mirror MAE, edge MAE, median device ms if both meet the
+    budget, else None). `shared` is (scene so far, box-filtered truth, max_error, timed frames)."""
+    current, truth, max_error, frames = shared
+    trial = dataclasses.replace(current, **dict(zip(IMAGE_FIELDS, settings, strict=True)))
+    mirror, edges = image_error_of(renderer.render(trial).rgb, truth)
+    meets = mirror <= max_error and edges <= max_error
+    return mirror, edges, (_device_ms(renderer, trial, frames)[1] if meets else None)
 
 
 BOX_SAMPLES = 4
 """Rays per pixel along each axis of the truth of a scene with samples > 1 or trilinear reflections."""
+
+
+def chooses_image(scene: Scene) -> bool:
+    """Whether `calibrate` chooses `scene`'s image settings (samples, texture and cube filter):
+    where the scene asks for the box-filtered image (samples > 1 or trilinear reflections,
+    `truth_samples`), whose error those settings change."""
+    return truth_samples(scene) > 1
 
 
 def truth_samples(scene: Scene) -> int:
@@ -345,6 +413,7 @@ def calibrate(
     optimism: float = 4.0,
     show_progress: bool = False,
     engine=None,
+    image: list | None = None,
 ) -> tuple:
     """`quality = "auto"` by measurement: the cheapest set-up whose measured error meets the budget.
 
@@ -354,6 +423,14 @@ def calibrate(
     predicted cost within `reach` times that one's are timed too (median device time of
     `frames` frames), and the fastest measured wins, so a misranked cost cannot cost much.
     Reflectors are calibrated one after another, each with the others as already chosen.
+    Then, for a scene graded against the box-filtered truth (`chooses_image`), the image
+    settings are chosen the same way under the same budget: samples per pixel, texture filter
+    and cube filter (`image_candidates`, in increasing predicted cost), each measured against
+    that truth with the reflectors as chosen; a candidate meets the budget when both its mirror
+    MAE and its edge-pixel MAE (`accuracy.image_error`) are within `max_error` (the first is
+    what the reflectors were chosen by, the second what antialiasing changes), the finalists
+    within `reach` of the first fit's predicted cost are timed and the fastest wins; where none
+    meets it the scene's own settings stay.
 
     Parameters
     ----------
@@ -363,7 +440,8 @@ def calibrate(
         Dask `engine`).
     truth : `clreflect.reference.truth.render_truth(scene, samples=truth_samples(scene))`, if
         already at hand: the pixel centres, or the box-filtered truth for a scene that asks for
-        more than one sample per pixel or the trilinear filter (what those converge to).
+        more than one sample per pixel or the trilinear filter (what those converge to), and
+        wherever image settings are candidates.
     frames : timed frames per finalist.
     reach : how much dearer (predicted) than the first fit a finalist may be.
     optimism : candidates the model predicts worse than `optimism` times the budget are not
@@ -372,6 +450,8 @@ def calibrate(
     engine : a `clreflect.distributed.Engine`: its workers measure as many candidates at once
         as it has workers, in the same order, and the same candidates are kept as in one
         process (the measured times differ between runs either way). None: `renderer` alone.
+    image : the image-settings candidates (`image_candidates(...)`); None: all of them where
+        `chooses_image(scene)`, none elsewhere.
 
     Returns
     -------
@@ -387,7 +467,9 @@ def calibrate(
     max_error = check_float(max_error, "max_error", lo=0.0, lo_open=True)
     bar = tqdm(desc='quality = "auto"', unit="render", disable=not show_progress)
     bar.set_postfix_str("ray-traced truth")
-    truth = truth if truth is not None else render_truth(scene, samples=truth_samples(scene))
+    if image is None:
+        image = image_candidates() if chooses_image(scene) else []
+    truth = truth if truth is not None else render_truth(scene, samples=BOX_SAMPLES if image else truth_samples(scene))
     engine = engine if engine is not None else in_process(renderer)
     width = parallel_width(engine)
     choices = []
@@ -426,5 +508,40 @@ def calibrate(
             mae, choice = best_effort
             choice = dataclasses.replace(choice, measured_error=mae)
         choices.append(choice)
+    if image:
+        choices = _calibrate_image(scene, choices, image, truth, max_error, engine, frames, reach, bar)
     bar.close()
     return with_choices(scene, choices), choices
+
+
+def _calibrate_image(scene, choices, candidates, truth, max_error, engine, frames, reach, bar) -> list:
+    """`calibrate`'s image settings: the reflector `choices` with the chosen samples and filters
+    (and the edge MAE measured with them) set on each; unchanged where no candidate meets the budget."""
+    from ..distributed import parallel_width
+
+    bar.set_postfix_str("samples and filters")
+    shared = (with_choices(scene, choices), truth, max_error, frames)
+    width = parallel_width(engine)
+    finalists, first_cost, start = [], None, 0
+    while start < len(candidates) and not (first_cost is not None and candidates[start][0] > reach * first_cost):
+        batch = candidates[start : start + width]
+        results = engine.map(_image_trial, [c[1:] for c in batch], shared=shared)
+        for (cost, *settings), (mirror, edges, ms) in zip(batch, results, strict=True):
+            if first_cost is not None and cost > reach * first_cost:
+                break
+            start += 1
+            bar.update()
+            if ms is not None:
+                first_cost = cost if first_cost is None else first_cost
+                finalists.append((ms, mirror, edges, settings))
+    if not finalists:
+        return choices
+    ms, mirror, edges, settings = min(finalists, key=lambda f: f[0])
+    chosen = dict(zip(IMAGE_FIELDS, settings, strict=True))
+    # The mirrors' error and the frame time are now those with the chosen settings.
+    return [
+        dataclasses.replace(
+            c, meets_budget=True, measured_error=mirror, measured_ms=ms, measured_edge_error=edges, **chosen
+        )
+        for c in choices
+    ]

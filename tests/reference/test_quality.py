@@ -114,20 +114,52 @@ def test08_quality_in_scene_files(tmp_path):
 
 
 def test09_antialiased_auto_is_graded_against_the_box_filtered_truth(renderer):
-    """A scene with samples > 1 keeps them through calibration, and its candidates are measured
-    against the box-filtered truth (quality.truth_samples)."""
+    """A scene with samples > 1 has its candidates measured against the box-filtered truth
+    (quality.truth_samples), its samples and filters chosen too (quality.chooses_image), and
+    renders what was chosen."""
     import dataclasses
 
     from clreflect.reference import quality
-    from clreflect.reference.accuracy import mirror_error
+    from clreflect.reference.accuracy import image_error
     from clreflect.reference.truth import render_truth
 
     fixed = dataclasses.replace(mirror_scenes.flat_mirror(64, "classic", 64, 48), samples=4)
-    assert quality.truth_samples(fixed) == quality.BOX_SAMPLES
+    assert quality.truth_samples(fixed) == quality.BOX_SAMPLES and quality.chooses_image(fixed)
     assert quality.truth_samples(dataclasses.replace(fixed, samples=None)) == 1
+    assert not quality.chooses_image(dataclasses.replace(fixed, samples=None))
     scene = dataclasses.replace(fixed, quality="auto", max_error=0.08)
     image = renderer.render(scene)
     (choice,) = image.stats["auto"]
-    assert renderer.pipeline.settings.samples == 4
-    box = render_truth(fixed, samples=quality.BOX_SAMPLES)
-    assert abs(mirror_error(image.rgb, box)["mae"] - choice["measured_error"]) < 1e-6
+    settings = renderer.pipeline.settings
+    assert (settings.samples, settings.texture_filter, settings.cube_filter) == (
+        choice["samples"],
+        choice["texture_filter"],
+        choice["cube_filter"],
+    )
+    errors = image_error(image.rgb, render_truth(fixed, samples=quality.BOX_SAMPLES))
+    assert abs(errors["mirror"]["mae"] - choice["measured_error"]) < 1e-6
+    assert abs(errors["edges"]["mae"] - choice["measured_edge_error"]) < 1e-6
+    assert choice["measured_error"] <= 0.08 and choice["measured_edge_error"] <= 0.08
+
+
+def test10_auto_chooses_the_samples_the_budget_needs(renderer):
+    """Between one and four samples per pixel, auto takes one where its edges meet the budget
+    and four where only four do: against the box-filtered truth, measured here first."""
+    import dataclasses
+
+    from clreflect.reference import quality
+    from clreflect.reference.truth import render_truth
+
+    fixed = dataclasses.replace(mirror_scenes.flat_mirror(64, "box", 64, 48), samples=4)
+    truth = render_truth(fixed, samples=quality.BOX_SAMPLES)
+    edges = {
+        n: quality.image_error_of(renderer.render(dataclasses.replace(fixed, samples=n)).rgb, truth)[1] for n in (1, 4)
+    }
+    assert edges[4] < 0.7 * edges[1]
+    candidates = quality.image_candidates(samples=(1, 4), texture_filters=("bilinear",), cube_filters=("bilinear",))
+    assert [c[1] for c in candidates] == [1, 4]  # one sample is predicted cheaper
+    # Both budgets leave room for the mirror's own error (0.04-0.06 here).
+    for budget, want in ((0.5 * (edges[1] + edges[4]), 4), (1.2 * edges[1], 1)):
+        _, (choice,) = quality.calibrate(fixed, budget, renderer, truth=truth, image=candidates, frames=1)
+        assert choice.meets_budget and choice.samples == want, (budget, edges, choice)
+        assert choice.measured_edge_error <= budget and choice.measured_error <= budget
