@@ -328,6 +328,7 @@ def _bench_sweep(args) -> int:
     from .bench.sweep import SWEEP_SCENES, run_sweep
 
     filters = _choices(args.filters, "--filters", CUBE_FILTERS)
+    texture_filters = _choices(args.texture_filters, "--texture-filters", TEXTURE_MIP_FILTERS)
     samples = tuple(int(n) for n in _choices(args.samples, "--samples", ("1", "4", "8")))
     with _engine(args, "bench sweep") as engine:
         result = run_sweep(
@@ -337,6 +338,7 @@ def _bench_sweep(args) -> int:
             max_error=args.max_error,
             min_time=args.min_time,
             filters=filters,
+            texture_filters=texture_filters,
             samples=samples,
             show_progress=not args.quiet,
             engine=engine,
@@ -585,6 +587,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--filters",
         default="bilinear",
         help="cube filters swept, comma-separated: bilinear, nearest, trilinear (default: %(default)s)",
+    )
+    q.add_argument(
+        "--texture-filters",
+        default="bilinear",
+        help="texture filters swept, comma-separated: bilinear, trilinear, anisotropic (default: %(default)s)",
     )
     q.add_argument(
         "--samples", default="1", help="samples per pixel swept, comma-separated: 1, 4, 8 (default: %(default)s)"

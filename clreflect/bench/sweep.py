@@ -1,16 +1,17 @@
 """`clreflect bench sweep`: time per frame against mirror error over a grid of set-ups.
 
 For each scene the grid is method x cube size x resolution x tessellation x cube filter x
-samples per pixel (sphere-shaped reflectors are rebuilt with each segment count; other
-reflectors have one level; the filters and sample counts default to bilinear and 1). The
+texture filter x samples per pixel (sphere-shaped reflectors are rebuilt with each segment
+count; other reflectors have one level; the filters and sample counts default to bilinear and
+1). The
 error is `clreflect.reference.accuracy.mirror_error` (mean absolute linear-RGB difference over the
 mirror's pixels) against the ray-traced truth of the *finest* tessellation at that
 resolution, so coarse spheres pay for their facets; a grid with more than one sample per
-pixel or the trilinear filter in it is graded, every point alike, against the box-filtered
-truth (`render_truth(samples=BOX_SAMPLES)`), which is what those converge to. Time is the median end-to-end wall
-time per frame (one warm-up, then frames until `min_time` s). `quality = "auto"` at the
-budget `max_error` is rendered too and compared with the Pareto front: the cheapest grid
-point that meets the same budget.
+pixel, the trilinear cube filter or a mip-mapped texture filter in it is graded, every point
+alike, against the box-filtered truth (`render_truth(samples=BOX_SAMPLES)`), which is what
+those converge to. Time is the median end-to-end wall time per frame (one warm-up, then
+frames until `min_time` s). `quality = "auto"` at the budget `max_error` is rendered too and
+compared with the Pareto front: the cheapest grid point that meets the same budget.
 
 Writes a CSV and a JSON table and a PNG chart (one panel per scene, time against error,
 one series per method, the Pareto front as a line, auto as a star).
@@ -38,9 +39,10 @@ CUBE_SIZES = (64, 128, 256, 512)
 RESOLUTIONS = ((160, 120), (320, 240))
 SEGMENTS = (24, 48, 96)
 FILTERS = ("bilinear",)
+TEXTURE_FILTERS = ("bilinear",)
 SAMPLES = (1,)
 BOX_SAMPLES = 4
-"""Rays per pixel along each axis of the truth of a grid with samples > 1 or trilinear."""
+"""Rays per pixel along each axis of the truth of a grid with samples > 1 or filtered lookups."""
 FIELDS = (
     "scene",
     "method",
@@ -49,6 +51,7 @@ FIELDS = (
     "height",
     "segments",
     "cube_filter",
+    "texture_filter",
     "samples",
     "tris",
     "ms",
@@ -119,9 +122,9 @@ def _paired_ratio(renderer, scene_a, scene_b, min_time: float, rounds: int = 7) 
 def _point_task(renderer, shared, item) -> dict:
     """One grid point's measures; `shared` is (scene at the resolution, truth, min_time)."""
     sized, truth, min_time = shared
-    segments, method, size, cube_filter, samples = item
+    segments, method, size, cube_filter, texture_filter, samples = item
     scene = with_reflection(_tessellated(sized, segments), method=method, cube_size=size)
-    scene = dataclasses.replace(scene, cube_filter=cube_filter, samples=samples)
+    scene = dataclasses.replace(scene, cube_filter=cube_filter, texture_filter=texture_filter, samples=samples)
     return _measure(renderer, scene, truth, min_time)
 
 
@@ -143,6 +146,7 @@ def sweep_scene(
     resolutions=RESOLUTIONS,
     segments=SEGMENTS,
     filters=FILTERS,
+    texture_filters=TEXTURE_FILTERS,
     samples=SAMPLES,
     max_error: float = 0.04,
     min_time: float = 0.2,
@@ -157,8 +161,9 @@ def sweep_scene(
     renderer : a clreflect.Renderer (the in-process run; None with a Dask `engine`).
     methods, cube_sizes, resolutions, segments : the grid axes (resolutions as (w, h) pairs;
         segments apply to sphere-shaped reflectors only).
-    filters, samples : the cube filters (RenderSettings.cube_filter) and samples per pixel
-        (RenderSettings.samples) swept, as each scene's own `cube_filter` and `samples`.
+    filters, texture_filters, samples : the cube filters (RenderSettings.cube_filter), texture
+        filters (RenderSettings.texture_filter) and samples per pixel (RenderSettings.samples)
+        swept, as each scene's own `cube_filter`, `texture_filter` and `samples`.
     max_error : the auto set-up's budget (mirror MAE).
     min_time : timed seconds per grid point.
     progress : a tqdm bar (or None) advanced once per rendered set-up.
@@ -178,16 +183,17 @@ def sweep_scene(
     scene_name, _, base = load_bench_scene(name)
     levels = tuple(segments) if _has_sphere(base) else (None,)
     rows = []
-    box = any(n > 1 for n in samples) or "trilinear" in filters
+    box = any(n > 1 for n in samples) or "trilinear" in filters or any(t != "bilinear" for t in texture_filters)
     for width, height in resolutions:
         sized = _resized(base, width, height)
         truth = render_truth(_tessellated(sized, max(levels) if levels[0] else None), samples=BOX_SAMPLES if box else 1)
         grid = [
-            (seg, method, size, cube_filter, n)
+            (seg, method, size, cube_filter, texture_filter, n)
             for seg in levels
             for method in methods
             for size in cube_sizes
             for cube_filter in filters
+            for texture_filter in texture_filters
             for n in samples
         ]
         measured = [None] * len(grid)
@@ -195,7 +201,7 @@ def sweep_scene(
             measured[i] = row
             if progress is not None:
                 progress.update()
-        for (seg, method, size, cube_filter, n), row in zip(grid, measured, strict=True):
+        for (seg, method, size, cube_filter, texture_filter, n), row in zip(grid, measured, strict=True):
             rows.append(
                 {
                     "scene": scene_name,
@@ -205,6 +211,7 @@ def sweep_scene(
                     "height": height,
                     "segments": seg,
                     "cube_filter": cube_filter,
+                    "texture_filter": texture_filter,
                     "samples": n,
                     "auto": False,
                     **row,
@@ -224,7 +231,12 @@ def sweep_scene(
         front_scene = with_reflection(
             _tessellated(auto_sized, front["segments"]), method=front["method"], cube_size=front["cube_size"]
         )
-        front_scene = dataclasses.replace(front_scene, cube_filter=front["cube_filter"], samples=front["samples"])
+        front_scene = dataclasses.replace(
+            front_scene,
+            cube_filter=front["cube_filter"],
+            texture_filter=front["texture_filter"],
+            samples=front["samples"],
+        )
     measured = engine.map(_auto_task, [front_scene], shared=(auto_scene, auto_truth, min_time))[0]
     if progress is not None:
         progress.update()
@@ -237,6 +249,7 @@ def sweep_scene(
         "height": auto_sized.camera.height,
         "segments": c.segments,
         "cube_filter": auto_scene.cube_filter or "bilinear",
+        "texture_filter": auto_scene.texture_filter or "bilinear",
         "samples": auto_scene.samples or 1,
         "auto": True,
         "auto_method": c.method,
@@ -261,6 +274,7 @@ def grid_size(
     resolutions=RESOLUTIONS,
     segments=SEGMENTS,
     filters=FILTERS,
+    texture_filters=TEXTURE_FILTERS,
     samples=SAMPLES,
 ) -> int:
     """Rendered set-ups of a sweep (for the progress bar)."""
@@ -268,6 +282,7 @@ def grid_size(
     for name in names:
         levels = len(segments) if _has_sphere(load_bench_scene(name)[2]) else 1
         points = len(resolutions) * levels * len(methods) * len(cube_sizes) * len(filters) * len(samples)
+        points *= len(texture_filters)
         total += points + 1
     return total
 
@@ -358,6 +373,7 @@ def run_sweep(
     resolutions=RESOLUTIONS,
     segments=SEGMENTS,
     filters=FILTERS,
+    texture_filters=TEXTURE_FILTERS,
     samples=SAMPLES,
     show_progress: bool = True,
     engine=None,
@@ -383,6 +399,7 @@ def run_sweep(
         resolutions=resolutions,
         segments=segments,
         filters=filters,
+        texture_filters=texture_filters,
         samples=samples,
     )
     rows = []

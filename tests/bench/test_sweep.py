@@ -54,3 +54,33 @@ def test03_samples_and_filter_are_dimensions_graded_against_the_box_filtered_tru
     # Against the box-filtered truth the filtered lookup is the closer one.
     assert grid["trilinear", 1]["mae"] < grid["bilinear", 1]["mae"]
     assert len({r["ms"] for r in grid.values()}) == 4
+
+
+def test04_the_texture_filter_is_a_dimension(renderer):
+    from clreflect import Renderer, RenderSettings
+    from clreflect.bench.scenes import load_bench_scene
+    from clreflect.bench.sweep import _resized, _tessellated
+    from clreflect.reference import accuracy
+    from clreflect.reference.truth import render_truth
+    from clreflect.scenes.mirror import with_reflection
+
+    rows = sweep_scene(
+        "mirror_sphere",
+        renderer,
+        methods=("box",),
+        cube_sizes=(64,),
+        resolutions=((48, 36),),
+        segments=(24,),
+        texture_filters=("bilinear", "anisotropic"),
+        max_error=0.5,
+        min_time=0.0,
+    )
+    grid = {r["texture_filter"]: r for r in rows if not r["auto"]}
+    assert set(grid) == {"bilinear", "anisotropic"}
+    # Graded against the box-filtered truth (a mip-mapped filter is in the grid), as the
+    # renderer with that filter measures against it here.
+    sized = _tessellated(_resized(load_bench_scene("mirror_sphere")[2], 48, 36), 24)
+    scene = with_reflection(sized, method="box", cube_size=64)
+    truth = render_truth(sized, samples=4)
+    image = Renderer(settings=RenderSettings(texture_filter="anisotropic")).render(scene)
+    assert abs(accuracy.mirror_error(image.rgb, truth)["mae"] - grid["anisotropic"]["mae"]) < 1e-6
