@@ -136,6 +136,11 @@ def _auto_note(choice: dict) -> str:
     )
     if choice["scene_method"] != choice["method"]:
         line += f"; replaces the scene's method {choice['scene_method']!r}"
+    if choice.get("samples") is not None:
+        line += (
+            f"; {choice['samples']} samples per pixel, {choice['texture_filter']} textures, "
+            f"{choice['cube_filter']} reflections (edge MAE {choice['measured_edge_error']:.4f})"
+        )
     return line
 
 

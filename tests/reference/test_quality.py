@@ -140,6 +140,7 @@ def test09_antialiased_auto_is_graded_against_the_box_filtered_truth(renderer):
     assert abs(errors["mirror"]["mae"] - choice["measured_error"]) < 1e-6
     assert abs(errors["edges"]["mae"] - choice["measured_edge_error"]) < 1e-6
     assert choice["measured_error"] <= 0.08 and choice["measured_edge_error"] <= 0.08
+    assert f"{choice['samples']} samples per pixel" in "\n".join(image.notes())
 
 
 def test10_auto_chooses_the_samples_the_budget_needs(renderer):
