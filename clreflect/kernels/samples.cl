@@ -10,14 +10,14 @@
  *   sample is rasterized as the centre is, with the same exact edge functions moved to the
  *   sample, so the top-left rule and watertightness hold per sample.
  * resolve_samples consumes vis_id (the centres, raster.cl), vis_samples and shade's tables, and
- *   the main view's linear rgb (shade.cl: the colour of the centre's triangle), and produces
- *   the resolved rgb: each pixel the mean over its samples of the colour of the triangle each
- *   sample shows, every distinct triangle of a pixel shaded once: the centre's triangle at the
- *   centre (shade.cl's colour), each other one at the mean of the sample positions it covers
+ *   produces the resolved rgb of the main view's edge pixels (those with a sample on another
+ *   triangle than the centre's; shade.cl's colour stays at the others): the mean over the
+ *   pixel's samples of the colour of the triangle each sample shows, every distinct triangle
+ *   of the pixel, the centre's too, shaded once at the mean of the sample positions it covers
  *   (centroid sampling, as OpenGL's `centroid` qualifier: a point inside the triangle, where
  *   the pixel centre may lie far outside it and its plane's attributes, extrapolated there,
- *   be far off: the normal at a curved mirror's rim). Runs whose samples all show their
- *   centre's triangle are left as shade wrote them, after one read of their samples.
+ *   be far off: the normal at a curved mirror's rim), with its ray cone and uv footprint
+ *   scaled to its part of the pixel. Runs without an edge pixel cost one read of their samples.
  * NDRange: raster_samples (main tiles rounded up to CLR_WG_RASTER); resolve_samples
  *   (width / CLR_SHADE_LANES rounded up, height).
  * Knobs: CLR_SAMPLES (1: the pixel centre alone; the pipeline runs this stage with 4 or 8),
