@@ -113,7 +113,7 @@ def test08_quality_in_scene_files(tmp_path):
         load_scene(path)
 
 
-def test09_antialiased_auto_is_graded_against_the_box_filtered_truth(renderer):
+def test09_antialiased_auto_is_graded_against_the_box_filtered_truth(renderer, monkeypatch):
     """A scene with samples > 1 has its candidates measured against the box-filtered truth
     (quality.truth_samples), its samples and filters chosen too (quality.chooses_image), and
     renders what was chosen."""
@@ -122,6 +122,15 @@ def test09_antialiased_auto_is_graded_against_the_box_filtered_truth(renderer):
     from clreflect.reference import quality
     from clreflect.reference.accuracy import image_error
     from clreflect.reference.truth import render_truth
+
+    # Two image candidates, not all 18: each is a program build of its own, and what is checked
+    # here is the path from the scene to the rendered choice (test10 checks the choice itself).
+    every = quality.image_candidates
+    monkeypatch.setattr(
+        quality,
+        "image_candidates",
+        lambda: every(samples=(1, 4), texture_filters=("bilinear",), cube_filters=("bilinear",)),
+    )
 
     fixed = dataclasses.replace(mirror_scenes.flat_mirror(64, "classic", 64, 48), samples=4)
     assert quality.truth_samples(fixed) == quality.BOX_SAMPLES and quality.chooses_image(fixed)
