@@ -353,14 +353,13 @@ def image_error_of(image_rgb, truth) -> tuple:
     return errors.get("mirror", {}).get("mae", 0.0), errors.get("edges", {}).get("mae", 0.0)
 
 
-def _image_trial(renderer, shared, settings) -> tuple:
-    """One image-settings candidate: (mirror MAE, edge MAE, median device ms if both meet the
-    budget, else None). `shared` is (scene so far, box-filtered truth, max_error, timed frames)."""
-    current, truth, max_error, frames = shared
-    trial = dataclasses.replace(current, **dict(zip(IMAGE_FIELDS, settings, strict=True)))
-    mirror, edges = image_error_of(renderer.render(trial).rgb, truth)
-    meets = mirror <= max_error and edges <= max_error
-    return mirror, edges, (_device_ms(renderer, trial, frames)[1] if meets else None)
+def _image_trial(renderer, truth, scene) -> tuple:
+    """One image-settings candidate's (mirror MAE, edge MAE) against the box-filtered `truth`."""
+    return image_error_of(renderer.render(scene).rgb, truth)
+
+
+def _with_image(scene: Scene, settings) -> Scene:
+    return dataclasses.replace(scene, **dict(zip(IMAGE_FIELDS, settings, strict=True)))
 
 
 BOX_SAMPLES = 4
@@ -382,25 +381,25 @@ def truth_samples(scene: Scene) -> int:
     return BOX_SAMPLES if box else 1
 
 
-def _device_ms(renderer, scene: Scene, frames: int) -> tuple:
-    """(image of the last frame, median summed stage time in ms) after one warm-up frame."""
-    renderer.render(scene)
-    times, image = [], None
+def _side_by_side_ms(renderer, frames, scenes) -> list:
+    """The median summed stage time in ms of each of `scenes` over `frames` frames taken
+    round-robin (one warm-up frame each first), so that the machine's load drifting during
+    the measurement affects every scene alike; one task on one device."""
+    for scene in scenes:
+        renderer.render(scene)
+    times = [[] for _ in scenes]
     for _ in range(frames):
-        image = renderer.render(scene)
-        times.append(sum(row["total_ms"] for row in image.stage_times.values()))
-    return image, float(np.median(times))
+        for scene, kept in zip(scenes, times, strict=True):
+            kept.append(sum(row["total_ms"] for row in renderer.render(scene).stage_times.values()))
+    return [float(np.median(kept)) for kept in times]
 
 
-def _trial(renderer, shared, choices) -> tuple:
-    """One calibration candidate: (mirror MAE against the truth, median device ms if it meets
-    the budget, else None). `shared` is (scene so far, truth, max_error, timed frames)."""
+def _trial(renderer, shared, choices) -> float:
+    """One calibration candidate's mirror MAE against the truth; `shared` is (scene so far, truth)."""
     from .accuracy import mirror_error
 
-    current, truth, max_error, frames = shared
-    trial = with_choices(current, choices)
-    mae = mirror_error(renderer.render(trial).rgb, truth)["mae"]
-    return mae, (_device_ms(renderer, trial, frames)[1] if mae <= max_error else None)
+    current, truth = shared
+    return mirror_error(renderer.render(with_choices(current, choices)).rgb, truth)["mae"]
 
 
 def calibrate(
@@ -422,7 +421,9 @@ def calibrate(
     order and their mirror MAE measured against the ray-traced truth of `scene` itself
     (`clreflect.reference.truth`), until one meets the budget. The candidates that also meet it with a
     predicted cost within `reach` times that one's are timed too (median device time of
-    `frames` frames), and the fastest measured wins, so a misranked cost cannot cost much.
+    `frames` frames each, the finalists' frames taken round-robin in one task, so that the
+    machine's load drifting meanwhile affects them alike), and the fastest measured wins, so a
+    misranked cost cannot cost much.
     Reflectors are calibrated one after another, each with the others as already chosen.
     Then, for a scene graded against the box-filtered truth (`chooses_image`), the image
     settings are chosen the same way under the same budget: samples per pixel, texture filter
@@ -486,13 +487,13 @@ def calibrate(
             for cost, err, method, size, seg in [candidate]
             if err <= optimism * max_error or candidate is most_accurate
         ]
-        shared = (scene, truth, max_error, frames)
+        shared = (scene, truth)
         finalists, best_effort = [], None
         first_cost, start = None, 0
         while start < len(tried) and not (first_cost is not None and tried[start].predicted_cost > reach * first_cost):
             batch = tried[start : start + width]
             results = engine.map(_trial, [choices + [choice] for choice in batch], shared=shared)
-            for choice, (mae, ms) in zip(batch, results, strict=True):
+            for choice, mae in zip(batch, results, strict=True):
                 if first_cost is not None and choice.predicted_cost > reach * first_cost:
                     break
                 start += 1
@@ -501,9 +502,11 @@ def calibrate(
                     best_effort = (mae, choice)
                 if mae <= max_error:
                     first_cost = choice.predicted_cost if first_cost is None else first_cost
-                    finalists.append((ms, mae, choice))
+                    finalists.append((mae, choice))
         if finalists:
-            ms, mae, choice = min(finalists, key=lambda f: f[0])
+            scenes = [with_choices(scene, choices + [choice]) for _, choice in finalists]
+            (times,) = engine.map(_side_by_side_ms, [scenes], shared=frames)
+            ms, (mae, choice) = min(zip(times, finalists, strict=True), key=lambda f: f[0])
             choice = dataclasses.replace(choice, meets_budget=True, measured_error=mae, measured_ms=ms)
         else:
             mae, choice = best_effort
@@ -521,23 +524,24 @@ def _calibrate_image(scene, choices, candidates, truth, max_error, engine, frame
     from ..distributed import parallel_width
 
     bar.set_postfix_str("samples and filters")
-    shared = (with_choices(scene, choices), truth, max_error, frames)
+    current = with_choices(scene, choices)
     width = parallel_width(engine)
     finalists, first_cost, start = [], None, 0
     while start < len(candidates) and not (first_cost is not None and candidates[start][0] > reach * first_cost):
         batch = candidates[start : start + width]
-        results = engine.map(_image_trial, [c[1:] for c in batch], shared=shared)
-        for (cost, *settings), (mirror, edges, ms) in zip(batch, results, strict=True):
+        results = engine.map(_image_trial, [_with_image(current, c[1:]) for c in batch], shared=truth)
+        for (cost, *settings), (mirror, edges) in zip(batch, results, strict=True):
             if first_cost is not None and cost > reach * first_cost:
                 break
             start += 1
             bar.update()
-            if ms is not None:
+            if mirror <= max_error and edges <= max_error:
                 first_cost = cost if first_cost is None else first_cost
-                finalists.append((ms, mirror, edges, settings))
+                finalists.append((mirror, edges, settings))
     if not finalists:
         return choices
-    ms, mirror, edges, settings = min(finalists, key=lambda f: f[0])
+    (times,) = engine.map(_side_by_side_ms, [[_with_image(current, f[2]) for f in finalists]], shared=frames)
+    ms, (mirror, edges, settings) = min(zip(times, finalists, strict=True), key=lambda f: f[0])
     chosen = dict(zip(IMAGE_FIELDS, settings, strict=True))
     # The mirrors' error and the frame time are now those with the chosen settings.
     return [

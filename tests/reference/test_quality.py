@@ -173,3 +173,24 @@ def test10_auto_chooses_the_samples_the_budget_needs(renderer):
         _, (choice,) = quality.calibrate(fixed, budget, renderer, truth=truth, image=candidates, frames=1)
         assert choice.meets_budget and choice.samples == want, (budget, edges, choice)
         assert choice.measured_edge_error <= budget and choice.measured_error <= budget
+
+
+def test11_finalists_are_timed_round_robin(renderer):
+    """calibrate times its finalists frame by frame in turn (after a warm-up frame each), not
+    one after another, so that a load change during calibration cannot favour the last."""
+    import dataclasses
+
+    from clreflect.reference import quality
+
+    order = []
+
+    class Recording:
+        def render(self, scene):
+            order.append(scene.camera.width)
+            return renderer.render(scene)
+
+    base = mirror_scenes.flat_mirror(32, "classic", 40, 30)
+    scenes = [dataclasses.replace(base, camera=dataclasses.replace(base.camera, width=w)) for w in (40, 48, 56)]
+    times = quality._side_by_side_ms(Recording(), 3, scenes)
+    assert order == [40, 48, 56] * 4
+    assert len(times) == 3 and all(ms > 0 for ms in times)
