@@ -4,6 +4,7 @@ the hypothesis profiles of the property tests that take the profile's example co
 (CLREFLECT_HYPOTHESIS_PROFILE=fuzz; CLREFLECT_FUZZ_EXAMPLES examples per test, default 3400,
 random seeds: the long local run)."""
 
+import dataclasses
 import os
 
 import numpy as np
@@ -35,6 +36,24 @@ def isolated_tune_store(tmp_path_factory):
 def renderer():
     """The default device (CLREFLECT_DEVICE, else PoCL CPU) with default settings."""
     return Renderer()
+
+
+@pytest.fixture(scope="session")
+def renderer_with(renderer):
+    """`renderer_with(**changes)`: a Renderer on the session renderer's device with its fitted
+    settings but `changes`, one per distinct settings for the whole session. A cold build of
+    the whole program costs seconds (docs/testing.md), so tests that need another filter or
+    sample count share this one instead of building their own (on the device's program cache,
+    keyed by the options)."""
+    made = {renderer.settings: renderer}
+
+    def make(**changes):
+        settings = dataclasses.replace(renderer.settings, **changes)
+        if settings not in made:
+            made[settings] = Renderer(renderer.device, settings)
+        return made[settings]
+
+    return make
 
 
 def mesh_from_trimesh(tm: trimesh.Trimesh, name: str = "mesh") -> Mesh:

@@ -17,6 +17,7 @@ Each case is saved as an (H, W, 3) float32 array under its name.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
 import numpy as np
@@ -99,6 +100,15 @@ def tiny_scene(width=32, height=24, method=None, textured=False, env=False, blin
     )
 
 
+# Cases share settings where what they reach does not need its own (each distinct settings is a
+# program build of its own, under Oclgrind and on PoCL, the suite's cost): 8-pixel tiles,
+# several bins and setup's lane path for the depth march, the classic method and the overflow;
+# one BVH build's knobs for traced and hybrid.
+SMALL_TILES = RenderSettings(
+    tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8, setup_lanes=4, wg_setup=16
+)
+BVH_KNOBS = RenderSettings(march_steps=8, wg_bvh=4, radix_run=2, radix_bits=4)
+
 CASES = {
     # the plain case: no cube maps, tile 16 (two by two tiles), one bin
     "plain": (dict(), RenderSettings()),
@@ -108,7 +118,7 @@ CASES = {
     # setup's lane path (4 triangles per work-item)
     "depth": (
         dict(method="depth", textured=True, blinn=True, two_sided=True),
-        RenderSettings(tile_log2=3, bin_tiles_log2=1, cube_filter="nearest", march_steps=8, setup_lanes=4, wg_setup=16),
+        SMALL_TILES,
     ),
     "sphere": (dict(width=24, height=16, method="sphere", env=True), RenderSettings()),
     # 4 samples per pixel (the samples stage: per-sample raster, the resolve's extra shading)
@@ -119,30 +129,21 @@ CASES = {
         dict(width=30, height=20, method="box", textured=True, env=True),
         RenderSettings(cube_filter="trilinear", texture_filter="anisotropic"),
     ),
-    "classic": (dict(width=24, height=16, method="classic"), RenderSettings(tile_log2=3)),
+    "classic": (dict(width=24, height=16, method="classic"), SMALL_TILES),
     "paper": (dict(width=24, height=16, method="paper", env=True), RenderSettings()),
     # traced reflections (two bounces), textured, environment map; radix groups of 8 keys so that
-    # the BVH build's sort spans several groups and a partial last one
-    "traced": (dict(method="traced", textured=True, env=True), RenderSettings(wg_bvh=4, radix_run=2)),
+    # the BVH build's sort spans several groups and a partial last one, 4-bit digits
+    "traced": (dict(method="traced", textured=True, env=True), BVH_KNOBS),
     # the depth march, and traced rays where its cube map cannot answer (one bounce)
     "hybrid": (
         dict(method="hybrid", textured=True, two_sided=True),
-        RenderSettings(march_steps=8, radix_bits=4, max_bounces=1),
+        dataclasses.replace(BVH_KNOBS, max_bounces=1),
     ),
     # "depth" again with a tile-list pool and a clipped-piece capacity too small: the first
     # pass overflows both (bins that do not fit write nothing), the retry must match "depth"
     "overflow": (
         dict(method="depth", textured=True, blinn=True, two_sided=True),
-        RenderSettings(
-            tile_log2=3,
-            bin_tiles_log2=1,
-            cube_filter="nearest",
-            march_steps=8,
-            setup_lanes=4,
-            wg_setup=16,
-            initial_pool=16,
-            initial_extra=1,
-        ),
+        dataclasses.replace(SMALL_TILES, initial_pool=16, initial_extra=1),
     ),
 }
 

@@ -27,6 +27,7 @@ from clreflect import Renderer
 from clreflect.bench.scenes import load_bench_scene
 from clreflect.host.device import Device, _bundled_pocl_version
 from clreflect.scenes import mirror
+from tests.host.test_stream import EMULATOR_DEVICE
 
 TOLERANCE = 1e-4
 
@@ -90,7 +91,9 @@ def implementation(request):
     kind = request.param
     if kind not in LABELS:
         pytest.skip(f"{kind} not present: {IMPLEMENTATIONS[kind]}")
-    return kind, Renderer(Device(LABELS[kind]))
+    # The emulator's device of tests/host/test_stream.py: its fitted program is built once for both files.
+    device = EMULATOR_DEVICE if kind == "intel-fpga-emulator" else Device(LABELS[kind])
+    return kind, Renderer(device)
 
 
 def test_each_implementation_is_selectable_by_its_label():

@@ -21,6 +21,8 @@ from clreflect.scene.model import SceneError
 from clreflect.scenes.mirror import mirror_sphere
 from clreflect.settings import RenderSettings
 from tests.fpga.test_portability import CLANG, CLANG_BASE, CLANG_MODES, needs_clang
+from tests.host.test_stream import BASE as STREAM_BASE
+from tests.host.test_stream import EMULATOR_DEVICE
 from tests.test_implementations import IMPLEMENTATIONS
 from tests.test_implementations import LABELS as IMPLEMENTATION_LABELS
 
@@ -100,7 +102,7 @@ def test04_exported_files_pass_strict_clang_alone(exported, filename, mode):
 
 
 @pytest.mark.parametrize("where", ["pip-pocl", "intel-fpga-emulator"])
-def test05_exported_programs_render_the_same_image(exported, where):
+def test05_exported_programs_render_the_same_image(exported, device, where):
     """Programs built from the export with the include path only (as an offline compiler
     would, e.g. `aoc -march=emulator -I DIR`), placed in the device's program cache under the
     key the pipeline looks up, render what the package's kernels render on pip's PoCL with the
@@ -108,7 +110,7 @@ def test05_exported_programs_render_the_same_image(exported, where):
     if where != "pip-pocl" and where not in IMPLEMENTATION_LABELS:
         pytest.skip(f"{where} not present: {IMPLEMENTATIONS[where]}")
     scene = mirror_sphere(cube_size=16, width=48, height=36)
-    reference = Renderer(Device(), settings=SETTINGS).render(scene)
+    reference = Renderer(device, settings=SETTINGS).render(scene)
     fresh = Device(IMPLEMENTATION_LABELS.get(where))
     for stage, filename in STAGE_FILES.items():
         fresh.programs[(stage, build_options(SETTINGS) + device_options(fresh))] = build_exported(
@@ -224,7 +226,8 @@ def test10_cli_exports_and_reports_bad_settings_writing_nothing(tmp_path, capsys
     assert not (tmp_path / "out").exists()
 
 
-STREAM_SETTINGS = RenderSettings(shade_lanes=8, pipeline="stream", stream_shade_units=2, stream_depth_rows=32)
+# tests/host/test_stream.py's NDRange settings in the stream form, some stream knobs changed.
+STREAM_SETTINGS = dataclasses.replace(STREAM_BASE, pipeline="stream", stream_shade_units=2, stream_depth_rows=32)
 
 
 def test11_stream_export_is_one_program_with_channels_and_aoc_commands(tmp_path):
@@ -256,9 +259,10 @@ def test12_stream_export_builds_alone_on_the_emulator_and_renders_the_same_image
     folder = tmp_path / "stream"
     export.export_kernels(folder, STREAM_SETTINGS, "stream")
     scene = mirror_sphere(cube_size=16, width=48, height=36)
-    emulator = Device(IMPLEMENTATION_LABELS["intel-fpga-emulator"])
-    ndrange = dataclasses.replace(STREAM_SETTINGS, pipeline="ndrange")
-    reference = Pipeline(emulator, ndrange).render(scene)
+    # tests/host/test_stream.py's device and NDRange settings (the same knobs but the stream
+    # form's, which no NDRange kernel reads): its program is built once for both files.
+    emulator = EMULATOR_DEVICE
+    reference = Pipeline(emulator, STREAM_BASE).render(scene)
     key = ("stream", build_options(STREAM_SETTINGS) + device_options(emulator) + stream_options(emulator))
     emulator.programs[key] = build_exported(emulator, folder, "stream.cl")
     frame = StreamPipeline(emulator, STREAM_SETTINGS).render(scene)

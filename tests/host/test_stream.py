@@ -17,6 +17,7 @@ from clreflect import Renderer, RenderSettings
 from clreflect.bench.scenes import load_bench_scene
 from clreflect.errors import DeviceError
 from clreflect.host.device import Device
+from clreflect.host.fitted import fitted_settings
 from clreflect.scene.model import SceneError
 from clreflect.scenes import mirror
 
@@ -37,8 +38,10 @@ needs_emulator = pytest.mark.skipif(
 )
 
 WIDTH, HEIGHT = 64, 48
-# The emulator's fitted lanes; the stream form needs lanes <= tile.
-BASE = RenderSettings(shade_lanes=8)
+# The emulator's fitted settings (lanes 8: the stream form needs lanes <= tile), so that
+# tests/test_implementations.py's emulator renderer, on this device too, is this program
+# (built once for both files).
+BASE = fitted_settings(EMULATOR_DEVICE.profile) if EMULATOR_DEVICE else RenderSettings(shade_lanes=8)
 # Replicated stages, the raster's units more than the shade's (tests/fpga/test_stream_model.py
 # counts this program's work too: the device keeps the build).
 REPLICATED = dataclasses.replace(

@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from clreflect import Camera, Material, Object, Renderer, RenderSettings, Scene
+from clreflect import Camera, Material, Object, Renderer, Scene
 from clreflect.host import layout
 from clreflect.reference import accuracy, mipmap
 from clreflect.reference.truth import render_truth
@@ -25,13 +25,13 @@ def noise_texture(h, w, seed=3, wrap="repeat"):
 
 
 @pytest.fixture(scope="module")
-def trilinear():
-    return Renderer(settings=RenderSettings(texture_filter="trilinear"))
+def trilinear(renderer_with):
+    return renderer_with(texture_filter="trilinear")
 
 
 @pytest.fixture(scope="module")
-def anisotropic():
-    return Renderer(settings=RenderSettings(texture_filter="anisotropic"))
+def anisotropic(renderer_with):
+    return renderer_with(texture_filter="anisotropic")
 
 
 @pytest.mark.parametrize("size", SIZES)
@@ -141,9 +141,9 @@ def test04_filtered_textures_come_closer_to_the_box_truth(renderer, trilinear, a
     assert mae["anisotropic"] < mae["trilinear"], mae
 
 
-def test05_the_scene_asks_for_its_texture_filter(trilinear):
+def test05_the_scene_asks_for_its_texture_filter(renderer, trilinear):
     scene = floor_scene(noise_texture(40, 24), width=48, height=32)
-    own = Renderer()
+    own = Renderer(renderer.device)
     got = own.render(dataclasses.replace(scene, texture_filter="trilinear")).rgb
     np.testing.assert_array_equal(got, trilinear.render(scene).rgb)
     assert own.pipeline.settings.texture_filter == "trilinear" and own.settings.texture_filter == "bilinear"
