@@ -232,7 +232,8 @@ def test09_cli_tune_stores_the_fastest_and_reports_the_choice(tmp_path, capsys, 
     data = json.loads(store_file.read_text())
     (entries,) = data["devices"].values()
     (entry,) = entries.values()
-    assert entry["scene"] == "mirror_sphere" and entry["settings"]["wg_raster"] in (4, 16)
+    # The fastest of the grid's points and the fitted default, which is measured too (and can win).
+    assert entry["scene"] == "mirror_sphere" and entry["settings"]["wg_raster"] in (4, 16, fitted.wg_raster)
     stored = RenderSettings(**entry["settings"])
     assert tune.tuned_settings(device) == stored
     assert tune.tuned_settings(device, mirror_sphere()) == stored  # same size class as the CLI's scene
