@@ -4,7 +4,7 @@ load from PoCL's cache or an in-memory hit) and the first launches of each (prog
 local size) through host/stages.py (PoCL compiles a kernel's work-group function there).
 Counts, not times, so that runs on a loaded machine compare.
 
-    POCL_CACHE_DIR=$(mktemp -d) python -m pytest -p tests.build_counts tests/kernels
+    POCL_CACHE_DIR=$(mktemp -d) PYOPENCL_NO_CACHE=1 python -m pytest -p tests.build_counts tests/kernels
 
 prints one line per file that built or launched anything, in run order (a file after another
 that built the same options counts no new build: what it shares). Builds in subprocesses
