@@ -29,6 +29,9 @@ class RenderSettings:
     setup_lanes : triangles one setup work-item takes as lane vectors (4, 8 or 16), or 1: one
         triangle at a time, the scalar reference path (a setup work-group covers
         wg_setup * setup_lanes triangles; the records are the same at every width).
+    vertex_lanes : vertices one vertex work-item transforms, their clip positions as lane
+        vectors (4, 8 or 16), or 1: one vertex at a time, the scalar reference path (the same
+        bits at every width).
     wg_vertex, wg_setup, wg_bound, wg_bin, wg_raster, wg_shade, wg_output, wg_mip : work-group
         sizes (wg_bound: binning's chunk bounds, a work-item per chunk and view; wg_mip: the
         cube maps' mip chains, cube_filter "trilinear").
@@ -80,6 +83,7 @@ class RenderSettings:
     subpixel_bits: int = 4
     shade_lanes: int = 16
     setup_lanes: int = 1
+    vertex_lanes: int = 1
     wg_vertex: int = 64
     wg_setup: int = 64
     wg_bound: int = 16
@@ -141,6 +145,8 @@ class RenderSettings:
             raise SceneError(f"settings.shade_lanes: must be 4, 8 or 16, got {self.shade_lanes!r}")
         if self.setup_lanes not in (1, 4, 8, 16):
             raise SceneError(f"settings.setup_lanes: must be 1, 4, 8 or 16, got {self.setup_lanes!r}")
+        if self.vertex_lanes not in (1, 4, 8, 16):
+            raise SceneError(f"settings.vertex_lanes: must be 1, 4, 8 or 16, got {self.vertex_lanes!r}")
         check_int(self.march_steps, "settings.march_steps", lo=1, hi=1024)
         check_int(self.march_refine, "settings.march_refine", lo=0, hi=64)
         check_choice(self.cube_filter, "settings.cube_filter", CUBE_FILTERS)

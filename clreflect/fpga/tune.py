@@ -49,6 +49,7 @@ TUNABLE = (
     "bin_tiles_log2",
     "shade_lanes",
     "setup_lanes",
+    "vertex_lanes",
     "wg_vertex",
     "wg_setup",
     "wg_bound",

@@ -1264,6 +1264,7 @@ class Knob:
 
 KNOBS = (
     Knob("CLR_WG_VERTEX", "64", ("vertex.cl",), "wg_vertex"),
+    Knob("CLR_VERTEX_LANES", "1", ("vertex.cl",), "vertex_lanes"),
     Knob("CLR_MAX_VIEWS", "(1 + 6 * 64)", ("vertex.cl",), host="1 + 6 * scene.model.MAX_REFLECTORS"),
     Knob("CLR_WG_SETUP", "64", ("setup.cl",), "wg_setup"),
     Knob("CLR_SETUP_LANES", "1", ("common/setup.h",), "setup_lanes"),

@@ -17,13 +17,16 @@ The rules (docs/performance.md, "Device-fitted defaults", says why):
   PoCL does not vectorize across work-items, so a work-item of one triangle runs scalar code
   and data-dependent branches); wg_setup then 64 / setup_lanes work-items, so that a group
   still covers 64 triangles. Non-CPU devices: 1 (their work-items are the lanes already).
+- vertex_lanes: likewise, for the same reason: a run of vertices of one object transformed
+  to each view's clip space as lane vectors; wg_vertex then 64 / vertex_lanes work-items (a
+  group still covers 64 vertices). Non-CPU devices: 1.
 - tile_log2: raster's tile rows are vectors of 2**tile_log2 ints: 16-wide where the native int
   width is at least 8 (AVX2's 16-wide rows are two registers without any call), else 8.
 - wg_shade: a shade work-item keeps about 512 bytes of lane arrays per lane on the stack (PoCL
   gives every work-item of a group its own copy); the largest power of two of work-items whose
   copies fill at most half the L1 data cache, 1 to 8. Non-CPU devices: 64 (a warp or
   wavefront multiple), or their largest group if smaller.
-- the streaming stages (vertex, setup, output: 64), chunk bounds (16), binning (1 bin per
+- the streaming stages (vertex, setup, output: 64 vertices, triangles, pixels), chunk bounds (16), binning (1 bin per
   work-group) and raster (8 tiles): on a CPU every work-group is one task for PoCL's threads,
   which take them dynamically, so groups stay small enough that every launch has many more
   groups than compute units (a descheduled thread then delays only its current group, not a
@@ -163,7 +166,8 @@ def fitted_knobs(profile: DeviceProfile) -> dict:
         while wg_shade < 8 and 2 * wg_shade * per_item <= l1d // 2:
             wg_shade *= 2
         groups = {
-            "wg_vertex": 64,
+            "vertex_lanes": lanes,
+            "wg_vertex": 64 // lanes,
             "setup_lanes": lanes,
             "wg_setup": 64 // lanes,
             "wg_bound": 16,
@@ -177,6 +181,7 @@ def fitted_knobs(profile: DeviceProfile) -> dict:
         # multiple per kernel only), within the device's largest group.
         group = 1 << (min(64, profile.max_work_group_size).bit_length() - 1)
         groups = {
+            "vertex_lanes": 1,
             "wg_vertex": group,
             "setup_lanes": 1,
             "wg_setup": group,

@@ -78,7 +78,7 @@ class Pipeline:
                 return load_stage_binary(d, stage, s, binaries)
             return build_stage(d, stage, s)
 
-        self.vertex = VertexStage(program("vertex"), s.wg_vertex)
+        self.vertex = VertexStage(program("vertex"), s.wg_vertex, s.vertex_lanes)
         self.setup = SetupStage(program("setup"), s.wg_setup)
         self.bin = BinStage(program("bin"), s.wg_bin, s.wg_bound, s.bin_chunk_log2)
         self.raster = RasterStage(program("raster"), s.wg_raster)

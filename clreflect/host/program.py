@@ -59,6 +59,7 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_SUBPIXEL_BITS={s.subpixel_bits}",
         f"-DCLR_SHADE_LANES={s.shade_lanes}",
         f"-DCLR_WG_VERTEX={s.wg_vertex}",
+        f"-DCLR_VERTEX_LANES={s.vertex_lanes}",
         f"-DCLR_WG_SETUP={s.wg_setup}",
         f"-DCLR_SETUP_LANES={s.setup_lanes}",
         f"-DCLR_WG_BOUND={s.wg_bound}",

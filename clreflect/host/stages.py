@@ -52,12 +52,18 @@ class Stage:
 
 class VertexStage(Stage):
     """Model space to world space and to every view's clip space (pos_world, nrm_world,
-    pos_clip)."""
+    pos_clip), vertex_lanes vertices per work-item."""
 
     name, kernel_name = "vertex", "transform_vertices"
 
+    def __init__(self, program: cl.Program, local_size: int, lanes: int):
+        super().__init__(program, local_size)
+        self.lanes = lanes
+
     def enqueue(self, queue, b, num_verts, num_views, wait_for=()):
-        return self._enqueue(queue, (num_verts,), dict(b, num_verts=num_verts, num_views=num_views), wait_for)
+        # Each work-item takes `lanes` consecutive vertices (vertex_lanes).
+        items = -(-num_verts // self.lanes)
+        return self._enqueue(queue, (items,), dict(b, num_verts=num_verts, num_views=num_views), wait_for)
 
 
 class SetupStage(Stage):

@@ -92,8 +92,11 @@ def _macro_variants(stream: bool = False) -> dict:
             RenderSettings(samples=8, cube_filter="trilinear", texture_filter="anisotropic", shade_lanes=8)
         ),
         "pocl-cpu-device": options(RenderSettings()) + [f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}"],
-        "avx2-widths": options(RenderSettings(shade_lanes=8, setup_lanes=8, wg_setup=8)) + ["-DCLR_VECTOR_WIDTH=8"],
-        "sse-widths": options(RenderSettings(shade_lanes=4, setup_lanes=4, wg_setup=16, tile_log2=3))
+        "avx2-widths": options(RenderSettings(shade_lanes=8, setup_lanes=8, wg_setup=8, vertex_lanes=8, wg_vertex=8))
+        + ["-DCLR_VECTOR_WIDTH=8"],
+        "sse-widths": options(
+            RenderSettings(shade_lanes=4, setup_lanes=4, wg_setup=16, vertex_lanes=4, wg_vertex=16, tile_log2=3)
+        )
         + ["-DCLR_VECTOR_WIDTH=4"],
     }
 
@@ -106,6 +109,7 @@ ALT_SETTINGS = dict(
     wg_raster=1,
     wg_shade=64,
     setup_lanes=16,
+    vertex_lanes=16,
     march_steps=1,
     march_refine=0,
     cube_filter="nearest",

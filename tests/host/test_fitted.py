@@ -36,6 +36,9 @@ def test01_lanes_and_estimates_follow_the_vector_width_and_isa():
     # Setup's lanes too, in groups that still cover 64 triangles.
     assert [fitted_knobs(p)["setup_lanes"] for p in (AVX512, AVX2, SSE)] == [16, 8, 4]
     assert [fitted_knobs(p)["wg_setup"] for p in (AVX512, AVX2, SSE)] == [4, 8, 16]
+    # And the vertex stage's, in groups that still cover 64 vertices.
+    assert [fitted_knobs(p)["vertex_lanes"] for p in (AVX512, AVX2, SSE)] == [16, 8, 4]
+    assert [fitted_knobs(p)["wg_vertex"] for p in (AVX512, AVX2, SSE)] == [4, 8, 16]
     assert [p.isa for p in (AVX512, AVX2, SSE)] == ["avx512", "avx2", "sse"]
     assert "-DCLR_ESTIMATES=2" in target_options(AVX512)
     assert "-DCLR_ESTIMATES=1" in target_options(AVX2)
@@ -71,6 +74,7 @@ def test04_other_devices_get_no_cpu_instructions_and_warp_sized_groups():
     knobs = fitted_knobs(gpu)
     assert knobs["shade_lanes"] == 4 and knobs["wg_shade"] == 64 and knobs["tile_log2"] == 3
     assert knobs["setup_lanes"] == 1 and knobs["wg_setup"] == 64
+    assert knobs["vertex_lanes"] == 1 and knobs["wg_vertex"] == 64
 
 
 def test05_fitted_settings_are_valid_and_keep_the_rest():

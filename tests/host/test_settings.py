@@ -26,7 +26,9 @@ def reference(scene):
 @pytest.mark.parametrize(
     "knobs",
     [
-        dict(tile_log2=3, bin_tiles_log2=4, bin_chunk_log2=0, shade_lanes=4, setup_lanes=4, wg_setup=16),
+        dict(
+            tile_log2=3, bin_tiles_log2=4, bin_chunk_log2=0, shade_lanes=4, setup_lanes=4, wg_setup=16, vertex_lanes=4
+        ),
         dict(bin_tiles_log2=1, bin_chunk_log2=1, shade_lanes=8, wg_shade=4, setup_lanes=8, wg_setup=8),
         dict(
             bin_chunk_log2=10, shade_lanes=16, wg_shade=4, initial_pool=16, initial_extra=1, setup_lanes=16, wg_setup=2
