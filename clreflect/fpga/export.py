@@ -35,6 +35,8 @@ MACRO_DOC = {
     "sizes chunk_bbox from it)",
     "CLR_SUBPIXEL_BITS": "fixed-point snapping precision, 2..4 bits (common/fixed.h: setup.cl, raster.cl)",
     "CLR_WG_VERTEX": "required work-group size of transform_vertices (vertex.cl)",
+    "CLR_VERTEX_LANES": "vertices one vertex work-item transforms, clip positions as lane vectors: 1 (one at a "
+    "time), 4, 8 or 16 (vertex.cl)",
     "CLR_WG_SETUP": "required work-group size of setup_triangles (setup.cl)",
     "CLR_SETUP_LANES": "triangles one setup work-item takes as lane vectors: 1 (one at a time), 4, 8 or 16 "
     "(common/setup.h: setup.cl; the host's setup groups cover CLR_WG_SETUP x this many triangles)",

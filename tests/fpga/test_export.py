@@ -158,6 +158,7 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "subpixel_bits": 2,
         "shade_lanes": 4,
         "setup_lanes": 4,
+        "vertex_lanes": 4,
         "wg_vertex": 8,
         "wg_setup": 8,
         "wg_bound": 4,
