@@ -225,14 +225,16 @@ def _candidate(knobs, settings, is_default, pipeline, times, stats) -> fpga_mode
 
 def _setting_task(renderer, shared, item) -> tuple:
     """(device key, Candidate) of one setting measured alone on a worker's device; `shared`
-    is (scene, frames, warmup), item (knobs, is_default): the knobs applied to the settings
-    fitted to the worker's device (`is_default`: those settings themselves)."""
+    is (scene, frames, warmup, the grid's knob names), item (knobs, is_default): the knobs
+    applied to the settings fitted to the worker's device (`is_default`: those settings
+    themselves); the Candidate's knobs are the grid knobs' values in the settings measured."""
     from ..host.fitted import fitted_settings
     from ..host.pipeline import Pipeline
 
-    scene, frames, warmup = shared
+    scene, frames, warmup, names = shared
     knobs, is_default = item
     settings = dataclasses.replace(fitted_settings(renderer.device.profile), **knobs)
+    knobs = {name: getattr(settings, name) for name in names}
     pipeline = Pipeline(renderer.device, settings)
     for _ in range(warmup):
         pipeline.render(scene)
@@ -260,19 +262,17 @@ def measure_on(
     check_int(warmup, "warmup", lo=0)
     # The default is the knobs' empty change of the fitted settings, measured as a setting of its
     # own (a grid point can equal it only once the workers' device is known).
-    items = [({}, True)] + [(knobs, False) for knobs, _ in grid_settings(grid or DEFAULT_GRID)]
+    grid = grid or DEFAULT_GRID
+    items = [({}, True)] + [(knobs, False) for knobs, _ in grid_settings(grid)]
     results = [None] * len(items)
     with tqdm(total=len(items), desc="tune", unit="setting", disable=not show_progress) as bar:
-        for i, result in engine.map_unordered(_setting_task, items, shared=(scene, frames, warmup)):
+        for i, result in engine.map_unordered(_setting_task, items, shared=(scene, frames, warmup, list(grid))):
             results[i] = result
             bar.update()
     keys = sorted({key for key, _ in results})
     if len(keys) > 1:
         raise SceneError(f"tune: the workers have different devices ({'; '.join(keys)}); tune on one kind of machine")
-    candidates = [candidate for _, candidate in results]
-    names = list(candidates[1].knobs)
-    candidates[0].knobs = {name: getattr(candidates[0].settings, name) for name in names}
-    return keys[0], candidates
+    return keys[0], [candidate for _, candidate in results]
 
 
 def _read_store(path: Path) -> dict:
