@@ -1,9 +1,10 @@
 /* shade.h: the per-pixel maths of the shade stage (paper 1, eq. 2-10), shared by the NDRange
  * stage (shade.cl), the samples stage (samples.cl) and the streaming form of the pipeline: a
  * run of CLR_SHADE_LANES pixels of one view row, from their triangle ids to linear rgb and
- * the distance from the eye (shade_run). Only the shared tables are read here (vertices,
- * materials, textures, cube maps); where the ids come from (load_run_ids reads them from an
- * id buffer) and where the colours go is the caller's.
+ * the distance from the eye (shade_run_at; run_centres_x / run_centre_y give a run's pixel
+ * centres). Only the shared tables are read here (vertices, materials, textures, cube maps);
+ * where the ids come from (load_run_ids reads them from an id buffer) and where the colours go
+ * is the caller's.
  * Knobs: CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS (16), CLR_MARCH_STEPS (32),
  *        CLR_MARCH_REFINE (4), CLR_CUBE_NEAREST (undefined: bilinear reflections),
  *        CLR_CUBE_TRILINEAR (defined: reflections filtered trilinearly in the cube maps' mip
@@ -548,8 +549,9 @@ CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float n
         background_lanes(ids, nx, ny, at.num_lanes, view_rows, env_texels, env_size, c_r, c_g, c_b);
 }
 
-/* Pixel centres in NDC: the column (exact as a float, whatever the lanes knob) times the
- * pixel width, a multiply-add instead of a division per lane; one row. */
+/* Pixel centres in NDC (where shade.cl and stream.cl shade their runs): the column (exact as a
+ * float, whatever the lanes knob) times the pixel width, a multiply-add instead of a division
+ * per lane; one row. */
 static inline lane_float run_centres_x(run_place at, int4 size)
 {
     return (convert_lane_float(LANE_INDEX) + ((float)at.x0 + 0.5f)) * (2.0f / (float)size.x) - 1.0f;
@@ -557,25 +559,6 @@ static inline lane_float run_centres_x(run_place at, int4 size)
 static inline float run_centre_y(run_place at, int4 size)
 {
     return 1.0f - 2.0f * ((float)at.y + 0.5f) / (float)size.y;
-}
-
-/* shade_run_at at the pixel centres. */
-CLR_PHASE void shade_run(lane_ints ids, run_place at, int4 size, __global const float4 *restrict view_rows,
-                         __global const int4 *restrict tris, __global const float4 *restrict clip,
-                         __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
-                         __global const float2 *restrict uvs, __global const float4 *restrict objects,
-                         __global const int4 *restrict object_flags, __global const float4 *restrict lights,
-                         int num_lights, __global const int4 *restrict tex_table,
-                         __global const float4 *restrict texels, __global const float4 *restrict tex_mips,
-                         __global const float4 *restrict env_texels, int env_size,
-                         __global const float4 *restrict cube_texels,
-                         __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
-                         lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
-{
-    shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)), (lane_float)(1.0f),
-                 view_rows, tris, clip, pos_world, nrm_world, uvs, objects, object_flags, lights, num_lights, tex_table,
-                 texels, tex_mips, env_texels, env_size, cube_texels, cube_mips, stats, reflect, traced, c_r, c_g, c_b,
-                 dist);
 }
 
 #endif
