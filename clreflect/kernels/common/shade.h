@@ -286,6 +286,47 @@ CLR_PHASE lane_ints load_run_ids(__global const int *restrict src, int offset, r
     return ids;
 }
 
+/* One triangle round: triangle `id`'s corners, and in the lanes of `mine` its unnormalized
+ * perspective-correct barycentrics at (nx, ny) and the attributes they weight, added to `sums`
+ * (a constant `mine` of all lanes folds the selects away). */
+static inline void triangle_round(surface_sums *sums, int id, lane_int mine, lane_float nx, lane_float ny,
+                                  __global const int4 *restrict tris, __global const float4 *restrict clip,
+                                  __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
+                                  __global const float2 *restrict uvs)
+{
+    int4 t = tris[id];
+    float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
+    float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
+    float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
+    /* The uvs as single floats, which the lane multiply-adds take straight from memory (a
+     * float2 is loaded whole and each half then moved into the lanes by a shuffle). */
+    __global const float *restrict uv_flat = (__global const float *)uvs;
+    float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
+    float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
+    /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
+    float4 e0 =
+        (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
+    float4 e1 =
+        (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
+    float4 e2 =
+        (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
+    lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
+               b2 = nx * e2.x + (e2.y * ny + e2.z);
+    lane_vec3 p = sums->p_sum, n = sums->n_sum;
+    sums->p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p.x,
+                    mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p.y,
+                    mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p.z);
+    sums->n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n.x,
+                    mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n.y,
+                    mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n.z);
+    sums->u_sum = mine ? b0 * u0 + b1 * u1 + b2 * u2 : sums->u_sum;
+    sums->v_sum = mine ? b0 * v0 + b1 * v1 + b2 * v2 : sums->v_sum;
+    sums->b_sum = mine ? b0 + b1 + b2 : sums->b_sum;
+    sums->objs.v = mine ? (lane_int)(t.w) : sums->objs.v;
+    sums->obj_first = sums->obj_first < 0 ? t.w : sums->obj_first;
+    sums->one_object &= t.w == sums->obj_first;
+}
+
 /* Phase 2: per distinct triangle under the lanes (one for large triangles, several at small
  * ones and edges) its corners loaded once, and in its lanes the perspective-correct
  * barycentrics from the clip-space vertices (Olano-Greer: b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1)
@@ -316,44 +357,18 @@ CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, lane_float 
     sums.obj_first = -1;
     sums.one_object = 1;
     sums.background = 0;
+    if (same_tri && ids.s[0] >= 0) {
+        /* One triangle under every lane (most groups): its round without lane selects. */
+        triangle_round(&sums, ids.s[0], (lane_int)(-1), nx, ny, tris, clip, pos_world, nrm_world, uvs);
+        return sums;
+    }
     int first = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
         int id = ids.s[first];
         if (id < 0) {
             sums.background = 1;
         } else {
-            lane_int mine = same_tri ? (lane_int)(-1) : ids.v == id;
-            int4 t = tris[id];
-            float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
-            float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
-            float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
-            /* The uvs as single floats, which the lane multiply-adds take straight from memory (a
-             * float2 is loaded whole and each half then moved into the lanes by a shuffle). */
-            __global const float *restrict uv_flat = (__global const float *)uvs;
-            float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
-            float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
-            /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
-            float4 e0 =
-                (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
-            float4 e1 =
-                (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
-            float4 e2 =
-                (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
-            lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
-                       b2 = nx * e2.x + (e2.y * ny + e2.z);
-            lane_vec3 p = sums.p_sum, n = sums.n_sum;
-            sums.p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p.x,
-                            mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p.y,
-                            mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p.z);
-            sums.n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n.x,
-                            mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n.y,
-                            mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n.z);
-            sums.u_sum = mine ? b0 * u0 + b1 * u1 + b2 * u2 : sums.u_sum;
-            sums.v_sum = mine ? b0 * v0 + b1 * v1 + b2 * v2 : sums.v_sum;
-            sums.b_sum = mine ? b0 + b1 + b2 : sums.b_sum;
-            sums.objs.v = mine ? (lane_int)(t.w) : sums.objs.v;
-            sums.obj_first = sums.obj_first < 0 ? t.w : sums.obj_first;
-            sums.one_object &= t.w == sums.obj_first;
+            triangle_round(&sums, id, ids.v == id, nx, ny, tris, clip, pos_world, nrm_world, uvs);
         }
         if (starts == 0)
             break;
