@@ -82,10 +82,23 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
     lane_vec3 sum = lv_mul(base, lv_splat(lights[0]));
     /* Matte materials (C_s = 0, walls and floors mostly) skip the specular power entirely. */
     int shiny = specular.x != 0.0f || specular.y != 0.0f || specular.z != 0.0f;
-    /* Phong's R = (-V) - 2N((-V).N) mirrors the view vector to meet L, for shiny Phong
-     * materials only (Blinn uses N.H). */
+    if (!shiny) {
+        /* The shiny loop below without its specular term, in a loop of its own: fewer vectors
+         * live across its iterations. */
+        for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
+            if (i >= num_lights)
+                break;
+            lane_vec3 light_color = lv_splat(lights[2 + 2 * i]);
+            lane_vec3 l = lv_normalize(lv_sub(lv_splat(lights[1 + 2 * i]), p));
+            lane_float ndl = lv_dot(n, l);
+            lane_vec3 term = lv_scale(base, ndl > 0.0f ? ndl : (lane_float)(0.0f));
+            sum = lv_add(sum, lv_mul(light_color, term));
+        }
+        return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
+    }
+    /* Phong's R = (-V) - 2N((-V).N) mirrors the view vector to meet L (Blinn uses N.H). */
     lane_vec3 r = v;
-    if (shiny && !blinn)
+    if (!blinn)
         r = lv_sub(lv_scale(n, 2.0f * lv_dot(n, v)), v);
     for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
         if (i >= num_lights)
@@ -96,11 +109,9 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
         lane_float ndl = lv_dot(n, l);
         lane_int lit = ndl > 0.0f;
         lane_vec3 term = lv_scale(base, lit ? ndl : (lane_float)(0.0f));
-        if (shiny) {
-            lane_float cos_spec = blinn ? lv_dot(n, lv_normalize(lv_add(l, v))) : lv_dot(r, l);
-            lane_float spec = spec_pow(CLR_MAX(cos_spec, 0.0f), shininess);
-            term = lv_add(term, lv_scale(lv_splat(specular), lit ? spec : (lane_float)(0.0f)));
-        }
+        lane_float cos_spec = blinn ? lv_dot(n, lv_normalize(lv_add(l, v))) : lv_dot(r, l);
+        lane_float spec = spec_pow(CLR_MAX(cos_spec, 0.0f), shininess);
+        term = lv_add(term, lv_scale(lv_splat(specular), lit ? spec : (lane_float)(0.0f)));
         sum = lv_add(sum, lv_mul(light_color, term));
     }
     return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
