@@ -315,21 +315,18 @@ static inline void triangle_round(surface_sums *sums, int id, lane_int mine, lan
     float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
     float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
     /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
-    float4 e0 =
-        (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
-    float4 e1 =
-        (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
-    float4 e2 =
-        (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
+    float4 e0 = (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
+    float4 e1 = (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
+    float4 e2 = (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
     lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
                b2 = nx * e2.x + (e2.y * ny + e2.z);
     lane_vec3 p = sums->p_sum, n = sums->n_sum;
     sums->p_sum = lv(mine ? b0 * w0.x + b1 * w1.x + b2 * w2.x : p.x,
-                    mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p.y,
-                    mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p.z);
+                     mine ? b0 * w0.y + b1 * w1.y + b2 * w2.y : p.y,
+                     mine ? b0 * w0.z + b1 * w1.z + b2 * w2.z : p.z);
     sums->n_sum = lv(mine ? b0 * m0.x + b1 * m1.x + b2 * m2.x : n.x,
-                    mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n.y,
-                    mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n.z);
+                     mine ? b0 * m0.y + b1 * m1.y + b2 * m2.y : n.y,
+                     mine ? b0 * m0.z + b1 * m1.z + b2 * m2.z : n.z);
     sums->u_sum = mine ? b0 * u0 + b1 * u1 + b2 * u2 : sums->u_sum;
     sums->v_sum = mine ? b0 * v0 + b1 * v1 + b2 * v2 : sums->v_sum;
     sums->b_sum = mine ? b0 + b1 + b2 : sums->b_sum;
@@ -350,7 +347,9 @@ static inline void triangle_round(surface_sums *sums, int id, lane_int mine, lan
  * once, so the runs are its distinct triangles (one split by an occluder is taken twice, with
  * the same result). Rounds go from start to start without waiting on the previous round, so
  * that the rounds of small triangles overlap; the first takes lane 0 without waiting for the
- * starts. (nx, ny): each lane's shading position in NDC (one ny for a row of pixel centres). */
+ * starts. A group under one triangle (no start after lane 0) takes its round alone, without
+ * lane selects. (nx, ny): each lane's shading position in NDC (one ny for a row of pixel
+ * centres). */
 CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, lane_float ny, __global const int4 *restrict tris,
                                        __global const float4 *restrict clip, __global const float4 *restrict pos_world,
                                        __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
