@@ -108,6 +108,10 @@ TABLES = (
             Row("PROBE", 9, "xyz = capture centre B' (world), w = h or sphere radius"),
             Row("BOX_MIN", 10, "xyz = box proxy minimum (world)"),
             Row("BOX_MAX", 11, "xyz = box proxy maximum (world)"),
+            Row("BOUNDS_MIN", 12, "xyz = minimum of the object's world-space bounding box (widened by rounding)"),
+            Row("BOUNDS_MAX", 13, "xyz = its maximum"),
+            Row("ORIENTED_MIN", 14, "xyz = minimum of its box in q = N^T (world - translation), N = NORMAL_FROM_MODEL"),
+            Row("ORIENTED_MAX", 15, "xyz = its maximum (an oriented box, widened by rounding)"),
         ),
     ),
     Table(
@@ -172,6 +176,10 @@ CONSTANTS = (
         "reflect.cl: main-view pixels per run of a row that one work-item counts (a power of two)",
         (("REFLECT_RUN", 64),),
     ),
+    (
+        "trace_flag: 0 none, TRACE_RAY traverse, TRACE_HINT + t: test cube-map texel t's triangle first",
+        (("TRACE_RAY", 1), ("TRACE_HINT", 2)),
+    ),
 )
 CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}
 SPECULAR_MODEL = {"phong": CONSTANT["SPECULAR_PHONG"], "blinn": CONSTANT["SPECULAR_BLINN"]}
@@ -217,8 +225,8 @@ STATS = (
         3,
         "STAT_TRACED",
         "reflect",
-        "main-view pixels whose reflected ray is traced (every mirror pixel of a traced object, the "
-        "pixels of a hybrid one that its cube map cannot answer)",
+        "main-view pixels whose reflected ray the traversal takes (every mirror pixel of a traced object, "
+        "the pixels of a hybrid one whose march or hint gave no answer)",
     ),
     Slot(
         "trace_candidates",
@@ -226,6 +234,14 @@ STATS = (
         "STAT_TRACE_CANDIDATES",
         "shade",
         "main-view pixels of traced and hybrid reflectors (traced_pixels' share of them is traced_fraction)",
+    ),
+    Slot(
+        "hinted_pixels",
+        5,
+        "STAT_HINTED",
+        "reflect",
+        "hybrid pixels whose reflected ray hits the triangle the cube faces show where the march stopped: "
+        "answered by one ray-triangle test, without a traversal",
     ),
 )
 STAT_NAMES = tuple(s.name for s in STATS)
@@ -570,7 +586,14 @@ BUFFERS = (
         ("trace", "reflect"),
         "per traced ray (a dense list, up to a ray per main-view pixel): world-space origin, w = its weight (0: done)",
     ),
-    Buffer("ray_dir", "float4", "max(num_rays, 1)", "reflect", ("trace", "reflect"), "unit world-space direction"),
+    Buffer(
+        "ray_dir",
+        "float4",
+        "max(num_rays, 1)",
+        "reflect",
+        ("trace", "reflect"),
+        "unit world-space direction, w = 1 where ray_hit already holds the first hit (a verified hint)",
+    ),
     Buffer("ray_pixel", "int", "max(num_rays, 1)", "reflect", ("reflect",), "the main-view pixel of each traced ray"),
     Buffer("ray_hit", "float4", "max(num_rays, 1)", "trace", ("reflect",), "(u, v, t, 0) of each ray's nearest hit"),
     Buffer("ray_hit_id", "int", "max(num_rays, 1)", "trace", ("reflect",), "each ray's hit triangle, -1 none"),
@@ -588,8 +611,8 @@ BUFFERS = (
         "max(num_rays, 1)",
         "shade",
         ("reflect",),
-        "per main-view pixel: 1 where reflect traces its reflection (traced reflectors, hybrid ones where the "
-        "cube map cannot answer; zeroed when read)",
+        "per main-view pixel of a traced or hybrid reflector: TRACE_RAY, or TRACE_HINT + the cube-map texel "
+        "where a hybrid pixel's march stopped (zeroed when read)",
     ),
     Buffer(
         "stream_counts",
@@ -1102,7 +1125,8 @@ KERNELS = (
             "view_info",
             "ray_offsets",
         )
-        + _outputs("trace_flag", "ray_origin", "ray_dir", "ray_pixel", "trace_accum")
+        + _outputs("trace_flag", "ray_origin", "ray_dir", "ray_pixel", "trace_accum", "ray_hit", "ray_hit_id", "stats")
+        + _ints("cube_first_pixel", "num_objects")
         + _floats("ray_offset"),
     ),
     Kernel(

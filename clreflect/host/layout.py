@@ -27,6 +27,10 @@ from . import contract
     OBJ_PROBE,
     OBJ_BOX_MIN,
     OBJ_BOX_MAX,
+    OBJ_BOUNDS_MIN,
+    OBJ_BOUNDS_MAX,
+    OBJ_ORIENTED_MIN,
+    OBJ_ORIENTED_MAX,
     OBJ_ROWS,
 ) = contract.rows(
     "objects",
@@ -38,6 +42,10 @@ from . import contract
     "PROBE",
     "BOX_MIN",
     "BOX_MAX",
+    "BOUNDS_MIN",
+    "BOUNDS_MAX",
+    "ORIENTED_MIN",
+    "ORIENTED_MAX",
     "ROWS",
 )
 OFL_SHADING, OFL_CUBE, OFL_TRACE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "TRACE", "ROWS")
@@ -88,6 +96,10 @@ class PackedScene:
     def traces(self) -> bool:
         """Whether frames of this scene trace rays (a BVH is built)."""
         return bool(self.traced_objects)
+
+    @property
+    def num_objects(self) -> int:
+        return len(self.objects) // OBJ_ROWS
 
     @property
     def num_verts(self) -> int:
@@ -260,6 +272,17 @@ TRACED_METHODS = ("traced", "hybrid")
 RAY_OFFSET = 1e-4
 
 
+def _widened_box(points: np.ndarray) -> np.ndarray:
+    """(2, 3) float32: the box of `points`, widened by 1e-5 of its size and reach so that
+    float32 rounding of the same points stays inside. The objects table holds two per object:
+    world space, and q = N^T (p - t) (N its normal_from_model, t its translation: its model
+    axes, scaled alike, an oriented box the kernels get without another matrix). A hybrid
+    pixel's hint is taken only where the ray enters no other object's boxes before it."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = 1e-5 * (float(np.max(hi - lo)) + float(np.max(np.abs(points)))) + 1e-30
+    return np.stack([lo - pad, hi + pad]).astype(np.float32)
+
+
 def is_convex(obj) -> bool:
     """Whether no reflected ray leaving `obj` can hit `obj` again: its surface (vertices merged
     where they coincide, as at uv seams) is one connected piece and convex at every shared
@@ -340,6 +363,10 @@ def pack_scene(scene: Scene) -> PackedScene:
         objects[i, OBJ_COLOR] = (*mat.color, mat.shininess)
         objects[i, OBJ_EMISSIVE] = (*mat.emissive, mat.reflectivity)
         objects[i, OBJ_SPECULAR, :3] = mat.specular
+        objects[i, OBJ_BOUNDS_MIN : OBJ_BOUNDS_MAX + 1, :3] = _widened_box(obj.world_positions())
+        objects[i, OBJ_ORIENTED_MIN : OBJ_ORIENTED_MAX + 1, :3] = _widened_box(
+            (obj.world_positions() - obj.world_from_model[:3, 3]) @ obj.normal_from_model
+        )
         flags[i, OFL_SHADING] = (
             SPECULAR_MODEL[mat.specular_model],
             CULL_MODE[mat.cull],
@@ -489,7 +516,7 @@ def frame_sizes(
         tile_entries=tile_entries,
         clipped_pieces=clipped_pieces,
         live_records=live_records,
-        num_objects=len(packed.objects) // OBJ_ROWS,
+        num_objects=packed.num_objects,
         num_lights=(len(packed.lights) - 1) // 2,
         num_textures=len(packed.tex_table) if num_texels else 0,
         num_texels=num_texels,

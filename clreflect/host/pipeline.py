@@ -293,6 +293,7 @@ class Pipeline:
             and bool(self.packed.probes)
             and last is not None
             and last[1] is self.buffers.get("cube_texels")
+            and last[2] is self.buffers.get("vis_id")
             and layout.same_cube_faces(last[0], self.packed)
         )
 
@@ -386,7 +387,12 @@ class Pipeline:
             events += [(bvh.name, e) for _, e in bvh.enqueue(q, b, p.num_tris, num_keys, wait_for=[after])]
             after = events[-1][1]
             self._bvh_of = self.buffers["bvh_lo"]
-        events += [(reflect.name, e) for e in reflect.enqueue_rays(q, b, cam.width, cam.height, p.ray_offset, [after])]
+        events += [
+            (reflect.name, e)
+            for e in reflect.enqueue_rays(
+                q, b, cam.width, cam.height, p.ray_offset, self._cube_first_pixel(), p.num_objects, [after]
+            )
+        ]
         ev = events[-1][1]
         # The traced rays' total, so that the traversal and the hits' shading launch over them alone.
         num_rays = np.zeros(1, np.int32)
@@ -404,6 +410,12 @@ class Pipeline:
         ev = reflect.enqueue_composite(q, b, num_rays, wait_for=[ev])
         events.append((reflect.name, ev))
         return events
+
+    def _cube_first_pixel(self) -> int:
+        """Where the cube faces' triangle ids start in vis_id: the faces follow the main view
+        in probe order, as their texels do in cube_texels (layout.pack_scene), so that texel t
+        of any cube map (a hybrid pixel's hint) shows triangle vis_id[first + t]."""
+        return self.plan.pixel_base[1] if self.packed.probes else 0
 
     def _counters(self, after) -> tuple:
         """(clipped pieces, tile-list entries) the frame needed, read after event `after`:
@@ -462,7 +474,8 @@ class Pipeline:
             check_early = True
         self.enqueues_per_frame = len(events)
         if self.settings.reuse_cube_maps and not reused:
-            self._cube_faces_of = (self.packed, self.buffers["cube_texels"])
+            # Hybrid pixels' hints read the faces' triangle ids in vis_id too.
+            self._cube_faces_of = (self.packed, self.buffers["cube_texels"], self.buffers["vis_id"])
         frame, stats = self._read_frame(events)
         return FrameResult(
             **frame,

@@ -330,10 +330,17 @@ class ReflectStage(Stage):
     def num_runs(width, height) -> int:
         return -(-width // contract.CONSTANT["REFLECT_RUN"]) * height
 
-    def enqueue_rays(self, queue, b, width, height, ray_offset, wait_for=()):
+    def enqueue_rays(self, queue, b, width, height, ray_offset, cube_first_pixel, num_objects, wait_for=()):
         """count_rays, scan_rays and reflect_rays; returns their events. ray_offsets[num_runs]
-        holds the rays' total once the last is done."""
-        args = dict(b, ray_offset=ray_offset, num_runs=self.num_runs(width, height))
+        holds the rays' total once the last is done. `cube_first_pixel`: where the cube faces'
+        ids start in vis_id (cube-map texel t's at cube_first_pixel + t)."""
+        args = dict(
+            b,
+            ray_offset=ray_offset,
+            cube_first_pixel=cube_first_pixel,
+            num_objects=num_objects,
+            num_runs=self.num_runs(width, height),
+        )
         runs = (-(-width // contract.CONSTANT["REFLECT_RUN"]), height)
         wg = (self.local_size, 1)
         count = self.count(queue, runs, wg, args, wait_for)

@@ -4,14 +4,19 @@
  *           objects, object_flags, views, view_info, lights, tex_table, texels, env_texels (as
  *           shade.cl); trace_flag int x main-view pixels (shade.cl: the pixels to trace);
  *           ray_hit float4 / ray_hit_id int x traced rays (trace.cl)
+ *           vis_id from cube_first_pixel on: the cube faces' triangle ids, which a hybrid
+ *           pixel's hint (trace_flag - CLR_TRACE_HINT, a texel of its cube map) points into
  * Produces: ray_counts int x runs of CLR_REFLECT_RUN main-view pixels along rows: each run's
  *           pixels to trace; ray_offsets int x runs + 1: their prefix sums, then the total
  *           ray_origin, ray_dir float4, ray_pixel int, trace_accum float4 x traced rays: the
  *           rays to trace as a dense list in pixel order (world space; origin.w = the weight
- *           the ray's colour carries into its pixel, 0: done), the main-view pixel of each,
- *           and the rgb gathered along it (w = the reflectivity k of the pixel's own surface)
+ *           the ray's colour carries into its pixel, 0: done; dir.w = 1 where the first hit
+ *           is already in ray_hit / ray_hit_id), the main-view pixel of each, and the rgb
+ *           gathered along it (w = the reflectivity k of the pixel's own surface)
+ *           ray_hit, ray_hit_id of the rays whose hinted triangle their first bounce hits
  *           rgb float x 3 per main-view pixel: C = (1 - k) C_lit + k C_traced where traced
- *           stats[CLR_STAT_TRACED]: the traced pixels (shade.cl counts the candidates)
+ *           stats[CLR_STAT_TRACED]: the rays the traversal takes (shade.cl counts the
+ *           candidates), stats[CLR_STAT_HINTED]: those answered by their hint instead
  * Five kernels. count_rays (NDRange (runs per row rounded up, height)): the pixels of each run
  * that shade.cl flagged in trace_flag (every pixel of a traced reflector, those of a hybrid one
  * its cube map cannot answer). scan_rays (one work-group, common/scan.h): the runs' first ray
@@ -20,13 +25,17 @@
  * the visibility buffer as shade.cl builds them, and the mirrored ray leaving it ray_offset off
  * the surface on the eye's side, written at its run's next slot: the traced rays are dense, so
  * that the traversal and the hits' shading launch over them alone (the host reads the total).
+ * A hybrid pixel's flag names the cube-map texel its march stopped at: the triangle the cube
+ * faces show there is tested against the ray with trace.cl's watertight test, and where the ray
+ * hits it and enters no other object's box before (hint_unobstructed), that is the ray's first
+ * hit (ray_dir.w = 1: the traversal passes it over), bit for bit what the traversal finds.
  * shade_hits (a work-item per CLR_SHADE_LANES rays), once per bounce after trace.cl: each hit
  * lit with common/shade.h's lit_color (C_lit of the hit surface, seen from the reflection point:
  * V = -dir), weighted into trace_accum; a hit on a reflective surface adds (1 - k) of it and,
  * unless last_bounce, continues as the mirrored ray with weight times k; a miss adds the static
  * environment along the ray (black without one). composite_rays (a work-item per ray): the
- * gathered colour mixed into its pixel's rgb before output. No atomics.
- * Knobs: CLR_WG_REFLECT (4), CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS
+ * gathered colour mixed into its pixel's rgb before output.
+ * Knobs: CLR_WG_REFLECT (4), CLR_HINT_OBJECTS (64), CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS
  *        (common/shade.h), CLR_WG_SCAN and CLR_SCAN_RUN (common/scan.h).
  */
 #include "common/layout.h"
@@ -36,10 +45,19 @@
 #include "common/cubemap.h"
 #include "common/scan.h"
 #include "common/shade.h"
+#include "common/raytri.h"
 
 #ifndef CLR_WG_REFLECT
 #define CLR_WG_REFLECT 4
 #endif
+/* Hints are tested in scenes of at most this many objects (each hinted ray meets every
+ * object's box); beyond, a hybrid pixel's ray is traversed. */
+#ifndef CLR_HINT_OBJECTS
+#define CLR_HINT_OBJECTS 64
+#endif
+/* An object box the ray enters within this share of its length before the hinted hit does
+ * not count: the hit object's own box (widened by rounding) and surfaces touching it. */
+#define CLR_HINT_SLACK 1e-3f
 
 /* Runs of CLR_REFLECT_RUN (layout.h) pixels in one main-view row: shifts, it being a power of two. */
 #define CLR_RUNS_PER_ROW(width) (((width) + CLR_REFLECT_RUN - 1) / CLR_REFLECT_RUN)
@@ -52,6 +70,33 @@ static inline void mirrored_ray(float4 p, float4 n, float4 incoming, float offse
     float side = d_dot_n > 0.0f ? -offset : offset;
     *origin = (float4)(p.x + side * n.x, p.y + side * n.y, p.z + side * n.z, 0.0f);
     *dir = normalize3(incoming - n * (2.0f * d_dot_n));
+}
+
+/* Whether the world-space ray of frame f (direction dir) may take the hinted hit at t_hit as
+ * its nearest: it enters no object's box before (the reflector's own excepted: hybrid traces
+ * every pixel of a reflector that is not convex, so a convex one's rays cannot meet it again).
+ * The march found the hit on a surface its capture centre sees; this makes sure that nothing
+ * it stepped past (a crate's corner between two march steps) stands in the way. Each object's
+ * world box is tested first; where the ray enters it, its oriented box decides (rotated
+ * objects), in q = N^T (p - translation), N the object's NORMAL_FROM_MODEL rows: the map is
+ * affine, so the ray keeps its parameter t there. */
+static inline int hint_unobstructed(ray_frame f, float4 dir, float t_hit, int reflector,
+                                    __global const float4 *restrict objects, int num_objects)
+{
+    float t_before = t_hit * (1.0f - CLR_HINT_SLACK);
+    for (int o = 0; o < num_objects; ++o) {
+        __global const float4 *restrict rows = objects + o * CLR_OBJ_ROWS;
+        if (o == reflector || enter_box(f, rows[CLR_OBJ_BOUNDS_MIN], rows[CLR_OBJ_BOUNDS_MAX], t_before) < 0.0f)
+            continue;
+        __global const float4 *restrict m = rows + CLR_OBJ_WORLD_FROM_MODEL;
+        __global const float4 *restrict n = rows + CLR_OBJ_NORMAL_FROM_MODEL;
+        float4 rel = f.org - (float4)(m[0].w, m[1].w, m[2].w, 0.0f);
+        float4 q_org = n[0] * rel.x + n[1] * rel.y + n[2] * rel.z;
+        float4 q_dir = n[0] * dir.x + n[1] * dir.y + n[2] * dir.z;
+        if (enter_box(frame_of(q_org, q_dir), rows[CLR_OBJ_ORIENTED_MIN], rows[CLR_OBJ_ORIENTED_MAX], t_before) >= 0.0f)
+            return 0;
+    }
+    return 1;
 }
 
 __kernel __attribute__((reqd_work_group_size(CLR_WG_REFLECT, 1, 1)))
@@ -101,7 +146,10 @@ void reflect_rays(__global const int *restrict vis_id,
                   __global float4 *restrict ray_dir,
                   __global int *restrict ray_pixel,
                   __global float4 *restrict trace_accum,
-                  float ray_offset)
+                  __global float4 *restrict ray_hit,
+                  __global int *restrict ray_hit_id,
+                  __global int *restrict stats,
+                  int cube_first_pixel, int num_objects, float ray_offset)
 {
     int4 size = view_info[CLR_VINFO_SIZE];
     int run = get_global_id(0), y = get_global_id(1), runs = CLR_RUNS_PER_ROW(size.x);
@@ -114,12 +162,14 @@ void reflect_rays(__global const int *restrict vis_id,
     int slot = ray_offsets[y * runs + run];
     if (slot == ray_offsets[y * runs + run + 1])
         return;
+    int hinted = 0;
     for (int l = 0; l < CLR_REFLECT_RUN; ++l) {
         int x = run * CLR_REFLECT_RUN + l;
         if (x >= size.x)
             break;
         int pixel = size.w + y * size.x + x;
-        if (!trace_flag[pixel])
+        int flag = trace_flag[pixel];
+        if (!flag)
             continue;
         trace_flag[pixel] = 0;
         int4 t = tris[vis_id[pixel]];
@@ -138,6 +188,25 @@ void reflect_rays(__global const int *restrict vis_id,
         n = two_sided && b_sum < 0.0f ? -n : n;
         float4 origin, dir;
         mirrored_ray(p, n, normalize3(p - eye), ray_offset, &origin, &dir);
+        int hint = flag >= CLR_TRACE_HINT && num_objects <= CLR_HINT_OBJECTS
+                       ? vis_id[cube_first_pixel + flag - CLR_TRACE_HINT]
+                       : -1;
+        if (hint >= 0) {
+            int4 h = tris[hint];
+            float4 v0 = pos_world[h.x], v1 = pos_world[h.y], v2 = pos_world[h.z];
+            /* The slot flags of bvh.cl's bvh_tri_v: back faces culled, a live triangle. */
+            v0.w = object_flags[h.w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? 1.0f : 0.0f;
+            v1.w = 1.0f;
+            float t_hit = CLR_TRACE_FAR, u = 0.0f, v = 0.0f;
+            ray_frame f = frame_of(origin, dir);
+            if (hit_triangle(f, dir, v0, v1, v2, &t_hit, &u, &v) &&
+                hint_unobstructed(f, dir, t_hit, t.w, objects, num_objects)) {
+                ray_hit[slot] = (float4)(u, v, t_hit, 0.0f);
+                ray_hit_id[slot] = hint;
+                dir.w = 1.0f;
+                ++hinted;
+            }
+        }
         float k = objects[t.w * CLR_OBJ_ROWS + CLR_OBJ_EMISSIVE].w;
         origin.w = k;
         ray_origin[slot] = origin;
@@ -145,6 +214,10 @@ void reflect_rays(__global const int *restrict vis_id,
         ray_pixel[slot] = y * size.x + x;
         trace_accum[slot] = (float4)(0.0f, 0.0f, 0.0f, k);
         ++slot;
+    }
+    if (hinted) {
+        atomic_sub(stats + CLR_STAT_TRACED, hinted);
+        atomic_add(stats + CLR_STAT_HINTED, hinted);
     }
 }
 

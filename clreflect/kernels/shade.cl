@@ -17,8 +17,9 @@
  *           and distance float per pixel, the arrays the host hands out (out is not touched)
  *           stats int[0..2]: sphere misses, box misses, depth-march escapes (fallbacks:
  *           the direction alone, or for depth the box proxy's lookup).
- *           trace_flag int x main-view pixels: 1 where a hybrid reflector's cube map cannot
- *           answer (reflect.cl traces those pixels; shade leaves them their C_lit)
+ *           trace_flag int x main-view pixels of traced and hybrid reflectors (shade leaves
+ *           them their C_lit; reflect.cl traces them): CLR_TRACE_RAY, or for a hybrid pixel
+ *           the march answered, CLR_TRACE_HINT + the cube-map texel where it stopped
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
@@ -163,10 +164,10 @@ void shade_pixels(__global const int *restrict vis_id,
               objects, object_flags, lights, num_lights, tex_table, texels, tex_mips, env_texels, env_size, cube_texels,
               cube_mips, stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
     /* The pixels reflect.cl traces (the main view only: cube faces reflect nothing). */
-    if (lanes_any(traced.v)) {
+    if (lanes_any(traced.v != 0)) {
         for (int l = 0; l < CLR_SHADE_LANES; ++l) {
             if (traced.s[l])
-                trace_flag[at.row + at.x0 + l] = 1;
+                trace_flag[at.row + at.x0 + l] = traced.s[l];
         }
     }
     store_pixels(at, c_r, c_g, c_b, dist, out, out_offset, rgb, distance, reflect);

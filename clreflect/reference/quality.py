@@ -57,25 +57,27 @@ CUBE_SIZES = (64, 128, 256, 512)
 # Calibration of the error model (upper envelope of the sweep; see the module docstring).
 # traced and hybrid are not fitted to a sweep: traced's floor is the textures' filtering (its
 # measured MAE on the mirror scenes is below 1e-5; 5e-4 leaves room for magnified textures),
-# hybrid keeps depth's envelope: it is depth's image wherever the march answers and traced's
-# where it traces, so its error is at most depth's, and as large where it traces nothing (a
-# flat mirror: 0.036 at 160 x 120, cube 64, where half depth's resolution term predicted 0.021).
+# hybrid takes traced's envelope: every one of its pixels is lit from a traced hit, the
+# march's hint (verified against the ray and the other objects' boxes) or a traversal, so its
+# images are traced's (MAE 5e-6 on the ball, 4e-7 on the cube, 5e-7 on the flat mirror at
+# cube 256, as traced's); the cube map decides only how many rays the hint answers.
 FLOOR = {
     "classic": 0.214,
     "paper": 0.152,
     "sphere": 0.185,
     "box": 0.0465,
     "depth": 0.0019,
-    "hybrid": 0.0019,
+    "hybrid": 0.0005,
     "traced": 0.0005,
 }
 OFF = {"classic": 0.924, "paper": 0.0, "sphere": 0.0, "box": 0.0, "depth": 0.0, "hybrid": 0.0, "traced": 0.0}
-RES = {"classic": 0.0, "paper": 0.0028, "sphere": 0.0, "box": 0.022, "depth": 0.030, "hybrid": 0.030, "traced": 0.0}
+RES = {"classic": 0.0, "paper": 0.0028, "sphere": 0.0, "box": 0.022, "depth": 0.030, "hybrid": 0.0, "traced": 0.0}
 TESS, TESS_EXPONENT, TESS_REF = 0.05, 2.64, 24
 SEGMENT_STEPS = (12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384)
 # Relative extra cost per mirror pixel of a lookup (the depth march's taps, in pixel units).
 # traced: two bounces of traversal and hit shading per mirror pixel; hybrid: the march plus
-# the tracer's per-pixel passes (ray generation, hit shading, compositing).
+# the tracer's per-pixel passes (ray generation with the hint's tests, hit shading,
+# compositing): 0.42 x traced's frame on the ball, side by side.
 LOOKUP_COST = {"classic": 0.0, "paper": 0.0, "sphere": 0.0, "box": 0.0, "depth": 1.5, "hybrid": 2.5, "traced": 6.0}
 # The BVH build per triangle, for the methods that trace (heavy: ~0.8 shaded pixels' time).
 BVH_COST = 1.0

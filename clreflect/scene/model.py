@@ -296,8 +296,9 @@ class Reflection:
     Attributes
     ----------
     method : "classic" (eq. 8-9), "paper" (eq. 10), "sphere", "box", "depth" (cube-map
-        lookups), "traced" (every reflected ray traced through a BVH) or "hybrid" (the depth
-        march, and a traced ray where the cube map cannot answer).
+        lookups), "traced" (every reflected ray traced through a BVH) or "hybrid" (traced's
+        image: the depth march names each ray's hit triangle, verified against the ray; rays
+        it cannot verify are traversed).
     cube_size : face edge in texels; None lets the renderer choose from the scene.
     radius : sphere proxy radius (world units); None fits it to the environment.
     box_min, box_max : box proxy corners (world space); None fits the scene's bounds.

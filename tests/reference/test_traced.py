@@ -17,6 +17,7 @@ from clreflect.scenes.mirror import flat_mirror, floor_box, mirror_cube, mirror_
 
 # Traced equals the truth to filtering error where both filter the same textures.
 TRACED_MAE = 0.002
+METHODS3 = ("depth", "hybrid", "traced")
 
 
 def concave_mirror(method: str, cube_size: int = 128) -> Scene:
@@ -91,32 +92,33 @@ def mirror_pixels(scene, image):
 @pytest.mark.parametrize("method", ["traced", "hybrid"])
 def test_the_traced_rays_are_a_dense_list_of_the_flagged_pixels(two_bounces, method):
     """reflect.cl compacts the pixels to trace into one ray list in pixel order (what the
-    traversal and the hits' shading launch over): every mirror pixel when traced, a few of
-    them when hybrid, each once."""
+    traversal and the hits' shading launch over): every mirror pixel, each once; when hybrid,
+    most of them answered by their hint, a few traversed."""
     scene = mirror_sphere(method=method, cube_size=256)
     image = two_bounces.render(scene)
-    count = image.stats["traced_pixels"]
+    count = image.stats["traced_pixels"] + image.stats["hinted_pixels"]
     pixels = traced_ray_pixels(two_bounces, count)
     mirror = mirror_pixels(scene, image)
+    np.testing.assert_array_equal(pixels, mirror)
     if method == "traced":
-        np.testing.assert_array_equal(pixels, mirror)
+        assert image.stats["hinted_pixels"] == 0
     else:
-        assert 0 < count < len(mirror) // 10
-        assert np.all(np.diff(pixels) > 0) and np.all(np.isin(pixels, mirror))
+        assert 0 < image.stats["traced_pixels"] < len(mirror) // 10
 
 
-def test_hybrid_is_depth_where_the_march_answers_and_traced_where_it_traces(two_bounces):
-    """So hybrid's error is depth's (the cube map's resolution) on the pixels it does not trace."""
-    hybrid = two_bounces.render(mirror_sphere(method="hybrid", cube_size=256))
-    traced = np.zeros(hybrid.tri_id.size, bool)
-    traced[traced_ray_pixels(two_bounces, hybrid.stats["traced_pixels"])] = True
-    traced = traced.reshape(hybrid.tri_id.shape)
-    assert traced.any()
-    depth = two_bounces.render(mirror_sphere(method="depth", cube_size=256))
-    np.testing.assert_array_equal(hybrid.rgb[~traced], depth.rgb[~traced])
-    full = two_bounces.render(mirror_sphere(method="traced", cube_size=256))
-    np.testing.assert_array_equal(hybrid.rgb[traced], full.rgb[traced])
-    assert np.abs(depth.rgb[traced] - full.rgb[traced]).max() > 0.1
+def test_hybrid_is_traced_but_for_rays_leaving_a_facet_into_its_neighbour():
+    """A hint is taken only where the ray hits the triangle the cube faces show at the march's
+    end and enters no other object's box before it, and then gives the traversal's hit bit for
+    bit. Without the boxes, rays that pass the crate's corner between two march steps took the
+    wall behind it (14 pixels at 320 x 240). What is left: a ray leaving the tessellated ball
+    at a grazing angle that the traversal finds hitting the ball itself (0.007 away), which
+    hybrid, like the cube map, leaves out for a convex reflector."""
+    renderer = Renderer(settings=RenderSettings(max_bounces=2))
+    images = {m: renderer.render(mirror_sphere(256, m, width=320, height=240)) for m in ("hybrid", "traced")}
+    hybrid, traced = images["hybrid"], images["traced"]
+    assert hybrid.stats["hinted_pixels"] > 0.9 * hybrid.stats["trace_candidates"]
+    differs = np.abs(hybrid.rgb - traced.rgb).max(axis=2) > 0.0
+    assert differs.sum() <= 2
 
 
 def test_a_concave_mirror_reflects_itself_only_when_traced(two_bounces):
@@ -137,16 +139,16 @@ def test_the_second_bounce_shows_the_mirror_in_the_mirror():
     assert mirror_error(truth_one.rgb, truth_two)["mae"] > 5 * TRACED_MAE
 
 
-def test_hybrid_traces_a_few_pixels_and_removes_most_of_depths_error(two_bounces):
-    """On the mirror ball the cube map cannot answer where the march passes behind the crate as
-    seen from the ball's centre: hybrid traces those pixels only."""
-    truth = render_truth(mirror_sphere(method="traced", cube_size=256), max_bounces=2, self_hits=True)
-    depth = two_bounces.render(mirror_sphere(method="depth", cube_size=256))
-    hybrid = two_bounces.render(mirror_sphere(method="hybrid", cube_size=256))
-    depth_mae = mirror_error(depth.rgb, truth)["mae"]
-    hybrid_mae = mirror_error(hybrid.rgb, truth)["mae"]
+@pytest.mark.parametrize("build", [mirror_sphere, mirror_cube, flat_mirror])
+def test_hybrid_has_traceds_error_and_traverses_a_few_rays(two_bounces, build):
+    """Issue 20 item 3: hybrid within 1.2 x traced's error (both 5e-6 or below here); depth's
+    error is its cube map's resolution, two thousand times as much on the ball."""
+    truth = render_truth(build(method="traced", cube_size=256), max_bounces=2, self_hits=True)
+    mae = {m: mirror_error(two_bounces.render(build(method=m, cube_size=256)).rgb, truth)["mae"] for m in METHODS3}
+    hybrid = two_bounces.render(build(method="hybrid", cube_size=256))
+    assert mae["hybrid"] <= 1.2 * mae["traced"] + 1e-7
+    assert mae["depth"] > 100 * mae["hybrid"]
     assert 0.0 < hybrid.stats["traced_fraction"] < 0.1
-    assert hybrid_mae < 0.6 * depth_mae
 
 
 def test_hybrid_traces_every_pixel_of_a_reflector_that_may_reflect_itself(two_bounces):
@@ -180,8 +182,9 @@ def test_convexity_decides_which_reflectors_may_reflect_themselves():
 
 def test_traced_and_hybrid_are_candidates_of_quality_auto():
     """Issue 20 item 3: `quality = "auto"` weighs both tracing methods: hybrid at every cube
-    size, traced once (it renders no cube map); a budget below what any cube map can reach
-    takes traced."""
+    size, traced once (it renders no cube map); a budget below what any cube-map lookup can
+    reach takes one of them: traced here, where a mirror this small costs less to trace than
+    a cube map's faces."""
     from clreflect.reference.quality import CUBE_SIZES, choose, ranked_candidates
 
     scene = flat_mirror(64, "box", width=160, height=120)
@@ -190,21 +193,20 @@ def test_traced_and_hybrid_are_candidates_of_quality_auto():
     assert methods.count("hybrid") == len(CUBE_SIZES) and methods.count("traced") == 1
     (choice,) = choose(scene, 1e-3)
     assert choice.method == "traced" and choice.meets_budget
-    cube_errors = [err for _, err, method, _, _ in candidates if method != "traced"]
-    assert min(cube_errors) > 1e-3
+    lookup_errors = [err for _, err, method, _, _ in candidates if method not in ("hybrid", "traced")]
+    assert min(lookup_errors) > 1e-3
 
 
-def test_quality_models_hybrid_no_better_than_depth_where_it_traces_nothing(two_bounces):
-    """The auto model is an upper envelope: on a flat mirror hybrid traces no pixel (the march
-    answers everywhere), so its error is depth's, resolution term and all, and the model must
-    not predict less."""
+def test_quality_models_hybrid_as_traced_where_the_march_answers_everywhere(two_bounces):
+    """The auto model is an upper envelope: on a flat mirror at cube 64 the march answers every
+    pixel, each hint is verified against the ray, so hybrid's error is traced's, and the model
+    predicts traced's floor for it, below depth's resolution term."""
     from clreflect.reference.quality import ranked_candidates
 
     scene = flat_mirror(64, "hybrid", width=160, height=120)
     image = two_bounces.render(scene)
-    assert image.stats["traced_pixels"] == 0
+    assert image.stats["hinted_pixels"] > 0.9 * image.stats["trace_candidates"]
     measured = mirror_error(image.rgb, render_truth(scene, max_bounces=2, self_hits=True))["mae"]
     ((_, candidates),) = ranked_candidates(scene)
     predicted = {(method, size): err for _, err, method, size, _ in candidates}
-    assert measured <= predicted["hybrid", 64]
-    assert predicted["hybrid", 64] >= predicted["depth", 64]
+    assert measured <= predicted["hybrid", 64] < predicted["depth", 64]

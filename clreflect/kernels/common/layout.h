@@ -16,7 +16,11 @@
 #define CLR_OBJ_PROBE 9            /* xyz = capture centre B' (world), w = h or sphere radius */
 #define CLR_OBJ_BOX_MIN 10         /* xyz = box proxy minimum (world) */
 #define CLR_OBJ_BOX_MAX 11         /* xyz = box proxy maximum (world) */
-#define CLR_OBJ_ROWS 12
+#define CLR_OBJ_BOUNDS_MIN 12      /* xyz = minimum of the object's world-space bounding box (widened by rounding) */
+#define CLR_OBJ_BOUNDS_MAX 13      /* xyz = its maximum */
+#define CLR_OBJ_ORIENTED_MIN 14    /* xyz = minimum of its box in q = N^T (world - translation), N = NORMAL_FROM_MODEL */
+#define CLR_OBJ_ORIENTED_MAX 15    /* xyz = its maximum (an oriented box, widened by rounding) */
+#define CLR_OBJ_ROWS 16
 
 /* Per object, int4 rows of `object_flags`. */
 #define CLR_OFL_SHADING 0          /* x = specular model, y = cull mode, z = color texture, w = emissive texture (-1: none) */
@@ -60,6 +64,10 @@
 /* reflect.cl: main-view pixels per run of a row that one work-item counts (a power of two) */
 #define CLR_REFLECT_RUN 64
 
+/* trace_flag: 0 none, TRACE_RAY traverse, TRACE_HINT + t: test cube-map texel t's triangle first */
+#define CLR_TRACE_RAY 1
+#define CLR_TRACE_HINT 2
+
 /* Slots of the int buffer `counters`. */
 #define CLR_COUNTER_APPENDED 0     /* appended_pieces, setup */
 
@@ -69,6 +77,7 @@
 #define CLR_STAT_DEPTH_ESCAPE 2    /* depth_escapes, shade */
 #define CLR_STAT_TRACED 3          /* traced_pixels, reflect */
 #define CLR_STAT_TRACE_CANDIDATES 4 /* trace_candidates, shade */
+#define CLR_STAT_HINTED 5          /* hinted_pixels, reflect */
 
 /* Slots of the int buffer `stream_counts`. */
 #define CLR_SCOUNT_VERTICES 0      /* vertices, stream_vertex */

@@ -446,29 +446,39 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
                               ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
                                                    cube_map, cube.z, stats, &unanswered)
                               : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
-            /* The depth method keeps its box-proxy fallback; hybrid leaves to a traced ray the
-             * lanes the march could not answer, or every shown lane of a reflector whose
-             * reflected rays may hit itself (not convex), which its own cube map leaves out. */
+            /* A hybrid reflector's rays may hit itself where it is not convex, which its own
+             * cube map leaves out: then the march answers none of its lanes. */
             int convex = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x;
             unanswered = cube.y == CLR_METHOD_HYBRID ? (convex ? unanswered : shown) : (lane_int)(0);
-            if (traced)
-                *traced |= unanswered;
+            if (cube.y == CLR_METHOD_HYBRID && traced) {
+                /* Every shown lane goes to reflect.cl, which mixes in its colour (shade leaves
+                 * C_lit alone): a lane the march answered names the texel it stopped at, whose
+                 * triangle in the cube faces reflect.cl tests against the ray; the others are
+                 * traversed. */
+                lane_int hint = cube_nearest_index_lanes(cube.z, d) + (cube.w + CLR_TRACE_HINT);
+                *traced = unanswered ? (lane_int)(CLR_TRACE_RAY) : (shown ? hint : *traced);
+            } else {
+                /* The depth method keeps its box-proxy fallback. Where nothing is traced (the
+                 * samples stage's extra samples), hybrid's lanes the map cannot answer keep
+                 * C_lit alone. */
 #ifdef CLR_CUBE_TRILINEAR
-            lane_vec3 c_refl = sample_cube_trilinear_lanes(cube_map, cube_mips + cube.w, cube.z, d, sums->cone, shown);
+                lane_vec3 c_refl =
+                    sample_cube_trilinear_lanes(cube_map, cube_mips + cube.w, cube.z, d, sums->cone, shown);
 #else
-            lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
+                lane_vec3 c_refl = sample_reflection_lanes(cube_map, cube.z, d);
 #endif
-            /* Lanes left to a traced ray keep C_lit alone; reflect.cl mixes in the ray's colour. */
-            lane_float k = unanswered ? (lane_float)(0.0f) : (lane_float)(e.w);
-            lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
-                     lit.z * (1.0f - k) + c_refl.z * k);
+                lane_float k = unanswered ? (lane_float)(0.0f) : (lane_float)(e.w);
+                lit = lv(lit.x * (1.0f - k) + c_refl.x * k, lit.y * (1.0f - k) + c_refl.y * k,
+                         lit.z * (1.0f - k) + c_refl.z * k);
+            }
         }
         /* Traced and hybrid reflectors' pixels are counted; a traced one's all go to a ray. */
         if (traced && reflect && e.w > 0.0f && (cube.y == CLR_METHOD_TRACED || cube.y == CLR_METHOD_HYBRID)) {
             lane_int shown = mine & hit;
             if (lanes_any(shown))
                 atomic_add(stats + CLR_STAT_TRACE_CANDIDATES, lanes_set(shown));
-            *traced |= cube.y == CLR_METHOD_TRACED ? shown : (lane_int)(0);
+            if (cube.y == CLR_METHOD_TRACED)
+                *traced = shown ? (lane_int)(CLR_TRACE_RAY) : *traced;
         }
         if (one_object)
             return lit;
@@ -507,10 +517,11 @@ CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, lane_float ny, int
  * distance from the eye, each lane shaded at its own NDC position (nx, ny) for a part of its
  * pixel `footprint` pixels across (1: the whole pixel; the reflected ray cone and the uv
  * footprint scale with it): phases 2-4.
- * `traced` (zeroed by the caller) gets the lanes whose reflection reflect.cl traces: every
- * pixel of a traced reflector, those a hybrid one's cube map cannot answer (their colour is
- * C_lit alone); 0 where the caller traces nothing (the samples stage's extra samples), which
- * then counts nothing either. */
+ * `traced` (zeroed by the caller) gets the trace_flag of the lanes whose reflection reflect.cl
+ * traces (their colour is C_lit alone): CLR_TRACE_RAY for every pixel of a traced reflector
+ * and those a hybrid one's cube map cannot answer, CLR_TRACE_HINT + the cube-map texel the
+ * march stopped at for a hybrid one's others; 0 where the caller traces nothing (the samples
+ * stage's extra samples), which then counts nothing either. */
 CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float nx, lane_float ny,
                             lane_float footprint, __global const float4 *restrict view_rows,
                             __global const int4 *restrict tris, __global const float4 *restrict clip,
