@@ -670,8 +670,9 @@ class Sizes:
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
     num_keys, num_rays : the BVH's key slots (a power of two) and the traced rays per bounce
-        (0: the frame traces nothing); bvh_leaf, radix_bits, max_bounces : the settings of
-        those names; radix_block : keys per radix-sort work-group (wg_bvh x radix_run).
+        (0: the frame traces nothing); bvh_tris : the triangles the BVH holds (None: num_tris;
+        fewer where a lone convex hybrid reflector's own are left out); bvh_leaf, radix_bits,
+        max_bounces : the settings of those names; radix_block : keys per radix-sort work-group (wg_bvh x radix_run).
     ray_runs : runs of REFLECT_RUN main-view pixels along rows that reflect.cl counts (0: the
         frame traces nothing); traced_rays : the rays traced (`stats['traced_pixels']`; None:
         one per main-view pixel, an upper bound).
@@ -706,6 +707,7 @@ class Sizes:
     chunk_log2: int = 6
     num_keys: int = 0
     num_rays: int = 0
+    bvh_tris: int | None = None
     bvh_leaf: int = 4
     radix_bits: int = 6
     radix_block: int = 1024
@@ -719,8 +721,10 @@ class Sizes:
 
     @property
     def sort_keys(self) -> int:
-        """Keys the radix sort orders: one per triangle where the frame traces."""
-        return self.num_tris if self.num_keys else 0
+        """Keys the radix sort orders: one per triangle of the BVH where the frame traces."""
+        if not self.num_keys:
+            return 0
+        return self.num_tris if self.bvh_tris is None else self.bvh_tris
 
     @property
     def radix_digits(self) -> int:
@@ -1063,7 +1067,9 @@ KERNELS = (
         "morton_codes",
         "bvh",
         "CLR_WG_BVH",
-        _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris"),
+        _inputs("tris", "pos_world", "bvh_bounds")
+        + _outputs("bvh_keys", "bvh_values")
+        + _ints("num_tris", "first_skipped", "num_skipped"),
     ),
     Kernel(
         "radix_count",
@@ -1306,6 +1312,12 @@ KNOBS = (
     Knob("CLR_MAX_LIGHTS", "16", ("common/shade.h",), host="scene.model.MAX_LIGHTS"),
     Knob("CLR_MARCH_STEPS", "32", ("common/shade.h",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("common/shade.h",), "march_refine"),
+    Knob(
+        "CLR_HINT_OBJECTS",
+        "64",
+        ("reflect.cl",),
+        host="fixed: scenes of more objects traverse every hybrid ray (each hint meets every object's box)",
+    ),
     Knob(
         "CLR_HYBRID_GAP",
         "1.0f",

@@ -91,11 +91,17 @@ class PackedScene:
     bvh_bounds: np.ndarray  # (2, 4) float32: lo, hi of the world-space vertices
     traced_objects: Tuple[int, ...]  # reflectors with method "traced" or "hybrid"
     ray_offset: float  # reflected rays start this far off the surface (world units)
+    bvh_skipped: Tuple[int, int] = (0, 0)  # (first, count): triangles the BVH leaves out
 
     @property
     def traces(self) -> bool:
         """Whether frames of this scene trace rays (a BVH is built)."""
         return bool(self.traced_objects)
+
+    @property
+    def bvh_tris(self) -> int:
+        """Triangles the BVH holds: all but `bvh_skipped`."""
+        return self.num_tris - self.bvh_skipped[1]
 
     @property
     def num_objects(self) -> int:
@@ -283,6 +289,22 @@ def _widened_box(points: np.ndarray) -> np.ndarray:
     return np.stack([lo - pad, hi + pad]).astype(np.float32)
 
 
+def _untraceable_triangles(scene: Scene, flags: np.ndarray, tris_per_object) -> Tuple[int, int]:
+    """(first, count): the triangles no ray of a frame can hit, which the BVH leaves out: those
+    of the scene's only reflective object where it is a convex hybrid reflector (every ray
+    leaves it, a convex one cannot meet itself again, as its cube map and its hints assume,
+    and no hit is reflective, so no ray bounces back to it); else none."""
+    reflective = [i for i, o in enumerate(scene.objects) if o.is_reflective]
+    if len(reflective) != 1:
+        return (0, 0)
+    (k,) = reflective
+    if scene.objects[k].reflection.method != "hybrid" or not flags[k, OFL_TRACE, 0]:
+        return (0, 0)
+    if tris_per_object[k] == sum(tris_per_object):
+        return (0, 0)  # a tree needs a triangle; rays of a reflector alone hit nothing anyway
+    return (int(sum(tris_per_object[:k])), int(tris_per_object[k]))
+
+
 def is_convex(obj) -> bool:
     """Whether no reflected ray leaving `obj` can hit `obj` again: its surface (vertices merged
     where they coincide, as at uv seams) is one connected piece and convex at every shared
@@ -406,6 +428,7 @@ def pack_scene(scene: Scene) -> PackedScene:
     traced = tuple(i for i, o in enumerate(scene.objects) if o.is_reflective and o.reflection.method in TRACED_METHODS)
     lo, hi = scene.bounds()
     return PackedScene(
+        bvh_skipped=_untraceable_triangles(scene, flags, [len(t) for t in tris]),
         bvh_bounds=np.array([[*lo, 0.0], [*hi, 0.0]], np.float32),
         traced_objects=traced,
         ray_offset=float(RAY_OFFSET * max(np.linalg.norm(np.subtract(hi, lo)), 1e-12)),
@@ -525,7 +548,8 @@ def frame_sizes(
         max_extra=max_extra,
         pool_capacity=pool_capacity,
         chunk_log2=settings.bin_chunk_log2,
-        num_keys=contract.bvh_num_keys(packed.num_tris, settings.bvh_leaf) if packed.traces else 0,
+        num_keys=contract.bvh_num_keys(packed.bvh_tris, settings.bvh_leaf) if packed.traces else 0,
+        bvh_tris=packed.bvh_tris,
         num_rays=cam.width * cam.height if packed.traces else 0,
         ray_runs=-(-cam.width // contract.CONSTANT["REFLECT_RUN"]) * cam.height if packed.traces else 0,
         traced_rays=traced_rays,

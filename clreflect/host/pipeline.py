@@ -381,10 +381,12 @@ class Pipeline:
         q, b, p, s = self.device.queue, self.buffers, self.packed, self.settings
         bvh, tracer, reflect = self.tracing_stages()
         cam = p.views[0]
-        num_keys = contract.bvh_num_keys(p.num_tris, s.bvh_leaf)
+        num_keys = contract.bvh_num_keys(p.bvh_tris, s.bvh_leaf)
         events = []
         if not (s.keep_bvh and self._bvh_of is not None and self._bvh_of is self.buffers.get("bvh_lo")):
-            events += [(bvh.name, e) for _, e in bvh.enqueue(q, b, p.num_tris, num_keys, wait_for=[after])]
+            events += [
+                (bvh.name, e) for _, e in bvh.enqueue(q, b, p.bvh_tris, num_keys, p.bvh_skipped, wait_for=[after])
+            ]
             after = events[-1][1]
             self._bvh_of = self.buffers["bvh_lo"]
         events += [

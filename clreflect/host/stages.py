@@ -263,13 +263,15 @@ class BvhStage(Stage):
         self.levels = Launcher(program, "bvh_levels")
         self.radix_bits, self.radix_block, self.leaf = radix_bits, local_size * radix_run, leaf
 
-    def enqueue(self, queue, b, num_tris, num_keys, wait_for=()):
-        """The build's launches, chained; returns (kernel name, event) pairs in order."""
+    def enqueue(self, queue, b, num_tris, num_keys, skipped=(0, 0), wait_for=()):
+        """The build's launches over num_tris triangles, chained: all of tris but the range
+        `skipped` (first, count); returns (kernel name, event) pairs in order."""
         wg = (self.local_size,)
         num_leaves = num_keys // self.leaf
         num_groups = -(-num_tris // self.radix_block)
         num_counts = (1 << self.radix_bits) * num_groups
         args = dict(b, num_tris=num_tris, num_keys=num_tris, num_leaves=num_leaves)
+        args.update(first_skipped=skipped[0], num_skipped=skipped[1])
         args.update(num_groups=num_groups, num_counts=num_counts)
         shifts = contract.radix_shifts(self.radix_bits)
         pairs = [("bvh_keys", "bvh_values"), ("bvh_keys_swap", "bvh_values_swap")]

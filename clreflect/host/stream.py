@@ -142,7 +142,7 @@ class StreamPipeline(Pipeline):
         self.last_counts["main_view"] = counts
         self.enqueues_per_frame = len(events)
         if self.settings.reuse_cube_maps and not reused:
-            self._cube_faces_of = (self.packed, self.buffers["cube_texels"])
+            self._cube_faces_of = (self.packed, self.buffers["cube_texels"], self.buffers.get("vis_id"))
         frame, stats = self._read_frame(events)
         pieces = sum(c["bin_pieces"] for c in self.last_counts.values())
         return FrameResult(

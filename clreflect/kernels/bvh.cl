@@ -1,6 +1,7 @@
 /* bvh.cl: the BVH build stage, world-space triangles to a bounding-volume hierarchy.
  *
- * Consumes: tris         int4   x num_tris (i0, i1, i2, object)
+ * Consumes: tris         int4   x the frame's triangles (i0, i1, i2, object), of which the
+ *                        tree takes num_tris: all but [first_skipped, first_skipped + num_skipped)
  *           pos_world    float4 x num_verts, world space (vertex.cl)
  *           object_flags int4   x CLR_OFL_ROWS per object (SHADING.y: the cull mode)
  *           bvh_bounds   float4 x 2: (lo, hi) of every world-space vertex, from the host
@@ -70,20 +71,22 @@ static inline uint spread_bits(uint x)
     return (x | (x << 2)) & 0x09249249u;
 }
 
-/* One key per triangle: the Morton code of its centroid in the scene's box (world space),
- * quantized to 1024 steps per axis: 30 bits (the host's MORTON_BITS). */
+/* One key per triangle but the num_skipped from first_skipped on (the triangles no ray can
+ * hit: a lone convex hybrid reflector's): the Morton code of its centroid in the scene's box
+ * (world space), quantized to 1024 steps per axis: 30 bits (the host's MORTON_BITS). */
 __kernel __attribute__((reqd_work_group_size(CLR_WG_BVH, 1, 1)))
 void morton_codes(__global const int4 *restrict tris,
                   __global const float4 *restrict pos_world,
                   __global const float4 *restrict bvh_bounds,
                   __global uint *restrict bvh_keys,
                   __global int *restrict bvh_values,
-                  int num_tris)
+                  int num_tris, int first_skipped, int num_skipped)
 {
     int i = get_global_id(0);
     if (i >= num_tris)
         return;
-    int4 t = tris[i];
+    int tri = i < first_skipped ? i : i + num_skipped;
+    int4 t = tris[tri];
     float4 lo = bvh_bounds[0], hi = bvh_bounds[1];
     float4 extent = hi - lo;
     float4 scale = (float4)(extent.x > 0.0f ? 1023.0f / extent.x : 0.0f, extent.y > 0.0f ? 1023.0f / extent.y : 0.0f,
@@ -92,7 +95,7 @@ void morton_codes(__global const int4 *restrict tris,
     float4 q = (c - lo) * scale;
     q = CLR_CLAMP(q, (float4)(0.0f), (float4)(1023.0f));
     bvh_keys[i] = (spread_bits((uint)q.x) << 2) | (spread_bits((uint)q.y) << 1) | spread_bits((uint)q.z);
-    bvh_values[i] = i;
+    bvh_values[i] = tri;
 }
 
 /* The radix sort's digit of `key` in pass `shift` (its low bit). */

@@ -59,7 +59,8 @@ def test03_samples_and_filter_are_dimensions_graded_against_the_box_filtered_tru
 def test04_traced_and_hybrid_are_on_the_chart(renderer, tmp_path):
     """Issue 20 item 3: both tracing methods are swept by default and drawn; traced, which
     renders no cube map, is one point per tessellation, at the truth (the sphere is convex,
-    so the truth's one bounce is what traced's two show)."""
+    so the truth's one bounce is what traced's two show), and hybrid beside it at every cube
+    size."""
     import inspect
 
     from clreflect.bench.sweep import grid_size, run_sweep
@@ -78,8 +79,13 @@ def test04_traced_and_hybrid_are_on_the_chart(renderer, tmp_path):
         ("traced", 0),
     ]
     (traced,) = [r for r in grid if r["method"] == "traced"]
-    assert traced["cube_size"] is None and traced["mae"] <= 0.002 and traced["pareto"]
-    assert all(traced["mae"] < r["mae"] for r in grid if r is not traced)
+    assert traced["cube_size"] is None and traced["mae"] <= 0.002
+    # hybrid's images are traced's (every ray's hit verified or traversed), so where a hybrid
+    # point costs less it takes traced's place at the front's low-error end; depth's error is
+    # its cube map's.
+    assert traced["pareto"] or any(r["pareto"] and r["mae"] <= traced["mae"] for r in grid if r["method"] == "hybrid")
+    assert all(traced["mae"] < r["mae"] for r in grid if r["method"] == "depth")
+    assert all(r["mae"] <= 1.2 * traced["mae"] + 1e-6 for r in grid if r["method"] == "hybrid")
     assert plot(rows, tmp_path / "s.png") == ["depth", "hybrid", "traced"]
 
 

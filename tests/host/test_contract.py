@@ -92,7 +92,7 @@ def test_checked_in_layout_header_is_generated_from_the_contract():
 
 def test_header_check_fails_when_stale(tmp_path, monkeypatch):
     stale = tmp_path / "layout.h"
-    stale.write_text(contract.header_text().replace("#define CLR_OBJ_ROWS 12", "#define CLR_OBJ_ROWS 13"))
+    stale.write_text(contract.header_text().replace("#define CLR_OBJ_ROWS 16", "#define CLR_OBJ_ROWS 17"))
     monkeypatch.setattr(contract, "HEADER_PATH", stale)
     assert contract.main(["--check"]) == 1
 
@@ -234,7 +234,14 @@ def test_frame_buffers_are_allocated_as_declared(renderer):
 def test_record_bytes_and_stats_come_from_the_buffers():
     assert contract.RECORD_BYTES == 16 + 16 + 32 + 16 + 16
     assert contract.EMPTY_RECORD_BYTES == 16  # the box only (setup.cl write_empty)
-    assert contract.STAT_NAMES == ("sphere_misses", "box_misses", "depth_escapes", "traced_pixels", "trace_candidates")
+    assert contract.STAT_NAMES == (
+        "sphere_misses",
+        "box_misses",
+        "depth_escapes",
+        "traced_pixels",
+        "trace_candidates",
+        "hinted_pixels",
+    )
     producers = {"shade": KERNELS / "common" / "shade.h", "reflect": KERNELS / "reflect.cl"}
     for slot in contract.STATS:
         assert f"CLR_{slot.macro}" in producers[slot.producer].read_text(), slot.macro
