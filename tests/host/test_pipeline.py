@@ -298,3 +298,29 @@ def test12_vertex_writes_no_clip_position_of_an_excluded_object():
     assert not untouched[0].any() and not untouched[1:, ~is_ball].any()
     for name in ("rgb", "srgb", "distance", "tri_id"):
         assert np.array_equal(getattr(image, name), getattr(first, name)), name
+
+
+def test13_the_bvh_leaves_out_only_triangles_no_ray_can_hit():
+    """A lone convex hybrid reflector's rays all leave it and cannot meet it again (nor bounce:
+    no other surface reflects), so the tree holds everything but its triangles; a traced
+    reflector (its rays may hit itself), a second reflector (its rays may hit the first) or a
+    concave one keeps every triangle in the tree. The cube faces' ids follow the main view
+    in probe order, as their texels do (hybrid hints index them so)."""
+    from clreflect.host.layout import OFL_CUBE, OFL_ROWS, pack_scene, plan_frame
+    from clreflect.scenes.mirror import mirror_sphere
+    from tests.reference.test_traced import concave_mirror, facing_mirrors
+
+    scene = mirror_sphere(64, "hybrid")
+    packed = pack_scene(scene)
+    sizes = [len(o.mesh.faces) for o in scene.objects]
+    k = next(i for i, o in enumerate(scene.objects) if o.is_reflective)
+    assert packed.bvh_skipped == (sum(sizes[:k]), sizes[k])
+    assert packed.bvh_tris == packed.num_tris - sizes[k]
+    for other in (mirror_sphere(64, "traced"), concave_mirror("hybrid"), facing_mirrors("hybrid")):
+        assert pack_scene(other).bvh_skipped == (0, 0)
+    two = pack_scene(facing_mirrors("hybrid"))
+    plan = plan_frame(two.views, RenderSettings())
+    flags = two.object_flags.reshape(-1, OFL_ROWS, 4)
+    for p, probe in enumerate(two.probes):
+        first_texel = flags[probe.object_index, OFL_CUBE, 3]
+        assert plan.pixel_base[1 + 6 * p] - plan.pixel_base[1] == first_texel
