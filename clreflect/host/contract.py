@@ -108,6 +108,10 @@ TABLES = (
             Row("PROBE", 9, "xyz = capture centre B' (world), w = h or sphere radius"),
             Row("BOX_MIN", 10, "xyz = box proxy minimum (world)"),
             Row("BOX_MAX", 11, "xyz = box proxy maximum (world)"),
+            Row("BOUNDS_MIN", 12, "xyz = minimum of the object's world-space bounding box (widened by rounding)"),
+            Row("BOUNDS_MAX", 13, "xyz = its maximum"),
+            Row("ORIENTED_MIN", 14, "xyz = minimum of its box in q = N^T (world - translation), N = NORMAL_FROM_MODEL"),
+            Row("ORIENTED_MAX", 15, "xyz = its maximum (an oriented box, widened by rounding)"),
         ),
     ),
     Table(
@@ -172,6 +176,10 @@ CONSTANTS = (
         "reflect.cl: main-view pixels per run of a row that one work-item counts (a power of two)",
         (("REFLECT_RUN", 64),),
     ),
+    (
+        "trace_flag: 0 none, TRACE_RAY traverse, TRACE_HINT + t: test cube-map texel t's triangle first",
+        (("TRACE_RAY", 1), ("TRACE_HINT", 2)),
+    ),
 )
 CONSTANT = {name: value for _, group in CONSTANTS for name, value in group}
 SPECULAR_MODEL = {"phong": CONSTANT["SPECULAR_PHONG"], "blinn": CONSTANT["SPECULAR_BLINN"]}
@@ -217,8 +225,8 @@ STATS = (
         3,
         "STAT_TRACED",
         "reflect",
-        "main-view pixels whose reflected ray is traced (every mirror pixel of a traced object, the "
-        "pixels of a hybrid one that its cube map cannot answer)",
+        "main-view pixels whose reflected ray the traversal takes (every mirror pixel of a traced object, "
+        "the pixels of a hybrid one whose march or hint gave no answer)",
     ),
     Slot(
         "trace_candidates",
@@ -226,6 +234,14 @@ STATS = (
         "STAT_TRACE_CANDIDATES",
         "shade",
         "main-view pixels of traced and hybrid reflectors (traced_pixels' share of them is traced_fraction)",
+    ),
+    Slot(
+        "hinted_pixels",
+        5,
+        "STAT_HINTED",
+        "reflect",
+        "hybrid pixels whose reflected ray hits the triangle the cube faces show where the march stopped: "
+        "answered by one ray-triangle test, without a traversal",
     ),
 )
 STAT_NAMES = tuple(s.name for s in STATS)
@@ -570,7 +586,14 @@ BUFFERS = (
         ("trace", "reflect"),
         "per traced ray (a dense list, up to a ray per main-view pixel): world-space origin, w = its weight (0: done)",
     ),
-    Buffer("ray_dir", "float4", "max(num_rays, 1)", "reflect", ("trace", "reflect"), "unit world-space direction"),
+    Buffer(
+        "ray_dir",
+        "float4",
+        "max(num_rays, 1)",
+        "reflect",
+        ("trace", "reflect"),
+        "unit world-space direction, w = 1 where ray_hit already holds the first hit (a verified hint)",
+    ),
     Buffer("ray_pixel", "int", "max(num_rays, 1)", "reflect", ("reflect",), "the main-view pixel of each traced ray"),
     Buffer("ray_hit", "float4", "max(num_rays, 1)", "trace", ("reflect",), "(u, v, t, 0) of each ray's nearest hit"),
     Buffer("ray_hit_id", "int", "max(num_rays, 1)", "trace", ("reflect",), "each ray's hit triangle, -1 none"),
@@ -588,8 +611,8 @@ BUFFERS = (
         "max(num_rays, 1)",
         "shade",
         ("reflect",),
-        "per main-view pixel: 1 where reflect traces its reflection (traced reflectors, hybrid ones where the "
-        "cube map cannot answer; zeroed when read)",
+        "per main-view pixel of a traced or hybrid reflector: TRACE_RAY, or TRACE_HINT + the cube-map texel "
+        "where a hybrid pixel's march stopped (zeroed when read)",
     ),
     Buffer(
         "stream_counts",
@@ -647,8 +670,9 @@ class Sizes:
     max_extra, pool_capacity : the pipeline's capacities (default: what the frame needed).
     chunk_log2 : RenderSettings.bin_chunk_log2.
     num_keys, num_rays : the BVH's key slots (a power of two) and the traced rays per bounce
-        (0: the frame traces nothing); bvh_leaf, radix_bits, max_bounces : the settings of
-        those names; radix_block : keys per radix-sort work-group (wg_bvh x radix_run).
+        (0: the frame traces nothing); bvh_tris : the triangles the BVH holds (None: num_tris;
+        fewer where a lone convex hybrid reflector's own are left out); bvh_leaf, radix_bits,
+        max_bounces : the settings of those names; radix_block : keys per radix-sort work-group (wg_bvh x radix_run).
     ray_runs : runs of REFLECT_RUN main-view pixels along rows that reflect.cl counts (0: the
         frame traces nothing); traced_rays : the rays traced (`stats['traced_pixels']`; None:
         one per main-view pixel, an upper bound).
@@ -683,6 +707,7 @@ class Sizes:
     chunk_log2: int = 6
     num_keys: int = 0
     num_rays: int = 0
+    bvh_tris: int | None = None
     bvh_leaf: int = 4
     radix_bits: int = 6
     radix_block: int = 1024
@@ -696,8 +721,10 @@ class Sizes:
 
     @property
     def sort_keys(self) -> int:
-        """Keys the radix sort orders: one per triangle where the frame traces."""
-        return self.num_tris if self.num_keys else 0
+        """Keys the radix sort orders: one per triangle of the BVH where the frame traces."""
+        if not self.num_keys:
+            return 0
+        return self.num_tris if self.bvh_tris is None else self.bvh_tris
 
     @property
     def radix_digits(self) -> int:
@@ -1040,7 +1067,9 @@ KERNELS = (
         "morton_codes",
         "bvh",
         "CLR_WG_BVH",
-        _inputs("tris", "pos_world", "bvh_bounds") + _outputs("bvh_keys", "bvh_values") + _ints("num_tris"),
+        _inputs("tris", "pos_world", "bvh_bounds")
+        + _outputs("bvh_keys", "bvh_values")
+        + _ints("num_tris", "first_skipped", "num_skipped"),
     ),
     Kernel(
         "radix_count",
@@ -1102,7 +1131,8 @@ KERNELS = (
             "view_info",
             "ray_offsets",
         )
-        + _outputs("trace_flag", "ray_origin", "ray_dir", "ray_pixel", "trace_accum")
+        + _outputs("trace_flag", "ray_origin", "ray_dir", "ray_pixel", "trace_accum", "ray_hit", "ray_hit_id", "stats")
+        + _ints("cube_first_pixel", "num_objects")
         + _floats("ray_offset"),
     ),
     Kernel(
@@ -1282,6 +1312,12 @@ KNOBS = (
     Knob("CLR_MAX_LIGHTS", "16", ("common/shade.h",), host="scene.model.MAX_LIGHTS"),
     Knob("CLR_MARCH_STEPS", "32", ("common/shade.h",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("common/shade.h",), "march_refine"),
+    Knob(
+        "CLR_HINT_OBJECTS",
+        "64",
+        ("reflect.cl",),
+        host="fixed: scenes of more objects traverse every hybrid ray (each hint meets every object's box)",
+    ),
     Knob(
         "CLR_HYBRID_GAP",
         "1.0f",

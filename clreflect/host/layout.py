@@ -27,6 +27,10 @@ from . import contract
     OBJ_PROBE,
     OBJ_BOX_MIN,
     OBJ_BOX_MAX,
+    OBJ_BOUNDS_MIN,
+    OBJ_BOUNDS_MAX,
+    OBJ_ORIENTED_MIN,
+    OBJ_ORIENTED_MAX,
     OBJ_ROWS,
 ) = contract.rows(
     "objects",
@@ -38,6 +42,10 @@ from . import contract
     "PROBE",
     "BOX_MIN",
     "BOX_MAX",
+    "BOUNDS_MIN",
+    "BOUNDS_MAX",
+    "ORIENTED_MIN",
+    "ORIENTED_MAX",
     "ROWS",
 )
 OFL_SHADING, OFL_CUBE, OFL_TRACE, OFL_ROWS = contract.rows("object_flags", "SHADING", "CUBE", "TRACE", "ROWS")
@@ -83,11 +91,21 @@ class PackedScene:
     bvh_bounds: np.ndarray  # (2, 4) float32: lo, hi of the world-space vertices
     traced_objects: Tuple[int, ...]  # reflectors with method "traced" or "hybrid"
     ray_offset: float  # reflected rays start this far off the surface (world units)
+    bvh_skipped: Tuple[int, int] = (0, 0)  # (first, count): triangles the BVH leaves out
 
     @property
     def traces(self) -> bool:
         """Whether frames of this scene trace rays (a BVH is built)."""
         return bool(self.traced_objects)
+
+    @property
+    def bvh_tris(self) -> int:
+        """Triangles the BVH holds: all but `bvh_skipped`."""
+        return self.num_tris - self.bvh_skipped[1]
+
+    @property
+    def num_objects(self) -> int:
+        return len(self.objects) // OBJ_ROWS
 
     @property
     def num_verts(self) -> int:
@@ -260,6 +278,33 @@ TRACED_METHODS = ("traced", "hybrid")
 RAY_OFFSET = 1e-4
 
 
+def _widened_box(points: np.ndarray) -> np.ndarray:
+    """(2, 3) float32: the box of `points`, widened by 1e-5 of its size and reach so that
+    float32 rounding of the same points stays inside. The objects table holds two per object:
+    world space, and q = N^T (p - t) (N its normal_from_model, t its translation: its model
+    axes, scaled alike, an oriented box the kernels get without another matrix). A hybrid
+    pixel's hint is taken only where the ray enters no other object's boxes before it."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    pad = 1e-5 * (float(np.max(hi - lo)) + float(np.max(np.abs(points)))) + 1e-30
+    return np.stack([lo - pad, hi + pad]).astype(np.float32)
+
+
+def _untraceable_triangles(scene: Scene, flags: np.ndarray, tris_per_object) -> Tuple[int, int]:
+    """(first, count): the triangles no ray of a frame can hit, which the BVH leaves out: those
+    of the scene's only reflective object where it is a convex hybrid reflector (every ray
+    leaves it, a convex one cannot meet itself again, as its cube map and its hints assume,
+    and no hit is reflective, so no ray bounces back to it); else none."""
+    reflective = [i for i, o in enumerate(scene.objects) if o.is_reflective]
+    if len(reflective) != 1:
+        return (0, 0)
+    (k,) = reflective
+    if scene.objects[k].reflection.method != "hybrid" or not flags[k, OFL_TRACE, 0]:
+        return (0, 0)
+    if tris_per_object[k] == sum(tris_per_object):
+        return (0, 0)  # a tree needs a triangle; rays of a reflector alone hit nothing anyway
+    return (int(sum(tris_per_object[:k])), int(tris_per_object[k]))
+
+
 def is_convex(obj) -> bool:
     """Whether no reflected ray leaving `obj` can hit `obj` again: its surface (vertices merged
     where they coincide, as at uv seams) is one connected piece and convex at every shared
@@ -340,6 +385,10 @@ def pack_scene(scene: Scene) -> PackedScene:
         objects[i, OBJ_COLOR] = (*mat.color, mat.shininess)
         objects[i, OBJ_EMISSIVE] = (*mat.emissive, mat.reflectivity)
         objects[i, OBJ_SPECULAR, :3] = mat.specular
+        objects[i, OBJ_BOUNDS_MIN : OBJ_BOUNDS_MAX + 1, :3] = _widened_box(obj.world_positions())
+        objects[i, OBJ_ORIENTED_MIN : OBJ_ORIENTED_MAX + 1, :3] = _widened_box(
+            (obj.world_positions() - obj.world_from_model[:3, 3]) @ obj.normal_from_model
+        )
         flags[i, OFL_SHADING] = (
             SPECULAR_MODEL[mat.specular_model],
             CULL_MODE[mat.cull],
@@ -379,6 +428,7 @@ def pack_scene(scene: Scene) -> PackedScene:
     traced = tuple(i for i, o in enumerate(scene.objects) if o.is_reflective and o.reflection.method in TRACED_METHODS)
     lo, hi = scene.bounds()
     return PackedScene(
+        bvh_skipped=_untraceable_triangles(scene, flags, [len(t) for t in tris]),
         bvh_bounds=np.array([[*lo, 0.0], [*hi, 0.0]], np.float32),
         traced_objects=traced,
         ray_offset=float(RAY_OFFSET * max(np.linalg.norm(np.subtract(hi, lo)), 1e-12)),
@@ -489,7 +539,7 @@ def frame_sizes(
         tile_entries=tile_entries,
         clipped_pieces=clipped_pieces,
         live_records=live_records,
-        num_objects=len(packed.objects) // OBJ_ROWS,
+        num_objects=packed.num_objects,
         num_lights=(len(packed.lights) - 1) // 2,
         num_textures=len(packed.tex_table) if num_texels else 0,
         num_texels=num_texels,
@@ -498,7 +548,8 @@ def frame_sizes(
         max_extra=max_extra,
         pool_capacity=pool_capacity,
         chunk_log2=settings.bin_chunk_log2,
-        num_keys=contract.bvh_num_keys(packed.num_tris, settings.bvh_leaf) if packed.traces else 0,
+        num_keys=contract.bvh_num_keys(packed.bvh_tris, settings.bvh_leaf) if packed.traces else 0,
+        bvh_tris=packed.bvh_tris,
         num_rays=cam.width * cam.height if packed.traces else 0,
         ray_runs=-(-cam.width // contract.CONSTANT["REFLECT_RUN"]) * cam.height if packed.traces else 0,
         traced_rays=traced_rays,

@@ -263,13 +263,15 @@ class BvhStage(Stage):
         self.levels = Launcher(program, "bvh_levels")
         self.radix_bits, self.radix_block, self.leaf = radix_bits, local_size * radix_run, leaf
 
-    def enqueue(self, queue, b, num_tris, num_keys, wait_for=()):
-        """The build's launches, chained; returns (kernel name, event) pairs in order."""
+    def enqueue(self, queue, b, num_tris, num_keys, skipped=(0, 0), wait_for=()):
+        """The build's launches over num_tris triangles, chained: all of tris but the range
+        `skipped` (first, count); returns (kernel name, event) pairs in order."""
         wg = (self.local_size,)
         num_leaves = num_keys // self.leaf
         num_groups = -(-num_tris // self.radix_block)
         num_counts = (1 << self.radix_bits) * num_groups
         args = dict(b, num_tris=num_tris, num_keys=num_tris, num_leaves=num_leaves)
+        args.update(first_skipped=skipped[0], num_skipped=skipped[1])
         args.update(num_groups=num_groups, num_counts=num_counts)
         shifts = contract.radix_shifts(self.radix_bits)
         pairs = [("bvh_keys", "bvh_values"), ("bvh_keys_swap", "bvh_values_swap")]
@@ -330,10 +332,17 @@ class ReflectStage(Stage):
     def num_runs(width, height) -> int:
         return -(-width // contract.CONSTANT["REFLECT_RUN"]) * height
 
-    def enqueue_rays(self, queue, b, width, height, ray_offset, wait_for=()):
+    def enqueue_rays(self, queue, b, width, height, ray_offset, cube_first_pixel, num_objects, wait_for=()):
         """count_rays, scan_rays and reflect_rays; returns their events. ray_offsets[num_runs]
-        holds the rays' total once the last is done."""
-        args = dict(b, ray_offset=ray_offset, num_runs=self.num_runs(width, height))
+        holds the rays' total once the last is done. `cube_first_pixel`: where the cube faces'
+        ids start in vis_id (cube-map texel t's at cube_first_pixel + t)."""
+        args = dict(
+            b,
+            ray_offset=ray_offset,
+            cube_first_pixel=cube_first_pixel,
+            num_objects=num_objects,
+            num_runs=self.num_runs(width, height),
+        )
         runs = (-(-width // contract.CONSTANT["REFLECT_RUN"]), height)
         wg = (self.local_size, 1)
         count = self.count(queue, runs, wg, args, wait_for)
