@@ -100,16 +100,25 @@ def _tracing_counts(pipeline, stats: dict) -> dict:
     """bvh (keys sorted), trace and reflect (reflected rays, each bounce's counted as the first
     bounce's: an upper bound) rows of a frame that traces."""
     p, s = pipeline.packed, pipeline.settings
-    keys = contract.bvh_num_keys(p.num_tris, s.bvh_leaf)
+    keys = contract.bvh_num_keys(p.bvh_tris, s.bvh_leaf)
     rays = int(stats.get("traced_pixels", 0)) * s.max_bounces
+    # Hybrid's hinted rays skip the traversal; reflect makes and lights them, and tests each
+    # hint's triangle and every object's box against it.
+    hinted = int(stats.get("hinted_pixels", 0))
+    hint_ops = OPS["trace_triangle"] + p.num_objects * OPS["trace_box"]
     depth = max(keys // s.bvh_leaf, 1).bit_length()
     per_ray = OPS["trace_setup"] + 2 * depth * OPS["trace_box"] + 4 * s.bvh_leaf * OPS["trace_triangle"]
-    sort_ops = len(contract.radix_shifts(s.radix_bits)) * p.num_tris * OPS["bvh_radix_pass"]
+    sort_ops = len(contract.radix_shifts(s.radix_bits)) * p.bvh_tris * OPS["bvh_radix_pass"]
     lit = OPS["shade_surface"] + (len(p.lights) // 2) * OPS["shade_light"]
+    listed = rays + hinted
     return {
-        "bvh": {"unit": "keys", "units": p.num_tris, "ops": p.num_tris * OPS["bvh_key"] + sort_ops},
+        "bvh": {"unit": "keys", "units": p.bvh_tris, "ops": p.bvh_tris * OPS["bvh_key"] + sort_ops},
         "trace": {"unit": "rays", "units": rays, "ops": rays * per_ray},
-        "reflect": {"unit": "rays", "units": rays, "ops": rays * (OPS["reflect_ray"] + lit)},
+        "reflect": {
+            "unit": "rays",
+            "units": listed,
+            "ops": listed * (OPS["reflect_ray"] + lit) + hinted * (OPS["trace_setup"] + hint_ops),
+        },
     }
 
 
@@ -135,6 +144,7 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
     # clipped away or outside the view) gets its bounding box and view tag (setup.cl).
     live = layout.live_records(pipeline.read_record_boxes(records))
     traced = int(stats["traced_pixels"]) if "traced_pixels" in stats else None
+    hinted = int(stats.get("hinted_pixels", 0))
     sizes = layout.frame_sizes(
         p,
         plan,
@@ -144,6 +154,7 @@ def frame_counts(scene, pipeline, stats: dict, vis_id: np.ndarray) -> dict:
         live_records=live,
         clip_slots=layout.clip_slots(p),
         traced_rays=traced,
+        hinted_rays=hinted,
     )
     traffic = contract.frame_traffic(sizes)
     tiles = len(plan.tile_info)

@@ -674,8 +674,9 @@ class Sizes:
         fewer where a lone convex hybrid reflector's own are left out); bvh_leaf, radix_bits,
         max_bounces : the settings of those names; radix_block : keys per radix-sort work-group (wg_bvh x radix_run).
     ray_runs : runs of REFLECT_RUN main-view pixels along rows that reflect.cl counts (0: the
-        frame traces nothing); traced_rays : the rays traced (`stats['traced_pixels']`; None:
-        one per main-view pixel, an upper bound).
+        frame traces nothing); traced_rays : the rays traversed (`stats['traced_pixels']`; None:
+        one per main-view pixel, an upper bound); hinted_rays : hybrid's rays answered by
+        their hint instead (`stats['hinted_pixels']`), which reflect makes and lights too.
     cube_mips : whether the cube maps get mip chains (RenderSettings.cube_filter "trilinear").
     tex_mips : whether the textures get mip chains (RenderSettings.texture_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
@@ -714,6 +715,7 @@ class Sizes:
     max_bounces: int = 0
     ray_runs: int = 0
     traced_rays: int | None = None
+    hinted_rays: int = 0
 
     @property
     def num_leaves(self) -> int:
@@ -1495,7 +1497,11 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
     if not s.num_keys:
         return {"bvh": 0, "trace": 0, "reflect": 0}
     keys, leaves = s.num_keys, s.num_leaves
-    rays = s.num_rays if s.traced_rays is None else s.traced_rays
+    traversed = s.num_rays if s.traced_rays is None else s.traced_rays
+    # reflect makes and lights every listed ray; the traversal takes the hinted ones' origin and
+    # direction only. A hint reads one cube-face id (its triangle and the object table are
+    # tables reflect reads anyway).
+    rays = min(traversed + s.hinted_rays, s.num_rays)
     key_bytes = b["bvh_keys"] + b["bvh_values"]
     # A radix pass: radix_count reads the keys, radix_scan its counts (writing offsets),
     # radix_scatter keys, values and offsets (writing keys and values).
@@ -1521,7 +1527,9 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
     # (as bench/counts.py counts its operations).
     ray_tree = 2 * max(leaves, 1).bit_length() * 2 * box_bytes + 4 * s.bvh_leaf * slot_bytes
     ray_bytes = b["ray_origin"] + b["ray_dir"]
-    trace = s.max_bounces * (rays * (ray_bytes + b["ray_hit"] + b["ray_hit_id"]) + min(tree, rays * ray_tree))
+    trace = s.max_bounces * (
+        rays * ray_bytes + traversed * (b["ray_hit"] + b["ray_hit_id"]) + min(tree, traversed * ray_tree)
+    )
     # count_rays and reflect_rays read every main-view pixel's flag, scan_rays the run counts;
     # the rest is per traced ray: reflect_rays rebuilds each ray's surface point from its
     # pixel's triangle and corners, shade_hits lights each hit from its triangle's corners and
@@ -1538,6 +1546,7 @@ def _tracing_traffic(s: Sizes, b: dict, shared: int, tables: int) -> dict:
         2 * s.num_rays * b["trace_flag"]
         + runs
         + rays * (b["vis_id"] + b["trace_flag"] + ray_bytes + b["ray_pixel"] + b["trace_accum"])
+        + s.hinted_rays * (b["vis_id"] + b["ray_hit"] + b["ray_hit_id"])
         + surface
         + shared
         + s.max_bounces

@@ -517,10 +517,11 @@ def frame_sizes(
     groups: np.ndarray | None = None,
     clip_slots: int | None = None,
     traced_rays: int | None = None,
+    hinted_rays: int = 0,
 ) -> contract.Sizes:
     """The named sizes of a frame of `packed` under `plan` (contract.Sizes): what the buffer
     counts and the traffic model are written in. The measured ones (tile entries, clipped
-    pieces, live records, traced rays) and the capacities come from the caller; `groups` is
+    pieces, live records, traced and hinted rays) and the capacities come from the caller; `groups` is
     setup's work-group table (`setup_groups`, computed when None); `clip_slots` the traffic
     model's count of clip positions written (`clip_slots()`; None: the upper bound, as the
     buffer counts, which do not depend on it, need nothing more)."""
@@ -553,6 +554,7 @@ def frame_sizes(
         num_rays=cam.width * cam.height if packed.traces else 0,
         ray_runs=-(-cam.width // contract.CONSTANT["REFLECT_RUN"]) * cam.height if packed.traces else 0,
         traced_rays=traced_rays,
+        hinted_rays=hinted_rays,
         bvh_leaf=settings.bvh_leaf,
         radix_bits=settings.radix_bits,
         radix_block=settings.wg_bvh * settings.radix_run,

@@ -245,12 +245,16 @@ def test08_cli_bench_bad_input(tmp_path, capsys):
 def test09_tracing_stages_have_their_own_roofline_rows(renderer, ceilings):
     """Issue 20 item 4: a frame that traces shows the BVH build, the traversal and the rays'
     passes as stages of their own, with throughput and roofline fractions."""
+    from clreflect.host.layout import pack_scene
+
     for method in ("traced", "hybrid"):
         scene = small_scene(method)
         report = run_bench(scene, device=renderer.device, min_time=0.0, warmup=1, min_frames=2, roofline=ceilings)
         rows = {r["name"]: r for r in report["stages"]}
         assert {"bvh", "trace", "reflect"} <= set(rows), method
-        assert rows["bvh"]["unit"] == "keys" and rows["bvh"]["units"] == scene.num_tris
+        # hybrid's lone convex reflector is left out of the tree: no ray can hit it.
+        assert rows["bvh"]["unit"] == "keys" and rows["bvh"]["units"] == pack_scene(scene).bvh_tris
+        assert (pack_scene(scene).bvh_tris < scene.num_tris) == (method == "hybrid")
         assert rows["trace"]["unit"] == rows["reflect"]["unit"] == "rays" and rows["trace"]["units"] > 0
         for name in ("bvh", "trace", "reflect"):
             row = rows[name]
