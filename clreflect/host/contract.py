@@ -1004,7 +1004,7 @@ KERNELS = (
         )
         + (Arg("out", "float4"),)
         + _outputs("rgb", "distance", "stats", "trace_flag")
-        + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect"),
+        + _ints("num_verts", "num_lights", "env_size", "view_first", "out_offset", "reflect", "colors"),
     ),
     Kernel(
         "raster_samples",

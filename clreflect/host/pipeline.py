@@ -350,6 +350,7 @@ class Pipeline:
                 6,
                 cam.width * cam.height,
                 False,
+                colors=self._face_colors_read(probe),
                 wait_for=[ev],
                 **shade_args,
             )
@@ -412,6 +413,13 @@ class Pipeline:
         ev = reflect.enqueue_composite(q, b, num_rays, wait_for=[ev])
         events.append((reflect.name, ev))
         return events
+
+    def _face_colors_read(self, probe) -> bool:
+        """Whether anything reads the colours of `probe`'s cube faces: not where it is a hybrid
+        reflector's and the frame has one sample per pixel (every one of its pixels takes its
+        colour from a ray, the march reads the distances, the hints the ids; extra samples
+        would take depth's colour from the faces)."""
+        return probe.method != "hybrid" or self.settings.samples > 1
 
     def _cube_first_pixel(self) -> int:
         """Where the cube faces' triangle ids start in vis_id: the faces follow the main view

@@ -135,9 +135,10 @@ class ShadeStage(Stage):
     """Visibility buffer to linear RGB + distance for a run of same-purpose views, `lanes`
     neighbouring pixels per work-item.
 
-    Cube faces (reflect False) write float4 pixels to cube_texels; the main view (reflect
-    True) writes rgb (float32 x 3) and distance (float32) per pixel, packed. Both count in
-    stats; the main view reads the cube maps (cube_texels).
+    Cube faces (reflect False) write float4 pixels to cube_texels (with colors False the
+    distance alone: a hybrid reflector's faces); the main view (reflect True) writes rgb
+    (float32 x 3) and distance (float32) per pixel, packed. Both count in stats; the main view
+    reads the cube maps (cube_texels).
     """
 
     name, kernel_name = "shade", "shade_pixels"
@@ -159,6 +160,7 @@ class ShadeStage(Stage):
         num_verts,
         num_lights,
         env_size,
+        colors=True,
         wait_for=(),
     ):
         # Neither launch reads what it writes: the cube faces read env_texels in place of the
@@ -176,6 +178,7 @@ class ShadeStage(Stage):
             view_first=view_first,
             out_offset=out_offset,
             reflect=int(reflect),
+            colors=int(colors),
         )
         return self._enqueue(queue, (-(-width // self.lanes), height, num_views), args, wait_for)
 

@@ -172,6 +172,11 @@ void reflect_rays(__global const int *restrict vis_id,
         if (!flag)
             continue;
         trace_flag[pixel] = 0;
+        /* The hint's id first: its load (the cube faces' ids, read along the reflections, so
+         * often a cache miss) overlaps the ray's arithmetic. */
+        int hint = flag >= CLR_TRACE_HINT && num_objects <= CLR_HINT_OBJECTS
+                       ? vis_id[cube_first_pixel + flag - CLR_TRACE_HINT]
+                       : -1;
         int4 t = tris[vis_id[pixel]];
         /* shade.cl's perspective-correct barycentrics: b_k ~ (c_k+1 x c_k+2) . (nx, ny, 1)
          * over clip-space (x, y, w); their sum is negative on a back face. */
@@ -188,9 +193,6 @@ void reflect_rays(__global const int *restrict vis_id,
         n = two_sided && b_sum < 0.0f ? -n : n;
         float4 origin, dir;
         mirrored_ray(p, n, normalize3(p - eye), ray_offset, &origin, &dir);
-        int hint = flag >= CLR_TRACE_HINT && num_objects <= CLR_HINT_OBJECTS
-                       ? vis_id[cube_first_pixel + flag - CLR_TRACE_HINT]
-                       : -1;
         if (hint >= 0) {
             int4 h = tris[hint];
             float4 v0 = pos_world[h.x], v1 = pos_world[h.y], v2 = pos_world[h.z];

@@ -22,6 +22,7 @@
  *           the march answered, CLR_TRACE_HINT + the cube-map texel where it stopped
  * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
+ * colors == 0 (a hybrid reflector's cube faces, whose colours nothing reads): rgb 0, the distance alone.
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections), CLR_CUBE_TRILINEAR (defined:
@@ -145,7 +146,7 @@ void shade_pixels(__global const int *restrict vis_id,
                   __global int *restrict stats,
                   __global int *restrict trace_flag,
                   int num_verts, int num_lights, int env_size, int view_first, int out_offset,
-                  int reflect)
+                  int reflect, int colors)
 {
     run_place at;
     at.x0 = get_global_id(0) * CLR_SHADE_LANES;
@@ -160,10 +161,17 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_ints ids = load_run_ids(vis_id, 0, at);
     lane_floats c_r, c_g, c_b, dist;
     lane_ints traced = {(lane_int)(0)};
-    shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)), (lane_float)(1.0f),
-                 views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs, objects,
-                 object_flags, lights, num_lights, tex_table, texels, tex_mips, env_texels, env_size, cube_texels,
-                 cube_mips, stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
+    if (colors) {
+        shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)), (lane_float)(1.0f),
+                     views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs,
+                     objects, object_flags, lights, num_lights, tex_table, texels, tex_mips, env_texels, env_size,
+                     cube_texels, cube_mips, stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
+    } else {
+        dist.v = distance_run_at(ids, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)),
+                                 views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world,
+                                 uvs);
+        c_r.v = c_g.v = c_b.v = (lane_float)(0.0f);
+    }
     /* The pixels reflect.cl traces (the main view only: cube faces reflect nothing). */
     if (lanes_any(traced.v != 0)) {
         for (int l = 0; l < CLR_SHADE_LANES; ++l) {

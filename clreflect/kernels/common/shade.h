@@ -585,6 +585,24 @@ CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float n
         background_lanes(ids, nx, ny, at.num_lanes, view_rows, env_texels, env_size, c_r, c_g, c_b);
 }
 
+/* Phase 2 and the distances alone, for a view whose colours nothing reads (the cube faces of a
+ * hybrid reflector, whose march reads their distances and whose hints their ids): each lane's
+ * distance from the eye, as object_rounds computes it (1 / eye.w where nothing was hit). */
+CLR_PHASE lane_float distance_run_at(lane_ints ids, lane_float nx, lane_float ny,
+                                     __global const float4 *restrict view_rows, __global const int4 *restrict tris,
+                                     __global const float4 *restrict clip, __global const float4 *restrict pos_world,
+                                     __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
+{
+    surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
+    float4 eye = view_rows[CLR_VIEW_EYE];
+    lane_int hit = ids.v >= 0;
+    lane_float inv_sum = lane_recip(hit ? sums.b_sum : (lane_float)(1.0f));
+    lane_vec3 to_eye = lv_sub(lv_splat(eye), lv_scale(sums.p_sum, inv_sum));
+    lane_float eye_len2 = lv_dot(to_eye, to_eye);
+    lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
+    return hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w);
+}
+
 /* Pixel centres in NDC (where shade.cl and stream.cl shade their runs): the column (exact as a
  * float, whatever the lanes knob) times the pixel width, a multiply-add instead of a division
  * per lane; one row. */
