@@ -442,6 +442,16 @@ BUFFERS = (
     ),
     Buffer("counters", "int", "len(COUNTERS)", "setup", ("bin", "host"), "the COUNTER_* slots"),
     Buffer(
+        "setup_empty",
+        "int",
+        "max(setup_work_items, 1)",
+        "setup",
+        ("setup",),
+        "per setup work-item of the lane path (setup_lanes > 1): 1 where every slot it set up when last"
+        " launched holds the empty box, so that its boxes are not stored again while they stay empty;"
+        " 0 unknown (zeroed with the boxes)",
+    ),
+    Buffer(
         "chunk_bbox",
         "int4",
         "num_views * num_chunks",
@@ -656,6 +666,7 @@ class Sizes:
     tex_mips : whether the textures get mip chains (RenderSettings.texture_filter "trilinear").
     samples : samples per main-view pixel (RenderSettings.samples).
     num_setup_groups : rows of `setup_groups` (setup's work-groups over all views).
+    setup_work_items : setup's work-items over all views (num_setup_groups x wg_setup).
     setup_slots : (view, triangle) pairs setup works on, every view's triangles less its
         excluded object's (None: every slot, an upper bound).
     clip_slots : (view, vertex) pairs whose clip position vertex writes, every view's vertices
@@ -711,6 +722,7 @@ class Sizes:
     tex_mips: bool = False
     samples: int = 1
     num_setup_groups: int = 0
+    setup_work_items: int = 0
     setup_slots: int | None = None
     clip_slots: int | None = None
 
@@ -904,7 +916,7 @@ KERNELS = (
         "setup",
         "CLR_WG_SETUP",
         _inputs("tris", "setup_groups", "pos_clip", "object_flags", "view_info")
-        + _outputs("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth", "counters")
+        + _outputs("rec_edge_a", "rec_edge_b", "rec_edge_c", "rec_bbox", "rec_depth", "counters", "setup_empty")
         + _ints("num_tris", "num_verts", "num_views", "max_extra"),
     ),
     Kernel(

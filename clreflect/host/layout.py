@@ -510,6 +510,7 @@ def frame_sizes(
         tex_mips=settings.texture_filter != "bilinear",
         samples=settings.samples,
         num_setup_groups=len(groups),
+        setup_work_items=len(groups) * settings.wg_setup,
         setup_slots=int(np.sum(groups[:, 2] - groups[:, 1])),
         clip_slots=clip_slots,
     )

@@ -102,7 +102,8 @@ class Pipeline:
         self._scene_size = None
         # (packed scene, cube_texels buffer) of the last frame that rendered its cube faces.
         self._cube_faces_of = None
-        # (rec_bbox buffer, setup groups) since which the slots setup leaves alone are empty.
+        # (rec_bbox buffer, setup groups, setup_empty buffer) since which the slots setup leaves
+        # alone are empty and the flags of setup_empty hold.
         self._records_emptied_for = None
         self.enqueues_per_frame = 0
 
@@ -266,11 +267,13 @@ class Pipeline:
             cl.enqueue_copy(self.device.queue, self.buffers["rgb"], np.zeros(table["rgb"][1], np.float32))
 
     def _empty_record_boxes(self) -> None:
-        """Empties every record box once per rec_bbox buffer and setup-group table."""
+        """Empties every record box and zeroes setup's empty-run flags once per rec_bbox and
+        setup_empty buffer and setup-group table."""
         emptied = self._records_emptied_for
         if (
             emptied is None
             or emptied[0] is not self.buffers["rec_bbox"]
+            or emptied[2] is not self.buffers["setup_empty"]
             or not np.array_equal(emptied[1], self._setup_groups)
         ):
             # Setup never writes the slots of a view's excluded object (layout.setup_groups), and
@@ -281,7 +284,12 @@ class Pipeline:
             boxes = self.buffers["rec_bbox"]
             empty = np.tile(np.array([MAX_VIEWPORT, MAX_VIEWPORT, -1, -1], np.int32), (boxes.size // 16, 1))
             cl.enqueue_copy(self.device.queue, boxes, empty)
-            self._records_emptied_for = (self.buffers["rec_bbox"], self._setup_groups)
+            # A flag of 1 says that its work-item's slots hold empty boxes, which setup then
+            # leaves alone (setup.cl): it holds only for this buffer and these groups, and 0
+            # (not known) lets each work-item store its boxes once.
+            flags = self.buffers["setup_empty"]
+            cl.enqueue_copy(self.device.queue, flags, np.zeros(flags.size // 4, np.int32))
+            self._records_emptied_for = (self.buffers["rec_bbox"], self._setup_groups, flags)
 
     # -- one frame -----------------------------------------------------------------------
 

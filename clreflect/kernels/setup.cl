@@ -13,6 +13,10 @@
  *           further pieces, from clipping, are appended after num_views * num_tris slots,
  *           counted in counters[CLR_COUNTER_APPENDED] (also past max_extra); at most max_extra
  *           are written (the host retries).
+ *           setup_empty int x one per work-item: read and written by the lane path alone
+ *           (CLR_SETUP_LANES > 1), 1 where the work-item's slots hold the empty box, which it
+ *           then does not store again while they stay empty (the host zeroes the flags with
+ *           the boxes: 0 says only "not known").
  * The excluded object of each view gets no work-item (setup_groups); culls triangles wholly
  * outside the frustum; clips
  * to the near plane and the guard band before the divide (Sutherland-Hodgman in clip
@@ -125,14 +129,19 @@ static inline void setup_triangle(int tri, int view, int4 size, __global const i
 /* Triangles first .. first + count - 1 (count <= CLR_SETUP_LANES) of one view as lane vectors
  * (common/setup.h setup_lane_records_of): every decision a mask, every record computed for all
  * lanes at once, then stored lane by lane; the lanes that need clipping (rare: the near plane,
- * the guard band) go through setup_triangle afterwards. Lanes past count are not stored. */
+ * the guard band) go through setup_triangle afterwards. Lanes past count are not stored.
+ * setup_empty[item] is 1 where this work-item's slots already hold the empty box (it found them
+ * all empty when last launched, and only it writes them): while they stay empty (as a mesh's
+ * back faces and a cube face's off-view triangles do frame after frame) it stores nothing. */
 static inline void setup_lanes(int first, int count, int view, int4 size, __global const int4 *restrict tris,
                                __global const float4 *restrict clip, __global const int4 *restrict object_flags,
                                __global int4 *restrict rec_edge_a, __global int4 *restrict rec_edge_b,
                                __global long4 *restrict rec_edge_c, __global int4 *restrict rec_bbox,
                                __global float4 *restrict rec_depth, __global int *restrict counters,
-                               int num_tris, int extra_base, int max_extra)
+                               __global int *restrict setup_empty, int item, int num_tris, int extra_base,
+                               int max_extra)
 {
+    int known_empty = setup_empty[item];
     /* The lanes' triangles and corners, gathered (a lane past count repeats the last). */
     int4 t[CLR_SETUP_LANES];
     float4 q0[CLR_SETUP_LANES], q1[CLR_SETUP_LANES], q2[CLR_SETUP_LANES];
@@ -163,6 +172,12 @@ static inline void setup_lanes(int first, int count, int view, int4 size, __glob
 
     setup_lane_records r;
     setup_lane_records_of(&c, object, cull_back, CLR_SETUP_LANES_INDEX < count, size, &r);
+    /* No lane drawn or clipped: every slot gets the empty box. */
+    int all_empty = !any(r.drawn | r.to_clip);
+    if (all_empty != known_empty)
+        setup_empty[item] = all_empty;
+    if (all_empty && known_empty)
+        return;
 
     /* Stored lane by lane: every slot's box (empty where nothing is drawn), the other four
      * streams where a piece is. */
@@ -223,6 +238,7 @@ void setup_triangles(__global const int4 *restrict tris,
                      __global int4 *restrict rec_bbox,
                      __global float4 *restrict rec_depth,
                      __global int *restrict counters,
+                     __global int *restrict setup_empty,
                      int num_tris, int num_verts, int num_views, int max_extra)
 {
     int4 group = setup_groups[get_group_id(0)];
@@ -231,16 +247,25 @@ void setup_triangles(__global const int4 *restrict tris,
     if (first >= group.z)
         return;
 #if CLR_PREFETCH_AHEAD > 0
-    /* Each work-item's records, CLR_PREFETCH_AHEAD cache lines on: one prefetch per line. */
-    for (int k = 0; k < CLR_SETUP_LANES; k += 4)
-        CLR_PREFETCH_WRITE(rec_bbox + view * num_tris + CLR_MIN(first + k + 4 * CLR_PREFETCH_AHEAD, group.z - 1));
+    /* Each work-item's records, CLR_PREFETCH_AHEAD cache lines on: one prefetch per line; with
+     * lanes, not the lines of a work-item whose boxes are known empty (it will most likely
+     * store nothing there). */
+#if CLR_SETUP_LANES > 1
+    int ahead = get_group_id(0) * CLR_WG_SETUP +
+                CLR_MIN((int)get_local_id(0) + 4 * CLR_PREFETCH_AHEAD / CLR_SETUP_LANES, CLR_WG_SETUP - 1);
+    if (!setup_empty[ahead])
+#endif
+        for (int k = 0; k < CLR_SETUP_LANES; k += 4)
+            CLR_PREFETCH_WRITE(rec_bbox + view * num_tris +
+                               CLR_MIN(first + k + 4 * CLR_PREFETCH_AHEAD, group.z - 1));
 #endif
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
     __global const float4 *restrict clip = pos_clip + view * num_verts;
     int extra_base = num_views * num_tris;
 #if CLR_SETUP_LANES > 1
     setup_lanes(first, CLR_MIN(CLR_SETUP_LANES, group.z - first), view, size, tris, clip, object_flags, rec_edge_a,
-                rec_edge_b, rec_edge_c, rec_bbox, rec_depth, counters, num_tris, extra_base, max_extra);
+                rec_edge_b, rec_edge_c, rec_bbox, rec_depth, counters, setup_empty, (int)get_global_id(0), num_tris,
+                extra_base, max_extra);
 #else
     setup_triangle(first, view, size, tris, clip, object_flags, rec_edge_a, rec_edge_b, rec_edge_c, rec_bbox,
                    rec_depth, counters, num_tris, extra_base, max_extra);

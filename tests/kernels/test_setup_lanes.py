@@ -12,6 +12,8 @@ the width). Each object's triangle count is prime, so no object fills whole vect
 The scalar path itself is checked against float64 oracles (test_setup_culling.py,
 test_raster.py, test_precision.py); these tests run at the fitted width too."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import trimesh
@@ -104,3 +106,57 @@ def test02_lane_records_are_the_scalar_records(scene, scalar, lanes, wg_setup):
     assert bad.size == 0, f"{bad.size} slots differ, first (view, triangle): {divmod(int(bad[0]), packed.num_tris)}"
     assert np.array_equal(np.unique(rows[slots:], axis=0), np.unique(ref_rows[slots:], axis=0))
     assert np.array_equal(image.tri_id, ref_image.tri_id) and np.array_equal(image.rgb, ref_image.rgb)
+
+
+def work_item_empties(pipeline, boxes, lanes, wg_setup):
+    """Per setup work-item (in launch order): whether every slot it sets up holds the empty box."""
+    empty = (boxes[:, 0] > boxes[:, 2]) | (boxes[:, 1] > boxes[:, 3])
+    num_tris, out = pipeline.packed.num_tris, []
+    for view, first, end, _ in pipeline._setup_groups:
+        for item in range(wg_setup):
+            lo = first + item * lanes
+            out.append(bool(empty[view * num_tris + lo : view * num_tris + min(lo + lanes, end)].all()))
+    return np.array(out)
+
+
+def test03_runs_known_empty_are_rewritten_when_the_camera_or_objects_move(scene, scalar):
+    """The lane path stores nothing for a work-item whose slots already hold empty boxes and stay
+    empty (setup_empty). Frame after frame of one renderer, the camera orbiting and the objects
+    moving, every slot must still be the scalar path's of the same frame: runs that were empty
+    become drawn (the test checks that they occur) and must be written. Fails, for example, with
+    the flag trusted without this frame's lanes being empty (16 slots differ in the third frame)."""
+    lanes, wg_setup = 8, 8
+    renderer = Renderer(settings=RenderSettings(setup_lanes=lanes, wg_setup=wg_setup))
+    reference = Renderer(settings=RenderSettings(setup_lanes=1))
+    camera, objects = scene.camera, scene.objects
+    moved = tuple(
+        dataclasses.replace(o, position=(o.position[0] - 0.8, o.position[1] + 0.3, o.position[2]), rotation=(0, 40, 10))
+        for o in objects
+    )
+    frames = [
+        scene,
+        scene,
+        dataclasses.replace(scene, camera=dataclasses.replace(camera, position=(4.0, 1.0, 3.0))),
+        dataclasses.replace(scene, camera=dataclasses.replace(camera, position=(0.5, 0.5, -5.0))),
+        dataclasses.replace(scene, objects=moved),
+        scene,
+    ]
+    last, became_drawn, stayed_empty, flagged = None, 0, 0, 0
+    for k, frame in enumerate(frames):
+        renderer.render(frame)
+        reference.render(frame)
+        records, ref_records = renderer.pipeline.read_records(), reference.pipeline.read_records()
+        slots = len(renderer.pipeline.packed.views) * renderer.pipeline.packed.num_tris
+        (_, rows), (_, ref_rows) = drawn_records(records), drawn_records(ref_records)
+        bad = np.flatnonzero((rows[:slots] != ref_rows[:slots]).any(1))
+        assert bad.size == 0, f"frame {k}: {bad.size} slots differ, first {divmod(int(bad[0]), slots // 7)}"
+        empties = work_item_empties(renderer.pipeline, records["rec_bbox"], lanes, wg_setup)
+        flags = renderer.pipeline._read("setup_empty", len(empties), np.int32)
+        # A flag may stay 0 where a clipped lane's pieces all snapped to nothing.
+        assert not (flags.astype(bool) & ~empties).any(), f"frame {k}: a flagged work-item's slot is drawn"
+        flagged += int(np.count_nonzero(flags))
+        if last is not None:
+            became_drawn += int(np.count_nonzero(last & ~empties))
+            stayed_empty += int(np.count_nonzero(last & empties))
+        last = empties
+    assert became_drawn > 20 and stayed_empty > 100 and flagged > 100, (became_drawn, stayed_empty, flagged)
