@@ -247,17 +247,10 @@ void setup_triangles(__global const int4 *restrict tris,
     if (first >= group.z)
         return;
 #if CLR_PREFETCH_AHEAD > 0
-    /* Each work-item's records, CLR_PREFETCH_AHEAD cache lines on: one prefetch per line; with
-     * lanes, not the lines of a work-item whose boxes are known empty (it will most likely
-     * store nothing there). */
-#if CLR_SETUP_LANES > 1
-    int ahead = get_group_id(0) * CLR_WG_SETUP +
-                CLR_MIN((int)get_local_id(0) + 4 * CLR_PREFETCH_AHEAD / CLR_SETUP_LANES, CLR_WG_SETUP - 1);
-    if (!setup_empty[ahead])
-#endif
-        for (int k = 0; k < CLR_SETUP_LANES; k += 4)
-            CLR_PREFETCH_WRITE(rec_bbox + view * num_tris +
-                               CLR_MIN(first + k + 4 * CLR_PREFETCH_AHEAD, group.z - 1));
+    /* Each work-item's records, CLR_PREFETCH_AHEAD cache lines on: one prefetch per line (also
+     * for work-items whose boxes are known empty: leaving those out measured alike, row 160). */
+    for (int k = 0; k < CLR_SETUP_LANES; k += 4)
+        CLR_PREFETCH_WRITE(rec_bbox + view * num_tris + CLR_MIN(first + k + 4 * CLR_PREFETCH_AHEAD, group.z - 1));
 #endif
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
     __global const float4 *restrict clip = pos_clip + view * num_verts;
