@@ -139,16 +139,19 @@ def test_the_second_bounce_shows_the_mirror_in_the_mirror():
     assert mirror_error(truth_one.rgb, truth_two)["mae"] > 5 * TRACED_MAE
 
 
-@pytest.mark.parametrize("build", [mirror_sphere, mirror_cube, flat_mirror])
-def test_hybrid_has_traceds_error_and_traverses_a_few_rays(two_bounces, build):
+@pytest.mark.parametrize(
+    "build, traversed", [(mirror_sphere, 0.1), (mirror_cube, 0.1), (flat_mirror, 0.1), (facing_mirrors, 0.2)]
+)
+def test_hybrid_has_traceds_error_and_traverses_a_few_rays(two_bounces, build, traversed):
     """Issue 20 item 3: hybrid within 1.2 x traced's error (both 5e-6 or below here); depth's
-    error is its cube map's resolution, two thousand times as much on the ball."""
+    error is its cube map's resolution, two thousand times as much on the ball. Facing mirrors:
+    a hint on the other mirror is its first hit, the second bounce is traversed."""
     truth = render_truth(build(method="traced", cube_size=256), max_bounces=2, self_hits=True)
     mae = {m: mirror_error(two_bounces.render(build(method=m, cube_size=256)).rgb, truth)["mae"] for m in METHODS3}
     hybrid = two_bounces.render(build(method="hybrid", cube_size=256))
     assert mae["hybrid"] <= 1.2 * mae["traced"] + 1e-7
     assert mae["depth"] > 100 * mae["hybrid"]
-    assert 0.0 < hybrid.stats["traced_fraction"] < 0.1
+    assert 0.0 < hybrid.stats["traced_fraction"] < traversed
 
 
 def test_hybrid_traces_every_pixel_of_a_reflector_that_may_reflect_itself(two_bounces):
