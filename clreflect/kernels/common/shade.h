@@ -73,6 +73,14 @@ static inline lane_float spec_pow(lane_float x, float n)
     return result;
 }
 
+/* Light i's unit direction from p (*l) and N.L: the diffuse half of eq. 2-7's sum. */
+static inline lane_float light_cosine(lane_vec3 p, lane_vec3 n, __global const float4 *restrict lights, int i,
+                                      lane_vec3 *l)
+{
+    *l = lv_normalize(lv_sub(lv_splat(lights[1 + 2 * i]), p));
+    return lv_dot(n, *l);
+}
+
 /* Eq. 2-7 per lane, for one material (specular colour C_s, shininess n, Blinn or Phong):
  * C_lit = max(emissive, C_a I_a + sum(C_d I_d max(N.L, 0) + specular)). */
 static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_vec3 base, lane_vec3 emissive,
@@ -88,11 +96,10 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
         for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
             if (i >= num_lights)
                 break;
-            lane_vec3 light_color = lv_splat(lights[2 + 2 * i]);
-            lane_vec3 l = lv_normalize(lv_sub(lv_splat(lights[1 + 2 * i]), p));
-            lane_float ndl = lv_dot(n, l);
+            lane_vec3 l;
+            lane_float ndl = light_cosine(p, n, lights, i, &l);
             lane_vec3 term = lv_scale(base, ndl > 0.0f ? ndl : (lane_float)(0.0f));
-            sum = lv_add(sum, lv_mul(light_color, term));
+            sum = lv_add(sum, lv_mul(lv_splat(lights[2 + 2 * i]), term));
         }
         return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
     }
@@ -103,16 +110,15 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
     for (int i = 0; i < CLR_MAX_LIGHTS; ++i) {
         if (i >= num_lights)
             break;
-        lane_vec3 light_color = lv_splat(lights[2 + 2 * i]);
-        lane_vec3 l = lv_normalize(lv_sub(lv_splat(lights[1 + 2 * i]), p));
         /* Only the side facing the light (N.L > 0) receives it, diffuse and specular. */
-        lane_float ndl = lv_dot(n, l);
+        lane_vec3 l;
+        lane_float ndl = light_cosine(p, n, lights, i, &l);
         lane_int lit = ndl > 0.0f;
         lane_vec3 term = lv_scale(base, lit ? ndl : (lane_float)(0.0f));
         lane_float cos_spec = blinn ? lv_dot(n, lv_normalize(lv_add(l, v))) : lv_dot(r, l);
         lane_float spec = spec_pow(CLR_MAX(cos_spec, 0.0f), shininess);
         term = lv_add(term, lv_scale(lv_splat(specular), lit ? spec : (lane_float)(0.0f)));
-        sum = lv_add(sum, lv_mul(light_color, term));
+        sum = lv_add(sum, lv_mul(lv_splat(lights[2 + 2 * i]), term));
     }
     return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
 }
