@@ -7,6 +7,8 @@ program can also come from a prebuilt binary per stage, as an FPGA flow requires
 
 from __future__ import annotations
 
+import os
+import re
 import warnings
 from importlib import resources
 from pathlib import Path
@@ -135,7 +137,7 @@ def _build_all_stages(device, options: tuple) -> cl.Program:
     the compiled code), so six programs spent most of a warm start there. The files still
     compile on their own (their macros and helpers do not collide). A failed build is redone
     file by file, so that the error names the file at fault. Each file's entry in `build_logs`
-    holds the compiler's output where it names that file."""
+    holds the compiler's output where it concerns that file (`stage_logs`)."""
     folder = kernels_dir()
     paths = [folder / name for name in STAGE_FILES.values()]
     source = "".join(f'#include "{path.name}"\n' for path in paths)
@@ -146,10 +148,32 @@ def _build_all_stages(device, options: tuple) -> cl.Program:
         for stage in STAGE_FILES:
             _build_file(device, stage, options)
         raise
-    log = build_logs.pop(what)
-    for path in paths:
-        build_logs[str(path)] = log if str(path) in log else ""
+    build_logs.update(stage_logs(build_logs.pop(what), paths))
     return built
+
+
+def included_files(path: Path) -> list:
+    """`path` and every file it includes (`#include "name"`, found beside the including file, as
+    the compiler finds common/*.h), transitively."""
+    found = [path]
+    for current in found:
+        for name in re.findall(r'^\s*#\s*include\s+"([^"]+)"', current.read_text(), re.M):
+            included = Path(os.path.normpath(current.parent / name))
+            if included.is_file() and included not in found:
+                found.append(included)
+    return found
+
+
+def stage_logs(log: str, paths: list) -> dict:
+    """The compiler's output of one program built from the files `paths`, by file: a file's entry
+    is the output where it names that file or a header the file includes (the compiler reports a
+    header's warning under the header's path alone, and once, as each header is included once
+    per program), or names no file of the kernels folder at all; else empty."""
+    names_a_kernel_file = any(str(path.parent) in log for path in paths)
+    return {
+        str(path): log if any(str(f) in log for f in included_files(path)) or not names_a_kernel_file else ""
+        for path in paths
+    }
 
 
 def build_stage(device, stage: str, settings: RenderSettings) -> cl.Program:

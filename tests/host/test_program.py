@@ -17,8 +17,10 @@ from clreflect.host.program import (
     build_logs,
     build_options,
     device_options,
+    included_files,
     kernels_dir,
     save_binaries,
+    stage_logs,
 )
 from clreflect.scenes import load_default_scene
 
@@ -96,7 +98,8 @@ def test05_target_options_on_pocl_cpu_only_and_prefetches_change_no_pixel(render
 
 def test06_fitted_builds_are_silent_and_logs_kept(renderer):
     """At the device-fitted settings no stage's compiler says anything (no ABI warnings: no
-    vector wider than the hardware's crosses a call); the logs are kept per source file."""
+    vector wider than the hardware's crosses a call); the logs are kept per source file, a
+    warning in a common/*.h header under each stage that includes it (test07)."""
     settings = fitted.fitted_settings(renderer.device.profile)
     # The ray-tracing stages build on the first scene that traces: built here by hand.
     Renderer(settings=settings).pipeline.tracing_stages()
@@ -106,3 +109,22 @@ def test06_fitted_builds_are_silent_and_logs_kept(renderer):
         key = str(kernels_dir() / name)
         assert key in build_logs, stage
         assert "warning" not in build_logs[key], (stage, build_logs[key][:400])
+
+
+def test07_a_header_warning_is_in_the_log_of_every_stage_that_includes_it():
+    """The compiler names a header's warning by the header's path alone (PoCL 3.0:
+    `warning: .../common/srgb.h:92:2: ...`, and once per program): it counts for each stage
+    whose file includes the header, directly or through another header, and for no other."""
+    folder = kernels_dir()
+    paths = [folder / name for name in STAGE_FILES.values()]
+    log = f'warning: {folder / "common" / "fixed.h"}:10:2: "probe"\n1 warning generated.'
+    logs = stage_logs(log, paths)
+    including = {p.name for p in paths if "fixed.h" in {f.name for f in included_files(p)}}
+    assert {"setup.cl", "raster.cl"} <= including  # through common/setup.h, common/raster.h
+    assert {Path(k).name for k, v in logs.items() if v == log} == including
+    assert not any(logs[str(folder / name)] for name in ("output.cl", "vertex.cl"))
+    own = stage_logs(f"warning: {folder / 'bin.cl'}:3:1: probe", paths)
+    assert [Path(k).name for k, v in own.items() if v] == ["bin.cl"]
+    nameless = stage_logs("warning: probe without a location", paths)
+    assert all(nameless.values())
+    assert not any(stage_logs("", paths).values())
