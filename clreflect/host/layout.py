@@ -234,7 +234,9 @@ def texture_mip_chain(tex: Texture) -> tuple:
         while max(level.shape[:2]) > 1:
             h, w = level.shape[:2]
             rows, cols = _box_weights(h, max(h // 2, 1)), _box_weights(w, max(w // 2, 1))
-            level = np.einsum("ij,jkc,lk->ilc", rows, level, cols)
+            # optimize: two matrix products, rows then columns (BLAS), instead of one loop over
+            # all four indices, which took seconds for a 128 x 128 texture and minutes for 512.
+            level = np.einsum("ij,jkc,lk->ilc", rows, level, cols, optimize=True)
             levels.append(level.astype(np.float32))
         chain = _MIP_CHAINS[tex] = tuple(levels)
     return chain
