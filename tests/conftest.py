@@ -12,7 +12,7 @@ import pytest
 import trimesh
 from hypothesis import HealthCheck, settings
 
-from clreflect import Renderer
+from clreflect import Renderer, RenderSettings
 from clreflect.scene.model import Mesh
 
 _QUIET = dict(
@@ -39,21 +39,75 @@ def renderer():
 
 
 @pytest.fixture(scope="session")
-def renderer_with(renderer):
-    """`renderer_with(**changes)`: a Renderer on the session renderer's device with its fitted
-    settings but `changes`, one per distinct settings for the whole session. A cold build of
-    the whole program costs seconds (docs/testing.md), so tests that need another filter or
-    sample count share this one instead of building their own (on the device's program cache,
-    keyed by the options)."""
+def renderer_of(renderer):
+    """`renderer_of(settings)`: a Renderer on the session renderer's device with `settings`, one
+    per distinct settings for the whole session. A cold build of the whole program costs
+    seconds (docs/testing.md), so files that render with the same settings share one build
+    (on the device's program cache, keyed by the options)."""
     made = {renderer.settings: renderer}
 
-    def make(**changes):
-        settings = dataclasses.replace(renderer.settings, **changes)
+    def make(settings):
         if settings not in made:
             made[settings] = Renderer(renderer.device, settings)
         return made[settings]
 
     return make
+
+
+@pytest.fixture(scope="session")
+def renderer_with(renderer, renderer_of):
+    """`renderer_with(**changes)`: `renderer_of` the session renderer's fitted settings but
+    `changes`, for tests that need another filter or sample count."""
+    return lambda **changes: renderer_of(dataclasses.replace(renderer.settings, **changes))
+
+
+# Knobs that leave the image bit-identical, changed from RenderSettings() (scalar setup and
+# vertex paths), each variant one build for the session through `renderer_of`: the image
+# against the defaults' (tests/host/test_settings.py), the lane paths' buffers against the
+# scalar path's (tests/kernels/test_setup_lanes.py, test_vertex_lanes.py: lanes 4, 8, 16 with
+# a work-group of 16, 1 and 4 setup work-items), the tile size (tests/kernels/test_raster.py).
+# Knobs that do not interact share a variant; every knob takes a value other than the
+# defaults' in some variant.
+KNOB_VARIANTS = (
+    dict(
+        tile_log2=3,
+        bin_tiles_log2=2,
+        bin_chunk_log2=0,
+        shade_lanes=4,
+        setup_lanes=4,
+        wg_setup=16,
+        vertex_lanes=4,
+        wg_vertex=16,
+    ),
+    dict(
+        bin_tiles_log2=1,
+        bin_chunk_log2=1,
+        shade_lanes=8,
+        wg_shade=4,
+        setup_lanes=8,
+        wg_setup=1,
+        vertex_lanes=8,
+        wg_vertex=8,
+    ),
+    dict(
+        bin_chunk_log2=10,
+        shade_lanes=16,
+        wg_shade=4,
+        initial_pool=16,
+        initial_extra=1,
+        setup_lanes=16,
+        wg_setup=4,
+        vertex_lanes=16,
+        wg_vertex=4,
+    ),
+    dict(wg_vertex=16, wg_setup=128, wg_bin=1, wg_raster=32, wg_shade=64, wg_output=16),
+)
+
+
+def knob_variant(**knobs) -> RenderSettings:
+    """The one KNOB_VARIANTS entry holding these knobs, as RenderSettings."""
+    (variant,) = [v for v in KNOB_VARIANTS if knobs.items() <= v.items()]
+    return RenderSettings(**variant)
 
 
 def mesh_from_trimesh(tm: trimesh.Trimesh, name: str = "mesh") -> Mesh:

@@ -83,8 +83,7 @@ def test04_traced_and_hybrid_are_on_the_chart(renderer, tmp_path):
     assert plot(rows, tmp_path / "s.png") == ["depth", "hybrid", "traced"]
 
 
-def test05_the_texture_filter_is_a_dimension(renderer):
-    from clreflect import Renderer, RenderSettings
+def test05_the_texture_filter_is_a_dimension(renderer, renderer_with):
     from clreflect.bench.scenes import load_bench_scene
     from clreflect.bench.sweep import _resized, _tessellated
     from clreflect.reference import accuracy
@@ -109,5 +108,5 @@ def test05_the_texture_filter_is_a_dimension(renderer):
     sized = _tessellated(_resized(load_bench_scene("mirror_sphere")[2], 48, 36), 24)
     scene = with_reflection(sized, method="box", cube_size=64)
     truth = render_truth(sized, samples=4)
-    image = Renderer(settings=RenderSettings(texture_filter="anisotropic")).render(scene)
+    image = renderer_with(texture_filter="anisotropic").render(scene)
     assert abs(accuracy.mirror_error(image.rgb, truth)["mae"] - grid["anisotropic"]["mae"]) < 1e-6

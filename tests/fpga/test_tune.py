@@ -16,7 +16,10 @@ from clreflect.scene.model import SceneError
 from clreflect.scenes.mirror import mirror_sphere
 from clreflect.settings import RenderSettings
 
-GRID = {"tile_log2": (3, 4), "shade_lanes": (4, 8)}
+# tests/test_distributed.py's grid, so that both files (and test09's command line) share the
+# grid's program builds (PoCL's cache: each point is a build of the whole program).
+GRID = {"tile_log2": (3, 4), "shade_lanes": (8, 16)}
+GRID_TEXT = "tile_log2=3/4,shade_lanes=8/16"
 
 
 @pytest.fixture(autouse=True)
@@ -48,7 +51,7 @@ def test01_measure_covers_the_grid_and_the_fitted_default_with_stage_times(candi
     fitted = fitted_settings(device.profile)
     (default,) = [c for c in candidates if c.is_default]
     assert default.settings == fitted
-    grid = [dict(tile_log2=t, shade_lanes=n) for t in (3, 4) for n in (4, 8)]
+    grid = [dict(tile_log2=t, shade_lanes=n) for t in GRID["tile_log2"] for n in GRID["shade_lanes"]]
     assert [c.knobs for c in candidates] in (grid, [default.knobs] + grid)
     for c in candidates:
         assert set(c.stage_ms) == set(fpga_model.STAGES)
@@ -213,7 +216,7 @@ def test09_cli_tune_stores_the_fastest_and_reports_the_choice(tmp_path, capsys, 
                 "--scene",
                 "mirror_sphere",
                 "--grid",
-                "wg_raster=4/16",
+                GRID_TEXT,
                 "--frames",
                 "1",
                 "--budget",
@@ -224,16 +227,19 @@ def test09_cli_tune_stores_the_fastest_and_reports_the_choice(tmp_path, capsys, 
     )
     captured = capsys.readouterr()
     out = captured.out
-    assert "estimates" in out and "budget dsp=1000000, bram_kib=1000000.0: choice wg_raster=" in out
+    assert "estimates" in out and "budget dsp=1000000, bram_kib=1000000.0: choice tile_log2=" in out
     fitted = fitted_settings(device.profile)
-    frames = 3 * len(tune.with_default(tune.grid_settings({"wg_raster": (4, 16)}, fitted), fitted))
+    assert tune.parse_grid(GRID_TEXT) == GRID
+    frames = 3 * len(tune.with_default(tune.grid_settings(GRID, fitted), fitted))
     assert "tune: 100%" in captured.err and f"{frames}/{frames}" in captured.err  # settings x (2 warm-up + 1)
     assert re.search(r"fitted default \(what renders without tune\): [\d.]+ ms, [\d.]+x the fastest", out)
     data = json.loads(store_file.read_text())
     (entries,) = data["devices"].values()
     (entry,) = entries.values()
     # The fastest of the grid's points and the fitted default, which is measured too (and can win).
-    assert entry["scene"] == "mirror_sphere" and entry["settings"]["wg_raster"] in (4, 16, fitted.wg_raster)
+    assert entry["scene"] == "mirror_sphere"
+    for knob, values in GRID.items():
+        assert entry["settings"][knob] in (*values, getattr(fitted, knob)), knob
     stored = RenderSettings(**entry["settings"])
     assert tune.tuned_settings(device) == stored
     assert tune.tuned_settings(device, mirror_sphere()) == stored  # same size class as the CLI's scene

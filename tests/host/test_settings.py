@@ -7,6 +7,7 @@ import pytest
 
 from clreflect import Renderer, RenderSettings
 from clreflect.scenes import load_default_scene
+from tests.conftest import KNOB_VARIANTS
 
 
 @pytest.fixture(scope="module")
@@ -16,30 +17,15 @@ def scene():
 
 
 @pytest.fixture(scope="module")
-def reference(scene):
-    return Renderer(settings=RenderSettings()).render(scene)
+def reference(scene, renderer_of):
+    return renderer_of(RenderSettings()).render(scene)
 
 
-# Knobs that do not interact share a build (each variant is a full program build, the suite's
-# main cost): every knob still takes a value other than the reference's in some variant, the
-# three lane widths included, and a failure names the variant's knobs.
-@pytest.mark.parametrize(
-    "knobs",
-    [
-        dict(
-            tile_log2=3, bin_tiles_log2=4, bin_chunk_log2=0, shade_lanes=4, setup_lanes=4, wg_setup=16, vertex_lanes=4
-        ),
-        dict(bin_tiles_log2=1, bin_chunk_log2=1, shade_lanes=8, wg_shade=4, setup_lanes=8, wg_setup=8),
-        dict(
-            bin_chunk_log2=10, shade_lanes=16, wg_shade=4, initial_pool=16, initial_extra=1, setup_lanes=16, wg_setup=2
-        ),
-        dict(wg_vertex=16, wg_setup=128, wg_bin=1, wg_raster=32, wg_shade=64, wg_output=16),
-    ],
-    ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()),
-)
-def test01_knobs_leave_the_image_bit_identical(scene, reference, knobs):
-    """Arithmetic order does not depend on these knobs, so the images are bit-identical."""
-    image = Renderer(settings=RenderSettings(**knobs)).render(scene)
+@pytest.mark.parametrize("knobs", KNOB_VARIANTS, ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()))
+def test01_knobs_leave_the_image_bit_identical(scene, reference, renderer_of, knobs):
+    """Arithmetic order does not depend on these knobs, so the images are bit-identical (the
+    variants, tests/conftest.py, share their builds with the lane tests)."""
+    image = renderer_of(RenderSettings(**knobs)).render(scene)
     assert np.array_equal(image.tri_id, reference.tri_id)
     assert np.array_equal(image.rgb, reference.rgb)
 

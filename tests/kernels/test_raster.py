@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import trimesh
 
-from clreflect import Camera, Light, Material, Object, Renderer, RenderSettings, Scene
+from clreflect import Camera, Light, Material, Object, RenderSettings, Scene
 from clreflect.reference.truth import render_truth
 from clreflect.scene import primitives
 from clreflect.scene.model import Mesh
-from tests.conftest import mesh_from_trimesh, quad_mesh
+from tests.conftest import knob_variant, mesh_from_trimesh, quad_mesh
 
 SUBPIXELS = 16  # RenderSettings().subpixel_bits = 4
 
@@ -224,10 +224,14 @@ def test05_random_triangles_match_exact_fixed_point_coverage(renderer):
         assert (got == want).mean() >= 0.998, "coverage differs from the exact fixed-point rule"
 
 
-def test06_tile_size_does_not_change_the_image():
+def test06_tile_size_does_not_change_the_image(renderer_of):
+    """Tiles of 16 and of 8 pixels (in bins of 4 x 4 tiles: tests/conftest.py's variant, which
+    changes other knobs too and is built once for the session)."""
     scene = scene_room_inside(72, 56)
-    a = Renderer(settings=RenderSettings(tile_log2=4)).render(scene)
-    b = Renderer(settings=RenderSettings(tile_log2=3, bin_tiles_log2=2)).render(scene)
+    a = renderer_of(RenderSettings()).render(scene)
+    small_tiles = knob_variant(tile_log2=3, bin_tiles_log2=2)
+    assert RenderSettings().tile_log2 == 4
+    b = renderer_of(small_tiles).render(scene)
     assert (a.tri_id == b.tri_id).all()
     assert np.array_equal(a.rgb, b.rgb)
 

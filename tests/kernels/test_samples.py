@@ -4,7 +4,7 @@ fixed-point rule, watertightness per sample, the resolve, and edges against the 
 import numpy as np
 import pytest
 
-from clreflect import Camera, Light, Material, Mesh, Object, Renderer, RenderSettings, Scene, Texture
+from clreflect import Camera, Light, Material, Mesh, Object, Renderer, Scene, Texture
 from clreflect.reference import accuracy
 from clreflect.reference.truth import render_truth
 from clreflect.scene import primitives
@@ -18,14 +18,16 @@ D3D_SAMPLES = {
 }
 
 
+# The session's fitted settings at 4 and 8 samples: the programs that a scene asking for them
+# (test05, bench sweep's and quality's candidates) builds too.
 @pytest.fixture(scope="module")
-def msaa4():
-    return Renderer(settings=RenderSettings(samples=4))
+def msaa4(renderer_with):
+    return renderer_with(samples=4)
 
 
 @pytest.fixture(scope="module")
-def msaa8():
-    return Renderer(settings=RenderSettings(samples=8))
+def msaa8(renderer_with):
+    return renderer_with(samples=8)
 
 
 def sample_ids(renderer, n):

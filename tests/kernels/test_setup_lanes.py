@@ -10,15 +10,18 @@ mirror whose cube faces leave it out (setup's groups then start at its end, at n
 the width). Each object's triangle count is prime, so no object fills whole vectors.
 
 The scalar path itself is checked against float64 oracles (test_setup_culling.py,
-test_raster.py, test_precision.py); these tests run at the fitted width too."""
+test_raster.py, test_precision.py); these tests run at the fitted width too. The renderers are
+the session's (tests/conftest.py: KNOB_VARIANTS, whose images test_settings.py checks; 8 lanes
+of 8 work-items are the settings fitted to an AVX2 CPU), so this file builds no program of its
+own there."""
 
 import numpy as np
 import pytest
 import trimesh
 
-from clreflect import Camera, Light, Material, Object, Renderer, RenderSettings, Scene
+from clreflect import Camera, Light, Material, Object, RenderSettings, Scene
 from clreflect.scene.model import Mesh, Reflection
-from tests.conftest import mesh_from_trimesh
+from tests.conftest import knob_variant, mesh_from_trimesh
 
 W, H = 96, 64
 
@@ -71,10 +74,17 @@ def drawn_records(records):
 
 
 @pytest.fixture(scope="module")
-def scalar(scene):
-    renderer = Renderer(settings=RenderSettings(setup_lanes=1))
+def scalar(scene, renderer_of):
+    renderer = renderer_of(RenderSettings())
+    assert renderer.settings.setup_lanes == 1
     image = renderer.render(scene)
     return image, renderer.pipeline.read_records(), renderer.pipeline.packed
+
+
+def lane_renderer(renderer_of, renderer_with, lanes, wg_setup):
+    if (lanes, wg_setup) == (8, 8):
+        return renderer_with(setup_lanes=8, wg_setup=8)
+    return renderer_of(knob_variant(setup_lanes=lanes, wg_setup=wg_setup))
 
 
 def test01_the_scene_puts_every_kind_of_lane_in_the_vectors(scalar):
@@ -88,12 +98,13 @@ def test01_the_scene_puts_every_kind_of_lane_in_the_vectors(scalar):
 
 
 @pytest.mark.parametrize("lanes,wg_setup", [(4, 16), (8, 8), (8, 1), (16, 4)])
-def test02_lane_records_are_the_scalar_records(scene, scalar, lanes, wg_setup):
+def test02_lane_records_are_the_scalar_records(scene, scalar, renderer_of, renderer_with, lanes, wg_setup):
     """Every slot's record at `lanes` equals the scalar path's; the appended pieces (whose
     order follows the atomic counter) as a set. Fails, for example, with a lane's box taken
     from its neighbour or a mask that culls one lane of a vector too many."""
     ref_image, ref_records, packed = scalar
-    renderer = Renderer(settings=RenderSettings(setup_lanes=lanes, wg_setup=wg_setup))
+    renderer = lane_renderer(renderer_of, renderer_with, lanes, wg_setup)
+    assert (renderer.settings.setup_lanes, renderer.settings.wg_setup) == (lanes, wg_setup)
     image = renderer.render(scene)
     records = renderer.pipeline.read_records()
     slots = len(packed.views) * packed.num_tris

@@ -6,16 +6,18 @@ Each object's vertex count is a multiple of no lane width, so runs of lanes stra
 objects (the scalar fallback) and the last run ends past num_verts.
 
 The scalar path itself is checked against float64 references through the images
-(test_raster.py, test_pipeline.py); this test runs at the fitted width too."""
+(test_raster.py, test_pipeline.py); this test runs at the fitted width too. The renderers are
+the session's (tests/conftest.py: KNOB_VARIANTS, whose images test_settings.py checks), so this
+file builds no program of its own."""
 
 import numpy as np
 import pyopencl as cl
 import pytest
 import trimesh
 
-from clreflect import Camera, Light, Material, Object, Renderer, RenderSettings, Scene
+from clreflect import Camera, Light, Material, Object, RenderSettings, Scene
 from clreflect.scene.model import Mesh, Reflection
-from tests.conftest import mesh_from_trimesh
+from tests.conftest import knob_variant, mesh_from_trimesh
 
 SENTINEL = 12345.0
 
@@ -46,10 +48,9 @@ def scene():
     return Scene(camera, objects, (Light((0.0, 3.0, 4.0)),), ambient=(0.1, 0.1, 0.1))
 
 
-def vertex_outputs(scene, lanes):
-    """The image and the vertex stage's three outputs at `lanes` (clip slots it leaves
+def vertex_outputs(renderer, scene):
+    """The image and the vertex stage's three outputs of `renderer` (clip slots it leaves
     unwritten keep a sentinel)."""
-    renderer = Renderer(settings=RenderSettings(vertex_lanes=lanes, wg_vertex=max(1, 64 // lanes)))
     renderer.render(scene)
     pipe = renderer.pipeline
     num_verts, num_views = sum(len(o.mesh.positions) for o in scene.objects), 7
@@ -64,8 +65,10 @@ def vertex_outputs(scene, lanes):
 
 
 @pytest.fixture(scope="module")
-def scalar(scene):
-    return vertex_outputs(scene, 1)
+def scalar(scene, renderer_of):
+    renderer = renderer_of(RenderSettings())
+    assert renderer.settings.vertex_lanes == 1
+    return vertex_outputs(renderer, scene)
 
 
 def test01_no_object_fills_whole_lane_vectors(scene, scalar):
@@ -79,8 +82,8 @@ def test01_no_object_fills_whole_lane_vectors(scene, scalar):
 
 
 @pytest.mark.parametrize("lanes", [4, 8, 16])
-def test02_lane_path_writes_the_scalar_bits(scene, scalar, lanes):
-    image, out = vertex_outputs(scene, lanes)
+def test02_lane_path_writes_the_scalar_bits(scene, scalar, renderer_of, lanes):
+    image, out = vertex_outputs(renderer_of(knob_variant(vertex_lanes=lanes)), scene)
     want_image, want = scalar
     for name, values in want.items():
         assert np.array_equal(out[name].view(np.int32), values.view(np.int32)), name

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from clreflect import Camera, Environment, Material, Mesh, Object, Reflection, Renderer, RenderSettings, Scene
+from clreflect import Camera, Environment, Material, Mesh, Object, Reflection, Renderer, Scene
 from clreflect.reference import accuracy
 from clreflect.reference import cubemap as cubemap_ref
 from clreflect.reference import reflect as reflect_ref
@@ -20,8 +20,10 @@ CUBE_SIZES = (64, 128, 256, 512)
 
 
 @pytest.fixture(scope="module")
-def trilinear():
-    return Renderer(settings=RenderSettings(cube_filter="trilinear"))
+def trilinear(renderer_with):
+    """The session's fitted settings with trilinear cube lookups (what a scene asking for them
+    builds, as in the quality and sweep tests)."""
+    return renderer_with(cube_filter="trilinear")
 
 
 def noise_environment(size, seed=3):
