@@ -12,8 +12,8 @@ the width). Each object's triangle count is prime, so no object fills whole vect
 The scalar path itself is checked against float64 oracles (test_setup_culling.py,
 test_raster.py, test_precision.py); these tests run at the fitted width too. The renderers are
 the session's (tests/conftest.py: KNOB_VARIANTS, whose images test_settings.py checks; 8 lanes
-of 8 work-items are the settings fitted to an AVX2 CPU), so this file builds no program of its
-own there."""
+of 8 work-items are the settings fitted to an AVX2 CPU), so that in a whole run this file
+builds no program of its own there."""
 
 import numpy as np
 import pytest

@@ -7,8 +7,8 @@ objects (the scalar fallback) and the last run ends past num_verts.
 
 The scalar path itself is checked against float64 references through the images
 (test_raster.py, test_pipeline.py); this test runs at the fitted width too. The renderers are
-the session's (tests/conftest.py: KNOB_VARIANTS, whose images test_settings.py checks), so this
-file builds no program of its own."""
+the session's (tests/conftest.py: KNOB_VARIANTS, whose images test_settings.py checks), so that
+in a whole run this file builds no program of its own."""
 
 import numpy as np
 import pyopencl as cl
