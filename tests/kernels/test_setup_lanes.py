@@ -130,15 +130,15 @@ def work_item_empties(pipeline, boxes, lanes, wg_setup):
     return np.array(out)
 
 
-def test03_runs_known_empty_are_rewritten_when_the_camera_or_objects_move(scene, scalar):
+def test03_runs_known_empty_are_rewritten_when_the_camera_or_objects_move(scene, renderer_of, renderer_with):
     """The lane path stores nothing for a work-item whose slots already hold empty boxes and stay
     empty (setup_empty). Frame after frame of one renderer, the camera orbiting and the objects
     moving, every slot must still be the scalar path's of the same frame: runs that were empty
     become drawn (the test checks that they occur) and must be written. Fails, for example, with
     the flag trusted without this frame's lanes being empty (16 slots differ in the third frame)."""
     lanes, wg_setup = 8, 8
-    renderer = Renderer(settings=RenderSettings(setup_lanes=lanes, wg_setup=wg_setup))
-    reference = Renderer(settings=RenderSettings(setup_lanes=1))
+    renderer = lane_renderer(renderer_of, renderer_with, lanes, wg_setup)
+    reference = renderer_of(RenderSettings())
     camera, objects = scene.camera, scene.objects
     moved = tuple(
         dataclasses.replace(o, position=(o.position[0] - 0.8, o.position[1] + 0.3, o.position[2]), rotation=(0, 40, 10))
