@@ -168,9 +168,12 @@ def test10_auto_chooses_the_samples_the_budget_needs(renderer):
     assert edges[4] < 0.7 * edges[1]
     candidates = quality.image_candidates(samples=(1, 4), texture_filters=("bilinear",), cube_filters=("bilinear",))
     assert [c[1] for c in candidates] == [1, 4]  # one sample is predicted cheaper
-    # Both budgets leave room for the mirror's own error (0.04-0.06 here).
+    # Both budgets leave room for the mirror's own error (0.04-0.06 here). reach 1: no timed
+    # finalists beyond the first fit (four samples are predicted 1.5 x one's cost), so that a
+    # frame timed on a loaded machine cannot pick four where one meets the budget (test11
+    # checks how finalists are timed).
     for budget, want in ((0.5 * (edges[1] + edges[4]), 4), (1.2 * edges[1], 1)):
-        _, (choice,) = quality.calibrate(fixed, budget, renderer, truth=truth, image=candidates, frames=1)
+        _, (choice,) = quality.calibrate(fixed, budget, renderer, truth=truth, image=candidates, frames=1, reach=1.0)
         assert choice.meets_budget and choice.samples == want, (budget, edges, choice)
         assert choice.measured_edge_error <= budget and choice.measured_error <= budget
 
