@@ -23,6 +23,7 @@ import signal
 import statistics
 
 from clreflect.bench import run_bench
+from clreflect.distributed import available_cores
 
 HEADER = (
     "| CPU class | device | date (UTC) | scene | clreflect ms | peer atlas ms | peer native ms | "
@@ -33,7 +34,9 @@ HEADER = (
 def row(report: dict, note: str = "") -> str:
     prof, peer = report["profile"], report["peer"]
     modes = peer["modes"]
-    cpu = f"{prof['isa'] or 'device'} x{prof['native_float_width']}, {prof['compute_units']} CU"
+    # PoCL's CPU device reports its thread count as compute units (two per core, host/device.py).
+    width, units = prof["native_float_width"], prof["compute_units"]
+    cpu = f"{prof['isa'] or 'device'} x{width}, {available_cores()} cores, {units} CU"
     return (
         f"| {cpu} | {report['device']['device']} ({report['device']['platform_version'].split('  ')[0]}) | "
         f"{report['date'][:16].replace('T', ' ')} | `{report['scene']['name']}`{note} | "

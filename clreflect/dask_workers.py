@@ -8,7 +8,7 @@ import socket
 
 from distributed import WorkerPlugin
 
-from .distributed import available_cores, pocl_threads_env
+from .distributed import available_cores, pocl_threads_chosen, pocl_threads_env
 
 
 class PoclThreads(WorkerPlugin):
@@ -17,7 +17,9 @@ class PoclThreads(WorkerPlugin):
 
     `threads_by_host` maps a host name to its workers' threads; a worker on another host takes
     that host's cores divided by `workers_per_host`. A variable already set (by the
-    `dask worker` command's environment, or a LocalCluster) is left as it is.
+    `dask worker` command's environment, or a LocalCluster) is left as it is, but not the
+    default that clreflect sets in a process of its own (`AUTO_THREADS_ENV`), which a worker
+    started from such a process inherits.
     """
 
     name = "clreflect-pocl-threads"
@@ -31,4 +33,5 @@ class PoclThreads(WorkerPlugin):
         if threads is None:
             threads = max(1, available_cores() // self.workers_per_host)
         for name, value in pocl_threads_env(threads).items():
-            os.environ.setdefault(name, value)
+            if not pocl_threads_chosen(name):
+                os.environ[name] = value

@@ -81,6 +81,18 @@ def pocl_threads_env(threads: int) -> dict:
     return {name: str(threads) for name in POCL_THREAD_VARS}
 
 
+# Names the value host/device.py gave POCL_THREAD_VARS itself (where the user set none), so
+# that processes started from this one (Dask workers) can tell it from a user's choice.
+AUTO_THREADS_ENV = "CLREFLECT_POCL_THREADS_AUTO"
+
+
+def pocl_threads_chosen(name: str) -> bool:
+    """Whether PoCL thread variable `name` holds a value someone chose (not clreflect's own
+    default, which a process inherits from the one that started it)."""
+    value = os.environ.get(name)
+    return value is not None and value != os.environ.get(AUTO_THREADS_ENV)
+
+
 def _run_task(task, shared, item, device, settings):
     return task(worker_renderer(device, settings), shared, item)
 

@@ -8,10 +8,24 @@ import re
 
 import pyopencl as cl
 
+from ..distributed import AUTO_THREADS_ENV, POCL_THREAD_VARS, available_cores, pocl_threads_chosen
 from ..errors import DeviceError
 from ..scene.model import SceneError
 
 __all__ = ["Device", "DeviceError", "describe_all", "default_label"]
+
+# PoCL's CPU device runs each launch's work-groups on as many threads as it reads from these
+# variables (default: one per core), each taking groups as it finishes the last. With one per
+# core, a thread the OS deschedules for another busy process holds up the end of every
+# launch; with two per core the OS runs another of ours meanwhile. Beside one busy process a
+# frame then slowed x1.39-1.54 instead of x1.54-1.75 on a 2-core EPYC, and no slower alone
+# (docs/performance.md row 174). Set before PoCL first runs in the process; a value the user
+# (or a Dask worker, distributed.py) chose is kept.
+THREADS_PER_CORE = 2
+if not any(pocl_threads_chosen(name) for name in POCL_THREAD_VARS):
+    os.environ[AUTO_THREADS_ENV] = str(THREADS_PER_CORE * available_cores())
+    for _name in POCL_THREAD_VARS:
+        os.environ[_name] = os.environ[AUTO_THREADS_ENV]
 
 
 def _label(device: cl.Device) -> str:

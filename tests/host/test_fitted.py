@@ -97,3 +97,26 @@ def test07_renderer_defaults_to_the_fitted_knobs(monkeypatch, tmp_path):
     monkeypatch.setenv("CLREFLECT_TUNE_CACHE", str(tmp_path / "none.json"))
     r = Renderer()
     assert r.pipeline.settings == fitted_settings(r.device.profile)
+
+
+def test08_pocl_gets_two_threads_per_core_unless_told_otherwise():
+    """host/device.py sets PoCL's thread count (two per core: a descheduled thread does not
+    hold up a launch's end) before PoCL first runs, and keeps a count the user set; PoCL's CPU
+    device reports the count it was given as its compute units."""
+    import os
+    import subprocess
+    import sys
+
+    from clreflect.distributed import POCL_THREAD_VARS, available_cores
+
+    probe = (
+        "import os; from clreflect.host.device import Device; d = Device(); "
+        "print(os.environ['POCL_MAX_PTHREAD_COUNT'], d.profile.compute_units if d.is_pocl_cpu else -1)"
+    )
+    base = {k: v for k, v in os.environ.items() if k not in POCL_THREAD_VARS}
+    for extra, want in (({}, 2 * available_cores()), ({"POCL_MAX_PTHREAD_COUNT": "3"}, 3)):
+        out = subprocess.run([sys.executable, "-c", probe], env={**base, **extra}, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        threads, units = map(int, out.stdout.split()[-2:])
+        assert threads == want
+        assert units in (want, -1)
