@@ -36,6 +36,8 @@ class RenderSettings:
         sizes (wg_bound: binning's chunk bounds, a work-item per chunk and view; wg_mip: the
         cube maps' mip chains, cube_filter "trilinear").
     march_steps, march_refine : linear steps and secant refinements of the `depth` method.
+    hybrid_march_steps, hybrid_march_refine : the same of the `hybrid` method, whose march only
+        names the triangle a ray should hit (the hit is verified): 16 and 2 by default.
     cube_filter : reflection filtering: "bilinear", "nearest", or "trilinear" (each cube map
         gets a mip chain every frame, and each pixel looks up the level that its reflected
         ray cone covers, docs/reflections.md).
@@ -94,6 +96,8 @@ class RenderSettings:
     wg_mip: int = 16
     march_steps: int = 32
     march_refine: int = 4
+    hybrid_march_steps: int = 16
+    hybrid_march_refine: int = 2
     cube_filter: str = "bilinear"
     samples: int = 1
     texture_filter: str = "bilinear"
@@ -149,6 +153,8 @@ class RenderSettings:
             raise SceneError(f"settings.vertex_lanes: must be 1, 4, 8 or 16, got {self.vertex_lanes!r}")
         check_int(self.march_steps, "settings.march_steps", lo=1, hi=1024)
         check_int(self.march_refine, "settings.march_refine", lo=0, hi=64)
+        check_int(self.hybrid_march_steps, "settings.hybrid_march_steps", lo=1, hi=1024)
+        check_int(self.hybrid_march_refine, "settings.hybrid_march_refine", lo=0, hi=64)
         check_choice(self.cube_filter, "settings.cube_filter", CUBE_FILTERS)
         check_choice(self.texture_filter, "settings.texture_filter", TEXTURE_MIP_FILTERS)
         if check_int(self.samples, "settings.samples", lo=1, hi=8) not in SAMPLE_COUNTS:

@@ -246,7 +246,10 @@ def _shade_counts(scene, pipeline, vis_id: np.ndarray) -> dict:
         if reflect:
             for index, probe in probe_of.items():
                 n_refl = int(n_cov[index])
-                march = s.march_steps + 1 + s.march_refine if probe.method in ("depth", "hybrid") else 0
+                march = {
+                    "depth": s.march_steps + 1 + s.march_refine,
+                    "hybrid": s.hybrid_march_steps + 1 + s.hybrid_march_refine,
+                }.get(probe.method, 0)
                 lookups += n_refl * (cube_taps + march)
                 ops += n_refl * (
                     OPS["reflect_mix"] + LOOKUP_OPS[probe.method] + cube_ops + march * (OPS["cube_nearest"] + 8)

@@ -50,6 +50,8 @@ MACRO_DOC = {
     "CLR_SAMPLES": "samples per main-view pixel: 1, 4 or 8 (samples.cl, setup.cl)",
     "CLR_MARCH_STEPS": "linear steps of the `depth` reflection march (shade.cl)",
     "CLR_MARCH_REFINE": "secant refinements of the `depth` march (shade.cl)",
+    "CLR_HYBRID_MARCH_STEPS": "linear steps of the `hybrid` march (shade.cl; its hits are verified by reflect.cl)",
+    "CLR_HYBRID_MARCH_REFINE": "secant refinements of the `hybrid` march (shade.cl)",
     "CLR_CUBE_NEAREST": "defined: nearest-texel reflection lookups; undefined: bilinear (shade.cl)",
     "CLR_WG_BVH": "required work-group size of morton_codes, radix_count, radix_scatter, bvh_leaves and bvh_levels "
     "(bvh.cl)",

@@ -1326,6 +1326,8 @@ KNOBS = (
     Knob("CLR_MAX_LIGHTS", "16", ("common/shade.h",), host="scene.model.MAX_LIGHTS"),
     Knob("CLR_MARCH_STEPS", "32", ("common/shade.h",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("common/shade.h",), "march_refine"),
+    Knob("CLR_HYBRID_MARCH_STEPS", "16", ("common/shade.h",), "hybrid_march_steps"),
+    Knob("CLR_HYBRID_MARCH_REFINE", "2", ("common/shade.h",), "hybrid_march_refine"),
     Knob(
         "CLR_HINT_OBJECTS",
         "64",

@@ -73,6 +73,8 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_SAMPLES={s.samples}",
         f"-DCLR_MARCH_STEPS={s.march_steps}",
         f"-DCLR_MARCH_REFINE={s.march_refine}",
+        f"-DCLR_HYBRID_MARCH_STEPS={s.hybrid_march_steps}",
+        f"-DCLR_HYBRID_MARCH_REFINE={s.hybrid_march_refine}",
         f"-DCLR_WG_BVH={s.wg_bvh}",
         f"-DCLR_RADIX_BITS={s.radix_bits}",
         f"-DCLR_RADIX_RUN={s.radix_run}",

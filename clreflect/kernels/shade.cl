@@ -24,7 +24,7 @@
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * colors == 0 (a hybrid reflector's cube faces, whose colours nothing reads): rgb 0, the distance alone.
  * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
- *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4),
+ *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4), CLR_HYBRID_MARCH_STEPS (16), CLR_HYBRID_MARCH_REFINE (2),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections), CLR_CUBE_TRILINEAR (defined:
  *        reflections filtered in the cube maps' mip chains, common/shade.h), CLR_TEX_TRILINEAR
  *        (defined: textures filtered in their mip chains, common/texture.h),

@@ -172,6 +172,8 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "samples": 4,
         "march_steps": 2,
         "march_refine": 1,
+        "hybrid_march_steps": 8,
+        "hybrid_march_refine": 1,
         "cube_filter": "nearest",
         "texture_filter": "trilinear",
         "fast_math": True,

@@ -6,7 +6,8 @@
  * where the ids come from (load_run_ids reads them from an id buffer) and where the colours go
  * is the caller's.
  * Knobs: CLR_SHADE_LANES (common/lanes.h), CLR_MAX_LIGHTS (16), CLR_MARCH_STEPS (32),
- *        CLR_MARCH_REFINE (4), CLR_CUBE_NEAREST (undefined: bilinear reflections),
+ *        CLR_MARCH_REFINE (4), CLR_HYBRID_MARCH_STEPS (16), CLR_HYBRID_MARCH_REFINE (2),
+ *        CLR_CUBE_NEAREST (undefined: bilinear reflections),
  *        CLR_CUBE_TRILINEAR (defined: reflections filtered trilinearly in the cube maps' mip
  *        chains, at a level per pixel from the reflected ray cone: raycone.h, cubemip.h),
  *        CLR_TEX_TRILINEAR (defined: textures filtered in their mip chains, trilinearly or with
@@ -34,6 +35,14 @@
 #endif
 #ifndef CLR_MARCH_REFINE
 #define CLR_MARCH_REFINE 4
+#endif
+/* Hybrid's march only has to end on the right triangle (reflect.cl verifies it against the
+ * ray), not on the surface: fewer steps and refinements than depth's. */
+#ifndef CLR_HYBRID_MARCH_STEPS
+#define CLR_HYBRID_MARCH_STEPS 16
+#endif
+#ifndef CLR_HYBRID_MARCH_REFINE
+#define CLR_HYBRID_MARCH_REFINE 2
 #endif
 /* The hybrid method traces where a march's refined crossing leaves a gap wider than this many
  * march steps. */
@@ -154,11 +163,13 @@ static inline lane_float march_gap_lanes(__global const float4 *restrict texels,
  * lanes march together; lanes without a crossing take the box proxy's answer (or the
  * direction alone if b is outside the box) and are counted. Lanes outside `mine` get a
  * fixed direction. */
-static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mine,
+static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mine, int steps, int refine,
                                            __global const float4 *restrict obj,
                                            __global const float4 *restrict texels, int size,
                                            __global int *restrict stats, lane_int *unanswered)
 {
+    /* k / steps as k times a reciprocal: exact, as the division, for steps a power of two. */
+    float inv_steps = 1.0f / (float)steps;
     lane_float zero = (lane_float)(0.0f), one = (lane_float)(1.0f);
     lane_float t_box = box_exit_lanes(b, r, obj[CLR_OBJ_BOX_MIN], obj[CLR_OBJ_BOX_MAX]);
     /* Other lanes march in place at (1, 0, 0), so that every tap stays finite. */
@@ -169,10 +180,10 @@ static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mi
     lane_float t_prev = zero, g_prev = march_gap_lanes(texels, size, from_probe);
     lane_float t_lo = zero, g_lo = zero, t_hi = zero, g_hi = zero;
     lane_int found = ~mine;
-    for (int k = 1; k <= CLR_MARCH_STEPS; ++k) {
+    for (int k = 1; k <= steps; ++k) {
         if (lanes_all(found))
             break;
-        lane_float t = t_end * ((float)k / (float)CLR_MARCH_STEPS);
+        lane_float t = t_end * ((float)k * inv_steps);
         lane_float g = march_gap_lanes(texels, size, lv_add(from_probe, lv_scale(ray, t)));
         lane_int crossing = ~found & (g >= 0.0f) & (g_prev < 0.0f);
         t_lo = crossing ? t_prev : t_lo;
@@ -185,7 +196,7 @@ static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mi
     }
     lane_int crossed = found & mine;
     if (lanes_any(crossed)) {
-        for (int j = 0; j < CLR_MARCH_REFINE; ++j) {
+        for (int j = 0; j < refine; ++j) {
             lane_float t_mid = crossed ? t_lo + (t_hi - t_lo) * (g_lo / (g_lo - g_hi)) : zero;
             lane_float g_mid = march_gap_lanes(texels, size, lv_add(from_probe, lv_scale(ray, t_mid)));
             lane_int below = g_mid < 0.0f;
@@ -204,7 +215,7 @@ static inline lane_vec3 depth_lookup_lanes(lane_vec3 b, lane_vec3 r, lane_int mi
     /* A crossing whose gap stays wide is a jump in the stored distances (the ray passes behind
      * what B' sees), not a surface: there, as where the march escapes, the map has no answer. */
     lane_float gap = lane_abs(lo_nearer ? g_lo : g_hi);
-    lane_int jump = crossed & (gap > CLR_HYBRID_GAP * (t_end * (1.0f / (float)CLR_MARCH_STEPS)));
+    lane_int jump = crossed & (gap > CLR_HYBRID_GAP * (t_end * inv_steps));
     *unanswered = mine & (escaped | jump);
     lane_int along = crossed | (t_box > 0.0f);
     lane_vec3 d = lv_add(lv(along ? from_probe.x : zero, along ? from_probe.y : zero, along ? from_probe.z : zero),
@@ -474,15 +485,18 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
             lane_int shown = mine & hit;
             __global const float4 *restrict cube_map = cube_texels + cube.w;
             lane_int unanswered = (lane_int)(0);
-            lane_vec3 d = cube.y == CLR_METHOD_DEPTH || cube.y == CLR_METHOD_HYBRID
-                              ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown, rows,
+            int hybrid = cube.y == CLR_METHOD_HYBRID;
+            lane_vec3 d = cube.y == CLR_METHOD_DEPTH || hybrid
+                              ? depth_lookup_lanes(p, lv_sub(lv_scale(n_obj, 2.0f * lv_dot(n_obj, v)), v), shown,
+                                                   hybrid ? CLR_HYBRID_MARCH_STEPS : CLR_MARCH_STEPS,
+                                                   hybrid ? CLR_HYBRID_MARCH_REFINE : CLR_MARCH_REFINE, rows,
                                                    cube_map, cube.z, stats, &unanswered)
                               : reflection_lookup_lanes(cube.y, p, n_obj, v, shown, rows, rot, stats);
             /* A hybrid reflector's rays may hit itself where it is not convex, which its own
              * cube map leaves out: then the march answers none of its lanes. */
             int convex = object_flags[obj * CLR_OFL_ROWS + CLR_OFL_TRACE].x;
-            unanswered = cube.y == CLR_METHOD_HYBRID ? (convex ? unanswered : shown) : (lane_int)(0);
-            if (cube.y == CLR_METHOD_HYBRID && traced) {
+            unanswered = hybrid ? (convex ? unanswered : shown) : (lane_int)(0);
+            if (hybrid && traced) {
                 /* Every shown lane goes to reflect.cl, which mixes in its colour (shade leaves
                  * C_lit alone): a lane the march answered names the texel it stopped at, whose
                  * triangle in the cube faces reflect.cl tests against the ray; the others are
