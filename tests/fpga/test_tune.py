@@ -146,9 +146,9 @@ def test04_model_numbers_follow_the_formulas():
     assert st["bvh"].bram_bytes == 64 * 4 * 64 and st["trace"].bram_bytes == 64 * 8 * 32
     assert est.bram_kib == (4 * 576 + 256 + 64 * 352 + 64 * 4 * 64 + 64 * 8 * 32) / 1024
     # traffic (contract.frame_traffic, each kernel launch's elements once): spot checks of the
-    # per-stage byte formulas, then the GB/s conversion. One object's 12 + 3 rows and seven
+    # per-stage byte formulas, then the GB/s conversion. One object's 16 + 3 rows and seven
     # views' 9 + 2 rows are read by every launch that needs them; 7 * 50 + 5 records, all live.
-    objects, views, records = (12 + 3) * 16, 7 * (9 + 2) * 16, 7 * 50 + 5
+    objects, views, records = (16 + 3) * 16, 7 * (9 + 2) * 16, 7 * 50 + 5
     assert st["vertex"].bytes_per_frame == 100 * (16 + 16 + 4 + 16 + 16) + 7 * 100 * 16 + objects + views
     assert st["setup"].bytes_per_frame == 50 * 16 + 7 * 100 * 16 + objects + views + records * 96 + 4
     assert st["raster"].bytes_per_frame == 170 * (16 + 4 + 4) + 900 * 4 + records * 96 + 10000 * 4 + views
