@@ -348,6 +348,7 @@ class Pipeline:
         view = 1
         first_texel = 0
         for probe in p.probes if cube_faces else ():
+            colors = self._face_colors_read(probe)
             # The six faces of one probe share a size: one launch over the view index.
             ev = self.shade.enqueue(
                 q,
@@ -358,13 +359,14 @@ class Pipeline:
                 6,
                 cam.width * cam.height,
                 False,
-                colors=self._face_colors_read(probe),
+                colors=colors,
                 wait_for=[ev],
                 **shade_args,
             )
             events.append((self.shade.name, ev))
             view += 6
-            if self.cubemip is not None:
+            # Mip chains filter colours: none for faces whose colours nothing reads.
+            if self.cubemip is not None and colors:
                 for mip in self.cubemip.enqueue(q, b, first_texel, probe.cube_size, wait_for=[ev]):
                     events.append((self.cubemip.name, mip))
                     ev = mip

@@ -5,6 +5,12 @@ import json
 
 from clreflect.bench.sweep import FIELDS, pareto, plot, sweep_scene, write_tables
 
+# One box-method point of the mirror ball, small and untimed: test03 and test05 sweep one image
+# dimension over it.
+ONE_BOX_POINT = dict(
+    methods=("box",), cube_sizes=(64,), resolutions=((48, 36),), segments=(24,), max_error=0.5, min_time=0.0
+)
+
 
 def test01_pareto_front():
     rows = [{"ms": 1, "mae": 0.5}, {"ms": 2, "mae": 0.6}, {"ms": 3, "mae": 0.1}, {"ms": 4, "mae": 0.1}]
@@ -37,18 +43,7 @@ def test02_tiny_sweep_writes_tables_and_chart(renderer, tmp_path):
 
 
 def test03_samples_and_filter_are_dimensions_graded_against_the_box_filtered_truth(renderer):
-    rows = sweep_scene(
-        "mirror_sphere",
-        renderer,
-        methods=("box",),
-        cube_sizes=(64,),
-        resolutions=((48, 36),),
-        segments=(24,),
-        filters=("bilinear", "trilinear"),
-        samples=(1, 4),
-        max_error=0.5,
-        min_time=0.0,
-    )
+    rows = sweep_scene("mirror_sphere", renderer, filters=("bilinear", "trilinear"), samples=(1, 4), **ONE_BOX_POINT)
     grid = {(r["cube_filter"], r["samples"]): r for r in rows if not r["auto"]}
     assert set(grid) == {("bilinear", 1), ("bilinear", 4), ("trilinear", 1), ("trilinear", 4)}
     # Against the box-filtered truth the filtered lookup is the closer one.
@@ -96,17 +91,7 @@ def test05_the_texture_filter_is_a_dimension(renderer, renderer_with):
     from clreflect.reference.truth import render_truth
     from clreflect.scenes.mirror import with_reflection
 
-    rows = sweep_scene(
-        "mirror_sphere",
-        renderer,
-        methods=("box",),
-        cube_sizes=(64,),
-        resolutions=((48, 36),),
-        segments=(24,),
-        texture_filters=("bilinear", "anisotropic"),
-        max_error=0.5,
-        min_time=0.0,
-    )
+    rows = sweep_scene("mirror_sphere", renderer, texture_filters=("bilinear", "anisotropic"), **ONE_BOX_POINT)
     grid = {r["texture_filter"]: r for r in rows if not r["auto"]}
     assert set(grid) == {"bilinear", "anisotropic"}
     # Graded against the box-filtered truth (a mip-mapped filter is in the grid), as the

@@ -132,6 +132,18 @@ static inline lane_vec3 lit_color(lane_vec3 p, lane_vec3 n, lane_vec3 v, lane_ve
     return lv(CLR_MAX(emissive.x, sum.x), CLR_MAX(emissive.y, sum.y), CLR_MAX(emissive.z, sum.z));
 }
 
+/* Per lane, from world point p to the eye: the unit vector *v (0 where p is the eye) and the
+ * distance (1 / eye.w, the far plane's reciprocal, where nothing was hit), both from one
+ * reciprocal square root. */
+static inline lane_float eye_distance_lanes(lane_vec3 p, float4 eye, lane_int hit, lane_vec3 *v)
+{
+    lane_vec3 to_eye = lv_sub(lv_splat(eye), p);
+    lane_float eye_len2 = lv_dot(to_eye, to_eye);
+    lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
+    *v = lv_scale(to_eye, eye_len2 > 1e-30f ? inv_eye_len : (lane_float)(0.0f));
+    return hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w);
+}
+
 /* Per component of r: |r| below CLR_DIR_EPS replaced by +-CLR_DIR_EPS. */
 static inline lane_float dir_away_from_zero(lane_float r)
 {
@@ -472,11 +484,8 @@ CLR_PHASE lane_vec3 object_rounds(surface_sums *sums, lane_ints ids, lane_floats
          * vector to the eye and the distance come from one reciprocal square root. */
         lane_vec3 p = lv_scale(sums->p_sum, inv_sum);
         lane_vec3 n = lv_normalize(lv_scale(sums->n_sum, inv_sum));
-        lane_vec3 to_eye = lv_sub(lv_splat(eye), p);
-        lane_float eye_len2 = lv_dot(to_eye, to_eye);
-        lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
-        lane_vec3 v = lv_scale(to_eye, eye_len2 > 1e-30f ? inv_eye_len : (lane_float)(0.0f));
-        dist->v = hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w);
+        lane_vec3 v;
+        dist->v = eye_distance_lanes(p, eye, hit, &v);
         lane_vec3 n_obj = flags.y == CLR_CULL_NONE ? lv_scale(n, back ? -one : one) : n;
         lane_vec3 lit = lit_color(p, n_obj, v, base, emissive, rows[CLR_OBJ_SPECULAR], c.w,
                                   flags.x == CLR_SPECULAR_BLINN, lights, num_lights);
@@ -607,7 +616,7 @@ CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float n
 
 /* Phase 2 and the distances alone, for a view whose colours nothing reads (the cube faces of a
  * hybrid reflector, whose march reads their distances and whose hints their ids): each lane's
- * distance from the eye, as object_rounds computes it (1 / eye.w where nothing was hit). */
+ * distance from the eye, as object_rounds computes it (eye_distance_lanes). */
 CLR_PHASE lane_float distance_run_at(lane_ints ids, lane_float nx, lane_float ny,
                                      __global const float4 *restrict view_rows, __global const int4 *restrict tris,
                                      __global const float4 *restrict clip, __global const float4 *restrict pos_world,
@@ -617,10 +626,8 @@ CLR_PHASE lane_float distance_run_at(lane_ints ids, lane_float nx, lane_float ny
     float4 eye = view_rows[CLR_VIEW_EYE];
     lane_int hit = ids.v >= 0;
     lane_float inv_sum = lane_recip(hit ? sums.b_sum : (lane_float)(1.0f));
-    lane_vec3 to_eye = lv_sub(lv_splat(eye), lv_scale(sums.p_sum, inv_sum));
-    lane_float eye_len2 = lv_dot(to_eye, to_eye);
-    lane_float inv_eye_len = lane_rsqrt(CLR_MAX(eye_len2, 1e-30f));
-    return hit ? eye_len2 * inv_eye_len : (lane_float)(1.0f / eye.w);
+    lane_vec3 v;
+    return eye_distance_lanes(lv_scale(sums.p_sum, inv_sum), eye, hit, &v);
 }
 
 /* Pixel centres in NDC (where shade.cl and stream.cl shade their runs): the column (exact as a
