@@ -143,32 +143,34 @@ static inline stream_piece receive_piece(int unit)
     }
 }
 
-static inline void send_row(int raster_unit, int shade_unit, row_int ids)
+/* Rows by pointer, as common/raster.h's store_tile_row: a 16-int row passed or returned by
+ * value is wider than AVX2's vectors and would change the call's ABI where not inlined. */
+static inline void send_row(int raster_unit, int shade_unit, const row_int *ids)
 {
     int base = raster_unit * CLR_STREAM_SHADE_UNITS;
     switch (shade_unit) {
 #if CLR_STREAM_SHADE_UNITS > 1
-    case 1: CLR_WRITE(row_fifo[base + 1], ids); break;
+    case 1: CLR_WRITE(row_fifo[base + 1], *ids); break;
 #endif
 #if CLR_STREAM_SHADE_UNITS > 2
-    case 2: CLR_WRITE(row_fifo[base + 2], ids); break;
-    case 3: CLR_WRITE(row_fifo[base + 3], ids); break;
+    case 2: CLR_WRITE(row_fifo[base + 2], *ids); break;
+    case 3: CLR_WRITE(row_fifo[base + 3], *ids); break;
 #endif
-    default: CLR_WRITE(row_fifo[base], ids); break;
+    default: CLR_WRITE(row_fifo[base], *ids); break;
     }
 }
 
-static inline row_int receive_row(int raster_unit, int shade_unit)
+static inline void receive_row(int raster_unit, int shade_unit, row_int *ids)
 {
     switch (raster_unit) {
 #if CLR_STREAM_RASTER_UNITS > 1
-    case 1: return CLR_READ(row_fifo[CLR_STREAM_SHADE_UNITS + shade_unit]);
+    case 1: *ids = CLR_READ(row_fifo[CLR_STREAM_SHADE_UNITS + shade_unit]); break;
 #endif
 #if CLR_STREAM_RASTER_UNITS > 2
-    case 2: return CLR_READ(row_fifo[2 * CLR_STREAM_SHADE_UNITS + shade_unit]);
-    case 3: return CLR_READ(row_fifo[3 * CLR_STREAM_SHADE_UNITS + shade_unit]);
+    case 2: *ids = CLR_READ(row_fifo[2 * CLR_STREAM_SHADE_UNITS + shade_unit]); break;
+    case 3: *ids = CLR_READ(row_fifo[3 * CLR_STREAM_SHADE_UNITS + shade_unit]); break;
 #endif
-    default: return CLR_READ(row_fifo[shade_unit]);
+    default: *ids = CLR_READ(row_fifo[shade_unit]); break;
     }
 }
 
@@ -380,7 +382,7 @@ static inline void raster_unit(int unit, __global const int4 *restrict tile_info
                     break;
                 vis_id[base + i] = row.s[i];
             }
-            send_row(unit, k & (CLR_STREAM_SHADE_UNITS - 1), ids[r]);
+            send_row(unit, k & (CLR_STREAM_SHADE_UNITS - 1), &ids[r]);
             ++rows;
         }
         ++tiles;
@@ -439,7 +441,8 @@ static inline void shade_unit(int unit, __global const int4 *restrict tile_info,
             at.y = py0 + r;
             if (at.y >= size.y)
                 break;
-            row_ints row = {receive_row(k & (CLR_STREAM_RASTER_UNITS - 1), unit)};
+            row_ints row;
+            receive_row(k & (CLR_STREAM_RASTER_UNITS - 1), unit, &row.v);
             ++rows;
             at.row = size.w + at.y * size.x;
             for (int run = 0; run < CLR_TILE / CLR_SHADE_LANES; ++run) {

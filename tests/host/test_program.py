@@ -23,6 +23,8 @@ from clreflect.host.program import (
     stage_logs,
 )
 from clreflect.scenes import load_default_scene
+from tests.fpga.test_portability import CLANG, needs_clang
+from tests.host.test_fitted import AVX2, AVX512, SSE, cpu
 
 RENDER_FROM_BINARIES = """
 import sys
@@ -128,3 +130,60 @@ def test07_a_header_warning_is_in_the_log_of_every_stage_that_includes_it():
     nameless = stage_logs("warning: probe without a location", paths)
     assert all(nameless.values())
     assert not any(stage_logs("", paths).values())
+
+
+# Each CPU class's fitted profile (tests/host/test_fitted.py) and an -march of that class for
+# clang's own x86-64 backend: PoCL compiles only for the CPU it runs on, clang for any.
+AVX = cpu(8, ("sse2", "sse4_1", "avx"))
+CPU_CLASSES = {
+    "avx512": (AVX512, "skylake-avx512"),
+    "avx2": (AVX2, "haswell"),
+    "avx": (AVX, "sandybridge"),
+    "sse": (SSE, "x86-64-v2"),
+}
+
+
+def abi_warnings(march: str, options, path: Path) -> list:
+    """clang's -Wpsabi lines for `path` compiled for x86-64 `march` with `options`: a vector
+    wider than the target's registers passed to or returned from a call."""
+    command = [
+        CLANG,
+        "-x",
+        "cl",
+        "-target",
+        "x86_64-unknown-linux-gnu",
+        f"-march={march}",
+        "-Xclang",
+        "-finclude-default-header",
+        f"-I{kernels_dir()}",
+        *options,
+        "-O0",
+        "-emit-llvm",
+        "-S",
+        "-o",
+        "/dev/null",
+        str(path),
+    ]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[:2000]
+    return [line for line in done.stderr.splitlines() if "-Wpsabi" in line]
+
+
+@needs_clang
+@pytest.mark.parametrize("cpu_class", sorted(CPU_CLASSES))
+def test08_every_kernel_at_each_cpu_class_fitted_knobs_keeps_the_abi(cpu_class):
+    """Issue 15's 'nothing wider than the native vector crosses a function call', for the CPU
+    classes this machine is not: every kernel file (the streaming form's too) compiled for
+    that class at the knobs and target macros fitted to it has no ABI warning."""
+    profile, march = CPU_CLASSES[cpu_class]
+    options = build_options(fitted.fitted_settings(profile)) + fitted.target_options(profile)
+    found = {p.name: abi_warnings(march, options, p) for p in sorted(kernels_dir().glob("*.cl"))}
+    assert not any(found.values()), {name: lines[:2] for name, lines in found.items() if lines}
+
+
+@needs_clang
+def test09_the_abi_check_finds_a_vector_wider_than_the_class():
+    """test08's compile does report the warning: shade's 16 lanes on an AVX2 target (a knob
+    a user may choose, not the fitted one) pass float16 vectors to the texture sampler."""
+    options = build_options(dataclasses.replace(fitted.fitted_settings(AVX2), shade_lanes=16))
+    assert abi_warnings("haswell", options, kernels_dir() / "shade.cl")

@@ -56,12 +56,12 @@ static inline void clear_tile(row_float *depth, row_int *ids, float inv_far)
     }
 }
 
-/* One record (edge coefficients ea, eb, ec, box bb, depth plane dp; common/layout.h) into
+/* One record (edge coefficients ea, eb, *ec, box bb, depth plane dp; common/layout.h) into
  * the tile whose first pixel is (px0, py0). Edge values start at the tile origin in 64 bits,
  * are clamped to +-2^30 (the sign over the tile is unchanged, steps inside a tile stay below
- * 2^30) and then step in 32 bits. */
-static inline void raster_record(row_float *depth, row_int *ids, int4 ea, int4 eb, long4 ec, int4 bb, float4 dp,
-                                 int px0, int py0)
+ * 2^30) and then step in 32 bits. ec comes by pointer: a long4 is wider than SSE's vectors. */
+static inline void raster_record(row_float *depth, row_int *ids, int4 ea, int4 eb, const long4 *ec, int4 bb,
+                                 float4 dp, int px0, int py0)
 {
     row_int lanes = ROW_LANES;
     /* A literal, not a conversion: the builtin is a call, and a 16-wide row wider than AVX2's
@@ -69,9 +69,9 @@ static inline void raster_record(row_float *depth, row_int *ids, int4 ea, int4 e
     row_float lanes_f = ROW_LANES_FLOAT;
     int r0 = CLR_MAX(bb.y - py0, 0), r1 = CLR_MIN(bb.w - py0, CLR_TILE - 1);
     int y = py0 + r0;
-    row_int e0 = edge_at(ec.x, ea.x, eb.x, px0, y) + lanes * (ea.x * CLR_SUBPIXELS);
-    row_int e1 = edge_at(ec.y, ea.y, eb.y, px0, y) + lanes * (ea.y * CLR_SUBPIXELS);
-    row_int e2 = edge_at(ec.z, ea.z, eb.z, px0, y) + lanes * (ea.z * CLR_SUBPIXELS);
+    row_int e0 = edge_at(ec->x, ea.x, eb.x, px0, y) + lanes * (ea.x * CLR_SUBPIXELS);
+    row_int e1 = edge_at(ec->y, ea.y, eb.y, px0, y) + lanes * (ea.y * CLR_SUBPIXELS);
+    row_int e2 = edge_at(ec->z, ea.z, eb.z, px0, y) + lanes * (ea.z * CLR_SUBPIXELS);
     row_float z = dp.x * ((float)px0 + lanes_f) + (dp.y * (float)y + dp.z);
     row_int id = (row_int)(ea.w);
     /* From the first covered row, bounded by the tile (small triangles cover a row or two). */
@@ -114,7 +114,7 @@ static inline void raster_tile(row_float *depth, row_int *ids, float inv_far, __
             ec.z += (long)ea.z * d.x + (long)eb.z * d.y;
             dp.z += dp.x * dx + dp.y * dy;
         }
-        raster_record(depth, ids, ea, eb, ec, rec_bbox[rec], dp, px0, py0);
+        raster_record(depth, ids, ea, eb, &ec, rec_bbox[rec], dp, px0, py0);
     }
 }
 

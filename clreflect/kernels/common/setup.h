@@ -307,12 +307,13 @@ typedef union {
  * cross a call (clang's ABI warning), so at 8 and 16 lanes ints are sign-extended two at a
  * time (a long2 fits every vector ISA) and the pairs joined, which clang multiplies as
  * 32 x 32 -> 64-bit products (each int paired with its sign word instead costs 43 % more,
- * docs/performance.md row 135). At 4 lanes convert_long4 (one AVX register): Oclgrind 21.10
- * crashes on long vectors joined from parts, so its runs (tests/oclgrind_render.py) check the
- * lane path at 4 lanes. -1 / 0 long masks are narrowed to their low words. Arguments must be
- * plain values. */
+ * docs/performance.md row 135). At 4 lanes a long4 literal of four scalar conversions, no call
+ * (convert_long4 returns a long4, wider than SSE's registers): Oclgrind 21.10 crashes on long
+ * vectors joined from long2 parts, and its runs (tests/oclgrind_render.py) check the lane path
+ * at 4 lanes. -1 / 0 long masks are narrowed to their low words. Arguments must be plain
+ * values. */
 #if CLR_SETUP_LANES == 4
-#define CLR_SETUP_LONG(x) convert_long4(x)
+#define CLR_SETUP_LONG(x) ((long4)((long)(x).s0, (long)(x).s1, (long)(x).s2, (long)(x).s3))
 #define CLR_SETUP_MASK(m) (as_int8(m).even)
 #elif CLR_SETUP_LANES == 8
 #define CLR_SETUP_LONG(x) \
