@@ -4,7 +4,9 @@
 
 Each variant is a kernels folder (default: this tree's), device options ('old' = what the
 tree before the device profile passed on PoCL's CPU device: -DCLR_PREFETCH_AHEAD=8; 'fitted'
-= host/fitted.target_options) and knob overrides. Prints per-variant medians of the device
+= host/fitted.target_options), a CPU class to stand in for ('class:sse': the knobs and target
+options fitted to host/fitted.narrowed_profile of the device's profile, as CLREFLECT_CPU_CLASS
+gives them) and knob overrides. Prints per-variant medians of the device
 frame, of shade and of output, of every stage, and the largest image difference against the first variant.
 """
 
@@ -22,19 +24,21 @@ from clreflect.host.pipeline import Pipeline
 
 def variant(device, spec):
     name, _, rest = spec.partition("=")
-    folder, opts, knobs = None, "fitted", {}
+    folder, opts, knobs, profile = None, "fitted", {}, device.profile
     for item in filter(None, rest.split(",")):
         key, _, value = item.partition(":")
         if key == "dir":
             folder = value
         elif key == "opts":
             opts = value
+        elif key == "class":
+            profile = fitted.narrowed_profile(device.profile, value)
         else:
             knobs[key] = int(value)
-    settings = dataclasses.replace(fitted.fitted_settings(device.profile), **knobs)
+    settings = dataclasses.replace(fitted.fitted_settings(profile), **knobs)
     options = {
         "old": ("-DCLR_PREFETCH_AHEAD=8", f"-DCLR_AB_TREE={abs(hash(folder)) % 997}"),
-        "fitted": fitted.target_options(device.profile) + (f"-DCLR_AB_TREE={abs(hash(folder)) % 997}",),
+        "fitted": fitted.target_options(profile) + (f"-DCLR_AB_TREE={abs(hash(folder)) % 997}",),
         "none": (f"-DCLR_AB_TREE={abs(hash(folder)) % 997}",),
     }[opts]
     saved = program.kernels_dir, program.device_options

@@ -1,11 +1,16 @@
 """The README's performance table: one row per scene for this machine's CPU class.
 
 Usage: .venv/bin/python bench/bench_table.py [SCENE ...] [--min-time S] [--device NAME] [--busy]
-(default scenes: standard heavy; --min-time 4). Runs `clreflect bench` with both llvmpipe peer
-modes on each scene (frames alternating in one process) and prints Markdown rows: CPU class
-(the device profile's ISA and vector width), device string, date, clreflect's frame (wall ms,
-median), both peers' frames, the ratio against the faster peer, and its image agreement.
-Also writes bench_table_<scene>.json (the full reports).
+[--cpu-class CLASS] (default scenes: standard heavy; --min-time 4). Runs `clreflect bench` with
+both llvmpipe peer modes on each scene (frames alternating in one process) and prints Markdown
+rows: CPU class (the device profile's ISA and vector width), device string, date, clreflect's
+frame (wall ms, median), both peers' frames, the ratio against the faster peer, and its image
+agreement. Also writes bench_table_<scene>.json (the full reports).
+
+--cpu-class CLASS (default: CLREFLECT_CPU_CLASS, else the CPU's own): clreflect renders with
+the knobs and target macros fitted to a narrower CPU class than this CPU's, as a stand-in for
+such a CPU (sse on an AVX2 CPU; host/fitted.py, `narrowed_profile`); its rows' CPU class says
+so ("sse x4 stand-in (avx2 CPU), ..."). The kernels are still compiled for this CPU.
 
 --busy: one more process spins on the CPU (`while True: pass`) during every second timed round
 (it is stopped and continued with SIGSTOP / SIGCONT between rounds, so that the machine's other
@@ -24,6 +29,7 @@ import statistics
 
 from clreflect.bench import run_bench
 from clreflect.distributed import available_cores
+from clreflect.host.device import Device
 
 HEADER = (
     "| CPU class | device | date (UTC) | scene | clreflect ms | peer atlas ms | peer native ms | "
@@ -36,7 +42,8 @@ def row(report: dict, note: str = "") -> str:
     modes = peer["modes"]
     # PoCL's CPU device reports its thread count as compute units (two per core, host/device.py).
     width, units = prof["native_float_width"], prof["compute_units"]
-    cpu = f"{prof['isa'] or 'device'} x{width}, {available_cores()} cores, {units} CU"
+    stand_in = f" stand-in ({prof['stand_in_on']} CPU)" if prof.get("stand_in_on") else ""
+    cpu = f"{prof['isa'] or 'device'} x{width}{stand_in}, {available_cores()} cores, {units} CU"
     return (
         f"| {cpu} | {report['device']['device']} ({report['device']['platform_version'].split('  ')[0]}) | "
         f"{report['date'][:16].replace('T', ' ')} | `{report['scene']['name']}`{note} | "
@@ -52,10 +59,16 @@ def spin() -> None:
         pass
 
 
+def out_name(scene: str, args, suffix: str = "") -> str:
+    """bench_table_<scene>[_<stand-in class>][_busy].json"""
+    as_class = f"_{args.cpu_class}" if args.cpu_class else ""
+    return f"bench_table_{scene.replace('/', '_')}{as_class}{suffix}.json"
+
+
 def measure(scene: str, args) -> dict:
     """One bench run of `scene` with both peers (bench_table_<scene>.json)."""
-    report = run_bench(scene, device=args.device, min_time=args.min_time, peer=True)
-    with open(f"bench_table_{scene.replace('/', '_')}.json", "w") as f:
+    report = run_bench(scene, device=args.opened, min_time=args.min_time, peer=True)
+    with open(out_name(scene, args), "w") as f:
         json.dump(report, f, indent=1)
     return report
 
@@ -91,7 +104,7 @@ def measure_busy(scene: str, args) -> tuple:
     try:
         report = run_bench(
             scene,
-            device=args.device,
+            device=args.opened,
             min_time=2 * args.min_time,
             min_frames=6,
             peer=True,
@@ -102,7 +115,7 @@ def measure_busy(scene: str, args) -> tuple:
         os.kill(spinner.pid, signal.SIGCONT)
         spinner.terminate()
         spinner.join()
-    with open(f"bench_table_{scene.replace('/', '_')}_busy.json", "w") as f:
+    with open(out_name(scene, args, "_busy"), "w") as f:
         json.dump(report, f, indent=1)
     return split_rounds(report, busy=False), split_rounds(report, busy=True)
 
@@ -124,7 +137,12 @@ def main() -> None:
     parser.add_argument("--min-time", type=float, default=4.0)
     parser.add_argument("--device")
     parser.add_argument("--busy", action="store_true", help="also measure each scene beside one busy process")
+    parser.add_argument(
+        "--cpu-class", help="fit the knobs to this narrower CPU class as a stand-in (sse, avx, avx2; see above)"
+    )
     args = parser.parse_args()
+    # One device for every scene: its programs build once; a bad class is refused before any frame.
+    args.opened = Device(args.device, cpu_class=args.cpu_class)
     rows, notes = [], []
     for scene in args.scenes:
         if args.busy:

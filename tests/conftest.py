@@ -55,6 +55,20 @@ def renderer_of(renderer):
 
 
 @pytest.fixture(scope="session")
+def stand_in(renderer):
+    """The session device opened as an SSE-class stand-in (`Device(cpu_class="sse")`,
+    host/fitted.py `narrowed_profile`): one Device for the session, so that the files that
+    render on it share its build. Skipped where the default device is not PoCL's CPU device or
+    its CPU is SSE-class already."""
+    from clreflect.host.device import Device
+
+    profile = renderer.device.profile
+    if not profile.is_pocl_cpu or profile.isa == "sse":
+        pytest.skip(f"no narrower class to stand in for on {renderer.device} ({profile.isa or 'not a PoCL CPU'})")
+    return Device(cpu_class="sse")
+
+
+@pytest.fixture(scope="session")
 def renderer_with(renderer, renderer_of):
     """`renderer_with(**changes)`: `renderer_of` the session renderer's fitted settings but
     `changes`, for tests that need another filter or sample count."""

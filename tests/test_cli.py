@@ -220,6 +220,19 @@ def test08_devices_prints_each_profile_and_its_fitted_knobs(capsys):
     assert "profile: native float x" in out and "fitted: shade_lanes=" in out
 
 
+def test08b_devices_prints_a_stand_in_and_refuses_a_wider_class(capsys, monkeypatch, stand_in):
+    monkeypatch.setenv("CLREFLECT_CPU_CLASS", "sse")
+    assert main(["devices"]) == 0
+    out = capsys.readouterr().out
+    assert f"ISA {stand_in.stand_in} (" in out and "fitted: shade_lanes=4 " in out
+    own = stand_in.profile.stand_in_on
+    monkeypatch.setenv("CLREFLECT_CPU_CLASS", "avx512")
+    if own != "avx512":
+        assert main(["devices"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"'avx512': wider than this CPU, which has {own} (" in err
+
+
 def test09_verbose_prints_kept_compiler_output(capsys, monkeypatch):
     """-v prints each non-empty build log kept by the host (silent builds print nothing)."""
     from clreflect.host import program

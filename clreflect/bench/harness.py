@@ -49,8 +49,9 @@ REPORT_FIELDS = {
     "ceilings": "bandwidth_gbs, gflops: medians of rounds sampled between the timed frames (statistic, samples; "
     "best: the fastest round), ... (clreflect.host.ceilings.CeilingProbe), or null with --no-roofline",
     "stats": "the last frame's image.stats (retries, fallbacks, clipped_pieces, tile_entries)",
-    "profile": "the device profile the default knobs were fitted to (clreflect.host.fitted.DeviceProfile) "
-    "and the knobs it implies ('fitted_knobs'), whether or not the run used them",
+    "profile": "the device profile the default knobs were fitted to (clreflect.host.fitted.DeviceProfile), "
+    "its 'cpu_class' ('avx2', or 'sse stand-in on avx2' under CLREFLECT_CPU_CLASS) and the knobs it implies "
+    "('fitted_knobs'), whether or not the run used them",
     "peer": "the llvmpipe peer, judged by its faster mode: renderer, gl_version, mode, wall_ms, ratio "
     "(clreflect / peer), psnr_db; 'modes': the same per mode ('atlas', 'native'); or null",
 }
@@ -363,9 +364,10 @@ def format_report(report: dict) -> str:
     prof = report.get("profile")
     if prof:
         knobs = " ".join(f"{k}={v}" for k, v in prof["fitted_knobs"].items())
+        cpu_class = prof.get("cpu_class", prof["isa"]) or "not a PoCL CPU"
         lines.insert(
             3,
-            f"profile: {prof['isa'] or 'not a PoCL CPU'}, native float x{prof['native_float_width']}, "
+            f"profile: {cpu_class}, native float x{prof['native_float_width']}, "
             f"{prof['compute_units']} compute units; fitted knobs: {knobs}",
         )
     peer = report["peer"]

@@ -59,6 +59,10 @@ TUNABLE = (
     "wg_output",
 )
 STORE_VERSION = 1
+# The knobs that set a vector width: on a stand-in profile (host/fitted.py, CLREFLECT_CPU_CLASS)
+# tune measures them at most at the class's native width, since wider lanes would run the
+# host CPU's wider vectors, which the class it stands in for does not have.
+LANE_KNOBS = ("shade_lanes", "setup_lanes", "vertex_lanes")
 
 
 def store_path() -> Path:
@@ -71,12 +75,36 @@ def store_path() -> Path:
 
 
 def device_key(device) -> str:
-    """The store key of a device: platform, version, device name and driver version (a key
-    already made is returned as it is)."""
+    """The store key of a device: platform, version, device name and driver version, and a
+    stand-in class's "sse stand-in on avx2" (its settings are not the CPU's own; a key already
+    made is returned as it is)."""
     if isinstance(device, str):
         return device
     d = getattr(device, "device", device)  # a clreflect Device or a pyopencl Device
-    return f"{d.platform.name} {d.platform.version} | {d.name} | driver {d.driver_version}"
+    key = f"{d.platform.name} {d.platform.version} | {d.name} | driver {d.driver_version}"
+    stand_in = getattr(device, "stand_in", "")
+    return f"{key} | {stand_in}" if stand_in else key
+
+
+def stand_in_grid(grid: dict, profile, explicit: bool) -> dict:
+    """`grid` for `profile`: on a stand-in profile the LANE_KNOBS' values at most its native
+    float width, the wider ones dropped where the grid is the default (`explicit` False) and
+    refused with a SceneError where the user gave them; other profiles' grids as they are."""
+    if not profile.stand_in_on:
+        return grid
+    width = profile.native_float_width
+    narrowed = {}
+    for knob, values in grid.items():
+        if knob in LANE_KNOBS:
+            wider = [v for v in values if v > width]
+            if wider and explicit:
+                raise SceneError(
+                    f"--grid: {knob}={'/'.join(map(str, wider))}: wider than the {width}-float vectors of the "
+                    f"{profile.cpu_class} profile (a stand-in measures only what its class runs); at most {width}"
+                )
+            values = tuple(v for v in values if v <= width)
+        narrowed[knob] = values
+    return narrowed
 
 
 def _bucket(n: int) -> int:
@@ -233,6 +261,7 @@ def _setting_task(renderer, shared, item) -> tuple:
 
     scene, frames, warmup, names = shared
     knobs, is_default = item
+    stand_in_grid({k: (v,) for k, v in knobs.items()}, renderer.device.profile, explicit=True)
     settings = dataclasses.replace(fitted_settings(renderer.device.profile), **knobs)
     knobs = {name: getattr(settings, name) for name in names}
     pipeline = Pipeline(renderer.device, settings)
@@ -424,6 +453,7 @@ def run(
     scene, name = load_named_scene(scene_spec)
     if engine is None or engine.is_local:
         device = Device(device_spec)
+        knob_grid = stand_in_grid(knob_grid, device.profile, explicit=bool(grid))
         candidates = measure(scene, device, knob_grid, frames=frames, show_progress=show_progress)
     else:
         device, candidates = measure_on(engine, scene, knob_grid, frames=frames, show_progress=show_progress)

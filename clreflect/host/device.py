@@ -129,18 +129,28 @@ class Device:
     spec : a substring of 'platform version | device name' (see `describe_all`),
         optionally '#N' for the N-th match; None reads CLREFLECT_DEVICE, else the
         CPU device of pip's PoCL (see `_default`).
+    cpu_class : on PoCL's CPU device, a CPU class narrower than the host CPU's ("sse" on an
+        AVX2 CPU) whose profile the knobs and target macros are fitted to, as a stand-in for
+        such a CPU (host/fitted.py, `narrowed_profile`); None reads CLREFLECT_CPU_CLASS, else
+        the CPU's own class. Checked here, before anything renders.
     """
 
-    def __init__(self, spec: str | None = None):
+    def __init__(self, spec: str | None = None, cpu_class: str | None = None):
+        from .fitted import CPU_CLASS_ENV, device_profile
+
         if spec is None:
             spec = os.environ.get("CLREFLECT_DEVICE") or None
         if spec is not None and not isinstance(spec, str):
             raise SceneError(f"device: expected a name string, got {spec!r}")
+        self.cpu_class = cpu_class if cpu_class is not None else (os.environ.get(CPU_CLASS_ENV) or None)
         self.device = _find(spec) if spec else _default()
         self.context = cl.Context([self.device])
         self.queue = cl.CommandQueue(self.context, properties=cl.command_queue_properties.PROFILING_ENABLE)
         self.programs = {}
         self._profile = None
+        if self.cpu_class:
+            # A class this device cannot stand in for is an error here, before anything renders.
+            self._profile = device_profile(self, self.cpu_class)
 
     @property
     def platform(self) -> cl.Platform:
@@ -152,8 +162,13 @@ class Device:
         if self._profile is None:
             from .fitted import device_profile
 
-            self._profile = device_profile(self)
+            self._profile = device_profile(self, self.cpu_class)
         return self._profile
+
+    @property
+    def stand_in(self) -> str:
+        """The profile's class ("sse stand-in on avx2") where it is a stand-in's, else ""."""
+        return self.profile.cpu_class if self.cpu_class and self.profile.stand_in_on else ""
 
     @property
     def is_pocl_cpu(self) -> bool:
@@ -176,4 +191,5 @@ class Device:
         }
 
     def __repr__(self) -> str:
-        return f"Device({self.device.platform.version} | {self.device.name})"
+        as_class = f", {self.stand_in}" if self.stand_in else ""
+        return f"Device({self.device.platform.version} | {self.device.name}{as_class})"

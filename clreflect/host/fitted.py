@@ -33,6 +33,13 @@ The rules (docs/performance.md, "Device-fitted defaults", says why):
   static share of the frame); non-CPU devices take 64 as for shade.
 - prefetch distance (CPU only): 8 work-items ahead.
 - estimates (PoCL CPU only): AVX-512F with VL -> 2, AVX -> 1, else 0 (common/target.h).
+
+A stand-in class (`narrowed_profile`, `CLREFLECT_CPU_CLASS`): on PoCL's CPU device the profile
+can be narrowed to a CPU class below the host CPU's own (sse on an AVX2 CPU), so that the rules
+above, and the target macros, read that class's native widths, ISA and flags. PoCL still
+compiles for the host CPU (it refuses -m options): a stand-in reproduces the narrower class's
+kernel shapes (lane widths, group sizes, tile rows) and target macros, not its instruction
+encodings, and every report of the profile says it is a stand-in.
 """
 
 from __future__ import annotations
@@ -42,6 +49,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..errors import DeviceError
+from ..scene.model import SceneError
 from ..settings import RenderSettings
 
 # Work-items ahead whose output lines (and shade's triangle ids) a CPU work-item prefetches:
@@ -61,9 +70,12 @@ class DeviceProfile:
     """What a device reports that the kernels' shapes depend on.
 
     isa : for PoCL's CPU device the CPU's vector instruction set ("avx512", "avx2", "avx",
-        "sse"), else "" (the device's compiler is not clang for this CPU).
-    cpu_flags : the CPU flags the isa was read from (a subset: the vector extensions).
+        "sse"), else "" (the device's compiler is not clang for this CPU); a stand-in's class.
+    cpu_flags : the CPU flags the isa was read from (a subset: the vector extensions; a
+        stand-in's: those of its class).
     l1d_bytes : the CPU's L1 data cache per core (0 for non-CPU devices).
+    stand_in_on : "" for the device's own profile; for a stand-in (`narrowed_profile`) the ISA of
+        the CPU the kernels still run on.
     """
 
     name: str
@@ -80,12 +92,32 @@ class DeviceProfile:
     isa: str
     cpu_flags: tuple
     l1d_bytes: int
+    stand_in_on: str = ""
+
+    @property
+    def cpu_class(self) -> str:
+        """The class the knobs are fitted to: the ISA ("avx2"), a stand-in's "sse stand-in on
+        avx2", "" for devices that are not PoCL's CPU device."""
+        return f"{self.isa} stand-in on {self.stand_in_on}" if self.stand_in_on else self.isa
 
     def describe(self) -> dict:
-        return dataclasses.asdict(self) | {"cpu_flags": list(self.cpu_flags)}
+        return dataclasses.asdict(self) | {"cpu_flags": list(self.cpu_flags), "cpu_class": self.cpu_class}
 
 
 VECTOR_FLAGS = ("sse2", "sse4_1", "sse4_2", "avx", "avx2", "fma", "f16c", "avx512f", "avx512vl", "avx512bw", "avx512dq")
+
+# The CPU classes a profile can be narrowed to, narrowest first: (native float width, native
+# int width, the vector flags the class has). AVX has 8-float vectors but no 256-bit integer
+# instructions (those came with AVX2), so its native int width is 4.
+CPU_CLASSES = {
+    "sse": (4, 4, ("sse2", "sse4_1", "sse4_2")),
+    "avx": (8, 4, ("sse2", "sse4_1", "sse4_2", "avx", "f16c")),
+    "avx2": (8, 8, ("sse2", "sse4_1", "sse4_2", "avx", "avx2", "fma", "f16c")),
+    "avx512": (16, 16, VECTOR_FLAGS),
+}
+# The environment variable that asks every Device of the process (and of Dask workers it
+# starts) for a stand-in class (host/device.py).
+CPU_CLASS_ENV = "CLREFLECT_CPU_CLASS"
 
 
 def _cpu_flags() -> tuple:
@@ -124,16 +156,51 @@ def isa_of(flags: tuple, native_float_width: int) -> str:
     return {16: "avx512", 8: "avx2"}.get(native_float_width, "sse")
 
 
-def device_profile(device) -> DeviceProfile:
+def narrowed_profile(profile: DeviceProfile, cpu_class: str) -> DeviceProfile:
+    """`profile` as a stand-in for the narrower CPU class `cpu_class` (a CPU_CLASSES key): its
+    native and preferred widths at most the class's, the class's ISA and flags. The class of
+    the CPU itself returns `profile` unchanged.
+
+    Raises SceneError for an unknown class or one wider than the CPU's, DeviceError on a
+    device other than PoCL's CPU device (the classes are the host CPU's).
+    """
+    what = f"{CPU_CLASS_ENV}={cpu_class!r}"
+    if cpu_class not in CPU_CLASSES:
+        raise SceneError(f"{what}: not a CPU class; one of {', '.join(CPU_CLASSES)}")
+    if not profile.is_pocl_cpu:
+        raise DeviceError(f"{what}: a stand-in class applies to PoCL's CPU device only, not {profile.name!r}")
+    order = list(CPU_CLASSES)
+    if order.index(cpu_class) > order.index(profile.isa):
+        narrower = ", ".join(order[: order.index(profile.isa) + 1])
+        raise SceneError(
+            f"{what}: wider than this CPU, which has {profile.isa} ({' '.join(profile.cpu_flags) or 'flags unread'}); "
+            f"a stand-in only narrows: one of {narrower}"
+        )
+    if cpu_class == profile.isa:
+        return profile
+    float_width, int_width, flags = CPU_CLASSES[cpu_class]
+    return dataclasses.replace(
+        profile,
+        native_float_width=min(profile.native_float_width, float_width),
+        preferred_float_width=min(profile.preferred_float_width, float_width),
+        native_int_width=min(profile.native_int_width, int_width),
+        isa=cpu_class,
+        cpu_flags=tuple(f for f in profile.cpu_flags if f in flags),
+        stand_in_on=profile.isa,
+    )
+
+
+def device_profile(device, cpu_class: str | None = None) -> DeviceProfile:
     """The profile of a clreflect `Device` (its OpenCL device's reports, and for PoCL's CPU
-    device the host CPU's instruction set and L1 data cache)."""
+    device the host CPU's instruction set and L1 data cache); with `cpu_class`, narrowed to
+    that class (`narrowed_profile`)."""
     import pyopencl as cl
 
     d = device.device
     is_cpu = bool(d.type & cl.device_type.CPU)
     pocl_cpu = device.is_pocl_cpu
     flags = _cpu_flags() if pocl_cpu else ()
-    return DeviceProfile(
+    profile = DeviceProfile(
         name=d.name,
         platform=f"{d.platform.name} {d.platform.version}",
         is_cpu=is_cpu,
@@ -149,6 +216,7 @@ def device_profile(device) -> DeviceProfile:
         cpu_flags=flags,
         l1d_bytes=_l1d_bytes() if is_cpu else 0,
     )
+    return narrowed_profile(profile, cpu_class) if cpu_class else profile
 
 
 def _lanes(width: int) -> int:
@@ -212,7 +280,9 @@ def target_options(profile: DeviceProfile) -> tuple:
 
 def format_profile(profile: DeviceProfile) -> str:
     """The profile and the knobs it implies, for `clreflect devices` and bench reports."""
-    isa = f", ISA {profile.isa} ({' '.join(profile.cpu_flags) or 'flags unread'})" if profile.isa else ""
+    isa = f", ISA {profile.cpu_class} ({' '.join(profile.cpu_flags) or 'flags unread'})" if profile.isa else ""
+    if profile.stand_in_on:
+        isa += f" [the class's knobs and macros; kernels still compiled for the {profile.stand_in_on} CPU]"
     l1 = f", L1d {profile.l1d_bytes // 1024} KiB" if profile.l1d_bytes else ""
     knobs = " ".join(f"{k}={v}" for k, v in fitted_knobs(profile).items())
     return (

@@ -52,3 +52,13 @@ def test_split_rounds_takes_alternate_rounds():
     assert quiet["peer"]["mode"] == "native" and quiet["peer"]["ratio"] == 41.0 / 81.0
     # The faster peer is chosen per half: atlas in the busy rounds here.
     assert busy["peer"]["mode"] == "atlas" and busy["peer"]["ratio"] == 64.0 / 90.0
+
+
+def test_a_stand_in_row_says_so():
+    table = load_script()
+    line = table.row(report(45.0, 200.0, 90.0))
+    assert line.startswith("| avx2 x8, ") and "stand-in" not in line
+    standing = report(60.0, 200.0, 90.0)
+    standing["profile"] = {"isa": "sse", "native_float_width": 4, "compute_units": 4, "stand_in_on": "avx2"}
+    assert table.row(standing).startswith("| sse x4 stand-in (avx2 CPU), ")
+    assert "4 CU |" in table.row(standing)

@@ -242,6 +242,18 @@ def test08_cli_bench_bad_input(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
+def test08b_the_report_records_a_stand_in(stand_in):
+    """A bench run on a stand-in class (CLREFLECT_CPU_CLASS) records its profile, knobs and
+    target macros, and says in the JSON and the text that it is a stand-in."""
+    report = run_bench(small_scene(), device=stand_in, min_time=0.0, warmup=1, min_frames=2, roofline=False)
+    prof = report["profile"]
+    assert prof["cpu_class"] == stand_in.stand_in and prof["cpu_class"].startswith("sse stand-in on ")
+    assert prof["isa"] == "sse" and prof["stand_in_on"] and prof["native_float_width"] == 4
+    assert prof["fitted_knobs"]["shade_lanes"] == report["settings"]["shade_lanes"] == 4
+    assert "-DCLR_ESTIMATES=0" in report["build_options"]
+    assert f"profile: {stand_in.stand_in}, native float x4" in format_report(report)
+
+
 def test09_tracing_stages_have_their_own_roofline_rows(renderer, ceilings):
     """Issue 20 item 4: a frame that traces shows the BVH build, the traversal and the rays'
     passes as stages of their own, with throughput and roofline fractions."""

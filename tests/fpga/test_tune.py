@@ -305,3 +305,15 @@ def test16_the_store_keeps_every_knob_the_profile_fits(device):
     from clreflect.host.fitted import fitted_knobs
 
     assert set(fitted_knobs(device.profile)) <= set(tune.TUNABLE)
+
+
+def test17_a_stand_in_is_tuned_and_stored_as_its_class(device, stand_in):
+    """On a stand-in (CLREFLECT_CPU_CLASS) the default grid keeps the lane widths its class
+    has, a grid asking for wider ones is refused, and the store keeps its settings apart from
+    the CPU's own."""
+    assert tune.stand_in_grid(tune.DEFAULT_GRID, device.profile, explicit=False) == tune.DEFAULT_GRID
+    narrowed = tune.stand_in_grid(tune.DEFAULT_GRID, stand_in.profile, explicit=False)
+    assert narrowed == {**tune.DEFAULT_GRID, "shade_lanes": (4,)}
+    with pytest.raises(SceneError, match=r"--grid: shade_lanes=8/16: wider than the 4-float vectors of the sse"):
+        tune.stand_in_grid(GRID, stand_in.profile, explicit=True)
+    assert tune.device_key(stand_in) == f"{tune.device_key(device)} | {stand_in.stand_in}"

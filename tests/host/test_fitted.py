@@ -2,9 +2,23 @@
 
 import dataclasses
 
-from clreflect import Renderer, RenderSettings
+import numpy as np
+import pytest
+
+from clreflect import DeviceError, Renderer, RenderSettings
 from clreflect.host import fitted
-from clreflect.host.fitted import DeviceProfile, fitted_knobs, fitted_settings, isa_of, target_options
+from clreflect.host.device import Device
+from clreflect.host.fitted import (
+    DeviceProfile,
+    fitted_knobs,
+    fitted_settings,
+    isa_of,
+    narrowed_profile,
+    target_options,
+)
+from clreflect.host.program import device_options
+from clreflect.scene.model import SceneError
+from clreflect.scenes import load_default_scene
 
 
 def cpu(width, flags, l1d=32 * 1024, pocl=True):
@@ -120,3 +134,69 @@ def test08_pocl_gets_two_threads_per_core_unless_told_otherwise():
         threads, units = map(int, out.stdout.split()[-2:])
         assert threads == want
         assert units in (want, -1)
+
+
+def test09_a_stand_in_profile_is_fitted_as_the_narrower_class():
+    """CLREFLECT_CPU_CLASS narrows the profile the rules read: an AVX2 CPU as an SSE stand-in
+    gets the SSE CPU's knobs and target macros, and says it is a stand-in."""
+    as_sse = narrowed_profile(AVX2, "sse")
+    assert fitted_knobs(as_sse) == fitted_knobs(SSE)
+    assert fitted_knobs(as_sse)["shade_lanes"] == fitted_knobs(as_sse)["setup_lanes"] == 4
+    assert fitted_knobs(as_sse)["tile_log2"] == 3 and fitted_knobs(AVX2)["tile_log2"] == 4
+    assert target_options(as_sse) == target_options(SSE)
+    assert (as_sse.native_float_width, as_sse.preferred_float_width, as_sse.native_int_width) == (4, 4, 4)
+    assert as_sse.isa == "sse" and as_sse.cpu_flags == ("sse2", "sse4_1")
+    assert as_sse.cpu_class == "sse stand-in on avx2" and as_sse.describe()["cpu_class"] == "sse stand-in on avx2"
+    assert "ISA sse stand-in on avx2" in fitted.format_profile(as_sse)
+    assert AVX2.cpu_class == "avx2" and AVX2.describe()["stand_in_on"] == ""
+    # AVX-512 as AVX2: 8 lanes, the AVX estimates; the CPU's own cache still sizes wg_shade.
+    as_avx2 = narrowed_profile(AVX512, "avx2")
+    assert fitted_knobs(as_avx2) == fitted_knobs(dataclasses.replace(AVX2, l1d_bytes=48 * 1024))
+    assert "-DCLR_ESTIMATES=1" in target_options(as_avx2)
+    # The CPU's own class is its profile, not a stand-in.
+    assert narrowed_profile(AVX2, "avx2") is AVX2
+
+
+@pytest.mark.parametrize(
+    "profile, cpu_class, error, message",
+    [
+        (AVX2, "avx512", SceneError, r"'avx512': wider than this CPU, which has avx2 \(sse2 .*\).* sse, avx, avx2$"),
+        (SSE, "avx", SceneError, r"'avx': wider than this CPU, which has sse"),
+        (AVX2, "neon", SceneError, r"'neon': not a CPU class; one of sse, avx, avx2, avx512"),
+        (cpu(8, (), pocl=False), "sse", DeviceError, r"'sse': .*PoCL's CPU device only, not 'cpu'"),
+    ],
+)
+def test10_an_unknown_or_wider_class_is_refused(profile, cpu_class, error, message):
+    with pytest.raises(error, match=r"CLREFLECT_CPU_CLASS=" + message):
+        narrowed_profile(profile, cpu_class)
+
+
+def test11_the_device_takes_the_class_from_the_environment_and_checks_it_at_once(renderer, monkeypatch):
+    profile = renderer.device.profile
+    if not profile.is_pocl_cpu or profile.isa == "avx512":
+        pytest.skip(f"needs PoCL's CPU device below AVX-512, got {profile.isa or 'not a PoCL CPU'}")
+    monkeypatch.setenv(fitted.CPU_CLASS_ENV, "avx512")
+    with pytest.raises(SceneError, match=f"'avx512': wider than this CPU, which has {profile.isa}"):
+        Device()
+    monkeypatch.setenv(fitted.CPU_CLASS_ENV, profile.isa)
+    assert Device().profile == profile and Device().stand_in == ""
+
+
+@pytest.fixture(scope="module")
+def small_scene():
+    s = load_default_scene()
+    return dataclasses.replace(s, camera=dataclasses.replace(s.camera, width=100, height=76))
+
+
+def test12_the_stand_in_renders_the_native_image(renderer, stand_in, small_scene):
+    """An SSE stand-in renders with the SSE knobs and macros (4 lanes, no estimate
+    instructions) the image of the CPU's own fitted settings: the same triangle per pixel, the
+    colours within 2e-5 (the native build's estimates round differently, tests/host/test_program.py
+    test05; the knobs alone leave the image bit-identical, tests/host/test_settings.py)."""
+    standing = Renderer(stand_in)
+    assert standing.settings == fitted_settings(stand_in.profile) and standing.settings.shade_lanes == 4
+    assert {"-DCLR_VECTOR_WIDTH=4", "-DCLR_ESTIMATES=0"} <= set(device_options(stand_in))
+    assert stand_in.stand_in == f"sse stand-in on {renderer.device.profile.isa}" and "stand-in" in repr(stand_in)
+    image, native = standing.render(small_scene), renderer.render(small_scene)
+    assert np.array_equal(image.tri_id, native.tri_id)
+    assert np.abs(image.rgb - native.rgb).max() <= 2e-5
