@@ -127,9 +127,10 @@ static inline void setup_triangle(int tri, int view, int4 size, __global const i
 
 #if CLR_SETUP_LANES > 1
 /* Triangles first .. first + count - 1 (count <= CLR_SETUP_LANES) of one view as lane vectors
- * (common/setup.h setup_lane_records_of): every decision a mask, every record computed for all
- * lanes at once, then stored lane by lane; the lanes that need clipping (rare: the near plane,
- * the guard band) go through setup_triangle afterwards. Lanes past count are not stored.
+ * (common/setup.h setup_lane_boxes_of, then setup_lane_edges_of where a lane is drawn): every
+ * decision a mask, every record computed for all lanes at once, then stored lane by lane; the
+ * lanes that need clipping (rare: the near plane, the guard band) go through setup_triangle
+ * afterwards. Lanes past count are not stored.
  * setup_empty[item] is 1 where this work-item's slots already hold the empty box (it found them
  * all empty when last launched, and only it writes them): while they stay empty (as a mesh's
  * back faces and a cube face's off-view triangles do frame after frame) it stores nothing. */
@@ -171,13 +172,22 @@ static inline void setup_lanes(int first, int count, int view, int4 size, __glob
     setup_int cull_back = CLR_SETUP_LANES_OF(setup_int, cull);
 
     setup_lane_records r;
-    setup_lane_records_of(&c, object, cull_back, CLR_SETUP_LANES_INDEX < count, size, &r);
-    /* No lane drawn or clipped: every slot gets the empty box. */
+    setup_lane_boxes_of(&c, object, cull_back, CLR_SETUP_LANES_INDEX < count, size, &r);
+    /* No lane drawn or clipped: every slot gets the empty box, and nothing else is needed. */
     int all_empty = !any(r.drawn | r.to_clip);
     if (all_empty != known_empty)
         setup_empty[item] = all_empty;
-    if (all_empty && known_empty)
+    if (all_empty) {
+        if (!known_empty) {
+            int slot0 = view * num_tris + first;
+            for (int i = 0; i < CLR_SETUP_LANES; ++i)
+                if (i < count)
+                    write_empty(rec_bbox, slot0 + i);
+        }
         return;
+    }
+    if (any(r.drawn))
+        setup_lane_edges_of(&c, size, &r);
 
     /* Stored lane by lane: every slot's box (empty where nothing is drawn), the other four
      * streams where a piece is. */

@@ -76,6 +76,15 @@ static inline int frustum_outcode(float4 p)
  * coordinate inside the guard band). */
 #define CLR_SNAP_SLACK (0.5f + 8.0f * (float)((CLR_GUARD_BAND + CLR_MAX_VIEWPORT) * CLR_SUBPIXELS) / 16777216.0f)
 
+/* A bound of the float rounding of clearly_back's determinant, relative to the magnitude of
+ * its terms (det_abs): each term takes at most 5 roundings of 2^-24 (two products, their
+ * difference, a product, the sum of the three terms; a fused multiply-add only removes one),
+ * so the error is at most 5 * 2^-24 / (1 - 5 * 2^-24) = 3.0e-7 of det_abs; this is 3.3 times
+ * that. It was 1e-5 until docs/performance.md row 187: a bound 33 times looser kept most of a
+ * fine mesh's back faces (triangles of a few pixels, whose det is a small difference of large
+ * terms) off the early exit. */
+#define CLR_DET_ROUNDING 1e-6f
+
 /* An upper bound of |a - b| for two rounded float products a and b. */
 static inline float difference_bound(float a, float b)
 {
@@ -89,7 +98,8 @@ static inline float difference_bound(float a, float b)
  * (S = CLR_SUBPIXELS, y down); moving each corner by up to CLR_SNAP_SLACK per axis changes it
  * by at most 2 slack (|e1|_1 + |e2|_1) + 8 slack^2 for the edges e_k = v_k - v_0, whose
  * screen lengths are (S/2)(W |x_k w_0 - x_0 w_k| + H |y_k w_0 - y_0 w_k|) / (w_0 w_k). Both sides
- * are multiplied by w0 w1 w2 > 0; the determinant's terms in magnitude bound its rounding.
+ * are multiplied by w0 w1 w2 > 0; the determinant's terms in magnitude bound its rounding
+ * (CLR_DET_ROUNDING).
  * Where this holds the snapped area is positive, so the exact test (make_piece) culls the
  * triangle too: the early exit changes no record. */
 static inline int clearly_back(float4 c0, float4 c1, float4 c2, float det, float width, float height)
@@ -102,7 +112,7 @@ static inline int clearly_back(float4 c0, float4 c1, float4 c2, float det, float
                   height * difference_bound(c1.y * c0.w, c0.y * c1.w);
     float edge2 = width * difference_bound(c2.x * c0.w, c0.x * c2.w) +
                   height * difference_bound(c2.y * c0.w, c0.y * c2.w);
-    float area = (-det - 1e-5f * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
+    float area = (-det - CLR_DET_ROUNDING * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
     float slack = 1.001f * ((float)CLR_SUBPIXELS * CLR_SNAP_SLACK * (c2.w * edge1 + c1.w * edge2) +
                             8.0f * CLR_SNAP_SLACK * CLR_SNAP_SLACK * w012);
     return w012 > 0.0f && area > slack;
@@ -332,13 +342,18 @@ typedef struct {
 
 /* The lanes' records (piece_record's fields by component) and what becomes of each lane:
  * drawn (-1: the record is stored), to_clip (-1: the scalar path sets the triangle up); the
- * box is the empty slot's where the lane is not drawn. */
+ * box is the empty slot's where the lane is not drawn. setup_lane_boxes_of fills what decides
+ * the lanes (drawn, to_clip, the box) and keeps what the rest needs (the fast path's mask, the
+ * determinant, the snapped corners, the orientation); setup_lane_edges_of then fills the edges
+ * and the depth plane, which only a drawn lane stores. */
 typedef struct {
     setup_int drawn, to_clip;
     setup_int x0, y0, x1, y1;
     setup_int a0, a1, a2, b0, b1, b2;
     setup_long c0, c1, c2;
     setup_float depth_a, depth_b, depth_c;
+    setup_int fast, flip, vx0, vy0, vx1, vy1, vx2, vy2;
+    setup_float det;
 } setup_lane_records;
 
 /* difference_bound per lane. */
@@ -359,7 +374,7 @@ static inline setup_int clearly_back_lanes(const setup_lane_corners *c, setup_fl
                        height * difference_bound_lanes(c->y1 * c->w0, c->y0 * c->w1);
     setup_float edge2 = width * difference_bound_lanes(c->x2 * c->w0, c->x0 * c->w2) +
                        height * difference_bound_lanes(c->y2 * c->w0, c->y0 * c->w2);
-    setup_float area = (-det - 1e-5f * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
+    setup_float area = (-det - CLR_DET_ROUNDING * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
     setup_float slack = 1.001f * ((float)CLR_SUBPIXELS * CLR_SNAP_SLACK * (c->w2 * edge1 + c->w1 * edge2) +
                                  8.0f * CLR_SNAP_SLACK * CLR_SNAP_SLACK * w012);
     return (w012 > 0.0f) & (area > slack);
@@ -386,12 +401,15 @@ static inline void edge_lanes(setup_int ax, setup_int ay, setup_int bx, setup_in
          (long)CLR_HALF_SUBPIXELS * CLR_SETUP_LONG(sum) - CLR_SETUP_LONG(bias);
 }
 
-/* triangle_polygon and make_piece for the lanes of `valid` (-1) that need no clipping, of
- * objects `object` with cull_back (-1) per lane, in a view of size (size.x, size.y) leaving
- * out object size.z: the record of each lane whose one piece is drawn (r->drawn), the lanes
- * that need clipping (r->to_clip, for triangle_polygon), and the empty box everywhere else. */
-static inline void setup_lane_records_of(const setup_lane_corners *c, setup_int object, setup_int cull_back,
-                                         setup_int valid, int4 size, setup_lane_records *r)
+/* triangle_polygon and make_piece up to the box, for the lanes of `valid` (-1) that need no
+ * clipping, of objects `object` with cull_back (-1) per lane, in a view of size (size.x, size.y)
+ * leaving out object size.z: which lanes' one piece is drawn (r->drawn) and its box, the lanes
+ * that need clipping (r->to_clip, for triangle_polygon), and the empty box everywhere else.
+ * Where no lane is drawn (a mesh's back faces, which snapping culls, are most lanes) the caller
+ * needs nothing more: the edges and the depth plane are setup_lane_edges_of's, whose fields
+ * this leaves unset where no lane is on the fast path. */
+static inline void setup_lane_boxes_of(const setup_lane_corners *c, setup_int object, setup_int cull_back,
+                                       setup_int valid, int4 size, setup_lane_records *r)
 {
     setup_float det = c->x0 * (c->y1 * c->w2 - c->w1 * c->y2) - c->x1 * (c->y0 * c->w2 - c->w0 * c->y2) +
                      c->x2 * (c->y0 * c->w1 - c->w0 * c->y1);
@@ -412,6 +430,17 @@ static inline void setup_lane_records_of(const setup_lane_corners *c, setup_int 
     setup_int back = cull_back & unclipped & clearly_back_lanes(c, det, (float)size.x, (float)size.y);
     setup_int fast = kept & unclipped & ~back;
     r->to_clip = kept & ~unclipped;
+    r->fast = fast;
+    if (!any(fast)) {
+        /* Every lane culled (outside the frustum, clearly back) or left to the clipping path:
+         * nothing to project or snap. */
+        r->drawn = 0;
+        r->x0 = CLR_MAX_VIEWPORT;
+        r->y0 = CLR_MAX_VIEWPORT;
+        r->x1 = -1;
+        r->y1 = -1;
+        return;
+    }
 
     /* Lanes off the fast path project a harmless point: no lane converts an infinity or a NaN
      * to an integer. */
@@ -437,14 +466,7 @@ static inline void setup_lane_records_of(const setup_lane_corners *c, setup_int 
     setup_long area_nonzero_long = area != 0, area_positive_long = area > 0, flip_long = area < 0;
     setup_int area_nonzero = CLR_SETUP_MASK(area_nonzero_long);
     setup_int area_positive = CLR_SETUP_MASK(area_positive_long);
-    /* Oriented so that the inside is E >= 0 on every edge: v1 and v2 swapped where area < 0. */
-    setup_int flip = CLR_SETUP_MASK(flip_long);
-    setup_int ux1 = flip ? vx2 : vx1, uy1 = flip ? vy2 : vy1;
-    setup_int ux2 = flip ? vx1 : vx2, uy2 = flip ? vy1 : vy2;
-    /* Edge k runs from vertex k+1 to k+2. */
-    edge_lanes(ux1, uy1, ux2, uy2, &r->a0, &r->b0, &r->c0);
-    edge_lanes(ux2, uy2, vx0, vy0, &r->a1, &r->b1, &r->c1);
-    edge_lanes(vx0, vy0, ux1, uy1, &r->a2, &r->b2, &r->c2);
+    r->flip = CLR_SETUP_MASK(flip_long);
     /* Pixels whose centre lies inside the snapped bounding box (one more each way with
      * multisampling, as in make_piece). */
     setup_int lo_x = CLR_MIN(CLR_MIN(vx0, vx1), vx2) - CLR_HALF_SUBPIXELS;
@@ -468,7 +490,35 @@ static inline void setup_lane_records_of(const setup_lane_corners *c, setup_int 
     r->y0 = r->drawn ? by0 : CLR_MAX_VIEWPORT;
     r->x1 = r->drawn ? bx1 : -1;
     r->y1 = r->drawn ? by1 : -1;
+    r->det = det;
+    r->vx0 = vx0;
+    r->vy0 = vy0;
+    r->vx1 = vx1;
+    r->vy1 = vy1;
+    r->vx2 = vx2;
+    r->vy2 = vy2;
+}
 
+/* make_piece's edges and triangle_polygon's depth plane for the lanes setup_lane_boxes_of left
+ * in r (the corners c it was given), where some lane is drawn: meaningful where r->drawn,
+ * harmless elsewhere. */
+static inline void setup_lane_edges_of(const setup_lane_corners *c, int4 size, setup_lane_records *r)
+{
+    /* Oriented so that the inside is E >= 0 on every edge: v1 and v2 swapped where area < 0. */
+    setup_int flip = r->flip;
+    setup_int ux1 = flip ? r->vx2 : r->vx1, uy1 = flip ? r->vy2 : r->vy1;
+    setup_int ux2 = flip ? r->vx1 : r->vx2, uy2 = flip ? r->vy1 : r->vy2;
+    /* Edge k runs from vertex k+1 to k+2. */
+    edge_lanes(ux1, uy1, ux2, uy2, &r->a0, &r->b0, &r->c0);
+    edge_lanes(ux2, uy2, r->vx0, r->vy0, &r->a1, &r->b1, &r->c1);
+    edge_lanes(r->vx0, r->vy0, ux1, uy1, &r->a2, &r->b2, &r->c2);
+
+    /* The fast lanes' corners, as setup_lane_boxes_of projected them. */
+    setup_int fast = r->fast;
+    setup_float x0 = fast ? c->x0 : 0.0f, y0 = fast ? c->y0 : 0.0f, w0 = fast ? c->w0 : 1.0f;
+    setup_float x1 = fast ? c->x1 : 0.0f, y1 = fast ? c->y1 : 0.0f, w1 = fast ? c->w1 : 1.0f;
+    setup_float x2 = fast ? c->x2 : 0.0f, y2 = fast ? c->y2 : 0.0f, w2 = fast ? c->w2 : 1.0f;
+    setup_float det = r->det;
     /* 1/w over the triangle as a plane in pixel coordinates (triangle_polygon): the columns'
      * cross products (x, y, w)_1 x (x, y, w)_2 + ... summed component by component, over det. */
     setup_float ex = ((y1 * w2 - w1 * y2) + (y2 * w0 - w2 * y0)) + (y0 * w1 - w0 * y1);
