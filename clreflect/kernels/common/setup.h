@@ -427,7 +427,12 @@ static inline void setup_lane_boxes_of(const setup_lane_corners *c, setup_int ob
     setup_int unclipped = inside_clip_planes_lanes(c->x0, c->y0, c->z0, c->w0, guard_x, guard_y) &
                          inside_clip_planes_lanes(c->x1, c->y1, c->z1, c->w1, guard_x, guard_y) &
                          inside_clip_planes_lanes(c->x2, c->y2, c->z2, c->w2, guard_x, guard_y);
-    setup_int back = cull_back & unclipped & clearly_back_lanes(c, det, (float)size.x, (float)size.y);
+    /* clearly_back needs det < 0 (its area bound is below -det): where no kept lane that culls back
+     * faces has one (a mesh's front faces, a cube face's triangles off its frustum) it is skipped. */
+    setup_int may_be_back = kept & cull_back & unclipped & (det < 0.0f);
+    setup_int back = 0;
+    if (any(may_be_back))
+        back = cull_back & unclipped & clearly_back_lanes(c, det, (float)size.x, (float)size.y);
     setup_int fast = kept & unclipped & ~back;
     r->to_clip = kept & ~unclipped;
     r->fast = fast;
