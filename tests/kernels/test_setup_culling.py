@@ -7,6 +7,7 @@ inside it to it alone. Culled on the float determinant it left a hole through cl
 NumPy int64 evaluation of the snapped edge functions with the top-left rule."""
 
 import numpy as np
+import pytest
 
 from clreflect import Material, Object, Scene
 from clreflect.scene.model import Mesh
@@ -186,5 +187,48 @@ def test04_the_early_back_face_exit_keeps_every_record_the_snapped_area_keeps(re
     assert (areas > 0).sum() > 100 and (np.abs(areas) < 4 * SUBPIXELS).sum() > 100, "too few back faces or slivers"
     renderer.render(Scene(camera, (Object(mesh),)))
     boxes = renderer.pipeline.read_record_boxes(n)
+    kept = boxes[:, 0] <= boxes[:, 2]
+    assert np.array_equal(kept, want), np.flatnonzero(kept != want)[:10]
+
+
+@pytest.mark.parametrize("path", ["fitted", "scalar"])
+def test05_tiny_tilted_back_faces_keep_the_records_of_the_snapped_area(renderer, renderer_of, path):
+    """The early exit's bound of the determinant's rounding (CLR_DET_ROUNDING, 3.3 times the
+    float error) where it matters: triangles of a fraction of a pixel to a few pixels, tilted in
+    depth, whose determinant is a small difference of large terms (a fine mesh's back faces, the
+    mirror ball's of `heavy`). Half wound each way; the record of a triangle is kept exactly where
+    its snapped area is front-facing and its snapped box holds a pixel centre (float64 oracle),
+    on the lane path (fitted) and the scalar path. Fails with the bound below the rounding it
+    bounds (CLR_DET_ROUNDING -1e-4: front faces culled)."""
+    from clreflect import RenderSettings
+
+    r = renderer if path == "fitted" else renderer_of(RenderSettings())
+    rng = np.random.default_rng(187)
+    w, h, n = 64, 48, 1500
+    camera = pixel_camera(w, h)
+    a = rng.uniform(2, [w - 2, h - 2], (n, 2))
+    size = np.exp(rng.uniform(np.log(0.3), np.log(4.0), (n, 1)))
+    screen = a[:, None, :] + size[:, None] * rng.normal(size=(n, 3, 2))
+    screen = away_from_ties(screen.reshape(-1, 2))
+    # Along each corner's eye ray, up to 30 units behind or 20 in front of the z = 0 plane: the
+    # same screen points on triangles tilted in depth.
+    eye = np.asarray(camera.position)
+    on_plane = np.c_[screen[:, 0], -screen[:, 1], np.zeros(len(screen))]
+    depth = rng.uniform(-20.0, 30.0, (len(screen), 1))
+    positions = eye + (on_plane - eye) * (1.0 + depth / eye[2])
+    faces = np.arange(3 * n).reshape(n, 3)
+    mesh = Mesh(positions, np.tile((0, 0, 1.0), (3 * n, 1)), np.zeros((3 * n, 2)), faces, "tiny")
+    v, _ = snapped(camera, positions)
+    want = []
+    for f in faces:
+        lo, hi = v[f].min(0) - SUBPIXELS // 2, v[f].max(0) - SUBPIXELS // 2
+        x0, y0 = np.maximum(-((-lo) // SUBPIXELS), 0)
+        x1, y1 = np.minimum(hi // SUBPIXELS, (w - 1, h - 1))
+        want.append(twice_area(v[f]) < 0 and x0 <= x1 and y0 <= y1)
+    want = np.array(want)
+    areas = np.array([twice_area(v[f]) for f in faces])
+    assert (areas > 0).sum() > 500 and want.sum() > 300, "too few back faces or drawn front faces"
+    r.render(Scene(camera, (Object(mesh),)))
+    boxes = r.pipeline.read_record_boxes(n)
     kept = boxes[:, 0] <= boxes[:, 2]
     assert np.array_equal(kept, want), np.flatnonzero(kept != want)[:10]
