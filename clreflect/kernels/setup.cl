@@ -146,14 +146,12 @@ static inline void setup_lanes(int first, int count, int view, int4 size, __glob
     /* The lanes' triangles and corners, gathered (a lane past count repeats the last). */
     int4 t[CLR_SETUP_LANES];
     float4 q0[CLR_SETUP_LANES], q1[CLR_SETUP_LANES], q2[CLR_SETUP_LANES];
-    int cull[CLR_SETUP_LANES];
 #pragma unroll
     for (int i = 0; i < CLR_SETUP_LANES; ++i) {
         t[i] = tris[first + CLR_MIN(i, count - 1)];
         q0[i] = clip[t[i].x];
         q1[i] = clip[t[i].y];
         q2[i] = clip[t[i].z];
-        cull[i] = object_flags[t[i].w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? -1 : 0;
     }
     setup_lane_corners c;
     c.x0 = CLR_SETUP_LANES_FIELD(setup_float, q0, x);
@@ -169,7 +167,17 @@ static inline void setup_lanes(int first, int count, int view, int4 size, __glob
     c.z2 = CLR_SETUP_LANES_FIELD(setup_float, q2, z);
     c.w2 = CLR_SETUP_LANES_FIELD(setup_float, q2, w);
     setup_int object = CLR_SETUP_LANES_FIELD(setup_int, t, w);
-    setup_int cull_back = CLR_SETUP_LANES_OF(setup_int, cull);
+    /* Each lane's object's cull mode: one load where the lanes share one object (most runs). */
+    setup_int cull_back;
+    if (all(object == (setup_int)(t[0].w))) {
+        cull_back = (setup_int)(object_flags[t[0].w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? -1 : 0);
+    } else {
+        int cull[CLR_SETUP_LANES];
+#pragma unroll
+        for (int i = 0; i < CLR_SETUP_LANES; ++i)
+            cull[i] = object_flags[t[i].w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? -1 : 0;
+        cull_back = CLR_SETUP_LANES_OF(setup_int, cull);
+    }
 
     setup_lane_records r;
     setup_lane_boxes_of(&c, object, cull_back, CLR_SETUP_LANES_INDEX < count, size, &r);
