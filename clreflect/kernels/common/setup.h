@@ -112,7 +112,8 @@ static inline int clearly_back(float4 c0, float4 c1, float4 c2, float det, float
                   height * difference_bound(c1.y * c0.w, c0.y * c1.w);
     float edge2 = width * difference_bound(c2.x * c0.w, c0.x * c2.w) +
                   height * difference_bound(c2.y * c0.w, c0.y * c2.w);
-    float area = (-det - CLR_DET_ROUNDING * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
+    float area =
+        (-det - CLR_DET_ROUNDING * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
     float slack = 1.001f * ((float)CLR_SUBPIXELS * CLR_SNAP_SLACK * (c2.w * edge1 + c1.w * edge2) +
                             8.0f * CLR_SNAP_SLACK * CLR_SNAP_SLACK * w012);
     return w012 > 0.0f && area > slack;
@@ -374,7 +375,8 @@ static inline setup_int clearly_back_lanes(const setup_lane_corners *c, setup_fl
                        height * difference_bound_lanes(c->y1 * c->w0, c->y0 * c->w1);
     setup_float edge2 = width * difference_bound_lanes(c->x2 * c->w0, c->x0 * c->w2) +
                        height * difference_bound_lanes(c->y2 * c->w0, c->y0 * c->w2);
-    setup_float area = (-det - CLR_DET_ROUNDING * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
+    setup_float area =
+        (-det - CLR_DET_ROUNDING * det_abs) * (0.25f * (float)(CLR_SUBPIXELS * CLR_SUBPIXELS)) * width * height;
     setup_float slack = 1.001f * ((float)CLR_SUBPIXELS * CLR_SNAP_SLACK * (c->w2 * edge1 + c->w1 * edge2) +
                                  8.0f * CLR_SNAP_SLACK * CLR_SNAP_SLACK * w012);
     return (w012 > 0.0f) & (area > slack);
