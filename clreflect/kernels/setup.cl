@@ -127,9 +127,10 @@ static inline void setup_triangle(int tri, int view, int4 size, __global const i
 
 #if CLR_SETUP_LANES > 1
 /* Triangles first .. first + count - 1 (count <= CLR_SETUP_LANES) of one view as lane vectors
- * (common/setup.h setup_lane_records_of): every decision a mask, every record computed for all
- * lanes at once, then stored lane by lane; the lanes that need clipping (rare: the near plane,
- * the guard band) go through setup_triangle afterwards. Lanes past count are not stored.
+ * (common/setup.h setup_lane_boxes_of, then setup_lane_edges_of where a lane is drawn): every
+ * decision a mask, every record computed for all lanes at once, then stored lane by lane; the
+ * lanes that need clipping (rare: the near plane, the guard band) go through setup_triangle
+ * afterwards. Lanes past count are not stored.
  * setup_empty[item] is 1 where this work-item's slots already hold the empty box (it found them
  * all empty when last launched, and only it writes them): while they stay empty (as a mesh's
  * back faces and a cube face's off-view triangles do frame after frame) it stores nothing. */
@@ -145,14 +146,12 @@ static inline void setup_lanes(int first, int count, int view, int4 size, __glob
     /* The lanes' triangles and corners, gathered (a lane past count repeats the last). */
     int4 t[CLR_SETUP_LANES];
     float4 q0[CLR_SETUP_LANES], q1[CLR_SETUP_LANES], q2[CLR_SETUP_LANES];
-    int cull[CLR_SETUP_LANES];
 #pragma unroll
     for (int i = 0; i < CLR_SETUP_LANES; ++i) {
         t[i] = tris[first + CLR_MIN(i, count - 1)];
         q0[i] = clip[t[i].x];
         q1[i] = clip[t[i].y];
         q2[i] = clip[t[i].z];
-        cull[i] = object_flags[t[i].w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? -1 : 0;
     }
     setup_lane_corners c;
     c.x0 = CLR_SETUP_LANES_FIELD(setup_float, q0, x);
@@ -168,16 +167,35 @@ static inline void setup_lanes(int first, int count, int view, int4 size, __glob
     c.z2 = CLR_SETUP_LANES_FIELD(setup_float, q2, z);
     c.w2 = CLR_SETUP_LANES_FIELD(setup_float, q2, w);
     setup_int object = CLR_SETUP_LANES_FIELD(setup_int, t, w);
-    setup_int cull_back = CLR_SETUP_LANES_OF(setup_int, cull);
+    /* Each lane's object's cull mode: one load where the lanes share one object (most runs). */
+    setup_int cull_back;
+    if (all(object == (setup_int)(t[0].w))) {
+        cull_back = (setup_int)(object_flags[t[0].w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? -1 : 0);
+    } else {
+        int cull[CLR_SETUP_LANES];
+#pragma unroll
+        for (int i = 0; i < CLR_SETUP_LANES; ++i)
+            cull[i] = object_flags[t[i].w * CLR_OFL_ROWS + CLR_OFL_SHADING].y == CLR_CULL_BACK ? -1 : 0;
+        cull_back = CLR_SETUP_LANES_OF(setup_int, cull);
+    }
 
     setup_lane_records r;
-    setup_lane_records_of(&c, object, cull_back, CLR_SETUP_LANES_INDEX < count, size, &r);
-    /* No lane drawn or clipped: every slot gets the empty box. */
+    setup_lane_boxes_of(&c, object, cull_back, CLR_SETUP_LANES_INDEX < count, size, &r);
+    /* No lane drawn or clipped: every slot gets the empty box, and nothing else is needed. */
     int all_empty = !any(r.drawn | r.to_clip);
     if (all_empty != known_empty)
         setup_empty[item] = all_empty;
-    if (all_empty && known_empty)
+    if (all_empty) {
+        if (!known_empty) {
+            int slot0 = view * num_tris + first;
+            for (int i = 0; i < CLR_SETUP_LANES; ++i)
+                if (i < count)
+                    write_empty(rec_bbox, slot0 + i);
+        }
         return;
+    }
+    if (any(r.drawn))
+        setup_lane_edges_of(&c, size, &r);
 
     /* Stored lane by lane: every slot's box (empty where nothing is drawn), the other four
      * streams where a piece is. */
