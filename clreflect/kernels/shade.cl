@@ -161,17 +161,10 @@ void shade_pixels(__global const int *restrict vis_id,
     lane_ints ids = load_run_ids(vis_id, 0, at);
     lane_floats c_r, c_g, c_b, dist;
     lane_ints traced = {(lane_int)(0)};
-    if (colors) {
-        shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)), (lane_float)(1.0f),
-                     views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs,
-                     objects, object_flags, lights, num_lights, tex_table, texels, tex_mips, env_texels, env_size,
-                     cube_texels, cube_mips, stats, reflect, &traced, &c_r, &c_g, &c_b, &dist);
-    } else {
-        dist.v = distance_run_at(ids, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)),
-                                 views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world,
-                                 uvs);
-        c_r.v = c_g.v = c_b.v = (lane_float)(0.0f);
-    }
+    shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)), (lane_float)(1.0f),
+                 views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs, objects,
+                 object_flags, lights, num_lights, tex_table, texels, tex_mips, env_texels, env_size, cube_texels,
+                 cube_mips, stats, reflect, colors, &traced, &c_r, &c_g, &c_b, &dist);
     /* The pixels reflect.cl traces (the main view only: cube faces reflect nothing). */
     if (lanes_any(traced.v != 0)) {
         for (int l = 0; l < CLR_SHADE_LANES; ++l) {

@@ -458,7 +458,7 @@ static inline void shade_unit(int unit, __global const int4 *restrict tile_info,
                 shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)),
                              (lane_float)(1.0f), views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts,
                              pos_world, nrm_world, uvs, objects, object_flags, lights, num_lights, tex_table, texels,
-                             texels, env_texels, env_size, cube_texels, cube_texels, stats, reflect, &traced, &c_r,
+                             texels, env_texels, env_size, cube_texels, cube_texels, stats, reflect, 1, &traced, &c_r,
                              &c_g, &c_b, &dist);
                 int first = at.row + at.x0;
                 for (int l = 0; l < CLR_SHADE_LANES; ++l) {

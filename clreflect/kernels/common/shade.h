@@ -327,8 +327,9 @@ CLR_PHASE lane_ints load_run_ids(__global const int *restrict src, int offset, r
 }
 
 /* One triangle round: triangle `id`'s corners, and in the lanes of `mine` its unnormalized
- * perspective-correct barycentrics at (nx, ny) and the attributes they weight, added to `sums`
- * (a constant `mine` of all lanes folds the selects away). */
+ * perspective-correct barycentrics at (nx, ny) and the attributes they weight, added to `sums`.
+ * Called once (triangle_rounds' loop), so that it is inlined: a call kept the sums in memory and
+ * the selects of an all-lanes `mine`. */
 static inline void triangle_round(surface_sums *sums, int id, lane_int mine, lane_float nx, lane_float ny,
                                   __global const int4 *restrict tris, __global const float4 *restrict clip,
                                   __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
@@ -375,16 +376,17 @@ static inline void triangle_round(surface_sums *sums, int id, lane_int mine, lan
  * The rounds are the lanes after lane 0 where a run of one id starts: a row crosses a triangle
  * once, so the runs are its distinct triangles (one split by an occluder is taken twice, with
  * the same result). Rounds go from start to start without waiting on the previous round, so
- * that the rounds of small triangles overlap; the first takes lane 0 without waiting for the
- * starts. A group under one triangle (no start after lane 0) takes its round alone, without
- * lane selects. (nx, ny): each lane's shading position in NDC (one ny for a row of pixel
- * centres). */
+ * that the rounds of small triangles overlap. The first round takes lane 0's triangle into
+ * every lane, without waiting for the starts: each later run's round replaces its own lanes,
+ * and background lanes keep the first triangle's sums, which nothing shown reads (their colour
+ * is the background's, their distance 1/far, their texture taps and reflections are their own
+ * lanes'). A group under one triangle (most) so takes one round and no further step. (nx, ny):
+ * each lane's shading position in NDC (one ny for a row of pixel centres). */
 CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, lane_float ny, __global const int4 *restrict tris,
                                        __global const float4 *restrict clip, __global const float4 *restrict pos_world,
                                        __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
 {
     int starts = lanes_bits(ids.v != lanes_shift_up(ids.v)) & ~1;
-    int same_tri = starts == 0;
     lane_float zero = (lane_float)(0.0f);
     surface_sums sums;
     sums.p_sum = lv(zero, zero, zero);
@@ -396,23 +398,20 @@ CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, lane_float 
     sums.obj_first = -1;
     sums.one_object = 1;
     sums.background = 0;
-    if (same_tri && ids.s[0] >= 0) {
-        /* One triangle under every lane (most groups): its round without lane selects. */
-        triangle_round(&sums, ids.s[0], (lane_int)(-1), nx, ny, tris, clip, pos_world, nrm_world, uvs);
-        return sums;
-    }
+    lane_int mine = (lane_int)(-1);
     int first = 0;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
         int id = ids.s[first];
         if (id < 0) {
             sums.background = 1;
         } else {
-            triangle_round(&sums, id, ids.v == id, nx, ny, tris, clip, pos_world, nrm_world, uvs);
+            triangle_round(&sums, id, mine, nx, ny, tris, clip, pos_world, nrm_world, uvs);
         }
         if (starts == 0)
             break;
         first = lowest_bit(starts);
         starts &= starts - 1;
+        mine = ids.v == ids.s[first];
     }
     if (sums.background) {
         sums.obj_first = CLR_MAX(sums.obj_first, 0);
@@ -576,7 +575,11 @@ CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, lane_float ny, int
  * traces (their colour is C_lit alone): CLR_TRACE_RAY for every pixel of a traced reflector
  * and those a hybrid one's cube map cannot answer, CLR_TRACE_HINT + the cube-map texel the
  * march stopped at for a hybrid one's others; 0 where the caller traces nothing (the samples
- * stage's extra samples), which then counts nothing either. */
+ * stage's extra samples), which then counts nothing either.
+ * colors == 0 (a view whose colours nothing reads: the cube faces of a hybrid reflector, whose
+ * march reads their distances and whose hints their ids): phase 2 and each lane's distance
+ * from the eye alone, as object_rounds computes it (eye_distance_lanes); rgb 0. One function
+ * for both, so that the triangle rounds have one call site and are inlined. */
 CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float nx, lane_float ny,
                             lane_float footprint, __global const float4 *restrict view_rows,
                             __global const int4 *restrict tris, __global const float4 *restrict clip,
@@ -588,10 +591,18 @@ CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float n
                             __global const float4 *restrict env_texels, int env_size,
                             __global const float4 *restrict cube_texels,
                             __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
-                            lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b,
+                            int colors, lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b,
                             lane_floats *dist)
 {
     surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
+    if (!colors) {
+        lane_int hit = ids.v >= 0;
+        lane_float inv_sum = lane_recip(hit ? sums.b_sum : (lane_float)(1.0f));
+        lane_vec3 v;
+        dist->v = eye_distance_lanes(lv_scale(sums.p_sum, inv_sum), view_rows[CLR_VIEW_EYE], hit, &v);
+        c_r->v = c_g->v = c_b->v = (lane_float)(0.0f);
+        return;
+    }
 #ifdef CLR_CUBE_TRILINEAR
     sums.cone = reflect ? footprint * reflection_cone_lanes(ids, sums.n_sum, tris, clip, nrm_world, size.x,
                                                             size.y, view_rows[CLR_VIEW_PROJ].y)
@@ -612,22 +623,6 @@ CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float n
     c_b->v = color.z;
     if (sums.background)
         background_lanes(ids, nx, ny, at.num_lanes, view_rows, env_texels, env_size, c_r, c_g, c_b);
-}
-
-/* Phase 2 and the distances alone, for a view whose colours nothing reads (the cube faces of a
- * hybrid reflector, whose march reads their distances and whose hints their ids): each lane's
- * distance from the eye, as object_rounds computes it (eye_distance_lanes). */
-CLR_PHASE lane_float distance_run_at(lane_ints ids, lane_float nx, lane_float ny,
-                                     __global const float4 *restrict view_rows, __global const int4 *restrict tris,
-                                     __global const float4 *restrict clip, __global const float4 *restrict pos_world,
-                                     __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
-{
-    surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
-    float4 eye = view_rows[CLR_VIEW_EYE];
-    lane_int hit = ids.v >= 0;
-    lane_float inv_sum = lane_recip(hit ? sums.b_sum : (lane_float)(1.0f));
-    lane_vec3 v;
-    return eye_distance_lanes(lv_scale(sums.p_sum, inv_sum), eye, hit, &v);
 }
 
 /* Pixel centres in NDC (where shade.cl and stream.cl shade their runs): the column (exact as a
