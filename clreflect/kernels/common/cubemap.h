@@ -168,14 +168,16 @@ static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restri
     lane_floats dx = {d.x}, dy = {d.y}, dz = {d.z};
     float4 c[CLR_SHADE_LANES];
     /* Every lane's two texel rows prefetched before the first blend (where the host enables
-     * prefetches, common/target.h): the ball's reflections read the whole map, and its lanes'
-     * misses then overlap instead of each lane's blend waiting on its own (lanes off their
-     * face prefetch their row's texel 0). */
+     * prefetches, common/target.h): the mirror ball's taps miss the cache (its reflections
+     * read the whole map), and the blends then wait on misses already in flight (lanes off
+     * their face prefetch texel 0). */
+#if CLR_PREFETCH_AHEAD > 0
     lane_ints below = {inside.v ? at.v - size : at.v};
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         CLR_PREFETCH_READ(texels + at.s[l]);
         CLR_PREFETCH_READ(texels + below.s[l]);
     }
+#endif
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         if (inside.s[l]) {
             /* Addressed from one pointer per lane: the row below is a fixed offset from it. */
