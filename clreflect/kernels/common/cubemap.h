@@ -151,8 +151,10 @@ static inline lane_vec3 sample_cube_nearest_lanes(__global const float4 *restric
 
 /* Per lane: the rgb of `sample_cube_bilinear`. Weights and texel addresses are lane
  * vectors; lanes whose taps leave their face (a texel-wide rim along each face's edges)
- * take the scalar path with its cross-face taps. */
-static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+ * take the scalar path with its cross-face taps. Out of line on a CPU (common/target.h): in
+ * shade.cl only reflective groups of the main view take it, and inlined its lane arrays grew
+ * every work-item's frame (shade 0.91-0.95 x with it out of line, row 178). */
+CLR_OUT_OF_LINE static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
 {
     lane_float s, t;
     lane_int face = cube_face_st_lanes(d, &s, &t);
@@ -167,17 +169,6 @@ static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restri
                 w11 = {fx * fy};
     lane_floats dx = {d.x}, dy = {d.y}, dz = {d.z};
     float4 c[CLR_SHADE_LANES];
-    /* Every lane's two texel rows prefetched before the first blend (where the host enables
-     * prefetches, common/target.h): the mirror ball's taps miss the cache (its reflections
-     * read the whole map), and the blends then wait on misses already in flight (lanes off
-     * their face prefetch texel 0). */
-#if CLR_PREFETCH_AHEAD > 0
-    lane_ints below = {inside.v ? at.v - size : at.v};
-    for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-        CLR_PREFETCH_READ(texels + at.s[l]);
-        CLR_PREFETCH_READ(texels + below.s[l]);
-    }
-#endif
     for (int l = 0; l < CLR_SHADE_LANES; ++l) {
         if (inside.s[l]) {
             /* Addressed from one pointer per lane: the row below is a fixed offset from it. */

@@ -19,6 +19,14 @@
  *                        lanes_lookup: AVX2's vpermps at 8 lanes (16 lanes as two halves),
  *                        AVX-512F's at 16, AVX's vpermilvarps at 4, where the compiler
  *                        targets those extensions (docs/performance.md, row 130).
+ *   CLR_OUT_OF_LINE      where the host sets CLR_PREFETCH_AHEAD (PoCL's CPU device): a
+ *                        function kept as a call (noinline); else nothing, as FPGA and GPU
+ *                        compilers inline every function. PoCL gives every private array of
+ *                        a kernel function one copy per work-item of the group, so that a
+ *                        rarely taken path's arrays and vectors, inlined, grow every work-
+ *                        item's frame; out of line they live in the callee's frame, once
+ *                        (docs/performance.md, row 178). Lane vectors passed to such a
+ *                        function must be at most the native width (no ABI warnings).
  *
  * The estimates are written per width (4, 8, 16 floats) as macros, so that no vector wider
  * than the hardware's crosses a function call. Macros evaluate their argument more than once:
@@ -40,6 +48,12 @@
 #else
 #define CLR_PREFETCH_READ(p) ((void)0)
 #define CLR_PREFETCH_WRITE(p) ((void)0)
+#endif
+
+#if CLR_PREFETCH_AHEAD > 0
+#define CLR_OUT_OF_LINE __attribute__((noinline))
+#else
+#define CLR_OUT_OF_LINE
 #endif
 
 #if CLR_ESTIMATES < 0 || CLR_ESTIMATES > 2
