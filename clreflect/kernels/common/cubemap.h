@@ -151,8 +151,10 @@ static inline lane_vec3 sample_cube_nearest_lanes(__global const float4 *restric
 
 /* Per lane: the rgb of `sample_cube_bilinear`. Weights and texel addresses are lane
  * vectors; lanes whose taps leave their face (a texel-wide rim along each face's edges)
- * take the scalar path with its cross-face taps. */
-static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
+ * take the scalar path with its cross-face taps. Out of line on a CPU (common/target.h): in
+ * shade.cl only reflective groups of the main view take it, and inlined its lane arrays grew
+ * every work-item's frame (shade 0.91-0.95 x with it out of line, row 178). */
+CLR_OUT_OF_LINE static inline lane_vec3 sample_cube_bilinear_lanes(__global const float4 *restrict texels, int size, lane_vec3 d)
 {
     lane_float s, t;
     lane_int face = cube_face_st_lanes(d, &s, &t);
