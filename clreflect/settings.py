@@ -26,10 +26,6 @@ class RenderSettings:
     subpixel_bits : fixed-point snapping precision of the rasterizer (2..4; with the 8192-pixel
         viewport and guard band, more bits could overflow the 32-bit in-tile edge steps).
     shade_lanes : pixels one shade work-item processes as one vector (4, 8 or 16).
-    shade_runs : runs of shade_lanes pixels one shade work-item shades one after another along
-        its row (1, 2 or 4): what a run pays whatever its lanes (the first triangle's corners
-        where a run starts on the last one's, the work-item loop) is paid once per
-        shade_lanes * shade_runs pixels; the image is the same for every value.
     setup_lanes : triangles one setup work-item takes as lane vectors (4, 8 or 16), or 1: one
         triangle at a time, the scalar reference path (a setup work-group covers
         wg_setup * setup_lanes triangles; the records are the same at every width).
@@ -88,7 +84,6 @@ class RenderSettings:
     bin_chunk_log2: int = 6
     subpixel_bits: int = 4
     shade_lanes: int = 16
-    shade_runs: int = 1
     setup_lanes: int = 1
     vertex_lanes: int = 1
     wg_vertex: int = 64
@@ -152,8 +147,6 @@ class RenderSettings:
                 raise SceneError(f"settings.{name}: must be a power of two, got {value}")
         if self.shade_lanes not in (4, 8, 16):
             raise SceneError(f"settings.shade_lanes: must be 4, 8 or 16, got {self.shade_lanes!r}")
-        if self.shade_runs not in (1, 2, 4) or isinstance(self.shade_runs, bool):
-            raise SceneError(f"settings.shade_runs: must be 1, 2 or 4, got {self.shade_runs!r}")
         if self.setup_lanes not in (1, 4, 8, 16):
             raise SceneError(f"settings.setup_lanes: must be 1, 4, 8 or 16, got {self.setup_lanes!r}")
         if self.vertex_lanes not in (1, 4, 8, 16):

@@ -45,7 +45,6 @@ MACRO_DOC = {
     "CLR_WG_RASTER": "required work-group size of raster_tiles (raster.cl)",
     "CLR_WG_SHADE": "required work-group size of shade_pixels, along x (shade.cl)",
     "CLR_SHADE_LANES": "pixels of a row one shade work-item processes as one vector: 4, 8 or 16 (shade.cl)",
-    "CLR_SHADE_RUNS": "runs of CLR_SHADE_LANES pixels one shade work-item shades in turn: 1, 2 or 4 (shade.cl)",
     "CLR_WG_OUTPUT": "required work-group size of encode_output (output.cl)",
     "CLR_WG_MIP": "required work-group size of build_cube_mip (cubemip.cl)",
     "CLR_SAMPLES": "samples per main-view pixel: 1, 4 or 8 (samples.cl, setup.cl)",

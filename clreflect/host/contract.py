@@ -1323,7 +1323,6 @@ KNOBS = (
     Knob("CLR_GUARD_BAND", "8192", ("common/fixed.h",), host="fixed; with CLR_MAX_VIEWPORT bounds the edge values"),
     Knob("CLR_WG_SHADE", "2", ("shade.cl", "samples.cl"), "wg_shade"),
     Knob("CLR_SHADE_LANES", "16", ("common/lanes.h",), "shade_lanes"),
-    Knob("CLR_SHADE_RUNS", "1", ("shade.cl",), "shade_runs"),
     Knob("CLR_MAX_LIGHTS", "16", ("common/shade.h",), host="scene.model.MAX_LIGHTS"),
     Knob("CLR_MARCH_STEPS", "32", ("common/shade.h",), "march_steps"),
     Knob("CLR_MARCH_REFINE", "4", ("common/shade.h",), "march_refine"),

@@ -13,11 +13,6 @@ The rules (docs/performance.md, "Device-fitted defaults", says why):
 
 - shade_lanes: the native float vector width (4, 8 or 16; 4 below that): a lane vector is one
   register, so that nothing wider than the hardware's vectors crosses a function call.
-- shade_runs: on a CPU 16 / shade_lanes runs per work-item (AVX-512 1, AVX2 2, SSE 4), so that
-  every class shades 16 pixels a work-item: a run's lane-independent work (the triangle's
-  corners and plane coefficients, which the next run reuses where it starts on the same
-  triangle, PoCL's work-item loop) is paid once per 16 pixels, without vectors wider than the
-  native one. Non-CPU devices: 1 (their work-items are the parallelism).
 - setup_lanes: on a CPU the native float vector width too (triangles set up as lane vectors:
   PoCL does not vectorize across work-items, so a work-item of one triangle runs scalar code
   and data-dependent branches); wg_setup then 64 / setup_lanes work-items, so that a group
@@ -179,7 +174,6 @@ def fitted_knobs(profile: DeviceProfile) -> dict:
             "wg_bin": 1,
             "wg_raster": 8,
             "wg_shade": wg_shade,
-            "shade_runs": 16 // lanes,
             "wg_output": 64,
         }
     else:
@@ -195,7 +189,6 @@ def fitted_knobs(profile: DeviceProfile) -> dict:
             "wg_bin": 1,
             "wg_raster": group,
             "wg_shade": group,
-            "shade_runs": 1,
             "wg_output": group,
         }
     return {"shade_lanes": lanes, "tile_log2": 4 if profile.native_int_width >= 8 else 3, **groups}

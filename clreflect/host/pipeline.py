@@ -82,7 +82,7 @@ class Pipeline:
         self.setup = SetupStage(program("setup"), s.wg_setup)
         self.bin = BinStage(program("bin"), s.wg_bin, s.wg_bound, s.bin_chunk_log2)
         self.raster = RasterStage(program("raster"), s.wg_raster)
-        self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes * s.shade_runs)
+        self.shade = ShadeStage(program("shade"), s.wg_shade, s.shade_lanes)
         self.output = OutputStage(program("output"), s.wg_output)
         # The ray-tracing stages build on the first scene that traces (most never do).
         self._program = program

@@ -60,7 +60,6 @@ def build_options(settings: RenderSettings) -> tuple:
         f"-DCLR_BIN_CHUNK_LOG2={s.bin_chunk_log2}",
         f"-DCLR_SUBPIXEL_BITS={s.subpixel_bits}",
         f"-DCLR_SHADE_LANES={s.shade_lanes}",
-        f"-DCLR_SHADE_RUNS={s.shade_runs}",
         f"-DCLR_WG_VERTEX={s.wg_vertex}",
         f"-DCLR_VERTEX_LANES={s.vertex_lanes}",
         f"-DCLR_WG_SETUP={s.wg_setup}",

@@ -132,8 +132,8 @@ class RasterStage(Stage):
 
 
 class ShadeStage(Stage):
-    """Visibility buffer to linear RGB + distance for a run of same-purpose views,
-    `pixels_per_item` neighbouring pixels of a row per work-item (shade_lanes * shade_runs).
+    """Visibility buffer to linear RGB + distance for a run of same-purpose views, `lanes`
+    neighbouring pixels per work-item.
 
     Cube faces (reflect False) write float4 pixels to cube_texels (with colors False the
     distance alone: a hybrid reflector's faces); the main view (reflect True) writes rgb
@@ -143,9 +143,9 @@ class ShadeStage(Stage):
 
     name, kernel_name = "shade", "shade_pixels"
 
-    def __init__(self, program: cl.Program, local_size: int, pixels_per_item: int):
+    def __init__(self, program: cl.Program, local_size: int, lanes: int):
         super().__init__(program, local_size)
-        self.pixels_per_item = pixels_per_item
+        self.lanes = lanes
 
     def enqueue(
         self,
@@ -180,7 +180,7 @@ class ShadeStage(Stage):
             reflect=int(reflect),
             colors=int(colors),
         )
-        return self._enqueue(queue, (-(-width // self.pixels_per_item), height, num_views), args, wait_for)
+        return self._enqueue(queue, (-(-width // self.lanes), height, num_views), args, wait_for)
 
 
 class SamplesStage(Stage):

@@ -231,17 +231,14 @@ void resolve_samples(__global const int *restrict vis_id,
     sum_r.v = (lane_float)(0.0f);
     sum_g.v = sum_r.v;
     sum_b.v = sum_r.v;
-    /* The chunks are all of the main view: a triangle loaded for one serves the next. */
-    triangle_plane last_triangle;
-    last_triangle.id = -1;
     for (int chunk = 0; chunk < CLR_SAMPLES; ++chunk) {
         if (chunk >= chunks)
             break;
         lane_floats c_r, c_g, c_b, dist;
         shade_run_at(job_id[chunk], jobs_at, size, job_x[chunk].v, job_y[chunk].v, lane_sqrt(job_share[chunk].v),
                      views, tris, pos_clip, pos_world, nrm_world, uvs, objects, object_flags, lights, num_lights,
-                     tex_table, texels, tex_mips, env_texels, env_size, cube_texels, cube_mips, stats, 1, 1,
-                     &last_triangle, 0, &c_r, &c_g, &c_b, &dist);
+                     tex_table, texels, tex_mips, env_texels, env_size, cube_texels, cube_mips, stats, 1, 1, 0, &c_r,
+                     &c_g, &c_b, &dist);
         for (int l = 0; l < CLR_SHADE_LANES; ++l) {
             int pixel = job_lane[chunk].s[l];
             float w = job_share[chunk].s[l];

@@ -20,11 +20,10 @@
  *           trace_flag int x main-view pixels of traced and hybrid reflectors (shade leaves
  *           them their C_lit; reflect.cl traces them): CLR_TRACE_RAY, or for a hybrid pixel
  *           the march answered, CLR_TRACE_HINT + the cube-map texel where it stopped
- * NDRange (width / (CLR_SHADE_LANES * CLR_SHADE_RUNS) rounded up, height, n views). With reflect == 0 (cube faces) objects
+ * NDRange (width / CLR_SHADE_LANES rounded up, height, n views). With reflect == 0 (cube faces) objects
  * get their lit colour only; with reflect != 0 (the main view) reflective objects mix in their cube map.
  * colors == 0 (a hybrid reflector's cube faces, whose colours nothing reads): rgb 0, the distance alone.
- * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels a run), CLR_SHADE_RUNS (1: 1, 2 or 4 runs
- *        per work-item), CLR_MAX_LIGHTS (16),
+ * Knobs: CLR_WG_SHADE (2), CLR_SHADE_LANES (16: 4, 8 or 16 pixels per work-item), CLR_MAX_LIGHTS (16),
  *        CLR_MARCH_STEPS (32), CLR_MARCH_REFINE (4), CLR_HYBRID_MARCH_STEPS (16), CLR_HYBRID_MARCH_REFINE (2),
  *        CLR_CUBE_NEAREST (undefined: bilinear reflections), CLR_CUBE_TRILINEAR (defined:
  *        reflections filtered in the cube maps' mip chains, common/shade.h), CLR_TEX_TRILINEAR
@@ -41,14 +40,6 @@
  * 6 KB), so that 8 work-items fill the 48 KB L1 data cache. */
 #ifndef CLR_WG_SHADE
 #define CLR_WG_SHADE 2
-#endif
-
-/* Runs of CLR_SHADE_LANES pixels a work-item shades one after another (1, 2 or 4): what does
- * not scale with the lanes (a run's triangle corners and plane coefficients where the next run
- * starts on the same triangle, PoCL's per-work-item loop) is paid once per
- * CLR_SHADE_LANES * CLR_SHADE_RUNS pixels. */
-#ifndef CLR_SHADE_RUNS
-#define CLR_SHADE_RUNS 1
 #endif
 
 /* Three lane vectors of packed rgb: lane l's channels at s[3 l], s[3 l + 1], s[3 l + 2]. */
@@ -157,35 +148,29 @@ void shade_pixels(__global const int *restrict vis_id,
                   int num_verts, int num_lights, int env_size, int view_first, int out_offset,
                   int reflect, int colors)
 {
+    run_place at;
+    at.x0 = get_global_id(0) * CLR_SHADE_LANES;
+    at.y = get_global_id(1);
     int view = view_first + get_global_id(2);
     int4 size = view_info[view * CLR_VINFO_ROWS + CLR_VINFO_SIZE];
-    run_place at;
-    at.y = get_global_id(1);
+    if (at.x0 >= size.x)
+        return;
     at.row = size.w + at.y * size.x;
-    /* The work-item's runs one after another along the row, each starting with the triangle
-     * the run before ended on where it is the same (one id run across a run's edge). */
-    triangle_plane last_triangle;
-    last_triangle.id = -1;
-    for (int run = 0; run < CLR_SHADE_RUNS; ++run) {
-        at.x0 = (get_global_id(0) * CLR_SHADE_RUNS + run) * CLR_SHADE_LANES;
-        if (at.x0 >= size.x)
-            break;
-        at.num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - at.x0);
-        prefetch_ahead(vis_id, out, rgb, distance, size, at, out_offset, reflect);
-        lane_ints ids = load_run_ids(vis_id, 0, at);
-        lane_floats c_r, c_g, c_b, dist;
-        lane_ints traced = {(lane_int)(0)};
-        shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)), (lane_float)(1.0f),
-                     views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs,
-                     objects, object_flags, lights, num_lights, tex_table, texels, tex_mips, env_texels, env_size,
-                     cube_texels, cube_mips, stats, reflect, colors, &last_triangle, &traced, &c_r, &c_g, &c_b, &dist);
-        /* The pixels reflect.cl traces (the main view only: cube faces reflect nothing). */
-        if (lanes_any(traced.v != 0)) {
-            for (int l = 0; l < CLR_SHADE_LANES; ++l) {
-                if (traced.s[l])
-                    trace_flag[at.row + at.x0 + l] = traced.s[l];
-            }
+    at.num_lanes = CLR_MIN(CLR_SHADE_LANES, size.x - at.x0);
+    prefetch_ahead(vis_id, out, rgb, distance, size, at, out_offset, reflect);
+    lane_ints ids = load_run_ids(vis_id, 0, at);
+    lane_floats c_r, c_g, c_b, dist;
+    lane_ints traced = {(lane_int)(0)};
+    shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)), (lane_float)(1.0f),
+                 views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts, pos_world, nrm_world, uvs, objects,
+                 object_flags, lights, num_lights, tex_table, texels, tex_mips, env_texels, env_size, cube_texels,
+                 cube_mips, stats, reflect, colors, &traced, &c_r, &c_g, &c_b, &dist);
+    /* The pixels reflect.cl traces (the main view only: cube faces reflect nothing). */
+    if (lanes_any(traced.v != 0)) {
+        for (int l = 0; l < CLR_SHADE_LANES; ++l) {
+            if (traced.s[l])
+                trace_flag[at.row + at.x0 + l] = traced.s[l];
         }
-        store_pixels(at, c_r, c_g, c_b, dist, out, out_offset, rgb, distance, reflect);
     }
+    store_pixels(at, c_r, c_g, c_b, dist, out, out_offset, rgb, distance, reflect);
 }

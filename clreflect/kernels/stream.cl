@@ -455,14 +455,11 @@ static inline void shade_unit(int unit, __global const int4 *restrict tile_info,
                  * textures and the cube maps stand in for them, never read. */
                 /* The streaming form has no tracer: the host refuses traced and hybrid reflectors. */
                 lane_ints traced = {(lane_int)(0)};
-                /* The tiles' views differ: no triangle carried from one run to the next. */
-                triangle_plane no_triangle;
-                no_triangle.id = -1;
                 shade_run_at(ids, at, size, run_centres_x(at, size), (lane_float)(run_centre_y(at, size)),
                              (lane_float)(1.0f), views + view * CLR_VIEW_ROWS, tris, pos_clip + view * num_verts,
                              pos_world, nrm_world, uvs, objects, object_flags, lights, num_lights, tex_table, texels,
-                             texels, env_texels, env_size, cube_texels, cube_texels, stats, reflect, 1, &no_triangle,
-                             &traced, &c_r, &c_g, &c_b, &dist);
+                             texels, env_texels, env_size, cube_texels, cube_texels, stats, reflect, 1, &traced, &c_r,
+                             &c_g, &c_b, &dist);
                 int first = at.row + at.x0;
                 for (int l = 0; l < CLR_SHADE_LANES; ++l) {
                     if (l >= at.num_lanes)

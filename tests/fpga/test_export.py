@@ -159,7 +159,6 @@ def test08_macro_docs_and_host_fields_match_build_options():
         "bin_chunk_log2": 3,
         "subpixel_bits": 2,
         "shade_lanes": 4,
-        "shade_runs": 2,
         "setup_lanes": 4,
         "vertex_lanes": 4,
         "wg_vertex": 8,

@@ -326,40 +326,17 @@ CLR_PHASE lane_ints load_run_ids(__global const int *restrict src, int offset, r
     return ids;
 }
 
-/* The part of a triangle's round that does not depend on the lanes and is more than loads: its
- * corners' indices and object (tris[id]) and its barycentrics' plane coefficients over the
- * view's clip space, e_k = (c_k+1 x c_k+2) over (x, y, w) (the y and w parts fold with a row's
- * ny). A work-item keeps the last one of its runs (id -1: none), so that a run starting on the
- * triangle the run before ended on (most runs) takes it as it is. The corners' attributes are
- * loads either way: reloaded, not kept (kept, they were stack traffic across the whole run). */
-typedef struct {
-    int id;
-    int4 t;
-    float4 e0, e1, e2;
-} triangle_plane;
-
-static inline triangle_plane triangle_plane_of(int id, __global const int4 *restrict tris,
-                                               __global const float4 *restrict clip)
+/* One triangle round: triangle `id`'s corners, and in the lanes of `mine` its unnormalized
+ * perspective-correct barycentrics at (nx, ny) and the attributes they weight, added to `sums`.
+ * Called once (triangle_rounds' loop), so that it is inlined: a call kept the sums in memory and
+ * the selects of an all-lanes `mine`. */
+static inline void triangle_round(surface_sums *sums, int id, lane_int mine, lane_float nx, lane_float ny,
+                                  __global const int4 *restrict tris, __global const float4 *restrict clip,
+                                  __global const float4 *restrict pos_world, __global const float4 *restrict nrm_world,
+                                  __global const float2 *restrict uvs)
 {
-    triangle_plane tri;
-    tri.id = id;
-    tri.t = tris[id];
-    float4 c0 = clip[tri.t.x], c1 = clip[tri.t.y], c2 = clip[tri.t.z];
-    tri.e0 = (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
-    tri.e1 = (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
-    tri.e2 = (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
-    return tri;
-}
-
-/* One triangle round's per-lane part: in the lanes of `mine`, triangle `tri`'s unnormalized
- * perspective-correct barycentrics at (nx, ny) and the attributes they weight (its corners'
- * world positions, normals and uvs), added to `sums`. Called once (triangle_rounds' loop), so
- * that it is inlined: a call kept the sums in memory and the selects of an all-lanes `mine`. */
-static inline void triangle_round(surface_sums *sums, const triangle_plane *tri, lane_int mine, lane_float nx,
-                                  lane_float ny, __global const float4 *restrict pos_world,
-                                  __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
-{
-    int4 t = tri->t;
+    int4 t = tris[id];
+    float4 c0 = clip[t.x], c1 = clip[t.y], c2 = clip[t.z];
     float4 w0 = pos_world[t.x], w1 = pos_world[t.y], w2 = pos_world[t.z];
     float4 m0 = nrm_world[t.x], m1 = nrm_world[t.y], m2 = nrm_world[t.z];
     /* The uvs as single floats, which the lane multiply-adds take straight from memory (a
@@ -367,7 +344,10 @@ static inline void triangle_round(surface_sums *sums, const triangle_plane *tri,
     __global const float *restrict uv_flat = (__global const float *)uvs;
     float u0 = uv_flat[2 * t.x], u1 = uv_flat[2 * t.y], u2 = uv_flat[2 * t.z];
     float v0 = uv_flat[2 * t.x + 1], v1 = uv_flat[2 * t.y + 1], v2 = uv_flat[2 * t.z + 1];
-    float4 e0 = tri->e0, e1 = tri->e1, e2 = tri->e2;
+    /* (c_k+1 x c_k+2) over (x, y, w); its y and w parts fold with the row's ny. */
+    float4 e0 = (float4)(c1.y * c2.w - c1.w * c2.y, c1.w * c2.x - c1.x * c2.w, c1.x * c2.y - c1.y * c2.x, 0.0f);
+    float4 e1 = (float4)(c2.y * c0.w - c2.w * c0.y, c2.w * c0.x - c2.x * c0.w, c2.x * c0.y - c2.y * c0.x, 0.0f);
+    float4 e2 = (float4)(c0.y * c1.w - c0.w * c1.y, c0.w * c1.x - c0.x * c1.w, c0.x * c1.y - c0.y * c1.x, 0.0f);
     lane_float b0 = nx * e0.x + (e0.y * ny + e0.z), b1 = nx * e1.x + (e1.y * ny + e1.z),
                b2 = nx * e2.x + (e2.y * ny + e2.z);
     lane_vec3 p = sums->p_sum, n = sums->n_sum;
@@ -404,8 +384,7 @@ static inline void triangle_round(surface_sums *sums, const triangle_plane *tri,
  * each lane's shading position in NDC (one ny for a row of pixel centres). */
 CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, lane_float ny, __global const int4 *restrict tris,
                                        __global const float4 *restrict clip, __global const float4 *restrict pos_world,
-                                       __global const float4 *restrict nrm_world, __global const float2 *restrict uvs,
-                                       triangle_plane *last)
+                                       __global const float4 *restrict nrm_world, __global const float2 *restrict uvs)
 {
     int starts = lanes_bits(ids.v != lanes_shift_up(ids.v)) & ~1;
     lane_float zero = (lane_float)(0.0f);
@@ -421,24 +400,15 @@ CLR_PHASE surface_sums triangle_rounds(lane_ints ids, lane_float nx, lane_float 
     sums.background = 0;
     lane_int mine = (lane_int)(-1);
     int first = 0;
-    triangle_plane tri;
     for (int round = 0; round < CLR_SHADE_LANES; ++round) {
         int id = ids.s[first];
         if (id < 0) {
             sums.background = 1;
         } else {
-            if (id == last->id)
-                tri = *last;
-            else
-                tri = triangle_plane_of(id, tris, clip);
-            triangle_round(&sums, &tri, mine, nx, ny, pos_world, nrm_world, uvs);
+            triangle_round(&sums, id, mine, nx, ny, tris, clip, pos_world, nrm_world, uvs);
         }
-        if (starts == 0) {
-            /* The run's last triangle, which the next run most likely starts on. */
-            if (id >= 0)
-                *last = tri;
+        if (starts == 0)
             break;
-        }
         first = lowest_bit(starts);
         starts &= starts - 1;
         mine = ids.v == ids.s[first];
@@ -609,9 +579,7 @@ CLR_PHASE void background_lanes(lane_ints ids, lane_float nx, lane_float ny, int
  * colors == 0 (a view whose colours nothing reads: the cube faces of a hybrid reflector, whose
  * march reads their distances and whose hints their ids): phase 2 and each lane's distance
  * from the eye alone, as object_rounds computes it (eye_distance_lanes); rgb 0. One function
- * for both, so that the triangle rounds have one call site and are inlined.
- * last_triangle: the last triangle the caller's runs of this view loaded (id -1: none); this
- * run's rounds take it where they start on it, and leave their own last one there. */
+ * for both, so that the triangle rounds have one call site and are inlined. */
 CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float nx, lane_float ny,
                             lane_float footprint, __global const float4 *restrict view_rows,
                             __global const int4 *restrict tris, __global const float4 *restrict clip,
@@ -623,10 +591,10 @@ CLR_PHASE void shade_run_at(lane_ints ids, run_place at, int4 size, lane_float n
                             __global const float4 *restrict env_texels, int env_size,
                             __global const float4 *restrict cube_texels,
                             __global const float4 *restrict cube_mips, __global int *restrict stats, int reflect,
-                            int colors, triangle_plane *last_triangle, lane_ints *traced, lane_floats *c_r,
-                            lane_floats *c_g, lane_floats *c_b, lane_floats *dist)
+                            int colors, lane_ints *traced, lane_floats *c_r, lane_floats *c_g, lane_floats *c_b,
+                            lane_floats *dist)
 {
-    surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs, last_triangle);
+    surface_sums sums = triangle_rounds(ids, nx, ny, tris, clip, pos_world, nrm_world, uvs);
     if (!colors) {
         lane_int hit = ids.v >= 0;
         lane_float inv_sum = lane_recip(hit ? sums.b_sum : (lane_float)(1.0f));
