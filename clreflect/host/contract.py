@@ -1383,6 +1383,12 @@ KNOBS = (
         ("common/target.h",),
         host="fitted.target_options: 2 AVX-512, 1 AVX, else 0, on PoCL's CPU device",
     ),
+    Knob(
+        "CLR_PRIVATE_PER_ITEM",
+        "0",
+        ("common/target.h",),
+        host="fitted.target_options: 1 on PoCL's CPU device (a private array per work-item of a group)",
+    ),
     Knob("CLR_VECTOR_WIDTH", "16", ("common/srgb.h",), host="fitted.target_options: the native float width"),
     Knob("CLR_STREAM_SETUP_UNITS", "1", ("stream.cl",), "stream_setup_units"),
     Knob("CLR_STREAM_RASTER_UNITS", "1", ("stream.cl",), "stream_raster_units"),

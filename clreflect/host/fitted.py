@@ -33,6 +33,8 @@ The rules (docs/performance.md, "Device-fitted defaults", says why):
   static share of the frame); non-CPU devices take 64 as for shade.
 - prefetch distance (CPU only): 8 work-items ahead.
 - estimates (PoCL CPU only): AVX-512F with VL -> 2, AVX -> 1, else 0 (common/target.h).
+- private arrays per work-item (PoCL CPU only): CLR_PRIVATE_PER_ITEM 1, so that rarely taken
+  lane functions stay calls (CLR_OUT_OF_LINE, common/target.h).
 
 A stand-in class (`narrowed_profile`, `CLREFLECT_CPU_CLASS`): on PoCL's CPU device the profile
 can be narrowed to a CPU class below the host CPU's own (sse on an AVX2 CPU), so that the rules
@@ -274,7 +276,11 @@ def target_options(profile: DeviceProfile) -> tuple:
     options = [f"-DCLR_VECTOR_WIDTH={_lanes(profile.native_float_width)}"]
     if profile.is_pocl_cpu:
         estimates = {"avx512": 2, "avx2": 1, "avx": 1}.get(profile.isa, 0)
-        options += [f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}", f"-DCLR_ESTIMATES={estimates}"]
+        options += [
+            f"-DCLR_PREFETCH_AHEAD={PREFETCH_AHEAD}",
+            f"-DCLR_ESTIMATES={estimates}",
+            "-DCLR_PRIVATE_PER_ITEM=1",
+        ]
     return tuple(options)
 
 

@@ -86,6 +86,7 @@ def test05_target_options_on_pocl_cpu_only_and_prefetches_change_no_pixel(render
     profile = renderer.device.profile
     options = device_options(renderer.device)
     assert f"-DCLR_PREFETCH_AHEAD={fitted.PREFETCH_AHEAD}" in options
+    assert "-DCLR_PRIVATE_PER_ITEM=1" in options
     assert f"-DCLR_ESTIMATES={ {'avx512': 2, 'avx2': 1, 'avx': 1}.get(profile.isa, 0) }" in options
     scene = small_default_scene()
     settings = fitted.fitted_settings(profile)

@@ -19,9 +19,10 @@
  *                        lanes_lookup: AVX2's vpermps at 8 lanes (16 lanes as two halves),
  *                        AVX-512F's at 16, AVX's vpermilvarps at 4, where the compiler
  *                        targets those extensions (docs/performance.md, row 130).
- *   CLR_OUT_OF_LINE      where the host sets CLR_PREFETCH_AHEAD (PoCL's CPU device): a
- *                        function kept as a call (noinline); else nothing, as FPGA and GPU
- *                        compilers inline every function. PoCL gives every private array of
+ *   CLR_PRIVATE_PER_ITEM 1: the compiler keeps a copy of every private array per work-item of
+ *                        the group (PoCL's CPU device; the host sets it there). Then
+ *                        CLR_OUT_OF_LINE keeps a function as a call (noinline); else it is
+ *                        nothing, as FPGA and GPU compilers inline every function. PoCL gives every private array of
  *                        a kernel function one copy per work-item of the group, so that a
  *                        rarely taken path's arrays and vectors, inlined, grow every work-
  *                        item's frame; out of line they live in the callee's frame, once
@@ -50,7 +51,10 @@
 #define CLR_PREFETCH_WRITE(p) ((void)0)
 #endif
 
-#if CLR_PREFETCH_AHEAD > 0
+#ifndef CLR_PRIVATE_PER_ITEM
+#define CLR_PRIVATE_PER_ITEM 0
+#endif
+#if CLR_PRIVATE_PER_ITEM
 #define CLR_OUT_OF_LINE __attribute__((noinline))
 #else
 #define CLR_OUT_OF_LINE
