@@ -155,6 +155,20 @@ def away_from_ties(screen):
     return screen + np.where(np.abs(frac - 0.5) < 0.05, 0.1 / SUBPIXELS, 0.0)
 
 
+def records_kept(camera, positions, faces):
+    """The float64 oracle of which triangles keep their record: the snapped area front-facing
+    (twice_area < 0, y down) and the snapped box holding a pixel centre; and the areas."""
+    v, _ = snapped(camera, positions)
+    areas = np.array([twice_area(v[f]) for f in faces])
+    want = []
+    for f, area in zip(faces, areas):
+        lo, hi = v[f].min(0) - SUBPIXELS // 2, v[f].max(0) - SUBPIXELS // 2
+        x0, y0 = np.maximum(-((-lo) // SUBPIXELS), 0)
+        x1, y1 = np.minimum(hi // SUBPIXELS, (camera.width - 1, camera.height - 1))
+        want.append(area < 0 and x0 <= x1 and y0 <= y1)
+    return np.array(want), areas
+
+
 def test04_the_early_back_face_exit_keeps_every_record_the_snapped_area_keeps(renderer):
     """Back faces that need no clipping are culled before the divide where their area exceeds
     what snapping can change (setup.cl, clearly_back); the records must be those of the snapped
@@ -175,15 +189,7 @@ def test04_the_early_back_face_exit_keeps_every_record_the_snapped_area_keeps(re
     positions = np.c_[screen[:, 0], -screen[:, 1], np.zeros(len(screen))]
     faces = np.arange(3 * n).reshape(n, 3)
     mesh = Mesh(positions, np.tile((0, 0, 1.0), (3 * n, 1)), np.zeros((3 * n, 2)), faces, "slivers")
-    v, _ = snapped(camera, positions)
-    want = []
-    for f in faces:
-        lo, hi = v[f].min(0) - SUBPIXELS // 2, v[f].max(0) - SUBPIXELS // 2
-        x0, y0 = np.maximum(-((-lo) // SUBPIXELS), 0)
-        x1, y1 = np.minimum(hi // SUBPIXELS, (w - 1, h - 1))
-        want.append(twice_area(v[f]) < 0 and x0 <= x1 and y0 <= y1)
-    want = np.array(want)
-    areas = np.array([twice_area(v[f]) for f in faces])
+    want, areas = records_kept(camera, positions, faces)
     assert (areas > 0).sum() > 100 and (np.abs(areas) < 4 * SUBPIXELS).sum() > 100, "too few back faces or slivers"
     renderer.render(Scene(camera, (Object(mesh),)))
     boxes = renderer.pipeline.read_record_boxes(n)
@@ -218,15 +224,7 @@ def test05_tiny_tilted_back_faces_keep_the_records_of_the_snapped_area(renderer,
     positions = eye + (on_plane - eye) * (1.0 + depth / eye[2])
     faces = np.arange(3 * n).reshape(n, 3)
     mesh = Mesh(positions, np.tile((0, 0, 1.0), (3 * n, 1)), np.zeros((3 * n, 2)), faces, "tiny")
-    v, _ = snapped(camera, positions)
-    want = []
-    for f in faces:
-        lo, hi = v[f].min(0) - SUBPIXELS // 2, v[f].max(0) - SUBPIXELS // 2
-        x0, y0 = np.maximum(-((-lo) // SUBPIXELS), 0)
-        x1, y1 = np.minimum(hi // SUBPIXELS, (w - 1, h - 1))
-        want.append(twice_area(v[f]) < 0 and x0 <= x1 and y0 <= y1)
-    want = np.array(want)
-    areas = np.array([twice_area(v[f]) for f in faces])
+    want, areas = records_kept(camera, positions, faces)
     assert (areas > 0).sum() > 500 and want.sum() > 300, "too few back faces or drawn front faces"
     r.render(Scene(camera, (Object(mesh),)))
     boxes = r.pipeline.read_record_boxes(n)
