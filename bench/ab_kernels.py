@@ -1,6 +1,6 @@
 """Side-by-side A/B of two kernel trees (or settings) in one process, frames alternating.
 
-    python bench/ab_kernels.py SCENE FRAMES OLD_KERNELS_DIR[:OPTIONS] [NAME=SETTINGS ...]
+    python bench/ab_kernels.py SCENE FRAMES NAME=[dir:PATH,][opts:old|none,][class:CLASS,][KNOB:VALUE,...] ...
 
 Each variant is a kernels folder (default: this tree's), device options ('old' = what the
 tree before the device profile passed on PoCL's CPU device: -DCLR_PREFETCH_AHEAD=8; 'fitted'

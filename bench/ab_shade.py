@@ -1,6 +1,6 @@
 """Side-by-side A/B of shade alone: two or more kernel trees, their shade launches alternating.
 
-    python bench/ab_shade.py SCENE ROUNDS OLD_KERNELS_DIR[:OPTIONS] [NAME=SETTINGS ...]
+    python bench/ab_shade.py SCENE ROUNDS NAME=[dir:PATH,][opts:old|none,][class:CLASS,][KNOB:VALUE,...] ...
 
 Variants as in bench/ab_kernels.py (the first is the reference). SCENE is a bench scene name, or
 MIRROR_SCENE:METHOD (e.g. mirror_sphere:depth, 640 x 480, cube 256). Each variant renders the
