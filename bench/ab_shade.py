@@ -26,21 +26,9 @@ from clreflect.host.device import Device
 
 def shade_launches(pipe) -> list:
     """Enqueues `pipe`'s shade launches of its last frame (each probe's faces, then the main
-    view) and returns their device times in ms, the main view's last."""
-    q, b, p = pipe.device.queue, pipe.buffers, pipe.packed
-    cam = p.views[0]
-    args = dict(num_verts=p.num_verts, num_lights=len(p.lights) // 2, env_size=p.env_size)
-    events, view = [], 1
-    for probe in p.probes:
-        colors = pipe._face_colors_read(probe)
-        events.append(
-            pipe.shade.enqueue(
-                q, b, probe.cube_size, probe.cube_size, view, 6, cam.width * cam.height, False, colors=colors, **args
-            )
-        )
-        view += 6
-    events.append(pipe.shade.enqueue(q, b, cam.width, cam.height, 0, 1, 0, True, **args))
-    q.finish()
+    view; no mip chains) and returns their device times in ms, the main view's last."""
+    events = [ev for _, ev in pipe._enqueue_shade(None, cube_faces=True, mips=False)]
+    pipe.device.queue.finish()
     return [(e.profile.end - e.profile.start) * 1e-6 for e in events]
 
 

@@ -59,7 +59,9 @@ from ..settings import RenderSettings
 # 4 to 16 measured alike (docs/performance.md, rows 68-70 and 94).
 PREFETCH_AHEAD = 8
 # Bytes of private lane arrays a shade work-item keeps per lane (PoCL 3.0's stack frame of the
-# shade kernel: about 8 KB at 16 lanes, docs/performance.md row 46).
+# shade kernel: about 8 KB at 16 lanes, docs/performance.md row 46). Since row 178 the frame is
+# 8 KB at 8 lanes too, but the group it sets on AVX2 (4) is still the fastest measured: 2 / 4 / 8
+# work-items gave shade 1.04 / 1.00 / 0.99 (row 207), so the figure stays row 46's.
 SHADE_STACK_PER_LANE = 512
 # L1 data cache assumed where the CPU's is not readable.
 DEFAULT_L1D_BYTES = 32 * 1024

@@ -334,17 +334,14 @@ class Pipeline:
         self._bins_launched = num_bins
         return events
 
-    def _enqueue_pixels(self, after, cube_faces: bool) -> list:
-        """Enqueues raster, shade (of the cube faces too, or of the main view alone) and output
-        after event `after`; returns (name, event) pairs."""
-        q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
+    def _enqueue_shade(self, after, cube_faces: bool, mips: bool = True) -> list:
+        """Enqueues shade of the cube faces (each probe's six in one launch, then its mip chain
+        where `mips` and a mip stage exist), or of none, then of the main view, after event
+        `after` (None: no wait); returns (name, event) pairs, the main view's last."""
+        q, b, p = self.device.queue, self.buffers, self.packed
         cam = p.views[0]
-        ev = self.raster.enqueue(q, b, len(plan.tile_info) if cube_faces else self._main_tiles, wait_for=[after])
-        events = [(self.raster.name, ev)]
-        if self.samples is not None:
-            ev = self.samples.enqueue_raster(q, b, self._main_tiles, wait_for=[ev])
-            events.append((self.samples.name, ev))
         shade_args = dict(num_verts=p.num_verts, num_lights=len(p.lights) // 2, env_size=p.env_size)
+        events, ev = [], after
         view = 1
         first_texel = 0
         for probe in p.probes if cube_faces else ():
@@ -360,21 +357,38 @@ class Pipeline:
                 cam.width * cam.height,
                 False,
                 colors=colors,
-                wait_for=[ev],
+                wait_for=() if ev is None else [ev],
                 **shade_args,
             )
             events.append((self.shade.name, ev))
             view += 6
             # Mip chains filter colours: none for faces whose colours nothing reads.
-            if self.cubemip is not None and colors:
+            if mips and self.cubemip is not None and colors:
                 for mip in self.cubemip.enqueue(q, b, first_texel, probe.cube_size, wait_for=[ev]):
                     events.append((self.cubemip.name, mip))
                     ev = mip
             first_texel += 6 * probe.cube_size**2
-        ev = self.shade.enqueue(q, b, cam.width, cam.height, 0, 1, 0, True, wait_for=[ev], **shade_args)
+        ev = self.shade.enqueue(
+            q, b, cam.width, cam.height, 0, 1, 0, True, wait_for=() if ev is None else [ev], **shade_args
+        )
         events.append((self.shade.name, ev))
+        return events
+
+    def _enqueue_pixels(self, after, cube_faces: bool) -> list:
+        """Enqueues raster, shade (of the cube faces too, or of the main view alone) and output
+        after event `after`; returns (name, event) pairs."""
+        q, b, p, plan = self.device.queue, self.buffers, self.packed, self.plan
+        cam = p.views[0]
+        ev = self.raster.enqueue(q, b, len(plan.tile_info) if cube_faces else self._main_tiles, wait_for=[after])
+        events = [(self.raster.name, ev)]
         if self.samples is not None:
-            ev = self.samples.enqueue(q, b, cam.width, cam.height, shade_args["num_lights"], p.env_size, wait_for=[ev])
+            ev = self.samples.enqueue_raster(q, b, self._main_tiles, wait_for=[ev])
+            events.append((self.samples.name, ev))
+        shade_events = self._enqueue_shade(ev, cube_faces)
+        events += shade_events
+        ev = shade_events[-1][1]
+        if self.samples is not None:
+            ev = self.samples.enqueue(q, b, cam.width, cam.height, len(p.lights) // 2, p.env_size, wait_for=[ev])
             events.append((self.samples.name, ev))
         if p.traces:
             events += self._enqueue_traced(ev)
